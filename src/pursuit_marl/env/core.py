@@ -50,6 +50,7 @@ class StepInfo(NamedTuple):
     captures: torch.Tensor  # (E,) int64
     final_obs: Observations  # observation at the end of the step, before any auto-reset
     draws: Draws
+    captured: torch.Tensor  # (E, M) bool: prey captured this step
 
 
 class StepResult(NamedTuple):
@@ -235,7 +236,7 @@ class PursuitEnv:
                 torch.where(d, fresh.prey_view, final_obs.prey_view),
                 torch.where(done.view(-1, 1, 1), fresh.prey_features, final_obs.prey_features),
             )
-        info = StepInfo(hits_by_k, captures, final_obs, Draws(priority, respawn_pos))
+        info = StepInfo(hits_by_k, captures, final_obs, Draws(priority, respawn_pos), captured)
         return StepResult(obs, pred_r, prey_r, terminated, truncated, info)
 
     def observe(self) -> Observations:

@@ -179,6 +179,9 @@ class ReferenceWorld:
             self.prey_alive = [bool(a) for a in prey_alive]
             assert len(self.prey_alive) == self.M
         self.step_count = int(step_count)
+        # Diagnostics over the world's lifetime (tests use them to make sure a rule was exercised):
+        # claims lost to a higher-priority claim, and those where every such claim failed itself.
+        self.stats = {"priority_losses": 0, "losses_to_failed_claims": 0}
 
         # Feature memory: None = nothing yet (after reset the one-hot is all zeros, reward 0).
         self.last_predator_action: list[Optional[int]] = [None] * self.N
@@ -410,6 +413,7 @@ class ReferenceWorld:
                     if not ok:
                         break
                 succeeded[agent] = ok
+            self._count_priority_losses(claims, succeeded, owner, priority)
 
             # Apply all at once.
             for agent in claims:
@@ -424,6 +428,27 @@ class ReferenceWorld:
                     wanted[agent] = 0
                     blocked += 1
         return blocked, moved_cells
+
+    def _count_priority_losses(self, claims, succeeded, owner, priority) -> None:
+        """Diagnostics only: claims that failed *only* because of higher-priority claims, and among
+        them those where every such higher-priority claim failed as well."""
+        for agent, cells in claims.items():
+            if succeeded[agent]:
+                continue
+            free = all(
+                self.inside(cell) and cell not in self.obstacles and owner.get(cell, agent) == agent
+                for cell in cells
+            )
+            if not free:
+                continue
+            winners = [
+                other
+                for other, other_cells in claims.items()
+                if other != agent and priority[other] > priority[agent] and any(c in other_cells for c in cells)
+            ]
+            self.stats["priority_losses"] += 1
+            if not any(succeeded[w] for w in winners):
+                self.stats["losses_to_failed_claims"] += 1
 
     # ------------------------------------------------------------------ observations
     def _view(self, top_left: Cell, size: int, radius: int, self_key: tuple[str, int], team: str) -> np.ndarray:
