@@ -134,7 +134,7 @@ class PursuitEnv:
         self._prey_self[cfg.prey_view_radius, cfg.prey_view_radius] = 1
         self._eye_N = torch.eye(self.N, device=dev)
         self._eye_M = torch.eye(self.M, device=dev)
-        self._pos_scale = torch.tensor([1.0 / (self.H - 1), 1.0 / (self.W - 1)], device=dev)
+        self._pos_denom = torch.tensor([float(self.H - 1), float(self.W - 1)], device=dev)
         # per-action constants
         self._pred_is_move = torch.zeros(NUM_PREDATOR_ACTIONS, dtype=torch.bool, device=dev)
         self._pred_is_move[1:9] = True
@@ -488,7 +488,7 @@ class PursuitEnv:
         if cfg.obs_last_reward:
             parts.append(last_reward[..., None].to(torch.float32))
         if cfg.obs_position:
-            parts.append(pos.to(torch.float32) * self._pos_scale)
+            parts.append(pos.to(torch.float32) / self._pos_denom)  # a true quotient, as the rule book states
         if not parts:
             return torch.zeros(E, n, 0, device=self.device)
         return torch.cat(parts, -1)

@@ -1,0 +1,279 @@
+"""The batched torch world (PursuitEnv) against the plain-Python reference world, step by step.
+
+For each config a batch of E worlds is stepped with random actions. Each world
+has its own :class:`ReferenceWorld`, built from the env's state after every
+reset and fed the step's random draws (``res.info.draws``: priority and respawn
+cells). After every step the two must agree exactly on positions, alive flags,
+the global state, observations (views and features; ``final_obs`` for the
+finished step), rewards, hits_by_k, captures, terminated and truncated.
+
+Action policies (drawn per world per episode) include a "hunter" that attacks
+any prey it can hit and otherwise walks toward the nearest prey, so that
+captures and blocked moves really happen; the test counts both and fails if it
+did not see them, so it cannot pass vacuously.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from pursuit_marl.env import PursuitConfig, PursuitEnv
+from pursuit_marl.env.config import DIRECTIONS
+from pursuit_marl.env.reference import ReferenceWorld, attack_cells
+
+CONFIGS = {
+    # 1x1 predators, non-square grid, obstacles, graded, respawn, speed 1.5
+    "7x11-graded-respawn": dict(
+        height=7, width=11, num_obstacles=5, num_predators=4, num_prey=2, capture_threshold=2,
+        prey_speed=1.5, max_steps=30,
+    ),
+    # 2x2 predators, sparse, no respawn, speed 1
+    "8x8-2x2-sparse-norespawn": dict(
+        height=8, width=8, num_obstacles=3, num_predators=3, predator_size=2, num_prey=1,
+        capture_threshold=2, reward_mode="sparse", respawn_prey=False, prey_speed=1.0, max_steps=25,
+    ),
+    # 1x1, no respawn, fast prey (2.5), miss penalty, threshold 1
+    "9x7-fast-norespawn": dict(
+        height=9, width=7, num_obstacles=2, num_predators=6, num_prey=3, capture_threshold=1,
+        respawn_prey=False, prey_speed=2.5, attack_miss_penalty=-0.5, max_steps=20,
+    ),
+    # 2x2 predators, graded, respawn, some feature parts off, non-default radii
+    "10x12-2x2-graded": dict(
+        height=10, width=12, num_obstacles=6, num_predators=4, predator_size=2, num_prey=2,
+        capture_threshold=2, prey_speed=1.5, max_steps=30, obs_agent_index=False, obs_last_reward=True,
+        predator_view_radius=2, prey_view_radius=3,
+    ),
+    # crowded small grid, sparse with respawn and a miss penalty
+    "6x6-crowded-sparse": dict(
+        height=6, width=6, num_obstacles=4, num_predators=5, num_prey=2, capture_threshold=3,
+        reward_mode="sparse", capture_reward=3.0, move_penalty=-0.25, attack_miss_penalty=-0.5,
+        prey_speed=1.5, max_steps=40, predator_view_radius=2, prey_view_radius=3, obs_position=True,
+    ),
+    # the paper's team size (8v2, 1x1) on a small crowded grid; then 2x2 predators with speed-3 prey
+    "12x9-8v2": dict(
+        height=12, width=9, num_obstacles=10, num_predators=8, num_prey=2, capture_threshold=4,
+        prey_speed=0.7, max_steps=30, obs_last_action=False,  # 0.7: some steps 0 cells, inexact float
+    ),
+    "9x9-2x2-speed3": dict(
+        height=9, width=9, num_obstacles=0, num_predators=4, predator_size=2, num_prey=2,
+        capture_threshold=1, prey_speed=3.0, max_steps=20, respawn_prey=True, reward_mode="sparse",
+    ),
+}
+
+E = 6
+#: Allowed difference of the position features, in float32 units in the last place. The rule book's
+#: value is row / (height - 1), correctly rounded, so 0 (exact) is required; raise it only to debug.
+POSITION_ULPS = 0
+EPISODES_PER_CONFIG = 32  # 7 configs x 32 = 224 episodes
+
+
+def ref_from_env(cfg: PursuitConfig, env: PursuitEnv, e: int) -> ReferenceWorld:
+    assert int(env.step_count[e]) == 0, "a fresh episode starts at step 0"
+    return ReferenceWorld(
+        cfg,
+        env.obstacles[e].cpu().numpy(),
+        [tuple(p) for p in env.predator_pos[e].tolist()],
+        [tuple(p) for p in env.prey_pos[e].tolist()],
+        env.prey_alive[e].tolist(),
+    )
+
+
+def assert_obs_equal(cfg: PursuitConfig, obs, e: int, ref_obs, where: str, position_ulps: int = POSITION_ULPS) -> None:
+    """Views and features must be identical; the two position features (the last two entries when
+    ``obs_position`` is on) may differ by ``position_ulps`` units in the last place (see
+    test_position_feature_is_the_exact_quotient for the strict check)."""
+    for name in ("predator_view", "predator_features", "prey_view", "prey_features"):
+        got = getattr(obs, name)[e].cpu().numpy()
+        want = getattr(ref_obs, name)
+        assert got.shape == want.shape, f"{where}: {name} shape {got.shape} != reference {want.shape}"
+        assert got.dtype == want.dtype, f"{where}: {name} dtype {got.dtype} != reference {want.dtype}"
+        if name.endswith("features") and position_ulps and cfg.obs_position:
+            np.testing.assert_array_max_ulp(got[..., -2:], want[..., -2:], maxulp=position_ulps)
+            got, want = got[..., :-2], want[..., :-2]
+        if not np.array_equal(got, want):
+            bad = np.argwhere(got != want)
+            raise AssertionError(
+                f"{where}: {name} differs at {len(bad)} entries, first {bad[:5].tolist()}: "
+                f"env {got[tuple(bad[0])]} vs reference {want[tuple(bad[0])]}"
+            )
+
+
+def assert_state_equal(env: PursuitEnv, e: int, ref: ReferenceWorld, where: str) -> None:
+    assert [tuple(p) for p in env.predator_pos[e].tolist()] == ref.predator_pos, (
+        f"{where}: predator positions env {env.predator_pos[e].tolist()} vs reference {ref.predator_pos}"
+    )
+    alive = env.prey_alive[e].tolist()
+    assert alive == ref.prey_alive, f"{where}: prey alive env {alive} vs reference {ref.prey_alive}"
+    env_prey = [tuple(p) if a else None for p, a in zip(env.prey_pos[e].tolist(), alive)]
+    ref_prey = [p if a else None for p, a in zip(ref.prey_pos, ref.prey_alive)]
+    assert env_prey == ref_prey, f"{where}: prey positions env {env_prey} vs reference {ref_prey}"
+    assert int(env.step_count[e]) == ref.step_count, f"{where}: step count"
+    assert np.array_equal(env.state()[e].cpu().numpy(), ref.global_state()), f"{where}: global state differs"
+
+
+# ---------------------------------------------------------------------- action policies
+def hunter_actions(ref: ReferenceWorld, rng: np.random.Generator) -> list[int]:
+    """Attack a prey in reach if any (random choice among the directions that hit); else step toward
+    the nearest alive prey (with some noise)."""
+    actions = []
+    alive = [ref.prey_pos[j] for j in range(ref.M) if ref.prey_alive[j]]
+    for i in range(ref.N):
+        pos = ref.predator_pos[i]
+        hitting = [d for d in range(8) if any(p in attack_cells(pos, ref.size, d) for p in alive)]
+        if hitting and rng.random() < 0.9:
+            actions.append(9 + int(rng.choice(hitting)))
+            continue
+        if not alive or rng.random() < 0.2:
+            actions.append(int(rng.integers(0, 17)))
+            continue
+        r, c = pos
+        target = min(alive, key=lambda p: abs(p[0] - r) + abs(p[1] - c))
+        dr = int(np.sign(target[0] - r))
+        dc = int(np.sign(target[1] - c))
+        if (dr, dc) == (0, 0):
+            actions.append(0)
+        else:
+            actions.append(1 + DIRECTIONS.index((dr, dc)))
+    return actions
+
+
+def draw_actions(mode: str, ref: ReferenceWorld, rng: np.random.Generator) -> tuple[list[int], list[int]]:
+    if mode == "uniform":
+        pa = rng.integers(0, 17, size=ref.N).tolist()
+    elif mode == "attacky":
+        pa = [int(rng.integers(9, 17)) if rng.random() < 0.7 else int(rng.integers(0, 9)) for _ in range(ref.N)]
+    else:
+        pa = hunter_actions(ref, rng)
+    qa = rng.integers(0, 9, size=ref.M).tolist()
+    if mode == "hunter" and rng.random() < 0.5:
+        qa = [0 if rng.random() < 0.5 else a for a in qa]  # slower-moving prey are easier to catch
+    return pa, qa
+
+
+MODES = ("uniform", "attacky", "hunter", "hunter")
+
+
+# ---------------------------------------------------------------------- the parity run
+def run_parity(cfg: PursuitConfig, seed: int, episodes: int) -> dict[str, int]:
+    rng = np.random.default_rng(seed)
+    env = PursuitEnv(cfg, num_envs=E, device="cpu", seed=seed)
+    obs = env.reset()
+    refs = [ref_from_env(cfg, env, e) for e in range(E)]
+    modes = [MODES[int(rng.integers(len(MODES)))] for _ in range(E)]
+    for e in range(E):
+        assert_state_equal(env, e, refs[e], f"world {e} after reset")
+        assert_obs_equal(cfg, obs, e, refs[e].observe(), f"world {e} after reset")
+
+    counts = dict(
+        episodes=0, captures=0, blocked=0, multi_hits=0, terminated=0, truncated=0, steps=0,
+        priority_losses=0, losses_to_failed_claims=0,
+    )
+    step = 0
+    while counts["episodes"] < episodes:
+        step += 1
+        assert step < 50 * cfg.max_steps, "parity run did not finish enough episodes"
+        acts = [draw_actions(modes[e], refs[e], rng) for e in range(E)]
+        pa = torch.tensor([a[0] for a in acts], dtype=torch.int64)
+        qa = torch.tensor([a[1] for a in acts], dtype=torch.int64)
+        res = env.step(pa, qa)
+        prio = res.info.draws.priority.tolist()
+        respawn = res.info.draws.respawn_pos.tolist()
+        for e in range(E):
+            ref = refs[e]
+            where = f"world {e}, episode {int(env.episode_index[e])}, step {ref.step_count} ({modes[e]})"
+            out = ref.step(acts[e][0], acts[e][1], prio[e], [tuple(p) for p in respawn[e]])
+            assert res.predator_rewards[e].tolist() == np.float32(out.predator_rewards).tolist(), (
+                f"{where}: predator rewards env {res.predator_rewards[e].tolist()} vs reference "
+                f"{out.predator_rewards} (actions {acts[e][0]})"
+            )
+            assert res.prey_rewards[e].tolist() == np.float32(out.prey_rewards).tolist(), (
+                f"{where}: prey rewards env {res.prey_rewards[e].tolist()} vs reference {out.prey_rewards}"
+            )
+            assert res.info.hits_by_k[e].tolist() == out.hits_by_k, f"{where}: hits_by_k"
+            assert int(res.info.captures[e]) == out.captures, f"{where}: captures"
+            assert bool(res.terminated[e]) == out.terminated, f"{where}: terminated"
+            assert bool(res.truncated[e]) == out.truncated, f"{where}: truncated"
+            if not (out.terminated or out.truncated):
+                assert_state_equal(env, e, ref, where)  # positions first: the most direct message
+            assert_obs_equal(cfg, res.info.final_obs, e, out.obs, f"{where}: final_obs")
+            counts["captures"] += out.captures
+            counts["blocked"] += out.blocked
+            counts["multi_hits"] += sum(out.hits_by_k[1:])
+            counts["steps"] += 1
+            if out.terminated or out.truncated:
+                for key in ref.stats:
+                    counts[key] += ref.stats[key]
+                counts["episodes"] += 1
+                counts["terminated"] += out.terminated
+                counts["truncated"] += out.truncated
+                refs[e] = ref_from_env(cfg, env, e)
+                modes[e] = MODES[int(rng.integers(len(MODES)))]
+                assert_state_equal(env, e, refs[e], f"{where}: after auto-reset")
+                assert_obs_equal(cfg, res.obs, e, refs[e].observe(), f"{where}: obs after auto-reset")
+            else:
+                assert_obs_equal(cfg, res.obs, e, out.obs, f"{where}: obs")
+    for ref in refs:
+        for key in ref.stats:
+            counts[key] += ref.stats[key]
+    return counts
+
+
+SEEN: dict[str, dict[str, int]] = {}
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_batched_env_matches_reference(name):
+    cfg = PursuitConfig(**CONFIGS[name])
+    counts = run_parity(cfg, seed=1000 + sorted(CONFIGS).index(name) * 17, episodes=EPISODES_PER_CONFIG)
+    SEEN[name] = counts
+    print(name, counts)
+    # Not vacuous: the run must have exercised captures, blocked moves and multi-predator hits.
+    assert counts["episodes"] >= EPISODES_PER_CONFIG
+    assert counts["captures"] > 0, counts
+    assert counts["blocked"] > 0, counts
+    if cfg.num_predators >= 2:
+        assert counts["multi_hits"] > 0, counts
+    if not cfg.respawn_prey:
+        assert counts["terminated"] > 0, counts
+    assert counts["truncated"] > 0, counts
+    assert counts["priority_losses"] > 0, counts
+
+
+def test_parity_runs_exercised_the_subtle_move_rule():
+    """Across the configs, some claims lost only to higher-priority claims that failed themselves
+    (the "every claim counts" clause of the move rule), so parity covers that clause too."""
+    if len(SEEN) < len(CONFIGS):
+        pytest.skip("needs the parity runs of this module (run the whole file)")
+    assert sum(c["losses_to_failed_claims"] for c in SEEN.values()) > 0, SEEN
+    assert sum(c["episodes"] for c in SEEN.values()) >= 200
+
+
+def test_reset_with_new_seed_matches_reference():
+    cfg = PursuitConfig(**CONFIGS["7x11-graded-respawn"])
+    env = PursuitEnv(cfg, num_envs=3, seed=5)
+    for seed in (7, 123):
+        obs = env.reset(seed=seed)
+        for e in range(3):
+            ref = ref_from_env(cfg, env, e)
+            assert_obs_equal(cfg, obs, e, ref.observe(), f"reset(seed={seed}) world {e}")
+
+
+@pytest.mark.parametrize("height,width", [(5, 5), (7, 11), (12, 9), (20, 20), (30, 30), (13, 37)])
+def test_position_feature_is_the_exact_quotient(height, width):
+    """The position features are row / (height - 1) and col / (width - 1), correctly rounded to float32,
+    for every cell (the reference computes the IEEE float32 quotient)."""
+    cfg = PursuitConfig(height=height, width=width, num_predators=1, num_prey=1, capture_threshold=1,
+                        obs_agent_index=False, obs_last_action=False, obs_last_reward=False)
+    env = PursuitEnv(cfg, num_envs=1, seed=0)
+    env.reset()
+    bad = []
+    for r in range(height):
+        for c in range(width):
+            env.predator_pos[0, 0] = torch.tensor([r, c])
+            got = env.observe().predator_features[0, 0].tolist()
+            want = [float(np.float32(r) / np.float32(height - 1)), float(np.float32(c) / np.float32(width - 1))]
+            if got != want:
+                bad.append(((r, c), got, want))
+    assert not bad, f"{len(bad)} cells with inexact position features, e.g. (cell, env, exact): {bad[:3]}"
