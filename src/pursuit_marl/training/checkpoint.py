@@ -94,7 +94,8 @@ def load_checkpoint(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]
 def check_tensors_match(expected: dict[str, torch.Tensor], found: dict[str, torch.Tensor], where: Path) -> None:
     """Raise a clear CheckpointError if a checkpoint's tensors do not fit the model being restored."""
     missing = sorted(set(expected) - set(found))
-    extra = sorted(set(found) - set(expected))
+    # optimizer moments exist only after a first update, so a fresh model lacks them: never a mismatch
+    extra = sorted(k for k in set(found) - set(expected) if "optim." not in k)
     if missing or extra:
         raise CheckpointError(
             f"checkpoint {where} does not match this run's model: missing {missing[:5]}, unexpected {extra[:5]}. "

@@ -1,0 +1,187 @@
+"""Side-by-side timings of the ensemble learner against a naive loop of separate networks.
+
+``python -m pursuit_marl.learners.bench [--threads 2] [--rounds 7]`` prints ratios
+(ensemble speed / naive speed), each the median over rounds in which the two are
+timed one after the other, so that load from other processes hits both alike.
+
+update  one DQN update of N=8 agents, batch 512, default MLP torso and duelling head:
+        ``DQNLearner.update(batch)`` vs a loop over 8 ``nn.Module`` networks, each with
+        its own target network and ``torch.optim.Adam``, on the same pre-sampled batch;
+        also ``DQNLearner.update()`` with its own replay sampling.
+act     epsilon-greedy actions for E=64 worlds x N=8 agents: ``DQNLearner.act`` vs a loop
+        over the 8 networks (each batched over the 64 worlds), and vs a loop over all
+        E*N (world, agent) pairs with one forward each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Callable
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .dqn import DQNConfig, DQNLearner
+from .ensemble import copy_network_member_to_torch
+from .replay import ReplayBatch
+
+VIEW, FEAT, ACTIONS = (4, 7, 7), 28, 17
+
+
+class NaiveQNet(nn.Module):
+    """One agent's duelling MLP, the same architecture as the default ensemble member."""
+
+    def __init__(self, hidden=(256, 256)):
+        super().__init__()
+        sizes = [4 * 7 * 7 + FEAT, *hidden]
+        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes, sizes[1:]))
+        self.value, self.advantage = nn.Linear(sizes[-1], 1), nn.Linear(sizes[-1], ACTIONS)
+
+    def forward(self, view, feat):
+        x = torch.cat([view.float().flatten(1), feat], dim=1)
+        for layer in self.layers:
+            x = F.relu(layer(x))
+        a = self.advantage(x)
+        return self.value(x) + a - a.mean(dim=1, keepdim=True)
+
+
+def _timeit(fn: Callable[[], object], min_time: float) -> float:
+    """Calls per second of fn, repeated for at least min_time seconds."""
+    fn()
+    n, start = 0, time.perf_counter()
+    while True:
+        fn()
+        n += 1
+        elapsed = time.perf_counter() - start
+        if elapsed >= min_time:
+            return n / elapsed
+
+
+def _learner(n, e, batch, capacity=2**16):
+    cfg = DQNConfig(batch_size=batch, replay_capacity=capacity)
+    return DQNLearner(cfg, num_agents=n, num_envs=e, view_shape=VIEW, feature_size=FEAT, num_actions=ACTIONS, seed=0)
+
+
+def _fill(learner: DQNLearner, steps: int) -> None:
+    e, n = learner.num_envs, learner.num_agents
+    g = torch.Generator().manual_seed(0)
+    view = (torch.rand(e, n, *VIEW, generator=g) < 0.2).to(torch.uint8)
+    feat = torch.rand(e, n, FEAT, generator=g)
+    for t in range(steps):
+        nv = (torch.rand(e, n, *VIEW, generator=g) < 0.2).to(torch.uint8)
+        nf = torch.rand(e, n, FEAT, generator=g)
+        trunc = torch.full((e,), (t + 1) % 400 == 0)
+        learner.observe(view, feat, torch.randint(0, ACTIONS, (e, n), generator=g), torch.rand(e, n, generator=g),
+                        torch.zeros(e, dtype=torch.bool), trunc, nv, nf, nv, nf)
+        view, feat = nv, nf
+
+
+def bench_update(n=8, batch=512, rounds=7, min_time=2.0) -> dict[str, float]:
+    learner = _learner(n, 16, batch)
+    _fill(learner, 200)
+    fixed: ReplayBatch = learner.memory.sample(batch)
+    nets = []
+    for i in range(n):
+        net = NaiveQNet()
+        copy_network_member_to_torch(learner.online, i, net)
+        tgt = NaiveQNet()
+        tgt.load_state_dict(net.state_dict())
+        nets.append((net, tgt, torch.optim.Adam(net.parameters(), lr=1e-4)))
+    # the naive loop gets float inputs ready, as it would from a per-agent float replay
+    v, nv = fixed.view.float(), fixed.next_view.float()
+
+    def naive():
+        for i, (net, tgt, opt) in enumerate(nets):
+            with torch.no_grad():
+                y = fixed.reward[i] + 0.99 * (~fixed.terminated[i]).float() * tgt(nv[i], fixed.next_features[i]).max(1).values
+            q = net(v[i], fixed.features[i]).gather(1, fixed.action[i].unsqueeze(1)).squeeze(1)
+            loss = F.mse_loss(q, y)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+    res: dict[str, list[float]] = {"naive": [], "ensemble": [], "ensemble+sample": []}
+    for _ in range(rounds):
+        res["naive"].append(_timeit(naive, min_time))
+        res["ensemble"].append(_timeit(lambda: learner.update(fixed), min_time))
+        res["ensemble+sample"].append(_timeit(learner.update, min_time))
+    ratio = [e / b for e, b in zip(res["ensemble"], res["naive"])]
+    ratio_s = [e / b for e, b in zip(res["ensemble+sample"], res["naive"])]
+    return {
+        "naive_updates_per_s": statistics.median(res["naive"]),
+        "ensemble_updates_per_s": statistics.median(res["ensemble"]),
+        "ensemble_with_sampling_updates_per_s": statistics.median(res["ensemble+sample"]),
+        "ratio": statistics.median(ratio),
+        "ratio_with_sampling": statistics.median(ratio_s),
+    }
+
+
+def bench_act(n=8, e=64, rounds=7, min_time=1.0) -> dict[str, float]:
+    learner = _learner(n, e, 512, capacity=e * 64)
+    nets = []
+    for i in range(n):
+        net = NaiveQNet()
+        copy_network_member_to_torch(learner.online, i, net)
+        nets.append(net)
+    g = torch.Generator().manual_seed(1)
+    view = (torch.rand(e, n, *VIEW, generator=g) < 0.2).to(torch.uint8)
+    feat = torch.rand(e, n, FEAT, generator=g)
+    eps = 0.1
+    gen = torch.Generator().manual_seed(2)
+
+    @torch.inference_mode()
+    def per_agent():
+        out = torch.empty(e, n, dtype=torch.int64)
+        for i, net in enumerate(nets):
+            greedy = net(view[:, i], feat[:, i]).argmax(1)
+            rand = torch.randint(0, ACTIONS, (e,), generator=gen)
+            out[:, i] = torch.where(torch.rand(e, generator=gen) < eps, rand, greedy)
+        return out
+
+    @torch.inference_mode()
+    def per_pair():
+        out = torch.empty(e, n, dtype=torch.int64)
+        for w in range(e):
+            for i, net in enumerate(nets):
+                if float(torch.rand(1, generator=gen)) < eps:
+                    out[w, i] = int(torch.randint(0, ACTIONS, (1,), generator=gen))
+                else:
+                    out[w, i] = int(net(view[w, i : i + 1], feat[w, i : i + 1]).argmax(1))
+        return out
+
+    res: dict[str, list[float]] = {"per_agent": [], "per_pair": [], "ensemble": []}
+    for _ in range(rounds):
+        res["per_agent"].append(_timeit(per_agent, min_time))
+        res["per_pair"].append(_timeit(per_pair, min_time))
+        res["ensemble"].append(_timeit(lambda: learner.act(view, feat, eps), min_time))
+    return {
+        "ensemble_calls_per_s": statistics.median(res["ensemble"]),
+        "naive_per_agent_calls_per_s": statistics.median(res["per_agent"]),
+        "naive_per_pair_calls_per_s": statistics.median(res["per_pair"]),
+        "ratio_vs_per_agent_loop": statistics.median([a / b for a, b in zip(res["ensemble"], res["per_agent"])]),
+        "ratio_vs_per_pair_loop": statistics.median([a / b for a, b in zip(res["ensemble"], res["per_pair"])]),
+    }
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
+    p.add_argument("--rounds", type=int, default=7)
+    p.add_argument("--only", choices=["update", "act"], default=None)
+    args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, threads {torch.get_num_threads()}")
+    if args.only in (None, "update"):
+        for k, v in bench_update(rounds=args.rounds).items():
+            print(f"update  {k:40s} {v:10.2f}")
+    if args.only in (None, "act"):
+        for k, v in bench_act(rounds=args.rounds).items():
+            print(f"act     {k:40s} {v:10.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,203 @@
+"""The training loop: play an episode in E worlds, learn, log, checkpoint (paper Algorithm 1).
+
+Read top to bottom, one episode is:
+
+1. epsilon from the schedule; every world reset on the episode's seed;
+2. ``max_steps`` steps: each team acts (learners epsilon-greedy, scripted teams
+   from the world's generator), the world steps, learners store the step
+   (and, with ``learn_every``, update every k steps; on-policy learners update
+   whenever their rollout is full);
+3. the per-episode schedule: ``updates_per_episode`` batches (paper: 1000);
+4. a row of ``metrics.csv``; a checkpoint every ``checkpoint_every`` episodes.
+
+A run directory holds ``config.json``, ``metrics.csv``, ``checkpoints/``,
+``summary.json`` once finished, and ``tb/`` with ``--tensorboard``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import torch
+
+from ..env import PursuitConfig, PursuitEnv
+from ..errors import CheckpointError, ConfigError
+from .checkpoint import check_tensors_match, latest_checkpoint, load_checkpoint, save_checkpoint, write_atomic_text
+from .config import TrainConfig
+from .metrics import MetricsLog, metric_columns
+from .teams import Team, build_teams, epsilon_schedule
+
+CONFIG_FILE = "config.json"
+SUMMARY_FILE = "summary.json"
+
+
+def episode_seed(config: TrainConfig, episode: int) -> int:
+    """Seed of world 0 in an episode; world e uses this + e. Distinct for every (seed, episode, world)."""
+    return (config.seed * 1_000_003 + episode * config.num_envs) % (2**31 - config.num_envs)
+
+
+def prepare_run_dir(config: TrainConfig, out: Path, resume: bool) -> TrainConfig:
+    """Create the run directory, or check that an existing one may be resumed with this config."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / CONFIG_FILE
+    if path.exists():
+        if not resume:
+            raise ConfigError(
+                f"{out} already holds a run; pass --resume to continue it, or choose another --out (nothing was changed)"
+            )
+        try:
+            saved = TrainConfig.from_dict(json.loads(path.read_text()))
+        except (json.JSONDecodeError, ConfigError) as err:
+            raise CheckpointError(f"{path} is corrupt or from another version: {err}") from None
+        # only how long to train and how to show it may change on resume
+        free = {"episodes", "progress", "tensorboard", "checkpoint_every"}
+        mine, theirs = config.to_dict(), saved.to_dict()
+        differ = sorted(k for k in mine if k not in free and mine[k] != theirs[k])
+        if differ:
+            raise ConfigError(
+                f"cannot resume {out} with different settings: {', '.join(f'{k} ({theirs[k]!r} -> {mine[k]!r})' for k in differ)}"
+            )
+    write_atomic_text(path, json.dumps(config.to_dict(), indent=1) + "\n")
+    return config
+
+
+def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
+    """Run (or resume) training; returns the run directory."""
+    out = Path(out)
+    if resume and (out / SUMMARY_FILE).exists():
+        saved = json.loads((out / CONFIG_FILE).read_text())
+        if saved.get("episodes") >= config.episodes:
+            return out
+        (out / SUMMARY_FILE).unlink()  # asked to train for longer
+    config = prepare_run_dir(config, out, resume)
+    world = config.world()
+    device = torch.device(config.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("--device cuda was asked for, but torch finds no CUDA device; use --device cpu")
+    env = PursuitEnv(world, num_envs=config.num_envs, device=device, seed=episode_seed(config, 0))
+    teams = build_teams(config, world, device)
+    schedule = epsilon_schedule(config)
+
+    start, wall_offset, total_steps = 0, 0.0, 0
+    ckpt = latest_checkpoint(out) if resume else None
+    if ckpt is not None:
+        tensors, state = load_checkpoint(ckpt)
+        expected = {}
+        for team in teams:
+            expected.update(team.state_tensors())
+        check_tensors_match(expected, tensors, ckpt)
+        for team in teams:
+            team.load_state_tensors(tensors)
+        start, wall_offset, total_steps = int(state["episode"]), float(state["wall_time"]), int(state["total_steps"])
+    log = MetricsLog(out / "metrics.csv", metric_columns(world.num_predators), resume_from_episode=start if resume else None)
+    writer = _tensorboard(out) if config.tensorboard else None
+    bar = _progress(config, start)
+    t_run = time.perf_counter() - wall_offset
+    try:
+        for episode in range(start, config.episodes):
+            t0 = time.perf_counter()
+            eps = schedule(episode)
+            stats = play_training_episode(env, teams, world, config, episode, eps)
+            total_steps += stats.pop("env_steps")
+            losses = [team.end_of_episode(episode) for team in teams]
+            loss = _mean([x for x in losses + [stats.pop("step_loss")] if x is not None])
+            dt = time.perf_counter() - t0
+            row = {
+                "episode": episode, "step": total_steps, **stats, "epsilon": eps, "loss": loss,
+                "steps_per_second": world.max_steps * config.num_envs / dt, "wall_time": time.perf_counter() - t_run,
+            }
+            log.write(row)
+            if writer is not None:
+                for key in ("team_return", "captures", "epsilon", "loss", "steps_per_second"):
+                    if not (isinstance(row[key], float) and math.isnan(row[key])):
+                        writer.add_scalar(f"charts/{key}", row[key], episode)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(eps=f"{eps:.2f}", ret=f"{row['team_return']:.1f}", cap=f"{row['captures']:.2f}",
+                                sps=f"{row['steps_per_second']:.0f}")
+            last = episode + 1 == config.episodes
+            if (episode + 1) % config.checkpoint_every == 0 or last:
+                tensors = {}
+                for team in teams:
+                    tensors.update(team.state_tensors())
+                save_checkpoint(out, episode + 1, tensors, {
+                    "wall_time": row["wall_time"], "total_steps": total_steps, "config": config.to_dict(),
+                    "teams": [team.describe() for team in teams],
+                })
+    finally:
+        log.close()
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+    write_atomic_text(out / SUMMARY_FILE, json.dumps({
+        "episodes": config.episodes, "wall_time": time.perf_counter() - t_run, "env_steps": total_steps}, indent=1) + "\n")
+    return out
+
+
+def play_training_episode(env: PursuitEnv, teams: list[Team], world: PursuitConfig, config: TrainConfig,
+                          episode: int, eps: float) -> dict:
+    """One game in each world; stats are means over worlds of each world's first game."""
+    E, N = env.num_envs, world.num_predators
+    obs = env.reset(seed=episode_seed(config, episode))
+    for team in teams:
+        team.start_episode()
+    dev = env.device
+    returns = torch.zeros(E, N, dtype=torch.float64, device=dev)
+    captures = torch.zeros(E, dtype=torch.float64, device=dev)
+    hits = torch.zeros(E, 8, dtype=torch.float64, device=dev)
+    playing = torch.ones(E, dtype=torch.bool, device=dev)
+    step_losses = []
+    predators, prey = teams_by_side(teams)
+    for _ in range(world.max_steps):
+        state = env.state() if any(t.wants_state for t in teams) else None
+        pa = predators.act(env, obs, eps, state)
+        qa = prey.act(env, obs, eps, state)
+        res = env.step(pa, qa)
+        next_state = env.state() if state is not None else None
+        for team, actions in ((predators, pa), (prey, qa)):
+            loss = team.observe(obs, actions, res, state, next_state)
+            if loss is not None:
+                step_losses.append(loss)
+        live = playing.to(torch.float64)
+        returns += res.predator_rewards.double() * live[:, None]
+        captures += res.info.captures.double() * live
+        hits += res.info.hits_by_k.double() * live[:, None]
+        playing &= ~(res.terminated | res.truncated)
+        obs = res.obs
+    row = {f"return_predator_{i}": float(v) for i, v in enumerate(returns.mean(0).tolist())}
+    row["team_return"] = float(returns.sum(1).mean())
+    row["captures"] = float(captures.mean())
+    row.update({f"hits_k{k + 1}": float(v) for k, v in enumerate(hits.mean(0).tolist())})
+    row["env_steps"] = world.max_steps * E
+    row["step_loss"] = _mean(step_losses) if step_losses else None
+    return row
+
+
+def teams_by_side(teams: list[Team]) -> tuple[Team, Team]:
+    by = {t.side: t for t in teams}
+    return by["predator"], by["prey"]
+
+
+def _mean(xs) -> float:
+    xs = [float(x) for x in xs]
+    return sum(xs) / len(xs) if xs else float("nan")
+
+
+def _progress(config: TrainConfig, start: int):
+    if not config.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=config.episodes, initial=start, desc="episodes", unit="ep", dynamic_ncols=True)
+
+
+def _tensorboard(out: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise ConfigError("--tensorboard needs the tensorboard package: pip install 'pursuit-marl[tensorboard]'") from None
+    return SummaryWriter(str(out / "tb"))

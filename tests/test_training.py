@@ -1,0 +1,162 @@
+"""The training loop end to end: learning on a tiny world, determinism, checkpoints and resume."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from pursuit_marl import CheckpointError, ConfigError
+from pursuit_marl.cli import main
+from pursuit_marl.training.config import TrainConfig
+from pursuit_marl.training.evaluation import play_games, summarise
+from pursuit_marl.training.policies import load_team_policies
+from pursuit_marl.training.run import train
+from pursuit_marl.play import scripted_team
+
+TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=50)
+TIMING = {"steps_per_second", "wall_time"}
+
+
+def tiny(**kw) -> TrainConfig:
+    base = dict(preset="paper-15x15-4v1", env=TINY_WORLD, episodes=40, num_envs=8, updates_per_episode=40,
+                batch_size=128, lr=1e-3, hidden=(64, 64), target_update=100, replay_capacity=50_000,
+                eps_points=((0, 1.0), (20, 0.1), (40, 0.05)), prey="random", progress=False, checkpoint_every=40)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path / "metrics.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def evaluate_against_random(run: Path, games: int = 64, seed: int = 999) -> tuple[float, float]:
+    world, learned, prey = load_team_policies(run, prey_override="random", num_envs=games)
+    ours = summarise(play_games(world, learned, prey, games, seed))["team_return_mean"]
+    rand = summarise(play_games(world, scripted_team("random", "predator"), prey, games, seed))["team_return_mean"]
+    return ours, rand
+
+
+@pytest.mark.parametrize("mode", ["distributed", "centralised"])
+def test_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path, mode):
+    run = train(tiny(mode=mode, seed=1), tmp_path / mode)
+    ours, rand = evaluate_against_random(run)
+    # random predators almost never hit twice at once; a learned team must do clearly better
+    assert ours > rand + 5.0, (ours, rand)
+    assert ours > 3 * max(rand, 1.0), (ours, rand)
+
+
+def test_same_seed_same_metrics(tmp_path):
+    cfg = tiny(episodes=4, updates_per_episode=5)
+    a, b = train(cfg, tmp_path / "a"), train(cfg, tmp_path / "b")
+    ra, rb = rows(a), rows(b)
+    assert len(ra) == 4
+    for x, y in zip(ra, rb):
+        assert {k: v for k, v in x.items() if k not in TIMING} == {k: v for k, v in y.items() if k not in TIMING}
+    c = train(cfg.replace(seed=5), tmp_path / "c")
+    assert [r["team_return"] for r in rows(c)] != [r["team_return"] for r in ra] or \
+        [r["loss"] for r in rows(c)] != [r["loss"] for r in ra]
+
+
+def test_existing_run_is_never_overwritten(tmp_path):
+    cfg = tiny(episodes=2, updates_per_episode=2)
+    train(cfg, tmp_path / "r")
+    before = (tmp_path / "r" / "metrics.csv").read_text()
+    with pytest.raises(ConfigError, match="--resume"):
+        train(cfg, tmp_path / "r")
+    assert (tmp_path / "r" / "metrics.csv").read_text() == before
+    with pytest.raises(ConfigError, match="different settings: lr"):
+        train(cfg.replace(lr=0.5, episodes=4), tmp_path / "r", resume=True)
+
+
+def test_resume_extends_a_finished_run(tmp_path):
+    cfg = tiny(episodes=3, updates_per_episode=2, checkpoint_every=1)
+    train(cfg, tmp_path / "r")
+    train(cfg.replace(episodes=5), tmp_path / "r", resume=True)
+    assert [int(r["episode"]) for r in rows(tmp_path / "r")] == list(range(5))
+
+
+def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
+    cfg = tiny(episodes=2, updates_per_episode=2, checkpoint_every=1)
+    run = train(cfg, tmp_path / "r")
+    latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+    (latest / "tensors.safetensors").write_bytes(b"not a safetensors file")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        train(cfg.replace(episodes=3), run, resume=True)
+    assert main(["evaluate", "--run", str(run), "--episodes", "4"]) == 2
+
+
+def test_mismatched_checkpoint_is_a_clear_error(tmp_path):
+    cfg = tiny(episodes=1, updates_per_episode=1)
+    run = train(cfg, tmp_path / "r")
+    other = train(cfg.replace(hidden=(32,)), tmp_path / "o")
+    # graft the other run's checkpoint into this one
+    import shutil
+    shutil.rmtree(run / "checkpoints")
+    shutil.copytree(other / "checkpoints", run / "checkpoints")
+    with pytest.raises(CheckpointError, match="does not match"):
+        load_team_policies(run)
+
+
+def test_killed_run_resumes_without_lost_or_duplicate_episodes(tmp_path):
+    run = tmp_path / "killed"
+    args = ["train", "--preset", "paper-15x15-4v1", "--out", str(run), "--episodes", "30", "--num-envs", "2",
+            "--updates-per-episode", "3", "--batch-size", "16", "--replay-capacity", "5000", "--hidden", "16",
+            "--checkpoint-every", "3", "--no-progress", "--prey", "random"]
+    for kv in ("height=7", "width=7", "num_predators=2", "num_prey=1", "capture_threshold=2", "max_steps=20"):
+        args += ["--set", kv]
+    code = "import sys; from pursuit_marl.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.Popen([sys.executable, "-c", code, *args], env={**os.environ, "OMP_NUM_THREADS": "1"})
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        n = len(rows(run)) if (run / "metrics.csv").exists() else 0
+        if n >= 7 and (run / "checkpoints" / "latest").exists():
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    played = len(rows(run))
+    assert 0 < played < 30, "the run must be killed mid-way for this test to mean anything"
+    state = json.loads((run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip() / "state.json").read_text())
+    assert played - state["episode"] < 3 + 1  # lost at most the episodes since the last checkpoint (+ the one in flight)
+    assert main([*args, "--resume"]) == 0
+    episodes = [int(r["episode"]) for r in rows(run)]
+    assert episodes == list(range(30))
+    assert (run / "summary.json").exists()
+
+
+def test_train_cli_options_and_config_file(tmp_path, capsys):
+    cfg_file = tmp_path / "run.json"
+    cfg_file.write_text(json.dumps({"episodes": 2, "updates_per_episode": 1, "batch_size": 8, "replay_capacity": 4000,
+                                    "hidden": [8], "progress": False, "env": TINY_WORLD, "preset": "paper-15x15-4v1"}))
+    out = tmp_path / "r"
+    assert main(["train", "--config", str(cfg_file), "--out", str(out), "--lr", "0.003", "--grad-clip", "5",
+                 "--eps-points", "0:1,1:0.5"]) == 0
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["lr"] == 0.003 and saved["grad_clip"] == 5.0 and saved["episodes"] == 2
+    assert saved["eps_points"] == [[0, 1.0], [1, 0.5]] and saved["env"]["height"] == 7
+    assert [float(r["epsilon"]) for r in rows(out)] == [1.0, 0.5]
+    assert main(["train", "--out", str(tmp_path / "bad"), "--gamma", "2"]) == 2
+    assert "gamma" in capsys.readouterr().err
+    assert main(["train", "--out", str(tmp_path / "bad2"), "--config", str(tmp_path / "missing.json")]) == 2
+
+
+def test_evaluate_writes_json_with_baselines(tmp_path, capsys):
+    run = train(tiny(episodes=1, updates_per_episode=1), tmp_path / "r")
+    assert main(["evaluate", "--run", str(run), "--episodes", "6"]) == 0
+    result = json.loads((run / "evaluation.json").read_text())
+    for team in ("learned", "greedy", "random"):
+        s = result[team]
+        assert s["games"] == 6
+        lo, hi = s["team_return_ci95"]
+        assert lo <= s["team_return_mean"] <= hi
+        assert len(s["contribution_shares"]) == 2 and s["cooperative_capability_P"] >= 0
+    assert main(["render", "--run", str(run), "--out", str(tmp_path / "ep.gif")]) == 0
+    assert (tmp_path / "ep.gif").stat().st_size > 0
