@@ -100,23 +100,24 @@ def cmd_evaluate(args) -> int:
     config, teams = load_teams(args.run, num_envs=args.episodes, device=args.device)
     by = {t.side: t for t in teams}
     world = config.world()
-    if args.prey:
-        prey = scripted_team(args.prey, "prey")
-    else:
-        prey = as_policy(by["prey"])
     seed = args.seed
-    contenders = {
-        "learned": as_policy(by["predator"]),
-        "greedy": scripted_team("greedy", "predator"),
-        "random": scripted_team("random", "predator"),
-    }
-    result = {"run": str(args.run), "episodes": args.episodes, "seed": seed,
-              "prey": args.prey or by["prey"].describe(), "world": world.to_dict()}
-    for name, policy in contenders.items():
-        result[name] = summarise(play_games(world, policy, prey, args.episodes, seed, device=args.device))
+    result = {"run": str(args.run), "episodes": args.episodes, "seed": seed, "team": config.team, "world": world.to_dict()}
+    if config.team == "prey":
+        # a prey run: the learned prey against scripted prey, all chased by the greedy predators
+        greedy = scripted_team("greedy", "predator")
+        contenders = {"learned": (greedy, as_policy(by["prey"])), "flee": (greedy, scripted_team("flee", "prey")),
+                      "random": (greedy, scripted_team("random", "prey"))}
+        result["predators"] = "greedy"
+    else:
+        prey = scripted_team(args.prey, "prey") if args.prey else as_policy(by["prey"])
+        contenders = {"learned": (as_policy(by["predator"]), prey), "greedy": (scripted_team("greedy", "predator"), prey),
+                      "random": (scripted_team("random", "predator"), prey)}
+        result["prey"] = args.prey or by["prey"].describe()
+    for name, (predators, prey) in contenders.items():
+        result[name] = summarise(play_games(world, predators, prey, args.episodes, seed, device=args.device))
     out = Path(args.out) if args.out else Path(args.run) / "evaluation.json"
     out.write_text(json.dumps(result, indent=1) + "\n")
-    print(json.dumps({k: result[k] for k in ("learned", "greedy", "random")}, indent=1))
+    print(json.dumps({k: result[k] for k in contenders}, indent=1))
     print(f"wrote {out}")
     return 0
 

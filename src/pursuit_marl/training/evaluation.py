@@ -23,23 +23,25 @@ def play_games(config: PursuitConfig, predators: TeamPolicy, prey: TeamPolicy, g
     obs = env.reset()
     E, N = games, config.num_predators
     returns = torch.zeros(E, N, dtype=torch.float64, device=device)
+    prey_returns = torch.zeros(E, dtype=torch.float64, device=device)
     captures = torch.zeros(E, dtype=torch.int64, device=device)
     steps = torch.zeros(E, dtype=torch.int64, device=device)
     playing = torch.ones(E, dtype=torch.bool, device=device)
     for _ in range(config.max_steps):
         res = env.step(predators(env, obs), prey(env, obs))
         returns += res.predator_rewards.double() * playing[:, None]
+        prey_returns += res.prey_rewards.double().sum(1) * playing
         captures += res.info.captures * playing
         steps += playing
         playing &= ~(res.terminated | res.truncated)
         obs = res.obs
         if not bool(playing.any()):
             break
-    return {"returns": returns.cpu(), "captures": captures.cpu(), "steps": steps.cpu()}
+    return {"returns": returns.cpu(), "prey_returns": prey_returns.cpu(), "captures": captures.cpu(), "steps": steps.cpu()}
 
 
 def summarise(games: dict[str, torch.Tensor]) -> dict:
-    """Mean team return with a 95% CI, captures per game, P and each predator's share."""
+    """Mean team return with a 95% CI, captures per game, P, each predator's share, the prey's return."""
     returns = games["returns"]
     team = returns.sum(1).tolist()
     mean, lo, hi = mean_ci95(team)
@@ -49,6 +51,7 @@ def summarise(games: dict[str, torch.Tensor]) -> dict:
         "team_return_mean": mean,
         "team_return_ci95": [lo, hi],
         "captures_per_game": float(games["captures"].double().mean()),
+        "prey_return_mean": float(games["prey_returns"].mean()),
         "cooperative_capability_P": cooperative_capability(per_step),
         "contribution_shares": contribution_shares(returns.sum(0).tolist()),
     }

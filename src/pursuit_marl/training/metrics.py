@@ -58,7 +58,7 @@ def metric_columns(num_predators: int) -> list[str]:
     return (
         ["episode", "step"]
         + [f"return_predator_{i}" for i in range(num_predators)]
-        + ["team_return", "captures"]
+        + ["team_return", "captures", "prey_return"]
         + [f"hits_k{k}" for k in range(1, 9)]
         + ["epsilon", "loss", "steps_per_second", "wall_time"]
     )

@@ -148,6 +148,7 @@ def play_training_episode(env: PursuitEnv, teams: list[Team], world: PursuitConf
     dev = env.device
     returns = torch.zeros(E, N, dtype=torch.float64, device=dev)
     captures = torch.zeros(E, dtype=torch.float64, device=dev)
+    prey_return = torch.zeros(E, dtype=torch.float64, device=dev)
     hits = torch.zeros(E, 8, dtype=torch.float64, device=dev)
     playing = torch.ones(E, dtype=torch.bool, device=dev)
     step_losses = []
@@ -165,12 +166,14 @@ def play_training_episode(env: PursuitEnv, teams: list[Team], world: PursuitConf
         live = playing.to(torch.float64)
         returns += res.predator_rewards.double() * live[:, None]
         captures += res.info.captures.double() * live
+        prey_return += res.prey_rewards.double().sum(1) * live
         hits += res.info.hits_by_k.double() * live[:, None]
         playing &= ~(res.terminated | res.truncated)
         obs = res.obs
     row = {f"return_predator_{i}": float(v) for i, v in enumerate(returns.mean(0).tolist())}
     row["team_return"] = float(returns.sum(1).mean())
     row["captures"] = float(captures.mean())
+    row["prey_return"] = float(prey_return.mean())
     row.update({f"hits_k{k + 1}": float(v) for k, v in enumerate(hits.mean(0).tolist())})
     row["env_steps"] = world.max_steps * E
     row["step_loss"] = _mean(step_losses) if step_losses else None
