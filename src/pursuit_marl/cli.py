@@ -62,6 +62,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    from .demo import run_demo
     from .env.render import save_gif
     from .play import play_episode, scripted_team
 
@@ -72,8 +73,9 @@ def cmd_demo(args) -> int:
     rand = play_episode(config, scripted_team("random", "predator"), scripted_team("flee", "prey"), seed=args.seed)
     print(f"world {args.preset}: greedy predators vs fleeing prey: {greedy.describe()}")
     print(f"world {args.preset}: random predators vs fleeing prey: {rand.describe()}")
-    path = save_gif(greedy.frames, out / "greedy_vs_flee.gif")
-    print(f"wrote {path}")
+    print(f"wrote {save_gif(greedy.frames, out / 'greedy_vs_flee.gif')}")
+    if not args.no_train:
+        run_demo(out, seed=args.seed, episodes=args.episodes)
     return 0
 
 
@@ -93,10 +95,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=int, default=8)
     p.set_defaults(func=cmd_render)
 
-    p = sub.add_parser("demo", help="scripted teams play, print a summary and write a GIF")
+    p = sub.add_parser("demo", help="scripted teams play; then a small team trains, is evaluated, plotted and rendered")
     _add_world_args(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="demo")
+    p.add_argument("--episodes", type=int, default=None, help="training episodes of the demo team (default 60)")
+    p.add_argument("--no-train", action="store_true", help="only the scripted teams")
     p.set_defaults(func=cmd_demo)
 
     for register in _EXTRA_COMMANDS:
@@ -113,6 +117,7 @@ def _register_training_commands(sub) -> None:
 
 
 _EXTRA_COMMANDS = [_register_training_commands]
+_EXTRA_COMMANDS.append(lambda sub: __import__("pursuit_marl.experiments.commands", fromlist=["register"]).register(sub))  # reproduce | plot | report
 
 
 def main(argv: list[str] | None = None) -> int:
