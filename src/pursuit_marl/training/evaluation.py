@@ -21,6 +21,8 @@ def play_games(config: PursuitConfig, predators: TeamPolicy, prey: TeamPolicy, g
     """Play one game in each of ``games`` worlds; per-world totals of each world's first game."""
     env = PursuitEnv(config, num_envs=games, device=device, seed=seed)
     obs = env.reset()
+    for team in (predators, prey):  # learned teams start from a clean (e.g. recurrent) state
+        getattr(team, "start_episode", lambda: None)()
     E, N = games, config.num_predators
     returns = torch.zeros(E, N, dtype=torch.float64, device=device)
     prey_returns = torch.zeros(E, dtype=torch.float64, device=device)

@@ -103,6 +103,8 @@ class LearningTeam(Team):
 
     def observe(self, obs, actions, res, state, next_state):
         if self.frozen:
+            if hasattr(self.learner, "reset_hidden"):  # recurrent: a world that reset starts from a zero state
+                self.learner.reset_hidden(res.terminated | res.truncated)
             return None
         view, feat = team_obs(obs, self.side)
         nview, nfeat = team_obs(res.obs, self.side)

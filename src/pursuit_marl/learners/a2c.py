@@ -1,0 +1,503 @@
+"""A2C: synchronous advantage actor-critic, one per agent (distributed) or one shared (centralised).
+
+Network (:class:`ActorCriticNetwork`, an ensemble of ``n_nets`` members): the mlp/conv
+torso of the DQN family, then a policy head (Linear -> A logits) and a value head
+(Linear -> 1) on the same torso output. ``mode`` as in the DQN family:
+``"distributed"`` gives every agent its own network, Adam and gradient clipping (one
+batched computation, n_nets = N); ``"centralised"`` shares one network by all agents
+(n_nets = 1 over all agents' rows; the agent index is in the features).
+
+No replay: the learner keeps a rollout of the last ``n_steps`` env steps of all E
+worlds (:meth:`A2CLearner.observe` once per step; :meth:`A2CLearner.ready` is True when
+the rollout is full); :meth:`A2CLearner.update` computes advantages, takes one gradient
+step on the whole rollout and clears it.
+
+Advantages (per agent and world, over the rollout's T steps, s'_t the step's next
+observation: the episode's final observation where it ended, the env's ``final_obs``):
+
+    gae_lambda = lam:  delta_t = r_t + gamma (1 - term_t) V(s'_t) - V(s_t)
+                       A_t = delta_t + gamma lam (1 - done_t) A_{t+1},  A_T = 0,  G_t = A_t + V(s_t)
+    gae_lambda None:   G_t = r_t + gamma (1 - term_t) V(s'_t)   where done_t or t = T - 1
+                       G_t = r_t + gamma G_{t+1}                otherwise;  A_t = G_t - V(s_t)
+
+with done = terminated | truncated: terminated stops bootstrapping, truncated
+bootstraps from the final observation, and neither lets an advantage or return flow
+across the boundary (after auto-reset the next step belongs to a new episode). A
+rollout cut by :meth:`A2CLearner.break_streams` (worlds reset outside the step loop)
+is treated as truncated at its last step. :func:`gae_advantages` and
+:func:`nstep_returns` are the vectorised formulas.
+
+Loss per agent, means over the rollout's steps and worlds:
+
+    L = -mean(A_t log pi(a_t | s_t)) + value_coef * mean((G_t - V(s_t))^2) - entropy_coef * mean(H(pi(. | s_t)))
+
+(A_t and G_t carry no gradient), summed over agents for one backward pass, then
+per-agent gradient clipping (``grad_clip``) and one Adam step.
+
+Acting: :meth:`A2CLearner.act` samples a ~ pi(. | s) wherever the given epsilon is > 0
+(its value is otherwise ignored: no epsilon mixing, which would make the data
+off-policy) and takes the most probable action wherever it is exactly 0 (the training
+loop passes 0.0 for frozen teams and evaluation). So an epsilon schedule that reaches 0
+during training would make training greedy: keep its floor above 0.
+
+Shapes: E worlds, N agents, T rollout steps, A actions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Sequence
+
+import torch
+from torch import nn
+
+from ..errors import ConfigError
+from ._seeding import make_generator
+from .drqn import (AgentLayout, adam_impl, load_network_tensors, load_optimizer_tensors, network_tensors,
+                   optimizer_tensors)
+from .ensemble import EnsembleLinear, clip_grad_norm_per_member_
+from .networks import TORSOS, build_torso
+
+__all__ = ["A2CConfig", "A2CLearner", "ActorCriticNetwork", "gae_advantages", "nstep_returns", "make_a2c_learner"]
+
+MODES = ("distributed", "centralised")
+
+
+# ---------------------------------------------------------------------- returns and advantages
+def _check_time_major(rewards: torch.Tensor, *others: torch.Tensor) -> None:
+    for o in others:
+        if o.shape != rewards.shape:
+            raise ValueError(f"all inputs must have the shape of rewards {tuple(rewards.shape)}, got {tuple(o.shape)}")
+    if rewards.dim() < 1 or rewards.shape[0] < 1:
+        raise ValueError("inputs must be time-major (T, ...) with T >= 1")
+
+
+def gae_advantages(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor, terminated: torch.Tensor,
+                   truncated: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
+    """Generalised advantage estimates (T, ...) for a time-major rollout (T, ...).
+
+    ``values[t]`` = V(s_t), ``next_values[t]`` = V(s'_t) (the step's next observation; the
+    episode's final one where it ended); terminated/truncated as the env's flags of step t.
+    ``delta_t = r_t + gamma (1 - term_t) V(s'_t) - V(s_t)``,
+    ``A_t = delta_t + gamma lam (1 - done_t) A_{t+1}``, ``A_T = 0``.
+    """
+    _check_time_major(rewards, values, next_values, terminated, truncated)
+    term, done = terminated.bool(), terminated.bool() | truncated.bool()
+    not_term = (~term).to(rewards.dtype)
+    carry = (~done).to(rewards.dtype) * (gamma * lam)
+    delta = rewards + gamma * not_term * next_values - values
+    adv = torch.empty_like(delta)
+    last = torch.zeros_like(delta[0])
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        last = delta[t] + carry[t] * last
+        adv[t] = last
+    return adv
+
+
+def nstep_returns(rewards: torch.Tensor, next_values: torch.Tensor, terminated: torch.Tensor, truncated: torch.Tensor,
+                  gamma: float) -> torch.Tensor:
+    """Bootstrapped n-step returns (T, ...): each step's discounted rewards up to the episode's end or
+    the rollout's end, plus gamma^k V(s') of that last step's next observation unless it terminated."""
+    _check_time_major(rewards, next_values, terminated, truncated)
+    term, done = terminated.bool(), terminated.bool() | truncated.bool()
+    boot = (~term).to(rewards.dtype) * next_values
+    ret = torch.empty_like(rewards)
+    following = boot[-1]
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        tail = boot[t] if t == rewards.shape[0] - 1 else torch.where(done[t], boot[t], following)
+        following = rewards[t] + gamma * tail
+        ret[t] = following
+    return ret
+
+
+# ---------------------------------------------------------------------- network
+class ActorCriticNetwork(nn.Module):
+    """N independent actor-critics: ``torso`` -> ``policy`` (A logits) and ``value`` (1).
+
+    Args: as :class:`~pursuit_marl.learners.networks.QNetwork` without the duelling options.
+    ``forward(view, features, global_state=None)`` -> (logits (N, *, A), value (N, *)).
+    """
+
+    def __init__(self, n: int, view_shape: Sequence[int], feature_size: int, num_actions: int, *,
+                 torso: str = "mlp", hidden: Sequence[int] = (256, 256), conv_channels: Sequence[int] = (32, 32),
+                 conv_dense: int = 256, feature_dense: int = 256, global_shape: Sequence[int] | None = None,
+                 global_dense: int = 256, generator: torch.Generator | None = None,
+                 device: torch.device | str | None = None) -> None:
+        super().__init__()
+        self.n, self.num_actions = n, num_actions
+        self.torso = build_torso(torso, n, view_shape, feature_size, hidden=hidden, conv_channels=conv_channels,
+                                 conv_dense=conv_dense, feature_dense=feature_dense, global_shape=global_shape,
+                                 global_dense=global_dense, generator=generator, device=device)
+        self.policy = EnsembleLinear(n, self.torso.output_size, num_actions, generator=generator, device=device)
+        self.value = EnsembleLinear(n, self.torso.output_size, 1, generator=generator, device=device)
+
+    def forward(self, view: torch.Tensor, features: torch.Tensor,
+                global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.torso(view, features, global_state)
+        return self.policy(h), self.value(h).squeeze(-1)
+
+
+# ---------------------------------------------------------------------- config
+@dataclass(frozen=True)
+class A2CConfig:
+    """Hyper-parameters of A2C; frozen and validated at construction."""
+
+    mode: str = "distributed"
+    """'distributed' (one network and update per agent) or 'centralised' (one shared by all)."""
+    global_state: bool = False
+    """Add the global map (E, 3, H, W) as an extra network input (meant for 'centralised' mode)."""
+    torso: str = "mlp"
+    """'mlp' or 'conv' (see networks.build_torso)."""
+    hidden: tuple[int, ...] = (256, 256)
+    """'mlp' torso layer widths, 1..8 layers each 1..65536."""
+    conv_channels: tuple[int, ...] = (32, 32)
+    """'conv' torso: filters of each 3x3 convolution, 1..4 layers each 1..1024."""
+    conv_dense: int = 256
+    """'conv' torso: dense layer on the convolution output, 1..65536."""
+    feature_dense: int = 256
+    """'conv' torso: dense layer on the features, 1..65536."""
+    global_dense: int = 256
+    """Dense layer on the global map, 1..65536."""
+    lr: float = 7e-4
+    """Adam learning rate, in (0, 1]."""
+    adam_eps: float = 1e-5
+    """Adam epsilon, in (0, 1]."""
+    gamma: float = 0.99
+    """Discount factor, in [0, 1]."""
+    n_steps: int = 5
+    """Rollout length: env steps of all worlds per update, >= 1."""
+    gae_lambda: float | None = 0.95
+    """GAE lambda in [0, 1], or None for plain bootstrapped n-step returns."""
+    entropy_coef: float = 0.01
+    """Entropy bonus coefficient, >= 0."""
+    value_coef: float = 0.5
+    """Value loss coefficient, >= 0."""
+    grad_clip: float | None = None
+    """Max L2 gradient norm per agent network (None: no clipping), > 0."""
+
+    def __post_init__(self) -> None:
+        for name in ("hidden", "conv_channels"):
+            value = getattr(self, name)
+            if isinstance(value, list):
+                object.__setattr__(self, name, tuple(value))
+        self._validate()
+
+    def _validate(self) -> None:
+        def need(ok: bool, name: str, allowed: str) -> None:
+            if not ok:
+                raise ConfigError(f"A2CConfig.{name}={getattr(self, name)!r} is invalid: {allowed}.")
+
+        def is_int(v: Any) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool)
+
+        def is_num(v: Any) -> bool:
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+        need(isinstance(self.global_state, bool), "global_state", "allowed is True or False")
+        need(self.mode in MODES, "mode", f"allowed is one of {MODES}")
+        need(self.torso in TORSOS, "torso", f"allowed is one of {TORSOS}")
+        need(isinstance(self.hidden, tuple) and 1 <= len(self.hidden) <= 8
+             and all(is_int(h) and 1 <= h <= 65536 for h in self.hidden),
+             "hidden", "allowed is 1..8 layer widths, each an integer in 1..65536")
+        need(isinstance(self.conv_channels, tuple) and 1 <= len(self.conv_channels) <= 4
+             and all(is_int(c) and 1 <= c <= 1024 for c in self.conv_channels),
+             "conv_channels", "allowed is 1..4 filter counts, each an integer in 1..1024")
+        for name in ("conv_dense", "feature_dense", "global_dense"):
+            v = getattr(self, name)
+            need(is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
+        need(is_num(self.lr) and 0 < self.lr <= 1, "lr", "allowed is 0 < lr <= 1")
+        need(is_num(self.adam_eps) and 0 < self.adam_eps <= 1, "adam_eps", "allowed is 0 < adam_eps <= 1")
+        need(is_num(self.gamma) and 0 <= self.gamma <= 1, "gamma", "allowed is 0 <= gamma <= 1")
+        need(is_int(self.n_steps) and self.n_steps >= 1, "n_steps", "allowed is an integer >= 1")
+        need(self.gae_lambda is None or (is_num(self.gae_lambda) and 0 <= self.gae_lambda <= 1), "gae_lambda",
+             "allowed is None or a number in [0, 1]")
+        for name in ("entropy_coef", "value_coef"):
+            v = getattr(self, name)
+            need(is_num(v) and v >= 0, name, "allowed is a number >= 0")
+        need(self.grad_clip is None or (is_num(self.grad_clip) and self.grad_clip > 0), "grad_clip",
+             "allowed is None or a number > 0")
+
+    @property
+    def algorithm(self) -> str:
+        return "a2c"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "A2CConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"A2CConfig has no field(s) {', '.join(unknown)}; known fields are: {', '.join(sorted(known))}")
+        return cls(**data)
+
+
+# ---------------------------------------------------------------------- learner
+class A2CLearner:
+    """Policy-sampling actors and synchronous n-step actor-critic updates for N agents (module docstring).
+
+    Args: as :class:`~pursuit_marl.learners.dqn.DQNLearner` (config an :class:`A2CConfig`); no replay.
+
+    Attributes: ``net`` (:class:`ActorCriticNetwork`, n_nets members), ``optimizer`` (one Adam
+    over the ensemble = n_nets independent Adams), ``rollout_len`` (steps collected),
+    ``num_updates``, ``act_generator``; ``on_policy = True``.
+    """
+
+    on_policy = True
+
+    def __init__(self, config: A2CConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
+                 feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
+                 device: torch.device | str = "cpu", seed: int = 0) -> None:
+        if not isinstance(config, A2CConfig):
+            raise TypeError(f"config must be an A2CConfig, got {type(config).__name__}")
+        for name, v, lo in (("num_agents", num_agents, 1), ("num_envs", num_envs, 1), ("num_actions", num_actions, 2)):
+            if not isinstance(v, int) or isinstance(v, bool) or v < lo:
+                raise ConfigError(f"A2CLearner.{name}={v!r} is invalid: allowed is an integer >= {lo}.")
+        if config.global_state != (global_shape is not None):
+            raise ConfigError(
+                f"A2CLearner.global_shape={global_shape!r} is invalid with A2CConfig.global_state={config.global_state}: "
+                "pass the env.state() shape (Cg, H, W) exactly when global_state is True."
+            )
+        self.config = config
+        self.num_agents, self.num_envs, self.num_actions = num_agents, num_envs, num_actions
+        self.view_shape = tuple(int(v) for v in view_shape)
+        self.feature_size = int(feature_size)
+        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
+        self.device = torch.device(device)
+        self.seed = seed
+        self.centralised = config.mode == "centralised"
+        self.n_nets = 1 if self.centralised else num_agents
+        self.rows = num_envs * num_agents if self.centralised else num_envs
+        self.layout = AgentLayout(num_agents, self.centralised, self.view_shape, self.feature_size,
+                                  self.global_shape, self.device)
+        self.net = ActorCriticNetwork(
+            self.n_nets, self.view_shape, self.feature_size, num_actions, torso=config.torso, hidden=config.hidden,
+            conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
+            global_shape=self.global_shape, global_dense=config.global_dense, generator=make_generator(seed, 0),
+        ).to(self.device)
+        self.params = list(self.net.parameters())
+        self.optimizer = torch.optim.Adam(self.params, lr=config.lr, eps=config.adam_eps, **adam_impl(self.device))
+        self.act_generator = make_generator(seed, 2, device=self.device)
+        self.num_updates = 0
+        self._alloc_rollout()
+
+    def _alloc_rollout(self) -> None:
+        T, n, R, dev = self.config.n_steps, self.n_nets, self.rows, self.device
+        self._view = torch.zeros(T, n, R, *self.view_shape, dtype=torch.uint8, device=dev)
+        self._feat = torch.zeros(T, n, R, self.feature_size, dtype=torch.float32, device=dev)
+        self._final_view = torch.zeros_like(self._view)
+        self._final_feat = torch.zeros_like(self._feat)
+        self._action = torch.zeros(T, n, R, dtype=torch.int64, device=dev)
+        self._reward = torch.zeros(T, n, R, dtype=torch.float32, device=dev)
+        self._term = torch.zeros(T, R, dtype=torch.bool, device=dev)
+        self._trunc = torch.zeros(T, R, dtype=torch.bool, device=dev)
+        if self.global_shape is not None:
+            E = self.num_envs
+            self._global = torch.zeros(T, E, *self.global_shape, dtype=torch.uint8, device=dev)
+            self._final_global = torch.zeros_like(self._global)
+        self.rollout_len = 0
+
+    # ------------------------------------------------------------------ acting
+    @torch.no_grad()
+    def policy(self, view: torch.Tensor, features: torch.Tensor,
+               global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Action probabilities (E, N, A) and values (E, N) for env observations."""
+        e = self.layout.check_obs(view, features)
+        logits, value = self.net(self.layout.to_nets(view), self.layout.to_nets(features),
+                                 self.layout.global_to_nets(global_state, e))
+        return self.layout.from_nets(torch.softmax(logits, dim=-1), e), self.layout.from_nets(value, e)
+
+    @torch.no_grad()
+    def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
+            generator: torch.Generator | None = None, global_state: torch.Tensor | None = None) -> torch.Tensor:
+        """Actions (E, N) int64: sampled from the policy where epsilon > 0, its argmax where epsilon == 0.
+
+        ``epsilon``: a float or a tensor broadcastable to (E, N); only whether it is 0 matters.
+        Draws E*N uniforms from ``generator`` (default ``act_generator``) on every call.
+        """
+        probs, _ = self.policy(view, features, global_state)
+        g = self.act_generator if generator is None else generator
+        e = probs.shape[0]
+        u = torch.rand((e, self.num_agents, 1), generator=g, device=g.device).to(self.device)
+        sampled = (probs.cumsum(dim=-1) < u).sum(dim=-1).clamp(max=self.num_actions - 1)
+        greedy = torch.as_tensor(epsilon, device=self.device) == 0
+        return torch.where(greedy, probs.argmax(dim=-1), sampled)
+
+    # ------------------------------------------------------------------ rollout
+    def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
+                terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
+                final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
+                global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
+                final_global_state: torch.Tensor | None = None) -> None:
+        """Append one env step (arguments as ``DQNLearner.observe``) to the rollout.
+
+        The step's bootstrap observation is ``final_*`` (the env's ``info.final_obs``, equal to
+        ``next_*`` where no episode ended); None means no episode ended and ``next_*`` is used.
+        """
+        if self.rollout_len >= self.config.n_steps:
+            raise RuntimeError(f"the rollout already holds n_steps={self.config.n_steps} steps: call update() first")
+        e = self.layout.check_obs(view, features)
+        self.layout.check_obs(next_view, next_features)
+        if e != self.num_envs:
+            raise ValueError(f"the learner was built for num_envs={self.num_envs}, got observations of {e} worlds")
+        done = terminated.bool() | truncated.bool()
+        if final_view is None or final_features is None:
+            if bool(done.any()):
+                raise ValueError("an episode ended at this step: pass final_view and final_features (the env's info.final_obs)")
+            final_view, final_features, final_global_state = next_view, next_features, next_global_state
+        if self.global_shape is not None and final_global_state is None:
+            final_global_state = next_global_state
+        lay, t = self.layout, self.rollout_len
+        self._view[t] = lay.to_nets(view)
+        self._feat[t] = lay.to_nets(features)
+        self._final_view[t] = lay.to_nets(final_view)
+        self._final_feat[t] = lay.to_nets(final_features)
+        self._action[t] = lay.to_nets(actions).long()
+        self._reward[t] = lay.to_nets(rewards).float()
+        self._term[t] = lay.world_rows(terminated.bool())
+        self._trunc[t] = lay.world_rows(truncated.bool()) & ~self._term[t]
+        if self.global_shape is not None:
+            for name, g in (("global_state", global_state), ("final_global_state", final_global_state)):
+                if g is None or tuple(g.shape) != (e, *self.global_shape):
+                    raise ValueError(f"{name} must be (E={e}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
+            self._global[t] = global_state.to(self.device)
+            self._final_global[t] = final_global_state.to(self.device)
+        self.rollout_len += 1
+
+    def ready(self) -> bool:
+        """True when the rollout holds ``n_steps`` steps (time for :meth:`update`)."""
+        return self.rollout_len >= self.config.n_steps
+
+    def break_streams(self) -> None:
+        """The worlds were reset outside the step loop: the rollout's last step ends its episodes (as truncated)."""
+        if self.rollout_len > 0:
+            t = self.rollout_len - 1
+            self._trunc[t] = ~self._term[t]
+
+    # ------------------------------------------------------------------ learning
+    def _global_rows(self, g_TE: torch.Tensor) -> torch.Tensor:
+        """(T, E, Cg, H, W) -> (n_nets, T, rows, Cg, H, W)."""
+        T = g_TE.shape[0]
+        return torch.stack([self.layout.global_to_nets(g_TE[t], self.num_envs) for t in range(T)], dim=1)
+
+    def loss(self) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Per-network losses (n_nets,) on the collected rollout, and detached diagnostics."""
+        cfg, T = self.config, self.rollout_len
+        if T == 0:
+            raise RuntimeError("the rollout is empty: observe steps before update()")
+
+        def nets(x: torch.Tensor) -> torch.Tensor:  # (T, n, R, ...) -> (n, T, R, ...)
+            return x[:T].transpose(0, 1)
+
+        g = g_final = None
+        if self.global_shape is not None:
+            g, g_final = self._global_rows(self._global[:T]), self._global_rows(self._final_global[:T])
+        logits, values = self.net(nets(self._view), nets(self._feat), g)  # (n, T, R, A), (n, T, R)
+        with torch.no_grad():
+            _, next_values = self.net(nets(self._final_view), nets(self._final_feat), g_final)
+            # time-major (T, n, R) for the return formulas; flags are shared by the n networks
+            term = self._term[:T].unsqueeze(1).expand(T, self.n_nets, self.rows)
+            trunc = self._trunc[:T].unsqueeze(1).expand(T, self.n_nets, self.rows)
+            v_tm, nv_tm, r_tm = values.detach().transpose(0, 1), next_values.transpose(0, 1), self._reward[:T]
+            if cfg.gae_lambda is None:
+                returns = nstep_returns(r_tm, nv_tm, term, trunc, cfg.gamma)
+                adv = returns - v_tm
+            else:
+                adv = gae_advantages(r_tm, v_tm, nv_tm, term, trunc, cfg.gamma, cfg.gae_lambda)
+                returns = adv + v_tm
+            adv, returns = adv.transpose(0, 1), returns.transpose(0, 1)  # (n, T, R)
+        logp_all = torch.log_softmax(logits, dim=-1)
+        logp = logp_all.gather(-1, nets(self._action).unsqueeze(-1)).squeeze(-1)
+        entropy = -(logp_all.exp() * logp_all).sum(dim=-1)
+        policy_loss = -(adv * logp).mean(dim=(1, 2))
+        value_loss = (returns - values).square().mean(dim=(1, 2))
+        ent = entropy.mean(dim=(1, 2))
+        per = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * ent
+        info = {"policy_loss": policy_loss.detach(), "value_loss": value_loss.detach(), "entropy": ent.detach(),
+                "value_mean": values.detach().mean(dim=(1, 2)), "return_mean": returns.mean(dim=(1, 2))}
+        return per, info
+
+    def update(self) -> dict[str, torch.Tensor]:
+        """One gradient step of every network on the collected rollout, which is then cleared.
+
+        Returns detached (n_nets,) tensors: ``loss``, ``policy_loss``, ``value_loss``, ``entropy``,
+        ``value_mean``, ``return_mean`` and, with ``grad_clip``, ``grad_norm`` (before clipping).
+        """
+        per, info = self.loss()
+        self.optimizer.zero_grad(set_to_none=True)
+        per.sum().backward()  # a sum: every network gets exactly its own loss's gradient
+        out = {"loss": per.detach(), **info}
+        if self.config.grad_clip is not None:
+            out["grad_norm"] = clip_grad_norm_per_member_(self.params, self.n_nets, self.config.grad_clip)
+        self.optimizer.step()
+        self.num_updates += 1
+        self.rollout_len = 0
+        return out
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self, include_replay: bool = False) -> dict[str, torch.Tensor]:
+        """Flat dict of plain tensors: ``online.*`` (the network), ``optim.*``, ``counters.num_updates``,
+        ``generator.act``; with ``include_replay`` also the rollout (``rollout.*``, shapes fixed by
+        num_envs). Without it a resumed learner starts an empty rollout (a partly filled one, at
+        most n_steps - 1 steps, is dropped; none is when max_steps is a multiple of n_steps)."""
+        out = {**network_tensors("online", self.net), **optimizer_tensors(self.net, self.optimizer)}
+        out["counters.num_updates"] = torch.tensor(self.num_updates, dtype=torch.int64)
+        out["generator.act"] = self.act_generator.get_state()
+        if include_replay:
+            for name, t in self._rollout_tensors().items():
+                out[f"rollout.{name}"] = t.clone()
+            out["rollout.len"] = torch.tensor(self.rollout_len, dtype=torch.int64)
+        return out
+
+    def _rollout_tensors(self) -> dict[str, torch.Tensor]:
+        names = ["view", "feat", "final_view", "final_feat", "action", "reward", "term", "trunc"]
+        if self.global_shape is not None:
+            names += ["global", "final_global"]
+        return {n: getattr(self, "_" + n) for n in names}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore what :meth:`state_dict` returned (same config and shapes)."""
+        load_network_tensors("online", self.net, state)
+        load_optimizer_tensors(self.net, self.optimizer, state)
+        self.num_updates = int(state["counters.num_updates"])
+        self.act_generator.set_state(state["generator.act"])
+        if "rollout.len" in state:
+            for name, t in self._rollout_tensors().items():
+                src = state[f"rollout.{name}"]
+                if tuple(src.shape) != tuple(t.shape):
+                    raise ValueError(f"rollout.{name} has shape {tuple(src.shape)}, expected {tuple(t.shape)}")
+                t.copy_(src)
+            self.rollout_len = int(state["rollout.len"])
+        else:
+            self.rollout_len = 0
+
+    def metadata(self) -> dict[str, Any]:
+        """JSON-able description to save beside :meth:`state_dict`."""
+        return {
+            "config": self.config.to_dict(), "algorithm": "a2c", "num_agents": self.num_agents,
+            "num_envs": self.num_envs, "view_shape": list(self.view_shape), "feature_size": self.feature_size,
+            "num_actions": self.num_actions,
+            "global_shape": None if self.global_shape is None else list(self.global_shape),
+            "seed": self.seed, "num_updates": self.num_updates, "n_nets": self.n_nets,
+        }
+
+
+def make_a2c_learner(config: Any, *, mode: str, num_agents: int, num_envs: int, view_shape: Sequence[int],
+                     feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
+                     device: torch.device | str = "cpu", seed: int = 0) -> A2CLearner:
+    """An :class:`A2CLearner` from a training run's ``TrainConfig`` (used by ``training.teams.make_learner``).
+
+    Taken from the run: torso, hidden, lr, gamma, grad_clip, n_steps, gae_lambda, entropy_coef, value_coef.
+    """
+    cfg = A2CConfig(
+        mode=mode, global_state=global_shape is not None, torso=config.torso, hidden=tuple(config.hidden),
+        lr=config.lr, gamma=config.gamma, n_steps=config.n_steps, gae_lambda=config.gae_lambda,
+        entropy_coef=config.entropy_coef, value_coef=config.value_coef, grad_clip=config.grad_clip,
+    )
+    return A2CLearner(cfg, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
+                      feature_size=feature_size, num_actions=num_actions, global_shape=global_shape,
+                      device=device, seed=seed)

@@ -1,0 +1,712 @@
+"""DRQN: a recurrent Q network (torso -> GRU -> Q head) trained on windows of stored episodes.
+
+Network (:class:`RecurrentQNetwork`, an ensemble of ``n_nets`` members like
+:class:`~pursuit_marl.learners.networks.QNetwork`): the mlp/conv torso of the DQN
+family, an :class:`EnsembleGRUCell` (``torch.nn.GRUCell`` per member) of ``rnn_hidden``
+units on the torso's output, then a plain (default) or duelling Q head on the GRU's
+state. ``mode`` as in the DQN family: ``"distributed"`` gives every agent its own
+network, target network, Adam, clipping, sequence memory and sampling generator
+(n_nets = N, one batched computation); ``"centralised"`` shares one network and one
+memory by all agents (n_nets = 1, the agent index is in the features).
+
+Acting carries the GRU state of every (world, agent) from step to step
+(``hidden``, (n_nets, rows, H)); it is zeroed for the worlds whose episode ended
+(from the flags given to :meth:`DRQNLearner.observe`) and for all worlds on
+:meth:`DRQNLearner.break_streams`, so every episode starts from the zero state.
+
+Learning samples, per agent with its own generator, ``batch_size`` windows of
+``burn_in + seq_len + 1`` consecutive stored slots
+(:class:`~pursuit_marl.learners.sequence_replay.SequenceReplay`). Both networks start
+each window from the zero state and zero it again before every episode start inside
+the window, exactly as acting does. The online network runs the first ``burn_in``
+slots under ``torch.no_grad`` (they only warm the state: no loss, no gradient); the
+loss covers the transitions starting in the next ``seq_len`` slots, each bootstrapping
+from the next slot (its next observation; the episode's final observation if it
+ended there, processed with that episode's state), so no target crosses an episode
+boundary:
+
+    DRQN:   y_t = r_t + gamma * (1 - terminated_t) * max_a Q_target(o_{t+1}, a)
+    double: y_t = r_t + gamma * (1 - terminated_t) * Q_target(o_{t+1}, argmax_a Q_online(o_{t+1}, a))
+
+(terminated stops bootstrapping, truncated does not), loss per agent = mean over the
+window transitions of L(Q_online(o_t, a_t) - y_t), L squared error or Huber (delta 1).
+Slots that start no transition (an episode's final observation, a cut) are masked out.
+The target network is copied from the online one every ``target_update`` updates.
+
+Defaults are plain DRQN (Hausknecht & Stone 2015): ``dueling=False``, ``double=False``;
+both are flags, as in the DQN family.
+
+Shapes: E worlds, N agents, B windows, L slots, H hidden units, A actions.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ..errors import ConfigError
+from ._seeding import derive_seed, make_generator
+from .dqn import td_targets
+from .ensemble import clip_grad_norm_per_member_
+from .networks import DUELING_AGGS, TORSOS, DuelingHead, QHead, build_torso
+from .sequence_replay import SequenceBatch, SequenceReplay
+
+__all__ = [
+    "EnsembleGRUCell", "copy_gru_member_to_torch", "copy_gru_member_from_torch", "RecurrentQNetwork",
+    "DRQNConfig", "DRQNLearner", "make_drqn_learner", "AgentLayout", "MODES", "LOSSES",
+]
+
+MODES = ("distributed", "centralised")
+LOSSES = ("mse", "huber")
+_ADAM_STATE = ("step", "exp_avg", "exp_avg_sq", "max_exp_avg_sq")
+
+
+# ---------------------------------------------------------------------- ensemble GRU cell
+class EnsembleGRUCell(nn.Module):
+    """N independent ``torch.nn.GRUCell`` s, evaluated as one batched computation.
+
+    Member i computes, exactly as ``nn.GRUCell`` (gates in the order r, z, n):
+
+        r = sigmoid(x W_ir + b_ir + h W_hr + b_hr)
+        z = sigmoid(x W_iz + b_iz + h W_hz + b_hz)
+        n = tanh(x W_in + b_in + r * (h W_hn + b_hn))
+        h' = (1 - z) * n + z * h
+
+    Parameters: ``weight_ih`` (N, I, 3H), ``weight_hh`` (N, H, 3H) (transposed with respect
+    to ``nn.GRUCell``'s, for ``baddbmm``), ``bias_ih``, ``bias_hh`` (N, 3H). Initialised member
+    by member as ``nn.GRUCell`` does (every parameter uniform(+-1/sqrt(H)), in the order
+    weight_ih, weight_hh, bias_ih, bias_hh, each drawn in torch's layout).
+
+    ``forward(x (N, M, I), h (N, M, H)) -> h' (N, M, H)``. For sequences, project all
+    inputs at once with :meth:`input_projection` and step with :meth:`cell`.
+    """
+
+    def __init__(self, n: int, input_size: int, hidden_size: int, generator: torch.Generator | None = None,
+                 device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> None:
+        super().__init__()
+        for name, v in (("n", n), ("input_size", input_size), ("hidden_size", hidden_size)):
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name}={v!r} is invalid: it must be an integer >= 1")
+        self.n, self.input_size, self.hidden_size = n, input_size, hidden_size
+        kw = {"device": device, "dtype": dtype}
+        self.weight_ih = nn.Parameter(torch.empty(n, input_size, 3 * hidden_size, **kw))
+        self.weight_hh = nn.Parameter(torch.empty(n, hidden_size, 3 * hidden_size, **kw))
+        self.bias_ih = nn.Parameter(torch.empty(n, 3 * hidden_size, **kw))
+        self.bias_hh = nn.Parameter(torch.empty(n, 3 * hidden_size, **kw))
+        self.reset_parameters(generator)
+
+    @torch.no_grad()
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
+        bound = 1.0 / math.sqrt(self.hidden_size)
+        H, dev, dt = self.hidden_size, self.weight_ih.device, self.weight_ih.dtype
+        for i in range(self.n):
+            for p, torch_shape in ((self.weight_ih, (3 * H, self.input_size)), (self.weight_hh, (3 * H, H))):
+                w = torch.empty(torch_shape, device=dev, dtype=dt)
+                nn.init.uniform_(w, -bound, bound, generator=generator)
+                p[i].copy_(w.T)
+            for p in (self.bias_ih, self.bias_hh):
+                nn.init.uniform_(p[i], -bound, bound, generator=generator)
+
+    def input_projection(self, x: torch.Tensor) -> torch.Tensor:
+        """(N, ..., I) -> (N, ..., 3H): x W_i + b_i for all rows and steps at once."""
+        n, i = self.n, self.input_size
+        if x.dim() < 3 or x.shape[0] != n or x.shape[-1] != i:
+            raise ValueError(f"EnsembleGRUCell expects input (N={n}, ..., {i}), got {tuple(x.shape)}")
+        y = torch.baddbmm(self.bias_ih.unsqueeze(1), x.reshape(n, -1, i), self.weight_ih)
+        return y.reshape(*x.shape[:-1], 3 * self.hidden_size)
+
+    def cell(self, gi: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+        """One step from the projected input ``gi`` (N, M, 3H) and the state ``h`` (N, M, H)."""
+        gh = torch.baddbmm(self.bias_hh.unsqueeze(1), h, self.weight_hh)
+        i_r, i_z, i_n = gi.chunk(3, dim=-1)
+        h_r, h_z, h_n = gh.chunk(3, dim=-1)
+        r = torch.sigmoid(i_r + h_r)
+        z = torch.sigmoid(i_z + h_z)
+        cand = torch.tanh(i_n + r * h_n)
+        return cand + z * (h - cand)
+
+    def forward(self, x: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+        if h.shape != (*x.shape[:-1], self.hidden_size) or x.dim() != 3:
+            raise ValueError(f"expected x (N, M, {self.input_size}) and h (N, M, {self.hidden_size}), "
+                             f"got {tuple(x.shape)} and {tuple(h.shape)}")
+        return self.cell(self.input_projection(x), h)
+
+    def extra_repr(self) -> str:
+        return f"n={self.n}, input_size={self.input_size}, hidden_size={self.hidden_size}"
+
+
+def _check_gru_pair(cell: EnsembleGRUCell, i: int, gru: nn.GRUCell) -> None:
+    if not isinstance(gru, nn.GRUCell):
+        raise TypeError(f"EnsembleGRUCell pairs with nn.GRUCell, got {type(gru).__name__}")
+    if not 0 <= i < cell.n:
+        raise IndexError(f"member {i} out of range 0..{cell.n - 1}")
+    if (gru.input_size, gru.hidden_size) != (cell.input_size, cell.hidden_size) or gru.bias_ih is None:
+        raise ValueError("nn.GRUCell must have the same input and hidden sizes and biases")
+
+
+@torch.no_grad()
+def copy_gru_member_to_torch(cell: EnsembleGRUCell, i: int, gru: nn.GRUCell) -> None:
+    """Copy member ``i`` of an :class:`EnsembleGRUCell` into an ``nn.GRUCell`` (in place)."""
+    _check_gru_pair(cell, i, gru)
+    gru.weight_ih.copy_(cell.weight_ih[i].T)
+    gru.weight_hh.copy_(cell.weight_hh[i].T)
+    gru.bias_ih.copy_(cell.bias_ih[i])
+    gru.bias_hh.copy_(cell.bias_hh[i])
+
+
+@torch.no_grad()
+def copy_gru_member_from_torch(cell: EnsembleGRUCell, i: int, gru: nn.GRUCell) -> None:
+    """Overwrite member ``i`` of an :class:`EnsembleGRUCell` with an ``nn.GRUCell``'s weights."""
+    _check_gru_pair(cell, i, gru)
+    cell.weight_ih[i].copy_(gru.weight_ih.T)
+    cell.weight_hh[i].copy_(gru.weight_hh.T)
+    cell.bias_ih[i].copy_(gru.bias_ih)
+    cell.bias_hh[i].copy_(gru.bias_hh)
+
+
+# ---------------------------------------------------------------------- recurrent Q network
+class RecurrentQNetwork(nn.Module):
+    """N independent recurrent Q networks: ``torso`` -> ``gru`` -> ``head``.
+
+    Args: as :class:`~pursuit_marl.learners.networks.QNetwork`, plus ``rnn_hidden`` (H, the
+    GRU's width); the head reads the GRU state (width H). ``dueling`` defaults to False here.
+
+    :meth:`step` advances one step for M rows; :meth:`forward_seq` runs windows (N, B, L, ...)
+    with state resets at the given episode starts.
+    """
+
+    def __init__(self, n: int, view_shape: Sequence[int], feature_size: int, num_actions: int, *,
+                 torso: str = "mlp", hidden: Sequence[int] = (256, 256), conv_channels: Sequence[int] = (32, 32),
+                 conv_dense: int = 256, feature_dense: int = 256, rnn_hidden: int = 128, dueling: bool = False,
+                 dueling_agg: str = "mean", global_shape: Sequence[int] | None = None, global_dense: int = 256,
+                 generator: torch.Generator | None = None, device: torch.device | str | None = None) -> None:
+        super().__init__()
+        self.n, self.num_actions, self.rnn_hidden = n, num_actions, rnn_hidden
+        self.torso = build_torso(torso, n, view_shape, feature_size, hidden=hidden, conv_channels=conv_channels,
+                                 conv_dense=conv_dense, feature_dense=feature_dense, global_shape=global_shape,
+                                 global_dense=global_dense, generator=generator, device=device)
+        self.gru = EnsembleGRUCell(n, self.torso.output_size, rnn_hidden, generator=generator, device=device)
+        if dueling:
+            self.head: nn.Module = DuelingHead(n, rnn_hidden, num_actions, dueling_agg, generator, device)
+        else:
+            self.head = QHead(n, rnn_hidden, num_actions, generator, device)
+
+    def initial_state(self, rows: int) -> torch.Tensor:
+        """The zero state (N, rows, H)."""
+        p = self.gru.weight_hh
+        return torch.zeros(self.n, rows, self.rnn_hidden, device=p.device, dtype=p.dtype)
+
+    def step(self, view: torch.Tensor, features: torch.Tensor, h: torch.Tensor,
+             global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """One step: view (N, M, C, h, w), features (N, M, F), state h (N, M, H) -> (q (N, M, A), h')."""
+        h = self.gru(self.torso(view, features, global_state), h)
+        return self.head(h), h
+
+    def forward_seq(self, view: torch.Tensor, features: torch.Tensor, h0: torch.Tensor | None = None,
+                    start: torch.Tensor | None = None,
+                    global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Windows view (N, B, L, C, h, w), features (N, B, L, F) from state h0 (N, B, H) (None: zeros).
+
+        ``start`` (N, B, L) bool: the state is zeroed before every slot where it is True.
+        Returns q (N, B, L, A) and the state after the last slot (N, B, H).
+        """
+        n, b, length = features.shape[:3]
+        gi = self.gru.input_projection(self.torso(view, features, global_state))  # (N, B, L, 3H)
+        h = self.initial_state(b) if h0 is None else h0
+        keep = None if start is None else (~start.bool()).to(gi.dtype).unsqueeze(-1)  # (N, B, L, 1)
+        states = []
+        for t in range(length):
+            if keep is not None:
+                h = h * keep[:, :, t]
+            h = self.gru.cell(gi[:, :, t], h)
+            states.append(h)
+        return self.head(torch.stack(states, dim=2)), h
+
+    def forward(self, view: torch.Tensor, features: torch.Tensor, h0: torch.Tensor | None = None,
+                start: torch.Tensor | None = None, global_state: torch.Tensor | None = None) -> torch.Tensor:
+        """Q values (N, B, L, A) of :meth:`forward_seq`."""
+        return self.forward_seq(view, features, h0, start, global_state)[0]
+
+
+# ---------------------------------------------------------------------- env <-> network layout
+class AgentLayout:
+    """Moves env tensors (E, N, ...) to the ensemble layout and back.
+
+    Distributed: (n_nets = N, rows = E, ...); centralised: (1, rows = E * N, ...), world-major.
+    Memory streams: E (distributed) or E * N (centralised).
+    """
+
+    def __init__(self, num_agents: int, centralised: bool, view_shape: Sequence[int], feature_size: int,
+                 global_shape: Sequence[int] | None, device: torch.device) -> None:
+        self.num_agents, self.centralised, self.device = num_agents, centralised, device
+        self.view_shape, self.feature_size = tuple(view_shape), feature_size
+        self.global_shape = None if global_shape is None else tuple(global_shape)
+
+    def to_nets(self, x: torch.Tensor) -> torch.Tensor:
+        x = x.to(self.device)
+        if self.centralised:
+            return x.reshape(1, x.shape[0] * x.shape[1], *x.shape[2:])
+        return x.transpose(0, 1)
+
+    def from_nets(self, y: torch.Tensor, e: int) -> torch.Tensor:
+        if self.centralised:
+            return y.reshape(e, self.num_agents, *y.shape[2:])
+        return y.transpose(0, 1)
+
+    def world_rows(self, x_E: torch.Tensor) -> torch.Tensor:
+        """A per-world tensor (E, ...) as per-row (rows, ...) of the network layout."""
+        x_E = x_E.to(self.device)
+        return x_E.repeat_interleave(self.num_agents, dim=0) if self.centralised else x_E
+
+    def global_to_nets(self, g: torch.Tensor | None, e: int) -> torch.Tensor | None:
+        if self.global_shape is None:
+            if g is not None:
+                raise ValueError("global_state given but the learner was built without global_state=True")
+            return None
+        if g is None or tuple(g.shape) != (e, *self.global_shape):
+            raise ValueError(f"global_state must be (E={e}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
+        g = g.to(self.device)
+        if self.centralised:
+            return g.unsqueeze(1).expand(e, self.num_agents, *g.shape[1:]).reshape(1, e * self.num_agents, *g.shape[1:])
+        return g.unsqueeze(0).expand(self.num_agents, *g.shape)
+
+    def global_to_memory(self, g: torch.Tensor | None) -> torch.Tensor | None:
+        if g is None or self.global_shape is None:
+            return g
+        return self.world_rows(g)
+
+    def check_obs(self, view: torch.Tensor, feat: torch.Tensor) -> int:
+        e = view.shape[0]
+        if tuple(view.shape) != (e, self.num_agents, *self.view_shape) or tuple(feat.shape) != (e, self.num_agents, self.feature_size):
+            raise ValueError(
+                f"expected view (E, N={self.num_agents}, {self.view_shape}) and features (E, N, {self.feature_size}), "
+                f"got {tuple(view.shape)} and {tuple(feat.shape)}"
+            )
+        return e
+
+
+def network_tensors(prefix: str, net: nn.Module) -> dict[str, torch.Tensor]:
+    return {f"{prefix}.{k}": v.detach().clone() for k, v in net.state_dict().items()}
+
+
+def load_network_tensors(prefix: str, net: nn.Module, state: dict[str, torch.Tensor]) -> None:
+    own = net.state_dict()
+    sub = {k[len(prefix) + 1:]: v for k, v in state.items() if k.startswith(prefix + ".")}
+    if set(sub) != set(own):
+        raise ValueError(f"{prefix} parameters do not match: missing {sorted(set(own) - set(sub))}, "
+                         f"unexpected {sorted(set(sub) - set(own))}")
+    for k, v in sub.items():
+        if tuple(v.shape) != tuple(own[k].shape):
+            raise ValueError(f"{prefix}.{k} has shape {tuple(v.shape)}, expected {tuple(own[k].shape)}")
+    net.load_state_dict(sub)
+
+
+def optimizer_tensors(net: nn.Module, optimizer: torch.optim.Optimizer) -> dict[str, torch.Tensor]:
+    """Adam moments as ``optim.<param name>.<step|exp_avg|exp_avg_sq>`` (present after a first step)."""
+    out = {}
+    state = optimizer.state_dict()["state"]
+    for i, (name, _) in enumerate(net.named_parameters()):
+        for k, v in state.get(i, {}).items():
+            out[f"optim.{name}.{k}"] = v.detach().clone() if torch.is_tensor(v) else torch.tensor(v)
+    return out
+
+
+def load_optimizer_tensors(net: nn.Module, optimizer: torch.optim.Optimizer, state: dict[str, torch.Tensor]) -> None:
+    sd = optimizer.state_dict()
+    opt_state: dict[int, dict[str, torch.Tensor]] = {}
+    for i, (name, _) in enumerate(net.named_parameters()):
+        entry = {k: state[f"optim.{name}.{k}"] for k in _ADAM_STATE if f"optim.{name}.{k}" in state}
+        if entry:
+            opt_state[i] = entry
+    sd["state"] = opt_state
+    optimizer.load_state_dict(sd)
+
+
+def adam_impl(device: torch.device) -> dict[str, bool]:
+    """The fused Adam kernel on CPU and CUDA (the fastest measured), foreach elsewhere."""
+    return {"fused": True} if device.type in ("cpu", "cuda") else {"foreach": True}
+
+
+# ---------------------------------------------------------------------- config
+@dataclass(frozen=True)
+class DRQNConfig:
+    """Hyper-parameters of DRQN; frozen and validated at construction (``to_dict``/``from_dict`` for JSON)."""
+
+    double: bool = False
+    """Double-DQN target (online network picks the next action, target network scores it)."""
+    dueling: bool = False
+    """Duelling head on the GRU state (True) or a plain linear Q head (False, plain DRQN)."""
+    dueling_agg: str = "mean"
+    """Duelling aggregation: 'mean' (paper eq. 10) or 'max' (eq. 8)."""
+    mode: str = "distributed"
+    """'distributed' (one network, memory and update per agent) or 'centralised' (one shared by all)."""
+    global_state: bool = False
+    """Add the global map (E, 3, H, W) as an extra network input (meant for 'centralised' mode)."""
+    torso: str = "mlp"
+    """Torso before the GRU: 'mlp' or 'conv' (see networks.build_torso)."""
+    hidden: tuple[int, ...] = (256, 256)
+    """'mlp' torso layer widths, 1..8 layers each 1..65536."""
+    conv_channels: tuple[int, ...] = (32, 32)
+    """'conv' torso: filters of each 3x3 convolution, 1..4 layers each 1..1024."""
+    conv_dense: int = 256
+    """'conv' torso: dense layer on the convolution output, 1..65536."""
+    feature_dense: int = 256
+    """'conv' torso: dense layer on the features, 1..65536."""
+    global_dense: int = 256
+    """Dense layer on the global map (global_state=True), 1..65536."""
+    rnn_hidden: int = 128
+    """GRU state size H, 1..65536."""
+    seq_len: int = 16
+    """Trained slots per window (transitions starting there get a loss), >= 1."""
+    burn_in: int = 8
+    """Slots before them that only warm the GRU state (no loss, no gradient), >= 0."""
+    lr: float = 1e-4
+    """Adam learning rate, in (0, 1]."""
+    adam_eps: float = 1e-8
+    """Adam epsilon, in (0, 1]."""
+    gamma: float = 0.99
+    """Discount factor, in [0, 1]."""
+    batch_size: int = 32
+    """Windows per agent per update (centralised: per update), 1..2**20."""
+    target_update: int = 1000
+    """Updates between hard copies of the online network into the target network, >= 1."""
+    grad_clip: float | None = None
+    """Max L2 gradient norm per agent network (None: no clipping), > 0."""
+    loss: str = "mse"
+    """TD loss: 'mse' or 'huber' (delta 1)."""
+    replay_capacity: int = 2**20
+    """Slots per sequence memory, >= streams * (burn_in + seq_len + 2)."""
+
+    def __post_init__(self) -> None:
+        for name in ("hidden", "conv_channels"):
+            value = getattr(self, name)
+            if isinstance(value, list):
+                object.__setattr__(self, name, tuple(value))
+        self._validate()
+
+    def _validate(self) -> None:
+        def need(ok: bool, name: str, allowed: str) -> None:
+            if not ok:
+                raise ConfigError(f"DRQNConfig.{name}={getattr(self, name)!r} is invalid: {allowed}.")
+
+        def is_int(v: Any) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool)
+
+        def is_num(v: Any) -> bool:
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+        for name in ("double", "dueling", "global_state"):
+            need(isinstance(getattr(self, name), bool), name, "allowed is True or False")
+        need(self.dueling_agg in DUELING_AGGS, "dueling_agg", f"allowed is one of {DUELING_AGGS}")
+        need(self.mode in MODES, "mode", f"allowed is one of {MODES}")
+        need(self.torso in TORSOS, "torso", f"allowed is one of {TORSOS}")
+        need(self.loss in LOSSES, "loss", f"allowed is one of {LOSSES}")
+        need(isinstance(self.hidden, tuple) and 1 <= len(self.hidden) <= 8
+             and all(is_int(h) and 1 <= h <= 65536 for h in self.hidden),
+             "hidden", "allowed is 1..8 layer widths, each an integer in 1..65536")
+        need(isinstance(self.conv_channels, tuple) and 1 <= len(self.conv_channels) <= 4
+             and all(is_int(c) and 1 <= c <= 1024 for c in self.conv_channels),
+             "conv_channels", "allowed is 1..4 filter counts, each an integer in 1..1024")
+        for name in ("conv_dense", "feature_dense", "global_dense", "rnn_hidden"):
+            v = getattr(self, name)
+            need(is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
+        need(is_int(self.seq_len) and self.seq_len >= 1, "seq_len", "allowed is an integer >= 1")
+        need(is_int(self.burn_in) and self.burn_in >= 0, "burn_in", "allowed is an integer >= 0")
+        need(is_num(self.lr) and 0 < self.lr <= 1, "lr", "allowed is 0 < lr <= 1")
+        need(is_num(self.adam_eps) and 0 < self.adam_eps <= 1, "adam_eps", "allowed is 0 < adam_eps <= 1")
+        need(is_num(self.gamma) and 0 <= self.gamma <= 1, "gamma", "allowed is 0 <= gamma <= 1")
+        need(is_int(self.batch_size) and 1 <= self.batch_size <= 2**20, "batch_size", "allowed is an integer in 1..2**20")
+        need(is_int(self.target_update) and self.target_update >= 1, "target_update", "allowed is an integer >= 1")
+        need(self.grad_clip is None or (is_num(self.grad_clip) and self.grad_clip > 0), "grad_clip",
+             "allowed is None or a number > 0")
+        need(is_int(self.replay_capacity) and self.replay_capacity >= self.window + 1, "replay_capacity",
+             f"allowed is an integer >= burn_in + seq_len + 2 = {self.window + 1} (per stream)")
+
+    @property
+    def window(self) -> int:
+        """Slots per sampled window: burn_in + seq_len transitions' starts plus the last next observation."""
+        return self.burn_in + self.seq_len + 1
+
+    @property
+    def algorithm(self) -> str:
+        return "drqn"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "DRQNConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"DRQNConfig has no field(s) {', '.join(unknown)}; known fields are: {', '.join(sorted(known))}")
+        return cls(**data)
+
+
+# ---------------------------------------------------------------------- learner
+class DRQNLearner:
+    """Recurrent epsilon-greedy acting, sequence replay and updates for N agents (module docstring).
+
+    Args: as :class:`~pursuit_marl.learners.dqn.DQNLearner` (config a :class:`DRQNConfig`).
+
+    Attributes: ``online``, ``target`` (:class:`RecurrentQNetwork`, n_nets members),
+    ``optimizer`` (one Adam over the ensemble = n_nets independent Adams), ``memory``
+    (:class:`SequenceReplay`), ``hidden`` (n_nets, rows, H) acting state (rows = E
+    distributed, E * N centralised, world-major), ``num_updates``, ``act_generator``.
+    """
+
+    on_policy = False
+
+    def __init__(self, config: DRQNConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
+                 feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
+                 device: torch.device | str = "cpu", seed: int = 0) -> None:
+        if not isinstance(config, DRQNConfig):
+            raise TypeError(f"config must be a DRQNConfig, got {type(config).__name__}")
+        for name, v, lo in (("num_agents", num_agents, 1), ("num_envs", num_envs, 1), ("num_actions", num_actions, 2)):
+            if not isinstance(v, int) or isinstance(v, bool) or v < lo:
+                raise ConfigError(f"DRQNLearner.{name}={v!r} is invalid: allowed is an integer >= {lo}.")
+        if num_actions > 256:
+            raise ConfigError(f"DRQNLearner.num_actions={num_actions} is invalid: replay stores actions as uint8, allowed is <= 256.")
+        if config.global_state != (global_shape is not None):
+            raise ConfigError(
+                f"DRQNLearner.global_shape={global_shape!r} is invalid with DRQNConfig.global_state={config.global_state}: "
+                "pass the env.state() shape (Cg, H, W) exactly when global_state is True."
+            )
+        self.config = config
+        self.num_agents, self.num_envs, self.num_actions = num_agents, num_envs, num_actions
+        self.view_shape = tuple(int(v) for v in view_shape)
+        self.feature_size = int(feature_size)
+        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
+        self.device = torch.device(device)
+        self.seed = seed
+        self.centralised = config.mode == "centralised"
+        self.n_nets = 1 if self.centralised else num_agents
+        self.rows = num_envs * num_agents if self.centralised else num_envs
+        streams = self.rows
+        if config.replay_capacity // streams < config.window + 1:
+            raise ConfigError(
+                f"DRQNConfig.replay_capacity={config.replay_capacity} is invalid for {streams} streams and windows of "
+                f"{config.window} slots: allowed is >= {streams * (config.window + 1)}."
+            )
+        self.layout = AgentLayout(num_agents, self.centralised, self.view_shape, self.feature_size,
+                                  self.global_shape, self.device)
+        init_gen = make_generator(seed, 0)
+        self.online = RecurrentQNetwork(
+            self.n_nets, self.view_shape, self.feature_size, num_actions, torso=config.torso, hidden=config.hidden,
+            conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
+            rnn_hidden=config.rnn_hidden, dueling=config.dueling, dueling_agg=config.dueling_agg,
+            global_shape=self.global_shape, global_dense=config.global_dense, generator=init_gen,
+        ).to(self.device)
+        self.target = copy.deepcopy(self.online)
+        self.target.requires_grad_(False)
+        self.params = list(self.online.parameters())
+        self.optimizer = torch.optim.Adam(self.params, lr=config.lr, eps=config.adam_eps, **adam_impl(self.device))
+        self.memory = SequenceReplay(
+            self.n_nets, streams, config.replay_capacity, window=config.window, view_shape=self.view_shape,
+            feature_size=self.feature_size, global_shape=self.global_shape, device=self.device,
+            seed=derive_seed(seed, 1),
+        )
+        self.act_generator = make_generator(seed, 2, device=self.device)
+        self.hidden = self.online.initial_state(self.rows)
+        self.num_updates = 0
+
+    # ------------------------------------------------------------------ acting
+    @torch.no_grad()
+    def step_q(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
+        """Online Q values (E, N, A) for this step's observations; advances the acting state ``hidden``."""
+        e = self.layout.check_obs(view, features)
+        if e != self.num_envs:
+            raise ValueError(f"the learner was built for num_envs={self.num_envs}, got observations of {e} worlds")
+        q, self.hidden = self.online.step(self.layout.to_nets(view), self.layout.to_nets(features), self.hidden,
+                                          self.layout.global_to_nets(global_state, e))
+        return self.layout.from_nets(q, e)
+
+    @torch.no_grad()
+    def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
+            generator: torch.Generator | None = None, global_state: torch.Tensor | None = None) -> torch.Tensor:
+        """Epsilon-greedy actions (E, N) int64; advances the GRU state of every world and agent.
+
+        Draws, in this order, E*N uniforms and E*N random actions from ``generator`` (default
+        ``act_generator``) whatever epsilon is; the network always runs (even at epsilon 1), so
+        that the state follows the observations. Greedy ties go to the lowest action.
+        """
+        e = self.layout.check_obs(view, features)
+        g = self.act_generator if generator is None else generator
+        shape = (e, self.num_agents)
+        explore = torch.rand(shape, generator=g, device=g.device).to(self.device) < torch.as_tensor(epsilon, device=self.device)
+        random_actions = torch.randint(0, self.num_actions, shape, generator=g, device=g.device).to(self.device)
+        greedy = self.step_q(view, features, global_state).argmax(dim=-1)
+        return torch.where(explore, random_actions, greedy)
+
+    def reset_hidden(self, done: torch.Tensor | None = None) -> None:
+        """Zero the acting state of the worlds where ``done`` (E,) is True (None: of every world)."""
+        if done is None:
+            self.hidden = torch.zeros_like(self.hidden)
+            return
+        rows = self.layout.world_rows(done.bool())
+        self.hidden = self.hidden * (~rows).to(self.hidden.dtype).reshape(1, -1, 1)
+
+    # ------------------------------------------------------------------ replay
+    def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
+                terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
+                final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
+                global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
+                final_global_state: torch.Tensor | None = None) -> None:
+        """Store one env step (arguments as ``DQNLearner.observe``); zero the state of worlds whose episode ended."""
+        e = self.layout.check_obs(next_view, next_features)
+        if e != self.num_envs:
+            raise ValueError(f"the learner was built for num_envs={self.num_envs}, got observations of {e} worlds")
+        lay = self.layout
+        term, trunc = lay.world_rows(terminated.bool()), lay.world_rows(truncated.bool())
+        opt = (lambda x: None if x is None else lay.to_nets(x))
+        self.memory.add(
+            lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(rewards), term, trunc,
+            lay.to_nets(next_view), lay.to_nets(next_features), opt(final_view), opt(final_features),
+            global_state=lay.global_to_memory(global_state), next_global_state=lay.global_to_memory(next_global_state),
+            final_global_state=lay.global_to_memory(final_global_state),
+        )
+        self.reset_hidden(terminated.bool() | truncated.bool())
+
+    def break_streams(self) -> None:
+        """The worlds were reset outside the step loop: end the stored episodes and zero every acting state."""
+        self.memory.break_streams()
+        self.reset_hidden()
+
+    # ------------------------------------------------------------------ learning
+    def loss(self, batch: SequenceBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Per-network losses (n_nets,), Q(o_t, a_t), targets y and the mask, each (n_nets, B, seq_len).
+
+        ``batch`` holds windows of ``burn_in + seq_len + 1`` slots (fields (n_nets, B, L, ...)).
+        """
+        cfg = self.config
+        b = cfg.burn_in
+        if batch.features.shape[2] != cfg.window:
+            raise ValueError(f"windows must have burn_in + seq_len + 1 = {cfg.window} slots, got {batch.features.shape[2]}")
+
+        def part(x: torch.Tensor | None, s: slice) -> torch.Tensor | None:
+            return None if x is None else x[:, :, s]
+
+        warm, rest = slice(0, b), slice(b, None)
+        with torch.no_grad():
+            q_target, _ = self.target.forward_seq(batch.view, batch.features, start=batch.start,
+                                                  global_state=batch.global_state)
+            h = None
+            if b > 0:
+                _, h = self.online.forward_seq(batch.view[:, :, warm], batch.features[:, :, warm],
+                                               start=batch.start[:, :, warm], global_state=part(batch.global_state, warm))
+        q_online, _ = self.online.forward_seq(batch.view[:, :, rest], batch.features[:, :, rest], h0=h,
+                                              start=batch.start[:, :, rest], global_state=part(batch.global_state, rest))
+        train = slice(b, b + cfg.seq_len)
+        q_sa = q_online[:, :, :-1].gather(-1, batch.action[:, :, train].unsqueeze(-1)).squeeze(-1)
+        with torch.no_grad():
+            y = td_targets(batch.reward[:, :, train], batch.terminated[:, :, train], q_target[:, :, b + 1:], cfg.gamma,
+                           q_online[:, :, 1:].detach() if cfg.double else None)
+        mask = batch.valid[:, :, train]
+        if cfg.loss == "mse":
+            per = F.mse_loss(q_sa, y, reduction="none")
+        else:
+            per = F.huber_loss(q_sa, y, reduction="none", delta=1.0)
+        per = torch.where(mask, per, torch.zeros((), dtype=per.dtype, device=per.device))
+        count = mask.sum(dim=(1, 2)).clamp(min=1).to(per.dtype)
+        return per.sum(dim=(1, 2)) / count, q_sa, y, mask
+
+    def update(self, batch: SequenceBatch | None = None) -> dict[str, torch.Tensor]:
+        """One gradient step of every network on its own windows (sampled if not given).
+
+        Returns detached (n_nets,) tensors: ``td_loss``, ``q_mean``, ``target_mean`` (over the
+        masked transitions) and, with ``grad_clip``, ``grad_norm`` (before clipping).
+        """
+        if batch is None:
+            batch = self.memory.sample(self.config.batch_size)
+        per, q_sa, y, mask = self.loss(batch)
+        self.optimizer.zero_grad(set_to_none=True)
+        per.sum().backward()  # a sum: every network gets exactly its own loss's gradient
+        m = mask.to(y.dtype)
+        count = m.sum(dim=(1, 2)).clamp(min=1)
+        out = {"td_loss": per.detach(), "q_mean": (q_sa.detach() * m).sum(dim=(1, 2)) / count,
+               "target_mean": (y * m).sum(dim=(1, 2)) / count}
+        if self.config.grad_clip is not None:
+            out["grad_norm"] = clip_grad_norm_per_member_(self.params, self.n_nets, self.config.grad_clip)
+        self.optimizer.step()
+        self.num_updates += 1
+        if self.num_updates % self.config.target_update == 0:
+            self.sync_target()
+        return out
+
+    @torch.no_grad()
+    def sync_target(self) -> None:
+        """Copy the online networks into the target networks."""
+        for t, o in zip(self.target.parameters(), self.online.parameters()):
+            t.copy_(o)
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self, include_replay: bool = False) -> dict[str, torch.Tensor]:
+        """Flat dict of plain tensors: ``online.*``, ``target.*``, ``optim.*``, ``counters.num_updates``,
+        ``generator.act``, ``replay.generator.<m>`` and, with ``include_replay``, the whole memory
+        under ``replay.*``. The acting state is not saved: it is zero at every episode start."""
+        out = {**network_tensors("online", self.online), **network_tensors("target", self.target),
+               **optimizer_tensors(self.online, self.optimizer)}
+        out["counters.num_updates"] = torch.tensor(self.num_updates, dtype=torch.int64)
+        out["generator.act"] = self.act_generator.get_state()
+        for k, v in self.memory.state_dict().items():
+            if include_replay or k.startswith("generator."):
+                out[f"replay.{k}"] = v.clone()
+        return out
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore what :meth:`state_dict` returned (same config and shapes)."""
+        load_network_tensors("online", self.online, state)
+        load_network_tensors("target", self.target, state)
+        load_optimizer_tensors(self.online, self.optimizer, state)
+        self.num_updates = int(state["counters.num_updates"])
+        self.act_generator.set_state(state["generator.act"])
+        replay = {k[len("replay."):]: v for k, v in state.items() if k.startswith("replay.")}
+        if "view_bits" in replay:
+            self.memory.load_state_dict(replay)
+        else:
+            for m, g in enumerate(self.memory.generators):
+                g.set_state(replay[f"generator.{m}"])
+        self.reset_hidden()
+
+    def metadata(self) -> dict[str, Any]:
+        """JSON-able description to save beside :meth:`state_dict`."""
+        return {
+            "config": self.config.to_dict(), "algorithm": "drqn", "num_agents": self.num_agents,
+            "num_envs": self.num_envs, "view_shape": list(self.view_shape), "feature_size": self.feature_size,
+            "num_actions": self.num_actions,
+            "global_shape": None if self.global_shape is None else list(self.global_shape),
+            "seed": self.seed, "num_updates": self.num_updates, "n_nets": self.n_nets,
+        }
+
+
+def make_drqn_learner(config: Any, *, mode: str, replay_capacity: int, num_agents: int, num_envs: int,
+                      view_shape: Sequence[int], feature_size: int, num_actions: int,
+                      global_shape: Sequence[int] | None = None, device: torch.device | str = "cpu",
+                      seed: int = 0) -> DRQNLearner:
+    """A :class:`DRQNLearner` from a training run's ``TrainConfig`` (used by ``training.teams.make_learner``).
+
+    Taken from the run: torso, hidden, dueling_agg, lr, gamma, batch_size (windows per agent),
+    target_update, grad_clip, loss, seq_len, burn_in, rnn_hidden; ``dueling``/``double`` from the
+    optional fields ``drqn_dueling``/``drqn_double`` (absent: plain DRQN). The capacity is raised
+    to the minimum the streams need (``replay_capacity=1`` builds a minimal memory for play).
+    """
+    streams = num_envs * num_agents if mode == "centralised" else num_envs
+    window = config.burn_in + config.seq_len + 1
+    cfg = DRQNConfig(
+        double=bool(getattr(config, "drqn_double", False)), dueling=bool(getattr(config, "drqn_dueling", False)),
+        dueling_agg=config.dueling_agg, mode=mode, global_state=global_shape is not None, torso=config.torso,
+        hidden=tuple(config.hidden), rnn_hidden=config.rnn_hidden, seq_len=config.seq_len, burn_in=config.burn_in,
+        lr=config.lr, gamma=config.gamma, batch_size=config.batch_size, target_update=config.target_update,
+        grad_clip=config.grad_clip, loss=config.loss, replay_capacity=max(int(replay_capacity), streams * (window + 1)),
+    )
+    return DRQNLearner(cfg, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
+                       feature_size=feature_size, num_actions=num_actions, global_shape=global_shape,
+                       device=device, seed=seed)

@@ -1,0 +1,346 @@
+"""Sequence replay for recurrent learners: episodes stored per stream, fixed-length windows sampled.
+
+Layout (M memories, S streams, T slots per stream), as :class:`~pursuit_marl.learners.replay.ReplayMemory`:
+a stream is one world (distributed: M = N agents, S = E worlds) or one (world, agent)
+pair (centralised: M = 1, S = E * N), and consecutive slots of a stream hold
+consecutive observations of its world. A slot holds an observation and, if one was
+taken from it, that step's action, reward, terminated and truncated flags. When an
+episode ends, its final observation (the env's ``info.final_obs``) goes into the next
+slot, which starts no transition, and the new episode starts in the slot after it.
+After :meth:`SequenceReplay.break_streams` (worlds reset outside the step loop) the
+stream's current observation ends its episode the same way (a cut, bootstrapped
+through like a truncation) and the next :meth:`add` starts a new episode.
+
+Two flags per slot tell a learner what to do in a window:
+
+``valid``  the slot starts a transition whose next observation is the next slot
+           (the continuation, or the episode's final observation if it ended there);
+``start``  the slot is the first observation of an episode: the recurrent state must
+           be zeroed before it is processed.
+
+So, scanning a window slot by slot, a recurrent network resets its state exactly at
+episode starts, the final observation of an episode is processed with that episode's
+state (it is the bootstrap target of the episode's last transition), and no
+transition's next observation ever lies in another episode.
+
+Slots are addressed by an absolute, ever-increasing position per stream (slot
+``pos % T`` in the ring); a stream holds its newest ``min(T, written)`` positions. A
+window is ``length`` consecutive positions that are all held; sampling draws, for each
+memory independently with its own ``torch.Generator``, B windows uniformly over all
+such (stream, first position) pairs, with replacement. Windows may start anywhere in
+an episode (a learner warms its state up with a burn-in prefix) and may cross episode
+boundaries.
+
+Storage per slot and memory: ceil(C*h*w / 8) bytes of view bits, 4F bytes of features,
+1 byte action (A <= 256), 4 bytes reward; per slot and stream: terminated, truncated,
+valid, start (1 byte each), and the global state's bits if stored.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Sequence
+
+import torch
+
+from ..errors import ConfigError
+from ._seeding import make_generator
+from .replay import pack_bits, unpack_bits
+
+__all__ = ["SequenceBatch", "SequenceReplay"]
+
+
+class SequenceBatch(NamedTuple):
+    """Sampled windows; every field has leading shape (M memories, B windows, L slots)."""
+
+    view: torch.Tensor
+    """(M, B, L, C, h, w) uint8 0/1: the observation in each slot."""
+    features: torch.Tensor
+    """(M, B, L, F) float32."""
+    action: torch.Tensor
+    """(M, B, L) int64: the action taken in the slot (0 where ``valid`` is False)."""
+    reward: torch.Tensor
+    """(M, B, L) float32: the reward of that step (0 where ``valid`` is False)."""
+    terminated: torch.Tensor
+    """(M, B, L) bool: that step ended the episode in a terminal state (no bootstrap)."""
+    truncated: torch.Tensor
+    """(M, B, L) bool: that step ended the episode by the time limit (bootstrap from the next slot)."""
+    valid: torch.Tensor
+    """(M, B, L) bool: the slot starts a transition whose next observation is the next slot
+    (always False in the last slot of a window, whose next observation is outside it)."""
+    start: torch.Tensor
+    """(M, B, L) bool: the slot is the first observation of an episode (zero the state before it)."""
+    global_state: torch.Tensor | None = None
+    """(M, B, L, Cg, H, W) uint8, or None when no global state is stored."""
+    stream: torch.Tensor | None = None
+    """(M, B) int64: the stream of each window (diagnostics and tests)."""
+    position: torch.Tensor | None = None
+    """(M, B) int64: the absolute position of each window's first slot in its stream."""
+
+
+class SequenceReplay:
+    """M memories of S streams of T slots for windows of ``window`` slots (see the module docstring).
+
+    Args:
+        num_memories: M >= 1 (agents in distributed mode, 1 in centralised mode).
+        num_streams: S >= 1 streams per memory.
+        capacity: slots per memory; each stream gets T = capacity // S slots, which must be
+            >= window + 1.
+        window: slots per sampled window L >= 2 (a recurrent learner uses burn_in + seq_len + 1:
+            its transitions plus the last one's next observation).
+        view_shape: (C, h, w) of the views (uint8 0/1). feature_size: F >= 0.
+        global_shape: (Cg, H, W) to store a global state per slot, or None.
+        device: where the storage lives. seed: memory m samples with a generator derived from (seed, m).
+    """
+
+    def __init__(self, num_memories: int, num_streams: int, capacity: int, *, window: int,
+                 view_shape: Sequence[int], feature_size: int, global_shape: Sequence[int] | None = None,
+                 device: torch.device | str = "cpu", seed: int = 0) -> None:
+        def need(ok: bool, name: str, value: object, allowed: str) -> None:
+            if not ok:
+                raise ConfigError(f"SequenceReplay.{name}={value!r} is invalid: {allowed}.")
+
+        def is_int(v: object) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool)
+
+        for name, v in (("num_memories", num_memories), ("num_streams", num_streams), ("capacity", capacity)):
+            need(is_int(v) and v >= 1, name, v, "it must be an integer >= 1")
+        need(is_int(window) and window >= 2, "window", window, "it must be an integer >= 2")
+        need(capacity // num_streams >= window + 1, "capacity", capacity,
+             f"each of the {num_streams} streams needs at least window + 1 = {window + 1} slots, "
+             f"so allowed is >= {num_streams * (window + 1)}")
+        need(len(view_shape) == 3 and all(int(v) >= 1 for v in view_shape), "view_shape", tuple(view_shape),
+             "it must be (C, h, w) with positive sizes")
+        need(is_int(feature_size) and feature_size >= 0, "feature_size", feature_size, "allowed is >= 0")
+        if global_shape is not None:
+            need(len(global_shape) == 3 and all(int(v) >= 1 for v in global_shape), "global_shape",
+                 tuple(global_shape), "it must be (Cg, H, W) with positive sizes, or None")
+
+        self.num_memories, self.num_streams, self.window = num_memories, num_streams, window
+        self.slots_per_stream = capacity // num_streams
+        self.capacity = self.slots_per_stream * num_streams
+        self.view_shape = tuple(int(v) for v in view_shape)
+        self.feature_size = int(feature_size)
+        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
+        self.device = torch.device(device)
+        self._view_len = math.prod(self.view_shape)
+        self._global_len = 0 if self.global_shape is None else math.prod(self.global_shape)
+
+        M, S, T, dev = num_memories, num_streams, self.slots_per_stream, self.device
+        self.view_bits = torch.empty(M, S * T, (self._view_len + 7) // 8, dtype=torch.uint8, device=dev)
+        self.features = torch.empty(M, S * T, self.feature_size, dtype=torch.float32, device=dev)
+        self.action = torch.zeros(M, S * T, dtype=torch.uint8, device=dev)
+        self.reward = torch.zeros(M, S * T, dtype=torch.float32, device=dev)
+        self.terminated = torch.zeros(S * T, dtype=torch.bool, device=dev)
+        self.truncated = torch.zeros(S * T, dtype=torch.bool, device=dev)
+        self.valid = torch.zeros(S * T, dtype=torch.bool, device=dev)
+        self.start = torch.zeros(S * T, dtype=torch.bool, device=dev)
+        self.global_bits = (None if self.global_shape is None
+                            else torch.empty(S * T, (self._global_len + 7) // 8, dtype=torch.uint8, device=dev))
+        self._base = torch.arange(S, device=dev) * T
+        self.head = torch.zeros(S, dtype=torch.int64, device=dev)  # absolute position of each stream's current obs
+        self._need_current = True
+        self.generators = [make_generator(seed, m, device=dev) for m in range(M)]
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def nbytes(self) -> int:
+        """Bytes of all storage tensors."""
+        ts = [self.view_bits, self.features, self.action, self.reward, self.terminated, self.truncated,
+              self.valid, self.start]
+        if self.global_bits is not None:
+            ts.append(self.global_bits)
+        return sum(t.numel() * t.element_size() for t in ts)
+
+    def _newest(self) -> torch.Tensor:
+        """(S,) absolute position of each stream's newest written slot (-1: none yet)."""
+        return self.head - int(self._need_current)
+
+    def window_counts(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """(S,) number of windows that can be sampled from each stream, and (S,) their first start position."""
+        newest = self._newest()
+        oldest = torch.clamp(newest - self.slots_per_stream + 1, min=0)
+        counts = torch.clamp(newest - oldest + 2 - self.window, min=0)
+        return counts, oldest
+
+    @property
+    def num_windows(self) -> int:
+        """Windows that can be sampled now (the same for every memory)."""
+        return int(self.window_counts()[0].sum())
+
+    # ------------------------------------------------------------------ writing
+    def _flat(self, pos: torch.Tensor) -> torch.Tensor:
+        return self._base + pos % self.slots_per_stream
+
+    def _check_obs(self, name: str, view: torch.Tensor, feat: torch.Tensor) -> None:
+        M, S = self.num_memories, self.num_streams
+        if tuple(view.shape) != (M, S, *self.view_shape):
+            raise ValueError(f"{name} view must be (M={M}, S={S}, {self.view_shape}), got {tuple(view.shape)}")
+        if tuple(feat.shape) != (M, S, self.feature_size):
+            raise ValueError(f"{name} features must be (M={M}, S={S}, {self.feature_size}), got {tuple(feat.shape)}")
+
+    def _check_global(self, name: str, g: torch.Tensor | None) -> None:
+        if self.global_shape is None:
+            if g is not None:
+                raise ValueError(f"{name}: this memory stores no global state (build it with global_shape)")
+        elif g is None or tuple(g.shape) != (self.num_streams, *self.global_shape):
+            got = None if g is None else tuple(g.shape)
+            raise ValueError(f"{name} must be (S={self.num_streams}, {self.global_shape}), got {got}")
+
+    def _write_obs(self, flat: torch.Tensor, view: torch.Tensor, feat: torch.Tensor, g: torch.Tensor | None,
+                   start: torch.Tensor) -> None:
+        M = self.num_memories
+        self.view_bits[:, flat] = pack_bits(view.to(self.device).reshape(M, self.num_streams, self._view_len))
+        self.features[:, flat] = feat.to(device=self.device, dtype=torch.float32)
+        if self.global_bits is not None:
+            self.global_bits[flat] = pack_bits(g.to(self.device).reshape(self.num_streams, self._global_len))
+        self.valid[flat] = False
+        self.terminated[flat] = False
+        self.truncated[flat] = False
+        self.start[flat] = start
+
+    @torch.no_grad()
+    def add(self, view: torch.Tensor, features: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
+            terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
+            final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
+            global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
+            final_global_state: torch.Tensor | None = None) -> None:
+        """Record one step of every stream; arguments exactly as :meth:`ReplayMemory.add`.
+
+        view (M, S, C, h, w) / features (M, S, F) are read only when the streams have no current
+        observation (first call, or after :meth:`break_streams`); action, reward (M, S);
+        terminated, truncated (S,); next_* after auto-reset; final_* the finished episode's last
+        observation (required where an episode ended); global states (S, Cg, H, W).
+        """
+        M, S = self.num_memories, self.num_streams
+        self._check_obs("next", next_view, next_features)
+        if tuple(action.shape) != (M, S) or tuple(reward.shape) != (M, S):
+            raise ValueError(f"action and reward must be (M={M}, S={S}), got {tuple(action.shape)}, {tuple(reward.shape)}")
+        if tuple(terminated.shape) != (S,) or tuple(truncated.shape) != (S,):
+            raise ValueError(f"terminated and truncated must be (S={S},), got {tuple(terminated.shape)}, {tuple(truncated.shape)}")
+        self._check_global("next_global_state", next_global_state)
+        terminated = terminated.to(device=self.device, dtype=torch.bool)
+        truncated = truncated.to(device=self.device, dtype=torch.bool)
+        done = terminated | truncated
+        if final_view is None or final_features is None:
+            if final_view is not None or final_features is not None:
+                raise ValueError("give both final_view and final_features, or neither")
+            if bool(done.any()):
+                raise ValueError("an episode ended at this step: pass final_view and final_features (the env's info.final_obs)")
+            final_view, final_features, final_global_state = next_view, next_features, next_global_state
+        else:
+            self._check_obs("final", final_view, final_features)
+            if self.global_shape is not None and final_global_state is None:
+                if bool(done.any()):
+                    raise ValueError("an episode ended at this step: pass final_global_state")
+                final_global_state = next_global_state
+            self._check_global("final_global_state", final_global_state)
+
+        p = self.head
+        if self._need_current:
+            self._check_obs("current", view, features)
+            self._check_global("global_state", global_state)
+            self._write_obs(self._flat(p), view, features, global_state, torch.ones(S, dtype=torch.bool, device=self.device))
+            self._need_current = False
+        flat_p = self._flat(p)
+        self.action[:, flat_p] = action.to(device=self.device, dtype=torch.uint8)
+        self.reward[:, flat_p] = reward.to(device=self.device, dtype=torch.float32)
+        self.terminated[flat_p] = terminated
+        self.truncated[flat_p] = truncated
+        # p+1: the final observation (== next where no episode ended); p+2: the new episode's first
+        # observation where one ended (elsewhere the next observation overwrites p+1, start False).
+        q1, q2 = p + 1, p + 1 + done.to(torch.int64)
+        self._write_obs(self._flat(q1), final_view, final_features, final_global_state, torch.zeros_like(done))
+        self._write_obs(self._flat(q2), next_view, next_features, next_global_state, done)
+        self.valid[flat_p] = True
+        self.head = q2
+
+    def break_streams(self) -> None:
+        """The worlds were reset outside the step loop: the current observations end their episodes.
+
+        They stay stored (the last transition bootstraps from them, as through a truncation),
+        and the next :meth:`add` reads its ``view``/``features`` as the first observations of
+        new episodes.
+        """
+        if self._need_current:
+            return
+        self.head = self.head + 1
+        self._need_current = True
+
+    # ------------------------------------------------------------------ sampling
+    def _sample_starts(self, batch_size: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(M, B) streams and (M, B) absolute first positions, uniform over all windows, per memory."""
+        counts, oldest = self.window_counts()
+        total = int(counts.sum())
+        if total == 0:
+            raise RuntimeError(
+                f"the sequence replay holds no window of {self.window} consecutive slots yet: "
+                "add more steps before sampling (or use a shorter burn_in + seq_len)"
+            )
+        cum = torch.cumsum(counts, 0)
+        streams, starts = [], []
+        for g in self.generators:
+            u = torch.randint(0, total, (batch_size,), generator=g, device=self.device)
+            s = torch.searchsorted(cum, u, right=True)
+            offset = u - (cum[s] - counts[s])
+            streams.append(s)
+            starts.append(oldest[s] + offset)
+        return torch.stack(streams), torch.stack(starts)
+
+    @torch.no_grad()
+    def gather(self, stream: torch.Tensor, position: torch.Tensor) -> SequenceBatch:
+        """The windows starting at absolute ``position`` (M, B) of ``stream`` (M, B); not checked for being held."""
+        M, B = stream.shape
+        L = self.window
+        pos = position.unsqueeze(-1) + torch.arange(L, device=self.device)  # (M, B, L)
+        flat = self._base[stream].unsqueeze(-1) + pos % self.slots_per_stream
+        rows = torch.arange(M, device=self.device).reshape(M, 1, 1)
+        valid = self.valid[flat].clone()
+        valid[..., -1] = False
+        view = unpack_bits(self.view_bits[rows, flat], self._view_len).reshape(M, B, L, *self.view_shape)
+        g = None
+        if self.global_bits is not None:
+            g = unpack_bits(self.global_bits[flat], self._global_len).reshape(M, B, L, *self.global_shape)
+        zero_a = torch.zeros((), dtype=torch.int64, device=self.device)
+        return SequenceBatch(
+            view=view, features=self.features[rows, flat],
+            action=torch.where(valid, self.action[rows, flat].long(), zero_a),
+            reward=torch.where(valid, self.reward[rows, flat], torch.zeros((), device=self.device)),
+            terminated=self.terminated[flat] & valid, truncated=self.truncated[flat] & valid,
+            valid=valid, start=self.start[flat].clone(), global_state=g, stream=stream, position=position,
+        )
+
+    def sample(self, batch_size: int) -> SequenceBatch:
+        """B windows per memory, each memory sampling independently (uniform, with replacement)."""
+        if not isinstance(batch_size, int) or isinstance(batch_size, bool) or batch_size < 1:
+            raise ValueError(f"batch_size={batch_size!r} is invalid: it must be an integer >= 1")
+        stream, position = self._sample_starts(batch_size)
+        return self.gather(stream, position)
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """All storage, pointers and generator states as plain tensors (safetensors-ready)."""
+        out = {
+            "view_bits": self.view_bits, "features": self.features, "action": self.action, "reward": self.reward,
+            "terminated": self.terminated, "truncated": self.truncated, "valid": self.valid, "start": self.start,
+            "head": self.head, "need_current": torch.tensor(self._need_current),
+        }
+        if self.global_bits is not None:
+            out["global_bits"] = self.global_bits
+        for m, g in enumerate(self.generators):
+            out[f"generator.{m}"] = g.get_state()
+        return out
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore what :meth:`state_dict` returned (shapes must match this memory)."""
+        names = ["view_bits", "features", "action", "reward", "terminated", "truncated", "valid", "start", "head"]
+        if self.global_bits is not None:
+            names.append("global_bits")
+        for name in names:
+            dst = getattr(self, name)
+            if tuple(state[name].shape) != tuple(dst.shape):
+                raise ValueError(f"replay state {name} has shape {tuple(state[name].shape)}, expected {tuple(dst.shape)}")
+            dst.copy_(state[name])
+        self._need_current = bool(state["need_current"])
+        for m, g in enumerate(self.generators):
+            g.set_state(state[f"generator.{m}"])
