@@ -1,0 +1,92 @@
+"""`pursuit-marl reproduce | plot | report`: the paper's experiments from the command line.
+
+    pursuit-marl reproduce fig5 --budget quick --seeds 3 --workers 2 --out results/
+    pursuit-marl reproduce all --budget smoke --backend ray
+    pursuit-marl plot results/
+    pursuit-marl report results/ --out docs/reproduction.md [--figures-dir docs/figures]
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from .specs import BUDGETS, FIGURE_NAMES
+
+
+def cmd_reproduce(args) -> int:
+    from .plots import plot_all
+    from .report import write_report
+    from .runner import BackendUnavailable, figures_for, reproduce
+
+    try:
+        results = reproduce(args.figure, args.budget, args.out, seeds=args.seeds, workers=args.workers,
+                            backend=args.backend, ray_address=args.ray_address)
+    except BackendUnavailable as err:
+        print(f"pursuit-marl reproduce: error: {err}", file=sys.stderr)
+        return 2
+    failed = [r for r in results if r.status == "failed"]
+    if not args.no_plots:
+        names = [f.name for f in figures_for(args.figure)]
+        for name, paths in plot_all(args.out, names).items():
+            if paths:
+                print(f"{name}: wrote {', '.join(str(p) for p in paths if p.suffix != '.svg')}")
+    if args.report:
+        print(f"wrote {write_report(args.out, args.report)}")
+    if failed:
+        print(f"pursuit-marl reproduce: {len(failed)} run(s) failed: {', '.join(r.spec.label for r in failed)}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .plots import plot_all
+
+    names = None if args.figure in (None, "all") else [args.figure]
+    any_written = False
+    for name, paths in plot_all(args.results, names).items():
+        if paths:
+            any_written = True
+            print(f"{name}: wrote {', '.join(str(p) for p in paths)}")
+    if not any_written:
+        print(f"pursuit-marl plot: no runs found under {args.results}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import write_report
+
+    print(f"wrote {write_report(args.results, args.out, args.figures_dir)}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reproduce", help="run a paper figure's experiments (skips finished runs, resumes others)")
+    p.add_argument("figure", choices=list(FIGURE_NAMES) + ["all"], help="which figure (fig6 covers Figs. 6-8)")
+    p.add_argument("--budget", default="quick", choices=list(BUDGETS),
+                   help="scale: paper (the paper's), quick (~20 min per figure on 2 CPUs), smoke (seconds)")
+    p.add_argument("--seeds", type=int, default=None, help="seeds per variant (default: the budget's)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: CPU count)")
+    p.add_argument("--out", default="results", help="results directory (default results/)")
+    p.add_argument("--backend", default="local", choices=["local", "ray"],
+                   help="local process pool (default) or Ray tasks (pip install 'pursuit-marl[ray]')")
+    p.add_argument("--ray-address", default=None,
+                   help="with --backend ray: address of an existing Ray cluster (default: start a local one)")
+    p.add_argument("--no-plots", action="store_true", help="do not draw the plots after the runs")
+    p.add_argument("--report", default=None, metavar="PATH", help="also write the report to PATH")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("plot", help="redraw the figures' plots from existing results (no training)")
+    p.add_argument("results", nargs="?", default="results", help="results directory (default results/)")
+    p.add_argument("--figure", default=None, choices=list(FIGURE_NAMES) + ["all"], help="only this figure")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("report", help="write the reproduction report from existing results")
+    p.add_argument("results", nargs="?", default="results", help="results directory (default results/)")
+    p.add_argument("--out", default="docs/reproduction.md", help="where to write it (default docs/reproduction.md)")
+    p.add_argument("--figures-dir", default=None, metavar="DIR",
+                   help="copy the PNG plots into DIR and link them from there (e.g. docs/figures, so that the "
+                        "report can be committed while results/ is not); default: link into the results")
+    p.set_defaults(func=cmd_report)

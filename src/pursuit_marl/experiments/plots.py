@@ -1,0 +1,137 @@
+"""The paper's figures redrawn from a results tree (PNG and SVG), with their data as CSV.
+
+For every figure: ``<results>/<figure>/team_return.{png,svg}``, the team return
+per episode (mean over seeds, lightly smoothed, with a 95% confidence band), and
+``team_return.csv`` (episode, variant, mean, ci_low, ci_high, n_seeds). For
+figures with stages (fig6): ``contribution_shares.{png,svg}`` (each predator's
+share overall and per stage), ``cooperative_capability.{png,svg}`` (P by
+stage), and their data in ``cooperation.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
+
+from .data import aggregate_curve, cooperation_table, load_figure  # noqa: E402
+from .specs import FIGURES, FigureSpec  # noqa: E402
+
+Y_LABEL = "Total reward of predators"
+X_LABEL = "Episode"
+FORMATS = ("png", "svg")
+
+
+def _save(fig, base: Path) -> list[Path]:
+    paths = []
+    for ext in FORMATS:
+        p = base.with_suffix(f".{ext}")
+        fig.savefig(p, dpi=120, bbox_inches="tight")
+        paths.append(p)
+    plt.close(fig)
+    return paths
+
+
+def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
+    """Draw one figure's plots from its logged runs; returns the files written (none if no runs)."""
+    spec = FIGURES[figure] if isinstance(figure, str) else figure
+    runs = load_figure(results, spec.name)
+    if not runs:
+        return []
+    out_dir = Path(results) / spec.name
+    written = []
+
+    # ---- learning curves
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    rows = []
+    width = 1
+    for variant in spec.variants:
+        if variant.name not in runs:
+            continue
+        c = aggregate_curve(runs[variant.name])
+        width = int(c["width"])
+        line, = ax.plot(c["episode"] + 1, c["mean"], label=f"{variant.label} (n={int(c['n_seeds'][0])})")
+        ax.fill_between(c["episode"] + 1, c["ci_low"], c["ci_high"], color=line.get_color(), alpha=0.2, linewidth=0)
+        for i in range(len(c["episode"])):
+            rows.append([int(c["episode"][i]), variant.name, c["mean"][i], c["ci_low"][i], c["ci_high"][i],
+                         int(c["n_seeds"][i])])
+    ax.set_xlabel(X_LABEL)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel(Y_LABEL)
+    ax.set_title(f"{spec.paper_figures}: {spec.title}")
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(alpha=0.3)
+    ax.text(0.99, 0.01, f"mean over seeds, moving average of {width} episode(s), 95% CI band",
+            transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="0.4")
+    written += _save(fig, out_dir / "team_return")
+    csv_path = out_dir / "team_return.csv"
+    with open(csv_path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["episode", "variant", "mean", "ci_low", "ci_high", "n_seeds"])
+        w.writerows(rows)
+    written.append(csv_path)
+
+    # ---- cooperation (Figs. 6-8)
+    if spec.stages:
+        for variant in spec.variants:
+            if variant.name in runs:
+                written += _plot_cooperation(out_dir, spec, runs[variant.name], variant.label)
+                break
+    return written
+
+
+def _plot_cooperation(out_dir: Path, spec: FigureSpec, runs, label: str) -> list[Path]:
+    table = cooperation_table(runs, spec.stages)
+    N, rows = table["num_predators"], table["rows"]
+    written = []
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    x = np.arange(len(rows))
+    bar_w = 0.8 / N
+    for i in range(N):
+        means = np.array([r["shares"][i][0] for r in rows]) * 100
+        err = np.array([[r["shares"][i][0] - r["shares"][i][1], r["shares"][i][2] - r["shares"][i][0]]
+                        for r in rows]).T * 100
+        ax.bar(x + (i - (N - 1) / 2) * bar_w, means, bar_w, yerr=err, capsize=2, label=f"Predator {i + 1}")
+    ax.axhline(100 / N, color="0.3", linestyle="--", linewidth=0.8, label="Equal share")
+    ax.set_xticks(x, [r["label"].replace(" (", "\n(") for r in rows], fontsize=8)
+    ax.set_ylabel("Percentage of the contribution (%)")
+    ax.set_title(f"Figs. 6-7: contribution of the {N} predators ({label}, n={rows[0]['n_seeds']})")
+    ax.legend(fontsize="small", ncol=min(N + 1, 5), loc="upper center", bbox_to_anchor=(0.5, -0.16))
+    ax.grid(axis="y", alpha=0.3)
+    written += _save(fig, out_dir / "contribution_shares")
+
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    stage_rows = rows[1:]
+    means = [r["P"][0] for r in stage_rows]
+    err = np.array([[r["P"][0] - r["P"][1], r["P"][2] - r["P"][0]] for r in stage_rows]).T
+    ax.bar(np.arange(len(stage_rows)), means, 0.6, yerr=err, capsize=3, color="tab:purple")
+    ax.set_xticks(np.arange(len(stage_rows)), [r["label"].replace(" (", "\n(") for r in stage_rows], fontsize=8)
+    ax.set_ylabel("Cooperative capability P (smaller is more cooperative)")
+    ax.set_title(f"Fig. 8: cooperative capability by stage (n={rows[0]['n_seeds']})")
+    ax.grid(axis="y", alpha=0.3)
+    written += _save(fig, out_dir / "cooperative_capability")
+
+    csv_path = out_dir / "cooperation.csv"
+    with open(csv_path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["period", "episodes", "quantity", "mean", "ci_low", "ci_high", "n_seeds"])
+        for r in rows:
+            eps = f"{r['first']}-{r['last']}"
+            for i, (m, lo, hi) in enumerate(r["shares"]):
+                w.writerow([r["period"], eps, f"share_predator_{i}", m, lo, hi, r["n_seeds"]])
+            w.writerow([r["period"], eps, "P", *r["P"], r["n_seeds"]])
+    written.append(csv_path)
+    return written
+
+
+def plot_all(results: str | Path, figures: list[str] | None = None) -> dict[str, list[Path]]:
+    """Plots for every figure that has runs under ``results`` (or the named ones)."""
+    names = figures or list(FIGURES)
+    return {name: plot_figure(results, name) for name in names}

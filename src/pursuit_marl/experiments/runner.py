@@ -1,0 +1,248 @@
+"""Running a figure's experiments: (figure, variant, seed) -> one training run each.
+
+Layout: ``<out>/<figure>/<variant>/seed<k>/`` is the run directory given to
+``train``. A run whose ``summary.json`` exists is finished and skipped; one
+whose directory holds a ``config.json`` but no summary was interrupted and is
+resumed (``train(..., resume=True)``). A directory that holds a run of another
+configuration is an error (delete it or choose another ``--out``).
+
+Backends: ``local`` runs the runs in a pool of W worker processes (spawned, one
+torch thread each); ``ray`` submits each run as a Ray task (one CPU) to a local
+Ray instance of W CPUs, or to an existing cluster at ``ray_address`` (whose
+workers must see ``<out>``). Each run is deterministic per seed, so both
+backends write the same metrics.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import multiprocessing as mp
+import sys
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+from ..errors import ConfigError
+from ..training.config import TrainConfig
+from .specs import BUDGETS, Budget, FigureSpec, figures_for, run_config
+
+DEFAULT_TRAINER = "pursuit_marl.training.run:train"
+RAY_INSTALL_HINT = "pip install 'pursuit-marl[ray]'"
+
+# Fields that do not change what a run computes: a differing value does not make it another run.
+_COSMETIC_FIELDS = ("progress", "tensorboard", "device", "checkpoint_every")
+
+
+class BackendUnavailable(RuntimeError):
+    """The requested backend cannot be used here (e.g. Ray is not installed)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    figure: str
+    variant: str
+    seed: int
+    config: TrainConfig
+    out: Path
+
+    @property
+    def label(self) -> str:
+        return f"{self.figure}/{self.variant}/seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class RunResult:
+    spec: RunSpec
+    status: str  # 'skipped' (already finished), 'trained', 'resumed', 'failed'
+    seconds: float
+    error: str | None = None
+
+
+def run_dir(out: str | Path, figure: str, variant: str, seed: int) -> Path:
+    return Path(out) / figure / variant / f"seed{seed}"
+
+
+def expand(figures: Iterable[FigureSpec], budget: Budget, seeds: int, out: str | Path) -> list[RunSpec]:
+    """Every (figure, variant, seed) run of the given figures under a budget."""
+    runs = []
+    for fig in figures:
+        for variant in fig.variants:
+            for seed in range(seeds):
+                runs.append(RunSpec(fig.name, variant.name, seed, run_config(fig, variant, budget, seed),
+                                    run_dir(out, fig.name, variant.name, seed)))
+    return runs
+
+
+def run_state(spec: RunSpec) -> str:
+    """'finished', 'interrupted' or 'new'; raises ConfigError if the directory holds another run."""
+    d = spec.out
+    if not (d / "config.json").exists():
+        if (d / "summary.json").exists():
+            raise ConfigError(f"{d} has a summary.json but no config.json; delete it to rerun")
+        return "new"
+    try:
+        existing = json.loads((d / "config.json").read_text())
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{d}/config.json is not valid JSON ({err}); delete {d} to rerun") from None
+    planned = spec.config.to_dict()
+    differing = sorted(k for k in set(existing) | set(planned)
+                       if k not in _COSMETIC_FIELDS and _norm(existing.get(k)) != _norm(planned.get(k)))
+    if differing:
+        raise ConfigError(
+            f"{d} holds a run of another configuration (differs in {', '.join(differing)}); "
+            f"delete it or choose another --out")
+    return "finished" if (d / "summary.json").exists() else "interrupted"
+
+
+def _norm(v):
+    return json.loads(json.dumps(v))
+
+
+def load_trainer(path: str) -> Callable:
+    module, _, name = path.partition(":")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as err:
+        raise RuntimeError(f"cannot import the trainer {path!r}: {err}") from err
+    return getattr(mod, name)
+
+
+def execute(config_dict: dict, out: str, resume: bool, trainer: str = DEFAULT_TRAINER) -> float:
+    """Run one training run in this process (a pool worker or a Ray task); returns its seconds."""
+    import torch
+
+    torch.set_num_threads(1)
+    train = load_trainer(trainer)
+    t0 = time.perf_counter()
+    train(TrainConfig.from_dict(config_dict), Path(out), resume=resume)
+    return time.perf_counter() - t0
+
+
+def _execute_safely(config_dict: dict, out: str, resume: bool, trainer: str) -> tuple[float, str | None]:
+    t0 = time.perf_counter()
+    try:
+        return execute(config_dict, out, resume, trainer), None
+    except BaseException as err:  # report, do not kill the other runs
+        return time.perf_counter() - t0, f"{type(err).__name__}: {err}\n{traceback.format_exc()}"
+
+
+def import_ray():
+    """Import Ray, or raise BackendUnavailable with how to install it."""
+    try:
+        import ray  # noqa: F401
+    except ImportError as err:
+        raise BackendUnavailable(
+            f"--backend ray needs Ray, which is not installed ({err}). Install it with: {RAY_INSTALL_HINT}"
+        ) from None
+    return ray
+
+
+def run_all(runs: list[RunSpec], workers: int = 1, backend: str = "local", ray_address: str | None = None,
+            trainer: str = DEFAULT_TRAINER, log: Callable[[str], None] | None = print) -> list[RunResult]:
+    """Run every run that is not finished; skip finished ones, resume interrupted ones."""
+    log = log or (lambda _msg: None)
+    if backend not in ("local", "ray"):
+        raise ConfigError(f"unknown backend {backend!r}; choose 'local' or 'ray'")
+    if workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {workers}")
+    ray = import_ray() if backend == "ray" else None  # fail before any work starts
+
+    results: list[RunResult] = []
+    todo: list[tuple[RunSpec, bool]] = []
+    for spec in runs:
+        state = run_state(spec)
+        if state == "finished":
+            results.append(RunResult(spec, "skipped", 0.0))
+        else:
+            todo.append((spec, state == "interrupted"))
+    skipped = len(results)
+    log(f"{len(runs)} runs: {skipped} finished already, {len(todo)} to run "
+        f"({sum(r for _, r in todo)} to resume) on {backend} with {workers} worker(s)")
+    if not todo:
+        return results
+
+    for spec, _ in todo:
+        spec.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if backend == "local":
+        done = _run_local(todo, workers, trainer)
+    else:
+        done = _run_ray(ray, todo, workers, ray_address, trainer)
+    for (spec, resumed), (seconds, error) in done:
+        status = "failed" if error else ("resumed" if resumed else "trained")
+        results.append(RunResult(spec, status, seconds, error))
+        log(f"  {spec.label}: {status} in {seconds:.1f}s" + (f"\n{error}" if error else ""))
+    log(f"ran {len(todo)} runs in {time.perf_counter() - t0:.1f}s")
+    return results
+
+
+def _run_local(todo, workers, trainer):
+    if workers == 1:
+        return [((spec, resumed), _execute_safely(spec.config.to_dict(), str(spec.out), resumed, trainer))
+                for spec, resumed in todo]
+    ctx = mp.get_context("spawn")
+    out = []
+    with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx) as pool:
+        futures = {pool.submit(_execute_safely, spec.config.to_dict(), str(spec.out), resumed, trainer):
+                   (spec, resumed) for spec, resumed in todo}
+        for fut in as_completed(futures):
+            out.append((futures[fut], fut.result()))
+    order = {id(item[0]): i for i, item in enumerate(todo)}
+    out.sort(key=lambda r: order[id(r[0][0])])
+    return out
+
+
+def _run_ray(ray, todo, workers, ray_address, trainer):
+    started_here = False
+    if not ray.is_initialized():
+        if ray_address:
+            ray.init(address=ray_address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        started_here = True
+    try:
+        task = ray.remote(num_cpus=1)(_execute_safely)
+        refs = [task.remote(spec.config.to_dict(), str(spec.out.resolve()), resumed, trainer)
+                for spec, resumed in todo]
+        return [(item, res) for item, res in zip(todo, ray.get(refs))]
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = None, workers: int = 1,
+              backend: str = "local", ray_address: str | None = None, trainer: str = DEFAULT_TRAINER,
+              log: Callable[[str], None] | None = print) -> list[RunResult]:
+    """Run (or finish) a figure's experiments, or every figure's with ``figure='all'``."""
+    if budget not in BUDGETS:
+        raise ConfigError(f"unknown budget {budget!r}; choose one of: {', '.join(BUDGETS)}")
+    try:
+        figs = figures_for(figure)
+    except KeyError as err:
+        raise ConfigError(str(err.args[0])) from None
+    b = BUDGETS[budget]
+    k = b.seeds if seeds is None else seeds
+    if k < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {k}")
+    runs = expand(figs, b, k, out)
+    for spec in runs:
+        run_state(spec)  # refuse a results tree of another budget before touching anything
+    for fig in figs:
+        _write_manifest(Path(out) / fig.name, fig, b, k)
+    return run_all(runs, workers=workers, backend=backend, ray_address=ray_address, trainer=trainer, log=log)
+
+
+def _write_manifest(fig_dir: Path, fig: FigureSpec, budget: Budget, seeds: int) -> None:
+    """``<out>/<figure>/experiment.json``: which budget the figure was (last) asked for, for the report."""
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    data = {"figure": fig.name, "budget": budget.name, "seeds": seeds,
+            "variants": [v.name for v in fig.variants]}
+    (fig_dir / "experiment.json").write_text(json.dumps(data, indent=2) + "\n")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit("use `pursuit-marl reproduce`")
