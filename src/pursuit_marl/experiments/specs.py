@@ -257,7 +257,8 @@ _fig(FigureSpec(
         Variant("dqn", "DQN", {"algo": "dqn"}),
         Variant("double_dqn", "Double DQN", {"algo": "double_dqn"}),
         Variant("a2c", "A2C", {"algo": "a2c"}),
-        Variant("drqn", "DRQN", {"algo": "drqn"}),
+        # DRQN batches are windows of burn_in + seq_len steps: 32 of them hold about as many steps as 512 transitions
+        Variant("drqn", "DRQN", {"algo": "drqn", "batch_size": 32}),
     ),
     claims=(
         Claim("the learning efficiency of distributed duelling DQN is comparable with many existing algorithms",
@@ -346,11 +347,12 @@ BUDGETS: dict[str, Budget] = {
                     "with 3 seeds: fewer episodes, several worlds per episode, fewer and smaller updates, "
                     "the epsilon schedule stretched to the run",
         seeds=3,
-        overrides=dict(num_envs=4, updates_per_episode=32, batch_size=128, replay_capacity=2**16,
-                       target_update=200, lr=5e-4, eps_scale=True, checkpoint_every=10),
-        # Not yet calibrated; first estimates from ~4-8 s per episode (8 predators, 4 worlds) on a loaded
-        # 2-core machine: fig6 runs 3 runs, fig11 15 (5 variants), the others 6, on 2 workers.
-        episodes={"default": 60, "fig6": 90, "fig11": 20},
+        overrides=dict(num_envs=16, updates_per_episode=32, batch_size=256, replay_capacity=2**17,
+                       target_update=200, lr=1e-3, eps_scale=True, checkpoint_every=10),
+        # Calibrated on this 2-core CPU: ~4-5 s per 400-step episode of 16 worlds with 32 updates of 256
+        # (8 predators); 6 runs of 40 episodes on 2 workers take ~10 minutes, fig11's 15 runs of 20
+        # episodes on 30x30 about 15.
+        episodes={"default": 40, "fig6": 60, "fig11": 20},
     ),
     "smoke": Budget(
         name="smoke",
