@@ -350,9 +350,9 @@ BUDGETS: dict[str, Budget] = {
         overrides=dict(num_envs=16, updates_per_episode=32, batch_size=256, replay_capacity=2**17,
                        target_update=200, lr=1e-3, eps_scale=True, checkpoint_every=10),
         # Calibrated on this 2-core CPU: ~4-5 s per 400-step episode of 16 worlds with 32 updates of 256
-        # (8 predators); 6 runs of 40 episodes on 2 workers take ~10 minutes, fig11's 15 runs of 20
-        # episodes on 30x30 about 15.
-        episodes={"default": 40, "fig6": 60, "fig11": 20},
+        # (8 predators; twice that while other work shares the machine), so a figure of 6 runs of 25
+        # episodes on 2 workers takes 10-20 minutes, and fig11's 15 runs of 12 episodes on 30x30 about 15.
+        episodes={"default": 25, "fig6": 45, "fig11": 12},
     ),
     "smoke": Budget(
         name="smoke",
