@@ -264,8 +264,10 @@ def test_specs_cover_the_papers_figures():
                 cfg = run_config(fig, v, b, seed=3)  # every combination is a valid TrainConfig
                 assert cfg.seed == 3 and cfg.preset == fig.preset
             cfg = run_config(fig, v, paper, 0)
+            # DRQN's batch counts windows of burn_in + seq_len steps, set by its variant; the rest take Table 2's 512
+            batch = 32 if v.overrides.get("algo") == "drqn" else 512
             assert (cfg.episodes, cfg.updates_per_episode, cfg.batch_size, cfg.num_envs) == (
-                fig.paper_episodes, 1000, 512, 1)
+                fig.paper_episodes, 1000, batch, 1)
     assert paper.seeds == 5
     smoke = run_config(FIGURES["fig4"], FIGURES["fig4"].variant("sparse"), BUDGETS["smoke"], 0)
     assert smoke.env == {"max_steps": 20, "reward_mode": "sparse"}  # budget env merged under the variant's

@@ -2,7 +2,9 @@
 
 ``python -m pursuit_marl.learners.bench [--threads 2] [--rounds 7]`` prints ratios
 (ensemble speed / naive speed), each the median over rounds in which the two are
-timed one after the other, so that load from other processes hits both alike.
+timed one after the other, so that load from other processes hits both alike, by
+wall clock and by this process's CPU time (with ``--threads 1`` the CPU-time figures
+are what an idle machine would show; with more threads they include OpenMP spinning).
 
 update  one DQN update of N=8 agents, batch 512, default MLP torso and duelling head:
         ``DQNLearner.update(batch)`` vs a loop over 8 ``nn.Module`` networks, each with
@@ -48,16 +50,28 @@ class NaiveQNet(nn.Module):
         return self.value(x) + a - a.mean(dim=1, keepdim=True)
 
 
+_CPU_RATES: list[float] = []  # calls per CPU-second of the latest _timeit, read by the bench functions
+
+
 def _timeit(fn: Callable[[], object], min_time: float) -> float:
-    """Calls per second of fn, repeated for at least min_time seconds."""
+    """Calls per wall-clock second of fn, repeated for at least min_time seconds.
+
+    Also appends calls per second of this process's CPU time to ``_CPU_RATES``: with one
+    thread that is what the wall clock would show on an idle machine.
+    """
     fn()
-    n, start = 0, time.perf_counter()
+    n, start, cpu = 0, time.perf_counter(), time.process_time()
     while True:
         fn()
         n += 1
         elapsed = time.perf_counter() - start
         if elapsed >= min_time:
+            _CPU_RATES.append(n / max(time.process_time() - cpu, 1e-9))
             return n / elapsed
+
+
+def _median_ratio(num: list[float], den: list[float]) -> float:
+    return statistics.median(a / b for a, b in zip(num, den))
 
 
 def _learner(n, e, batch, capacity=2**16):
@@ -104,18 +118,21 @@ def bench_update(n=8, batch=512, rounds=7, min_time=2.0) -> dict[str, float]:
             opt.step()
 
     res: dict[str, list[float]] = {"naive": [], "ensemble": [], "ensemble+sample": []}
+    cpu: dict[str, list[float]] = {k: [] for k in res}
     for _ in range(rounds):
-        res["naive"].append(_timeit(naive, min_time))
-        res["ensemble"].append(_timeit(lambda: learner.update(fixed), min_time))
-        res["ensemble+sample"].append(_timeit(learner.update, min_time))
-    ratio = [e / b for e, b in zip(res["ensemble"], res["naive"])]
-    ratio_s = [e / b for e, b in zip(res["ensemble+sample"], res["naive"])]
+        for key, fn in (("naive", naive), ("ensemble", lambda: learner.update(fixed)), ("ensemble+sample", learner.update)):
+            res[key].append(_timeit(fn, min_time))
+            cpu[key].append(_CPU_RATES[-1])
     return {
         "naive_updates_per_s": statistics.median(res["naive"]),
         "ensemble_updates_per_s": statistics.median(res["ensemble"]),
         "ensemble_with_sampling_updates_per_s": statistics.median(res["ensemble+sample"]),
-        "ratio": statistics.median(ratio),
-        "ratio_with_sampling": statistics.median(ratio_s),
+        "ratio": _median_ratio(res["ensemble"], res["naive"]),
+        "ratio_with_sampling": _median_ratio(res["ensemble+sample"], res["naive"]),
+        "naive_updates_per_cpu_s": statistics.median(cpu["naive"]),
+        "ensemble_updates_per_cpu_s": statistics.median(cpu["ensemble"]),
+        "ratio_cpu_time": _median_ratio(cpu["ensemble"], cpu["naive"]),
+        "ratio_cpu_time_with_sampling": _median_ratio(cpu["ensemble+sample"], cpu["naive"]),
     }
 
 
@@ -153,16 +170,20 @@ def bench_act(n=8, e=64, rounds=7, min_time=1.0) -> dict[str, float]:
         return out
 
     res: dict[str, list[float]] = {"per_agent": [], "per_pair": [], "ensemble": []}
+    cpu: dict[str, list[float]] = {k: [] for k in res}
     for _ in range(rounds):
-        res["per_agent"].append(_timeit(per_agent, min_time))
-        res["per_pair"].append(_timeit(per_pair, min_time))
-        res["ensemble"].append(_timeit(lambda: learner.act(view, feat, eps), min_time))
+        for key, fn in (("per_agent", per_agent), ("per_pair", per_pair), ("ensemble", lambda: learner.act(view, feat, eps))):
+            res[key].append(_timeit(fn, min_time))
+            cpu[key].append(_CPU_RATES[-1])
     return {
         "ensemble_calls_per_s": statistics.median(res["ensemble"]),
         "naive_per_agent_calls_per_s": statistics.median(res["per_agent"]),
         "naive_per_pair_calls_per_s": statistics.median(res["per_pair"]),
-        "ratio_vs_per_agent_loop": statistics.median([a / b for a, b in zip(res["ensemble"], res["per_agent"])]),
-        "ratio_vs_per_pair_loop": statistics.median([a / b for a, b in zip(res["ensemble"], res["per_pair"])]),
+        "ratio_vs_per_agent_loop": _median_ratio(res["ensemble"], res["per_agent"]),
+        "ratio_vs_per_pair_loop": _median_ratio(res["ensemble"], res["per_pair"]),
+        "ensemble_calls_per_cpu_s": statistics.median(cpu["ensemble"]),
+        "ratio_cpu_time_vs_per_agent_loop": _median_ratio(cpu["ensemble"], cpu["per_agent"]),
+        "ratio_cpu_time_vs_per_pair_loop": _median_ratio(cpu["ensemble"], cpu["per_pair"]),
     }
 
 

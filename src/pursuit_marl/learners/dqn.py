@@ -355,7 +355,9 @@ class DQNLearner:
         actions (E, N); rewards (E, N); terminated (E,), truncated (E,); next_view / next_features:
         ``res.obs`` (after auto-reset); final_view / final_features: ``res.info.final_obs``
         (needed whenever an episode ended). With ``global_state=True``: ``env.state()`` before the
-        step, after it, and the final state before auto-reset.
+        step, after it, and the final state before auto-reset (the env does not keep that one:
+        passing the state after the step instead makes a truncated transition bootstrap from the
+        new episode's first global state, with its own final view and features).
         ``view``/``features`` are read only on the first call (and after :meth:`break_streams`);
         later they equal the previous call's next observation, which is already stored.
         """

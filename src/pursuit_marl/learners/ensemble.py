@@ -137,9 +137,10 @@ class EnsembleConv2d(nn.Module):
     Implementation: one ``F.conv2d`` with ``groups=N`` over (B, N*C, H, W). On the
     2-core CPU (torch 2.13) it was measured against ``F.unfold`` + ``bmm`` and against
     a channels-last im2col of 9 shifted slices + ``bmm``, for MAgent's torso (7x7x4
-    views, two 3x3x32 layers, N=8, B=512, forward + backward, best of 25): grouped
-    ~48 ms, shifted slices ~97 ms, unfold ~270 ms (unfold's col2im backward and the
-    permutes dominate). ``impl="unfold"`` keeps the alternative for other devices.
+    views, two 3x3x32 layers, N=8, B=512, forward + backward): with 2 threads, best of
+    25, grouped ~48 ms, shifted slices ~97 ms, unfold ~270 ms; with 1 thread grouped
+    ~96 ms, unfold ~320 ms (unfold's col2im backward and the permutes dominate).
+    ``impl="unfold"`` keeps the alternative for other devices.
     """
 
     def __init__(

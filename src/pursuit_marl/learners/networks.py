@@ -101,7 +101,7 @@ class Torso(nn.Module):
             g3, gbatch = _flatten_batch(global_state, self.n, 3)
             if gbatch != batch or tuple(g3.shape[2:]) != self.global_shape:
                 raise ValueError(f"expected global_state (N, *, {self.global_shape}), got {tuple(global_state.shape)}")
-            hg = torch.relu(self.global_branch(g3.to(dtype).reshape(self.n, g3.shape[1], -1)))
+            hg = torch.relu_(self.global_branch(g3.to(dtype).reshape(self.n, g3.shape[1], -1)))
             h = torch.cat([h, hg], dim=-1)
         elif global_state is not None:
             raise ValueError("this torso has no global-state branch (build it with global_shape) but global_state was given")
@@ -139,7 +139,7 @@ class MLPTorso(Torso):
     def _local(self, view: torch.Tensor, feat: torch.Tensor) -> torch.Tensor:
         x = torch.cat([view.reshape(self.n, view.shape[1], -1), feat], dim=-1)
         for layer in self.layers:
-            x = torch.relu(layer(x))
+            x = torch.relu_(layer(x))
         return x
 
 
@@ -181,10 +181,10 @@ class ConvTorso(Torso):
         m = view.shape[1]
         x = view.transpose(0, 1).contiguous()  # (M, N, C, h, w): the grouped convolution's layout
         for conv in self.convs:
-            x = torch.relu(conv.forward_batch_major(x))
+            x = torch.relu_(conv.forward_batch_major(x))
         x = x.reshape(m, self.n, -1).transpose(0, 1)  # (N, M, D)
-        hv = torch.relu(self.view_dense(x))
-        hf = torch.relu(self.feature_dense(feat))
+        hv = torch.relu_(self.view_dense(x))
+        hf = torch.relu_(self.feature_dense(feat))
         return torch.cat([hv, hf], dim=-1)
 
 
@@ -218,7 +218,13 @@ class DuelingHead(nn.Module):
         self.advantage = EnsembleLinear(n, in_features, num_actions, generator=generator, device=device)
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
-        v, a = self.value(h), self.advantage(h)
+        # One batched matmul for V and A together (the two layers stay separate parameters):
+        # it saves a k=1 matmul and a gradient sum in backward, ~10% of a default update.
+        n, d = self.value.n, self.value.in_features
+        weight = torch.cat([self.value.weight, self.advantage.weight], dim=-1)
+        bias = torch.cat([self.value.bias, self.advantage.bias], dim=-1)
+        out = torch.baddbmm(bias.unsqueeze(1), h.reshape(n, -1, d), weight).reshape(*h.shape[:-1], weight.shape[-1])
+        v, a = out[..., :1], out[..., 1:]
         base = a.mean(dim=-1, keepdim=True) if self.agg == "mean" else a.amax(dim=-1, keepdim=True)
         return v + a - base
 

@@ -4,7 +4,8 @@ Layout (M memories, S streams, T slots), T = capacity // S. A stream is one worl
 (distributed mode: M = N agents, S = E worlds) or one (world, agent) pair
 (centralised mode: M = 1, S = E * N). Consecutive slots of a stream hold consecutive
 observations of one world, so a transition's next observation is found at slot
-``t + 1`` (mod T) and is never stored twice.
+``t + 1`` (mod T) and is never stored twice. The tensors store the (S, T) slots
+flattened, stream-major: slot t of stream s is row ``s * T + t``.
 
 A slot holds an observation (view as bits, features, optional global state as bits)
 and, if it starts a transition, that transition's action, reward, terminated and
@@ -34,6 +35,7 @@ B slots uniformly from its valid slots (with replacement).
 from __future__ import annotations
 
 import math
+import sys
 from typing import NamedTuple, Sequence
 
 import torch
@@ -44,6 +46,10 @@ from ._seeding import make_generator
 __all__ = ["ReplayBatch", "ReplayMemory", "pack_bits", "unpack_bits"]
 
 _BIT_WEIGHTS = (128, 64, 32, 16, 8, 4, 2, 1)  # most significant bit first, as numpy.packbits
+# Multiplying a little-endian int64 whose 8 bytes are 0/1 by this constant puts byte j's bit at
+# bit 63 - j, and no two partial products share a bit (so nothing carries): the top byte is the
+# 8 bits packed MSB first. Overflow past bit 63 wraps and is discarded.
+_GATHER_MAGIC = 0x8040201008040201 - 2**64  # as a signed int64
 
 
 def pack_bits(x: torch.Tensor) -> torch.Tensor:
@@ -52,19 +58,42 @@ def pack_bits(x: torch.Tensor) -> torch.Tensor:
     Equal to ``numpy.packbits(x != 0, axis=-1)``.
     """
     length = x.shape[-1]
-    pad = (-length) % 8
-    b = (x != 0).to(torch.uint8)
-    if pad:
-        b = torch.nn.functional.pad(b, (0, pad))
-    b = b.reshape(*x.shape[:-1], (length + pad) // 8, 8)
-    w = torch.tensor(_BIT_WEIGHTS, dtype=torch.uint8, device=x.device)
-    return (b * w).sum(dim=-1, dtype=torch.uint8)
+    nbytes = (length + 7) // 8
+    if length == nbytes * 8:
+        b = (x != 0).view(torch.uint8)
+    else:
+        b = torch.zeros(*x.shape[:-1], nbytes * 8, dtype=torch.uint8, device=x.device)
+        b[..., :length] = x != 0
+    if sys.byteorder == "little" and b.is_contiguous():
+        # 10x faster on CPU than multiply-and-sum over the 8 bits.
+        return ((b.view(torch.int64) * _GATHER_MAGIC) >> 56).to(torch.uint8)
+    w = torch.tensor(_BIT_WEIGHTS, dtype=torch.uint8, device=x.device)  # pragma: no cover - big-endian hosts
+    return (b.reshape(*x.shape[:-1], nbytes, 8) * w).sum(dim=-1, dtype=torch.uint8)
+
+
+_UNPACK_TABLES: dict[torch.device, torch.Tensor] = {}
+
+
+def _unpack_table(device: torch.device) -> torch.Tensor:
+    """(256,) int64 whose 8 little-endian bytes are the bits of the index, MSB first."""
+    if device not in _UNPACK_TABLES:
+        v = torch.arange(256, dtype=torch.int64)
+        table = torch.zeros(256, dtype=torch.int64)
+        for j in range(8):
+            table |= ((v >> (7 - j)) & 1) << (8 * j)
+        _UNPACK_TABLES[device] = table.to(device)
+    return _UNPACK_TABLES[device]
 
 
 def unpack_bits(bits: torch.Tensor, length: int) -> torch.Tensor:
     """Inverse of :func:`pack_bits`: (..., nbytes) uint8 -> (..., length) uint8 0/1."""
-    shifts = torch.arange(7, -1, -1, dtype=torch.uint8, device=bits.device)
-    out = (bits.unsqueeze(-1) >> shifts) & 1
+    if sys.byteorder == "little":
+        # One table lookup per byte, its 8 result bytes reinterpreted: 7x faster than shifts on CPU.
+        flat = bits.reshape(-1).to(torch.int32)
+        out = _unpack_table(bits.device).index_select(0, flat).view(torch.uint8)
+    else:  # pragma: no cover - big-endian hosts
+        shifts = torch.arange(7, -1, -1, dtype=torch.uint8, device=bits.device)
+        out = (bits.unsqueeze(-1) >> shifts) & 1
     return out.reshape(*bits.shape[:-1], bits.shape[-1] * 8)[..., :length]
 
 
@@ -154,6 +183,7 @@ class ReplayMemory:
         self._base = torch.arange(S, device=dev) * T  # flat index of each stream's slot 0
         self.head = torch.zeros(S, dtype=torch.int64, device=dev)  # slot holding each stream's current obs
         self.written = torch.zeros(S, dtype=torch.int64, device=dev)  # slots written so far (for the sampling range)
+        self._valid_count = torch.zeros((), dtype=torch.int64, device=dev)  # == valid.sum(), kept up to date
         self._need_current = True  # the current observation of every stream still has to be written
         self.generators = [make_generator(seed, m, device=dev) for m in range(M)]
 
@@ -183,7 +213,7 @@ class ReplayMemory:
     @property
     def num_valid(self) -> int:
         """Transitions that can be sampled now (the same for every memory)."""
-        return int(self.valid.sum())
+        return int(self._valid_count)
 
     # ------------------------------------------------------------------ writing
     def _check_obs(self, name: str, view: torch.Tensor, feat: torch.Tensor) -> None:
@@ -208,6 +238,7 @@ class ReplayMemory:
         self.features[:, flat] = feat.to(torch.float32)
         if self.global_bits is not None:
             self.global_bits[flat] = pack_bits(g.reshape(self.num_streams, self._global_len))
+        self._valid_count -= self.valid[flat].sum()  # the S slots in flat are distinct
         self.valid[flat] = False
 
     @torch.no_grad()
@@ -274,7 +305,8 @@ class ReplayMemory:
         q2 = (p + 1 + done.to(torch.int64)) % T
         self._write_obs(self._base + q1, final_view, final_features, final_global_state)
         self._write_obs(self._base + q2, next_view, next_features, next_global_state)
-        self.valid[flat_p] = True
+        self.valid[flat_p] = True  # these slots were invalidated when their observation was written
+        self._valid_count += S
         self.head = q2
         self.written = self.written + 1 + done.to(torch.int64)
 
@@ -288,7 +320,9 @@ class ReplayMemory:
             return
         T = self.slots_per_stream
         self.head = (self.head + 1) % T
-        self.valid[self._base + self.head] = False
+        flat = self._base + self.head
+        self._valid_count -= self.valid[flat].sum()
+        self.valid[flat] = False
         self.written = self.written + 1
         self._need_current = True
 
@@ -312,9 +346,8 @@ class ReplayMemory:
             g = self.generators[m]
             got = torch.empty(0, dtype=torch.int64, device=self.device)
             while got.numel() < batch_size:
-                s = torch.randint(0, S, (draw,), generator=g, device=self.device)
-                t = torch.randint(0, span, (draw,), generator=g, device=self.device)
-                cand = s * T + t
+                r = torch.randint(0, S * span, (draw,), generator=g, device=self.device)
+                cand = (r // span) * T + r % span  # stream r // span, slot r % span
                 got = torch.cat([got, cand[self.valid[cand]]])
             rows.append(got[:batch_size])
         return torch.stack(rows)
@@ -327,20 +360,26 @@ class ReplayMemory:
         T = self.slots_per_stream
         idx = self._sample_indices(batch_size)  # (M, B)
         nxt = idx - idx % T + (idx % T + 1) % T
-        rows = torch.arange(self.num_memories, device=self.device).unsqueeze(1)
         M, B = idx.shape
+        offset = torch.arange(M, device=self.device).unsqueeze(1) * (self.num_streams * T)
+        rows, nrows = (idx + offset).reshape(-1), (nxt + offset).reshape(-1)  # into the (M * S * T) flattening
+
+        def take(t: torch.Tensor, flat: torch.Tensor) -> torch.Tensor:
+            # index_select of whole rows is ~4x faster on CPU than advanced indexing [m, idx]
+            return t.reshape(-1, *t.shape[2:]).index_select(0, flat).reshape(M, B, *t.shape[2:])
 
         def views(flat: torch.Tensor) -> torch.Tensor:
-            return unpack_bits(self.view_bits[rows, flat], self._view_len).reshape(M, B, *self.view_shape)
+            return unpack_bits(take(self.view_bits, flat), self._view_len).reshape(M, B, *self.view_shape)
 
         def glob(flat: torch.Tensor) -> torch.Tensor | None:
             if self.global_bits is None:
                 return None
-            return unpack_bits(self.global_bits[flat], self._global_len).reshape(M, B, *self.global_shape)
+            bits = self.global_bits.index_select(0, flat.reshape(-1))
+            return unpack_bits(bits, self._global_len).reshape(M, B, *self.global_shape)
 
         return ReplayBatch(
-            view=views(idx), features=self.features[rows, idx], action=self.action[rows, idx].long(),
-            reward=self.reward[rows, idx], next_view=views(nxt), next_features=self.features[rows, nxt],
+            view=views(rows), features=take(self.features, rows), action=take(self.action, rows).long(),
+            reward=take(self.reward, rows), next_view=views(nrows), next_features=take(self.features, nrows),
             terminated=self.terminated[idx], truncated=self.truncated[idx],
             global_state=glob(idx), next_global_state=glob(nxt), index=idx,
         )
@@ -371,5 +410,6 @@ class ReplayMemory:
                 raise ValueError(f"replay state {name} has shape {tuple(state[name].shape)}, expected {tuple(dst.shape)}")
             dst.copy_(state[name])
         self._need_current = bool(state["need_current"])
+        self._valid_count = self.valid.sum()
         for m, g in enumerate(self.generators):
             g.set_state(state[f"generator.{m}"])
