@@ -1,6 +1,6 @@
 """Side-by-side timings of the ensemble learner against a naive loop of separate networks.
 
-``python -m pursuit_marl.learners.bench [--threads 2] [--rounds 7]`` prints ratios
+``python benchmarks/_learner_bench.py [--threads 2] [--rounds 7]`` prints ratios
 (ensemble speed / naive speed), each the median over rounds in which the two are
 timed one after the other, so that load from other processes hits both alike, by
 wall clock and by this process's CPU time (with ``--threads 1`` the CPU-time figures
@@ -26,9 +26,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .dqn import DQNConfig, DQNLearner
-from .ensemble import copy_network_member_to_torch
-from .replay import ReplayBatch
+from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
+from pursuit_marl.learners.ensemble import copy_network_member_to_torch
+from pursuit_marl.learners.replay import ReplayBatch
 
 VIEW, FEAT, ACTIONS = (4, 7, 7), 28, 17
 
