@@ -242,3 +242,20 @@ def test_uniform_is_deterministic_and_per_world():
     assert torch.equal(ua, a.uniform(5, (4,)))
     assert torch.equal(ua[1:2], b.uniform(5, (4,)))
     assert not torch.equal(ua, a.uniform(6, (4,)))
+
+
+def test_final_state_is_the_state_before_auto_reset():
+    from pursuit_marl.env import PursuitConfig, PursuitEnv
+
+    env = PursuitEnv(PursuitConfig(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=3), num_envs=2)
+    env.reset()
+    env.record_final_state = True
+    zeros = torch.zeros(2, 2, dtype=torch.int64), torch.zeros(2, 1, dtype=torch.int64)
+    for _ in range(2):
+        res = env.step(*zeros)
+        assert torch.equal(res.info.final_state, env.state())  # no reset: the state after the step
+    before = env.state()
+    res = env.step(*zeros)  # step 3 truncates and resets both worlds
+    assert bool(res.truncated.all())
+    assert torch.equal(res.info.final_state, before)  # nobody moved (all stayed) before the reset
+    assert not torch.equal(env.state(), before)  # the new layout differs

@@ -160,3 +160,13 @@ def test_evaluate_writes_json_with_baselines(tmp_path, capsys):
         assert len(s["contribution_shares"]) == 2 and s["cooperative_capability_P"] >= 0
     assert main(["render", "--run", str(run), "--out", str(tmp_path / "ep.gif")]) == 0
     assert (tmp_path / "ep.gif").stat().st_size > 0
+
+
+@pytest.mark.parametrize("algo", ["dueling_dqn", "drqn"])
+def test_centralised_with_global_state_trains_resumes_and_evaluates(tmp_path, algo):
+    cfg = tiny(mode="centralised", global_state=True, algo=algo, episodes=2, updates_per_episode=2, batch_size=8,
+               checkpoint_every=1, seq_len=4, burn_in=2)
+    run = train(cfg, tmp_path / "c")
+    train(cfg.replace(episodes=3), run, resume=True)
+    assert [int(r["episode"]) for r in rows(run)] == [0, 1, 2]
+    assert main(["evaluate", "--run", str(run), "--episodes", "3"]) == 0

@@ -79,6 +79,7 @@ class StepInfo(NamedTuple):
     final_obs: Observations  # observation at the end of the step, before any auto-reset
     draws: Draws
     captured: torch.Tensor  # (E, M) bool: prey captured this step
+    final_state: torch.Tensor | None = None  # (E, 3, H, W) state() before any auto-reset, if env.record_final_state
 
 
 class StepResult(NamedTuple):
@@ -123,6 +124,9 @@ class PursuitEnv:
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise ConfigError("PursuitEnv device='cuda' was asked for, but torch finds no CUDA device; use device='cpu'.")
         self.config = cfg = config
+        #: set True to get ``info.final_state`` (the global state before auto-reset) from every step;
+        #: centralised learners with the global map bootstrap from it
+        self.record_final_state = False
         self.num_envs = E = num_envs
         self.seed = seed
         self.H, self.W = cfg.height, cfg.width
@@ -447,6 +451,7 @@ class PursuitEnv:
             done = terminated | truncated
         final_obs = self._observe()
         obs = final_obs
+        final_state = self.state() if self.record_final_state else None
         if done is not None and done.any().item():
             self.episode_index += done.to(torch.int64)
             self._world_key = torch.where(done, world_key(self._seed_E, self.episode_index), self._world_key)
@@ -461,7 +466,7 @@ class PursuitEnv:
                 torch.where(d, fresh.prey_view, final_obs.prey_view),
                 torch.where(done.view(-1, 1, 1), fresh.prey_features, final_obs.prey_features),
             )
-        info = StepInfo(hits_by_k, captures, final_obs, Draws(priority, respawn_pos), captured)
+        info = StepInfo(hits_by_k, captures, final_obs, Draws(priority, respawn_pos), captured, final_state)
         self._mark()
         return StepResult(obs, pred_r, prey_r, terminated, truncated, info)
 

@@ -79,6 +79,7 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
         raise ConfigError("--device cuda was asked for, but torch finds no CUDA device; use --device cpu")
     env = PursuitEnv(world, num_envs=config.num_envs, device=device, seed=episode_seed(config, 0))
     teams = build_teams(config, world, device)
+    env.record_final_state = any(t.wants_state for t in teams)
     schedule = epsilon_schedule(config)
 
     start, wall_offset, total_steps = 0, 0.0, 0
@@ -160,7 +161,7 @@ def play_training_episode(env: PursuitEnv, teams: list[Team], world: PursuitConf
         res = env.step(pa, qa)
         next_state = env.state() if state is not None else None
         for team, actions in ((predators, pa), (prey, qa)):
-            loss = team.observe(obs, actions, res, state, next_state)
+            loss = team.observe(obs, actions, res, state, next_state, res.info.final_state)
             if loss is not None:
                 step_losses.append(loss)
         live = playing.to(torch.float64)

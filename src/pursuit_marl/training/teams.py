@@ -53,7 +53,7 @@ class Team:
     def act(self, env, obs, epsilon: float, state) -> torch.Tensor:
         raise NotImplementedError
 
-    def observe(self, obs, actions, res, state, next_state) -> float | None:
+    def observe(self, obs, actions, res, state, next_state, final_state=None) -> float | None:
         return None
 
     def end_of_episode(self, episode: int) -> float | None:
@@ -101,7 +101,7 @@ class LearningTeam(Team):
         kwargs = {"global_state": state} if self.wants_state else {}
         return self.learner.act(view, feat, eps, **kwargs)
 
-    def observe(self, obs, actions, res, state, next_state):
+    def observe(self, obs, actions, res, state, next_state, final_state=None):
         if self.frozen:
             if hasattr(self.learner, "reset_hidden"):  # recurrent: a world that reset starts from a zero state
                 self.learner.reset_hidden(res.terminated | res.truncated)
@@ -112,9 +112,8 @@ class LearningTeam(Team):
         rewards = res.predator_rewards if self.side == "predator" else res.prey_rewards
         kwargs = {}
         if self.wants_state:
-            # the final state of a finished world is not kept by the env; the state after the step
-            # stands in for it (the rule book's global state has no per-episode memory)
-            kwargs = dict(global_state=state, next_global_state=next_state, final_global_state=next_state)
+            # next_state follows an auto-reset; a finished world bootstraps from its state before the reset
+            kwargs = dict(global_state=state, next_global_state=next_state, final_global_state=final_state)
         self.learner.observe(view, feat, actions, rewards, res.terminated, res.truncated, nview, nfeat, fview, ffeat,
                              **kwargs)
         self._steps += res.terminated.numel()
