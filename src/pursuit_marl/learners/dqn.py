@@ -59,6 +59,49 @@ DQN_PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def validate_q_learning_fields(cfg: Any, cls: str, dense: Sequence[str]):
+    """Check the fields every Q-learning config shares (DQN, DRQN); returns the ``need`` checker.
+
+    Each failure raises ``ConfigError("<cls>.<field>=<value> is invalid: <allowed>.")``.
+    """
+
+    def need(ok: bool, name: str, allowed: str) -> None:
+        if not ok:
+            raise ConfigError(f"{cls}.{name}={getattr(cfg, name)!r} is invalid: {allowed}.")
+
+    for name in ("double", "dueling", "global_state"):
+        need(isinstance(getattr(cfg, name), bool), name, "allowed is True or False")
+    need(cfg.dueling_agg in DUELING_AGGS, "dueling_agg", f"allowed is one of {DUELING_AGGS}")
+    need(cfg.mode in MODES, "mode", f"allowed is one of {MODES}")
+    need(cfg.torso in TORSOS, "torso", f"allowed is one of {TORSOS}")
+    need(cfg.loss in LOSSES, "loss", f"allowed is one of {LOSSES}")
+    need(isinstance(cfg.hidden, tuple) and 1 <= len(cfg.hidden) <= 8
+         and all(_is_int(h) and 1 <= h <= 65536 for h in cfg.hidden),
+         "hidden", "allowed is 1..8 layer widths, each an integer in 1..65536")
+    need(isinstance(cfg.conv_channels, tuple) and 1 <= len(cfg.conv_channels) <= 4
+         and all(_is_int(c) and 1 <= c <= 1024 for c in cfg.conv_channels),
+         "conv_channels", "allowed is 1..4 filter counts, each an integer in 1..1024")
+    for name in dense:
+        v = getattr(cfg, name)
+        need(_is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
+    need(_is_num(cfg.lr) and 0 < cfg.lr <= 1, "lr", "allowed is 0 < lr <= 1")
+    need(_is_num(cfg.adam_eps) and 0 < cfg.adam_eps <= 1, "adam_eps", "allowed is 0 < adam_eps <= 1")
+    need(_is_num(cfg.gamma) and 0 <= cfg.gamma <= 1, "gamma", "allowed is 0 <= gamma <= 1")
+    need(_is_int(cfg.batch_size) and 1 <= cfg.batch_size <= 2**20, "batch_size", "allowed is an integer in 1..2**20")
+    need(_is_int(cfg.target_update) and cfg.target_update >= 1, "target_update", "allowed is an integer >= 1")
+    need(cfg.grad_clip is None or (_is_num(cfg.grad_clip) and cfg.grad_clip > 0), "grad_clip",
+         "allowed is None or a number > 0")
+    return need
+
+
 @dataclass(frozen=True)
 class DQNConfig:
     """Hyper-parameters of the DQN family, with the paper's defaults (Table 2).
@@ -115,39 +158,8 @@ class DQNConfig:
         self._validate()
 
     def _validate(self) -> None:
-        def need(ok: bool, name: str, allowed: str) -> None:
-            if not ok:
-                raise ConfigError(f"DQNConfig.{name}={getattr(self, name)!r} is invalid: {allowed}.")
-
-        def is_int(v: Any) -> bool:
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        def is_num(v: Any) -> bool:
-            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-        for name in ("double", "dueling", "global_state"):
-            need(isinstance(getattr(self, name), bool), name, "allowed is True or False")
-        need(self.dueling_agg in DUELING_AGGS, "dueling_agg", f"allowed is one of {DUELING_AGGS}")
-        need(self.mode in MODES, "mode", f"allowed is one of {MODES}")
-        need(self.torso in TORSOS, "torso", f"allowed is one of {TORSOS}")
-        need(self.loss in LOSSES, "loss", f"allowed is one of {LOSSES}")
-        need(isinstance(self.hidden, tuple) and 1 <= len(self.hidden) <= 8
-             and all(is_int(h) and 1 <= h <= 65536 for h in self.hidden),
-             "hidden", "allowed is 1..8 layer widths, each an integer in 1..65536")
-        need(isinstance(self.conv_channels, tuple) and 1 <= len(self.conv_channels) <= 4
-             and all(is_int(c) and 1 <= c <= 1024 for c in self.conv_channels),
-             "conv_channels", "allowed is 1..4 filter counts, each an integer in 1..1024")
-        for name in ("conv_dense", "feature_dense", "global_dense"):
-            v = getattr(self, name)
-            need(is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
-        need(is_num(self.lr) and 0 < self.lr <= 1, "lr", "allowed is 0 < lr <= 1")
-        need(is_num(self.adam_eps) and 0 < self.adam_eps <= 1, "adam_eps", "allowed is 0 < adam_eps <= 1")
-        need(is_num(self.gamma) and 0 <= self.gamma <= 1, "gamma", "allowed is 0 <= gamma <= 1")
-        need(is_int(self.batch_size) and 1 <= self.batch_size <= 2**20, "batch_size", "allowed is an integer in 1..2**20")
-        need(is_int(self.target_update) and self.target_update >= 1, "target_update", "allowed is an integer >= 1")
-        need(self.grad_clip is None or (is_num(self.grad_clip) and self.grad_clip > 0), "grad_clip",
-             "allowed is None or a number > 0")
-        need(is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
+        need = validate_q_learning_fields(self, "DQNConfig", dense=("conv_dense", "feature_dense", "global_dense"))
+        need(_is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
              "allowed is an integer >= 3 (and >= 3 slots per stream)")
 
     @classmethod

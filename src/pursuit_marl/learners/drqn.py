@@ -53,7 +53,7 @@ from torch import nn
 
 from ..errors import ConfigError
 from ._seeding import derive_seed, make_generator
-from .dqn import td_targets
+from .dqn import _is_int, td_targets, validate_q_learning_fields
 from .ensemble import clip_grad_norm_per_member_
 from .networks import DUELING_AGGS, TORSOS, DuelingHead, QHead, build_torso
 from .sequence_replay import SequenceBatch, SequenceReplay
@@ -392,41 +392,11 @@ class DRQNConfig:
         self._validate()
 
     def _validate(self) -> None:
-        def need(ok: bool, name: str, allowed: str) -> None:
-            if not ok:
-                raise ConfigError(f"DRQNConfig.{name}={getattr(self, name)!r} is invalid: {allowed}.")
-
-        def is_int(v: Any) -> bool:
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        def is_num(v: Any) -> bool:
-            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-        for name in ("double", "dueling", "global_state"):
-            need(isinstance(getattr(self, name), bool), name, "allowed is True or False")
-        need(self.dueling_agg in DUELING_AGGS, "dueling_agg", f"allowed is one of {DUELING_AGGS}")
-        need(self.mode in MODES, "mode", f"allowed is one of {MODES}")
-        need(self.torso in TORSOS, "torso", f"allowed is one of {TORSOS}")
-        need(self.loss in LOSSES, "loss", f"allowed is one of {LOSSES}")
-        need(isinstance(self.hidden, tuple) and 1 <= len(self.hidden) <= 8
-             and all(is_int(h) and 1 <= h <= 65536 for h in self.hidden),
-             "hidden", "allowed is 1..8 layer widths, each an integer in 1..65536")
-        need(isinstance(self.conv_channels, tuple) and 1 <= len(self.conv_channels) <= 4
-             and all(is_int(c) and 1 <= c <= 1024 for c in self.conv_channels),
-             "conv_channels", "allowed is 1..4 filter counts, each an integer in 1..1024")
-        for name in ("conv_dense", "feature_dense", "global_dense", "rnn_hidden"):
-            v = getattr(self, name)
-            need(is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
-        need(is_int(self.seq_len) and self.seq_len >= 1, "seq_len", "allowed is an integer >= 1")
-        need(is_int(self.burn_in) and self.burn_in >= 0, "burn_in", "allowed is an integer >= 0")
-        need(is_num(self.lr) and 0 < self.lr <= 1, "lr", "allowed is 0 < lr <= 1")
-        need(is_num(self.adam_eps) and 0 < self.adam_eps <= 1, "adam_eps", "allowed is 0 < adam_eps <= 1")
-        need(is_num(self.gamma) and 0 <= self.gamma <= 1, "gamma", "allowed is 0 <= gamma <= 1")
-        need(is_int(self.batch_size) and 1 <= self.batch_size <= 2**20, "batch_size", "allowed is an integer in 1..2**20")
-        need(is_int(self.target_update) and self.target_update >= 1, "target_update", "allowed is an integer >= 1")
-        need(self.grad_clip is None or (is_num(self.grad_clip) and self.grad_clip > 0), "grad_clip",
-             "allowed is None or a number > 0")
-        need(is_int(self.replay_capacity) and self.replay_capacity >= self.window + 1, "replay_capacity",
+        need = validate_q_learning_fields(
+            self, "DRQNConfig", dense=("conv_dense", "feature_dense", "global_dense", "rnn_hidden"))
+        need(_is_int(self.seq_len) and self.seq_len >= 1, "seq_len", "allowed is an integer >= 1")
+        need(_is_int(self.burn_in) and self.burn_in >= 0, "burn_in", "allowed is an integer >= 0")
+        need(_is_int(self.replay_capacity) and self.replay_capacity >= self.window + 1, "replay_capacity",
              f"allowed is an integer >= burn_in + seq_len + 2 = {self.window + 1} (per stream)")
 
     @property
