@@ -45,15 +45,15 @@ Shapes: E worlds, N agents, T rollout steps, A actions.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import torch
 from torch import nn
 
 from ..errors import ConfigError
+from ._config import JsonConfig
 from ._seeding import make_generator
 from .drqn import (AgentLayout, adam_impl, load_network_tensors, load_optimizer_tensors, network_tensors,
                    optimizer_tensors)
@@ -141,7 +141,7 @@ class ActorCriticNetwork(nn.Module):
 
 # ---------------------------------------------------------------------- config
 @dataclass(frozen=True)
-class A2CConfig:
+class A2CConfig(JsonConfig):
     """Hyper-parameters of A2C; frozen and validated at construction."""
 
     mode: str = "distributed"
@@ -223,17 +223,6 @@ class A2CConfig:
     def algorithm(self) -> str:
         return "a2c"
 
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "A2CConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"A2CConfig has no field(s) {', '.join(unknown)}; known fields are: {', '.join(sorted(known))}")
-        return cls(**data)
 
 
 # ---------------------------------------------------------------------- learner

@@ -30,15 +30,15 @@ Shapes: E worlds, N agents, A actions; the learner takes env tensors (E, N, ...)
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import torch
 import torch.nn.functional as F
 
 from ..errors import ConfigError
+from ._config import JsonConfig
 from ._seeding import derive_seed, make_generator
 from .ensemble import clip_grad_norm_per_member_
 from .networks import DUELING_AGGS, TORSOS, QNetwork
@@ -103,7 +103,7 @@ def validate_q_learning_fields(cfg: Any, cls: str, dense: Sequence[str]):
 
 
 @dataclass(frozen=True)
-class DQNConfig:
+class DQNConfig(JsonConfig):
     """Hyper-parameters of the DQN family, with the paper's defaults (Table 2).
 
     Frozen and validated at construction; ``DQNConfig.preset(name, **overrides)``
@@ -177,17 +177,6 @@ class DQNConfig:
                 return name
         raise AssertionError("unreachable")
 
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "DQNConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"DQNConfig has no field(s) {', '.join(unknown)}; known fields are: {', '.join(sorted(known))}")
-        return cls(**data)
 
 
 def td_targets(reward: torch.Tensor, terminated: torch.Tensor, next_q_target: torch.Tensor, gamma: float,

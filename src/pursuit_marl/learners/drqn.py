@@ -42,9 +42,8 @@ Shapes: E worlds, N agents, B windows, L slots, H hidden units, A actions.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import torch
@@ -52,10 +51,11 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..errors import ConfigError
+from ._config import JsonConfig
 from ._seeding import derive_seed, make_generator
-from .dqn import _is_int, td_targets, validate_q_learning_fields
+from .dqn import _ADAM_STATE, LOSSES, MODES, _is_int, td_targets, validate_q_learning_fields
 from .ensemble import clip_grad_norm_per_member_
-from .networks import DUELING_AGGS, TORSOS, DuelingHead, QHead, build_torso
+from .networks import DuelingHead, QHead, build_torso
 from .sequence_replay import SequenceBatch, SequenceReplay
 
 __all__ = [
@@ -63,9 +63,6 @@ __all__ = [
     "DRQNConfig", "DRQNLearner", "make_drqn_learner", "AgentLayout", "MODES", "LOSSES",
 ]
 
-MODES = ("distributed", "centralised")
-LOSSES = ("mse", "huber")
-_ADAM_STATE = ("step", "exp_avg", "exp_avg_sq", "max_exp_avg_sq")
 
 
 # ---------------------------------------------------------------------- ensemble GRU cell
@@ -336,7 +333,7 @@ def adam_impl(device: torch.device) -> dict[str, bool]:
 
 # ---------------------------------------------------------------------- config
 @dataclass(frozen=True)
-class DRQNConfig:
+class DRQNConfig(JsonConfig):
     """Hyper-parameters of DRQN; frozen and validated at construction (``to_dict``/``from_dict`` for JSON)."""
 
     double: bool = False
@@ -408,17 +405,6 @@ class DRQNConfig:
     def algorithm(self) -> str:
         return "drqn"
 
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "DRQNConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"DRQNConfig has no field(s) {', '.join(unknown)}; known fields are: {', '.join(sorted(known))}")
-        return cls(**data)
 
 
 # ---------------------------------------------------------------------- learner
