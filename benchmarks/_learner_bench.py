@@ -6,6 +6,9 @@ timed one after the other, so that load from other processes hits both alike, by
 wall clock and by this process's CPU time (with ``--threads 1`` the CPU-time figures
 are what an idle machine would show; with more threads they include OpenMP spinning).
 
+``bench_update`` takes ``precision``: "float32", or "bfloat16", where the learner is built
+with ``precision="bfloat16"`` and the naive loop runs under the same ``torch.autocast``.
+
 update  one DQN update of N=8 agents, batch 512, default MLP torso and duelling head:
         ``DQNLearner.update(batch)`` vs a loop over 8 ``nn.Module`` networks, each with
         its own target network and ``torch.optim.Adam``, on the same pre-sampled batch;
@@ -13,11 +16,15 @@ update  one DQN update of N=8 agents, batch 512, default MLP torso and duelling 
 act     epsilon-greedy actions for E=64 worlds x N=8 agents: ``DQNLearner.act`` vs a loop
         over the 8 networks (each batched over the 64 worlds), and vs a loop over all
         E*N (world, agent) pairs with one forward each.
+floor   the matrix products alone of an update or of an action selection (the same bmm
+        shapes, nothing else): no implementation of the same network in the same precision
+        can be faster, so naive time / floor time bounds any ensemble's ratio.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import time
 from typing import Callable
@@ -74,8 +81,42 @@ def _median_ratio(num: list[float], den: list[float]) -> float:
     return statistics.median(a / b for a, b in zip(num, den))
 
 
-def _learner(n, e, batch, capacity=2**16):
-    cfg = DQNConfig(batch_size=batch, replay_capacity=capacity)
+def _autocast(precision: str):
+    if precision == "float32":
+        return contextlib.nullcontext()
+    return torch.autocast("cpu", dtype=torch.bfloat16)
+
+
+DIMS = (4 * 7 * 7 + FEAT, 256, 256, 1 + ACTIONS)  # layer widths of the default network (duelling V and A as one)
+
+
+def matmul_floor(kind: str, precision: str = "float32", n: int = 8, rows: int = 512, min_time: float = 1.0) -> float:
+    """Seconds for just the batched matrix products of one update ("update") or act ("act")."""
+    dt = torch.float32 if precision == "float32" else torch.bfloat16
+    g = torch.Generator().manual_seed(0)
+    layers = list(zip(DIMS, DIMS[1:]))
+    xs = [torch.randn(n, rows, i, generator=g).to(dt) for i, _ in layers]
+    ws = [torch.randn(n, i, o, generator=g).to(dt) for i, o in layers]
+    gs = [torch.randn(n, rows, o, generator=g).to(dt) for _, o in layers]
+
+    def forward():
+        for x, w in zip(xs, ws):
+            torch.bmm(x, w)
+
+    def update():
+        forward()  # online network on s
+        forward()  # target network on s'
+        for k, (x, w, gr) in enumerate(zip(xs, ws, gs)):
+            torch.bmm(x.transpose(1, 2), gr)  # weight gradient
+            if k > 0:
+                torch.bmm(gr, w.transpose(1, 2))  # input gradient (none for the first layer)
+
+    fn = update if kind == "update" else forward
+    return 1.0 / max(_timeit(fn, min_time) for _ in range(3))
+
+
+def _learner(n, e, batch, capacity=2**16, precision="float32"):
+    cfg = DQNConfig(batch_size=batch, replay_capacity=capacity, precision=precision)
     return DQNLearner(cfg, num_agents=n, num_envs=e, view_shape=VIEW, feature_size=FEAT, num_actions=ACTIONS, seed=0)
 
 
@@ -93,8 +134,8 @@ def _fill(learner: DQNLearner, steps: int) -> None:
         view, feat = nv, nf
 
 
-def bench_update(n=8, batch=512, rounds=7, min_time=2.0) -> dict[str, float]:
-    learner = _learner(n, 16, batch)
+def bench_update(n=8, batch=512, rounds=7, min_time=2.0, precision="float32") -> dict[str, float]:
+    learner = _learner(n, 16, batch, precision=precision)
     _fill(learner, 200)
     fixed: ReplayBatch = learner.memory.sample(batch)
     nets = []
@@ -109,9 +150,11 @@ def bench_update(n=8, batch=512, rounds=7, min_time=2.0) -> dict[str, float]:
 
     def naive():
         for i, (net, tgt, opt) in enumerate(nets):
-            with torch.no_grad():
-                y = fixed.reward[i] + 0.99 * (~fixed.terminated[i]).float() * tgt(nv[i], fixed.next_features[i]).max(1).values
-            q = net(v[i], fixed.features[i]).gather(1, fixed.action[i].unsqueeze(1)).squeeze(1)
+            with _autocast(precision):
+                with torch.no_grad():
+                    q_next = tgt(nv[i], fixed.next_features[i]).float()
+                    y = fixed.reward[i] + 0.99 * (~fixed.terminated[i]).float() * q_next.max(1).values
+                q = net(v[i], fixed.features[i]).float().gather(1, fixed.action[i].unsqueeze(1)).squeeze(1)
             loss = F.mse_loss(q, y)
             opt.zero_grad()
             loss.backward()
@@ -192,12 +235,13 @@ def main(argv=None) -> None:
     p.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
     p.add_argument("--rounds", type=int, default=7)
     p.add_argument("--only", choices=["update", "act"], default=None)
+    p.add_argument("--precision", choices=["float32", "bfloat16"], default="float32")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}")
     if args.only in (None, "update"):
-        for k, v in bench_update(rounds=args.rounds).items():
+        for k, v in bench_update(rounds=args.rounds, precision=args.precision).items():
             print(f"update  {k:40s} {v:10.2f}")
     if args.only in (None, "act"):
         for k, v in bench_act(rounds=args.rounds).items():

@@ -45,7 +45,6 @@ Shapes: E worlds, N agents, T rollout steps, A actions.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -53,16 +52,16 @@ import torch
 from torch import nn
 
 from ..errors import ConfigError
-from ._config import JsonConfig
+from ._config import MODES, JsonConfig, _is_int, _is_num, validate_learner_fields
+from ._precision import forward_precision
 from ._seeding import make_generator
 from .drqn import (AgentLayout, adam_impl, load_network_tensors, load_optimizer_tensors, network_tensors,
                    optimizer_tensors)
 from .ensemble import EnsembleLinear, clip_grad_norm_per_member_
-from .networks import TORSOS, build_torso
+from .networks import build_torso
 
 __all__ = ["A2CConfig", "A2CLearner", "ActorCriticNetwork", "gae_advantages", "nstep_returns", "make_a2c_learner"]
 
-MODES = ("distributed", "centralised")
 
 
 # ---------------------------------------------------------------------- returns and advantages
@@ -176,6 +175,8 @@ class A2CConfig(JsonConfig):
     """Value loss coefficient, >= 0."""
     grad_clip: float | None = None
     """Max L2 gradient norm per agent network (None: no clipping), > 0."""
+    precision: str = "float32"
+    """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/_precision.py)."""
 
     def __post_init__(self) -> None:
         for name in ("hidden", "conv_channels"):
@@ -185,39 +186,13 @@ class A2CConfig(JsonConfig):
         self._validate()
 
     def _validate(self) -> None:
-        def need(ok: bool, name: str, allowed: str) -> None:
-            if not ok:
-                raise ConfigError(f"A2CConfig.{name}={getattr(self, name)!r} is invalid: {allowed}.")
-
-        def is_int(v: Any) -> bool:
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        def is_num(v: Any) -> bool:
-            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-        need(isinstance(self.global_state, bool), "global_state", "allowed is True or False")
-        need(self.mode in MODES, "mode", f"allowed is one of {MODES}")
-        need(self.torso in TORSOS, "torso", f"allowed is one of {TORSOS}")
-        need(isinstance(self.hidden, tuple) and 1 <= len(self.hidden) <= 8
-             and all(is_int(h) and 1 <= h <= 65536 for h in self.hidden),
-             "hidden", "allowed is 1..8 layer widths, each an integer in 1..65536")
-        need(isinstance(self.conv_channels, tuple) and 1 <= len(self.conv_channels) <= 4
-             and all(is_int(c) and 1 <= c <= 1024 for c in self.conv_channels),
-             "conv_channels", "allowed is 1..4 filter counts, each an integer in 1..1024")
-        for name in ("conv_dense", "feature_dense", "global_dense"):
-            v = getattr(self, name)
-            need(is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
-        need(is_num(self.lr) and 0 < self.lr <= 1, "lr", "allowed is 0 < lr <= 1")
-        need(is_num(self.adam_eps) and 0 < self.adam_eps <= 1, "adam_eps", "allowed is 0 < adam_eps <= 1")
-        need(is_num(self.gamma) and 0 <= self.gamma <= 1, "gamma", "allowed is 0 <= gamma <= 1")
-        need(is_int(self.n_steps) and self.n_steps >= 1, "n_steps", "allowed is an integer >= 1")
-        need(self.gae_lambda is None or (is_num(self.gae_lambda) and 0 <= self.gae_lambda <= 1), "gae_lambda",
+        need = validate_learner_fields(self, "A2CConfig", dense=("conv_dense", "feature_dense", "global_dense"))
+        need(_is_int(self.n_steps) and self.n_steps >= 1, "n_steps", "allowed is an integer >= 1")
+        need(self.gae_lambda is None or (_is_num(self.gae_lambda) and 0 <= self.gae_lambda <= 1), "gae_lambda",
              "allowed is None or a number in [0, 1]")
         for name in ("entropy_coef", "value_coef"):
             v = getattr(self, name)
-            need(is_num(v) and v >= 0, name, "allowed is a number >= 0")
-        need(self.grad_clip is None or (is_num(self.grad_clip) and self.grad_clip > 0), "grad_clip",
-             "allowed is None or a number > 0")
+            need(_is_num(v) and v >= 0, name, "allowed is a number >= 0")
 
     @property
     def algorithm(self) -> str:
@@ -385,9 +360,12 @@ class A2CLearner:
         g = g_final = None
         if self.global_shape is not None:
             g, g_final = self._global_rows(self._global[:T]), self._global_rows(self._final_global[:T])
-        logits, values = self.net(nets(self._view), nets(self._feat), g)  # (n, T, R, A), (n, T, R)
+        with forward_precision(cfg.precision, self.device):
+            logits, values = self.net(nets(self._view), nets(self._feat), g)  # (n, T, R, A), (n, T, R)
+            with torch.no_grad():
+                _, next_values = self.net(nets(self._final_view), nets(self._final_feat), g_final)
+        logits, values, next_values = logits.float(), values.float(), next_values.float()
         with torch.no_grad():
-            _, next_values = self.net(nets(self._final_view), nets(self._final_feat), g_final)
             # time-major (T, n, R) for the return formulas; flags are shared by the n networks
             term = self._term[:T].unsqueeze(1).expand(T, self.n_nets, self.rows)
             trunc = self._trunc[:T].unsqueeze(1).expand(T, self.n_nets, self.rows)
@@ -480,12 +458,14 @@ def make_a2c_learner(config: Any, *, mode: str, num_agents: int, num_envs: int, 
                      device: torch.device | str = "cpu", seed: int = 0) -> A2CLearner:
     """An :class:`A2CLearner` from a training run's ``TrainConfig`` (used by ``training.teams.make_learner``).
 
-    Taken from the run: torso, hidden, lr, gamma, grad_clip, n_steps, gae_lambda, entropy_coef, value_coef.
+    Taken from the run: torso, hidden, lr, gamma, grad_clip, n_steps, gae_lambda, entropy_coef, value_coef,
+    precision.
     """
     cfg = A2CConfig(
         mode=mode, global_state=global_shape is not None, torso=config.torso, hidden=tuple(config.hidden),
         lr=config.lr, gamma=config.gamma, n_steps=config.n_steps, gae_lambda=config.gae_lambda,
         entropy_coef=config.entropy_coef, value_coef=config.value_coef, grad_clip=config.grad_clip,
+        precision=getattr(config, "precision", "float32"),
     )
     return A2CLearner(cfg, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
                       feature_size=feature_size, num_actions=num_actions, global_shape=global_shape,

@@ -38,15 +38,15 @@ import torch
 import torch.nn.functional as F
 
 from ..errors import ConfigError
-from ._config import JsonConfig
+from ._config import MODES, JsonConfig, _is_int, validate_learner_fields
+from ._precision import forward_precision
 from ._seeding import derive_seed, make_generator
 from .ensemble import clip_grad_norm_per_member_
-from .networks import DUELING_AGGS, TORSOS, QNetwork
+from .networks import DUELING_AGGS, QNetwork
 from .replay import ReplayBatch, ReplayMemory
 
 __all__ = ["DQNConfig", "DQNLearner", "td_targets", "DQN_PRESETS", "MODES", "LOSSES"]
 
-MODES = ("distributed", "centralised")
 _ADAM_STATE = ("step", "exp_avg", "exp_avg_sq", "max_exp_avg_sq")
 LOSSES = ("mse", "huber")
 
@@ -59,46 +59,18 @@ DQN_PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def validate_q_learning_fields(cfg: Any, cls: str, dense: Sequence[str]):
     """Check the fields every Q-learning config shares (DQN, DRQN); returns the ``need`` checker.
 
     Each failure raises ``ConfigError("<cls>.<field>=<value> is invalid: <allowed>.")``.
     """
-
-    def need(ok: bool, name: str, allowed: str) -> None:
-        if not ok:
-            raise ConfigError(f"{cls}.{name}={getattr(cfg, name)!r} is invalid: {allowed}.")
-
-    for name in ("double", "dueling", "global_state"):
+    need = validate_learner_fields(cfg, cls, dense)
+    for name in ("double", "dueling"):
         need(isinstance(getattr(cfg, name), bool), name, "allowed is True or False")
     need(cfg.dueling_agg in DUELING_AGGS, "dueling_agg", f"allowed is one of {DUELING_AGGS}")
-    need(cfg.mode in MODES, "mode", f"allowed is one of {MODES}")
-    need(cfg.torso in TORSOS, "torso", f"allowed is one of {TORSOS}")
     need(cfg.loss in LOSSES, "loss", f"allowed is one of {LOSSES}")
-    need(isinstance(cfg.hidden, tuple) and 1 <= len(cfg.hidden) <= 8
-         and all(_is_int(h) and 1 <= h <= 65536 for h in cfg.hidden),
-         "hidden", "allowed is 1..8 layer widths, each an integer in 1..65536")
-    need(isinstance(cfg.conv_channels, tuple) and 1 <= len(cfg.conv_channels) <= 4
-         and all(_is_int(c) and 1 <= c <= 1024 for c in cfg.conv_channels),
-         "conv_channels", "allowed is 1..4 filter counts, each an integer in 1..1024")
-    for name in dense:
-        v = getattr(cfg, name)
-        need(_is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
-    need(_is_num(cfg.lr) and 0 < cfg.lr <= 1, "lr", "allowed is 0 < lr <= 1")
-    need(_is_num(cfg.adam_eps) and 0 < cfg.adam_eps <= 1, "adam_eps", "allowed is 0 < adam_eps <= 1")
-    need(_is_num(cfg.gamma) and 0 <= cfg.gamma <= 1, "gamma", "allowed is 0 <= gamma <= 1")
     need(_is_int(cfg.batch_size) and 1 <= cfg.batch_size <= 2**20, "batch_size", "allowed is an integer in 1..2**20")
     need(_is_int(cfg.target_update) and cfg.target_update >= 1, "target_update", "allowed is an integer >= 1")
-    need(cfg.grad_clip is None or (_is_num(cfg.grad_clip) and cfg.grad_clip > 0), "grad_clip",
-         "allowed is None or a number > 0")
     return need
 
 
@@ -148,6 +120,8 @@ class DQNConfig(JsonConfig):
     """TD loss: 'mse' (squared error, the paper's) or 'huber' (delta 1)."""
     replay_capacity: int = 2**20
     """Slots per replay memory (one memory per agent, or the shared one), >= 3 * streams."""
+    precision: str = "float32"
+    """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/_precision.py)."""
 
     def __post_init__(self) -> None:
         # JSON gives lists: store tuples so that the config stays hashable and comparable.
@@ -384,12 +358,15 @@ class DQNLearner:
     def loss(self, batch: ReplayBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Per-network TD losses (n_nets,), Q(s_t, a_t) (n_nets, B) and targets y (n_nets, B) for a batch."""
         cfg = self.config
-        q = self.online(batch.view, batch.features, batch.global_state)
-        q_sa = q.gather(-1, batch.action.unsqueeze(-1)).squeeze(-1)
+        with forward_precision(cfg.precision, self.device):
+            q = self.online(batch.view, batch.features, batch.global_state)
+            with torch.no_grad():
+                q_next_t = self.target(batch.next_view, batch.next_features, batch.next_global_state)
+                q_next_o = self.online(batch.next_view, batch.next_features, batch.next_global_state) if cfg.double else None
+        q_sa = q.float().gather(-1, batch.action.unsqueeze(-1)).squeeze(-1)
         with torch.no_grad():
-            q_next_t = self.target(batch.next_view, batch.next_features, batch.next_global_state)
-            q_next_o = self.online(batch.next_view, batch.next_features, batch.next_global_state) if cfg.double else None
-            y = td_targets(batch.reward, batch.terminated, q_next_t, cfg.gamma, q_next_o)
+            y = td_targets(batch.reward, batch.terminated, q_next_t.float(), cfg.gamma,
+                           None if q_next_o is None else q_next_o.float())
         if cfg.loss == "mse":
             per = F.mse_loss(q_sa, y, reduction="none")
         else:

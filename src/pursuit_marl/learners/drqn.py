@@ -52,6 +52,7 @@ from torch import nn
 
 from ..errors import ConfigError
 from ._config import JsonConfig
+from ._precision import forward_precision
 from ._seeding import derive_seed, make_generator
 from .dqn import _ADAM_STATE, LOSSES, MODES, _is_int, td_targets, validate_q_learning_fields
 from .ensemble import clip_grad_norm_per_member_
@@ -380,6 +381,8 @@ class DRQNConfig(JsonConfig):
     """TD loss: 'mse' or 'huber' (delta 1)."""
     replay_capacity: int = 2**20
     """Slots per sequence memory, >= streams * (burn_in + seq_len + 2)."""
+    precision: str = "float32"
+    """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/_precision.py)."""
 
     def __post_init__(self) -> None:
         for name in ("hidden", "conv_channels"):
@@ -551,15 +554,19 @@ class DRQNLearner:
             return None if x is None else x[:, :, s]
 
         warm, rest = slice(0, b), slice(b, None)
-        with torch.no_grad():
-            q_target, _ = self.target.forward_seq(batch.view, batch.features, start=batch.start,
-                                                  global_state=batch.global_state)
-            h = None
-            if b > 0:
-                _, h = self.online.forward_seq(batch.view[:, :, warm], batch.features[:, :, warm],
-                                               start=batch.start[:, :, warm], global_state=part(batch.global_state, warm))
-        q_online, _ = self.online.forward_seq(batch.view[:, :, rest], batch.features[:, :, rest], h0=h,
-                                              start=batch.start[:, :, rest], global_state=part(batch.global_state, rest))
+        with forward_precision(cfg.precision, self.device):
+            with torch.no_grad():
+                q_target, _ = self.target.forward_seq(batch.view, batch.features, start=batch.start,
+                                                      global_state=batch.global_state)
+                h = None
+                if b > 0:
+                    _, h = self.online.forward_seq(batch.view[:, :, warm], batch.features[:, :, warm],
+                                                   start=batch.start[:, :, warm],
+                                                   global_state=part(batch.global_state, warm))
+            q_online, _ = self.online.forward_seq(batch.view[:, :, rest], batch.features[:, :, rest], h0=h,
+                                                  start=batch.start[:, :, rest],
+                                                  global_state=part(batch.global_state, rest))
+        q_target, q_online = q_target.float(), q_online.float()
         train = slice(b, b + cfg.seq_len)
         q_sa = q_online[:, :, :-1].gather(-1, batch.action[:, :, train].unsqueeze(-1)).squeeze(-1)
         with torch.no_grad():
@@ -650,7 +657,7 @@ def make_drqn_learner(config: Any, *, mode: str, replay_capacity: int, num_agent
     """A :class:`DRQNLearner` from a training run's ``TrainConfig`` (used by ``training.teams.make_learner``).
 
     Taken from the run: torso, hidden, dueling_agg, lr, gamma, batch_size (windows per agent),
-    target_update, grad_clip, loss, seq_len, burn_in, rnn_hidden; ``dueling``/``double`` from the
+    target_update, grad_clip, loss, seq_len, burn_in, rnn_hidden, precision; ``dueling``/``double`` from the
     optional fields ``drqn_dueling``/``drqn_double`` (absent: plain DRQN). The capacity is raised
     to the minimum the streams need (``replay_capacity=1`` builds a minimal memory for play).
     """
@@ -662,6 +669,7 @@ def make_drqn_learner(config: Any, *, mode: str, replay_capacity: int, num_agent
         hidden=tuple(config.hidden), rnn_hidden=config.rnn_hidden, seq_len=config.seq_len, burn_in=config.burn_in,
         lr=config.lr, gamma=config.gamma, batch_size=config.batch_size, target_update=config.target_update,
         grad_clip=config.grad_clip, loss=config.loss, replay_capacity=max(int(replay_capacity), streams * (window + 1)),
+        precision=getattr(config, "precision", "float32"),
     )
     return DRQNLearner(cfg, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
                        feature_size=feature_size, num_actions=num_actions, global_shape=global_shape,

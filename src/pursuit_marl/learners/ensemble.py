@@ -111,6 +111,11 @@ class EnsembleLinear(nn.Module):
             y = torch.bmm(x3, self.weight)
         else:
             y = torch.baddbmm(self.bias.unsqueeze(1), x3, self.weight)
+        if x.dim() == 3:
+            # Not even a no-op reshape: callers apply ReLU in place, and an in-place op on a
+            # view costs autograd a CopySlices (a clone of the gradient) per layer in backward,
+            # about a fifth of a default DQN update.
+            return y
         return y.reshape(*x.shape[:-1], self.out_features)
 
     def extra_repr(self) -> str:

@@ -34,11 +34,12 @@ from typing import Sequence
 import torch
 from torch import nn
 
+from ._config import TORSOS
+from ._precision import input_dtype
 from .ensemble import EnsembleConv2d, EnsembleLinear
 
 __all__ = ["Torso", "MLPTorso", "ConvTorso", "DuelingHead", "QHead", "QNetwork", "build_torso", "TORSOS", "DUELING_AGGS"]
 
-TORSOS = ("mlp", "conv")
 DUELING_AGGS = ("mean", "max")
 
 
@@ -93,7 +94,7 @@ class Torso(nn.Module):
                 f"expected view (N, *, {self.view_shape}) and features (N, *, {self.feature_size}) with the same *, "
                 f"got {tuple(view.shape)} and {tuple(features.shape)}"
             )
-        dtype = self._param_dtype()
+        dtype = input_dtype(view.device, self._param_dtype())
         h = self._local(view3.to(dtype), feat3.to(dtype))
         if self.global_branch is not None:
             if global_state is None:

@@ -44,7 +44,7 @@ def add_train_options(p: argparse.ArgumentParser) -> None:
         help_text = f"{f.metadata.get('help', '')} (default: {default})"
         hint = hints[f.name]
         if hint is bool:
-            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=_UNSET, help=help_text)
+            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS, help=help_text)
         elif f.name == "hidden":
             p.add_argument(flag, type=_parse_ints, default=_UNSET, metavar="N,N", help=help_text)
         elif f.name == "eps_points":

@@ -51,6 +51,8 @@ class TrainConfig:
     target_update: int = _opt(1000, "DQN/DRQN: updates between hard target-network syncs (>= 1)")
     grad_clip: float | None = _opt(None, "per-agent gradient-norm clip (> 0), or none")
     replay_capacity: int = _opt(2**20, "DQN/DRQN: replay memory per agent, in stored steps (slots) (>= batch_size)")
+    precision: str = _opt("float32", "updates' matrix products: 'float32' or 'bfloat16' (mixed precision; weights, "
+                          "optimizer, loss and acting stay float32; faster updates on CPUs with AMX or AVX512-BF16)")
     # ---- schedule
     episodes: int = _opt(500, "training episodes (>= 1); one episode = one game in each of the num_envs worlds")
     num_envs: int = _opt(1, "parallel worlds E played per episode (>= 1; the paper plays 1)")
@@ -101,6 +103,7 @@ class TrainConfig:
              "give one or more positive layer sizes")
         need(self.dueling_agg in ("mean", "max"), "dueling_agg", "choose 'mean' or 'max'")
         need(self.loss in ("mse", "huber"), "loss", "choose 'mse' or 'huber'")
+        need(self.precision in ("float32", "bfloat16"), "precision", "choose 'float32' or 'bfloat16'")
         need(self.lr > 0 and math.isfinite(self.lr), "lr", "it must be > 0")
         need(0 <= self.gamma <= 1, "gamma", "allowed is 0..1")
         for name in ("batch_size", "target_update", "episodes", "num_envs", "n_steps", "seq_len", "rnn_hidden",

@@ -184,7 +184,7 @@ def make_learner(config: TrainConfig, world: PursuitConfig, side: str, device, s
             algo, mode=mode, global_state=common["global_shape"] is not None, torso=config.torso,
             hidden=tuple(config.hidden), dueling_agg=config.dueling_agg, lr=config.lr, gamma=config.gamma,
             batch_size=config.batch_size, target_update=config.target_update, grad_clip=config.grad_clip,
-            loss=config.loss, replay_capacity=max(capacity, 3 * E * n),
+            loss=config.loss, replay_capacity=max(capacity, 3 * E * n), precision=config.precision,
         )
         return DQNLearner(dqn, **common)
     if algo == "drqn":

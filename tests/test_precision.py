@@ -1,0 +1,100 @@
+"""Mixed precision (``precision="bfloat16"``): the same losses and gradients as float32, to
+bfloat16's tolerance, for every learner, with float32 weights and outputs; and it still learns."""
+
+import pytest
+import torch
+
+from pursuit_marl import ConfigError
+from pursuit_marl.learners.a2c import A2CConfig, A2CLearner
+from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
+from pursuit_marl.learners.drqn import DRQNConfig, DRQNLearner
+from pursuit_marl.training.config import TrainConfig
+
+VIEW, FEAT, A, N, E = (4, 5, 5), 9, 6, 3, 4
+SHAPES = dict(num_agents=N, num_envs=E, view_shape=VIEW, feature_size=FEAT, num_actions=A, seed=3)
+
+
+def fill(learner, steps: int, seed: int = 0) -> None:
+    g = torch.Generator().manual_seed(seed)
+    view, feat = (torch.rand(E, N, *VIEW, generator=g) < 0.3).to(torch.uint8), torch.rand(E, N, FEAT, generator=g)
+    for t in range(steps):
+        nv, nf = (torch.rand(E, N, *VIEW, generator=g) < 0.3).to(torch.uint8), torch.rand(E, N, FEAT, generator=g)
+        if isinstance(learner, A2CLearner):
+            learner.act(view, feat, 1.0)
+        trunc = torch.full((E,), (t + 1) % 7 == 0)
+        learner.observe(view, feat, torch.randint(0, A, (E, N), generator=g), torch.randn(E, N, generator=g),
+                        torch.zeros(E, dtype=torch.bool), trunc, nv, nf, nv, nf)
+        view, feat = nv, nf
+
+
+def loss_and_grads(learner, batch=None):
+    if isinstance(learner, A2CLearner):
+        per, _ = learner.loss()
+    elif batch is not None:
+        per = learner.loss(batch)[0]
+    learner.optimizer.zero_grad(set_to_none=True)
+    per.sum().backward()
+    return per.detach(), [p.grad.detach().clone() for p in learner.params]
+
+
+def make(kind: str, precision: str):
+    if kind == "dqn":
+        return DQNLearner(DQNConfig(hidden=(64, 64), batch_size=64, replay_capacity=512, precision=precision), **SHAPES)
+    if kind == "drqn":
+        return DRQNLearner(DRQNConfig(hidden=(64,), rnn_hidden=32, seq_len=4, burn_in=2, batch_size=8,
+                                      replay_capacity=512, precision=precision), **SHAPES)
+    return A2CLearner(A2CConfig(hidden=(64, 64), n_steps=6, precision=precision), **SHAPES)
+
+
+@pytest.mark.parametrize("kind", ["dqn", "drqn", "a2c"])
+def test_bfloat16_losses_and_gradients_match_float32(kind):
+    full, mixed = make(kind, "float32"), make(kind, "bfloat16")
+    assert all(torch.equal(a, b) for a, b in zip(full.params, mixed.params))  # one seed: the same start
+    steps = 6 if kind == "a2c" else 40
+    fill(full, steps)
+    fill(mixed, steps)
+    batch = None if kind == "a2c" else full.memory.sample(full.config.batch_size)
+    loss32, g32 = loss_and_grads(full, batch)
+    loss16, g16 = loss_and_grads(mixed, batch)
+    assert loss16.dtype == torch.float32
+    assert torch.allclose(loss16, loss32, rtol=0.05, atol=1e-3), (loss16, loss32)
+    for a, b in zip(g32, g16):
+        assert b.dtype == torch.float32
+        for m in range(a.shape[0]):  # every member's own gradient points the same way
+            cos = torch.nn.functional.cosine_similarity(a[m].flatten(), b[m].flatten(), dim=0)
+            assert cos > 0.98, (kind, m, float(cos))
+
+
+@pytest.mark.parametrize("kind", ["dqn", "drqn", "a2c"])
+def test_bfloat16_keeps_float32_weights_and_outputs(kind):
+    learner = make(kind, "bfloat16")
+    fill(learner, 40 if kind != "a2c" else 6)
+    learner.update()
+    assert all(p.dtype == torch.float32 for p in learner.params)
+    g = torch.Generator().manual_seed(5)
+    view, feat = (torch.rand(E, N, *VIEW, generator=g) < 0.3).to(torch.uint8), torch.rand(E, N, FEAT, generator=g)
+    actions = learner.act(view, feat, 0.0)
+    assert actions.shape == (E, N) and actions.dtype == torch.int64 and int(actions.max()) < A
+    if kind == "drqn":
+        assert learner.hidden.dtype == torch.float32
+
+
+@pytest.mark.parametrize("cls", [DQNConfig, DRQNConfig, A2CConfig])
+def test_unknown_precision_is_a_clear_error(cls):
+    with pytest.raises(ConfigError, match=r"precision='float16' is invalid: allowed is one of \('float32', 'bfloat16'\)"):
+        cls(precision="float16")
+
+
+def test_train_config_rejects_unknown_precision():
+    with pytest.raises(ConfigError, match="precision"):
+        TrainConfig(precision="fp8")
+
+
+def test_bfloat16_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path):
+    from test_training import evaluate_against_random, tiny
+    from pursuit_marl.training.run import train
+
+    run = train(tiny(precision="bfloat16", seed=1), tmp_path / "bf16")
+    ours, rand = evaluate_against_random(run)
+    assert ours > rand + 5.0, (ours, rand)
+    assert ours > 3 * max(rand, 1.0), (ours, rand)
