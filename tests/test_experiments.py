@@ -20,7 +20,8 @@ import pytest
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.experiments import commands, runner
 from pursuit_marl.experiments.data import load_figure, stage_slices, statistic, window
-from pursuit_marl.experiments.report import FAILS, HOLDS, INCONCLUSIVE, build_report, evaluate_figure, verdict
+from pursuit_marl.experiments.report import (FAILS, HOLDS, INCONCLUSIVE, build_report, evaluate_figure,
+                                             learning_checks, verdict)
 from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
 from pursuit_marl.experiments.specs import Test as ClaimTest
 from pursuit_marl.training.metrics import metric_columns
@@ -350,6 +351,21 @@ def test_fig4_sparse_converges_to_zero_on_synthetic_metrics(tmp_path):
         _write_run(tmp_path / "fig4" / "graded" / f"seed{seed}", _curve(100, 5, 120, 2, rng), seed=seed)
     got = [[r.verdict for r in rs] for _, rs in evaluate_figure(FIGURES["fig4"], load_figure(tmp_path, "fig4"))]
     assert got == [[HOLDS], [HOLDS], [HOLDS, HOLDS]]
+
+
+def test_learning_check_per_variant(tmp_path):
+    """A rising curve is learning, also from a negative start; a flat one is not; the report says which."""
+    rng = np.random.default_rng(3)
+    for seed in range(3):
+        _write_run(tmp_path / "fig4" / "sparse" / f"seed{seed}", _curve(60, -300, -15, 1.0, rng), seed=seed)
+        _write_run(tmp_path / "fig4" / "graded" / f"seed{seed}", _curve(60, 0.5, 0.5, 0.2, rng), seed=seed)
+    checks = dict((label, r.verdict) for label, r in learning_checks(FIGURES["fig4"], load_figure(tmp_path, "fig4")))
+    labels = {v.name: v.label for v in FIGURES["fig4"].variants}
+    assert checks[labels["sparse"]] == HOLDS
+    assert checks[labels["graded"]] in (FAILS, INCONCLUSIVE)
+    text = build_report(tmp_path, tmp_path / "report.md")
+    assert "Learning shown (final return above initial, CI of the difference above 0) by 1 of" in text
+    assert f"fig4 {labels['sparse']}: yes" in text and f"fig4 {labels['graded']}: yes" not in text
 
 
 def test_fig6_cooperation_on_synthetic_metrics(tmp_path):

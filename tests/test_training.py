@@ -10,7 +10,6 @@ import time
 from pathlib import Path
 
 import pytest
-import torch
 
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main

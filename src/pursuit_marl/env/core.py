@@ -437,7 +437,8 @@ class PursuitEnv:
         self._p = p + 1
         self._count_hi += 1
         self._last_pred_action = pa
-        self._last_prey_action = torch.where(alive_before, qa, self._minus1)
+        # every prey alive (respawn): the where would copy qa
+        self._last_prey_action = qa if all_alive else torch.where(alive_before, qa, self._minus1)
         self._last_pred_reward = pred_r
         self._last_prey_reward = prey_r
         self._alive_known = all_alive
@@ -613,7 +614,6 @@ class PursuitEnv:
         """(E, N, M) bool: predator i's attack hits prey j this step."""
         if not self._pairwise:
             return self._attack_hits_grid(pa)
-        E, N, M = self.num_envs, self.N, self.M
         base = self._pf_pred - self._take(self._atk_base, pa)  # (E, N)
         hit = self._take(self._atk_lut, self._pf_prey.unsqueeze(1) - base.unsqueeze(2))  # (E, N, M)
         return hit if all_alive else hit & self.prey_alive.unsqueeze(1)

@@ -116,6 +116,17 @@ def evaluate_figure(spec: FigureSpec, runs) -> list[tuple[Claim, list[TestResult
     return [(claim, [evaluate_test(t, runs) for t in claim.tests]) for claim in spec.claims]
 
 
+def learning_checks(spec: FigureSpec, runs) -> list[tuple[str, TestResult]]:
+    """Did each variant learn under this budget? Its final return against its initial one
+    (the rules of VERDICT_RULES; for a reward that is negative while untrained, "above" still
+    means learning). Not a claim of the paper: a check that the budget was large enough."""
+    out = []
+    for v in spec.variants:
+        if v.name in runs:
+            out.append((v.label, evaluate_test(Test("greater", v.name, "final", stat_b="initial"), runs)))
+    return out
+
+
 # ---------------------------------------------------------------------------- markdown
 
 
@@ -190,8 +201,9 @@ def _rel(path: Path, out: Path) -> str:
 
 
 def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path | None = None
-                   ) -> tuple[list[str], list[tuple[str, str, str, str]]]:
-    """The markdown of one figure and its (figure, claim, test, verdict) rows for the summary.
+                   ) -> tuple[list[str], list[tuple[str, str, str, str]], list[tuple[str, str, str]]]:
+    """The markdown of one figure, its (figure, claim, test, verdict) rows for the summary and
+    its (figure, variant, learning verdict) rows.
 
     With ``figures_dir`` the PNGs are copied there (as ``<figure>-<plot>.png``) and linked from
     there, so that the report can be committed with its images while results/ is not.
@@ -202,7 +214,8 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
     if not runs:
         lines += [f"No runs found under `{_rel(results / spec.name, out)}`: "
                   f"run `pursuit-marl reproduce {spec.name}`.", ""]
-        return lines, [(spec.name, c.quote, _describe_test(t, spec), "not run") for c in spec.claims for t in c.tests]
+        return (lines, [(spec.name, c.quote, _describe_test(t, spec), "not run") for c in spec.claims for t in c.tests],
+                [(spec.name, v.label, "not run") for v in spec.variants])
 
     budget = manifest.get("budget", "unknown")
     n_runs = sum(len(s) for s in runs.values())
@@ -235,6 +248,16 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
             if v.name in runs:
                 lines += _cooperation_markdown(cooperation_table(runs[v.name], spec.stages), v.label)
 
+    checks = learning_checks(spec, runs)
+    lines += ["Did this budget show learning? Each variant's final return against its initial one "
+              "(not a claim of the paper; the same verdict rules):", "",
+              "| variant | initial | final | difference [95% CI] | seeds | learned |", "|---|---|---|---|---|---|"]
+    for label, r in checks:
+        lines.append(f"| {_cell(label)} | {_ci(r.b)} | {_ci(r.a)} | {_ci(r.diff)} | {r.seeds} | "
+                     f"**{'yes' if r.verdict == HOLDS else 'no' if r.verdict == FAILS else 'not shown'}** ({r.reason}) |")
+    lines.append("")
+    learning = [(spec.name, label, r.verdict) for label, r in checks]
+
     lines += ["| claim (paper, quoted) | test | statistic | A: mean [95% CI] | B: mean [95% CI] | "
               "difference [95% CI] | margin | seeds | verdict |",
               "|---|---|---|---|---|---|---|---|---|"]
@@ -249,7 +272,7 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
             lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
             summary.append((spec.name, claim.quote, _describe_test(t, spec), r.verdict))
     lines.append("")
-    return lines, summary
+    return lines, summary, learning
 
 
 def _cooperation_markdown(table: dict, label: str) -> list[str]:
@@ -267,11 +290,13 @@ def build_report(results: str | Path, out: str | Path, figures_dir: str | Path |
     """The whole report as markdown (``out`` is where it will be written, for relative links)."""
     results, out = Path(results), Path(out)
     figures_dir = Path(figures_dir) if figures_dir is not None else None
-    sections, summary = [], []
+    sections, summary, learning = [], [], []
     for spec in FIGURES.values():
-        lines, rows = figure_section(results, spec, out, figures_dir)
+        lines, rows, learned = figure_section(results, spec, out, figures_dir)
         sections += lines
         summary += rows
+        learning += learned
+    shown = sum(v == HOLDS for _, _, v in learning)
     head = [
         "# Reproduction report",
         "",
@@ -293,6 +318,10 @@ def build_report(results: str | Path, out: str | Path, figures_dir: str | Path |
         "| figure | claim | test | verdict |",
         "|---|---|---|---|",
         *[f"| {f} | {_cell(_short(q))} | {_cell(t)} | **{v}** |" for f, q, t, v in summary],
+        "",
+        f"Learning shown (final return above initial, CI of the difference above 0) by {shown} of "
+        f"{len(learning)} variants: " + ", ".join(f"{f} {_cell(label)}: {'yes' if v == HOLDS else v if v == 'not run' else 'no' if v == FAILS else 'not shown'}"
+                                                  for f, label, v in learning) + ".",
         "",
     ]
     budgets = ["## Budgets", "",

@@ -70,3 +70,51 @@ def validate_learner_fields(cfg: Any, cls: str, dense: Sequence[str]) -> Callabl
          "allowed is None or a number > 0")
     need(cfg.precision in PRECISIONS, "precision", f"allowed is one of {PRECISIONS}")
     return need
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnerConfig(JsonConfig):
+    """The fields every learner config has, with their defaults; frozen and validated at construction.
+
+    Subclasses (``DQNConfig``, ``DRQNConfig``, ``A2CConfig``) add their own fields, may redeclare
+    a default, and extend ``_validate``.
+    """
+
+    mode: str = "distributed"
+    """'distributed' (one network, memory and update per agent) or 'centralised' (one shared by all)."""
+    global_state: bool = False
+    """Add the global map (E, 3, H, W) as an extra network input (meant for 'centralised' mode)."""
+    torso: str = "mlp"
+    """Network torso: 'mlp' (flattened view ++ features -> hidden) or 'conv' (MAgent's); see networks.build_torso."""
+    hidden: tuple[int, ...] = (256, 256)
+    """'mlp' torso layer widths, 1..8 layers each 1..65536."""
+    conv_channels: tuple[int, ...] = (32, 32)
+    """'conv' torso: filters of each 3x3 convolution, 1..4 layers each 1..1024."""
+    conv_dense: int = 256
+    """'conv' torso: width of the dense layer on the convolution output, 1..65536."""
+    feature_dense: int = 256
+    """'conv' torso: width of the dense layer on the feature vector, 1..65536."""
+    global_dense: int = 256
+    """Width of the dense layer on the global map (global_state=True), 1..65536."""
+    lr: float = 1e-4
+    """Adam learning rate, in (0, 1]."""
+    adam_eps: float = 1e-8
+    """Adam epsilon, in (0, 1]."""
+    gamma: float = 0.99
+    """Discount factor, in [0, 1]."""
+    grad_clip: float | None = None
+    """Max L2 gradient norm per agent network (None: no clipping; MAgent uses 5.0), > 0."""
+    precision: str = "float32"
+    """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/_precision.py)."""
+
+    def __post_init__(self) -> None:
+        # JSON gives lists: store tuples so that the config stays hashable and comparable.
+        for name in ("hidden", "conv_channels"):
+            value = getattr(self, name)
+            if isinstance(value, list):
+                object.__setattr__(self, name, tuple(value))
+        self._validate()
+
+    def _validate(self) -> None:
+        validate_learner_fields(self, type(self).__name__, dense=("conv_dense", "feature_dense", "global_dense"))
+

@@ -51,12 +51,11 @@ from typing import Any, Sequence
 import torch
 from torch import nn
 
-from ..errors import ConfigError
-from ._config import MODES, JsonConfig, _is_int, _is_num, validate_learner_fields
+from ._config import LearnerConfig, _is_int, _is_num, validate_learner_fields
 from ._precision import forward_precision
 from ._seeding import make_generator
-from .drqn import (AgentLayout, adam_impl, load_network_tensors, load_optimizer_tensors, network_tensors,
-                   optimizer_tensors)
+from ._common import (AgentLayout, adam_impl, init_learner, load_network_tensors, load_optimizer_tensors,
+                      network_tensors, optimizer_tensors)
 from .ensemble import EnsembleLinear, clip_grad_norm_per_member_
 from .networks import build_torso
 
@@ -140,31 +139,14 @@ class ActorCriticNetwork(nn.Module):
 
 # ---------------------------------------------------------------------- config
 @dataclass(frozen=True)
-class A2CConfig(JsonConfig):
-    """Hyper-parameters of A2C; frozen and validated at construction."""
+class A2CConfig(LearnerConfig):
+    """Hyper-parameters of A2C: the fields of :class:`~pursuit_marl.learners._config.LearnerConfig`
+    (with A2C's own lr and adam_eps defaults) and these; frozen and validated at construction."""
 
-    mode: str = "distributed"
-    """'distributed' (one network and update per agent) or 'centralised' (one shared by all)."""
-    global_state: bool = False
-    """Add the global map (E, 3, H, W) as an extra network input (meant for 'centralised' mode)."""
-    torso: str = "mlp"
-    """'mlp' or 'conv' (see networks.build_torso)."""
-    hidden: tuple[int, ...] = (256, 256)
-    """'mlp' torso layer widths, 1..8 layers each 1..65536."""
-    conv_channels: tuple[int, ...] = (32, 32)
-    """'conv' torso: filters of each 3x3 convolution, 1..4 layers each 1..1024."""
-    conv_dense: int = 256
-    """'conv' torso: dense layer on the convolution output, 1..65536."""
-    feature_dense: int = 256
-    """'conv' torso: dense layer on the features, 1..65536."""
-    global_dense: int = 256
-    """Dense layer on the global map, 1..65536."""
     lr: float = 7e-4
     """Adam learning rate, in (0, 1]."""
     adam_eps: float = 1e-5
     """Adam epsilon, in (0, 1]."""
-    gamma: float = 0.99
-    """Discount factor, in [0, 1]."""
     n_steps: int = 5
     """Rollout length: env steps of all worlds per update, >= 1."""
     gae_lambda: float | None = 0.95
@@ -173,17 +155,6 @@ class A2CConfig(JsonConfig):
     """Entropy bonus coefficient, >= 0."""
     value_coef: float = 0.5
     """Value loss coefficient, >= 0."""
-    grad_clip: float | None = None
-    """Max L2 gradient norm per agent network (None: no clipping), > 0."""
-    precision: str = "float32"
-    """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/_precision.py)."""
-
-    def __post_init__(self) -> None:
-        for name in ("hidden", "conv_channels"):
-            value = getattr(self, name)
-            if isinstance(value, list):
-                object.__setattr__(self, name, tuple(value))
-        self._validate()
 
     def _validate(self) -> None:
         need = validate_learner_fields(self, "A2CConfig", dense=("conv_dense", "feature_dense", "global_dense"))
@@ -216,26 +187,9 @@ class A2CLearner:
     def __init__(self, config: A2CConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
                  feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
                  device: torch.device | str = "cpu", seed: int = 0) -> None:
-        if not isinstance(config, A2CConfig):
-            raise TypeError(f"config must be an A2CConfig, got {type(config).__name__}")
-        for name, v, lo in (("num_agents", num_agents, 1), ("num_envs", num_envs, 1), ("num_actions", num_actions, 2)):
-            if not isinstance(v, int) or isinstance(v, bool) or v < lo:
-                raise ConfigError(f"A2CLearner.{name}={v!r} is invalid: allowed is an integer >= {lo}.")
-        if config.global_state != (global_shape is not None):
-            raise ConfigError(
-                f"A2CLearner.global_shape={global_shape!r} is invalid with A2CConfig.global_state={config.global_state}: "
-                "pass the env.state() shape (Cg, H, W) exactly when global_state is True."
-            )
-        self.config = config
-        self.num_agents, self.num_envs, self.num_actions = num_agents, num_envs, num_actions
-        self.view_shape = tuple(int(v) for v in view_shape)
-        self.feature_size = int(feature_size)
-        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
-        self.device = torch.device(device)
-        self.seed = seed
-        self.centralised = config.mode == "centralised"
-        self.n_nets = 1 if self.centralised else num_agents
-        self.rows = num_envs * num_agents if self.centralised else num_envs
+        init_learner(self, config, A2CConfig, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
+                     feature_size=feature_size, num_actions=num_actions, global_shape=global_shape, device=device,
+                     seed=seed)
         self.layout = AgentLayout(num_agents, self.centralised, self.view_shape, self.feature_size,
                                   self.global_shape, self.device)
         self.net = ActorCriticNetwork(

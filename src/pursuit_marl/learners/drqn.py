@@ -51,17 +51,18 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..errors import ConfigError
-from ._config import JsonConfig
+from ._common import AgentLayout, adam_impl, init_learner, load_q_learner_state_dict, q_learner_state_dict
+from ._config import LearnerConfig
 from ._precision import forward_precision
 from ._seeding import derive_seed, make_generator
-from .dqn import _ADAM_STATE, LOSSES, MODES, _is_int, td_targets, validate_q_learning_fields
+from .dqn import LOSSES, MODES, _is_int, td_targets, validate_q_learning_fields
 from .ensemble import clip_grad_norm_per_member_
 from .networks import DuelingHead, QHead, build_torso
 from .sequence_replay import SequenceBatch, SequenceReplay
 
 __all__ = [
     "EnsembleGRUCell", "copy_gru_member_to_torch", "copy_gru_member_from_torch", "RecurrentQNetwork",
-    "DRQNConfig", "DRQNLearner", "make_drqn_learner", "AgentLayout", "MODES", "LOSSES",
+    "DRQNConfig", "DRQNLearner", "make_drqn_learner", "MODES", "LOSSES",
 ]
 
 
@@ -233,109 +234,11 @@ class RecurrentQNetwork(nn.Module):
         return self.forward_seq(view, features, h0, start, global_state)[0]
 
 
-# ---------------------------------------------------------------------- env <-> network layout
-class AgentLayout:
-    """Moves env tensors (E, N, ...) to the ensemble layout and back.
-
-    Distributed: (n_nets = N, rows = E, ...); centralised: (1, rows = E * N, ...), world-major.
-    Memory streams: E (distributed) or E * N (centralised).
-    """
-
-    def __init__(self, num_agents: int, centralised: bool, view_shape: Sequence[int], feature_size: int,
-                 global_shape: Sequence[int] | None, device: torch.device) -> None:
-        self.num_agents, self.centralised, self.device = num_agents, centralised, device
-        self.view_shape, self.feature_size = tuple(view_shape), feature_size
-        self.global_shape = None if global_shape is None else tuple(global_shape)
-
-    def to_nets(self, x: torch.Tensor) -> torch.Tensor:
-        x = x.to(self.device)
-        if self.centralised:
-            return x.reshape(1, x.shape[0] * x.shape[1], *x.shape[2:])
-        return x.transpose(0, 1)
-
-    def from_nets(self, y: torch.Tensor, e: int) -> torch.Tensor:
-        if self.centralised:
-            return y.reshape(e, self.num_agents, *y.shape[2:])
-        return y.transpose(0, 1)
-
-    def world_rows(self, x_E: torch.Tensor) -> torch.Tensor:
-        """A per-world tensor (E, ...) as per-row (rows, ...) of the network layout."""
-        x_E = x_E.to(self.device)
-        return x_E.repeat_interleave(self.num_agents, dim=0) if self.centralised else x_E
-
-    def global_to_nets(self, g: torch.Tensor | None, e: int) -> torch.Tensor | None:
-        if self.global_shape is None:
-            if g is not None:
-                raise ValueError("global_state given but the learner was built without global_state=True")
-            return None
-        if g is None or tuple(g.shape) != (e, *self.global_shape):
-            raise ValueError(f"global_state must be (E={e}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
-        g = g.to(self.device)
-        if self.centralised:
-            return g.unsqueeze(1).expand(e, self.num_agents, *g.shape[1:]).reshape(1, e * self.num_agents, *g.shape[1:])
-        return g.unsqueeze(0).expand(self.num_agents, *g.shape)
-
-    def global_to_memory(self, g: torch.Tensor | None) -> torch.Tensor | None:
-        if g is None or self.global_shape is None:
-            return g
-        return self.world_rows(g)
-
-    def check_obs(self, view: torch.Tensor, feat: torch.Tensor) -> int:
-        e = view.shape[0]
-        if tuple(view.shape) != (e, self.num_agents, *self.view_shape) or tuple(feat.shape) != (e, self.num_agents, self.feature_size):
-            raise ValueError(
-                f"expected view (E, N={self.num_agents}, {self.view_shape}) and features (E, N, {self.feature_size}), "
-                f"got {tuple(view.shape)} and {tuple(feat.shape)}"
-            )
-        return e
-
-
-def network_tensors(prefix: str, net: nn.Module) -> dict[str, torch.Tensor]:
-    return {f"{prefix}.{k}": v.detach().clone() for k, v in net.state_dict().items()}
-
-
-def load_network_tensors(prefix: str, net: nn.Module, state: dict[str, torch.Tensor]) -> None:
-    own = net.state_dict()
-    sub = {k[len(prefix) + 1:]: v for k, v in state.items() if k.startswith(prefix + ".")}
-    if set(sub) != set(own):
-        raise ValueError(f"{prefix} parameters do not match: missing {sorted(set(own) - set(sub))}, "
-                         f"unexpected {sorted(set(sub) - set(own))}")
-    for k, v in sub.items():
-        if tuple(v.shape) != tuple(own[k].shape):
-            raise ValueError(f"{prefix}.{k} has shape {tuple(v.shape)}, expected {tuple(own[k].shape)}")
-    net.load_state_dict(sub)
-
-
-def optimizer_tensors(net: nn.Module, optimizer: torch.optim.Optimizer) -> dict[str, torch.Tensor]:
-    """Adam moments as ``optim.<param name>.<step|exp_avg|exp_avg_sq>`` (present after a first step)."""
-    out = {}
-    state = optimizer.state_dict()["state"]
-    for i, (name, _) in enumerate(net.named_parameters()):
-        for k, v in state.get(i, {}).items():
-            out[f"optim.{name}.{k}"] = v.detach().clone() if torch.is_tensor(v) else torch.tensor(v)
-    return out
-
-
-def load_optimizer_tensors(net: nn.Module, optimizer: torch.optim.Optimizer, state: dict[str, torch.Tensor]) -> None:
-    sd = optimizer.state_dict()
-    opt_state: dict[int, dict[str, torch.Tensor]] = {}
-    for i, (name, _) in enumerate(net.named_parameters()):
-        entry = {k: state[f"optim.{name}.{k}"] for k in _ADAM_STATE if f"optim.{name}.{k}" in state}
-        if entry:
-            opt_state[i] = entry
-    sd["state"] = opt_state
-    optimizer.load_state_dict(sd)
-
-
-def adam_impl(device: torch.device) -> dict[str, bool]:
-    """The fused Adam kernel on CPU and CUDA (the fastest measured), foreach elsewhere."""
-    return {"fused": True} if device.type in ("cpu", "cuda") else {"foreach": True}
-
-
 # ---------------------------------------------------------------------- config
 @dataclass(frozen=True)
-class DRQNConfig(JsonConfig):
-    """Hyper-parameters of DRQN; frozen and validated at construction (``to_dict``/``from_dict`` for JSON)."""
+class DRQNConfig(LearnerConfig):
+    """Hyper-parameters of DRQN: the fields of :class:`~pursuit_marl.learners._config.LearnerConfig` and
+    these; frozen and validated at construction (``to_dict``/``from_dict`` for JSON)."""
 
     double: bool = False
     """Double-DQN target (online network picks the next action, target network scores it)."""
@@ -343,53 +246,20 @@ class DRQNConfig(JsonConfig):
     """Duelling head on the GRU state (True) or a plain linear Q head (False, plain DRQN)."""
     dueling_agg: str = "mean"
     """Duelling aggregation: 'mean' (paper eq. 10) or 'max' (eq. 8)."""
-    mode: str = "distributed"
-    """'distributed' (one network, memory and update per agent) or 'centralised' (one shared by all)."""
-    global_state: bool = False
-    """Add the global map (E, 3, H, W) as an extra network input (meant for 'centralised' mode)."""
-    torso: str = "mlp"
-    """Torso before the GRU: 'mlp' or 'conv' (see networks.build_torso)."""
-    hidden: tuple[int, ...] = (256, 256)
-    """'mlp' torso layer widths, 1..8 layers each 1..65536."""
-    conv_channels: tuple[int, ...] = (32, 32)
-    """'conv' torso: filters of each 3x3 convolution, 1..4 layers each 1..1024."""
-    conv_dense: int = 256
-    """'conv' torso: dense layer on the convolution output, 1..65536."""
-    feature_dense: int = 256
-    """'conv' torso: dense layer on the features, 1..65536."""
-    global_dense: int = 256
-    """Dense layer on the global map (global_state=True), 1..65536."""
     rnn_hidden: int = 128
     """GRU state size H, 1..65536."""
     seq_len: int = 16
     """Trained slots per window (transitions starting there get a loss), >= 1."""
     burn_in: int = 8
     """Slots before them that only warm the GRU state (no loss, no gradient), >= 0."""
-    lr: float = 1e-4
-    """Adam learning rate, in (0, 1]."""
-    adam_eps: float = 1e-8
-    """Adam epsilon, in (0, 1]."""
-    gamma: float = 0.99
-    """Discount factor, in [0, 1]."""
     batch_size: int = 32
     """Windows per agent per update (centralised: per update), 1..2**20."""
     target_update: int = 1000
     """Updates between hard copies of the online network into the target network, >= 1."""
-    grad_clip: float | None = None
-    """Max L2 gradient norm per agent network (None: no clipping), > 0."""
     loss: str = "mse"
     """TD loss: 'mse' or 'huber' (delta 1)."""
     replay_capacity: int = 2**20
     """Slots per sequence memory, >= streams * (burn_in + seq_len + 2)."""
-    precision: str = "float32"
-    """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/_precision.py)."""
-
-    def __post_init__(self) -> None:
-        for name in ("hidden", "conv_channels"):
-            value = getattr(self, name)
-            if isinstance(value, list):
-                object.__setattr__(self, name, tuple(value))
-        self._validate()
 
     def _validate(self) -> None:
         need = validate_q_learning_fields(
@@ -427,28 +297,9 @@ class DRQNLearner:
     def __init__(self, config: DRQNConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
                  feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
                  device: torch.device | str = "cpu", seed: int = 0) -> None:
-        if not isinstance(config, DRQNConfig):
-            raise TypeError(f"config must be a DRQNConfig, got {type(config).__name__}")
-        for name, v, lo in (("num_agents", num_agents, 1), ("num_envs", num_envs, 1), ("num_actions", num_actions, 2)):
-            if not isinstance(v, int) or isinstance(v, bool) or v < lo:
-                raise ConfigError(f"DRQNLearner.{name}={v!r} is invalid: allowed is an integer >= {lo}.")
-        if num_actions > 256:
-            raise ConfigError(f"DRQNLearner.num_actions={num_actions} is invalid: replay stores actions as uint8, allowed is <= 256.")
-        if config.global_state != (global_shape is not None):
-            raise ConfigError(
-                f"DRQNLearner.global_shape={global_shape!r} is invalid with DRQNConfig.global_state={config.global_state}: "
-                "pass the env.state() shape (Cg, H, W) exactly when global_state is True."
-            )
-        self.config = config
-        self.num_agents, self.num_envs, self.num_actions = num_agents, num_envs, num_actions
-        self.view_shape = tuple(int(v) for v in view_shape)
-        self.feature_size = int(feature_size)
-        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
-        self.device = torch.device(device)
-        self.seed = seed
-        self.centralised = config.mode == "centralised"
-        self.n_nets = 1 if self.centralised else num_agents
-        self.rows = num_envs * num_agents if self.centralised else num_envs
+        init_learner(self, config, DRQNConfig, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
+                     feature_size=feature_size, num_actions=num_actions, global_shape=global_shape, device=device,
+                     seed=seed, max_actions=256)
         streams = self.rows
         if config.replay_capacity // streams < config.window + 1:
             raise ConfigError(
@@ -612,31 +463,13 @@ class DRQNLearner:
 
     # ------------------------------------------------------------------ state
     def state_dict(self, include_replay: bool = False) -> dict[str, torch.Tensor]:
-        """Flat dict of plain tensors: ``online.*``, ``target.*``, ``optim.*``, ``counters.num_updates``,
-        ``generator.act``, ``replay.generator.<m>`` and, with ``include_replay``, the whole memory
-        under ``replay.*``. The acting state is not saved: it is zero at every episode start."""
-        out = {**network_tensors("online", self.online), **network_tensors("target", self.target),
-               **optimizer_tensors(self.online, self.optimizer)}
-        out["counters.num_updates"] = torch.tensor(self.num_updates, dtype=torch.int64)
-        out["generator.act"] = self.act_generator.get_state()
-        for k, v in self.memory.state_dict().items():
-            if include_replay or k.startswith("generator."):
-                out[f"replay.{k}"] = v.clone()
-        return out
+        """Everything needed to resume (see :func:`~pursuit_marl.learners._common.q_learner_state_dict`).
+        The acting state is not saved: it is zero at every episode start."""
+        return q_learner_state_dict(self, include_replay)
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         """Restore what :meth:`state_dict` returned (same config and shapes)."""
-        load_network_tensors("online", self.online, state)
-        load_network_tensors("target", self.target, state)
-        load_optimizer_tensors(self.online, self.optimizer, state)
-        self.num_updates = int(state["counters.num_updates"])
-        self.act_generator.set_state(state["generator.act"])
-        replay = {k[len("replay."):]: v for k, v in state.items() if k.startswith("replay.")}
-        if "view_bits" in replay:
-            self.memory.load_state_dict(replay)
-        else:
-            for m, g in enumerate(self.memory.generators):
-                g.set_state(replay[f"generator.{m}"])
+        load_q_learner_state_dict(self, state)
         self.reset_hidden()
 
     def metadata(self) -> dict[str, Any]:

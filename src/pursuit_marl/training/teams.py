@@ -7,7 +7,6 @@ treats predators and prey alike, which is how prey can learn too.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import torch
