@@ -4,6 +4,8 @@
 - :class:`AgentLayout`: env tensors (E, N, ...) to the ensemble's (n_nets, rows, ...) and back;
 - the flat, safetensors-ready state of networks and Adam (``online.*``, ``optim.*``), and of a
   whole replay-based Q learner (:func:`q_learner_state_dict` / :func:`load_q_learner_state_dict`);
+- :func:`gradient_step` (every update's backward, clipping and Adam step) and
+  :func:`sync_target`;
 - :func:`adam_impl`: which Adam kernel to use on a device.
 """
 
@@ -16,9 +18,11 @@ from torch import nn
 
 from ..errors import ConfigError
 from ._config import _is_int
+from .ensemble import clip_grad_norm_per_member_
 
 __all__ = ["init_learner", "AgentLayout", "network_tensors", "load_network_tensors", "optimizer_tensors",
-           "load_optimizer_tensors", "q_learner_state_dict", "load_q_learner_state_dict", "adam_impl", "ADAM_STATE"]
+           "load_optimizer_tensors", "q_learner_state_dict", "load_q_learner_state_dict", "adam_impl", "ADAM_STATE",
+           "gradient_step", "sync_target"]
 
 ADAM_STATE = ("step", "exp_avg", "exp_avg_sq", "max_exp_avg_sq")
 
@@ -190,3 +194,28 @@ def load_q_learner_state_dict(learner: Any, state: dict[str, torch.Tensor]) -> N
     else:
         for m, g in enumerate(learner.memory.generators):
             g.set_state(replay[f"generator.{m}"])
+
+
+def gradient_step(learner: Any, per_network_loss: torch.Tensor) -> dict[str, torch.Tensor]:
+    """One optimizer step of every network from its own loss (``per_network_loss``, (n_nets,)).
+
+    The losses are summed before backward, so that each network gets exactly its own loss's
+    gradient; with ``config.grad_clip`` each member's gradient is clipped on its own. Counts the
+    update in ``learner.num_updates``. Returns ``{"grad_norm": (n_nets,)}`` (before clipping)
+    when clipping, else ``{}``.
+    """
+    learner.optimizer.zero_grad(set_to_none=True)
+    per_network_loss.sum().backward()
+    out = {}
+    if learner.config.grad_clip is not None:
+        out["grad_norm"] = clip_grad_norm_per_member_(learner.params, learner.n_nets, learner.config.grad_clip)
+    learner.optimizer.step()
+    learner.num_updates += 1
+    return out
+
+
+@torch.no_grad()
+def sync_target(learner: Any) -> None:
+    """Copy the online networks into the target networks."""
+    for t, o in zip(learner.target.parameters(), learner.online.parameters()):
+        t.copy_(o)

@@ -54,9 +54,9 @@ from torch import nn
 from ._config import LearnerConfig, _is_int, _is_num, validate_learner_fields
 from ._precision import forward_precision
 from ._seeding import make_generator
-from ._common import (AgentLayout, adam_impl, init_learner, load_network_tensors, load_optimizer_tensors,
-                      network_tensors, optimizer_tensors)
-from .ensemble import EnsembleLinear, clip_grad_norm_per_member_
+from ._common import (AgentLayout, adam_impl, gradient_step, init_learner, load_network_tensors,
+                      load_optimizer_tensors, network_tensors, optimizer_tensors)
+from .ensemble import EnsembleLinear
 from .networks import build_torso
 
 __all__ = ["A2CConfig", "A2CLearner", "ActorCriticNetwork", "gae_advantages", "nstep_returns", "make_a2c_learner"]
@@ -349,13 +349,7 @@ class A2CLearner:
         ``value_mean``, ``return_mean`` and, with ``grad_clip``, ``grad_norm`` (before clipping).
         """
         per, info = self.loss()
-        self.optimizer.zero_grad(set_to_none=True)
-        per.sum().backward()  # a sum: every network gets exactly its own loss's gradient
-        out = {"loss": per.detach(), **info}
-        if self.config.grad_clip is not None:
-            out["grad_norm"] = clip_grad_norm_per_member_(self.params, self.n_nets, self.config.grad_clip)
-        self.optimizer.step()
-        self.num_updates += 1
+        out = {"loss": per.detach(), **info, **gradient_step(self, per)}
         self.rollout_len = 0
         return out
 

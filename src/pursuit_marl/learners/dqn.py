@@ -37,11 +37,11 @@ import torch
 import torch.nn.functional as F
 
 from ..errors import ConfigError
-from ._common import AgentLayout, adam_impl, init_learner, load_q_learner_state_dict, q_learner_state_dict
+from ._common import (AgentLayout, adam_impl, gradient_step, init_learner, load_q_learner_state_dict,
+                      q_learner_state_dict, sync_target)
 from ._config import MODES, LearnerConfig, _is_int, validate_learner_fields
 from ._precision import forward_precision
 from ._seeding import derive_seed, make_generator
-from .ensemble import clip_grad_norm_per_member_
 from .networks import DUELING_AGGS, QNetwork
 from .replay import ReplayBatch, ReplayMemory
 
@@ -282,22 +282,15 @@ class DQNLearner:
         if batch is None:
             batch = self.memory.sample(self.config.batch_size)
         per, q_sa, y = self.loss(batch)
-        self.optimizer.zero_grad(set_to_none=True)
-        per.sum().backward()  # a sum, so that each network gets exactly its own loss's gradient
-        out = {"td_loss": per.detach(), "q_mean": q_sa.detach().mean(dim=1), "target_mean": y.mean(dim=1)}
-        if self.config.grad_clip is not None:
-            out["grad_norm"] = clip_grad_norm_per_member_(self.params, self.n_nets, self.config.grad_clip)
-        self.optimizer.step()
-        self.num_updates += 1
+        out = {"td_loss": per.detach(), "q_mean": q_sa.detach().mean(dim=1), "target_mean": y.mean(dim=1),
+               **gradient_step(self, per)}
         if self.num_updates % self.config.target_update == 0:
             self.sync_target()
         return out
 
-    @torch.no_grad()
     def sync_target(self) -> None:
         """Copy the online networks into the target networks."""
-        for t, o in zip(self.target.parameters(), self.online.parameters()):
-            t.copy_(o)
+        sync_target(self)
 
     # ------------------------------------------------------------------ state
     def state_dict(self, include_replay: bool = False) -> dict[str, torch.Tensor]:

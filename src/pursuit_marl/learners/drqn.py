@@ -51,12 +51,12 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..errors import ConfigError
-from ._common import AgentLayout, adam_impl, init_learner, load_q_learner_state_dict, q_learner_state_dict
+from ._common import (AgentLayout, adam_impl, gradient_step, init_learner, load_q_learner_state_dict,
+                      q_learner_state_dict, sync_target)
 from ._config import LearnerConfig
 from ._precision import forward_precision
 from ._seeding import derive_seed, make_generator
 from .dqn import LOSSES, MODES, _is_int, td_targets, validate_q_learning_fields
-from .ensemble import clip_grad_norm_per_member_
 from .networks import DuelingHead, QHead, build_torso
 from .sequence_replay import SequenceBatch, SequenceReplay
 
@@ -441,25 +441,17 @@ class DRQNLearner:
         if batch is None:
             batch = self.memory.sample(self.config.batch_size)
         per, q_sa, y, mask = self.loss(batch)
-        self.optimizer.zero_grad(set_to_none=True)
-        per.sum().backward()  # a sum: every network gets exactly its own loss's gradient
         m = mask.to(y.dtype)
         count = m.sum(dim=(1, 2)).clamp(min=1)
         out = {"td_loss": per.detach(), "q_mean": (q_sa.detach() * m).sum(dim=(1, 2)) / count,
-               "target_mean": (y * m).sum(dim=(1, 2)) / count}
-        if self.config.grad_clip is not None:
-            out["grad_norm"] = clip_grad_norm_per_member_(self.params, self.n_nets, self.config.grad_clip)
-        self.optimizer.step()
-        self.num_updates += 1
+               "target_mean": (y * m).sum(dim=(1, 2)) / count, **gradient_step(self, per)}
         if self.num_updates % self.config.target_update == 0:
             self.sync_target()
         return out
 
-    @torch.no_grad()
     def sync_target(self) -> None:
         """Copy the online networks into the target networks."""
-        for t, o in zip(self.target.parameters(), self.online.parameters()):
-            t.copy_(o)
+        sync_target(self)
 
     # ------------------------------------------------------------------ state
     def state_dict(self, include_replay: bool = False) -> dict[str, torch.Tensor]:
