@@ -124,7 +124,59 @@ class ReplayBatch(NamedTuple):
     """(M, B) int64 flat slot index s * T + t (for diagnostics and tests)."""
 
 
-class ReplayMemory:
+class StreamChecks:
+    """The argument checks of a per-stream memory's ``add`` (ReplayMemory, SequenceReplay).
+
+    Needs ``num_memories``, ``num_streams``, ``view_shape``, ``feature_size``, ``global_shape``
+    and ``device``.
+    """
+
+    def _check_obs(self, name: str, view: torch.Tensor, feat: torch.Tensor) -> None:
+        M, S = self.num_memories, self.num_streams
+        if tuple(view.shape) != (M, S, *self.view_shape):
+            raise ValueError(f"{name} view must be (M={M}, S={S}, {self.view_shape}), got {tuple(view.shape)}")
+        if tuple(feat.shape) != (M, S, self.feature_size):
+            raise ValueError(f"{name} features must be (M={M}, S={S}, {self.feature_size}), got {tuple(feat.shape)}")
+
+    def _check_global(self, name: str, g: torch.Tensor | None) -> None:
+        if self.global_shape is None:
+            if g is not None:
+                raise ValueError(f"{name}: this memory stores no global state (build it with global_shape)")
+        elif g is None or tuple(g.shape) != (self.num_streams, *self.global_shape):
+            got = None if g is None else tuple(g.shape)
+            raise ValueError(f"{name} must be (S={self.num_streams}, {self.global_shape}), got {got}")
+
+    def _checked_step(self, action, reward, terminated, truncated, next_view, next_features,
+                      final_view, final_features, next_global_state, final_global_state):
+        """Check one step's arguments (see ``ReplayMemory.add``); returns terminated and truncated
+        as bool on the memory's device, done, and the final observation (next_* where none is given)."""
+        M, S = self.num_memories, self.num_streams
+        self._check_obs("next", next_view, next_features)
+        if tuple(action.shape) != (M, S) or tuple(reward.shape) != (M, S):
+            raise ValueError(f"action and reward must be (M={M}, S={S}), got {tuple(action.shape)}, {tuple(reward.shape)}")
+        if tuple(terminated.shape) != (S,) or tuple(truncated.shape) != (S,):
+            raise ValueError(f"terminated and truncated must be (S={S},), got {tuple(terminated.shape)}, {tuple(truncated.shape)}")
+        self._check_global("next_global_state", next_global_state)
+        terminated = terminated.to(device=self.device, dtype=torch.bool)
+        truncated = truncated.to(device=self.device, dtype=torch.bool)
+        done = terminated | truncated
+        if final_view is None or final_features is None:
+            if final_view is not None or final_features is not None:
+                raise ValueError("give both final_view and final_features, or neither")
+            if bool(done.any()):
+                raise ValueError("an episode ended at this step: pass final_view and final_features (the env's info.final_obs)")
+            final_view, final_features, final_global_state = next_view, next_features, next_global_state
+        else:
+            self._check_obs("final", final_view, final_features)
+            if self.global_shape is not None and final_global_state is None:
+                if bool(done.any()):
+                    raise ValueError("an episode ended at this step: pass final_global_state")
+                final_global_state = next_global_state
+            self._check_global("final_global_state", final_global_state)
+        return terminated, truncated, done, final_view, final_features, final_global_state
+
+
+class ReplayMemory(StreamChecks):
     """M replay memories of S streams each (see the module docstring for the layout).
 
     Args:
@@ -216,21 +268,6 @@ class ReplayMemory:
         return int(self._valid_count)
 
     # ------------------------------------------------------------------ writing
-    def _check_obs(self, name: str, view: torch.Tensor, feat: torch.Tensor) -> None:
-        M, S = self.num_memories, self.num_streams
-        if tuple(view.shape) != (M, S, *self.view_shape):
-            raise ValueError(f"{name} view must be (M={M}, S={S}, {self.view_shape}), got {tuple(view.shape)}")
-        if tuple(feat.shape) != (M, S, self.feature_size):
-            raise ValueError(f"{name} features must be (M={M}, S={S}, {self.feature_size}), got {tuple(feat.shape)}")
-
-    def _check_global(self, name: str, g: torch.Tensor | None) -> None:
-        if self.global_shape is None:
-            if g is not None:
-                raise ValueError(f"{name}: this memory stores no global state (build it with global_shape)")
-        elif g is None or tuple(g.shape) != (self.num_streams, *self.global_shape):
-            got = None if g is None else tuple(g.shape)
-            raise ValueError(f"{name} must be (S={self.num_streams}, {self.global_shape}), got {got}")
-
     def _write_obs(self, flat: torch.Tensor, view: torch.Tensor, feat: torch.Tensor, g: torch.Tensor | None) -> None:
         """Write observations of all streams at flat slots ``flat`` (S,) and invalidate those slots."""
         M = self.num_memories
@@ -263,29 +300,10 @@ class ReplayMemory:
             global_state / next_global_state / final_global_state (S, Cg, H, W): the same for the
                 global state, required exactly when the memory was built with ``global_shape``.
         """
-        M, S, T = self.num_memories, self.num_streams, self.slots_per_stream
-        self._check_obs("next", next_view, next_features)
-        if tuple(action.shape) != (M, S) or tuple(reward.shape) != (M, S):
-            raise ValueError(f"action and reward must be (M={M}, S={S}), got {tuple(action.shape)}, {tuple(reward.shape)}")
-        if tuple(terminated.shape) != (S,) or tuple(truncated.shape) != (S,):
-            raise ValueError(f"terminated and truncated must be (S={S},), got {tuple(terminated.shape)}, {tuple(truncated.shape)}")
-        self._check_global("next_global_state", next_global_state)
-        terminated = terminated.to(device=self.device, dtype=torch.bool)
-        truncated = truncated.to(device=self.device, dtype=torch.bool)
-        done = terminated | truncated
-        if final_view is None or final_features is None:
-            if final_view is not None or final_features is not None:
-                raise ValueError("give both final_view and final_features, or neither")
-            if bool(done.any()):
-                raise ValueError("an episode ended at this step: pass final_view and final_features (the env's info.final_obs)")
-            final_view, final_features, final_global_state = next_view, next_features, next_global_state
-        else:
-            self._check_obs("final", final_view, final_features)
-            if self.global_shape is not None and final_global_state is None:
-                if bool(done.any()):
-                    raise ValueError("an episode ended at this step: pass final_global_state")
-                final_global_state = next_global_state
-            self._check_global("final_global_state", final_global_state)
+        S, T = self.num_streams, self.slots_per_stream
+        terminated, truncated, done, final_view, final_features, final_global_state = self._checked_step(
+            action, reward, terminated, truncated, next_view, next_features, final_view, final_features,
+            next_global_state, final_global_state)
 
         p = self.head
         if self._need_current:
