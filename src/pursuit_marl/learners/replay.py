@@ -124,11 +124,12 @@ class ReplayBatch(NamedTuple):
     """(M, B) int64 flat slot index s * T + t (for diagnostics and tests)."""
 
 
-class StreamChecks:
-    """The argument checks of a per-stream memory's ``add`` (ReplayMemory, SequenceReplay).
+class StreamMemory:
+    """What the per-stream memories (ReplayMemory, SequenceReplay) share: the argument checks of
+    ``add`` and the state round trip of the storage tensors named in ``_STORAGE``.
 
-    Needs ``num_memories``, ``num_streams``, ``view_shape``, ``feature_size``, ``global_shape``
-    and ``device``.
+    Needs ``num_memories``, ``num_streams``, ``view_shape``, ``feature_size``, ``global_shape``,
+    ``global_bits``, ``generators``, ``_need_current`` and ``device``.
     """
 
     def _check_obs(self, name: str, view: torch.Tensor, feat: torch.Tensor) -> None:
@@ -175,8 +176,37 @@ class StreamChecks:
             self._check_global("final_global_state", final_global_state)
         return terminated, truncated, done, final_view, final_features, final_global_state
 
+    # ------------------------------------------------------------------ state (subclasses name _STORAGE)
+    _STORAGE: tuple[str, ...] = ()
 
-class ReplayMemory(StreamChecks):
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """All storage, pointers and generator states as plain tensors (safetensors-ready)."""
+        out = {name: getattr(self, name) for name in self._STORAGE}
+        out["need_current"] = torch.tensor(self._need_current)
+        if self.global_bits is not None:
+            out["global_bits"] = self.global_bits
+        for m, g in enumerate(self.generators):
+            out[f"generator.{m}"] = g.get_state()
+        return out
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore what :meth:`state_dict` returned (shapes must match this memory)."""
+        names = list(self._STORAGE) + (["global_bits"] if self.global_bits is not None else [])
+        for name in names:
+            dst = getattr(self, name)
+            if tuple(state[name].shape) != tuple(dst.shape):
+                raise ValueError(f"replay state {name} has shape {tuple(state[name].shape)}, expected {tuple(dst.shape)}")
+            dst.copy_(state[name])
+        self._need_current = bool(state["need_current"])
+        for m, g in enumerate(self.generators):
+            g.set_state(state[f"generator.{m}"])
+        self._after_load()
+
+    def _after_load(self) -> None:
+        """Derived counters to recompute after loading (none by default)."""
+
+
+class ReplayMemory(StreamMemory):
     """M replay memories of S streams each (see the module docstring for the layout).
 
     Args:
@@ -403,31 +433,7 @@ class ReplayMemory(StreamChecks):
         )
 
     # ------------------------------------------------------------------ state
-    def state_dict(self) -> dict[str, torch.Tensor]:
-        """All storage, pointers and generator states as plain tensors (safetensors-ready)."""
-        out = {
-            "view_bits": self.view_bits, "features": self.features, "action": self.action, "reward": self.reward,
-            "terminated": self.terminated, "truncated": self.truncated, "valid": self.valid,
-            "head": self.head, "written": self.written,
-            "need_current": torch.tensor(self._need_current),
-        }
-        if self.global_bits is not None:
-            out["global_bits"] = self.global_bits
-        for m, g in enumerate(self.generators):
-            out[f"generator.{m}"] = g.get_state()
-        return out
+    _STORAGE = ("view_bits", "features", "action", "reward", "terminated", "truncated", "valid", "head", "written")
 
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        """Restore what :meth:`state_dict` returned (shapes must match this memory)."""
-        names = ["view_bits", "features", "action", "reward", "terminated", "truncated", "valid", "head", "written"]
-        if self.global_bits is not None:
-            names.append("global_bits")
-        for name in names:
-            dst = getattr(self, name)
-            if tuple(state[name].shape) != tuple(dst.shape):
-                raise ValueError(f"replay state {name} has shape {tuple(state[name].shape)}, expected {tuple(dst.shape)}")
-            dst.copy_(state[name])
-        self._need_current = bool(state["need_current"])
+    def _after_load(self) -> None:
         self._valid_count = self.valid.sum()
-        for m, g in enumerate(self.generators):
-            g.set_state(state[f"generator.{m}"])

@@ -45,7 +45,7 @@ import torch
 
 from ..errors import ConfigError
 from ._seeding import make_generator
-from .replay import StreamChecks, pack_bits, unpack_bits
+from .replay import StreamMemory, pack_bits, unpack_bits
 
 __all__ = ["SequenceBatch", "SequenceReplay"]
 
@@ -78,7 +78,7 @@ class SequenceBatch(NamedTuple):
     """(M, B) int64: the absolute position of each window's first slot in its stream."""
 
 
-class SequenceReplay(StreamChecks):
+class SequenceReplay(StreamMemory):
     """M memories of S streams of T slots for windows of ``window`` slots (see the module docstring).
 
     Args:
@@ -284,29 +284,4 @@ class SequenceReplay(StreamChecks):
         return self.gather(stream, position)
 
     # ------------------------------------------------------------------ state
-    def state_dict(self) -> dict[str, torch.Tensor]:
-        """All storage, pointers and generator states as plain tensors (safetensors-ready)."""
-        out = {
-            "view_bits": self.view_bits, "features": self.features, "action": self.action, "reward": self.reward,
-            "terminated": self.terminated, "truncated": self.truncated, "valid": self.valid, "start": self.start,
-            "head": self.head, "need_current": torch.tensor(self._need_current),
-        }
-        if self.global_bits is not None:
-            out["global_bits"] = self.global_bits
-        for m, g in enumerate(self.generators):
-            out[f"generator.{m}"] = g.get_state()
-        return out
-
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        """Restore what :meth:`state_dict` returned (shapes must match this memory)."""
-        names = ["view_bits", "features", "action", "reward", "terminated", "truncated", "valid", "start", "head"]
-        if self.global_bits is not None:
-            names.append("global_bits")
-        for name in names:
-            dst = getattr(self, name)
-            if tuple(state[name].shape) != tuple(dst.shape):
-                raise ValueError(f"replay state {name} has shape {tuple(state[name].shape)}, expected {tuple(dst.shape)}")
-            dst.copy_(state[name])
-        self._need_current = bool(state["need_current"])
-        for m, g in enumerate(self.generators):
-            g.set_state(state[f"generator.{m}"])
+    _STORAGE = ("view_bits", "features", "action", "reward", "terminated", "truncated", "valid", "start", "head")
