@@ -166,6 +166,42 @@ def test_runner_dispatches_new_interrupted_and_finished(tmp_path, monkeypatch):
         runner.run_all(runs, workers=1, log=None)
 
 
+def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeypatch):
+    """fig4's graded and fig10's piecewise variants are the same runs: train each seed once."""
+    calls = []
+
+    def fake(cfg, out, resume, trainer):
+        calls.append(Path(out))
+        Path(out, "config.json").write_text(json.dumps(cfg))
+        Path(out, "metrics.csv").write_text(f"episode,team_return\n0,{cfg['seed']}\n")
+        Path(out, "summary.json").write_text("{}")
+        return 0.0, None
+
+    monkeypatch.setattr(runner, "_execute_safely", fake)
+    runs = runner.expand([FIGURES["fig4"], FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)
+    results = runner.run_all(runs, workers=1, log=None)
+    status = {r.spec.label: r.status for r in results}
+    assert status["fig10/piecewise/seed0"] == status["fig10/piecewise/seed1"] == "copied"
+    assert status["fig4/graded/seed0"] == status["fig10/exponential/seed1"] == "trained"
+    assert len(calls) == 6 and tmp_path / "fig10" / "piecewise" / "seed0" not in calls
+    for seed in (0, 1):
+        a, b = (tmp_path / f / v / f"seed{seed}" for f, v in (("fig4", "graded"), ("fig10", "piecewise")))
+        assert (b / "metrics.csv").read_text() == (a / "metrics.csv").read_text()
+        assert runner.run_state(runner.expand([FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)[seed]) == "finished"
+
+    # a later figure finds its twin finished and copies without training
+    calls.clear()
+    results = runner.run_all(runner.expand([FIGURES["fig9"]], BUDGETS["smoke"], 2, tmp_path), workers=1, log=None)
+    assert {r.spec.variant: r.status for r in results} == {"no_obstacles": "copied", "obstacles40": "trained"}
+    assert all("obstacles40" in p.as_posix() for p in calls)
+
+    # a failed run fails its twins too, with a reason
+    monkeypatch.setattr(runner, "_execute_safely", lambda cfg, out, resume, trainer: (0.0, "RuntimeError: boom"))
+    results = runner.run_all(runner.expand([FIGURES["fig5"]], BUDGETS["smoke"], 1, tmp_path / "f"), workers=1,
+                             log=None)
+    assert [r.status for r in results] == ["failed", "failed"]
+
+
 def _learners_available() -> bool:
     return all(importlib.util.find_spec(f"pursuit_marl.learners.{m}") is not None for m in ("a2c", "drqn"))
 

@@ -6,6 +6,12 @@ whose directory holds a ``config.json`` but no summary was interrupted and is
 resumed (``train(..., resume=True)``). A directory that holds a run of another
 configuration is an error (delete it or choose another ``--out``).
 
+Runs of identical settings (the same TrainConfig up to cosmetic fields, seed included) are
+trained once: figs. 4, 5, 9 and 10 share their baseline (distributed duelling DQN on
+paper-20x20-8v2, graded reward, piecewise epsilon), so ``reproduce all`` trains it once per
+seed and copies the finished run directory to the other figures (status ``copied``). Each
+run is deterministic, so a copy is what training it again would write.
+
 Backends: ``local`` runs the runs in a pool of W worker processes (spawned, one
 torch thread each); ``ray`` submits each run as a Ray task (one CPU) to a local
 Ray instance of W CPUs, or to an existing cluster at ``ray_address`` (whose
@@ -18,6 +24,7 @@ from __future__ import annotations
 import importlib
 import json
 import multiprocessing as mp
+import shutil
 import sys
 import time
 import traceback
@@ -27,6 +34,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from ..errors import ConfigError
+from ..training.checkpoint import write_atomic_text
 from ..training.config import TrainConfig
 from .specs import BUDGETS, Budget, FigureSpec, figures_for, run_config
 
@@ -57,7 +65,7 @@ class RunSpec:
 @dataclass(frozen=True)
 class RunResult:
     spec: RunSpec
-    status: str  # 'skipped' (already finished), 'trained', 'resumed', 'failed'
+    status: str  # 'skipped' (already finished), 'trained', 'resumed', 'copied' (from a twin run), 'failed'
     seconds: float
     error: str | None = None
 
@@ -100,6 +108,39 @@ def run_state(spec: RunSpec) -> str:
 
 def _norm(v):
     return json.loads(json.dumps(v))
+
+
+def settings_key(config: TrainConfig) -> str:
+    """What a run computes, as canonical JSON: its config without the cosmetic fields, with the
+    world overrides (``env``) replaced by the whole world they make (the preset and overrides
+    ``{"reward_mode": "graded"}`` and ``{}`` are one world when graded is the preset's)."""
+    d = {k: v for k, v in _norm(config.to_dict()).items() if k not in _COSMETIC_FIELDS and k not in ("env", "preset")}
+    d["world"] = _norm(config.world().to_dict())
+    return json.dumps(d, sort_keys=True)
+
+
+def finished_runs(root: Path) -> dict[str, Path]:
+    """settings -> run directory, for every finished run under a results tree (``<root>/*/*/seed*``)."""
+    out: dict[str, Path] = {}
+    for summary in sorted(Path(root).glob("*/*/seed*/summary.json")):
+        try:
+            config = TrainConfig.from_dict(json.loads((summary.parent / "config.json").read_text()))
+        except (OSError, ValueError):  # no, corrupt or foreign config: not a twin of anything
+            continue
+        out.setdefault(settings_key(config), summary.parent)
+    return out
+
+
+def _copy_run(src: Path, spec: RunSpec) -> None:
+    """Replace spec.out (a new or interrupted run directory) with a copy of the finished run src,
+    whose config.json is then this run's own (the same settings, perhaps spelt otherwise)."""
+    dst = spec.out
+    tmp = dst.with_name(dst.name + ".copying")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(src, tmp)
+    write_atomic_text(tmp / "config.json", json.dumps(spec.config.to_dict(), indent=1) + "\n")
+    shutil.rmtree(dst, ignore_errors=True)
+    tmp.rename(dst)
 
 
 def load_trainer(path: str) -> Callable:
@@ -153,15 +194,31 @@ def run_all(runs: list[RunSpec], workers: int = 1, backend: str = "local", ray_a
 
     results: list[RunResult] = []
     todo: list[tuple[RunSpec, bool]] = []
+    finished: dict[str, Path] = {}  # settings -> a finished run directory (of these runs, or elsewhere in their trees)
+    for root in sorted({spec.out.parents[2] for spec in runs}):
+        finished.update(finished_runs(root))
+    twins: dict[str, list[RunSpec]] = {}  # settings -> runs to copy from the one trained
     for spec in runs:
         state = run_state(spec)
+        key = settings_key(spec.config)
         if state == "finished":
             results.append(RunResult(spec, "skipped", 0.0))
+        elif any(settings_key(t.config) == key for t, _ in todo):
+            twins.setdefault(key, []).append(spec)
         else:
             todo.append((spec, state == "interrupted"))
+    # a twin of a finished run needs no training at all
+    for spec, resumed in list(todo):
+        key = settings_key(spec.config)
+        if key in finished:
+            todo.remove((spec, resumed))
+            twins.setdefault(key, []).insert(0, spec)
     skipped = len(results)
+    n_twins = sum(len(v) for v in twins.values())
     log(f"{len(runs)} runs: {skipped} finished already, {len(todo)} to run "
-        f"({sum(r for _, r in todo)} to resume) on {backend} with {workers} worker(s)")
+        f"({sum(r for _, r in todo)} to resume), {n_twins} to copy from a run of the same settings, "
+        f"on {backend} with {workers} worker(s)")
+    results += _copy_twins(twins, finished, log)
     if not todo:
         return results
 
@@ -176,8 +233,30 @@ def run_all(runs: list[RunSpec], workers: int = 1, backend: str = "local", ray_a
         status = "failed" if error else ("resumed" if resumed else "trained")
         results.append(RunResult(spec, status, seconds, error))
         log(f"  {spec.label}: {status} in {seconds:.1f}s" + (f"\n{error}" if error else ""))
+        if not error:
+            finished.setdefault(settings_key(spec.config), spec.out)
     log(f"ran {len(todo)} runs in {time.perf_counter() - t0:.1f}s")
+    results += _copy_twins(twins, finished, log)
+    for specs in twins.values():  # their twin failed
+        for spec in specs:
+            results.append(RunResult(spec, "failed", 0.0, "the run of the same settings it copies failed"))
+            log(f"  {spec.label}: failed (the run of the same settings it copies failed)")
     return results
+
+
+def _copy_twins(twins: dict[str, list[RunSpec]], finished: dict[str, Path],
+                log: Callable[[str], None]) -> list[RunResult]:
+    """Copy a finished run to each of its twins (and forget them); twins whose run failed fail too."""
+    out = []
+    for key in list(twins):
+        src = finished.get(key)
+        if src is None:
+            continue
+        for spec in twins.pop(key):
+            _copy_run(src, spec)
+            out.append(RunResult(spec, "copied", 0.0))
+            log(f"  {spec.label}: copied from {src}")
+    return out
 
 
 def _run_local(todo, workers, trainer):
