@@ -349,12 +349,12 @@ BUDGETS: dict[str, Budget] = {
         seeds=3,
         overrides=dict(num_envs=16, updates_per_episode=32, batch_size=256, replay_capacity=2**17,
                        target_update=200, lr=1e-3, eps_scale=True, checkpoint_every=10),
-        # Calibrated on this 2-core CPU: ~3-4 s per 400-step episode of 16 worlds with 32 updates of 256
-        # (8 predators, two runs sharing the machine), so a figure of 6 runs of 50 episodes on 2 workers
-        # takes about 10 minutes, fig6's 3 runs of 90 (4 predators) about 6, and fig11's 15 runs of 20
-        # on 30x30 (DRQN's updates cost twice DQN's) about 12. 25 episodes (12 for fig11) were too few
-        # for the graded reward and for 30x30 to show learning.
-        episodes={"default": 50, "fig6": 90, "fig11": 20},
+        # Calibrated on this 2-core CPU with two runs sharing it: a 50-episode run of 16 worlds, 32
+        # updates of 256 per episode, on paper-20x20-8v2 takes 2.5-3.5 minutes, so a figure of 6 runs
+        # takes about 10 minutes on 2 workers; fig6's 3 runs of 90 episodes (4 predators) about 11;
+        # fig11's 15 runs of 40 episodes on 30x30 about 17 (a 20-episode run took about a minute).
+        # 25 episodes (12 for fig11) were too few for the graded reward and for 30x30 to show learning.
+        episodes={"default": 50, "fig6": 90, "fig11": 40},
     ),
     "smoke": Budget(
         name="smoke",
