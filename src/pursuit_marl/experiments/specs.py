@@ -352,9 +352,10 @@ BUDGETS: dict[str, Budget] = {
         # Calibrated on this 2-core CPU with two runs sharing it: a 50-episode run of 16 worlds, 32
         # updates of 256 per episode, on paper-20x20-8v2 takes 2.5-3.5 minutes, so a figure of 6 runs
         # takes about 10 minutes on 2 workers; fig6's 3 runs of 90 episodes (4 predators) about 11;
-        # fig11's 15 runs of 40 episodes on 30x30 about 17 (a 20-episode run took about a minute).
+        # fig11's 15 runs of 32 episodes on 30x30 about 18 (20 episodes took about a minute for the DQN
+        # family and A2C, three for DRQN, whose updates replay 32 windows of 25 steps).
         # 25 episodes (12 for fig11) were too few for the graded reward and for 30x30 to show learning.
-        episodes={"default": 50, "fig6": 90, "fig11": 40},
+        episodes={"default": 50, "fig6": 90, "fig11": 32},
     ),
     "smoke": Budget(
         name="smoke",
