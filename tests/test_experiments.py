@@ -395,13 +395,17 @@ def test_learning_check_per_variant(tmp_path):
     for seed in range(3):
         _write_run(tmp_path / "fig4" / "sparse" / f"seed{seed}", _curve(60, -300, -15, 1.0, rng), seed=seed)
         _write_run(tmp_path / "fig4" / "graded" / f"seed{seed}", _curve(60, 0.5, 0.5, 0.2, rng), seed=seed)
-    checks = dict((label, r.verdict) for label, r in learning_checks(FIGURES["fig4"], load_figure(tmp_path, "fig4")))
+    found = learning_checks(FIGURES["fig4"], load_figure(tmp_path, "fig4"))
+    checks = {label: r.verdict for label, r, _ in found}
+    rising = {label: k for label, _, k in found}
     labels = {v.name: v.label for v in FIGURES["fig4"].variants}
     assert checks[labels["sparse"]] == HOLDS
     assert checks[labels["graded"]] in (FAILS, INCONCLUSIVE)
+    assert rising[labels["sparse"]] == 3 and rising[labels["graded"]] < 3
     text = build_report(tmp_path, tmp_path / "report.md")
     assert "Learning shown (final return above initial, CI of the difference above 0) by 1 of" in text
-    assert f"fig4 {labels['sparse']}: yes" in text and f"fig4 {labels['graded']}: yes" not in text
+    assert f"fig4 {labels['sparse']}: yes (3 of 3 seeds rising)" in text
+    assert f"fig4 {labels['graded']}: yes" not in text
 
 
 def test_fig6_cooperation_on_synthetic_metrics(tmp_path):

@@ -116,14 +116,18 @@ def evaluate_figure(spec: FigureSpec, runs) -> list[tuple[Claim, list[TestResult
     return [(claim, [evaluate_test(t, runs) for t in claim.tests]) for claim in spec.claims]
 
 
-def learning_checks(spec: FigureSpec, runs) -> list[tuple[str, TestResult]]:
+def learning_checks(spec: FigureSpec, runs) -> list[tuple[str, TestResult, int]]:
     """Did each variant learn under this budget? Its final return against its initial one
     (the rules of VERDICT_RULES; for a reward that is negative while untrained, "above" still
-    means learning). Not a claim of the paper: a check that the budget was large enough."""
+    means learning), and in how many seeds the final return is above the initial one. Not a
+    claim of the paper: a check that the budget was large enough."""
     out = []
     for v in spec.variants:
         if v.name in runs:
-            out.append((v.label, evaluate_test(Test("greater", v.name, "final", stat_b="initial"), runs)))
+            final, initial = _stat_by_seed(runs[v.name], "final"), _stat_by_seed(runs[v.name], "initial")
+            rising = sum(1 for k in final if math.isfinite(final[k]) and math.isfinite(initial[k])
+                         and final[k] > initial[k])
+            out.append((v.label, evaluate_test(Test("greater", v.name, "final", stat_b="initial"), runs), rising))
     return out
 
 
@@ -201,9 +205,9 @@ def _rel(path: Path, out: Path) -> str:
 
 
 def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path | None = None
-                   ) -> tuple[list[str], list[tuple[str, str, str, str]], list[tuple[str, str, str]]]:
+                   ) -> tuple[list[str], list[tuple[str, str, str, str]], list[tuple[str, str, str, int, int]]]:
     """The markdown of one figure, its (figure, claim, test, verdict) rows for the summary and
-    its (figure, variant, learning verdict) rows.
+    its (figure, variant, learning verdict, seeds rising, seeds) rows.
 
     With ``figures_dir`` the PNGs are copied there (as ``<figure>-<plot>.png``) and linked from
     there, so that the report can be committed with its images while results/ is not.
@@ -215,7 +219,7 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
         lines += [f"No runs found under `{_rel(results / spec.name, out)}`: "
                   f"run `pursuit-marl reproduce {spec.name}`.", ""]
         return (lines, [(spec.name, c.quote, _describe_test(t, spec), "not run") for c in spec.claims for t in c.tests],
-                [(spec.name, v.label, "not run") for v in spec.variants])
+                [(spec.name, v.label, "not run", 0, 0) for v in spec.variants])
 
     budget = manifest.get("budget", "unknown")
     n_runs = sum(len(s) for s in runs.values())
@@ -251,12 +255,12 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
     checks = learning_checks(spec, runs)
     lines += ["Did this budget show learning? Each variant's final return against its initial one "
               "(not a claim of the paper; the same verdict rules):", "",
-              "| variant | initial | final | difference [95% CI] | seeds | learned |", "|---|---|---|---|---|---|"]
-    for label, r in checks:
-        lines.append(f"| {_cell(label)} | {_ci(r.b)} | {_ci(r.a)} | {_ci(r.diff)} | {r.seeds} | "
+              "| variant | initial | final | difference [95% CI] | seeds rising | learned |", "|---|---|---|---|---|---|"]
+    for label, r, rising in checks:
+        lines.append(f"| {_cell(label)} | {_ci(r.b)} | {_ci(r.a)} | {_ci(r.diff)} | {rising} of {r.seeds} | "
                      f"**{'yes' if r.verdict == HOLDS else 'no' if r.verdict == FAILS else 'not shown'}** ({r.reason}) |")
     lines.append("")
-    learning = [(spec.name, label, r.verdict) for label, r in checks]
+    learning = [(spec.name, label, r.verdict, rising, r.seeds) for label, r, rising in checks]
 
     lines += ["| claim (paper, quoted) | test | statistic | A: mean [95% CI] | B: mean [95% CI] | "
               "difference [95% CI] | margin | seeds | verdict |",
@@ -296,7 +300,8 @@ def build_report(results: str | Path, out: str | Path, figures_dir: str | Path |
         sections += lines
         summary += rows
         learning += learned
-    shown = sum(v == HOLDS for _, _, v in learning)
+    shown = sum(v == HOLDS for _, _, v, _, _ in learning)
+    rising_all = sum(n > 0 and r == n for _, _, _, r, n in learning)
     head = [
         "# Reproduction report",
         "",
@@ -320,8 +325,9 @@ def build_report(results: str | Path, out: str | Path, figures_dir: str | Path |
         *[f"| {f} | {_cell(_short(q))} | {_cell(t)} | **{v}** |" for f, q, t, v in summary],
         "",
         f"Learning shown (final return above initial, CI of the difference above 0) by {shown} of "
-        f"{len(learning)} variants: " + ", ".join(f"{f} {_cell(label)}: {'yes' if v == HOLDS else v if v == 'not run' else 'no' if v == FAILS else 'not shown'}"
-                                                  for f, label, v in learning) + ".",
+        f"{len(learning)} variants; final above initial in every seed in {rising_all} of them: "
+        + ", ".join(f"{f} {_cell(label)}: {'yes' if v == HOLDS else v if v == 'not run' else 'no' if v == FAILS else 'not shown'}"
+                    f"{f' ({r} of {n} seeds rising)' if n else ''}" for f, label, v, r, n in learning) + ".",
         "",
     ]
     budgets = ["## Budgets", "",
