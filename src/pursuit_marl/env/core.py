@@ -193,6 +193,7 @@ class PursuitEnv:
         nP = NUM_PREDATOR_ACTIONS
         self._act_off = torch.tensor([0] * N + [nP] * M, **i64)
         self._act_hi = torch.tensor([nP] * N + [NUM_PREY_ACTIONS] * M, **i64)
+        self._zero_EA = torch.zeros(E, N + M, **i64)
         dflat = (self._dirs[:, 0] * Wo + self._dirs[:, 1]).tolist()  # (9,) flat steps of the moves
         self._dflat_tab = torch.tensor(dflat + [0] * (nP - 9) + dflat, **i64)
         self._mv_tab = torch.tensor([0] + [1] * 8 + [0] * (nP - 9) + [0] + [1] * 8, **i64)
@@ -605,7 +606,8 @@ class PursuitEnv:
             self._check_range(pa, NUM_PREDATOR_ACTIONS, "predator_actions")
             raise
         act = torch.cat([pa, qa], 1)
-        if torch.div(act, self._act_hi, rounding_mode="floor").any().item():  # nonzero iff out of 0..hi-1
+        # the quotient is nonzero iff an action is out of 0..hi-1 (equal: one call, no item())
+        if not torch.equal(torch.div(act, self._act_hi, rounding_mode="floor"), self._zero_EA):
             self._check_range(pa, NUM_PREDATOR_ACTIONS, "predator_actions")
             self._check_range(qa, NUM_PREY_ACTIONS, "prey_actions")
         return pa, qa, act
