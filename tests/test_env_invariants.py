@@ -259,3 +259,24 @@ def test_final_state_is_the_state_before_auto_reset():
     assert bool(res.truncated.all())
     assert torch.equal(res.info.final_state, before)  # nobody moved (all stayed) before the reset
     assert not torch.equal(env.state(), before)  # the new layout differs
+
+
+def test_bad_actions_are_clear_errors_and_change_nothing():
+    import pytest
+
+    env = PursuitEnv(PursuitConfig.preset("paper-15x15-4v1"), num_envs=3, seed=0)
+    env.reset()
+    before = env.state().clone()
+    ok_pred, ok_prey = torch.zeros(3, 4, dtype=torch.int64), torch.zeros(3, 1, dtype=torch.int64)
+    for pred, prey, match in (
+        (torch.full((3, 4), 17), ok_prey, r"predator_actions must lie in 0\.\.16, got values 17\.\.17"),
+        (ok_pred, torch.full((3, 1), -1), r"prey_actions must lie in 0\.\.8, got values -1\.\.-1"),
+        (ok_pred, torch.full((3, 1), 9), r"prey_actions must lie in 0\.\.8"),
+        (ok_pred.float(), ok_prey, "predator_actions must be an integer tensor"),
+        (ok_pred[:, :3], ok_prey, r"predator_actions must have shape \(3, 4\)"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            env.step(pred, prey)
+    assert torch.equal(env.state(), before) and int(env.step_count.max()) == 0
+    env.step(ok_pred, ok_prey)  # valid actions still step
+    assert int(env.step_count.max()) == 1
