@@ -4,8 +4,9 @@
 - :class:`AgentLayout`: env tensors (E, N, ...) to the ensemble's (n_nets, rows, ...) and back;
 - the flat, safetensors-ready state of networks and Adam (``online.*``, ``optim.*``), and of a
   whole replay-based Q learner (:func:`q_learner_state_dict` / :func:`load_q_learner_state_dict`);
-- :func:`gradient_step` (every update's backward, clipping and Adam step) and
-  :func:`sync_target`;
+- :func:`gradient_step` (every update's backward, clipping and Adam step), :func:`sync_target`
+  and :func:`q_update_step` (a Q learner's gradient step with its periodic target sync);
+- :func:`learner_metadata`: the JSON description saved beside a checkpoint;
 - :func:`adam_impl`: which Adam kernel to use on a device.
 """
 
@@ -22,7 +23,7 @@ from .ensemble import clip_grad_norm_per_member_
 
 __all__ = ["init_learner", "AgentLayout", "network_tensors", "load_network_tensors", "optimizer_tensors",
            "load_optimizer_tensors", "q_learner_state_dict", "load_q_learner_state_dict", "adam_impl", "ADAM_STATE",
-           "gradient_step", "sync_target"]
+           "gradient_step", "sync_target", "q_update_step", "learner_metadata"]
 
 ADAM_STATE = ("step", "exp_avg", "exp_avg_sq", "max_exp_avg_sq")
 
@@ -219,3 +220,22 @@ def sync_target(learner: Any) -> None:
     """Copy the online networks into the target networks."""
     for t, o in zip(learner.target.parameters(), learner.online.parameters()):
         t.copy_(o)
+
+
+def q_update_step(learner: Any, per_network_loss: torch.Tensor) -> dict[str, torch.Tensor]:
+    """:func:`gradient_step`, then the target sync every ``config.target_update`` updates (DQN, DRQN)."""
+    out = gradient_step(learner, per_network_loss)
+    if learner.num_updates % learner.config.target_update == 0:
+        learner.sync_target()
+    return out
+
+
+def learner_metadata(learner: Any) -> dict[str, Any]:
+    """JSON-able description of a learner to save beside its state dict (config, shapes, counters)."""
+    return {
+        "config": learner.config.to_dict(), "algorithm": learner.config.algorithm,
+        "num_agents": learner.num_agents, "num_envs": learner.num_envs, "view_shape": list(learner.view_shape),
+        "feature_size": learner.feature_size, "num_actions": learner.num_actions,
+        "global_shape": None if learner.global_shape is None else list(learner.global_shape),
+        "seed": learner.seed, "num_updates": learner.num_updates, "n_nets": learner.n_nets,
+    }

@@ -54,7 +54,7 @@ from torch import nn
 from ._config import LearnerConfig, _is_int, _is_num, validate_learner_fields
 from ._precision import forward_precision
 from ._seeding import make_generator
-from ._common import (AgentLayout, adam_impl, gradient_step, init_learner, load_network_tensors,
+from ._common import (AgentLayout, adam_impl, gradient_step, init_learner, learner_metadata, load_network_tensors,
                       load_optimizer_tensors, network_tensors, optimizer_tensors)
 from .ensemble import EnsembleLinear
 from .networks import build_torso
@@ -391,14 +391,8 @@ class A2CLearner:
             self.rollout_len = 0
 
     def metadata(self) -> dict[str, Any]:
-        """JSON-able description to save beside :meth:`state_dict`."""
-        return {
-            "config": self.config.to_dict(), "algorithm": "a2c", "num_agents": self.num_agents,
-            "num_envs": self.num_envs, "view_shape": list(self.view_shape), "feature_size": self.feature_size,
-            "num_actions": self.num_actions,
-            "global_shape": None if self.global_shape is None else list(self.global_shape),
-            "seed": self.seed, "num_updates": self.num_updates, "n_nets": self.n_nets,
-        }
+        """JSON-able description to save beside :meth:`state_dict` (see ``_common.learner_metadata``)."""
+        return learner_metadata(self)
 
 
 def make_a2c_learner(config: Any, *, mode: str, num_agents: int, num_envs: int, view_shape: Sequence[int],

@@ -37,8 +37,8 @@ import torch
 import torch.nn.functional as F
 
 from ..errors import ConfigError
-from ._common import (AgentLayout, adam_impl, gradient_step, init_learner, load_q_learner_state_dict,
-                      q_learner_state_dict, sync_target)
+from ._common import (AgentLayout, adam_impl, init_learner, learner_metadata, load_q_learner_state_dict,
+                      q_learner_state_dict, q_update_step, sync_target)
 from ._config import MODES, LearnerConfig, _is_int, validate_learner_fields
 from ._precision import forward_precision
 from ._seeding import derive_seed, make_generator
@@ -282,11 +282,8 @@ class DQNLearner:
         if batch is None:
             batch = self.memory.sample(self.config.batch_size)
         per, q_sa, y = self.loss(batch)
-        out = {"td_loss": per.detach(), "q_mean": q_sa.detach().mean(dim=1), "target_mean": y.mean(dim=1),
-               **gradient_step(self, per)}
-        if self.num_updates % self.config.target_update == 0:
-            self.sync_target()
-        return out
+        return {"td_loss": per.detach(), "q_mean": q_sa.detach().mean(dim=1), "target_mean": y.mean(dim=1),
+                **q_update_step(self, per)}
 
     def sync_target(self) -> None:
         """Copy the online networks into the target networks."""
@@ -303,17 +300,5 @@ class DQNLearner:
         load_q_learner_state_dict(self, state)
 
     def metadata(self) -> dict[str, Any]:
-        """JSON-able description to save beside :meth:`state_dict` (config, shapes, counters)."""
-        return {
-            "config": self.config.to_dict(),
-            "algorithm": self.config.algorithm,
-            "num_agents": self.num_agents,
-            "num_envs": self.num_envs,
-            "view_shape": list(self.view_shape),
-            "feature_size": self.feature_size,
-            "num_actions": self.num_actions,
-            "global_shape": None if self.global_shape is None else list(self.global_shape),
-            "seed": self.seed,
-            "num_updates": self.num_updates,
-            "n_nets": self.n_nets,
-        }
+        """JSON-able description to save beside :meth:`state_dict` (see ``_common.learner_metadata``)."""
+        return learner_metadata(self)

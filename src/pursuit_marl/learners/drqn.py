@@ -51,8 +51,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..errors import ConfigError
-from ._common import (AgentLayout, adam_impl, gradient_step, init_learner, load_q_learner_state_dict,
-                      q_learner_state_dict, sync_target)
+from ._common import (AgentLayout, adam_impl, init_learner, learner_metadata, load_q_learner_state_dict,
+                      q_learner_state_dict, q_update_step, sync_target)
 from ._config import LearnerConfig
 from ._precision import forward_precision
 from ._seeding import derive_seed, make_generator
@@ -443,11 +443,8 @@ class DRQNLearner:
         per, q_sa, y, mask = self.loss(batch)
         m = mask.to(y.dtype)
         count = m.sum(dim=(1, 2)).clamp(min=1)
-        out = {"td_loss": per.detach(), "q_mean": (q_sa.detach() * m).sum(dim=(1, 2)) / count,
-               "target_mean": (y * m).sum(dim=(1, 2)) / count, **gradient_step(self, per)}
-        if self.num_updates % self.config.target_update == 0:
-            self.sync_target()
-        return out
+        return {"td_loss": per.detach(), "q_mean": (q_sa.detach() * m).sum(dim=(1, 2)) / count,
+                "target_mean": (y * m).sum(dim=(1, 2)) / count, **q_update_step(self, per)}
 
     def sync_target(self) -> None:
         """Copy the online networks into the target networks."""
@@ -465,14 +462,8 @@ class DRQNLearner:
         self.reset_hidden()
 
     def metadata(self) -> dict[str, Any]:
-        """JSON-able description to save beside :meth:`state_dict`."""
-        return {
-            "config": self.config.to_dict(), "algorithm": "drqn", "num_agents": self.num_agents,
-            "num_envs": self.num_envs, "view_shape": list(self.view_shape), "feature_size": self.feature_size,
-            "num_actions": self.num_actions,
-            "global_shape": None if self.global_shape is None else list(self.global_shape),
-            "seed": self.seed, "num_updates": self.num_updates, "n_nets": self.n_nets,
-        }
+        """JSON-able description to save beside :meth:`state_dict` (see ``_common.learner_metadata``)."""
+        return learner_metadata(self)
 
 
 def make_drqn_learner(config: Any, *, mode: str, replay_capacity: int, num_agents: int, num_envs: int,
