@@ -132,6 +132,36 @@ class StreamMemory:
     ``global_bits``, ``generators``, ``_need_current`` and ``device``.
     """
 
+    def _allocate(self, num_memories: int, num_streams: int, capacity: int, view_shape: Sequence[int],
+                  feature_size: int, global_shape: Sequence[int] | None, device, seed: int) -> None:
+        """Sizes and the storage both memories have: bit-packed views (and global states),
+        features, actions, rewards, flags, each stream's slot 0 (``_base``) and head, one
+        sampling generator per memory. Slot s of stream k is flat index k * T + s."""
+        self.num_memories, self.num_streams = num_memories, num_streams
+        self.slots_per_stream = capacity // num_streams
+        self.capacity = self.slots_per_stream * num_streams  # slots actually used per memory
+        self.view_shape = tuple(int(v) for v in view_shape)
+        self.feature_size = int(feature_size)
+        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
+        self.device = torch.device(device)
+        self._view_len = math.prod(self.view_shape)
+        self._global_len = 0 if self.global_shape is None else math.prod(self.global_shape)
+
+        M, S, T, dev = num_memories, num_streams, self.slots_per_stream, self.device
+        self.view_bits = torch.empty(M, S * T, (self._view_len + 7) // 8, dtype=torch.uint8, device=dev)
+        self.features = torch.empty(M, S * T, self.feature_size, dtype=torch.float32, device=dev)
+        self.action = torch.zeros(M, S * T, dtype=torch.uint8, device=dev)
+        self.reward = torch.zeros(M, S * T, dtype=torch.float32, device=dev)
+        self.terminated = torch.zeros(S * T, dtype=torch.bool, device=dev)
+        self.truncated = torch.zeros(S * T, dtype=torch.bool, device=dev)
+        self.valid = torch.zeros(S * T, dtype=torch.bool, device=dev)
+        self.global_bits = (None if self.global_shape is None
+                            else torch.empty(S * T, (self._global_len + 7) // 8, dtype=torch.uint8, device=dev))
+        self._base = torch.arange(S, device=dev) * T  # flat index of each stream's slot 0
+        self.head = torch.zeros(S, dtype=torch.int64, device=dev)  # slot (or position) of each stream's current obs
+        self._need_current = True  # the current observation of every stream still has to be written
+        self.generators = [make_generator(seed, m, device=dev) for m in range(M)]
+
     def _check_obs(self, name: str, view: torch.Tensor, feat: torch.Tensor) -> None:
         M, S = self.num_memories, self.num_streams
         if tuple(view.shape) != (M, S, *self.view_shape):
@@ -242,32 +272,10 @@ class ReplayMemory(StreamMemory):
             need(len(global_shape) == 3 and all(int(v) >= 1 for v in global_shape), "global_shape",
                  tuple(global_shape), "it must be (Cg, H, W) with positive sizes, or None")
 
-        self.num_memories, self.num_streams = num_memories, num_streams
-        self.slots_per_stream = capacity // num_streams
-        self.capacity = self.slots_per_stream * num_streams  # slots actually used per memory
-        self.view_shape = tuple(int(v) for v in view_shape)
-        self.feature_size = int(feature_size)
-        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
-        self.device = torch.device(device)
-        self._view_len = math.prod(self.view_shape)
-        self._global_len = 0 if self.global_shape is None else math.prod(self.global_shape)
-
-        M, S, T, dev = num_memories, num_streams, self.slots_per_stream, self.device
-        self.view_bits = torch.empty(M, S * T, (self._view_len + 7) // 8, dtype=torch.uint8, device=dev)
-        self.features = torch.empty(M, S * T, self.feature_size, dtype=torch.float32, device=dev)
-        self.action = torch.empty(M, S * T, dtype=torch.uint8, device=dev)
-        self.reward = torch.empty(M, S * T, dtype=torch.float32, device=dev)
-        self.terminated = torch.zeros(S * T, dtype=torch.bool, device=dev)
-        self.truncated = torch.zeros(S * T, dtype=torch.bool, device=dev)
-        self.valid = torch.zeros(S * T, dtype=torch.bool, device=dev)
-        self.global_bits = (None if self.global_shape is None
-                            else torch.empty(S * T, (self._global_len + 7) // 8, dtype=torch.uint8, device=dev))
-        self._base = torch.arange(S, device=dev) * T  # flat index of each stream's slot 0
-        self.head = torch.zeros(S, dtype=torch.int64, device=dev)  # slot holding each stream's current obs
+        self._allocate(num_memories, num_streams, capacity, view_shape, feature_size, global_shape, device, seed)
+        S, dev = num_streams, self.device
         self.written = torch.zeros(S, dtype=torch.int64, device=dev)  # slots written so far (for the sampling range)
         self._valid_count = torch.zeros((), dtype=torch.int64, device=dev)  # == valid.sum(), kept up to date
-        self._need_current = True  # the current observation of every stream still has to be written
-        self.generators = [make_generator(seed, m, device=dev) for m in range(M)]
 
     # ------------------------------------------------------------------ sizes
     @staticmethod

@@ -38,13 +38,11 @@ valid, start (1 byte each), and the global state's bits if stored.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple, Sequence
 
 import torch
 
 from ..errors import ConfigError
-from ._seeding import make_generator
 from .replay import StreamMemory, pack_bits, unpack_bits
 
 __all__ = ["SequenceBatch", "SequenceReplay"]
@@ -116,31 +114,9 @@ class SequenceReplay(StreamMemory):
             need(len(global_shape) == 3 and all(int(v) >= 1 for v in global_shape), "global_shape",
                  tuple(global_shape), "it must be (Cg, H, W) with positive sizes, or None")
 
-        self.num_memories, self.num_streams, self.window = num_memories, num_streams, window
-        self.slots_per_stream = capacity // num_streams
-        self.capacity = self.slots_per_stream * num_streams
-        self.view_shape = tuple(int(v) for v in view_shape)
-        self.feature_size = int(feature_size)
-        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
-        self.device = torch.device(device)
-        self._view_len = math.prod(self.view_shape)
-        self._global_len = 0 if self.global_shape is None else math.prod(self.global_shape)
-
-        M, S, T, dev = num_memories, num_streams, self.slots_per_stream, self.device
-        self.view_bits = torch.empty(M, S * T, (self._view_len + 7) // 8, dtype=torch.uint8, device=dev)
-        self.features = torch.empty(M, S * T, self.feature_size, dtype=torch.float32, device=dev)
-        self.action = torch.zeros(M, S * T, dtype=torch.uint8, device=dev)
-        self.reward = torch.zeros(M, S * T, dtype=torch.float32, device=dev)
-        self.terminated = torch.zeros(S * T, dtype=torch.bool, device=dev)
-        self.truncated = torch.zeros(S * T, dtype=torch.bool, device=dev)
-        self.valid = torch.zeros(S * T, dtype=torch.bool, device=dev)
-        self.start = torch.zeros(S * T, dtype=torch.bool, device=dev)
-        self.global_bits = (None if self.global_shape is None
-                            else torch.empty(S * T, (self._global_len + 7) // 8, dtype=torch.uint8, device=dev))
-        self._base = torch.arange(S, device=dev) * T
-        self.head = torch.zeros(S, dtype=torch.int64, device=dev)  # absolute position of each stream's current obs
-        self._need_current = True
-        self.generators = [make_generator(seed, m, device=dev) for m in range(M)]
+        self.window = window
+        self._allocate(num_memories, num_streams, capacity, view_shape, feature_size, global_shape, device, seed)
+        self.start = torch.zeros(self.capacity, dtype=torch.bool, device=self.device)  # an episode starts here
 
     # ------------------------------------------------------------------ sizes
     @property
