@@ -193,26 +193,21 @@ def run_all(runs: list[RunSpec], workers: int = 1, backend: str = "local", ray_a
     ray = import_ray() if backend == "ray" else None  # fail before any work starts
 
     results: list[RunResult] = []
-    todo: list[tuple[RunSpec, bool]] = []
     finished: dict[str, Path] = {}  # settings -> a finished run directory (of these runs, or elsewhere in their trees)
     for root in sorted({spec.out.parents[2] for spec in runs}):
         finished.update(finished_runs(root))
-    twins: dict[str, list[RunSpec]] = {}  # settings -> runs to copy from the one trained
+    twins: dict[str, list[RunSpec]] = {}  # settings -> runs to copy from the one trained (or finished)
+    to_train: dict[str, tuple[RunSpec, bool]] = {}  # settings -> the run that computes them, and whether it resumes
     for spec in runs:
         state = run_state(spec)
         key = settings_key(spec.config)
         if state == "finished":
             results.append(RunResult(spec, "skipped", 0.0))
-        elif any(settings_key(t.config) == key for t, _ in todo):
+        elif key in finished or key in to_train:
             twins.setdefault(key, []).append(spec)
         else:
-            todo.append((spec, state == "interrupted"))
-    # a twin of a finished run needs no training at all
-    for spec, resumed in list(todo):
-        key = settings_key(spec.config)
-        if key in finished:
-            todo.remove((spec, resumed))
-            twins.setdefault(key, []).insert(0, spec)
+            to_train[key] = (spec, state == "interrupted")
+    todo = list(to_train.values())
     skipped = len(results)
     n_twins = sum(len(v) for v in twins.values())
     log(f"{len(runs)} runs: {skipped} finished already, {len(todo)} to run "
