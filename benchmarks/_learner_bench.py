@@ -24,7 +24,6 @@ floor   the matrix products alone of an update or of an action selection (the sa
 from __future__ import annotations
 
 import argparse
-import contextlib
 import statistics
 import time
 from typing import Callable
@@ -33,6 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from pursuit_marl.learners._precision import forward_precision
 from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.learners.replay import ReplayBatch
@@ -79,12 +79,6 @@ def _timeit(fn: Callable[[], object], min_time: float) -> float:
 
 def _median_ratio(num: list[float], den: list[float]) -> float:
     return statistics.median(a / b for a, b in zip(num, den))
-
-
-def _autocast(precision: str):
-    if precision == "float32":
-        return contextlib.nullcontext()
-    return torch.autocast("cpu", dtype=torch.bfloat16)
 
 
 DIMS = (4 * 7 * 7 + FEAT, 256, 256, 1 + ACTIONS)  # layer widths of the default network (duelling V and A as one)
@@ -150,7 +144,7 @@ def bench_update(n=8, batch=512, rounds=7, min_time=2.0, precision="float32") ->
 
     def naive():
         for i, (net, tgt, opt) in enumerate(nets):
-            with _autocast(precision):
+            with forward_precision(precision, torch.device("cpu")):
                 with torch.no_grad():
                     q_next = tgt(nv[i], fixed.next_features[i]).float()
                     y = fixed.reward[i] + 0.99 * (~fixed.terminated[i]).float() * q_next.max(1).values

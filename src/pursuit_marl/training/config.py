@@ -16,6 +16,7 @@ from typing import Any
 
 from ..env import PRESETS, PursuitConfig
 from ..errors import ConfigError
+from ..learners._precision import PRECISIONS
 
 DQN_ALGOS = ("dueling_dqn", "dqn", "double_dqn", "dueling_double_dqn")
 ALGOS = DQN_ALGOS + ("drqn", "a2c")
@@ -103,7 +104,7 @@ class TrainConfig:
              "give one or more positive layer sizes")
         need(self.dueling_agg in ("mean", "max"), "dueling_agg", "choose 'mean' or 'max'")
         need(self.loss in ("mse", "huber"), "loss", "choose 'mse' or 'huber'")
-        need(self.precision in ("float32", "bfloat16"), "precision", "choose 'float32' or 'bfloat16'")
+        need(self.precision in PRECISIONS, "precision", f"choose one of {', '.join(PRECISIONS)}")
         need(self.lr > 0 and math.isfinite(self.lr), "lr", "it must be > 0")
         need(0 <= self.gamma <= 1, "gamma", "allowed is 0..1")
         for name in ("batch_size", "target_update", "episodes", "num_envs", "n_steps", "seq_len", "rnn_hidden",
