@@ -306,11 +306,10 @@ def test_a2c_beats_random_predators_on_a_tiny_world(tmp_path):
 
 
 def test_same_seed_same_run(tmp_path):
-    from test_training import rows
+    from test_training import metrics_of_two_runs
 
     cfg = TrainConfig(preset="paper-15x15-4v1", env=dict(TINY_WORLD, max_steps=20), prey="random", algo="a2c",
                       progress=False, episodes=3, num_envs=2, n_steps=3, hidden=(16,), checkpoint_every=3, seed=3)
-    a, b = train(cfg, tmp_path / "a"), train(cfg, tmp_path / "b")
-    drop = lambda r: {k: v for k, v in r.items() if k not in ("steps_per_second", "wall_time")}
-    assert [drop(r) for r in rows(a)] == [drop(r) for r in rows(b)]
-    assert all(r["loss"] not in ("", "nan") for r in rows(a))
+    ra, rb = metrics_of_two_runs(cfg, tmp_path)
+    assert len(ra) == 3 and ra == rb
+    assert all(r["loss"] not in ("", "nan") for r in ra)

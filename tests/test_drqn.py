@@ -490,12 +490,11 @@ def test_drqn_beats_random_predators_on_a_tiny_world(tmp_path):
 
 
 def test_same_seed_same_run(tmp_path):
-    from test_training import rows
+    from test_training import metrics_of_two_runs
 
     cfg = TrainConfig(preset="paper-15x15-4v1", env=dict(TINY_WORLD, max_steps=20), prey="random", algo="drqn",
                       progress=False, episodes=3, num_envs=2, updates_per_episode=3, batch_size=4, seq_len=4,
                       burn_in=2, rnn_hidden=8, hidden=(16,), replay_capacity=2000, checkpoint_every=3, seed=3)
-    a, b = train(cfg, tmp_path / "a"), train(cfg, tmp_path / "b")
-    drop = lambda r: {k: v for k, v in r.items() if k not in ("steps_per_second", "wall_time")}
-    assert [drop(r) for r in rows(a)] == [drop(r) for r in rows(b)]
-    assert all(r["loss"] not in ("", "nan") for r in rows(a))
+    ra, rb = metrics_of_two_runs(cfg, tmp_path)
+    assert len(ra) == 3 and ra == rb
+    assert all(r["loss"] not in ("", "nan") for r in ra)

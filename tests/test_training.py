@@ -36,6 +36,13 @@ def rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def metrics_of_two_runs(cfg: TrainConfig, tmp_path: Path) -> tuple[list[dict], list[dict]]:
+    """The metrics.csv rows, timing columns left out, of two runs of one config."""
+    a, b = train(cfg, tmp_path / "a"), train(cfg, tmp_path / "b")
+    drop = lambda r: {k: v for k, v in r.items() if k not in TIMING}
+    return [drop(r) for r in rows(a)], [drop(r) for r in rows(b)]
+
+
 def evaluate_against_random(run: Path, games: int = 64, seed: int = 999) -> tuple[float, float]:
     world, learned, prey = load_team_policies(run, prey_override="random", num_envs=games)
     ours = summarise(play_games(world, learned, prey, games, seed))["team_return_mean"]
@@ -54,11 +61,9 @@ def test_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path, mode):
 
 def test_same_seed_same_metrics(tmp_path):
     cfg = tiny(episodes=4, updates_per_episode=5)
-    a, b = train(cfg, tmp_path / "a"), train(cfg, tmp_path / "b")
-    ra, rb = rows(a), rows(b)
+    ra, rb = metrics_of_two_runs(cfg, tmp_path)
     assert len(ra) == 4
-    for x, y in zip(ra, rb):
-        assert {k: v for k, v in x.items() if k not in TIMING} == {k: v for k, v in y.items() if k not in TIMING}
+    assert ra == rb
     c = train(cfg.replace(seed=5), tmp_path / "c")
     assert [r["team_return"] for r in rows(c)] != [r["team_return"] for r in ra] or \
         [r["loss"] for r in rows(c)] != [r["loss"] for r in ra]
