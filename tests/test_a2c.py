@@ -291,7 +291,7 @@ TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_thresh
 
 
 def test_a2c_beats_random_predators_on_a_tiny_world(tmp_path):
-    from test_training import evaluate_against_random
+    from test_training import assert_beats_random_predators
 
     # 64 worlds and 2-step rollouts: 25 updates of 256 samples per episode; a short horizon (gamma 0.8)
     # suits the immediate hit rewards. Epsilon > 0 only means "sample" for A2C (0 would be greedy).
@@ -299,10 +299,7 @@ def test_a2c_beats_random_predators_on_a_tiny_world(tmp_path):
     cfg = TrainConfig(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo="a2c", progress=False,
                       episodes=40, num_envs=64, hidden=(64, 64), lr=3e-3, gamma=0.8, n_steps=2, gae_lambda=0.9,
                       entropy_coef=0.01, value_coef=0.5, eps_points=((0, 1.0),), checkpoint_every=40, seed=1)
-    run = train(cfg, tmp_path / "a2c")
-    ours, rand = evaluate_against_random(run)
-    assert ours > rand + 5.0, (ours, rand)
-    assert ours > 3 * max(rand, 1.0), (ours, rand)
+    assert_beats_random_predators(train(cfg, tmp_path / "a2c"))
 
 
 def test_same_seed_same_run(tmp_path):

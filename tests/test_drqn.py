@@ -475,7 +475,7 @@ TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_thresh
 
 
 def test_drqn_beats_random_predators_on_a_tiny_world(tmp_path):
-    from test_training import evaluate_against_random
+    from test_training import assert_beats_random_predators
 
     # 20 episodes of 8 worlds, 25 updates of 32 windows (4 burn-in + 8 trained slots) after each.
     # Seeds 1, 2, 3 gave 13.9, 11.2, 12.7 against 0.6 for random predators (about 17 s of CPU each).
@@ -483,10 +483,7 @@ def test_drqn_beats_random_predators_on_a_tiny_world(tmp_path):
                       episodes=20, num_envs=8, updates_per_episode=25, batch_size=32, seq_len=8, burn_in=4,
                       rnn_hidden=64, hidden=(64,), lr=1e-3, target_update=100, replay_capacity=50_000,
                       eps_points=((0, 1.0), (10, 0.1), (20, 0.05)), checkpoint_every=20, seed=1)
-    run = train(cfg, tmp_path / "drqn")
-    ours, rand = evaluate_against_random(run)
-    assert ours > rand + 5.0, (ours, rand)
-    assert ours > 3 * max(rand, 1.0), (ours, rand)
+    assert_beats_random_predators(train(cfg, tmp_path / "drqn"))
 
 
 def test_same_seed_same_run(tmp_path):

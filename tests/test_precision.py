@@ -91,10 +91,7 @@ def test_train_config_rejects_unknown_precision():
 
 
 def test_bfloat16_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path):
-    from test_training import evaluate_against_random, tiny
+    from test_training import assert_beats_random_predators, tiny
     from pursuit_marl.training.run import train
 
-    run = train(tiny(precision="bfloat16", seed=1), tmp_path / "bf16")
-    ours, rand = evaluate_against_random(run)
-    assert ours > rand + 5.0, (ours, rand)
-    assert ours > 3 * max(rand, 1.0), (ours, rand)
+    assert_beats_random_predators(train(tiny(precision="bfloat16", seed=1), tmp_path / "bf16"))

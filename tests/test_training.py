@@ -50,13 +50,17 @@ def evaluate_against_random(run: Path, games: int = 64, seed: int = 999) -> tupl
     return ours, rand
 
 
-@pytest.mark.parametrize("mode", ["distributed", "centralised"])
-def test_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path, mode):
-    run = train(tiny(mode=mode, seed=1), tmp_path / mode)
+def assert_beats_random_predators(run: Path) -> None:
+    """The learned team's return is clearly above random predators' on common seeds."""
     ours, rand = evaluate_against_random(run)
     # random predators almost never hit twice at once; a learned team must do clearly better
     assert ours > rand + 5.0, (ours, rand)
     assert ours > 3 * max(rand, 1.0), (ours, rand)
+
+
+@pytest.mark.parametrize("mode", ["distributed", "centralised"])
+def test_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path, mode):
+    assert_beats_random_predators(train(tiny(mode=mode, seed=1), tmp_path / mode))
 
 
 def test_same_seed_same_metrics(tmp_path):
