@@ -301,7 +301,9 @@ class Budget:
 
     ``episodes`` maps figure name -> episodes; a figure not listed uses its
     ``paper_episodes`` (``episodes=None``) or ``episodes["default"]``.
-    ``env`` is merged under each variant's own env overrides.
+    ``env`` is merged under each variant's own env overrides. ``algo_overrides`` maps an
+    algorithm name -> overrides applied after the variant's, for settings whose fair value
+    differs by algorithm within one budget (DRQN replays windows, not single transitions).
     """
 
     name: str
@@ -310,6 +312,7 @@ class Budget:
     overrides: dict
     env: dict = field(default_factory=dict)
     episodes: dict | None = None
+    algo_overrides: dict = field(default_factory=dict)
 
     def episodes_for(self, figure: FigureSpec) -> int:
         if self.episodes is None:
@@ -323,6 +326,8 @@ class Budget:
         d.update(self.overrides)
         if self.env:
             d["env"] = dict(self.env)
+        for algo, over in self.algo_overrides.items():
+            d[f"{algo} runs"] = dict(over)
         return d
 
 
@@ -344,16 +349,22 @@ BUDGETS: dict[str, Budget] = {
     "quick": Budget(
         name="quick",
         description="a scaled-down schedule that finishes each figure in about 20 minutes on a 2-core CPU "
-                    "with 3 seeds: fewer episodes, several worlds per episode, fewer and smaller updates, "
-                    "the epsilon schedule stretched to the run",
+                    "with 3 seeds: fewer episodes, several worlds per episode, fewer and smaller updates in "
+                    "bfloat16 mixed precision, the epsilon schedule stretched to the run",
         seeds=3,
-        overrides=dict(num_envs=16, updates_per_episode=32, batch_size=256, replay_capacity=2**17,
-                       target_update=200, lr=1e-3, eps_scale=True, checkpoint_every=10),
-        # Calibrated on this 2-core CPU with two runs sharing it: a 50-episode run of 16 worlds, 32
-        # updates of 256 per episode, on paper-20x20-8v2 takes 2.5-3.5 minutes, so a figure of 6 runs
-        # takes about 10 minutes on 2 workers; fig6's 3 runs of 90 episodes (4 predators) about 11;
-        # fig11's 15 runs of 32 episodes on 30x30 about 18 (20 episodes took about a minute for the DQN
-        # family and A2C, three for DRQN, whose updates replay 32 windows of 25 steps).
+        overrides=dict(num_envs=16, updates_per_episode=64, batch_size=256, replay_capacity=2**17,
+                       target_update=200, lr=1e-3, eps_scale=True, checkpoint_every=10,
+                       precision="bfloat16"),
+        # DRQN's update replays 32 windows of 16 learned steps (512 transitions, twice a DQN batch of
+        # 256), so half the updates learn from as many transitions per episode, at its far higher cost
+        # per update (a GRU unrolled over 24 steps).
+        algo_overrides={"drqn": dict(updates_per_episode=32)},
+        # Calibrated on this 2-core CPU with two runs sharing it. bfloat16 products make a batch-256
+        # update of 8 agents 1.6x faster than float32 here (this CPU has AMX; a CPU without bfloat16
+        # units is slower in bfloat16: use --precision float32 there), which buys 64 updates per
+        # episode instead of 32 in about the same time. At 32 float32 updates the graded reward rose in
+        # every seed but not consistently enough to show (finals 1.6, 11.9, 12.5 from 0.4); at 64
+        # bfloat16 updates it ended at 9.6, 9.0 and 13.9 from 0.3-0.5.
         # 25 episodes (12 for fig11) were too few for the graded reward and for 30x30 to show learning.
         episodes={"default": 50, "fig6": 90, "fig11": 32},
     ),
@@ -381,6 +392,7 @@ def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int) 
     fields_.update(budget.overrides)
     fields_.update({k: v for k, v in figure.overrides.items() if k != "env"})
     fields_.update({k: v for k, v in variant.overrides.items() if k != "env"})
+    fields_.update(budget.algo_overrides.get(fields_.get("algo", TrainConfig.algo), {}))
     fields_["env"] = env
     fields_["episodes"] = budget.episodes_for(figure)
     fields_["seed"] = seed
