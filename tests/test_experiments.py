@@ -22,7 +22,7 @@ from pursuit_marl.experiments import commands, runner
 from pursuit_marl.experiments.data import load_figure, stage_slices, statistic, window
 from pursuit_marl.experiments.report import (FAILS, HOLDS, INCONCLUSIVE, build_report, evaluate_figure,
                                              learning_checks, verdict)
-from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
+from pursuit_marl.experiments.specs import BUDGETS, FIGURES, Budget, run_config
 from pursuit_marl.experiments.specs import Test as ClaimTest
 from pursuit_marl.training.metrics import metric_columns
 
@@ -309,6 +309,22 @@ def test_specs_cover_the_papers_figures():
     smoke = run_config(FIGURES["fig4"], FIGURES["fig4"].variant("sparse"), BUDGETS["smoke"], 0)
     assert smoke.env == {"max_steps": 20, "reward_mode": "sparse"}  # budget env merged under the variant's
     assert run_config(FIGURES["fig9"], FIGURES["fig9"].variant("obstacles40"), paper, 0).world().num_obstacles == 40
+
+
+def test_budget_algo_overrides_apply_to_that_algorithm_only_and_after_the_variant():
+    base = BUDGETS["smoke"]
+    budget = Budget(name="b", description="d", seeds=1, overrides=dict(base.overrides, updates_per_episode=6),
+                    env=base.env, episodes=base.episodes,
+                    algo_overrides={"drqn": {"updates_per_episode": 3, "batch_size": 5}})
+    fig = FIGURES["fig11"]
+    ups = {v.name: run_config(fig, v, budget, 0).updates_per_episode for v in fig.variants}
+    assert ups == {"dueling_dqn": 6, "dqn": 6, "double_dqn": 6, "a2c": 6, "drqn": 3}
+    assert run_config(fig, fig.variant("drqn"), budget, 0).batch_size == 5  # wins over the variant's 32
+    # the default algorithm (a variant that names none) is matched too
+    default = Budget(name="b", description="d", seeds=1, overrides=base.overrides, env=base.env,
+                     episodes=base.episodes, algo_overrides={"dueling_dqn": {"lr": 0.5}})
+    assert run_config(FIGURES["fig4"], FIGURES["fig4"].variant("graded"), default, 0).lr == 0.5
+    assert budget.settings()["drqn runs"] == {"updates_per_episode": 3, "batch_size": 5}
 
 
 # ---------------------------------------------------------------------------- verdicts

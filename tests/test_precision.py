@@ -1,10 +1,13 @@
 """Mixed precision (``precision="bfloat16"``): the same losses and gradients as float32, to
 bfloat16's tolerance, for every learner, with float32 weights and outputs; and it still learns."""
 
+import warnings
+
 import pytest
 import torch
 
 from pursuit_marl import ConfigError
+from pursuit_marl.learners._precision import cpu_has_native_bfloat16
 from pursuit_marl.learners.a2c import A2CConfig, A2CLearner
 from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
 from pursuit_marl.learners.drqn import DRQNConfig, DRQNLearner
@@ -95,3 +98,25 @@ def test_bfloat16_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path):
     from pursuit_marl.training.run import train
 
     assert_beats_random_predators(train(tiny(precision="bfloat16", seed=1), tmp_path / "bf16"))
+
+
+@pytest.mark.parametrize("flags,expected", [
+    ("fpu sse avx512f avx512_bf16", True), ("fpu amx_bf16 amx_tile", True), ("fpu sse avx2 avx512f", False)])
+def test_cpu_bfloat16_units_are_read_from_cpuinfo(tmp_path, flags, expected):
+    info = tmp_path / "cpuinfo"
+    info.write_text(f"processor\t: 0\nmodel name\t: X\nflags\t\t: {flags}\n")
+    assert cpu_has_native_bfloat16(str(info)) is expected
+    assert cpu_has_native_bfloat16(str(tmp_path / "absent")) is None
+
+
+def test_bfloat16_on_a_cpu_without_bfloat16_units_warns(tmp_path, monkeypatch):
+    from test_training import tiny
+    from pursuit_marl.training import run
+
+    monkeypatch.setattr(run, "cpu_has_native_bfloat16", lambda: False)
+    with pytest.warns(UserWarning, match="without bfloat16 units"):
+        run.train(tiny(precision="bfloat16", episodes=1), tmp_path / "slow")
+    monkeypatch.setattr(run, "cpu_has_native_bfloat16", lambda: True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        run.train(tiny(precision="bfloat16", episodes=1), tmp_path / "fast")

@@ -19,9 +19,26 @@ import contextlib
 
 import torch
 
-__all__ = ["PRECISIONS", "forward_precision", "input_dtype"]
+__all__ = ["PRECISIONS", "cpu_has_native_bfloat16", "forward_precision", "input_dtype"]
 
 PRECISIONS = ("float32", "bfloat16")
+
+
+def cpu_has_native_bfloat16(cpuinfo: str = "/proc/cpuinfo") -> bool | None:
+    """Whether this CPU multiplies bfloat16 in hardware (AMX or AVX512-BF16); None if unknown.
+
+    Without those units oneDNN emulates bfloat16 and a bfloat16 update is slower than
+    float32, so the trainer warns. Only Linux's /proc/cpuinfo is read; elsewhere it is unknown.
+    """
+    try:
+        with open(cpuinfo) as f:
+            for line in f:
+                if line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
+                    return bool(flags & {"amx_bf16", "avx512_bf16"})
+    except OSError:
+        return None
+    return None
 
 
 def forward_precision(precision: str, device: torch.device) -> contextlib.AbstractContextManager:

@@ -19,12 +19,14 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from pathlib import Path
 
 import torch
 
 from ..env import PursuitConfig, PursuitEnv
 from ..errors import CheckpointError, ConfigError
+from ..learners._precision import cpu_has_native_bfloat16
 from .checkpoint import check_tensors_match, latest_checkpoint, load_checkpoint, save_checkpoint, write_atomic_text
 from .config import TrainConfig
 from .metrics import MetricsLog, metric_columns
@@ -77,6 +79,9 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
     device = torch.device(config.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError("--device cuda was asked for, but torch finds no CUDA device; use --device cpu")
+    if config.precision == "bfloat16" and device.type == "cpu" and cpu_has_native_bfloat16() is False:
+        warnings.warn("precision='bfloat16' on a CPU without bfloat16 units (no amx_bf16 or avx512_bf16 flag): "
+                      "torch emulates it, and updates will be slower than --precision float32", stacklevel=2)
     env = PursuitEnv(world, num_envs=config.num_envs, device=device, seed=episode_seed(config, 0))
     teams = build_teams(config, world, device)
     env.record_final_state = any(t.wants_state for t in teams)
