@@ -422,6 +422,13 @@ def test_learning_check_per_variant(tmp_path):
     assert "Learning shown (final return above initial, CI of the difference above 0) by 1 of" in text
     assert f"fig4 {labels['sparse']}: yes (3 of 3 seeds rising)" in text
     assert f"fig4 {labels['graded']}: yes" not in text
+    # fig4 learned in one of its two variants; the other figures were not run
+    assert "Figures where some variant showed learning: 1 of 6 (fig4); where every variant did: 0 of 6 (none)." in text
+    shutil.rmtree(tmp_path / "fig4" / "graded")
+    for seed in range(3):  # now the graded reward rises too
+        _write_run(tmp_path / "fig4" / "graded" / f"seed{seed}", _curve(60, 0.5, 30, 0.2, rng), seed=seed)
+    text = build_report(tmp_path, tmp_path / "report.md")
+    assert "Figures where some variant showed learning: 1 of 6 (fig4); where every variant did: 1 of 6 (fig4)." in text
 
 
 def test_fig6_cooperation_on_synthetic_metrics(tmp_path):

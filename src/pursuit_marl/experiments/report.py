@@ -329,6 +329,8 @@ def build_report(results: str | Path, out: str | Path, figures_dir: str | Path |
         + ", ".join(f"{f} {_cell(label)}: {'yes' if v == HOLDS else v if v == 'not run' else 'no' if v == FAILS else 'not shown'}"
                     f"{f' ({r} of {n} seeds rising)' if n else ''}" for f, label, v, r, n in learning) + ".",
         "",
+        _figures_that_learned(learning),
+        "",
     ]
     budgets = ["## Budgets", "",
                "Each budget's settings (TrainConfig fields written into every run's config.json):", ""]
@@ -336,6 +338,15 @@ def build_report(results: str | Path, out: str | Path, figures_dir: str | Path |
         budgets += [f"- **{b.name}**: {b.description}. "
                     + ", ".join(f"`{k}={_short(v)}`" for k, v in b.settings().items()), ""]
     return "\n".join(head + sections + budgets) + "\n"
+
+
+def _figures_that_learned(learning: list) -> str:
+    """One line: the figures where at least one variant / every variant showed learning."""
+    figures = list(dict.fromkeys(f for f, *_ in learning))
+    some = [f for f in figures if any(v == HOLDS for g, _, v, _, _ in learning if g == f)]
+    every = [f for f in figures if all(v == HOLDS for g, _, v, _, _ in learning if g == f)]
+    return (f"Figures where some variant showed learning: {len(some)} of {len(figures)} ({', '.join(some) or 'none'}); "
+            f"where every variant did: {len(every)} of {len(figures)} ({', '.join(every) or 'none'}).")
 
 
 def write_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> Path:
