@@ -87,8 +87,17 @@ def test_existing_run_is_never_overwritten(tmp_path):
 def test_resume_extends_a_finished_run(tmp_path):
     cfg = tiny(episodes=3, updates_per_episode=2, checkpoint_every=1)
     train(cfg, tmp_path / "r")
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert 0 < summary["cpu_time"] and 0 < summary["wall_time"]
+    # Time spent before the interruption is carried over from the checkpoint, not restarted at zero.
+    state_file = tmp_path / "r" / "checkpoints" / (tmp_path / "r" / "checkpoints" / "latest").read_text().strip() / "state.json"
+    state = json.loads(state_file.read_text())
+    assert 0 < state["cpu_time"] <= summary["cpu_time"]
+    state_file.write_text(json.dumps({**state, "cpu_time": 1000.0, "wall_time": 2000.0}))
     train(cfg.replace(episodes=5), tmp_path / "r", resume=True)
     assert [int(r["episode"]) for r in rows(tmp_path / "r")] == list(range(5))
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["cpu_time"] > 1000.0 and summary["wall_time"] > 2000.0
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):

@@ -87,7 +87,7 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
     env.record_final_state = any(t.wants_state for t in teams)
     schedule = epsilon_schedule(config)
 
-    start, wall_offset, total_steps = 0, 0.0, 0
+    start, wall_offset, cpu_offset, total_steps = 0, 0.0, 0.0, 0
     ckpt = latest_checkpoint(out) if resume else None
     if ckpt is not None:
         tensors, state = load_checkpoint(ckpt)
@@ -98,10 +98,14 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
         for team in teams:
             team.load_state_tensors(tensors)
         start, wall_offset, total_steps = int(state["episode"]), float(state["wall_time"]), int(state["total_steps"])
+        cpu_offset = float(state.get("cpu_time", 0.0))  # absent in checkpoints of older versions
     log = MetricsLog(out / "metrics.csv", metric_columns(world.num_predators), resume_from_episode=start if resume else None)
     writer = _tensorboard(out) if config.tensorboard else None
     bar = _progress(config, start)
     t_run = time.perf_counter() - wall_offset
+    # CPU seconds of this process (all its threads): unlike wall time, not inflated when a shared
+    # machine runs other work or its hypervisor steals time, so it is what budgets are sized by.
+    cpu_run = time.process_time() - cpu_offset
     try:
         for episode in range(start, config.episodes):
             t0 = time.perf_counter()
@@ -130,7 +134,8 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
                 for team in teams:
                     tensors.update(team.state_tensors())
                 save_checkpoint(out, episode + 1, tensors, {
-                    "wall_time": row["wall_time"], "total_steps": total_steps, "config": config.to_dict(),
+                    "wall_time": row["wall_time"], "cpu_time": time.process_time() - cpu_run,
+                    "total_steps": total_steps, "config": config.to_dict(),
                     "teams": [team.describe() for team in teams],
                 })
     finally:
@@ -140,7 +145,8 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
         if writer is not None:
             writer.close()
     write_atomic_text(out / SUMMARY_FILE, json.dumps({
-        "episodes": config.episodes, "wall_time": time.perf_counter() - t_run, "env_steps": total_steps}, indent=1) + "\n")
+        "episodes": config.episodes, "wall_time": time.perf_counter() - t_run,
+        "cpu_time": time.process_time() - cpu_run, "env_steps": total_steps}, indent=1) + "\n")
     return out
 
 
