@@ -359,14 +359,20 @@ BUDGETS: dict[str, Budget] = {
         # 256), so half the updates learn from as many transitions per episode, at its far higher cost
         # per update (a GRU unrolled over 24 steps).
         algo_overrides={"drqn": dict(updates_per_episode=32)},
+        # Measured in CPU seconds per run (= wall time with one single-threaded run per core): 183-207 s
+        # for 50 episodes on 20x20, 445-450 s for fig6's 180 on 15x15, on 30x30 87-110 s (DQN family,
+        # A2C) and 209-216 s (DRQN): per figure 9.6 (fig4), 7.2, 15, 9.3, 9.3 and 15.8 minutes (fig11)
+        # on 2 workers; `reproduce all` 48 minutes, its 9 twin runs copied (docs/benchmarks.md).
         # Calibrated on this 2-core CPU with two runs sharing it. bfloat16 products make a batch-256
         # update of 8 agents 1.6x faster than float32 here (this CPU has AMX; a CPU without bfloat16
-        # units is slower in bfloat16: use --precision float32 there), which buys 64 updates per
+        # units emulates it, slower than float32, and the trainer warns), which buys 64 updates per
         # episode instead of 32 in about the same time. At 32 float32 updates the graded reward rose in
         # every seed but not consistently enough to show (finals 1.6, 11.9, 12.5 from 0.4); at 64
         # bfloat16 updates it ended at 9.6, 9.0 and 13.9 from 0.3-0.5.
         # 25 episodes (12 for fig11) were too few for the graded reward and for 30x30 to show learning.
-        episodes={"default": 50, "fig6": 90, "fig11": 32},
+        # fig6 (three runs, so two rounds on 2 workers) has room for 180 episodes, three stages of 60:
+        # at 90 its seeds ended at 2.1, 6.1 and 21.0, and 30-episode stages made P per stage noise.
+        episodes={"default": 50, "fig6": 180, "fig11": 32},
     ),
     "smoke": Budget(
         name="smoke",
