@@ -360,9 +360,10 @@ BUDGETS: dict[str, Budget] = {
         # per update (a GRU unrolled over 24 steps).
         algo_overrides={"drqn": dict(updates_per_episode=32)},
         # Measured in CPU seconds per run (= wall time with one single-threaded run per core): 183-207 s
-        # for 50 episodes on 20x20, 445-450 s for fig6's 180 on 15x15, on 30x30 87-110 s (DQN family,
-        # A2C) and 209-216 s (DRQN): per figure 9.6 (fig4), 7.2, 15, 9.3, 9.3 and 15.8 minutes (fig11)
-        # on 2 workers; `reproduce all` 48 minutes, its 9 twin runs copied (docs/benchmarks.md).
+        # for 50 episodes on 20x20, 445-450 s for fig6's 180 on 15x15, on 30x30 101-121 s (DQN family,
+        # A2C) and 214-233 s (DRQN): per figure 9.6 (fig4), 7.2, 15, 9.3, 9.3 and about 18.5 minutes
+        # (fig11: 16.8 of work, then its last DRQN run alone) on 2 workers; `reproduce all` 49 minutes
+        # of work, its 9 twin runs copied (docs/benchmarks.md).
         # Calibrated on this 2-core CPU with two runs sharing it. bfloat16 products make a batch-256
         # update of 8 agents 1.6x faster than float32 here (this CPU has AMX; a CPU without bfloat16
         # units emulates it, slower than float32, and the trainer warns), which buys 64 updates per
