@@ -49,6 +49,7 @@ class TestResult:
     diff: tuple[float, float, float]
     margin: float
     seeds: int
+    per_seed: tuple[float, ...] = ()  # the values the verdict is computed from (differences, or stat_a for near_zero)
 
 
 def verdict(kind: str, d: list[float] | np.ndarray, margin: float) -> tuple[str, str]:
@@ -105,7 +106,7 @@ def evaluate_test(test: Test, runs: dict[str, dict[int, RunData]]) -> TestResult
     if not math.isfinite(margin):
         margin = 0.0
     v, reason = verdict(test.kind, d, margin)
-    return TestResult(test, v, reason, ma, b, mean_ci95(_finite(d)), margin, len(_finite(d)))
+    return TestResult(test, v, reason, ma, b, mean_ci95(_finite(d)), margin, len(_finite(d)), tuple(d))
 
 
 def _finite(values) -> list[float]:
@@ -124,10 +125,8 @@ def learning_checks(spec: FigureSpec, runs) -> list[tuple[str, TestResult, int]]
     out = []
     for v in spec.variants:
         if v.name in runs:
-            final, initial = _stat_by_seed(runs[v.name], "final"), _stat_by_seed(runs[v.name], "initial")
-            rising = sum(1 for k in final if math.isfinite(final[k]) and math.isfinite(initial[k])
-                         and final[k] > initial[k])
-            out.append((v.label, evaluate_test(Test("greater", v.name, "final", stat_b="initial"), runs), rising))
+            r = evaluate_test(Test("greater", v.name, "final", stat_b="initial"), runs)
+            out.append((v.label, r, sum(x > 0 for x in _finite(r.per_seed))))
     return out
 
 
