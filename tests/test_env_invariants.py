@@ -280,3 +280,24 @@ def test_bad_actions_are_clear_errors_and_change_nothing():
     assert torch.equal(env.state(), before) and int(env.step_count.max()) == 0
     env.step(ok_pred, ok_prey)  # valid actions still step
     assert int(env.step_count.max()) == 1
+
+
+@settings(**FEW)
+@given(cfg=configs(), seed=st.integers(0, 10_000))
+def test_per_world_seeds_equal_single_worlds(cfg, seed):
+    """reset(seed=[s0, s1, ...]): world e plays exactly as a single world seeded s_e (how run groups seed)."""
+    import pytest
+    from pursuit_marl import ConfigError
+
+    seeds = [seed + 7, seed, seed + 1_000_003]
+    rng = np.random.default_rng(seed)
+    actions = [random_actions(rng, 3, cfg, 0.5) for _ in range(2 * cfg.max_steps + 2)]
+    env = PursuitEnv(cfg, num_envs=3, seed=99)
+    env.reset(seed=seeds)
+    batched = play(env, actions)  # play's reset() keeps the per-world seeds
+    for e, s in enumerate(seeds):
+        single = play(PursuitEnv(cfg, num_envs=1, seed=s), [(pa[e : e + 1], qa[e : e + 1]) for pa, qa in actions])
+        assert_same([tuple(u[e : e + 1] for u in step) for step in batched], single, f"world {e} vs seed {s}")
+    for bad in ([1, 2], [1, -2, 3], [1.0, 2, 3], -1):
+        with pytest.raises(ConfigError, match="reset seed"):
+            env.reset(seed=bad)

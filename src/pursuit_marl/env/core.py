@@ -37,14 +37,14 @@ the fallback for large teams (``_*_grid``):
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import torch
 
 from ..errors import ConfigError
 from . import geometry
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
-from .rng import hash_uniform, keys_from, slot_table, step_key, world_key
+from ..rng import hash_uniform, keys_from, slot_table, step_key, world_key
 
 # Stream ids of the counter-based generator (see rng.py); user streams start at _USER.
 _S_CELLS, _S_PRED2, _S_PRIORITY, _S_RESPAWN, _USER = 1, 2, 3, 4, 1000
@@ -364,13 +364,13 @@ class PursuitEnv:
         self._pf = (pos[..., 0] + self._Po) * self._Wo + pos[..., 1] + self._Po
 
     # ------------------------------------------------------------------ public API
-    def reset(self, seed: int | None = None) -> Observations:
-        """Reset every world; world e is seeded ``seed + e`` (default: the constructor's seed)."""
+    def reset(self, seed: int | Sequence[int] | torch.Tensor | None = None) -> Observations:
+        """Reset every world. ``seed`` an int s: world e is seeded ``s + e``; a sequence or tensor of E
+        ints: world e is seeded ``seed[e]`` (how a run group plays each of its runs' worlds as that
+        run alone would); None: the seeds of the last reset (at first, the constructor's seed + e)."""
         if seed is not None:
-            if not isinstance(seed, int) or seed < 0:
-                raise ConfigError(f"reset seed={seed!r} is invalid: it must be an integer >= 0.")
-            self.seed = seed
-        self._seed_E = self.seed + self._arange_E
+            self._seed_E = self._world_seeds(seed)
+            self.seed = int(self._seed_E[0])
         self.episode_index.zero_()
         self._world_key = world_key(self._seed_E, self.episode_index)
         self._reset_worlds(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
@@ -380,6 +380,19 @@ class PursuitEnv:
         self._needs_reset = False
         self._mark()
         return self._observe()
+
+    def _world_seeds(self, seed) -> torch.Tensor:
+        """(E,) int64 seeds of the worlds from an int s (s + e) or E ints; each must be in 0..2**62."""
+        if isinstance(seed, int) and not isinstance(seed, bool):
+            if seed < 0:
+                raise ConfigError(f"reset seed={seed!r} is invalid: it must be an integer >= 0.")
+            return seed + self._arange_E
+        values = seed.tolist() if isinstance(seed, torch.Tensor) else list(seed)
+        if len(values) != self.num_envs or not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**62
+                                                   for v in values):
+            raise ConfigError(f"reset seed={seed!r} is invalid: give an integer >= 0, or {self.num_envs} integers "
+                              ">= 0 (one per world).")
+        return torch.tensor(values, dtype=torch.int64, device=self.device)
 
     def step(self, predator_actions: torch.Tensor, prey_actions: torch.Tensor) -> StepResult:
         """Play one step in every world (see the class docstring for auto-reset)."""

@@ -30,51 +30,25 @@ from ..learners._precision import cpu_has_native_bfloat16
 from .checkpoint import check_tensors_match, latest_checkpoint, load_checkpoint, save_checkpoint, write_atomic_text
 from .config import TrainConfig
 from .metrics import MetricsLog, metric_columns
+from .rundir import SUMMARY_FILE, is_finished, run_directory
 from .teams import Team, build_teams, epsilon_schedule
-
-CONFIG_FILE = "config.json"
-SUMMARY_FILE = "summary.json"
-
 
 def episode_seed(config: TrainConfig, episode: int) -> int:
     """Seed of world 0 in an episode; world e uses this + e. Distinct for every (seed, episode, world)."""
     return (config.seed * 1_000_003 + episode * config.num_envs) % (2**31 - config.num_envs)
 
 
-def prepare_run_dir(config: TrainConfig, out: Path, resume: bool) -> TrainConfig:
-    """Create the run directory, or check that an existing one may be resumed with this config."""
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / CONFIG_FILE
-    if path.exists():
-        if not resume:
-            raise ConfigError(
-                f"{out} already holds a run; pass --resume to continue it, or choose another --out (nothing was changed)"
-            )
-        try:
-            saved = TrainConfig.from_dict(json.loads(path.read_text()))
-        except (json.JSONDecodeError, ConfigError) as err:
-            raise CheckpointError(f"{path} is corrupt or from another version: {err}") from None
-        # only how long to train and how to show it may change on resume
-        free = {"episodes", "progress", "tensorboard", "checkpoint_every"}
-        mine, theirs = config.to_dict(), saved.to_dict()
-        differ = sorted(k for k in mine if k not in free and mine[k] != theirs[k])
-        if differ:
-            raise ConfigError(
-                f"cannot resume {out} with different settings: {', '.join(f'{k} ({theirs[k]!r} -> {mine[k]!r})' for k in differ)}"
-            )
-    write_atomic_text(path, json.dumps(config.to_dict(), indent=1) + "\n")
-    return config
-
-
 def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
     """Run (or resume) training; returns the run directory."""
     out = Path(out)
-    if resume and (out / SUMMARY_FILE).exists():
-        saved = json.loads((out / CONFIG_FILE).read_text())
-        if saved.get("episodes") >= config.episodes:
-            return out
-        (out / SUMMARY_FILE).unlink()  # asked to train for longer
-    config = prepare_run_dir(config, out, resume)
+    if resume and is_finished(out, config.episodes):
+        return out
+    with run_directory(config, out, resume):
+        _train(config, out, resume)
+    return out
+
+
+def _train(config: TrainConfig, out: Path, resume: bool) -> None:
     world = config.world()
     device = torch.device(config.device)
     if device.type == "cuda" and not torch.cuda.is_available():
@@ -147,7 +121,6 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
     write_atomic_text(out / SUMMARY_FILE, json.dumps({
         "episodes": config.episodes, "wall_time": time.perf_counter() - t_run,
         "cpu_time": time.process_time() - cpu_run, "env_steps": total_steps}, indent=1) + "\n")
-    return out
 
 
 def play_training_episode(env: PursuitEnv, teams: list[Team], world: PursuitConfig, config: TrainConfig,
