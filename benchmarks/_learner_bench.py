@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from pursuit_marl.learners._precision import forward_precision
+from pursuit_marl.learners.precision import forward_precision
 from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.learners.replay import ReplayBatch

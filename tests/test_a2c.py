@@ -11,7 +11,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from pursuit_marl.learners.a2c import A2CConfig, A2CLearner, gae_advantages, make_a2c_learner, nstep_returns
+from pursuit_marl.learners.a2c import A2CConfig, A2CLearner, gae_advantages, nstep_returns
+from pursuit_marl.learners.dqn import DQNConfig
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.run import train
@@ -277,13 +278,18 @@ def test_state_dict_round_trip_continues_identically():
     assert not any(k.startswith("rollout.") for k in a.state_dict())  # checkpoints do not depend on num_envs
 
 
-def test_make_a2c_learner_from_train_config():
-    tc = TrainConfig(algo="a2c", hidden=(8,), n_steps=7, gae_lambda=None, entropy_coef=0.2, value_coef=0.3, lr=0.01)
-    learner = make_a2c_learner(tc, mode="centralised", num_agents=2, num_envs=3, view_shape=VIEW, feature_size=FEAT,
-                               num_actions=A, seed=0)
+def test_train_config_builds_an_a2c_learner_with_its_own_defaults():
+    from pursuit_marl.training.teams import make_learner
+
+    tc = TrainConfig(algo="a2c", hidden=(8,), n_steps=7, gae_lambda=None, entropy_coef=0.2, value_coef=0.3, lr=0.01,
+                     mode="centralised", preset="paper-15x15-4v1")
+    learner = make_learner("a2c", tc.learner_config(), tc.world(), "predator", "cpu", seeds=(0,), num_envs=3)
     c = learner.config
     assert (c.n_steps, c.gae_lambda, c.entropy_coef, c.value_coef, c.lr, c.mode) == (7, None, 0.2, 0.3, 0.01, "centralised")
     assert learner.n_nets == 1 and learner.on_policy
+    # unset hyper-parameters are A2C's own defaults, not the DQN family's
+    default = TrainConfig(algo="a2c").learner_config()
+    assert default.lr == A2CConfig().lr != DQNConfig().lr and default.adam_eps == A2CConfig().adam_eps
 
 
 # ---------------------------------------------------------------------- learning through the training loop

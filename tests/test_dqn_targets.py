@@ -178,15 +178,19 @@ def test_epsilon_greedy_acting():
         q1 = learner.online(view[:, 1:2].transpose(0, 1).expand(N, E, *VIEW), feat[:, 1:2].transpose(0, 1).expand(N, E, FEAT))
     torch.testing.assert_close(learner.q_values(view, feat)[:, 1], q1[1])
     assert torch.equal(learner.act(view, feat, 0.0), greedy)
-    acts = learner.act(view, feat, 1.0, generator=torch.Generator().manual_seed(1))
+    twin = DQNLearner(cfg, num_agents=N, num_envs=E, view_shape=VIEW, feature_size=FEAT, num_actions=A, seed=0)
+    other = DQNLearner(cfg, num_agents=N, num_envs=E, view_shape=VIEW, feature_size=FEAT, num_actions=A, seed=1)
+    twin.act(view, feat, 0.0)  # the same draws as learner so far
+    acts = learner.act(view, feat, 1.0)
     assert set(acts.flatten().tolist()) == set(range(A))
-    acts = learner.act(view, feat, 0.3, generator=torch.Generator().manual_seed(2))
+    assert torch.equal(acts, twin.act(view, feat, 1.0)), "the same seed and draw count give the same draws"
+    assert not torch.equal(acts, other.act(view, feat, 1.0)), "another seed gives other draws"
+    acts = learner.act(view, feat, 0.3)
     # a random action equals the greedy one with probability 1/A
     differ = (acts != greedy).float().mean().item()
     assert differ == pytest.approx(0.3 * (1 - 1 / A), abs=0.05)
-    again = learner.act(view, feat, 0.3, generator=torch.Generator().manual_seed(2))
-    assert torch.equal(acts, again)
-    per_agent = learner.act(view, feat, torch.tensor([0.0, 1.0]), generator=torch.Generator().manual_seed(3))
+    assert torch.equal(acts, twin.act(view, feat, 0.3))
+    per_agent = learner.act(view, feat, torch.tensor([0.0, 1.0]))
     assert torch.equal(per_agent[:, 0], greedy[:, 0]) and not torch.equal(per_agent[:, 1], greedy[:, 1])
 
 

@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from pursuit_marl.learners.drqn import (DRQNConfig, DRQNLearner, EnsembleGRUCell, copy_gru_member_from_torch,
-                                        copy_gru_member_to_torch, make_drqn_learner)
+                                        copy_gru_member_to_torch)
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.learners.sequence_replay import SequenceBatch, SequenceReplay
 from pursuit_marl.training.config import TrainConfig
@@ -172,7 +172,7 @@ def test_acting_state_is_zeroed_exactly_for_worlds_whose_episode_ended(mode):
     trunc = torch.tensor([False, False, True])
     nview, nfeat = random_obs(g)
     learner.observe(view, feat, actions, torch.zeros(E, N), term, trunc, nview, nfeat, *random_obs(g))
-    rows = learner.layout.world_rows(term | trunc)  # (rows,) world-major
+    rows = learner.layout.run_rows(term | trunc)[0]  # (rows,) world-major
     assert torch.equal(learner.hidden[:, rows], torch.zeros_like(learner.hidden[:, rows]))
     assert torch.equal(learner.hidden[:, ~rows], before[:, ~rows])
     # the next step: ended worlds act from the zero state, the others from their carried state
@@ -457,17 +457,23 @@ def test_state_dict_round_trip_continues_identically():
     a.break_streams(), b.break_streams()
     assert torch.equal(a.act(view, feat, 0.5), b.act(view, feat, 0.5))
     keys = set(a.state_dict())
-    assert "replay.generator.0" in keys and not any(k == "replay.view_bits" for k in keys)
+    assert "replay.sample_draws" in keys and not any(k == "replay.view_bits" for k in keys)
 
 
-def test_make_drqn_learner_from_train_config():
-    tc = TrainConfig(algo="drqn", hidden=(8,), seq_len=5, burn_in=3, rnn_hidden=9, batch_size=16, lr=0.01)
-    learner = make_drqn_learner(tc, mode="centralised", replay_capacity=1, num_agents=2, num_envs=3, view_shape=VIEW,
-                                feature_size=FEAT, num_actions=A, seed=0)
+def test_train_config_builds_a_drqn_learner():
+    from pursuit_marl.training.teams import make_learner
+
+    tc = TrainConfig(algo="drqn", hidden=(8,), seq_len=5, burn_in=3, rnn_hidden=9, batch_size=16, lr=0.01,
+                     mode="centralised", preset="paper-15x15-4v1")
+    learner = make_learner("drqn", tc.learner_config(), tc.world(), "predator", "cpu", seeds=(0,), num_envs=3,
+                           for_play=True)
     c = learner.config
     assert (c.seq_len, c.burn_in, c.rnn_hidden, c.batch_size, c.lr) == (5, 3, 9, 16, 0.01)
     assert (c.dueling, c.double) == (False, False)
     assert learner.n_nets == 1 and learner.memory.slots_per_stream >= c.window + 1 and not learner.on_policy
+    # data-fair: the shared learner samples N x batch_size windows per update
+    assert learner.batch_per_member == 4 * 16
+    assert TrainConfig(algo="drqn", dueling=True, double=True).learner_config().dueling
 
 
 # ---------------------------------------------------------------------- learning through the training loop

@@ -26,7 +26,7 @@ from pursuit_marl.experiments.specs import BUDGETS, FIGURES, Budget, run_config
 from pursuit_marl.experiments.specs import Test as ClaimTest
 from pursuit_marl.training.metrics import metric_columns
 
-TIME_COLUMNS = ("wall_time", "steps_per_second")
+from pursuit_marl.training.metrics import TIMING_COLUMNS as TIME_COLUMNS
 VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE)
 
 
@@ -303,8 +303,9 @@ def test_specs_cover_the_papers_figures():
             cfg = run_config(fig, v, paper, 0)
             # DRQN's batch counts windows of burn_in + seq_len steps, set by its variant; the rest take Table 2's 512
             batch = 32 if v.overrides.get("algo") == "drqn" else 512
-            assert (cfg.episodes, cfg.updates_per_episode, cfg.batch_size, cfg.num_envs) == (
-                fig.paper_episodes, 1000, batch, 1)
+            assert (cfg.episodes, cfg.updates_per_episode, cfg.num_envs) == (fig.paper_episodes, 1000, 1)
+            if v.overrides.get("algo") != "a2c":  # A2C learns from its rollouts: it has no batch
+                assert cfg.resolved()["batch_size"] == batch
     assert paper.seeds == 5
     smoke = run_config(FIGURES["fig4"], FIGURES["fig4"].variant("sparse"), BUDGETS["smoke"], 0)
     assert smoke.env == {"max_steps": 20, "reward_mode": "sparse"}  # budget env merged under the variant's

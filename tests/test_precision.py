@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from pursuit_marl import ConfigError
-from pursuit_marl.learners._precision import cpu_has_native_bfloat16
+from pursuit_marl.learners.precision import cpu_has_native_bfloat16
 from pursuit_marl.learners.a2c import A2CConfig, A2CLearner
 from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
 from pursuit_marl.learners.drqn import DRQNConfig, DRQNLearner

@@ -20,7 +20,9 @@ from pursuit_marl.training.run import train
 from pursuit_marl.play import scripted_team
 
 TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=50)
-TIMING = {"steps_per_second", "wall_time"}
+from pursuit_marl.training.metrics import TIMING_COLUMNS
+
+TIMING = set(TIMING_COLUMNS)
 
 
 def tiny(**kw) -> TrainConfig:
@@ -181,8 +183,9 @@ def test_evaluate_writes_json_with_baselines(tmp_path, capsys):
 
 @pytest.mark.parametrize("algo", ["dueling_dqn", "drqn"])
 def test_centralised_with_global_state_trains_resumes_and_evaluates(tmp_path, algo):
+    recurrent = dict(seq_len=4, burn_in=2) if algo == "drqn" else {}
     cfg = tiny(mode="centralised", global_state=True, algo=algo, episodes=2, updates_per_episode=2, batch_size=8,
-               checkpoint_every=1, seq_len=4, burn_in=2)
+               checkpoint_every=1, **recurrent)
     run = train(cfg, tmp_path / "c")
     train(cfg.replace(episodes=3), run, resume=True)
     assert [int(r["episode"]) for r in rows(run)] == [0, 1, 2]

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from .errors import CheckpointError, ConfigError
+from .overrides import parse_overrides
 
 
 def _add_world_args(p: argparse.ArgumentParser) -> None:
@@ -19,22 +20,6 @@ def _add_world_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default="paper-20x20-8v2", help=f"world preset: {', '.join(PRESETS)}")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="override a PursuitConfig field, e.g. --set num_obstacles=40 (repeatable)")
-
-
-def parse_overrides(pairs: list[str]) -> dict:
-    """'field=value' strings to a dict, values parsed as JSON where possible (numbers, true/false)."""
-    import json
-
-    out = {}
-    for pair in pairs:
-        if "=" not in pair:
-            raise ConfigError(f"--set expects FIELD=VALUE, got {pair!r}")
-        key, value = pair.split("=", 1)
-        try:
-            out[key.strip()] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key.strip()] = value
-    return out
 
 
 def _world_config(args):

@@ -1,30 +1,24 @@
 """Playing whole episodes with any pair of team policies, for rendering and quick summaries.
 
-A *team policy* is a callable ``(env, obs) -> actions (E, n)``; scripted ones come
-from :func:`scripted_team`, learned ones from the training package.
+A team is a :class:`~pursuit_marl.training.teams.Team`: scripted ones come from
+:func:`scripted_team`, learned ones from :func:`pursuit_marl.training.policies.load_team_policies`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
-
 import numpy as np
 import torch
 
 from .env import PursuitConfig, PursuitEnv
-from .env.policies import scripted_actions
 from .env.render import render_frame
+from .training.rollout import play_games
+from .training.teams import ScriptedTeam, Team
 
-TeamPolicy = Callable[[PursuitEnv, object], torch.Tensor]
 
-
-def scripted_team(name: str, team: str) -> TeamPolicy:
-    """A scripted team policy ('random'/'greedy' predators, 'random'/'flee' prey) as a TeamPolicy."""
-    from .env.policies import make_policy
-
-    make_policy(name, team, PursuitConfig())  # validate the name now, not mid-episode
-    return lambda env, obs: scripted_actions(name, team, env, obs)
+def scripted_team(name: str, team: str) -> ScriptedTeam:
+    """A scripted team ('random'/'greedy' predators, 'random'/'flee' prey); an unknown name is a clear error now."""
+    return ScriptedTeam(name, team, PursuitConfig())
 
 
 @dataclass
@@ -46,33 +40,28 @@ class EpisodeSummary:
 
 def play_episode(
     config: PursuitConfig,
-    predators: TeamPolicy,
-    prey: TeamPolicy,
+    predators: Team,
+    prey: Team,
     seed: int = 0,
     render: bool = False,
     show_views: bool = False,
     cell: int = 20,
 ) -> EpisodeSummary:
-    """Play one episode in a single world; optionally collect a frame per step."""
+    """Play one episode in a single world (the rollout loop of training and evaluation); optionally
+    collect a frame per step."""
     env = PursuitEnv(config, num_envs=1, seed=seed)
-    obs = env.reset()
-    ret = torch.zeros(config.num_predators)
-    hits = torch.zeros(8, dtype=torch.int64)
-    captures = 0
     frames = []
-    if render:
-        frames.append(render_frame(env, 0, cell=cell, show_views=show_views, caption="step 0"))
-    for t in range(config.max_steps):
-        pa, qa = predators(env, obs), prey(env, obs)
-        if render:
-            # draw the attacks on the positions they are resolved on (the start of the step)
-            frames.append(render_frame(env, 0, cell=cell, show_views=show_views, predator_actions=pa,
-                                       caption=f"step {t + 1}  return {float(ret.sum()):.0f}  captures {captures}"))
-        res = env.step(pa, qa)
-        ret += res.predator_rewards[0].cpu()
-        hits += res.info.hits_by_k[0].cpu()
-        captures += int(res.info.captures[0])
-        obs = res.obs
-        if bool(res.terminated[0] | res.truncated[0]):
-            break
-    return EpisodeSummary(float(ret.sum()), ret.tolist(), captures, hits.tolist(), t + 1, frames)
+
+    def draw(env, pa, qa, t, returns, captures) -> None:
+        if t == 0:
+            frames.append(render_frame(env, 0, cell=cell, show_views=show_views, caption="step 0"))
+        # draw the attacks on the positions they are resolved on (the start of the step)
+        frames.append(render_frame(env, 0, cell=cell, show_views=show_views, predator_actions=pa,
+                                   caption=f"step {t + 1}  return {float(returns[0].sum()):.0f}  "
+                                           f"captures {int(captures[0])}"))
+
+    totals = play_games(env, predators, prey, [seed], epsilon=0.0, stop_when_done=True,
+                        on_step=draw if render else None)
+    ret = totals.returns[0]
+    return EpisodeSummary(float(ret.sum()), ret.tolist(), int(totals.captures[0]), totals.hits[0].tolist(),
+                          int(totals.steps[0]), frames)

@@ -19,7 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..training.config import TrainConfig
+from ..learners.registry import ALGORITHMS
+from ..training.config import LEARNER_FIELDS, TrainConfig
 
 # ---------------------------------------------------------------------------- claims
 
@@ -403,4 +404,7 @@ def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int) 
     fields_["env"] = env
     fields_["episodes"] = budget.episodes_for(figure)
     fields_["seed"] = seed
+    # a budget's learner settings apply to the algorithms that have them (A2C has no batch_size)
+    usable = set(ALGORITHMS[fields_.get("algo", "dueling_dqn")].fields())
+    fields_ = {k: v for k, v in fields_.items() if k not in LEARNER_FIELDS or k in usable}
     return TrainConfig(**fields_)

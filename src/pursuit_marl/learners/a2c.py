@@ -51,15 +51,13 @@ from typing import Any, Sequence
 import torch
 from torch import nn
 
-from ._config import LearnerConfig, _is_int, _is_num, validate_learner_fields
-from ._precision import forward_precision
-from ._seeding import make_generator
-from ._common import (AgentLayout, adam_impl, gradient_step, init_learner, learner_metadata, load_network_tensors,
-                      load_optimizer_tensors, network_tensors, optimizer_tensors)
+from .base import EnsembleLearner
+from .config import LearnerConfig, _is_int, _is_num, validate_learner_fields
 from .ensemble import EnsembleLinear
 from .networks import build_torso
+from .precision import forward_precision
 
-__all__ = ["A2CConfig", "A2CLearner", "ActorCriticNetwork", "gae_advantages", "nstep_returns", "make_a2c_learner"]
+__all__ = ["A2CConfig", "A2CLearner", "ActorCriticNetwork", "gae_advantages", "nstep_returns"]
 
 
 
@@ -140,7 +138,7 @@ class ActorCriticNetwork(nn.Module):
 # ---------------------------------------------------------------------- config
 @dataclass(frozen=True)
 class A2CConfig(LearnerConfig):
-    """Hyper-parameters of A2C: the fields of :class:`~pursuit_marl.learners._config.LearnerConfig`
+    """Hyper-parameters of A2C: the fields of :class:`~pursuit_marl.learners.config.LearnerConfig`
     (with A2C's own lr and adam_eps defaults) and these; frozen and validated at construction."""
 
     lr: float = 7e-4
@@ -172,35 +170,26 @@ class A2CConfig(LearnerConfig):
 
 
 # ---------------------------------------------------------------------- learner
-class A2CLearner:
+class A2CLearner(EnsembleLearner):
     """Policy-sampling actors and synchronous n-step actor-critic updates for N agents (module docstring).
 
-    Args: as :class:`~pursuit_marl.learners.dqn.DQNLearner` (config an :class:`A2CConfig`); no replay.
+    Args: as :class:`~pursuit_marl.learners.base.EnsembleLearner` (``config`` an :class:`A2CConfig`); no replay.
 
     Attributes: ``net`` (:class:`ActorCriticNetwork`, n_nets members), ``optimizer`` (one Adam
     over the ensemble = n_nets independent Adams), ``rollout_len`` (steps collected),
-    ``num_updates``, ``act_generator``; ``on_policy = True``.
+    ``num_updates``; ``on_policy = True``.
     """
 
+    config_cls = A2CConfig
     on_policy = True
 
-    def __init__(self, config: A2CConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
-                 feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
-                 device: torch.device | str = "cpu", seed: int = 0) -> None:
-        init_learner(self, config, A2CConfig, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
-                     feature_size=feature_size, num_actions=num_actions, global_shape=global_shape, device=device,
-                     seed=seed)
-        self.layout = AgentLayout(num_agents, self.centralised, self.view_shape, self.feature_size,
-                                  self.global_shape, self.device)
-        self.net = ActorCriticNetwork(
-            self.n_nets, self.view_shape, self.feature_size, num_actions, torso=config.torso, hidden=config.hidden,
+    def __init__(self, config: A2CConfig, **kwargs: Any) -> None:
+        super().__init__(config, **kwargs)
+        self.net = self.build_ensemble(lambda n, g: ActorCriticNetwork(
+            n, self.view_shape, self.feature_size, self.num_actions, torso=config.torso, hidden=config.hidden,
             conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
-            global_shape=self.global_shape, global_dense=config.global_dense, generator=make_generator(seed, 0),
-        ).to(self.device)
-        self.params = list(self.net.parameters())
-        self.optimizer = torch.optim.Adam(self.params, lr=config.lr, eps=config.adam_eps, **adam_impl(self.device))
-        self.act_generator = make_generator(seed, 2, device=self.device)
-        self.num_updates = 0
+            global_shape=self.global_shape, global_dense=config.global_dense, generator=g))
+        self.optimizer = self.make_optimizer(self.net)
         self._alloc_rollout()
 
     def _alloc_rollout(self) -> None:
@@ -211,11 +200,11 @@ class A2CLearner:
         self._final_feat = torch.zeros_like(self._feat)
         self._action = torch.zeros(T, n, R, dtype=torch.int64, device=dev)
         self._reward = torch.zeros(T, n, R, dtype=torch.float32, device=dev)
-        self._term = torch.zeros(T, R, dtype=torch.bool, device=dev)
-        self._trunc = torch.zeros(T, R, dtype=torch.bool, device=dev)
+        self._term = torch.zeros(T, self.num_runs, R, dtype=torch.bool, device=dev)  # per run: its members share them
+        self._trunc = torch.zeros(T, self.num_runs, R, dtype=torch.bool, device=dev)
         if self.global_shape is not None:
-            E = self.num_envs
-            self._global = torch.zeros(T, E, *self.global_shape, dtype=torch.uint8, device=dev)
+            W = self.num_envs * self.num_runs
+            self._global = torch.zeros(T, W, *self.global_shape, dtype=torch.uint8, device=dev)
             self._final_global = torch.zeros_like(self._global)
         self.rollout_len = 0
 
@@ -227,20 +216,20 @@ class A2CLearner:
         e = self.layout.check_obs(view, features)
         logits, value = self.net(self.layout.to_nets(view), self.layout.to_nets(features),
                                  self.layout.global_to_nets(global_state, e))
-        return self.layout.from_nets(torch.softmax(logits, dim=-1), e), self.layout.from_nets(value, e)
+        per_run = e // self.num_runs
+        return self.layout.from_nets(torch.softmax(logits, dim=-1), per_run), self.layout.from_nets(value, per_run)
 
     @torch.no_grad()
     def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
-            generator: torch.Generator | None = None, global_state: torch.Tensor | None = None) -> torch.Tensor:
+            global_state: torch.Tensor | None = None) -> torch.Tensor:
         """Actions (E, N) int64: sampled from the policy where epsilon > 0, its argmax where epsilon == 0.
 
         ``epsilon``: a float or a tensor broadcastable to (E, N); only whether it is 0 matters.
-        Draws E*N uniforms from ``generator`` (default ``act_generator``) on every call.
+        Each call is one draw of every run's acting stream (E*N uniforms).
         """
         probs, _ = self.policy(view, features, global_state)
-        g = self.act_generator if generator is None else generator
         e = probs.shape[0]
-        u = torch.rand((e, self.num_agents, 1), generator=g, device=g.device).to(self.device)
+        u = self.act_draws.uniform(e // self.num_runs * self.num_agents).reshape(e, self.num_agents, 1)
         sampled = (probs.cumsum(dim=-1) < u).sum(dim=-1).clamp(max=self.num_actions - 1)
         greedy = torch.as_tensor(epsilon, device=self.device) == 0
         return torch.where(greedy, probs.argmax(dim=-1), sampled)
@@ -260,8 +249,9 @@ class A2CLearner:
             raise RuntimeError(f"the rollout already holds n_steps={self.config.n_steps} steps: call update() first")
         e = self.layout.check_obs(view, features)
         self.layout.check_obs(next_view, next_features)
-        if e != self.num_envs:
-            raise ValueError(f"the learner was built for num_envs={self.num_envs}, got observations of {e} worlds")
+        if e != self.num_envs * self.num_runs:
+            raise ValueError(f"the learner was built for num_envs={self.num_envs} x {self.num_runs} run(s), "
+                             f"got observations of {e} worlds")
         done = terminated.bool() | truncated.bool()
         if final_view is None or final_features is None:
             if bool(done.any()):
@@ -276,8 +266,8 @@ class A2CLearner:
         self._final_feat[t] = lay.to_nets(final_features)
         self._action[t] = lay.to_nets(actions).long()
         self._reward[t] = lay.to_nets(rewards).float()
-        self._term[t] = lay.world_rows(terminated.bool())
-        self._trunc[t] = lay.world_rows(truncated.bool()) & ~self._term[t]
+        self._term[t] = lay.run_rows(terminated.bool())
+        self._trunc[t] = lay.run_rows(truncated.bool()) & ~self._term[t]
         if self.global_shape is not None:
             for name, g in (("global_state", global_state), ("final_global_state", final_global_state)):
                 if g is None or tuple(g.shape) != (e, *self.global_shape):
@@ -297,10 +287,14 @@ class A2CLearner:
             self._trunc[t] = ~self._term[t]
 
     # ------------------------------------------------------------------ learning
-    def _global_rows(self, g_TE: torch.Tensor) -> torch.Tensor:
-        """(T, E, Cg, H, W) -> (n_nets, T, rows, Cg, H, W)."""
-        T = g_TE.shape[0]
-        return torch.stack([self.layout.global_to_nets(g_TE[t], self.num_envs) for t in range(T)], dim=1)
+    def _global_rows(self, g_TW: torch.Tensor) -> torch.Tensor:
+        """(T, S * E, Cg, H, W) -> (n_nets, T, rows, Cg, H, W)."""
+        T, W = g_TW.shape[:2]
+        return torch.stack([self.layout.global_to_nets(g_TW[t], W) for t in range(T)], dim=1)
+
+    def _member_flags(self, flags_TSR: torch.Tensor) -> torch.Tensor:
+        """Per-run flags (T, S, R) as per-member (T, n_nets, R)."""
+        return flags_TSR.repeat_interleave(self.members_per_run, dim=1)
 
     def loss(self) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Per-network losses (n_nets,) on the collected rollout, and detached diagnostics."""
@@ -320,9 +314,8 @@ class A2CLearner:
                 _, next_values = self.net(nets(self._final_view), nets(self._final_feat), g_final)
         logits, values, next_values = logits.float(), values.float(), next_values.float()
         with torch.no_grad():
-            # time-major (T, n, R) for the return formulas; flags are shared by the n networks
-            term = self._term[:T].unsqueeze(1).expand(T, self.n_nets, self.rows)
-            trunc = self._trunc[:T].unsqueeze(1).expand(T, self.n_nets, self.rows)
+            # time-major (T, n, R) for the return formulas; a run's members share its flags
+            term, trunc = self._member_flags(self._term[:T]), self._member_flags(self._trunc[:T])
             v_tm, nv_tm, r_tm = values.detach().transpose(0, 1), next_values.transpose(0, 1), self._reward[:T]
             if cfg.gae_lambda is None:
                 returns = nstep_returns(r_tm, nv_tm, term, trunc, cfg.gamma)
@@ -349,20 +342,21 @@ class A2CLearner:
         ``value_mean``, ``return_mean`` and, with ``grad_clip``, ``grad_norm`` (before clipping).
         """
         per, info = self.loss()
-        out = {"loss": per.detach(), **info, **gradient_step(self, per)}
+        out = {"loss": per.detach(), **info, **self.gradient_step(per)}
         self.rollout_len = 0
         return out
 
     # ------------------------------------------------------------------ state
-    def state_dict(self, include_replay: bool = False) -> dict[str, torch.Tensor]:
-        """Flat dict of plain tensors: ``online.*`` (the network), ``optim.*``, ``counters.num_updates``,
-        ``generator.act``; with ``include_replay`` also the rollout (``rollout.*``, shapes fixed by
-        num_envs). Without it a resumed learner starts an empty rollout (a partly filled one, at
+    def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:
+        """Run ``run``'s state as a flat dict of plain tensors: ``online.*`` (the network), ``optim.*``,
+        ``counters.*``; with ``include_replay`` also the rollout (``rollout.*``, shapes fixed by num_envs;
+        one run only). Without it a resumed learner starts an empty rollout (a partly filled one, at
         most n_steps - 1 steps, is dropped; none is when max_steps is a multiple of n_steps)."""
-        out = {**network_tensors("online", self.net), **optimizer_tensors(self.net, self.optimizer)}
-        out["counters.num_updates"] = torch.tensor(self.num_updates, dtype=torch.int64)
-        out["generator.act"] = self.act_generator.get_state()
+        out = {**self.network_tensors("online", self.net, run), **self.optimizer_tensors(self.net, run),
+               **self._counter_tensors(run)}
         if include_replay:
+            if self.num_runs > 1:
+                raise ValueError("include_replay saves a whole rollout: it is supported for a learner of one run")
             for name, t in self._rollout_tensors().items():
                 out[f"rollout.{name}"] = t.clone()
             out["rollout.len"] = torch.tensor(self.rollout_len, dtype=torch.int64)
@@ -374,12 +368,11 @@ class A2CLearner:
             names += ["global", "final_global"]
         return {n: getattr(self, "_" + n) for n in names}
 
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        """Restore what :meth:`state_dict` returned (same config and shapes)."""
-        load_network_tensors("online", self.net, state)
-        load_optimizer_tensors(self.net, self.optimizer, state)
-        self.num_updates = int(state["counters.num_updates"])
-        self.act_generator.set_state(state["generator.act"])
+    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+        """Restore what :meth:`state_dict` returned (same config and shapes) into run ``run``."""
+        self.load_network_tensors("online", self.net, state, run)
+        self.load_optimizer_tensors(self.net, state, run)
+        self._load_counters(state, run)
         if "rollout.len" in state:
             for name, t in self._rollout_tensors().items():
                 src = state[f"rollout.{name}"]
@@ -389,26 +382,3 @@ class A2CLearner:
             self.rollout_len = int(state["rollout.len"])
         else:
             self.rollout_len = 0
-
-    def metadata(self) -> dict[str, Any]:
-        """JSON-able description to save beside :meth:`state_dict` (see ``_common.learner_metadata``)."""
-        return learner_metadata(self)
-
-
-def make_a2c_learner(config: Any, *, mode: str, num_agents: int, num_envs: int, view_shape: Sequence[int],
-                     feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
-                     device: torch.device | str = "cpu", seed: int = 0) -> A2CLearner:
-    """An :class:`A2CLearner` from a training run's ``TrainConfig`` (used by ``training.teams.make_learner``).
-
-    Taken from the run: torso, hidden, lr, gamma, grad_clip, n_steps, gae_lambda, entropy_coef, value_coef,
-    precision.
-    """
-    cfg = A2CConfig(
-        mode=mode, global_state=global_shape is not None, torso=config.torso, hidden=tuple(config.hidden),
-        lr=config.lr, gamma=config.gamma, n_steps=config.n_steps, gae_lambda=config.gae_lambda,
-        entropy_coef=config.entropy_coef, value_coef=config.value_coef, grad_clip=config.grad_clip,
-        precision=getattr(config, "precision", "float32"),
-    )
-    return A2CLearner(cfg, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
-                      feature_size=feature_size, num_actions=num_actions, global_shape=global_shape,
-                      device=device, seed=seed)

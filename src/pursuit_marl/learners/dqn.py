@@ -13,7 +13,10 @@
 ``"centralised"`` (the paper's baseline, NOTES item 8)
     one network and one replay memory shared by all predators, trained on every
     predator's transitions (the agent index is already in the features); with
-    ``global_state=True`` the global map is an extra input.
+    ``global_state=True`` the global map is an extra input. The comparison is data-fair:
+    ``batch_size`` and ``replay_capacity`` are per agent, so the shared learner samples
+    N x batch_size transitions per update from a memory of N x replay_capacity slots, as
+    many as the N distributed learners see and keep together.
 
 TD target (NOTES items 2 and 3), per agent and sampled transition:
 
@@ -24,12 +27,12 @@ and the loss is mean_b L(Q_online(s_t, a_t) - y) with L squared error ("mse", th
 paper's) or Huber (delta 1). Only ``terminated`` stops bootstrapping: a truncated
 step bootstraps from its final observation.
 
-Shapes: E worlds, N agents, A actions; the learner takes env tensors (E, N, ...).
+Shapes: E worlds, N agents, A actions; the learner takes env tensors (E, N, ...) (S * E worlds
+for a run group of S runs, see :mod:`~pursuit_marl.learners.base`).
 """
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -37,12 +40,10 @@ import torch
 import torch.nn.functional as F
 
 from ..errors import ConfigError
-from ._common import (AgentLayout, adam_impl, init_learner, learner_metadata, load_q_learner_state_dict,
-                      q_learner_state_dict, q_update_step, sync_target)
-from ._config import MODES, LearnerConfig, _is_int, validate_learner_fields
-from ._precision import forward_precision
-from ._seeding import derive_seed, make_generator
+from .base import ReplayQLearner
+from .config import MODES, LearnerConfig, _is_int, validate_learner_fields
 from .networks import DUELING_AGGS, QNetwork
+from .precision import forward_precision
 from .replay import ReplayBatch, ReplayMemory
 
 __all__ = ["DQNConfig", "DQNLearner", "td_targets", "DQN_PRESETS", "MODES", "LOSSES"]
@@ -76,7 +77,7 @@ def validate_q_learning_fields(cfg: Any, cls: str, dense: Sequence[str]):
 @dataclass(frozen=True)
 class DQNConfig(LearnerConfig):
     """Hyper-parameters of the DQN family, with the paper's defaults (Table 2): the fields of
-    :class:`~pursuit_marl.learners._config.LearnerConfig` (network, optimizer, precision) and these.
+    :class:`~pursuit_marl.learners.config.LearnerConfig` (network, optimizer, precision) and these.
 
     Frozen and validated at construction; ``DQNConfig.preset(name, **overrides)``
     for the named algorithms, ``to_dict``/``from_dict`` for JSON.
@@ -89,13 +90,13 @@ class DQNConfig(LearnerConfig):
     dueling_agg: str = "mean"
     """Duelling aggregation: 'mean' (paper eq. 10) or 'max' (eq. 8)."""
     batch_size: int = 512
-    """Transitions per agent per update (centralised: per update), 1..2**20."""
+    """Transitions per agent per update (centralised: N x batch_size per update), 1..2**20."""
     target_update: int = 1000
     """Updates between hard copies of the online network into the target network, >= 1."""
     loss: str = "mse"
     """TD loss: 'mse' (squared error, the paper's) or 'huber' (delta 1)."""
     replay_capacity: int = 2**20
-    """Slots per replay memory (one memory per agent, or the shared one), >= 3 * streams."""
+    """Slots per agent's replay memory (centralised: the shared memory has N x replay_capacity), >= 3 * streams."""
 
     def _validate(self) -> None:
         need = validate_q_learning_fields(self, "DQNConfig", dense=("conv_dense", "feature_dense", "global_dense"))
@@ -134,59 +135,40 @@ def td_targets(reward: torch.Tensor, terminated: torch.Tensor, next_q_target: to
     return reward + gamma * (~terminated.bool()).to(best.dtype) * best
 
 
-class DQNLearner:
+class DQNLearner(ReplayQLearner):
     """Epsilon-greedy acting, replay and updates for N predators (see the module docstring).
 
-    Args:
-        config: a :class:`DQNConfig`.
-        num_agents: N >= 1 predators acting in each world.
-        num_envs: E >= 1 worlds stepped together (fixes the replay streams).
-        view_shape: (C, h, w) of one agent's view (env: ``(4, cfg.predator_window, cfg.predator_window)``).
-        feature_size: F (env: ``cfg.feature_size("predator")``).
-        num_actions: A, 2..256 (env: 17 for predators).
-        global_shape: (Cg, H, W) of ``env.state()``; required iff ``config.global_state``.
-        device: where networks, optimizer and replay live.
-        seed: root seed; network initialisation, replay sampling and the default action
-            generator are derived from it.
+    Args: as :class:`~pursuit_marl.learners.base.EnsembleLearner` (``config`` a :class:`DQNConfig`).
 
-    Attributes: ``online``, ``target`` (:class:`QNetwork`, ``n_nets`` members: N distributed,
-    1 centralised), ``optimizer`` (one Adam over the ensemble, element-wise, so N
-    independent Adams), ``memory`` (:class:`ReplayMemory`), ``num_updates``,
-    ``act_generator``.
+    Attributes: ``online``, ``target`` (:class:`QNetwork`, ``n_nets`` members), ``optimizer``
+    (one Adam over the ensemble, element-wise, so one independent Adam per member), ``memory``
+    (:class:`ReplayMemory`, one memory per member), ``num_updates``.
     """
 
-    def __init__(self, config: DQNConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
-                 feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
-                 device: torch.device | str = "cpu", seed: int = 0) -> None:
-        init_learner(self, config, DQNConfig, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
-                     feature_size=feature_size, num_actions=num_actions, global_shape=global_shape, device=device,
-                     seed=seed, max_actions=256)
-        self.layout = AgentLayout(num_agents, self.centralised, self.view_shape, self.feature_size,
-                                  self.global_shape, self.device)
+    config_cls = DQNConfig
+    max_actions = 256
+
+    def __init__(self, config: DQNConfig, **kwargs: Any) -> None:
+        super().__init__(config, **kwargs)
         streams = self.rows  # replay streams: one per world (and agent, centralised)
-        if config.replay_capacity < 3 * streams:
+        scale = self.num_agents if self.centralised else 1  # data-fair: per-agent batch and capacity
+        self.batch_per_member = config.batch_size * scale
+        capacity = config.replay_capacity * scale
+        if capacity < 3 * streams:
             raise ConfigError(
                 f"DQNConfig.replay_capacity={config.replay_capacity} is invalid for {streams} replay streams: "
-                f"allowed is >= {3 * streams} (3 slots per stream)."
+                f"allowed is >= {3 * streams // scale} (3 slots per stream)."
             )
-
-        init_gen = make_generator(seed, 0)  # CPU generator: parameters are initialised on CPU, then moved
-        self.online = QNetwork(
-            self.n_nets, self.view_shape, self.feature_size, num_actions, torso=config.torso, hidden=config.hidden,
+        self.online = self.build_ensemble(lambda n, g: QNetwork(
+            n, self.view_shape, self.feature_size, self.num_actions, torso=config.torso, hidden=config.hidden,
             conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
             dueling=config.dueling, dueling_agg=config.dueling_agg, global_shape=self.global_shape,
-            global_dense=config.global_dense, generator=init_gen,
-        ).to(self.device)
-        self.target = copy.deepcopy(self.online)
-        self.target.requires_grad_(False)
-        self.params = list(self.online.parameters())
-        self.optimizer = torch.optim.Adam(self.params, lr=config.lr, eps=config.adam_eps, **adam_impl(self.device))
+            global_dense=config.global_dense, generator=g))
+        self._init_target_and_optimizer()
         self.memory = ReplayMemory(
-            self.n_nets, streams, config.replay_capacity, view_shape=self.view_shape, feature_size=self.feature_size,
-            global_shape=self.global_shape, device=self.device, seed=derive_seed(seed, 1),
+            self.n_nets, streams, capacity, view_shape=self.view_shape, feature_size=self.feature_size,
+            global_shape=self.global_shape, device=self.device, groups=self.num_runs, seeds=self.seeds,
         )
-        self.act_generator = make_generator(seed, 2, device=self.device)
-        self.num_updates = 0
 
     # ------------------------------------------------------------------ acting
     @torch.inference_mode()
@@ -194,28 +176,20 @@ class DQNLearner:
         """Online Q values (E, N, A) for env observations view (E, N, C, h, w), features (E, N, F)."""
         e = self.layout.check_obs(view, features)
         q = self.online(self.layout.to_nets(view), self.layout.to_nets(features), self.layout.global_to_nets(global_state, e))
-        return self.layout.from_nets(q, e)
+        return self.layout.from_nets(q, e // self.num_runs)
 
     @torch.inference_mode()
     def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
-            generator: torch.Generator | None = None, global_state: torch.Tensor | None = None) -> torch.Tensor:
+            global_state: torch.Tensor | None = None) -> torch.Tensor:
         """Epsilon-greedy actions (E, N) int64 for all worlds and agents at once.
 
         ``epsilon``: a float in [0, 1] or a tensor broadcastable to (E, N) (e.g. (N,) per agent).
-        ``generator``: source of the exploration draws (default ``act_generator``); per call it
-        draws, in this order, E*N uniforms and E*N random actions, whatever epsilon is, so a
-        run's random stream does not depend on the schedule. Greedy ties go to the lowest action.
+        Each call is one draw of every run's acting stream (E*N uniforms and E*N random actions),
+        whatever epsilon is, so a run's random numbers do not depend on the schedule. Greedy ties
+        go to the lowest action.
         """
         e = self.layout.check_obs(view, features)
-        g = self.act_generator if generator is None else generator
-        shape = (e, self.num_agents)
-        explore = torch.rand(shape, generator=g, device=g.device).to(self.device) < torch.as_tensor(epsilon, device=self.device)
-        random_actions = torch.randint(0, self.num_actions, shape, generator=g, device=g.device).to(self.device)
-        if isinstance(epsilon, (int, float)) and epsilon >= 1:
-            return random_actions
-        q = self.online(self.layout.to_nets(view), self.layout.to_nets(features), self.layout.global_to_nets(global_state, e))
-        greedy = self.layout.from_nets(q.argmax(dim=-1), e)
-        return torch.where(explore, random_actions, greedy)
+        return self.epsilon_greedy(lambda: self.q_values(view, features, global_state).argmax(dim=-1), e, epsilon)
 
     # ------------------------------------------------------------------ replay
     def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
@@ -236,22 +210,18 @@ class DQNLearner:
         later they equal the previous call's next observation, which is already stored.
         """
         e = self.layout.check_obs(next_view, next_features)
-        if e != self.num_envs:
-            raise ValueError(f"the learner was built for num_envs={self.num_envs}, got observations of {e} worlds")
-        term, trunc = terminated.to(self.device).bool(), truncated.to(self.device).bool()
-        if self.centralised:
-            term, trunc = term.repeat_interleave(self.num_agents), trunc.repeat_interleave(self.num_agents)
-        opt = (lambda x: None if x is None else self.layout.to_nets(x))
+        if e != self.num_envs * self.num_runs:
+            raise ValueError(f"the learner was built for num_envs={self.num_envs} x {self.num_runs} run(s), "
+                             f"got observations of {e} worlds")
+        lay = self.layout
+        opt = (lambda x: None if x is None else lay.to_nets(x))
         self.memory.add(
-            self.layout.to_nets(view), self.layout.to_nets(features), self.layout.to_nets(actions), self.layout.to_nets(rewards), term, trunc,
-            self.layout.to_nets(next_view), self.layout.to_nets(next_features), opt(final_view), opt(final_features),
-            global_state=self.layout.global_to_memory(global_state), next_global_state=self.layout.global_to_memory(next_global_state),
-            final_global_state=self.layout.global_to_memory(final_global_state),
+            lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(rewards),
+            lay.run_rows(terminated.bool()), lay.run_rows(truncated.bool()),
+            lay.to_nets(next_view), lay.to_nets(next_features), opt(final_view), opt(final_features),
+            global_state=lay.global_to_memory(global_state), next_global_state=lay.global_to_memory(next_global_state),
+            final_global_state=lay.global_to_memory(final_global_state),
         )
-
-    def break_streams(self) -> None:
-        """Call after resetting the worlds outside the step loop (see :meth:`ReplayMemory.break_streams`)."""
-        self.memory.break_streams()
 
     # ------------------------------------------------------------------ learning
     def loss(self, batch: ReplayBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -280,25 +250,7 @@ class DQNLearner:
         Every ``target_update`` updates the target networks are synced.
         """
         if batch is None:
-            batch = self.memory.sample(self.config.batch_size)
+            batch = self.memory.sample(self.batch_per_member)
         per, q_sa, y = self.loss(batch)
         return {"td_loss": per.detach(), "q_mean": q_sa.detach().mean(dim=1), "target_mean": y.mean(dim=1),
-                **q_update_step(self, per)}
-
-    def sync_target(self) -> None:
-        """Copy the online networks into the target networks."""
-        sync_target(self)
-
-    # ------------------------------------------------------------------ state
-    def state_dict(self, include_replay: bool = False) -> dict[str, torch.Tensor]:
-        """Everything needed to resume, as a flat dict of plain tensors (safetensors-ready; keys in
-        :func:`~pursuit_marl.learners._common.q_learner_state_dict`)."""
-        return q_learner_state_dict(self, include_replay)
-
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        """Restore what :meth:`state_dict` returned (the learner must be built with the same config and shapes)."""
-        load_q_learner_state_dict(self, state)
-
-    def metadata(self) -> dict[str, Any]:
-        """JSON-able description to save beside :meth:`state_dict` (see ``_common.learner_metadata``)."""
-        return learner_metadata(self)
+                **self.q_update_step(per)}

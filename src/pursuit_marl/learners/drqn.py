@@ -5,16 +5,17 @@ Network (:class:`RecurrentQNetwork`, an ensemble of ``n_nets`` members like
 family, an :class:`EnsembleGRUCell` (``torch.nn.GRUCell`` per member) of ``rnn_hidden``
 units on the torso's output, then a plain (default) or duelling Q head on the GRU's
 state. ``mode`` as in the DQN family: ``"distributed"`` gives every agent its own
-network, target network, Adam, clipping, sequence memory and sampling generator
+network, target network, Adam, clipping, sequence memory and sampling stream
 (n_nets = N, one batched computation); ``"centralised"`` shares one network and one
-memory by all agents (n_nets = 1, the agent index is in the features).
+memory by all agents (n_nets = 1, the agent index is in the features), data-fair as in
+the DQN family: N x batch_size windows per update from N x replay_capacity slots.
 
 Acting carries the GRU state of every (world, agent) from step to step
 (``hidden``, (n_nets, rows, H)); it is zeroed for the worlds whose episode ended
 (from the flags given to :meth:`DRQNLearner.observe`) and for all worlds on
 :meth:`DRQNLearner.break_streams`, so every episode starts from the zero state.
 
-Learning samples, per agent with its own generator, ``batch_size`` windows of
+Learning samples, per agent with its own stream, ``batch_size`` windows of
 ``burn_in + seq_len + 1`` consecutive stored slots
 (:class:`~pursuit_marl.learners.sequence_replay.SequenceReplay`). Both networks start
 each window from the zero state and zero it again before every episode start inside
@@ -41,7 +42,6 @@ Shapes: E worlds, N agents, B windows, L slots, H hidden units, A actions.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 from typing import Any, Sequence
@@ -51,18 +51,16 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..errors import ConfigError
-from ._common import (AgentLayout, adam_impl, init_learner, learner_metadata, load_q_learner_state_dict,
-                      q_learner_state_dict, q_update_step, sync_target)
-from ._config import LearnerConfig
-from ._precision import forward_precision
-from ._seeding import derive_seed, make_generator
+from .base import ReplayQLearner
+from .config import LearnerConfig
 from .dqn import LOSSES, MODES, _is_int, td_targets, validate_q_learning_fields
 from .networks import DuelingHead, QHead, build_torso
+from .precision import forward_precision
 from .sequence_replay import SequenceBatch, SequenceReplay
 
 __all__ = [
     "EnsembleGRUCell", "copy_gru_member_to_torch", "copy_gru_member_from_torch", "RecurrentQNetwork",
-    "DRQNConfig", "DRQNLearner", "make_drqn_learner", "MODES", "LOSSES",
+    "DRQNConfig", "DRQNLearner", "MODES", "LOSSES",
 ]
 
 
@@ -237,7 +235,7 @@ class RecurrentQNetwork(nn.Module):
 # ---------------------------------------------------------------------- config
 @dataclass(frozen=True)
 class DRQNConfig(LearnerConfig):
-    """Hyper-parameters of DRQN: the fields of :class:`~pursuit_marl.learners._config.LearnerConfig` and
+    """Hyper-parameters of DRQN: the fields of :class:`~pursuit_marl.learners.config.LearnerConfig` and
     these; frozen and validated at construction (``to_dict``/``from_dict`` for JSON)."""
 
     double: bool = False
@@ -253,13 +251,13 @@ class DRQNConfig(LearnerConfig):
     burn_in: int = 8
     """Slots before them that only warm the GRU state (no loss, no gradient), >= 0."""
     batch_size: int = 32
-    """Windows per agent per update (centralised: per update), 1..2**20."""
+    """Windows per agent per update (centralised: N x batch_size per update), 1..2**20."""
     target_update: int = 1000
     """Updates between hard copies of the online network into the target network, >= 1."""
     loss: str = "mse"
     """TD loss: 'mse' or 'huber' (delta 1)."""
     replay_capacity: int = 2**20
-    """Slots per sequence memory, >= streams * (burn_in + seq_len + 2)."""
+    """Slots per agent's sequence memory (centralised: N x replay_capacity), >= streams * (burn_in + seq_len + 2)."""
 
     def _validate(self) -> None:
         need = validate_q_learning_fields(
@@ -281,88 +279,85 @@ class DRQNConfig(LearnerConfig):
 
 
 # ---------------------------------------------------------------------- learner
-class DRQNLearner:
+class DRQNLearner(ReplayQLearner):
     """Recurrent epsilon-greedy acting, sequence replay and updates for N agents (module docstring).
 
-    Args: as :class:`~pursuit_marl.learners.dqn.DQNLearner` (config a :class:`DRQNConfig`).
+    Args: as :class:`~pursuit_marl.learners.base.EnsembleLearner` (``config`` a :class:`DRQNConfig`).
 
     Attributes: ``online``, ``target`` (:class:`RecurrentQNetwork`, n_nets members),
     ``optimizer`` (one Adam over the ensemble = n_nets independent Adams), ``memory``
     (:class:`SequenceReplay`), ``hidden`` (n_nets, rows, H) acting state (rows = E
-    distributed, E * N centralised, world-major), ``num_updates``, ``act_generator``.
+    distributed, E * N centralised, world-major), ``num_updates``.
     """
 
-    on_policy = False
+    config_cls = DRQNConfig
+    max_actions = 256
 
-    def __init__(self, config: DRQNConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
-                 feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
-                 device: torch.device | str = "cpu", seed: int = 0) -> None:
-        init_learner(self, config, DRQNConfig, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
-                     feature_size=feature_size, num_actions=num_actions, global_shape=global_shape, device=device,
-                     seed=seed, max_actions=256)
+    def __init__(self, config: DRQNConfig, **kwargs: Any) -> None:
+        super().__init__(config, **kwargs)
         streams = self.rows
-        if config.replay_capacity // streams < config.window + 1:
+        scale = self.num_agents if self.centralised else 1  # data-fair: per-agent batch and capacity
+        self.batch_per_member = config.batch_size * scale
+        capacity = config.replay_capacity * scale
+        if capacity // streams < config.window + 1:
             raise ConfigError(
                 f"DRQNConfig.replay_capacity={config.replay_capacity} is invalid for {streams} streams and windows of "
-                f"{config.window} slots: allowed is >= {streams * (config.window + 1)}."
+                f"{config.window} slots: allowed is >= {streams * (config.window + 1) // scale}."
             )
-        self.layout = AgentLayout(num_agents, self.centralised, self.view_shape, self.feature_size,
-                                  self.global_shape, self.device)
-        init_gen = make_generator(seed, 0)
-        self.online = RecurrentQNetwork(
-            self.n_nets, self.view_shape, self.feature_size, num_actions, torso=config.torso, hidden=config.hidden,
+        self.online = self.build_ensemble(lambda n, g: RecurrentQNetwork(
+            n, self.view_shape, self.feature_size, self.num_actions, torso=config.torso, hidden=config.hidden,
             conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
             rnn_hidden=config.rnn_hidden, dueling=config.dueling, dueling_agg=config.dueling_agg,
-            global_shape=self.global_shape, global_dense=config.global_dense, generator=init_gen,
-        ).to(self.device)
-        self.target = copy.deepcopy(self.online)
-        self.target.requires_grad_(False)
-        self.params = list(self.online.parameters())
-        self.optimizer = torch.optim.Adam(self.params, lr=config.lr, eps=config.adam_eps, **adam_impl(self.device))
+            global_shape=self.global_shape, global_dense=config.global_dense, generator=g))
+        self._init_target_and_optimizer()
         self.memory = SequenceReplay(
-            self.n_nets, streams, config.replay_capacity, window=config.window, view_shape=self.view_shape,
+            self.n_nets, streams, capacity, window=config.window, view_shape=self.view_shape,
             feature_size=self.feature_size, global_shape=self.global_shape, device=self.device,
-            seed=derive_seed(seed, 1),
+            groups=self.num_runs, seeds=self.seeds,
         )
-        self.act_generator = make_generator(seed, 2, device=self.device)
         self.hidden = self.online.initial_state(self.rows)
-        self.num_updates = 0
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
     def step_q(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
         """Online Q values (E, N, A) for this step's observations; advances the acting state ``hidden``."""
-        e = self.layout.check_obs(view, features)
-        if e != self.num_envs:
-            raise ValueError(f"the learner was built for num_envs={self.num_envs}, got observations of {e} worlds")
+        e = self._check_worlds(view, features)
         q, self.hidden = self.online.step(self.layout.to_nets(view), self.layout.to_nets(features), self.hidden,
                                           self.layout.global_to_nets(global_state, e))
-        return self.layout.from_nets(q, e)
+        return self.layout.from_nets(q, self.num_envs)
+
+    def _check_worlds(self, view: torch.Tensor, features: torch.Tensor) -> int:
+        e = self.layout.check_obs(view, features)
+        if e != self.num_envs * self.num_runs:
+            raise ValueError(f"the learner was built for num_envs={self.num_envs} x {self.num_runs} run(s), "
+                             f"got observations of {e} worlds")
+        return e
 
     @torch.no_grad()
     def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
-            generator: torch.Generator | None = None, global_state: torch.Tensor | None = None) -> torch.Tensor:
+            global_state: torch.Tensor | None = None) -> torch.Tensor:
         """Epsilon-greedy actions (E, N) int64; advances the GRU state of every world and agent.
 
-        Draws, in this order, E*N uniforms and E*N random actions from ``generator`` (default
-        ``act_generator``) whatever epsilon is; the network always runs (even at epsilon 1), so
-        that the state follows the observations. Greedy ties go to the lowest action.
+        Each call is one draw of every run's acting stream (E*N uniforms and E*N random actions)
+        whatever epsilon is; the network always runs (even at epsilon 1), so that the state
+        follows the observations. Greedy ties go to the lowest action.
         """
-        e = self.layout.check_obs(view, features)
-        g = self.act_generator if generator is None else generator
-        shape = (e, self.num_agents)
-        explore = torch.rand(shape, generator=g, device=g.device).to(self.device) < torch.as_tensor(epsilon, device=self.device)
-        random_actions = torch.randint(0, self.num_actions, shape, generator=g, device=g.device).to(self.device)
+        e = self._check_worlds(view, features)
         greedy = self.step_q(view, features, global_state).argmax(dim=-1)
-        return torch.where(explore, random_actions, greedy)
+        return self.epsilon_greedy(lambda: greedy, e, epsilon)
 
     def reset_hidden(self, done: torch.Tensor | None = None) -> None:
         """Zero the acting state of the worlds where ``done`` (E,) is True (None: of every world)."""
         if done is None:
             self.hidden = torch.zeros_like(self.hidden)
             return
-        rows = self.layout.world_rows(done.bool())
-        self.hidden = self.hidden * (~rows).to(self.hidden.dtype).reshape(1, -1, 1)
+        rows = self.layout.run_rows(done.bool())  # (S, rows): member (s, i) uses run s's rows
+        keep = (~self.per_memory_rows(rows)).to(self.hidden.dtype).unsqueeze(-1)
+        self.hidden = self.hidden * keep
+
+    def per_memory_rows(self, x_S: torch.Tensor) -> torch.Tensor:
+        """A per-run (S, rows) tensor repeated for each member of the run: (n_nets, rows)."""
+        return x_S.repeat_interleave(self.members_per_run, dim=0) if self.members_per_run > 1 else x_S
 
     # ------------------------------------------------------------------ replay
     def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
@@ -371,14 +366,12 @@ class DRQNLearner:
                 global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
                 final_global_state: torch.Tensor | None = None) -> None:
         """Store one env step (arguments as ``DQNLearner.observe``); zero the state of worlds whose episode ended."""
-        e = self.layout.check_obs(next_view, next_features)
-        if e != self.num_envs:
-            raise ValueError(f"the learner was built for num_envs={self.num_envs}, got observations of {e} worlds")
+        self._check_worlds(next_view, next_features)
         lay = self.layout
-        term, trunc = lay.world_rows(terminated.bool()), lay.world_rows(truncated.bool())
         opt = (lambda x: None if x is None else lay.to_nets(x))
         self.memory.add(
-            lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(rewards), term, trunc,
+            lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(rewards),
+            lay.run_rows(terminated.bool()), lay.run_rows(truncated.bool()),
             lay.to_nets(next_view), lay.to_nets(next_features), opt(final_view), opt(final_features),
             global_state=lay.global_to_memory(global_state), next_global_state=lay.global_to_memory(next_global_state),
             final_global_state=lay.global_to_memory(final_global_state),
@@ -439,54 +432,15 @@ class DRQNLearner:
         masked transitions) and, with ``grad_clip``, ``grad_norm`` (before clipping).
         """
         if batch is None:
-            batch = self.memory.sample(self.config.batch_size)
+            batch = self.memory.sample(self.batch_per_member)
         per, q_sa, y, mask = self.loss(batch)
         m = mask.to(y.dtype)
         count = m.sum(dim=(1, 2)).clamp(min=1)
         return {"td_loss": per.detach(), "q_mean": (q_sa.detach() * m).sum(dim=(1, 2)) / count,
-                "target_mean": (y * m).sum(dim=(1, 2)) / count, **q_update_step(self, per)}
+                "target_mean": (y * m).sum(dim=(1, 2)) / count, **self.q_update_step(per)}
 
-    def sync_target(self) -> None:
-        """Copy the online networks into the target networks."""
-        sync_target(self)
-
-    # ------------------------------------------------------------------ state
-    def state_dict(self, include_replay: bool = False) -> dict[str, torch.Tensor]:
-        """Everything needed to resume (see :func:`~pursuit_marl.learners._common.q_learner_state_dict`).
-        The acting state is not saved: it is zero at every episode start."""
-        return q_learner_state_dict(self, include_replay)
-
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        """Restore what :meth:`state_dict` returned (same config and shapes)."""
-        load_q_learner_state_dict(self, state)
+    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+        """Restore what :meth:`state_dict` returned (same config and shapes); the acting state is not
+        saved (it is zero at every episode start) and is zeroed."""
+        super().load_state_dict(state, run)
         self.reset_hidden()
-
-    def metadata(self) -> dict[str, Any]:
-        """JSON-able description to save beside :meth:`state_dict` (see ``_common.learner_metadata``)."""
-        return learner_metadata(self)
-
-
-def make_drqn_learner(config: Any, *, mode: str, replay_capacity: int, num_agents: int, num_envs: int,
-                      view_shape: Sequence[int], feature_size: int, num_actions: int,
-                      global_shape: Sequence[int] | None = None, device: torch.device | str = "cpu",
-                      seed: int = 0) -> DRQNLearner:
-    """A :class:`DRQNLearner` from a training run's ``TrainConfig`` (used by ``training.teams.make_learner``).
-
-    Taken from the run: torso, hidden, dueling_agg, lr, gamma, batch_size (windows per agent),
-    target_update, grad_clip, loss, seq_len, burn_in, rnn_hidden, precision; ``dueling``/``double`` from the
-    optional fields ``drqn_dueling``/``drqn_double`` (absent: plain DRQN). The capacity is raised
-    to the minimum the streams need (``replay_capacity=1`` builds a minimal memory for play).
-    """
-    streams = num_envs * num_agents if mode == "centralised" else num_envs
-    window = config.burn_in + config.seq_len + 1
-    cfg = DRQNConfig(
-        double=bool(getattr(config, "drqn_double", False)), dueling=bool(getattr(config, "drqn_dueling", False)),
-        dueling_agg=config.dueling_agg, mode=mode, global_state=global_shape is not None, torso=config.torso,
-        hidden=tuple(config.hidden), rnn_hidden=config.rnn_hidden, seq_len=config.seq_len, burn_in=config.burn_in,
-        lr=config.lr, gamma=config.gamma, batch_size=config.batch_size, target_update=config.target_update,
-        grad_clip=config.grad_clip, loss=config.loss, replay_capacity=max(int(replay_capacity), streams * (window + 1)),
-        precision=getattr(config, "precision", "float32"),
-    )
-    return DRQNLearner(cfg, num_agents=num_agents, num_envs=num_envs, view_shape=view_shape,
-                       feature_size=feature_size, num_actions=num_actions, global_shape=global_shape,
-                       device=device, seed=seed)

@@ -34,8 +34,8 @@ from typing import Sequence
 import torch
 from torch import nn
 
-from ._config import TORSOS
-from ._precision import input_dtype
+from .config import TORSOS
+from .precision import input_dtype
 from .ensemble import EnsembleConv2d, EnsembleLinear
 
 __all__ = ["Torso", "MLPTorso", "ConvTorso", "DuelingHead", "QHead", "QNetwork", "build_torso", "TORSOS", "DUELING_AGGS"]

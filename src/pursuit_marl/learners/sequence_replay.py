@@ -1,9 +1,10 @@
 """Sequence replay for recurrent learners: episodes stored per stream, fixed-length windows sampled.
 
-Layout (M memories, S streams, T slots per stream), as :class:`~pursuit_marl.learners.replay.ReplayMemory`:
-a stream is one world (distributed: M = N agents, S = E worlds) or one (world, agent)
-pair (centralised: M = 1, S = E * N), and consecutive slots of a stream hold
-consecutive observations of its world. A slot holds an observation and, if one was
+Layout (G groups x m memories, S streams, T slots per stream), as
+:class:`~pursuit_marl.learners.replay.ReplayMemory` (see :mod:`~pursuit_marl.learners.memory`):
+a group is a run of a run group, a stream is one world (distributed: m = N agents, S = E
+worlds) or one (world, agent) pair (centralised: m = 1, S = E * N), and consecutive slots of
+a stream hold consecutive observations of its world. A slot holds an observation and, if one was
 taken from it, that step's action, reward, terminated and truncated flags. When an
 episode ends, its final observation (the env's ``info.final_obs``) goes into the next
 slot, which starts no transition, and the new episode starts in the slot after it.
@@ -26,13 +27,13 @@ transition's next observation ever lies in another episode.
 Slots are addressed by an absolute, ever-increasing position per stream (slot
 ``pos % T`` in the ring); a stream holds its newest ``min(T, written)`` positions. A
 window is ``length`` consecutive positions that are all held; sampling draws, for each
-memory independently with its own ``torch.Generator``, B windows uniformly over all
-such (stream, first position) pairs, with replacement. Windows may start anywhere in
+memory independently with its own counter-based stream, B windows uniformly over all
+such (stream, first position) pairs of its group, with replacement. Windows may start anywhere in
 an episode (a learner warms its state up with a burn-in prefix) and may cross episode
 boundaries.
 
 Storage per slot and memory: ceil(C*h*w / 8) bytes of view bits, 4F bytes of features,
-1 byte action (A <= 256), 4 bytes reward; per slot and stream: terminated, truncated,
+1 byte action (A <= 256), 4 bytes reward; per slot, stream and group: terminated, truncated,
 valid, start (1 byte each), and the global state's bits if stored.
 """
 
@@ -43,7 +44,8 @@ from typing import NamedTuple, Sequence
 import torch
 
 from ..errors import ConfigError
-from .replay import StreamMemory, pack_bits, unpack_bits
+from .bits import unpack_bits
+from .memory import StreamMemory
 
 __all__ = ["SequenceBatch", "SequenceReplay"]
 
@@ -77,10 +79,10 @@ class SequenceBatch(NamedTuple):
 
 
 class SequenceReplay(StreamMemory):
-    """M memories of S streams of T slots for windows of ``window`` slots (see the module docstring).
+    """M memories in G groups, S streams of T slots, for windows of ``window`` slots (module docstring).
 
     Args:
-        num_memories: M >= 1 (agents in distributed mode, 1 in centralised mode).
+        num_memories: M >= 1 (agents in distributed mode, 1 in centralised mode; times G).
         num_streams: S >= 1 streams per memory.
         capacity: slots per memory; each stream gets T = capacity // S slots, which must be
             >= window + 1.
@@ -88,35 +90,22 @@ class SequenceReplay(StreamMemory):
             its transitions plus the last one's next observation).
         view_shape: (C, h, w) of the views (uint8 0/1). feature_size: F >= 0.
         global_shape: (Cg, H, W) to store a global state per slot, or None.
-        device: where the storage lives. seed: memory m samples with a generator derived from (seed, m).
+        device: where the storage lives. seed / groups / seeds: as :class:`~pursuit_marl.learners.replay.ReplayMemory`.
     """
+
+    _STORAGE_PER_GROUP = ("terminated", "truncated", "valid", "start", "head")
 
     def __init__(self, num_memories: int, num_streams: int, capacity: int, *, window: int,
                  view_shape: Sequence[int], feature_size: int, global_shape: Sequence[int] | None = None,
-                 device: torch.device | str = "cpu", seed: int = 0) -> None:
-        def need(ok: bool, name: str, value: object, allowed: str) -> None:
-            if not ok:
-                raise ConfigError(f"SequenceReplay.{name}={value!r} is invalid: {allowed}.")
-
-        def is_int(v: object) -> bool:
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        for name, v in (("num_memories", num_memories), ("num_streams", num_streams), ("capacity", capacity)):
-            need(is_int(v) and v >= 1, name, v, "it must be an integer >= 1")
-        need(is_int(window) and window >= 2, "window", window, "it must be an integer >= 2")
-        need(capacity // num_streams >= window + 1, "capacity", capacity,
-             f"each of the {num_streams} streams needs at least window + 1 = {window + 1} slots, "
-             f"so allowed is >= {num_streams * (window + 1)}")
-        need(len(view_shape) == 3 and all(int(v) >= 1 for v in view_shape), "view_shape", tuple(view_shape),
-             "it must be (C, h, w) with positive sizes")
-        need(is_int(feature_size) and feature_size >= 0, "feature_size", feature_size, "allowed is >= 0")
-        if global_shape is not None:
-            need(len(global_shape) == 3 and all(int(v) >= 1 for v in global_shape), "global_shape",
-                 tuple(global_shape), "it must be (Cg, H, W) with positive sizes, or None")
-
+                 device: torch.device | str = "cpu", seed: int = 0, groups: int = 1,
+                 seeds: Sequence[int] | None = None) -> None:
+        if not (isinstance(window, int) and not isinstance(window, bool) and window >= 2):
+            raise ConfigError(f"SequenceReplay.window={window!r} is invalid: it must be an integer >= 2.")
         self.window = window
-        self._allocate(num_memories, num_streams, capacity, view_shape, feature_size, global_shape, device, seed)
-        self.start = torch.zeros(self.capacity, dtype=torch.bool, device=self.device)  # an episode starts here
+        super().__init__(num_memories, num_streams, capacity, view_shape=view_shape, feature_size=feature_size,
+                         global_shape=global_shape, device=device, seed=seed, groups=groups, seeds=seeds,
+                         min_slots=window + 1)
+        self.start = torch.zeros(self.num_groups * self.capacity, dtype=torch.bool, device=self.device)  # episode starts
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -129,11 +118,11 @@ class SequenceReplay(StreamMemory):
         return sum(t.numel() * t.element_size() for t in ts)
 
     def _newest(self) -> torch.Tensor:
-        """(S,) absolute position of each stream's newest written slot (-1: none yet)."""
+        """(G, S) absolute position of each stream's newest written slot (-1: none yet)."""
         return self.head - int(self._need_current)
 
     def window_counts(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """(S,) number of windows that can be sampled from each stream, and (S,) their first start position."""
+        """(G, S) number of windows that can be sampled from each stream, and (G, S) their first start position."""
         newest = self._newest()
         oldest = torch.clamp(newest - self.slots_per_stream + 1, min=0)
         counts = torch.clamp(newest - oldest + 2 - self.window, min=0)
@@ -141,24 +130,17 @@ class SequenceReplay(StreamMemory):
 
     @property
     def num_windows(self) -> int:
-        """Windows that can be sampled now (the same for every memory)."""
-        return int(self.window_counts()[0].sum())
+        """Windows that can be sampled now by every memory (the fewest of any group)."""
+        return int(self.window_counts()[0].sum(1).min())
 
     # ------------------------------------------------------------------ writing
-    def _flat(self, pos: torch.Tensor) -> torch.Tensor:
-        return self._base + pos % self.slots_per_stream
-
-    def _write_obs(self, flat: torch.Tensor, view: torch.Tensor, feat: torch.Tensor, g: torch.Tensor | None,
+    def _write_obs(self, pos_GS: torch.Tensor, view: torch.Tensor, feat: torch.Tensor, g: torch.Tensor | None,
                    start: torch.Tensor) -> None:
-        M = self.num_memories
-        self.view_bits[:, flat] = pack_bits(view.to(self.device).reshape(M, self.num_streams, self._view_len))
-        self.features[:, flat] = feat.to(device=self.device, dtype=torch.float32)
-        if self.global_bits is not None:
-            self.global_bits[flat] = pack_bits(g.to(self.device).reshape(self.num_streams, self._global_len))
-        self.valid[flat] = False
-        self.terminated[flat] = False
-        self.truncated[flat] = False
-        self.start[flat] = start
+        flags = self._write_obs_rows(self._base + pos_GS % self.slots_per_stream, view, feat, g)
+        self.valid[flags] = False
+        self.terminated[flags] = False
+        self.truncated[flags] = False
+        self.start[flags] = start.reshape(-1)
 
     @torch.no_grad()
     def add(self, view: torch.Tensor, features: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
@@ -170,31 +152,27 @@ class SequenceReplay(StreamMemory):
 
         view (M, S, C, h, w) / features (M, S, F) are read only when the streams have no current
         observation (first call, or after :meth:`break_streams`); action, reward (M, S);
-        terminated, truncated (S,); next_* after auto-reset; final_* the finished episode's last
-        observation (required where an episode ended); global states (S, Cg, H, W).
+        terminated, truncated (G, S); next_* after auto-reset; final_* the finished episode's last
+        observation (required where an episode ended); global states (G, S, Cg, H, W).
         """
-        S = self.num_streams
-        terminated, truncated, done, final_view, final_features, final_global_state = self._checked_step(
-            action, reward, terminated, truncated, next_view, next_features, final_view, final_features,
-            next_global_state, final_global_state)
-
-        p = self.head
+        terminated, truncated, done, final_view, final_features, next_global_state, final_global_state = \
+            self._checked_step(action, reward, terminated, truncated, next_view, next_features, final_view,
+                               final_features, next_global_state, final_global_state)
+        p = self.head  # (G, S)
         if self._need_current:
+            global_state = self._global(global_state)
             self._check_obs("current", view, features)
             self._check_global("global_state", global_state)
-            self._write_obs(self._flat(p), view, features, global_state, torch.ones(S, dtype=torch.bool, device=self.device))
+            self._write_obs(p, view, features, global_state, torch.ones_like(done))
             self._need_current = False
-        flat_p = self._flat(p)
-        self.action[:, flat_p] = action.to(device=self.device, dtype=torch.uint8)
-        self.reward[:, flat_p] = reward.to(device=self.device, dtype=torch.float32)
-        self.terminated[flat_p] = terminated
-        self.truncated[flat_p] = truncated
+        slots_p = self._base + p % self.slots_per_stream
+        flags = self._write_step(slots_p, action, reward, terminated, truncated)
         # p+1: the final observation (== next where no episode ended); p+2: the new episode's first
         # observation where one ended (elsewhere the next observation overwrites p+1, start False).
         q1, q2 = p + 1, p + 1 + done.to(torch.int64)
-        self._write_obs(self._flat(q1), final_view, final_features, final_global_state, torch.zeros_like(done))
-        self._write_obs(self._flat(q2), next_view, next_features, next_global_state, done)
-        self.valid[flat_p] = True
+        self._write_obs(q1, final_view, final_features, final_global_state, torch.zeros_like(done))
+        self._write_obs(q2, next_view, next_features, next_global_state, done)
+        self.valid[flags] = True
         self.head = q2
 
     def break_streams(self) -> None:
@@ -211,23 +189,20 @@ class SequenceReplay(StreamMemory):
 
     # ------------------------------------------------------------------ sampling
     def _sample_starts(self, batch_size: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """(M, B) streams and (M, B) absolute first positions, uniform over all windows, per memory."""
-        counts, oldest = self.window_counts()
-        total = int(counts.sum())
-        if total == 0:
+        """(M, B) streams and (M, B) absolute first positions, uniform over its group's windows, per memory."""
+        counts, oldest = self.window_counts()  # (G, S)
+        total = counts.sum(1)  # (G,)
+        if int(total.min()) == 0:
             raise RuntimeError(
                 f"the sequence replay holds no window of {self.window} consecutive slots yet: "
                 "add more steps before sampling (or use a shorter burn_in + seq_len)"
             )
-        cum = torch.cumsum(counts, 0)
-        streams, starts = [], []
-        for g in self.generators:
-            u = torch.randint(0, total, (batch_size,), generator=g, device=self.device)
-            s = torch.searchsorted(cum, u, right=True)
-            offset = u - (cum[s] - counts[s])
-            streams.append(s)
-            starts.append(oldest[s] + offset)
-        return torch.stack(streams), torch.stack(starts)
+        cum = self.per_memory(torch.cumsum(counts, 1))  # (M, S)
+        counts_m, oldest_m = self.per_memory(counts), self.per_memory(oldest)
+        u = self.sampler.below(self.sampler.keys(batch_size), self.per_memory(total)[:, None])  # (M, B)
+        s = torch.searchsorted(cum, u, right=True)
+        offset = u - (cum.gather(1, s) - counts_m.gather(1, s))
+        return s, oldest_m.gather(1, s) + offset
 
     @torch.no_grad()
     def gather(self, stream: torch.Tensor, position: torch.Tensor) -> SequenceBatch:
@@ -235,21 +210,21 @@ class SequenceReplay(StreamMemory):
         M, B = stream.shape
         L = self.window
         pos = position.unsqueeze(-1) + torch.arange(L, device=self.device)  # (M, B, L)
-        flat = self._base[stream].unsqueeze(-1) + pos % self.slots_per_stream
-        rows = torch.arange(M, device=self.device).reshape(M, 1, 1)
-        valid = self.valid[flat].clone()
+        slots = self._base[stream].unsqueeze(-1) + pos % self.slots_per_stream
+        rows, frows = self.data_rows(slots), self.flag_rows(slots)
+        valid = self.valid[frows]
         valid[..., -1] = False
-        view = unpack_bits(self.view_bits[rows, flat], self._view_len).reshape(M, B, L, *self.view_shape)
+        view = unpack_bits(self.view_bits[rows], self._view_len).reshape(M, B, L, *self.view_shape)
         g = None
         if self.global_bits is not None:
-            g = unpack_bits(self.global_bits[flat], self._global_len).reshape(M, B, L, *self.global_shape)
+            g = unpack_bits(self.global_bits[frows], self._global_len).reshape(M, B, L, *self.global_shape)
         zero_a = torch.zeros((), dtype=torch.int64, device=self.device)
         return SequenceBatch(
-            view=view, features=self.features[rows, flat],
-            action=torch.where(valid, self.action[rows, flat].long(), zero_a),
-            reward=torch.where(valid, self.reward[rows, flat], torch.zeros((), device=self.device)),
-            terminated=self.terminated[flat] & valid, truncated=self.truncated[flat] & valid,
-            valid=valid, start=self.start[flat].clone(), global_state=g, stream=stream, position=position,
+            view=view, features=self.features[rows],
+            action=torch.where(valid, self.action[rows].long(), zero_a),
+            reward=torch.where(valid, self.reward[rows], torch.zeros((), device=self.device)),
+            terminated=self.terminated[frows] & valid, truncated=self.truncated[frows] & valid,
+            valid=valid, start=self.start[frows], global_state=g, stream=stream, position=position,
         )
 
     def sample(self, batch_size: int) -> SequenceBatch:
@@ -258,6 +233,3 @@ class SequenceReplay(StreamMemory):
             raise ValueError(f"batch_size={batch_size!r} is invalid: it must be an integer >= 1")
         stream, position = self._sample_starts(batch_size)
         return self.gather(stream, position)
-
-    # ------------------------------------------------------------------ state
-    _STORAGE = ("view_bits", "features", "action", "reward", "terminated", "truncated", "valid", "start", "head")

@@ -9,9 +9,13 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 
 from ..errors import ConfigError
-from .config import TrainConfig
+from ..learners.registry import field_defaults
+from ..overrides import parse_overrides
+from .config import ALGOS, LEARNER_FIELDS, TrainConfig, field_help
 
 _UNSET = object()
+_CHOICES = {"algo": ALGOS, "prey": ("flee", "random", "learned"), "team": ("predator", "prey"),
+            "epsilon": ("piecewise", "exponential")}
 
 
 def _parse_none(text: str, cast):
@@ -33,67 +37,114 @@ def _parse_points(text: str) -> tuple:
     return tuple((int(b) if b.is_integer() else b, e) for b, e in pts)
 
 
+def _show(value) -> str:
+    """A default as a user types it on the command line."""
+    if isinstance(value, tuple):
+        if value and isinstance(value[0], tuple):
+            return ",".join(f"{b}:{e}" for b, e in value)
+        return ",".join(map(str, value))
+    if value is None:
+        return "none"
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def _default_text(name: str) -> str:
+    """'(default: X)' for a run field; for a learner field each algorithm's own default, once per value."""
+    if name not in LEARNER_FIELDS:
+        f = {f.name: f for f in fields(TrainConfig)}[name]
+        default = f.default if f.default is not MISSING else f.default_factory()
+        return f"(default: {_show(default)})"
+    by_value: dict[str, list[str]] = {}
+    for algo, value in field_defaults(name).items():
+        by_value.setdefault(_show(value), []).append(algo)
+    if len(by_value) == 1:
+        (value, algos), = by_value.items()
+        only = "" if len(algos) == len(ALGOS) else f"; used by {', '.join(algos)}"
+        return f"(default: {value}{only})"
+    parts = sorted(by_value.items(), key=lambda kv: -len(kv[1]))
+    return "(default: " + "; ".join(f"{v} for {', '.join(a)}" for v, a in parts) + ")"
+
+
 def add_train_options(p: argparse.ArgumentParser) -> None:
-    """One option per TrainConfig field (help = the field's docstring); defaults left unset to detect use."""
+    """One option per TrainConfig field, its help the field's docstring and its real default (for a
+    learner hyper-parameter, each algorithm's own); values left unset to detect what was given."""
     hints = typing.get_type_hints(TrainConfig)
+    docs = field_help()
+    run_group = p.add_argument_group("run options")
+    learner_group = p.add_argument_group("learner hyper-parameters (each algorithm has its own defaults)")
     for f in fields(TrainConfig):
         if f.name == "env":
             continue  # given as --set FIELD=VALUE
+        group = learner_group if f.name in LEARNER_FIELDS else run_group
         flag = "--" + f.name.replace("_", "-")
-        default = f.default if f.default is not MISSING else f.default_factory()
-        help_text = f"{f.metadata.get('help', '')} (default: {default})"
+        help_text = f"{docs.get(f.name, '')} {_default_text(f.name)}".replace("%", "%%")
         hint = hints[f.name]
-        if hint is bool:
-            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS, help=help_text)
-        elif f.name == "hidden":
-            p.add_argument(flag, type=_parse_ints, default=_UNSET, metavar="N,N", help=help_text)
+        args = typing.get_args(hint)
+        base = next((a for a in args if a is not type(None)), hint) if args else hint
+        if base is bool:
+            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=_UNSET, help=help_text)
         elif f.name == "eps_points":
-            p.add_argument(flag, type=_parse_points, default=_UNSET, metavar="EP:EPS,...", help=help_text)
+            group.add_argument(flag, type=_parse_points, default=_UNSET, metavar="EP:EPS,...", help=help_text)
+        elif typing.get_origin(base) is tuple:
+            group.add_argument(flag, type=_parse_ints, default=_UNSET, metavar="N,N", help=help_text)
         else:
-            args = typing.get_args(hint)
-            base = next((a for a in args if a is not type(None)), hint) if args else hint
             cast = {int: int, float: float, str: str}.get(base, str)
             typ = (lambda t, c=cast: _parse_none(t, c)) if type(None) in args else cast
-            p.add_argument(flag, type=typ, default=_UNSET, metavar=f.name.upper(), help=help_text)
+            group.add_argument(flag, type=typ, default=_UNSET, metavar=f.name.upper(), help=help_text,
+                               choices=_CHOICES.get(f.name))
 
 
-def config_from_args(args) -> TrainConfig:
-    """Defaults, then the --config file, then the flags given on the command line."""
-    from ..cli import parse_overrides
+def _given(args) -> dict:
+    """The TrainConfig fields given on the command line."""
+    return {f.name: getattr(args, f.name) for f in fields(TrainConfig)
+            if getattr(args, f.name, _UNSET) is not _UNSET and f.name != "env"}
 
-    data = {}
+
+def config_from_args(args, base: dict | None = None) -> TrainConfig:
+    """Defaults (or ``base``), then the --config file, then the flags given on the command line."""
+    data = dict(base or {})
     if args.config:
-        data = TrainConfig.from_file(args.config).to_dict()
-    for f in fields(TrainConfig):
-        value = getattr(args, f.name, _UNSET)
-        if value is not _UNSET and f.name != "env":
-            data[f.name] = value
+        data.update(TrainConfig.from_file(args.config).to_dict())
+    data.update(_given(args))
     if args.set:
         data["env"] = {**data.get("env", {}), **parse_overrides(args.set)}
     return TrainConfig.from_dict(data)
 
 
-def cmd_train(args) -> int:
-    from .run import train
+def _parse_seeds(text: str) -> tuple[int, ...]:
+    seeds = _parse_ints(text)
+    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"expected distinct seeds >= 0 like 0,1,2, got {text!r}")
+    return seeds
 
-    config = config_from_args(args)
-    if args.resume and not args.config and (Path(args.out) / "config.json").exists():
+
+def cmd_train(args) -> int:
+    from .run import train_group
+
+    out = Path(args.out)
+    seeds = args.seeds
+    if seeds is not None and getattr(args, "seed", _UNSET) is not _UNSET:
+        raise ConfigError("give --seed N (one run in --out) or --seeds A,B,... (one run per seed in --out/seed<k>), not both")
+    outs = [out / f"seed{s}" for s in seeds] if seeds is not None else [out]
+    base = None
+    if args.resume and not args.config:
         # resuming: the run's own config, with only what was given on this command line changed
         from .policies import load_run_config
 
-        saved = load_run_config(args.out).to_dict()
-        given = {f.name: getattr(args, f.name) for f in fields(TrainConfig)
-                 if getattr(args, f.name, _UNSET) is not _UNSET and f.name != "env"}
-        config = TrainConfig.from_dict({**saved, **given})
-    out = train(config, args.out, resume=args.resume)
-    print(f"run written to {out}")
+        saved = next((d for d in outs if (d / "config.json").exists()), None)
+        if saved is not None:
+            base = load_run_config(saved).to_dict()
+    config = config_from_args(args, base)
+    configs = [config.replace(seed=s) for s in seeds] if seeds is not None else [config]
+    written = train_group(configs, outs, resume=args.resume)
+    print(f"run{'s' if len(written) > 1 else ''} written to {', '.join(map(str, written))}")
     return 0
 
 
 def cmd_evaluate(args) -> int:
     from ..play import scripted_team
     from .evaluation import play_games, summarise
-    from .policies import as_policy, load_teams
+    from .policies import load_teams
 
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
@@ -105,12 +156,12 @@ def cmd_evaluate(args) -> int:
     if config.team == "prey":
         # a prey run: the learned prey against scripted prey, all chased by the greedy predators
         greedy = scripted_team("greedy", "predator")
-        contenders = {"learned": (greedy, as_policy(by["prey"])), "flee": (greedy, scripted_team("flee", "prey")),
+        contenders = {"learned": (greedy, by["prey"]), "flee": (greedy, scripted_team("flee", "prey")),
                       "random": (greedy, scripted_team("random", "prey"))}
         result["predators"] = "greedy"
     else:
-        prey = scripted_team(args.prey, "prey") if args.prey else as_policy(by["prey"])
-        contenders = {"learned": (as_policy(by["predator"]), prey), "greedy": (scripted_team("greedy", "predator"), prey),
+        prey = scripted_team(args.prey, "prey") if args.prey else by["prey"]
+        contenders = {"learned": (by["predator"], prey), "greedy": (scripted_team("greedy", "predator"), prey),
                       "random": (scripted_team("random", "predator"), prey)}
         result["prey"] = args.prey or by["prey"].describe()
     for name, (predators, prey) in contenders.items():
@@ -124,10 +175,16 @@ def cmd_evaluate(args) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train a team (every hyper-parameter is an option)",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       description="Train a team. Every hyper-parameter is an option; --config reads a JSON file of "
+                                   "the same fields (options given here win). With --seeds, the runs of several "
+                                   "seeds train together in one process (a run group), each written to "
+                                   "OUT/seed<k> exactly as a run of that seed alone.")
     p.add_argument("--config", help="a JSON file of TrainConfig fields (command-line options override it)")
-    p.add_argument("--out", required=True, help="run directory (config.json, metrics.csv, checkpoints/)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--out", required=True, help="run directory (config.json, metrics.csv, checkpoints/); "
+                                               "with --seeds, the parent of one run directory per seed")
+    p.add_argument("--seeds", type=_parse_seeds, default=None, metavar="A,B,...",
+                   help="train these seeds as one run group (one process), into OUT/seed<k> (default: one run, --seed)")
+    p.add_argument("--resume", action="store_true", help="continue the run(s) in --out from their last checkpoint")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="override a world (PursuitConfig) field, e.g. --set num_obstacles=40 (repeatable)")
     add_train_options(p)

@@ -1,8 +1,18 @@
 """The configuration of one training run: the world, the algorithm, the schedule.
 
-One flat, frozen dataclass so that it maps one-to-one onto the ``train`` command
-line (every field is an option, its docstring the help text), onto a config file
-(``--config run.json``) and onto ``config.json`` in the run directory.
+One flat, frozen dataclass that maps one-to-one onto the ``train`` command line (every
+field is an option, its docstring the help text), onto a config file (``--config
+run.json``) and onto ``config.json`` in the run directory.
+
+Two kinds of fields:
+
+- the run's own (world, opponents, schedule, run), declared below with their docstrings;
+- the learner's hyper-parameters (``lr``, ``batch_size``, ``hidden``, ...), declared once, in
+  the learner config classes (``learners/dqn.py``, ``drqn.py``, ``a2c.py``), and added here
+  by name. Each defaults to :data:`UNSET`, meaning the chosen algorithm's own default (A2C's
+  learning rate is not the DQN family's); None stays a value (``gae_lambda=None``: n-step
+  returns). :meth:`TrainConfig.learner_config` resolves them and validates them with the
+  learner config's own checks. ``to_dict`` (and so ``config.json``) leaves unset ones out.
 """
 
 from __future__ import annotations
@@ -10,81 +20,133 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import typing
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from ..env import PRESETS, PursuitConfig
 from ..errors import ConfigError
-from ..learners._precision import PRECISIONS
+from ..learners.config import LearnerConfig, field_docs
+from ..learners.registry import ALGORITHM_NAMES, ALGORITHMS, config_fields, learner_config
 
 DQN_ALGOS = ("dueling_dqn", "dqn", "double_dqn", "dueling_double_dqn")
-ALGOS = DQN_ALGOS + ("drqn", "a2c")
+ALGOS = ALGORITHM_NAMES
+REPLAY_ALGOS = tuple(a for a, spec in ALGORITHMS.items() if "replay_capacity" in spec.fields())
 
 
-def _opt(default, help: str):
-    return field(default=default, metadata={"help": help})
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """Everything a training run needs; validated at construction."""
+class RunFields:
+    """The fields of a run that are not the learner's hyper-parameters (see the module docstring)."""
 
     # ---- world and opponents
-    preset: str = _opt("paper-20x20-8v2", f"world preset, one of: {', '.join(PRESETS)}")
-    env: dict = field(default_factory=dict, metadata={
-        "help": "PursuitConfig fields overriding the preset, e.g. {\"num_obstacles\": 40}"})
-    prey: str = _opt("flee", "prey: 'flee' or 'random' (scripted), or 'learned' (trained alongside, then frozen)")
-    prey_checkpoint: str | None = _opt(None, "run directory of a trained prey team to load instead of training one")
-    prey_train_episodes: int = _opt(100, "with --prey learned: episodes the prey learn before they are frozen (>= 0)")
-    team: str = _opt("predator", "which team learns: 'predator' (default) or 'prey' (against scripted greedy predators)")
-    # ---- algorithm
-    algo: str = _opt("dueling_dqn", f"learning algorithm, one of: {', '.join(ALGOS)}")
-    mode: str = _opt("distributed", "'distributed' (a network, memory and update per agent) or 'centralised' (one shared)")
-    global_state: bool = _opt(False, "centralised mode: add the global map to the network's input")
-    torso: str = _opt("mlp", "network torso: 'mlp' (flattened view + features) or 'conv' (MAgent's conv torso)")
-    hidden: tuple = _opt((256, 256), "hidden layer sizes of the mlp torso")
-    dueling_agg: str = _opt("mean", "duelling aggregation: 'mean' (paper eq. 10) or 'max' (eq. 8)")
-    loss: str = _opt("mse", "TD loss: 'mse' (the paper's squared loss) or 'huber'")
-    lr: float = _opt(1e-4, "Adam learning rate (> 0)")
-    gamma: float = _opt(0.99, "discount factor, in [0, 1]")
-    batch_size: int = _opt(512, "DQN: transitions per update per agent; DRQN: windows (about 32 is practical) (>= 1)")
-    target_update: int = _opt(1000, "DQN/DRQN: updates between hard target-network syncs (>= 1)")
-    grad_clip: float | None = _opt(None, "per-agent gradient-norm clip (> 0), or none")
-    replay_capacity: int = _opt(2**20, "DQN/DRQN: replay memory per agent, in stored steps (slots) (>= batch_size)")
-    precision: str = _opt("float32", "updates' matrix products: 'float32' or 'bfloat16' (mixed precision; weights, "
-                          "optimizer, loss and acting stay float32; faster updates on CPUs with AMX or AVX512-BF16)")
+    preset: str = "paper-20x20-8v2"
+    """World preset (see PRESETS); its fields can be overridden with ``env``."""
+    env: dict = field(default_factory=dict)
+    """PursuitConfig fields overriding the preset, e.g. {"num_obstacles": 40} (command line: --set FIELD=VALUE)."""
+    prey: str = "flee"
+    """Prey: 'flee' or 'random' (scripted), or 'learned' (distributed duelling DQN, trained alongside, then frozen)."""
+    prey_checkpoint: str | None = None
+    """With prey 'learned': a run directory of a trained prey team to load instead of training one."""
+    prey_train_episodes: int = 100
+    """With prey 'learned': episodes the prey learn before they are frozen, >= 0."""
+    team: str = "predator"
+    """Which team learns: 'predator', or 'prey' (against the scripted greedy predators)."""
+    algo: str = "dueling_dqn"
+    """Learning algorithm: dueling_dqn (the paper's), dqn, double_dqn, dueling_double_dqn, drqn or a2c."""
     # ---- schedule
-    episodes: int = _opt(500, "training episodes (>= 1); one episode = one game in each of the num_envs worlds")
-    num_envs: int = _opt(1, "parallel worlds E played per episode (>= 1; the paper plays 1)")
-    updates_per_episode: int = _opt(1000, "DQN/DRQN per-episode schedule: batches after each episode (paper: 1000; unused by A2C)")
-    learn_every: int = _opt(0, "DQN/DRQN: if > 0, one update every this many env steps instead of the per-episode schedule")
-    learning_starts: int = _opt(0, "DQN/DRQN: env steps stored before the first update (>= 0)")
-    epsilon: str = _opt("piecewise", "epsilon decay over episodes: 'piecewise' or 'exponential'")
-    eps_points: tuple = _opt(((0, 1.0), (200, 0.2), (400, 0.05)), "piecewise: (episode, epsilon) breakpoints")
-    eps_start: float = _opt(1.0, "exponential: epsilon at episode 0")
-    eps_decay: float = _opt(0.99, "exponential: factor per episode, in (0, 1]")
-    eps_min: float = _opt(0.05, "exponential: floor")
-    eps_scale: bool = _opt(False, "stretch the schedule to the run: breakpoints and decay are given for 500 episodes")
-    # ---- A2C
-    n_steps: int = _opt(5, "A2C: rollout length per update (>= 1)")
-    gae_lambda: float | None = _opt(0.95, "A2C: GAE lambda in [0, 1], or none for plain n-step returns")
-    entropy_coef: float = _opt(0.01, "A2C: entropy bonus coefficient (>= 0)")
-    value_coef: float = _opt(0.5, "A2C: value loss coefficient (>= 0)")
-    # ---- DRQN
-    seq_len: int = _opt(16, "DRQN: length of the trained part of each sampled window (>= 1)")
-    burn_in: int = _opt(8, "DRQN: steps before each window that only warm the hidden state (>= 0)")
-    rnn_hidden: int = _opt(128, "DRQN: GRU hidden size (>= 1)")
-    drqn_dueling: bool = _opt(False, "DRQN: duelling head instead of a plain Q head")
-    drqn_double: bool = _opt(False, "DRQN: double-DQN targets")
+    episodes: int = 500
+    """Training episodes, >= 1; one episode is one game in each of the num_envs worlds."""
+    num_envs: int = 1
+    """Worlds E played per episode, >= 1 (the paper plays 1)."""
+    updates_per_episode: int = 1000
+    """Replay learners' per-episode schedule: batches after each episode (the paper: 1000), >= 0."""
+    learn_every: int = 0
+    """Replay learners: if > 0, one update every this many env steps instead of the per-episode schedule."""
+    learning_starts: int = 0
+    """Replay learners: env steps (per world) stored before the first update, >= 0."""
+    epsilon: str = "piecewise"
+    """Epsilon decay over episodes: 'piecewise' or 'exponential'."""
+    eps_points: tuple = ((0, 1.0), (200, 0.2), (400, 0.05))
+    """Piecewise: (episode, epsilon) breakpoints, e.g. 0:1.0,200:0.2,400:0.05."""
+    eps_start: float = 1.0
+    """Exponential: epsilon at episode 0, in [0, 1]."""
+    eps_decay: float = 0.99
+    """Exponential: factor per episode, in (0, 1]."""
+    eps_min: float = 0.05
+    """Exponential: floor, in [0, 1]."""
+    eps_scale: bool = False
+    """Stretch the epsilon schedule to the run: its breakpoints and decay are given for 500 episodes."""
+    cpu_minutes: float | None = None
+    """Stop after the episode in which the run's CPU time passes this many minutes (> 0), or none."""
     # ---- run
-    seed: int = _opt(0, "root seed of the run (>= 0); every generator is derived from it")
-    device: str = _opt("cpu", "torch device: 'cpu' or 'cuda'")
-    checkpoint_every: int = _opt(50, "episodes between checkpoints (>= 1); one is also written at the end")
-    tensorboard: bool = _opt(False, "also write TensorBoard event files to the run directory")
-    progress: bool = _opt(True, "show a progress bar")
+    seed: int = 0
+    """Root seed of the run, >= 0; every random draw of the run derives from it."""
+    device: str = "cpu"
+    """Torch device: 'cpu' or 'cuda[:i]'."""
+    checkpoint_every: int = 50
+    """Episodes between checkpoints, >= 1; one is also written at the end."""
+    tensorboard: bool = False
+    """Also write TensorBoard event files to the run directory."""
+    progress: bool = True
+    """Show a progress bar."""
+
+
+#: The learner hyper-parameters TrainConfig carries: every field of every algorithm's config.
+LEARNER_FIELDS: dict[str, dataclasses.Field] = config_fields()
+
+
+class _Unset:
+    """The value of a learner field that was not given: the algorithm's own default applies."""
+
+    _instance: "_Unset | None" = None
+
+    def __new__(cls) -> "_Unset":
+        if cls._instance is None:
+            cls._instance = super().__new__(cls)
+        return cls._instance
+
+    def __repr__(self) -> str:
+        return "<the algorithm's default>"
+
+    def __reduce__(self):
+        return (_Unset, ())
+
+    def __copy__(self) -> "_Unset":
+        return self
+
+    def __deepcopy__(self, memo) -> "_Unset":
+        return self
+
+
+UNSET = _Unset()
+
+
+def _learner_field_specs() -> list[tuple[str, Any, dataclasses.Field]]:
+    hints: dict[str, Any] = {}
+    for spec in ALGORITHMS.values():
+        hints.update({k: v for k, v in typing.get_type_hints(spec.config_cls).items() if k not in hints})
+    return [(name, hints[name] | _Unset, field(default=UNSET, metadata={"learner": True})) for name in LEARNER_FIELDS]
+
+
+class _TrainConfigMethods:
+    """TrainConfig's behaviour (the dataclass itself is assembled below from its two kinds of fields)."""
 
     def __post_init__(self) -> None:
+        for name in ("hidden", "conv_channels"):  # JSON gives lists: store tuples (hashable, comparable)
+            value = getattr(self, name)
+            if isinstance(value, list):
+                object.__setattr__(self, name, tuple(value))
+        if isinstance(self.eps_points, list):
+            object.__setattr__(self, "eps_points", tuple(tuple(p) if isinstance(p, list) else p for p in self.eps_points))
         self._validate()
 
     def _validate(self) -> None:
@@ -96,50 +158,74 @@ class TrainConfig:
         need(isinstance(self.env, dict), "env", "it must be a mapping of PursuitConfig fields")
         self.world()  # validates the overrides
         need(self.prey in ("flee", "random", "learned"), "prey", "choose 'flee', 'random' or 'learned'")
+        need(self.prey_checkpoint is None or isinstance(self.prey_checkpoint, str), "prey_checkpoint",
+             "give a run directory")
         need(self.team in ("predator", "prey"), "team", "choose 'predator' or 'prey'")
         need(self.algo in ALGOS, "algo", f"choose one of {', '.join(ALGOS)}")
-        need(self.mode in ("distributed", "centralised"), "mode", "choose 'distributed' or 'centralised'")
-        need(self.torso in ("mlp", "conv"), "torso", "choose 'mlp' or 'conv'")
-        need(len(self.hidden) >= 1 and all(isinstance(h, int) and h >= 1 for h in self.hidden), "hidden",
-             "give one or more positive layer sizes")
-        need(self.dueling_agg in ("mean", "max"), "dueling_agg", "choose 'mean' or 'max'")
-        need(self.loss in ("mse", "huber"), "loss", "choose 'mse' or 'huber'")
-        need(self.precision in PRECISIONS, "precision", f"choose one of {', '.join(PRECISIONS)}")
-        need(self.lr > 0 and math.isfinite(self.lr), "lr", "it must be > 0")
-        need(0 <= self.gamma <= 1, "gamma", "allowed is 0..1")
-        for name in ("batch_size", "target_update", "episodes", "num_envs", "n_steps", "seq_len", "rnn_hidden",
-                     "checkpoint_every"):
-            need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "it must be an integer >= 1")
-        for name in ("updates_per_episode", "learn_every", "learning_starts", "burn_in", "prey_train_episodes", "seed"):
-            need(isinstance(getattr(self, name), int) and getattr(self, name) >= 0, name, "it must be an integer >= 0")
-        need(self.grad_clip is None or self.grad_clip > 0, "grad_clip", "it must be > 0 or none")
-        need(self.replay_capacity >= self.batch_size, "replay_capacity", f"it must be >= batch_size ({self.batch_size})")
+        for name in ("episodes", "num_envs", "checkpoint_every"):
+            need(_is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "it must be an integer >= 1")
+        for name in ("updates_per_episode", "learn_every", "learning_starts", "prey_train_episodes", "seed"):
+            need(_is_int(getattr(self, name)) and getattr(self, name) >= 0, name, "it must be an integer >= 0")
         need(self.epsilon in ("piecewise", "exponential"), "epsilon", "choose 'piecewise' or 'exponential'")
         pts = self.eps_points
-        need(len(pts) >= 1 and all(len(p) == 2 and 0 <= p[1] <= 1 for p in pts)
+        need(isinstance(pts, tuple) and len(pts) >= 1
+             and all(isinstance(p, tuple) and len(p) == 2 and _is_num(p[0]) and _is_num(p[1]) and 0 <= p[1] <= 1
+                     for p in pts)
              and all(pts[i][0] < pts[i + 1][0] for i in range(len(pts) - 1)), "eps_points",
              "give (episode, epsilon) pairs with increasing episodes and epsilons in [0, 1]")
-        need(0 <= self.eps_start <= 1, "eps_start", "allowed is 0..1")
-        need(0 < self.eps_decay <= 1, "eps_decay", "allowed is 0 < decay <= 1")
-        need(0 <= self.eps_min <= 1, "eps_min", "allowed is 0..1")
-        need(self.gae_lambda is None or 0 <= self.gae_lambda <= 1, "gae_lambda", "allowed is 0..1 or none")
-        need(self.entropy_coef >= 0, "entropy_coef", "it must be >= 0")
-        need(self.value_coef >= 0, "value_coef", "it must be >= 0")
-        need(self.device == "cpu" or self.device.startswith("cuda"), "device", "use 'cpu' or 'cuda[:i]'")
+        need(_is_num(self.eps_start) and 0 <= self.eps_start <= 1, "eps_start", "allowed is 0..1")
+        need(_is_num(self.eps_decay) and 0 < self.eps_decay <= 1, "eps_decay", "allowed is 0 < decay <= 1")
+        need(_is_num(self.eps_min) and 0 <= self.eps_min <= 1, "eps_min", "allowed is 0..1")
+        need(self.cpu_minutes is None or (_is_num(self.cpu_minutes) and self.cpu_minutes > 0), "cpu_minutes",
+             "it must be > 0 or none")
+        for name in ("eps_scale", "tensorboard", "progress"):
+            need(isinstance(getattr(self, name), bool), name, "allowed is true or false")
+        need(isinstance(self.device, str) and (self.device == "cpu" or self.device.startswith("cuda")), "device",
+             "use 'cpu' or 'cuda[:i]'")
         need(not (self.prey_checkpoint and self.prey != "learned"), "prey_checkpoint",
              "a prey checkpoint is only used with --prey learned")
         need(not (self.team == "prey" and self.prey == "learned"), "team",
              "--team prey trains the prey already; leave --prey at its default")
+        try:
+            self.learner_config()
+        except ConfigError as err:
+            raise ConfigError(f"TrainConfig (algo {self.algo}): {err}") from None
+        except TypeError as err:  # a value of the wrong type that a check compared
+            raise ConfigError(f"TrainConfig (algo {self.algo}): a learner setting has the wrong type: {err}") from None
 
+    # ------------------------------------------------------------------ derived
     def world(self) -> PursuitConfig:
         """The PursuitConfig of this run (preset + overrides)."""
         return PursuitConfig.preset(self.preset, **self.env)
 
+    def learner_fields(self) -> dict[str, Any]:
+        """The learner hyper-parameters given (not UNSET)."""
+        return {name: getattr(self, name) for name in LEARNER_FIELDS if getattr(self, name) is not UNSET}
+
+    def learner_config(self) -> LearnerConfig:
+        """The config of the learning team's learner: the algorithm's defaults, then the fields given."""
+        return learner_config(self.algo, **self.learner_fields())
+
+    def prey_learner_config(self) -> LearnerConfig:
+        """With prey 'learned': distributed duelling DQN (the paper's), with the run's own settings where
+        it has them (e.g. lr, batch_size, hidden), never the predators' mode or global map."""
+        given = self.learner_fields()
+        usable = set(ALGORITHMS["dueling_dqn"].fields()) - {"mode", "global_state"}
+        return learner_config("dueling_dqn", **{k: v for k, v in given.items() if k in usable})
+
+    def resolved(self) -> dict[str, Any]:
+        """``to_dict()`` with every learner field of the algorithm filled in (what the run computes with)."""
+        d = self.to_dict()
+        d.update({k: v for k, v in self.learner_config().to_dict().items() if k in LEARNER_FIELDS})
+        return d
+
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["hidden"] = list(self.hidden)
-        d["eps_points"] = [list(p) for p in self.eps_points]
+        """The fields as JSON-able values; learner fields left unset are left out."""
+        d = {k: v for k, v in dataclasses.asdict(self).items() if v is not UNSET}
+        for k, v in d.items():
+            if isinstance(v, tuple):
+                d[k] = [list(p) if isinstance(p, tuple) else p for p in v]
         return d
 
     @classmethod
@@ -147,12 +233,9 @@ class TrainConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise ConfigError(f"TrainConfig has no field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-        data = dict(data)
-        if "hidden" in data:
-            data["hidden"] = tuple(data["hidden"])
-        if "eps_points" in data:
-            data["eps_points"] = tuple(tuple(p) for p in data["eps_points"])
+            renamed = {"drqn_dueling": "dueling", "drqn_double": "double"}
+            hint = "".join(f" ({k} is now {renamed[k]})" for k in unknown if k in renamed)
+            raise ConfigError(f"TrainConfig has no field(s) {', '.join(unknown)}{hint}; known: {', '.join(sorted(known))}")
         return cls(**data)
 
     @classmethod
@@ -161,6 +244,8 @@ class TrainConfig:
             data = json.loads(Path(path).read_text())
         except FileNotFoundError:
             raise ConfigError(f"config file {path} does not exist") from None
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError(f"config file {path} cannot be read: {err}") from None
         except json.JSONDecodeError as err:
             raise ConfigError(f"config file {path} is not valid JSON: {err}") from None
         if not isinstance(data, dict):
@@ -169,3 +254,19 @@ class TrainConfig:
 
     def replace(self, **changes: Any) -> "TrainConfig":
         return dataclasses.replace(self, **changes)
+
+
+TrainConfig = dataclasses.make_dataclass(
+    "TrainConfig", _learner_field_specs(), bases=(_TrainConfigMethods, RunFields), frozen=True,
+    namespace={"__doc__": "Everything a training run needs; validated at construction (see the module docstring).",
+               "__module__": __name__},
+)
+
+
+def field_help() -> dict[str, str]:
+    """Help text of every TrainConfig field: its docstring, where the learner fields' are their configs'."""
+    docs = field_docs(RunFields)
+    for spec in ALGORITHMS.values():
+        for name, doc in field_docs(spec.config_cls).items():
+            docs.setdefault(name, doc)
+    return docs

@@ -6,40 +6,22 @@ seed .. seed+K-1) against the same prey policy, so the figures are paired.
 
 from __future__ import annotations
 
-from typing import Callable
-
 import torch
 
 from ..env import PursuitConfig, PursuitEnv
 from .metrics import contribution_shares, cooperative_capability, mean_ci95
+from .rollout import play_games as rollout_games
+from .teams import Team
 
-TeamPolicy = Callable[[PursuitEnv, object], torch.Tensor]
 
-
-def play_games(config: PursuitConfig, predators: TeamPolicy, prey: TeamPolicy, games: int, seed: int,
+def play_games(config: PursuitConfig, predators: Team, prey: Team, games: int, seed: int,
                device: str = "cpu") -> dict[str, torch.Tensor]:
-    """Play one game in each of ``games`` worlds; per-world totals of each world's first game."""
+    """Play one game in each of ``games`` worlds (world e seeded ``seed + e``); per-world totals of
+    each world's first game (learned teams play greedily: epsilon 0)."""
     env = PursuitEnv(config, num_envs=games, device=device, seed=seed)
-    obs = env.reset()
-    for team in (predators, prey):  # learned teams start from a clean (e.g. recurrent) state
-        getattr(team, "start_episode", lambda: None)()
-    E, N = games, config.num_predators
-    returns = torch.zeros(E, N, dtype=torch.float64, device=device)
-    prey_returns = torch.zeros(E, dtype=torch.float64, device=device)
-    captures = torch.zeros(E, dtype=torch.int64, device=device)
-    steps = torch.zeros(E, dtype=torch.int64, device=device)
-    playing = torch.ones(E, dtype=torch.bool, device=device)
-    for _ in range(config.max_steps):
-        res = env.step(predators(env, obs), prey(env, obs))
-        returns += res.predator_rewards.double() * playing[:, None]
-        prey_returns += res.prey_rewards.double().sum(1) * playing
-        captures += res.info.captures * playing
-        steps += playing
-        playing &= ~(res.terminated | res.truncated)
-        obs = res.obs
-        if not bool(playing.any()):
-            break
-    return {"returns": returns.cpu(), "prey_returns": prey_returns.cpu(), "captures": captures.cpu(), "steps": steps.cpu()}
+    totals = rollout_games(env, predators, prey, [seed + e for e in range(games)], epsilon=0.0, stop_when_done=True)
+    return {"returns": totals.returns, "prey_returns": totals.prey_returns, "captures": totals.captures,
+            "steps": totals.steps}
 
 
 def summarise(games: dict[str, torch.Tensor]) -> dict:

@@ -54,13 +54,17 @@ def _t975(dof: int) -> float:
     return 1.96 + 2.4 / dof  # within 0.5% of the true quantile for dof > 20
 
 
+#: Columns that measure time, not what was learned: they differ between two runs of one config.
+TIMING_COLUMNS = ("steps_per_second", "wall_time", "cpu_time")
+
+
 def metric_columns(num_predators: int) -> list[str]:
     return (
         ["episode", "step"]
         + [f"return_predator_{i}" for i in range(num_predators)]
         + ["team_return", "captures", "prey_return"]
         + [f"hits_k{k}" for k in range(1, 9)]
-        + ["epsilon", "loss", "steps_per_second", "wall_time"]
+        + ["epsilon", "loss", "steps_per_second", "wall_time", "cpu_time"]
     )
 
 

@@ -44,22 +44,18 @@ def load_teams(run_dir: str | Path, num_envs: int, device: str = "cpu"):
     return config, teams
 
 
-def as_policy(team):
-    """A team policy ``(env, obs) -> actions`` playing greedily (learned) or as scripted."""
-    return lambda env, obs: team.act(env, obs, 0.0, env.state() if team.wants_state else None)
-
-
 def load_team_policies(run_dir: str | Path, prey_override: str | None = None, num_envs: int = 1, device: str = "cpu"):
-    """(world config, predator policy, prey policy) of a run; ``prey_override`` swaps in scripted prey."""
+    """(world config, predator team, prey team) of a run, playing greedily; ``prey_override`` swaps in
+    scripted prey."""
     config, teams = load_teams(run_dir, num_envs, device)
     by = {t.side: t for t in teams}
     world = config.world()
     prey = ScriptedTeam(prey_override, "prey", world) if prey_override else by["prey"]
-    return world, as_policy(by["predator"]), as_policy(prey)
+    return world, by["predator"], prey
 
 
-def load_prey_into(prey: LearningTeam, run_dir: str | Path) -> None:
-    """Load a trained prey team (from a run that trained prey) into a prey LearningTeam."""
+def load_prey_into(prey: LearningTeam, run_dir: str | Path, run: int = 0) -> None:
+    """Load a trained prey team (from a run that trained prey) into run ``run`` of a prey LearningTeam."""
     ckpt = latest_checkpoint(Path(run_dir))
     if ckpt is None:
         raise CheckpointError(f"--prey-checkpoint {run_dir} has no checkpoint")
@@ -68,11 +64,11 @@ def load_prey_into(prey: LearningTeam, run_dir: str | Path) -> None:
     if not mine:
         raise CheckpointError(f"--prey-checkpoint {run_dir} holds no trained prey (train one with --team prey "
                               "or --prey learned)")
-    expected = prey.state_tensors()
+    expected = prey.state_tensors(run)
     strip = lambda d: {k: v for k, v in d.items() if not k.startswith("prey.replay.") and "counters." not in k}
     check_tensors_match(strip(expected), strip(mine), ckpt)
     try:
         prey.learner.load_state_dict({k[len("prey."):]: v for k, v in mine.items() if "counters.frozen" not in k
-                                      and "counters.team_steps" not in k})
+                                      and "counters.team_steps" not in k}, run)
     except (ValueError, KeyError) as err:
         raise CheckpointError(f"--prey-checkpoint {run_dir} does not fit this world's prey: {err}") from None

@@ -3,12 +3,16 @@
 Read top to bottom, one episode is:
 
 1. epsilon from the schedule; every world reset on the episode's seed;
-2. ``max_steps`` steps: each team acts (learners epsilon-greedy, scripted teams
-   from the world's generator), the world steps, learners store the step
-   (and, with ``learn_every``, update every k steps; on-policy learners update
-   whenever their rollout is full);
+2. one game in every world (:func:`~pursuit_marl.training.rollout.play_games`): each team
+   acts, the world steps, learners store the step (and update during the game where their
+   schedule says so);
 3. the per-episode schedule: ``updates_per_episode`` batches (paper: 1000);
 4. a row of ``metrics.csv``; a checkpoint every ``checkpoint_every`` episodes.
+
+A *run group* (:func:`train_group`) trains S runs that differ only in their seed in one
+process: one world of S x E worlds (run r's worlds seeded as run r alone seeds them) and
+one learner per side whose members are every run's (:mod:`pursuit_marl.learners.base`).
+Each run writes its own run directory, exactly what it writes when trained alone.
 
 A run directory holds ``config.json``, ``metrics.csv``, ``checkpoints/``,
 ``summary.json`` once finished, and ``tb/`` with ``--tensorboard``.
@@ -16,171 +20,245 @@ A run directory holds ``config.json``, ``metrics.csv``, ``checkpoints/``,
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 import torch
 
-from ..env import PursuitConfig, PursuitEnv
-from ..errors import CheckpointError, ConfigError
-from ..learners._precision import cpu_has_native_bfloat16
+from ..env import PursuitEnv
+from ..errors import ConfigError
+from ..learners.precision import cpu_has_native_bfloat16
 from .checkpoint import check_tensors_match, latest_checkpoint, load_checkpoint, save_checkpoint, write_atomic_text
 from .config import TrainConfig
 from .metrics import MetricsLog, metric_columns
+from .policies import load_prey_into
+from .rollout import GameTotals, play_games, updates_after_game
 from .rundir import SUMMARY_FILE, is_finished, run_directory
-from .teams import Team, build_teams, epsilon_schedule
+from .teams import LearningTeam, build_teams, epsilon_schedule, teams_by_side
+
 
 def episode_seed(config: TrainConfig, episode: int) -> int:
     """Seed of world 0 in an episode; world e uses this + e. Distinct for every (seed, episode, world)."""
     return (config.seed * 1_000_003 + episode * config.num_envs) % (2**31 - config.num_envs)
 
 
+def world_seeds(configs: Sequence[TrainConfig], episode: int) -> list[int]:
+    """The seed of every world of a run group in an episode: run r's worlds as run r alone seeds them."""
+    return [episode_seed(c, episode) + e for c in configs for e in range(c.num_envs)]
+
+
 def train(config: TrainConfig, out: str | Path, resume: bool = False) -> Path:
-    """Run (or resume) training; returns the run directory."""
-    out = Path(out)
-    if resume and is_finished(out, config.episodes):
-        return out
-    with run_directory(config, out, resume):
-        _train(config, out, resume)
-    return out
+    """Run (or resume) one training run; returns the run directory."""
+    return train_group([config], [out], resume)[0]
 
 
-def _train(config: TrainConfig, out: Path, resume: bool) -> None:
-    world = config.world()
-    device = torch.device(config.device)
+def check_group(configs: Sequence[TrainConfig]) -> None:
+    """Runs of a group must differ in their seed only (ConfigError otherwise)."""
+    if not configs:
+        raise ConfigError("a run group needs at least one run")
+    seeds = [c.seed for c in configs]
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"the runs of a group need distinct seeds, got {seeds}")
+    first = configs[0].resolved()
+    for c in configs[1:]:
+        other = c.resolved()
+        differ = sorted(k for k in first if k != "seed" and first[k] != other[k])
+        if differ:
+            raise ConfigError(f"the runs of a group may differ only in their seed; seed {c.seed} differs in "
+                              f"{', '.join(differ)}")
+
+
+def train_group(configs: Sequence[TrainConfig], outs: Sequence[str | Path], resume: bool = False) -> list[Path]:
+    """Train S runs that differ only in their seed as one run group (see the module docstring).
+
+    ``outs[r]`` is run r's directory. With ``resume``, finished runs are skipped and every other
+    run continues from its own last checkpoint; runs whose checkpoints are at different episodes
+    (a group killed while writing them) are trained as separate groups, one after the other.
+    """
+    check_group(configs)
+    if len(outs) != len(configs):
+        raise ConfigError(f"give one run directory per run: {len(configs)} runs, {len(outs)} directories")
+    outs = [Path(o) for o in outs]
+    todo = [_Run(c, o) for c, o in zip(configs, outs) if not (resume and is_finished(o, c))]
+    if not todo:
+        return outs
+    with contextlib.ExitStack() as stack:
+        for run in todo:
+            stack.enter_context(run_directory(run.config, run.out, resume))
+        if resume:
+            for run in todo:
+                run.load_checkpoint()
+        for start in sorted({run.start for run in todo}):
+            _train_runs([run for run in todo if run.start == start])
+    return outs
+
+
+@dataclass
+class _Run:
+    """One run of a group: its config, directory, and where it resumes from."""
+
+    config: TrainConfig
+    out: Path
+    start: int = 0
+    wall_offset: float = 0.0
+    cpu_offset: float = 0.0
+    total_steps: int = 0
+    tensors: dict = field(default_factory=dict, repr=False)
+    ckpt: Path | None = None
+
+    def load_checkpoint(self) -> None:
+        self.ckpt = latest_checkpoint(self.out)
+        if self.ckpt is None:
+            return
+        self.tensors, state = load_checkpoint(self.ckpt)
+        self.start, self.wall_offset = int(state["episode"]), float(state["wall_time"])
+        self.total_steps = int(state["total_steps"])
+        self.cpu_offset = float(state.get("cpu_time", 0.0))  # absent in checkpoints of older versions
+
+
+def _train_runs(runs: list[_Run]) -> None:
+    """Train runs that all start at the same episode as one group, to the end."""
+    base = runs[0].config
+    S, E = len(runs), base.num_envs
+    world = base.world()
+    device = torch.device(base.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError("--device cuda was asked for, but torch finds no CUDA device; use --device cpu")
-    if config.precision == "bfloat16" and device.type == "cpu" and cpu_has_native_bfloat16() is False:
+    if getattr(base.learner_config(), "precision", "float32") == "bfloat16" and device.type == "cpu" \
+            and cpu_has_native_bfloat16() is False:
         warnings.warn("precision='bfloat16' on a CPU without bfloat16 units (no amx_bf16 or avx512_bf16 flag): "
                       "torch emulates it, and updates will be slower than --precision float32", stacklevel=2)
-    env = PursuitEnv(world, num_envs=config.num_envs, device=device, seed=episode_seed(config, 0))
-    teams = build_teams(config, world, device)
-    env.record_final_state = any(t.wants_state for t in teams)
-    schedule = epsilon_schedule(config)
+    configs = [run.config for run in runs]
+    env = PursuitEnv(world, num_envs=S * E, device=device, seed=0)
+    teams = build_teams(base, world, device, seeds=[c.seed for c in configs])
+    predators, prey = teams_by_side(teams)
+    if base.prey_checkpoint:  # a trained prey team, frozen (the runs' own checkpoints, if any, follow)
+        for r in range(S):
+            load_prey_into(prey, base.prey_checkpoint, r)
+        prey.frozen = True
+    for r, run in enumerate(runs):
+        if run.ckpt is not None:
+            expected = {}
+            for team in teams:
+                expected.update(team.state_tensors(r))
+            check_tensors_match(expected, run.tensors, run.ckpt)
+            for team in teams:
+                team.load_state_tensors(run.tensors, r)
+            run.tensors = {}
+    learners = [t for t in teams if isinstance(t, LearningTeam)]
+    schedule = epsilon_schedule(base)
+    start = runs[0].start
+    logs = [MetricsLog(run.out / "metrics.csv", metric_columns(world.num_predators),
+                       resume_from_episode=start if run.ckpt is not None or start > 0 else None) for run in runs]
+    writers = [_tensorboard(run.out) if base.tensorboard else None for run in runs]
+    bar = _progress(base, start, S)
+    t_start = time.perf_counter()
+    # CPU seconds of this process (all its threads), shared equally by the group's runs: unlike wall
+    # time, not inflated when a shared machine runs other work, so it is what budgets are sized by.
+    cpu_start = time.process_time()
 
-    start, wall_offset, cpu_offset, total_steps = 0, 0.0, 0.0, 0
-    ckpt = latest_checkpoint(out) if resume else None
-    if ckpt is not None:
-        tensors, state = load_checkpoint(ckpt)
-        expected = {}
-        for team in teams:
-            expected.update(team.state_tensors())
-        check_tensors_match(expected, tensors, ckpt)
-        for team in teams:
-            team.load_state_tensors(tensors)
-        start, wall_offset, total_steps = int(state["episode"]), float(state["wall_time"]), int(state["total_steps"])
-        cpu_offset = float(state.get("cpu_time", 0.0))  # absent in checkpoints of older versions
-    log = MetricsLog(out / "metrics.csv", metric_columns(world.num_predators), resume_from_episode=start if resume else None)
-    writer = _tensorboard(out) if config.tensorboard else None
-    bar = _progress(config, start)
-    t_run = time.perf_counter() - wall_offset
-    # CPU seconds of this process (all its threads): unlike wall time, not inflated when a shared
-    # machine runs other work or its hypervisor steals time, so it is what budgets are sized by.
-    cpu_run = time.process_time() - cpu_offset
+    def cpu_of(run: _Run) -> float:
+        return run.cpu_offset + (time.process_time() - cpu_start) / S
+
+    done = start  # episodes played so far
     try:
-        for episode in range(start, config.episodes):
+        for episode in range(start, base.episodes):
+            done = episode + 1
             t0 = time.perf_counter()
             eps = schedule(episode)
-            stats = play_training_episode(env, teams, world, config, episode, eps)
-            total_steps += stats.pop("env_steps")
-            losses = [team.end_of_episode(episode) for team in teams]
-            loss = _mean([x for x in losses + [stats.pop("step_loss")] if x is not None])
+            totals = play_games(env, predators, prey, world_seeds(configs, episode), eps, config=base)
+            for team in learners:
+                updates_after_game(team, base)
+                team.end_of_episode(episode)
+            losses = _run_losses(learners, S)
             dt = time.perf_counter() - t0
-            row = {
-                "episode": episode, "step": total_steps, **stats, "epsilon": eps, "loss": loss,
-                "steps_per_second": world.max_steps * config.num_envs / dt, "wall_time": time.perf_counter() - t_run,
-            }
-            log.write(row)
-            if writer is not None:
-                for key in ("team_return", "captures", "epsilon", "loss", "steps_per_second"):
-                    if not (isinstance(row[key], float) and math.isnan(row[key])):
-                        writer.add_scalar(f"charts/{key}", row[key], episode)
+            last = done == base.episodes
+            over_budget = False
+            for r, run in enumerate(runs):
+                run.total_steps += world.max_steps * E
+                row = {"episode": episode, "step": run.total_steps, **episode_row(totals, r, E),
+                       "epsilon": eps, "loss": losses[r], "steps_per_second": world.max_steps * E / dt,
+                       "wall_time": run.wall_offset + time.perf_counter() - t_start, "cpu_time": cpu_of(run)}
+                logs[r].write(row)
+                if writers[r] is not None:
+                    for key in ("team_return", "captures", "epsilon", "loss", "steps_per_second"):
+                        if not (isinstance(row[key], float) and math.isnan(row[key])):
+                            writers[r].add_scalar(f"charts/{key}", row[key], episode)
+                over_budget |= base.cpu_minutes is not None and row["cpu_time"] >= 60 * base.cpu_minutes
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(eps=f"{eps:.2f}", ret=f"{row['team_return']:.1f}", cap=f"{row['captures']:.2f}",
-                                sps=f"{row['steps_per_second']:.0f}")
-            last = episode + 1 == config.episodes
-            if (episode + 1) % config.checkpoint_every == 0 or last:
-                tensors = {}
-                for team in teams:
-                    tensors.update(team.state_tensors())
-                save_checkpoint(out, episode + 1, tensors, {
-                    "wall_time": row["wall_time"], "cpu_time": time.process_time() - cpu_run,
-                    "total_steps": total_steps, "config": config.to_dict(),
-                    "teams": [team.describe() for team in teams],
-                })
+                                sps=f"{S * row['steps_per_second']:.0f}")
+            if (episode + 1) % base.checkpoint_every == 0 or last or over_budget:
+                for r, run in enumerate(runs):
+                    tensors = {}
+                    for team in teams:
+                        tensors.update(team.state_tensors(r))
+                    save_checkpoint(run.out, episode + 1, tensors, {
+                        "wall_time": run.wall_offset + time.perf_counter() - t_start, "cpu_time": cpu_of(run),
+                        "total_steps": run.total_steps, "config": run.config.to_dict(),
+                        "teams": [team.describe() for team in teams], "group_seeds": [c.seed for c in configs],
+                    })
+            if over_budget:
+                break
     finally:
-        log.close()
+        for log in logs:
+            log.close()
         if bar is not None:
             bar.close()
-        if writer is not None:
-            writer.close()
-    write_atomic_text(out / SUMMARY_FILE, json.dumps({
-        "episodes": config.episodes, "wall_time": time.perf_counter() - t_run,
-        "cpu_time": time.process_time() - cpu_run, "env_steps": total_steps}, indent=1) + "\n")
+        for w in writers:
+            if w is not None:
+                w.close()
+    for run in runs:
+        summary = {"episodes": done, "wall_time": run.wall_offset + time.perf_counter() - t_start,
+                   "cpu_time": cpu_of(run), "env_steps": run.total_steps,
+                   "group": {"seeds": [c.seed for c in configs], "cpu_time_shared_equally": True}}
+        if done < base.episodes:
+            summary["stopped"] = f"cpu_minutes={base.cpu_minutes} reached"
+        write_atomic_text(run.out / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
 
 
-def play_training_episode(env: PursuitEnv, teams: list[Team], world: PursuitConfig, config: TrainConfig,
-                          episode: int, eps: float) -> dict:
-    """One game in each world; stats are means over worlds of each world's first game."""
-    E, N = env.num_envs, world.num_predators
-    obs = env.reset(seed=episode_seed(config, episode))
-    for team in teams:
-        team.start_episode()
-    dev = env.device
-    returns = torch.zeros(E, N, dtype=torch.float64, device=dev)
-    captures = torch.zeros(E, dtype=torch.float64, device=dev)
-    prey_return = torch.zeros(E, dtype=torch.float64, device=dev)
-    hits = torch.zeros(E, 8, dtype=torch.float64, device=dev)
-    playing = torch.ones(E, dtype=torch.bool, device=dev)
-    step_losses = []
-    predators, prey = teams_by_side(teams)
-    for _ in range(world.max_steps):
-        state = env.state() if any(t.wants_state for t in teams) else None
-        pa = predators.act(env, obs, eps, state)
-        qa = prey.act(env, obs, eps, state)
-        res = env.step(pa, qa)
-        next_state = env.state() if state is not None else None
-        for team, actions in ((predators, pa), (prey, qa)):
-            loss = team.observe(obs, actions, res, state, next_state, res.info.final_state)
-            if loss is not None:
-                step_losses.append(loss)
-        live = playing.to(torch.float64)
-        returns += res.predator_rewards.double() * live[:, None]
-        captures += res.info.captures.double() * live
-        prey_return += res.prey_rewards.double().sum(1) * live
-        hits += res.info.hits_by_k.double() * live[:, None]
-        playing &= ~(res.terminated | res.truncated)
-        obs = res.obs
-    row = {f"return_predator_{i}": float(v) for i, v in enumerate(returns.mean(0).tolist())}
-    row["team_return"] = float(returns.sum(1).mean())
-    row["captures"] = float(captures.mean())
-    row["prey_return"] = float(prey_return.mean())
-    row.update({f"hits_k{k + 1}": float(v) for k, v in enumerate(hits.mean(0).tolist())})
-    row["env_steps"] = world.max_steps * E
-    row["step_loss"] = _mean(step_losses) if step_losses else None
+def episode_row(totals: GameTotals, run: int, worlds: int) -> dict[str, float]:
+    """The metrics of run ``run``'s worlds (``worlds`` of them) in one episode: means over its worlds of
+    each world's first game. Summed exactly (math.fsum), so a run's row does not depend on its group."""
+    sl = slice(run * worlds, (run + 1) * worlds)
+    returns = totals.returns[sl].tolist()  # (E, N)
+
+    def mean(values) -> float:
+        return math.fsum(values) / worlds
+
+    row = {f"return_predator_{i}": mean(r[i] for r in returns) for i in range(len(returns[0]))}
+    row["team_return"] = mean(math.fsum(r) for r in returns)
+    row["captures"] = mean(totals.captures[sl].tolist())
+    row["prey_return"] = mean(totals.prey_returns[sl].tolist())
+    hits = totals.hits[sl].tolist()
+    row.update({f"hits_k{k + 1}": mean(h[k] for h in hits) for k in range(8)})
     return row
 
 
-def teams_by_side(teams: list[Team]) -> tuple[Team, Team]:
-    by = {t.side: t for t in teams}
-    return by["predator"], by["prey"]
+def _run_losses(learners: list[LearningTeam], runs: int) -> list[float]:
+    """Each run's loss of this episode: the mean over the learning teams that updated (nan if none did)."""
+    per_team = [team.take_losses() for team in learners]
+    out = []
+    for r in range(runs):
+        values = [losses[r] for losses in per_team if losses[r] is not None]
+        out.append(math.fsum(values) / len(values) if values else float("nan"))
+    return out
 
 
-def _mean(xs) -> float:
-    xs = [float(x) for x in xs]
-    return sum(xs) / len(xs) if xs else float("nan")
-
-
-def _progress(config: TrainConfig, start: int):
+def _progress(config: TrainConfig, start: int, runs: int):
     if not config.progress:
         return None
     from tqdm import tqdm
 
-    return tqdm(total=config.episodes, initial=start, desc="episodes", unit="ep", dynamic_ncols=True)
+    desc = "episodes" if runs == 1 else f"episodes ({runs} runs)"
+    return tqdm(total=config.episodes, initial=start, desc=desc, unit="ep", dynamic_ncols=True)
 
 
 def _tensorboard(out: Path):

@@ -21,7 +21,7 @@ CONFIG_FILE = "config.json"
 SUMMARY_FILE = "summary.json"
 
 #: Fields that may change when a run is resumed: how long to train and how to show it.
-RESUME_FREE_FIELDS = frozenset({"episodes", "progress", "tensorboard", "checkpoint_every"})
+RESUME_FREE_FIELDS = frozenset({"episodes", "cpu_minutes", "progress", "tensorboard", "checkpoint_every"})
 
 
 def prepare_run_dir(config: TrainConfig, out: Path, resume: bool) -> TrainConfig:
@@ -37,7 +37,7 @@ def prepare_run_dir(config: TrainConfig, out: Path, resume: bool) -> TrainConfig
             saved = TrainConfig.from_dict(json.loads(path.read_text()))
         except (json.JSONDecodeError, ConfigError) as err:
             raise CheckpointError(f"{path} is corrupt or from another version: {err}") from None
-        mine, theirs = config.to_dict(), saved.to_dict()
+        mine, theirs = config.resolved(), saved.resolved()
         differ = sorted(k for k in mine if k not in RESUME_FREE_FIELDS and mine[k] != theirs[k])
         if differ:
             raise ConfigError(
@@ -47,12 +47,17 @@ def prepare_run_dir(config: TrainConfig, out: Path, resume: bool) -> TrainConfig
     return config
 
 
-def is_finished(out: Path, episodes: int) -> bool:
-    """Whether ``out`` holds a finished run of at least ``episodes`` episodes."""
+def is_finished(out: Path, config: TrainConfig) -> bool:
+    """Whether ``out`` holds a finished run that ``config`` would not train further: one of at least
+    ``config.episodes`` episodes, or one stopped by a CPU budget at least as large as ``config``'s."""
     if not (out / SUMMARY_FILE).exists():
         return False
+    summary = json.loads((out / SUMMARY_FILE).read_text())
     saved = json.loads((out / CONFIG_FILE).read_text())
-    return saved.get("episodes") >= episodes
+    if summary.get("episodes", saved.get("episodes")) >= config.episodes:
+        return True
+    budget = saved.get("cpu_minutes")
+    return "stopped" in summary and budget is not None and (config.cpu_minutes is None or budget >= config.cpu_minutes)
 
 
 @contextlib.contextmanager

@@ -1,23 +1,29 @@
-"""The two sides of a game as the training loop sees them: a scripted team or a learning team.
+"""The two sides of a game as the rollout loop sees them: a scripted team or a learning team.
 
-A team picks its own observations out of the world's, acts for all E worlds at
-once, and (if it learns) stores each step and updates on its schedule. The loop
-treats predators and prey alike, which is how prey can learn too.
+A team picks its own observations out of the world's, acts for all worlds at once, and
+(if it learns) stores each step and updates when the rollout loop says so. The loop
+treats predators and prey alike, which is how prey can learn too. A learning team of a
+run group acts for all of the group's runs (S x E worlds) with one learner holding every
+run's members (:mod:`pursuit_marl.learners.base`).
 """
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
+import math
+from typing import Any, Sequence
 
 import torch
 
 from ..env import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from ..env.policies import make_policy, scripted_actions
-from ..errors import ConfigError
+from ..learners.config import LearnerConfig
+from ..learners.registry import ALGORITHMS
 from ..learners.schedules import make_epsilon_schedule
-from .config import DQN_ALGOS, TrainConfig
+from .config import TrainConfig
 
 _EPS_REFERENCE_EPISODES = 500  # eps_scale: schedules are written for a 500-episode run and stretched to the run
+PREY_SEED_OFFSET = 7919  # learned prey of run seed s use seed s + 7919 (apart from the predators' streams)
 
 
 def epsilon_schedule(config: TrainConfig):
@@ -44,7 +50,8 @@ class Team:
     """Interface of a side of the game (scripted teams implement only ``act``)."""
 
     side: str
-    wants_state = False
+    wants_state = False  # acts on the global map (env.state())
+    learning = False  # stores steps and updates (the rollout loop calls observe and update)
 
     def start_episode(self) -> None:
         pass
@@ -52,16 +59,13 @@ class Team:
     def act(self, env, obs, epsilon: float, state) -> torch.Tensor:
         raise NotImplementedError
 
-    def observe(self, obs, actions, res, state, next_state, final_state=None) -> float | None:
-        return None
+    def observe(self, obs, actions, res, state, next_state) -> None:
+        pass
 
-    def end_of_episode(self, episode: int) -> float | None:
-        return None
-
-    def state_tensors(self) -> dict[str, torch.Tensor]:
+    def state_tensors(self, run: int = 0) -> dict[str, torch.Tensor]:
         return {}
 
-    def load_state_tensors(self, tensors: dict[str, torch.Tensor]) -> None:
+    def load_state_tensors(self, tensors: dict[str, torch.Tensor], run: int = 0) -> None:
         pass
 
     def describe(self) -> dict[str, Any]:
@@ -81,15 +85,25 @@ class ScriptedTeam(Team):
 
 
 class LearningTeam(Team):
-    """A learner (DQN family, DRQN or A2C) playing one side; frozen after ``train_episodes`` if given."""
+    """A learner playing one side for the runs of a group; frozen after ``train_episodes`` if given.
+
+    Updates are made by the rollout loop (:mod:`pursuit_marl.training.rollout`) calling
+    :meth:`update`; the losses of an episode's updates are kept per run until
+    :meth:`take_losses`.
+    """
 
     def __init__(self, side: str, learner, config: TrainConfig, train_episodes: int | None = None):
         self.side, self.learner, self.config = side, learner, config
         self.train_episodes = train_episodes
         self.frozen = False
-        self.wants_state = bool(getattr(learner.config, "global_state", False))
-        self.on_policy = bool(getattr(learner, "on_policy", False))
-        self._steps = 0
+        self.wants_state = bool(learner.config.global_state)
+        self.on_policy = bool(learner.on_policy)
+        self.steps = 0  # env steps stored, per world
+        self._losses: list[torch.Tensor] = []  # (n_nets,) per update since the last take_losses
+
+    @property
+    def learning(self) -> bool:
+        return not self.frozen
 
     def start_episode(self) -> None:
         self.learner.break_streams()
@@ -100,11 +114,11 @@ class LearningTeam(Team):
         kwargs = {"global_state": state} if self.wants_state else {}
         return self.learner.act(view, feat, eps, **kwargs)
 
-    def observe(self, obs, actions, res, state, next_state, final_state=None):
+    def observe(self, obs, actions, res, state, next_state):
         if self.frozen:
             if hasattr(self.learner, "reset_hidden"):  # recurrent: a world that reset starts from a zero state
                 self.learner.reset_hidden(res.terminated | res.truncated)
-            return None
+            return
         view, feat = team_obs(obs, self.side)
         nview, nfeat = team_obs(res.obs, self.side)
         fview, ffeat = team_obs(res.info.final_obs, self.side)
@@ -112,111 +126,92 @@ class LearningTeam(Team):
         kwargs = {}
         if self.wants_state:
             # next_state follows an auto-reset; a finished world bootstraps from its state before the reset
-            kwargs = dict(global_state=state, next_global_state=next_state, final_global_state=final_state)
+            kwargs = dict(global_state=state, next_global_state=next_state, final_global_state=res.info.final_state)
         self.learner.observe(view, feat, actions, rewards, res.terminated, res.truncated, nview, nfeat, fview, ffeat,
                              **kwargs)
-        self._steps += res.terminated.numel()
-        cfg = self.config
-        if self.on_policy:
-            if self.learner.ready():
-                return _loss_value(self.learner.update())
-            return None
-        if cfg.learn_every > 0 and self._steps >= cfg.learning_starts and (self._steps // res.terminated.numel()) % cfg.learn_every == 0:
-            return _loss_value(self.learner.update())
-        return None
+        self.steps += 1
 
-    def end_of_episode(self, episode: int):
-        if self.frozen:
-            return None
-        result = None
-        cfg = self.config
-        if not self.on_policy and cfg.learn_every == 0 and self._steps >= cfg.learning_starts:
-            total = None
-            for _ in range(cfg.updates_per_episode):
-                loss = self.learner.update()["td_loss"].mean()
-                total = loss if total is None else total + loss
-            if total is not None:
-                result = float(total) / cfg.updates_per_episode
+    def update(self) -> None:
+        """One update of the learner; its per-member loss is kept for this episode's metrics."""
+        out = self.learner.update()
+        self._losses.append((out["td_loss"] if "td_loss" in out else out["loss"]).detach())
+
+    def take_losses(self) -> list[float | None]:
+        """Each run's mean loss over the updates since the last call (None for a run without any), then
+        forget them. Summed exactly (math.fsum), so a run's figure does not depend on its group."""
+        if not self._losses:
+            return [None] * self.learner.num_runs
+        losses = torch.stack(self._losses).double().cpu()  # (U, n_nets)
+        self._losses = []
+        k = self.learner.members_per_run
+        return [math.fsum(losses[:, r * k:(r + 1) * k].reshape(-1).tolist()) / (losses.shape[0] * k)
+                for r in range(self.learner.num_runs)]
+
+    def end_of_episode(self, episode: int) -> None:
         if self.train_episodes is not None and episode + 1 >= self.train_episodes:
             self.frozen = True
-        return result
 
-    def state_tensors(self):
-        out = {f"{self.side}.{k}": v for k, v in self.learner.state_dict().items()}
+    def state_tensors(self, run: int = 0):
+        out = {f"{self.side}.{k}": v for k, v in self.learner.state_dict(run).items()}
         out[f"{self.side}.counters.frozen"] = torch.tensor(int(self.frozen))
-        out[f"{self.side}.counters.team_steps"] = torch.tensor(self._steps, dtype=torch.int64)
+        out[f"{self.side}.counters.team_steps"] = torch.tensor(self.steps, dtype=torch.int64)
         return out
 
-    def load_state_tensors(self, tensors):
+    def load_state_tensors(self, tensors, run: int = 0):
         prefix = self.side + "."
         mine = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
         self.frozen = bool(int(mine.pop("counters.frozen")))
-        self._steps = int(mine.pop("counters.team_steps"))
-        self.learner.load_state_dict(mine)
+        self.steps = int(mine.pop("counters.team_steps"))
+        self.learner.load_state_dict(mine, run)
 
     def describe(self):
-        return {"side": self.side, "algo": self.config.algo, "frozen": self.frozen}
+        return {"side": self.side, "algo": self.learner.config.algorithm, "frozen": self.frozen}
 
 
-def _loss_value(out: dict) -> float:
-    key = "td_loss" if "td_loss" in out else "loss"
-    return float(out[key].mean())
+def make_learner(algo: str, learner_cfg: LearnerConfig, world: PursuitConfig, side: str, device,
+                 seeds: Sequence[int], num_envs: int, for_play: bool = False):
+    """The learner of one side of the game for the runs ``seeds`` (E = num_envs worlds each).
 
-
-def make_learner(config: TrainConfig, world: PursuitConfig, side: str, device, seed: int, num_envs: int | None = None,
-                 algo: str | None = None, mode: str | None = None, replay_capacity: int | None = None):
-    """The learner of one side of the game, built from the run's config."""
-    algo = algo or config.algo
-    mode = mode or config.mode
-    E = num_envs or config.num_envs
+    ``for_play`` builds it with the smallest replay memory (evaluation and rendering do not learn).
+    """
     n = world.num_predators if side == "predator" else world.num_prey
     window = world.predator_window if side == "predator" else world.prey_window
-    common = dict(num_agents=n, num_envs=E, view_shape=(4, window, window), feature_size=world.feature_size(side),
-                  num_actions=NUM_PREDATOR_ACTIONS if side == "predator" else NUM_PREY_ACTIONS,
-                  global_shape=(3, world.height, world.width) if (config.global_state and mode == "centralised") else None,
-                  device=device, seed=seed)
-    capacity = replay_capacity or config.replay_capacity
-    if algo in DQN_ALGOS:
-        from ..learners.dqn import DQNConfig, DQNLearner
-
-        dqn = DQNConfig.preset(
-            algo, mode=mode, global_state=common["global_shape"] is not None, torso=config.torso,
-            hidden=tuple(config.hidden), dueling_agg=config.dueling_agg, lr=config.lr, gamma=config.gamma,
-            batch_size=config.batch_size, target_update=config.target_update, grad_clip=config.grad_clip,
-            loss=config.loss, replay_capacity=max(capacity, 3 * E * n), precision=config.precision,
-        )
-        return DQNLearner(dqn, **common)
-    if algo == "drqn":
-        from ..learners.drqn import make_drqn_learner
-
-        return make_drqn_learner(config, mode=mode, replay_capacity=capacity, **common)
-    if algo == "a2c":
-        from ..learners.a2c import make_a2c_learner
-
-        return make_a2c_learner(config, mode=mode, **common)
-    raise ConfigError(f"unknown algo {algo!r}")
+    if for_play and hasattr(learner_cfg, "replay_capacity"):
+        per_stream = learner_cfg.window + 1 if hasattr(learner_cfg, "window") else 3
+        learner_cfg = dataclasses.replace(learner_cfg, replay_capacity=num_envs * per_stream)
+    return ALGORITHMS[algo].learner_cls(
+        learner_cfg, num_agents=n, num_envs=num_envs, view_shape=(4, window, window),
+        feature_size=world.feature_size(side),
+        num_actions=NUM_PREDATOR_ACTIONS if side == "predator" else NUM_PREY_ACTIONS,
+        global_shape=(3, world.height, world.width) if learner_cfg.global_state else None,
+        device=device, seeds=tuple(seeds))
 
 
-def build_teams(config: TrainConfig, world: PursuitConfig, device, num_envs: int | None = None,
-                for_play: bool = False) -> list[Team]:
-    """The predator and prey teams of a run. ``for_play`` builds them with minimal replay (evaluation, rendering)."""
-    cap = 1 if for_play else None  # make_learner raises tiny capacities to 3 slots per stream
+def build_teams(config: TrainConfig, world: PursuitConfig, device, seeds: Sequence[int] | None = None,
+                num_envs: int | None = None, for_play: bool = False) -> list[Team]:
+    """The predator and prey teams of a run (or of a run group: one seed per run).
+
+    ``num_envs`` worlds per run (default the config's); ``for_play`` builds learners with the
+    smallest replay (evaluation, rendering).
+    """
+    seeds = (config.seed,) if seeds is None else tuple(seeds)
+    E = config.num_envs if num_envs is None else num_envs
     if config.team == "prey":
-        prey_learner = make_learner(config, world, "prey", device, config.seed, num_envs, replay_capacity=cap)
+        prey_learner = make_learner(config.algo, config.learner_config(), world, "prey", device, seeds, E, for_play)
         return [ScriptedTeam("greedy", "predator", world), LearningTeam("prey", prey_learner, config)]
-    teams: list[Team] = [LearningTeam("predator", make_learner(config, world, "predator", device, config.seed,
-                                                              num_envs, replay_capacity=cap), config)]
+    teams: list[Team] = [LearningTeam("predator", make_learner(config.algo, config.learner_config(), world,
+                                                              "predator", device, seeds, E, for_play), config)]
     if config.prey == "learned":
         # the paper trains its prey with the same distributed duelling DQN "for a period of time"
-        prey_learner = make_learner(config, world, "prey", device, config.seed + 7919, num_envs,
-                                    algo="dueling_dqn", mode="distributed", replay_capacity=cap)
-        prey = LearningTeam("prey", prey_learner, config, train_episodes=config.prey_train_episodes)
-        if config.prey_checkpoint:
-            from .policies import load_prey_into
-
-            load_prey_into(prey, config.prey_checkpoint)
-            prey.frozen = True
-        teams.append(prey)
+        prey_learner = make_learner("dueling_dqn", config.prey_learner_config(), world, "prey", device,
+                                    [s + PREY_SEED_OFFSET for s in seeds], E, for_play)
+        # (with prey_checkpoint, the trainer loads the trained prey into this team and freezes it)
+        teams.append(LearningTeam("prey", prey_learner, config, train_episodes=config.prey_train_episodes))
     else:
         teams.append(ScriptedTeam(config.prey, "prey", world))
     return teams
+
+
+def teams_by_side(teams: list[Team]) -> tuple[Team, Team]:
+    by = {t.side: t for t in teams}
+    return by["predator"], by["prey"]

@@ -7,7 +7,7 @@ import math
 from typing import Any, Callable, Sequence
 
 from ..errors import ConfigError
-from ._precision import PRECISIONS
+from .precision import PRECISIONS
 
 MODES = ("distributed", "centralised")
 TORSOS = ("mlp", "conv")  # networks.build_torso's kinds
@@ -105,7 +105,7 @@ class LearnerConfig(JsonConfig):
     grad_clip: float | None = None
     """Max L2 gradient norm per agent network (None: no clipping; MAgent uses 5.0), > 0."""
     precision: str = "float32"
-    """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/_precision.py)."""
+    """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/precision.py)."""
 
     def __post_init__(self) -> None:
         # JSON gives lists: store tuples so that the config stays hashable and comparable.
@@ -118,3 +118,29 @@ class LearnerConfig(JsonConfig):
     def _validate(self) -> None:
         validate_learner_fields(self, type(self).__name__, dense=("conv_dense", "feature_dense", "global_dense"))
 
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring under each field of a dataclass (its attribute docstring), base classes first.
+
+    Read from the source, as tyro and Sphinx do: a string literal right after an annotated
+    assignment documents that field. The CLI's help texts are these.
+    """
+    import ast
+    import inspect
+    import textwrap
+
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if klass is object or not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError):  # no source (e.g. made at run time)
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for node, nxt in zip(body, body[1:]):
+            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
+                    and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+                docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs

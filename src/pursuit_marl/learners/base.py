@@ -1,0 +1,378 @@
+"""The base of every learner: N agents' networks as one ensemble, for one run or a run group.
+
+An :class:`EnsembleLearner` holds its networks as ensembles whose parameters carry a
+leading *member* axis: one member per agent in distributed mode, one shared member in
+centralised mode. A learner can hold the members of S runs (seeds) at once - a *run
+group* - with members ordered (run, agent): the member axis is S x N (distributed) or S
+(centralised). Everything that belongs to a run stays its own: its members' initial
+weights (drawn from the run's own seed, exactly as a run alone draws them), its replay
+memories and sampling streams, its exploration draws, its Adam state (Adam is
+element-wise; each run's block is stepped as a tensor of its own, see
+:mod:`~pursuit_marl.learners.optim`), its gradient clipping (per member). Losses are summed over members before
+backward, so no gradient crosses members. A group therefore computes, for each run, what
+that run alone computes (``tests/test_run_groups.py`` checks it bit for bit).
+
+Env tensors have a leading world axis of S x E worlds, run-major (the E worlds of run 0,
+then run 1, ...); :class:`AgentLayout` moves them to the members' layout and back.
+
+:class:`ReplayQLearner` adds what the replay-based Q learners (DQN family, DRQN) share:
+the target networks and their periodic sync, and the replay memory in the checkpoint.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any, Callable, ClassVar, Sequence
+
+import torch
+from torch import nn
+
+from ..errors import ConfigError
+from .config import LearnerConfig, _is_int
+from .ensemble import clip_grad_norm_per_member_
+from .optim import MemberAdam
+from .seeding import DrawStream, make_generator, stream_keys
+
+__all__ = ["EnsembleLearner", "ReplayQLearner", "AgentLayout", "ADAM_STATE"]
+
+ADAM_STATE = ("step", "exp_avg", "exp_avg_sq")
+
+
+# ---------------------------------------------------------------------- env <-> members
+class AgentLayout:
+    """Moves env tensors (S * E, N, ...) to the members' layout (n_nets, rows, ...) and back.
+
+    Distributed: n_nets = S * N members (run, agent), rows = E worlds of the member's run.
+    Centralised: n_nets = S members (one per run), rows = E * N, world-major.
+    Per-world tensors (S * E, ...) become per-run (S, streams, ...) for the replay memories,
+    whose streams are the rows.
+    """
+
+    def __init__(self, num_runs: int, num_agents: int, centralised: bool, view_shape: Sequence[int],
+                 feature_size: int, global_shape: Sequence[int] | None, device: torch.device) -> None:
+        self.num_runs, self.num_agents, self.centralised, self.device = num_runs, num_agents, centralised, device
+        self.view_shape, self.feature_size = tuple(view_shape), feature_size
+        self.global_shape = None if global_shape is None else tuple(global_shape)
+
+    def to_nets(self, x: torch.Tensor) -> torch.Tensor:
+        """(S * E, N, ...) -> (n_nets, rows, ...)."""
+        x = x.to(self.device)
+        S, N = self.num_runs, self.num_agents
+        e = x.shape[0] // S
+        if self.centralised:
+            return x.reshape(S, e * N, *x.shape[2:])
+        if S == 1:
+            return x.transpose(0, 1)
+        return x.reshape(S, e, N, *x.shape[2:]).transpose(1, 2).reshape(S * N, e, *x.shape[2:])
+
+    def from_nets(self, y: torch.Tensor, e: int) -> torch.Tensor:
+        """(n_nets, rows, ...) -> (S * E, N, ...) for E worlds per run."""
+        S, N = self.num_runs, self.num_agents
+        if self.centralised:
+            return y.reshape(S * e, N, *y.shape[2:])
+        if S == 1:
+            return y.transpose(0, 1)
+        return y.reshape(S, N, e, *y.shape[2:]).transpose(1, 2).reshape(S * e, N, *y.shape[2:])
+
+    def run_rows(self, x_W: torch.Tensor) -> torch.Tensor:
+        """A per-world tensor (S * E, ...) as per-run rows (S, rows, ...) (flags of the replay streams)."""
+        x_W = x_W.to(self.device)
+        x = x_W.reshape(self.num_runs, -1, *x_W.shape[1:])
+        return x.repeat_interleave(self.num_agents, dim=1) if self.centralised else x
+
+    def global_to_nets(self, g: torch.Tensor | None, worlds: int) -> torch.Tensor | None:
+        """The global state (S * E, Cg, H, W) as every member's input (n_nets, rows, Cg, H, W)."""
+        if self.global_shape is None:
+            if g is not None:
+                raise ValueError("global_state given but the learner was built without global_state=True")
+            return None
+        if g is None or tuple(g.shape) != (worlds, *self.global_shape):
+            raise ValueError(f"global_state must be (E={worlds}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
+        g = g.to(self.device)
+        S, N = self.num_runs, self.num_agents
+        e = worlds // S
+        if self.centralised:  # each of a world's N rows sees its world's state
+            return g.reshape(S, e, 1, *g.shape[1:]).expand(S, e, N, *g.shape[1:]).reshape(S, e * N, *g.shape[1:])
+        return g.reshape(S, 1, e, *g.shape[1:]).expand(S, N, e, *g.shape[1:]).reshape(S * N, e, *g.shape[1:])
+
+    def global_to_memory(self, g: torch.Tensor | None) -> torch.Tensor | None:
+        """The global state (S * E, ...) per run and stream (S, streams, ...), or None."""
+        if g is None or self.global_shape is None:
+            return g
+        return self.run_rows(g)
+
+    def check_obs(self, view: torch.Tensor, feat: torch.Tensor) -> int:
+        """The number of worlds (S * E) of env observations, after checking their shapes."""
+        e = view.shape[0]
+        if tuple(view.shape) != (e, self.num_agents, *self.view_shape) or tuple(feat.shape) != (e, self.num_agents, self.feature_size):
+            raise ValueError(
+                f"expected view (E, N={self.num_agents}, {self.view_shape}) and features (E, N, {self.feature_size}), "
+                f"got {tuple(view.shape)} and {tuple(feat.shape)}"
+            )
+        if e % self.num_runs:
+            raise ValueError(f"observations of {e} worlds do not split into {self.num_runs} runs")
+        return e
+
+
+# ---------------------------------------------------------------------- the base class
+class EnsembleLearner:
+    """What every learner shares (see the module docstring).
+
+    Args (keyword-only after ``config``):
+        config: the learner's config (an instance of the subclass's ``config_cls``).
+        num_agents: N >= 1 agents acting in each world.
+        num_envs: E >= 1 worlds per run stepped together (fixes the replay streams).
+        view_shape: (C, h, w) of one agent's view. feature_size: F. num_actions: A >= 2.
+        global_shape: (Cg, H, W) of ``env.state()``; required iff ``config.global_state``.
+        device: where networks, optimizer and memories live.
+        seed: the root seed of one run; ``seeds``: the root seeds of a run group's S runs
+            instead (world axis S * E, run-major). Every network initialisation, replay
+            sampling stream and exploration draw of a run derives from its seed.
+
+    Attributes set here: ``config``, ``num_agents``, ``num_envs``, ``num_actions``, ``view_shape``,
+    ``feature_size``, ``global_shape``, ``device``, ``seeds``, ``num_runs`` (S), ``centralised``,
+    ``members_per_run`` (1 centralised, N distributed), ``n_nets`` (S * members_per_run),
+    ``rows`` (network rows per member and world step: E distributed, E * N centralised),
+    ``layout``, ``num_updates``.
+    """
+
+    config_cls: ClassVar[type[LearnerConfig]] = LearnerConfig
+    on_policy: ClassVar[bool] = False
+    max_actions: ClassVar[int | None] = None  # the largest action count the learner's storage can hold
+
+    def __init__(self, config: LearnerConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
+                 feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
+                 device: torch.device | str = "cpu", seed: int = 0, seeds: Sequence[int] | None = None) -> None:
+        name = type(self).__name__
+        cls = self.config_cls
+        if not isinstance(config, cls):
+            article = "an" if cls.__name__[0] in "AEIOU" else "a"
+            raise TypeError(f"config must be {article} {cls.__name__}, got {type(config).__name__}")
+        for arg, v, lo in (("num_agents", num_agents, 1), ("num_envs", num_envs, 1), ("num_actions", num_actions, 2)):
+            if not _is_int(v) or v < lo:
+                raise ConfigError(f"{name}.{arg}={v!r} is invalid: allowed is an integer >= {lo}.")
+        if self.max_actions is not None and num_actions > self.max_actions:
+            raise ConfigError(f"{name}.num_actions={num_actions} is invalid: replay stores actions as uint8, "
+                              f"allowed is <= {self.max_actions}.")
+        if config.global_state != (global_shape is not None):
+            raise ConfigError(
+                f"{name}.global_shape={global_shape!r} is invalid with {cls.__name__}.global_state="
+                f"{config.global_state}: pass the env.state() shape (Cg, H, W) exactly when global_state is True."
+            )
+        seeds = (seed,) if seeds is None else tuple(seeds)
+        if not seeds or not all(_is_int(s) and s >= 0 for s in seeds) or len(set(seeds)) != len(seeds):
+            raise ConfigError(f"{name}.seeds={seeds!r} is invalid: give one or more distinct integers >= 0.")
+        self.config = config
+        self.num_agents, self.num_envs, self.num_actions = num_agents, num_envs, num_actions
+        self.view_shape = tuple(int(v) for v in view_shape)
+        self.feature_size = int(feature_size)
+        self.global_shape = None if global_shape is None else tuple(int(v) for v in global_shape)
+        self.device = torch.device(device)
+        self.seeds, self.num_runs = seeds, len(seeds)
+        self.seed = seeds[0]
+        self.centralised = config.mode == "centralised"
+        self.members_per_run = 1 if self.centralised else num_agents
+        self.n_nets = self.num_runs * self.members_per_run
+        self.rows = num_envs * num_agents if self.centralised else num_envs
+        self.layout = AgentLayout(self.num_runs, num_agents, self.centralised, self.view_shape, self.feature_size,
+                                  self.global_shape, self.device)
+        # exploration / policy-sampling draws of each run: stream (seed, 2)
+        self.act_draws = DrawStream(stream_keys(seeds, 2, device=self.device), salt=5)
+        self.num_updates = 0
+
+    # ------------------------------------------------------------------ building
+    def build_ensemble(self, make: Callable[[int, torch.Generator], nn.Module]) -> nn.Module:
+        """One network of ``n_nets`` members from ``make(members, generator)``, which builds a network of
+        that many members initialised from the generator. Run r's members are initialised from
+        ``make_generator(seeds[r], 0)`` exactly as a run alone initialises its network."""
+        nets = [make(self.members_per_run, make_generator(s, 0)) for s in self.seeds]
+        if len(nets) == 1:
+            return nets[0].to(self.device)
+        whole = make(self.n_nets, torch.Generator().manual_seed(0))  # shapes only: overwritten below
+        with torch.no_grad():
+            for name, p in whole.named_parameters():
+                parts = [dict(n.named_parameters())[name] for n in nets]
+                p.copy_(torch.cat(parts))
+        return whole.to(self.device)
+
+    def make_optimizer(self, net: nn.Module) -> MemberAdam:
+        """One Adam over the ensemble (element-wise, so one independent Adam per member), stepping each
+        run's members as tensors of their own (:mod:`~pursuit_marl.learners.optim`)."""
+        self.params = list(net.parameters())
+        for p in self.params:
+            if p.shape[0] != self.n_nets:
+                raise AssertionError(f"parameter of shape {tuple(p.shape)} has no member axis of size {self.n_nets}")
+        return MemberAdam(self.params, self.num_runs, lr=self.config.lr, eps=self.config.adam_eps, device=self.device)
+
+    # ------------------------------------------------------------------ acting helpers
+    def explore_draws(self, worlds: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(S * E, N) uniforms in [0, 1) and (S * E, N) uniform random actions: one draw of each run's
+        acting stream (each run draws the same numbers alone or in a group)."""
+        n = worlds // self.num_runs * self.num_agents
+        keys = self.act_draws.keys(2 * n)  # (S, 2n)
+        u = (keys[:, :n] >> 8).to(torch.float32) * (1.0 / (1 << 24))
+        a = DrawStream.below(keys[:, n:], self.num_actions)
+        return u.reshape(worlds, self.num_agents), a.reshape(worlds, self.num_agents)
+
+    def epsilon_greedy(self, q_greedy: Callable[[], torch.Tensor], worlds: int,
+                       epsilon: float | torch.Tensor) -> torch.Tensor:
+        """Epsilon-greedy actions (S * E, N): random where this step's uniform < epsilon, else
+        ``q_greedy()``'s. The draws are made whatever epsilon is (so a run's stream does not depend
+        on the schedule); ``q_greedy`` is not called when epsilon >= 1."""
+        u, random_actions = self.explore_draws(worlds)
+        if isinstance(epsilon, (int, float)) and epsilon >= 1:
+            return random_actions
+        explore = u < torch.as_tensor(epsilon, device=self.device)
+        return torch.where(explore, random_actions, q_greedy())
+
+    # ------------------------------------------------------------------ learning helpers
+    def gradient_step(self, per_network_loss: torch.Tensor) -> dict[str, torch.Tensor]:
+        """One optimizer step of every member from its own loss (``per_network_loss``, (n_nets,)).
+
+        The losses are summed before backward, so that each member gets exactly its own loss's
+        gradient; with ``config.grad_clip`` each member's gradient is clipped on its own. Counts the
+        update in ``num_updates``. Returns ``{"grad_norm": (n_nets,)}`` (before clipping) when
+        clipping, else ``{}``.
+        """
+        self.optimizer.zero_grad(set_to_none=True)
+        per_network_loss.sum().backward()
+        out = {}
+        if self.config.grad_clip is not None:
+            out["grad_norm"] = clip_grad_norm_per_member_(self.params, self.n_nets, self.config.grad_clip)
+        self.optimizer.step()
+        self.num_updates += 1
+        return out
+
+    def per_run(self, x: torch.Tensor) -> torch.Tensor:
+        """A per-member tensor (n_nets, ...) as (S, members_per_run, ...)."""
+        return x.reshape(self.num_runs, self.members_per_run, *x.shape[1:])
+
+    # ------------------------------------------------------------------ state of one run
+    def members(self, run: int) -> slice:
+        """The member indices of run ``run`` (0 <= run < S)."""
+        if not 0 <= run < self.num_runs:
+            raise IndexError(f"run {run} out of range 0..{self.num_runs - 1}")
+        return slice(run * self.members_per_run, (run + 1) * self.members_per_run)
+
+    def network_tensors(self, prefix: str, net: nn.Module, run: int = 0) -> dict[str, torch.Tensor]:
+        """Run ``run``'s members of ``net`` as ``{prefix.<name>: tensor}`` (what a run alone saves)."""
+        sl = self.members(run)
+        return {f"{prefix}.{k}": v.detach()[sl].clone() for k, v in net.state_dict().items()}
+
+    def load_network_tensors(self, prefix: str, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0) -> None:
+        own = net.state_dict()
+        sub = {k[len(prefix) + 1:]: v for k, v in state.items() if k.startswith(prefix + ".")}
+        if set(sub) != set(own):
+            raise ValueError(f"{prefix} parameters do not match: missing {sorted(set(own) - set(sub))}, "
+                             f"unexpected {sorted(set(sub) - set(own))}")
+        sl = self.members(run)
+        with torch.no_grad():
+            for k, v in sub.items():
+                dst = own[k][sl]
+                if tuple(v.shape) != tuple(dst.shape):
+                    raise ValueError(f"{prefix}.{k} has shape {tuple(v.shape)}, expected {tuple(dst.shape)}")
+                dst.copy_(v)
+
+    def optimizer_tensors(self, net: nn.Module, run: int = 0) -> dict[str, torch.Tensor]:
+        """Run ``run``'s Adam moments as ``optim.<param name>.<step|exp_avg|exp_avg_sq>`` (after a first step)."""
+        out, sl = {}, self.members(run)
+        for name, p in net.named_parameters():
+            for k, v in self.optimizer.state.get(p, {}).items():
+                out[f"optim.{name}.{k}"] = (v[run] if k == "step" else v[sl]).detach().clone()
+        return out
+
+    def load_optimizer_tensors(self, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0) -> None:
+        sl = self.members(run)
+        for name, p in net.named_parameters():
+            entry = {k: state[f"optim.{name}.{k}"] for k in ADAM_STATE if f"optim.{name}.{k}" in state}
+            if not entry:
+                continue
+            own = self.optimizer._state(p)
+            for k, v in entry.items():
+                if k == "step":  # one count per run
+                    own[k][run] = v.to(own[k])
+                else:
+                    own[k][sl] = v.to(p.device)
+
+    def metadata(self, run: int = 0) -> dict[str, Any]:
+        """JSON-able description of run ``run``'s learner (config, shapes, counters)."""
+        return {
+            "config": self.config.to_dict(), "algorithm": self.config.algorithm,
+            "num_agents": self.num_agents, "num_envs": self.num_envs, "view_shape": list(self.view_shape),
+            "feature_size": self.feature_size, "num_actions": self.num_actions,
+            "global_shape": None if self.global_shape is None else list(self.global_shape),
+            "seed": self.seeds[run], "num_updates": self.num_updates, "n_nets": self.members_per_run,
+        }
+
+    def _counter_tensors(self, run: int) -> dict[str, torch.Tensor]:
+        return {"counters.num_updates": torch.tensor(self.num_updates, dtype=torch.int64),
+                "counters.act_draws": torch.tensor(self.act_draws.counter, dtype=torch.int64),
+                "counters.act_key": self.act_draws.key[run].clone()}
+
+    def _load_counters(self, state: dict[str, torch.Tensor], run: int) -> None:
+        self.num_updates = int(state["counters.num_updates"])
+        self.act_draws.counter = int(state["counters.act_draws"])
+        self.act_draws.key[run] = state["counters.act_key"].to(self.act_draws.key.device)
+
+    # the subclasses' checkpoint round trip
+    def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:  # pragma: no cover
+        raise NotImplementedError
+
+    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:  # pragma: no cover
+        raise NotImplementedError
+
+
+class ReplayQLearner(EnsembleLearner):
+    """A replay-based Q learner (DQN family, DRQN): ``online`` and ``target`` ensembles, ``memory``.
+
+    Subclasses build ``online`` (then call :meth:`_init_target_and_optimizer`) and ``memory``.
+    """
+
+    online: nn.Module
+    target: nn.Module
+    memory: Any
+
+    def _init_target_and_optimizer(self) -> None:
+        self.target = copy.deepcopy(self.online)
+        self.target.requires_grad_(False)
+        self.optimizer = self.make_optimizer(self.online)
+
+    @torch.no_grad()
+    def sync_target(self) -> None:
+        """Copy the online networks into the target networks."""
+        for t, o in zip(self.target.parameters(), self.online.parameters()):
+            t.copy_(o)
+
+    def q_update_step(self, per_network_loss: torch.Tensor) -> dict[str, torch.Tensor]:
+        """:meth:`gradient_step`, then the target sync every ``config.target_update`` updates."""
+        out = self.gradient_step(per_network_loss)
+        if self.num_updates % self.config.target_update == 0:
+            self.sync_target()
+        return out
+
+    def break_streams(self) -> None:
+        """Call after resetting the worlds outside the step loop (see the memories' ``break_streams``)."""
+        self.memory.break_streams()
+
+    def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:
+        """Run ``run``'s state as a flat dict of plain tensors (safetensors-ready): ``online.*``,
+        ``target.*``, ``optim.<param>.<step|exp_avg|exp_avg_sq>``, ``counters.*`` (update count, the
+        acting stream's key and draw count) and ``replay.sample_keys`` / ``replay.sample_draws``; with ``include_replay`` the run's whole memory under ``replay.*``
+        (large: see ``memory.nbytes``). A run alone and the same run in a group give the same dict."""
+        out = {**self.network_tensors("online", self.online, run), **self.network_tensors("target", self.target, run),
+               **self.optimizer_tensors(self.online, run), **self._counter_tensors(run)}
+        replay = self.memory.state_dict(run) if include_replay else self.memory.sampler_state(run)
+        out.update({f"replay.{k}": v for k, v in replay.items()})
+        return out
+
+    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+        """Restore what :meth:`state_dict` returned (same config and shapes) into run ``run``."""
+        self.load_network_tensors("online", self.online, state, run)
+        self.load_network_tensors("target", self.target, state, run)
+        self.load_optimizer_tensors(self.online, state, run)
+        self._load_counters(state, run)
+        replay = {k[len("replay."):]: v for k, v in state.items() if k.startswith("replay.")}
+        if "view_bits" in replay:
+            self.memory.load_state_dict(replay, run)
+        else:
+            self.memory.load_sampler_state(replay, run)

@@ -1,0 +1,94 @@
+"""The algorithms by name: each one's learner class, config class and the settings its name fixes.
+
+``ALGORITHMS[name]`` is what ``train --algo name`` builds. A learner's hyper-parameters are
+the fields of its config class, declared there once (with their ranges and docstrings);
+:func:`learner_config` fills the fields not given with the algorithm's own defaults.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import ConfigError
+from .a2c import A2CConfig, A2CLearner
+from .base import EnsembleLearner
+from .config import LearnerConfig
+from .dqn import DQN_PRESETS, DQNConfig, DQNLearner
+from .drqn import DRQNConfig, DRQNLearner
+
+__all__ = ["Algorithm", "ALGORITHMS", "ALGORITHM_NAMES", "learner_config", "config_fields", "field_defaults"]
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """A named algorithm: its learner and config classes, and the config fields its name fixes."""
+
+    name: str
+    learner_cls: type[EnsembleLearner]
+    config_cls: type[LearnerConfig]
+    fixed: dict[str, Any] = field(default_factory=dict)
+    summary: str = ""
+
+    def fields(self) -> tuple[str, ...]:
+        """The hyper-parameters a user may set for this algorithm (its config's fields but the fixed ones)."""
+        return tuple(f.name for f in dataclasses.fields(self.config_cls) if f.name not in self.fixed)
+
+    def defaults(self) -> dict[str, Any]:
+        """Each settable field's default for this algorithm."""
+        base = self.config_cls(**self.fixed)
+        return {name: getattr(base, name) for name in self.fields()}
+
+
+ALGORITHMS: dict[str, Algorithm] = {
+    name: Algorithm(name, DQNLearner, DQNConfig, dict(flags), summary)
+    for name, flags, summary in (
+        ("dueling_dqn", DQN_PRESETS["dueling_dqn"], "the paper's method: duelling DQN, one per agent by default"),
+        ("dqn", DQN_PRESETS["dqn"], "DQN (plain Q head, max target)"),
+        ("double_dqn", DQN_PRESETS["double_dqn"], "double DQN (online network picks, target network scores)"),
+        ("dueling_double_dqn", DQN_PRESETS["dueling_double_dqn"], "duelling double DQN (MAgent's default)"),
+    )
+}
+ALGORITHMS["drqn"] = Algorithm("drqn", DRQNLearner, DRQNConfig, {}, "DRQN (a GRU between torso and Q head)")
+ALGORITHMS["a2c"] = Algorithm("a2c", A2CLearner, A2CConfig, {}, "A2C (synchronous advantage actor-critic)")
+
+ALGORITHM_NAMES: tuple[str, ...] = tuple(ALGORITHMS)
+
+
+def _algorithm(name: str) -> Algorithm:
+    if name not in ALGORITHMS:
+        raise ConfigError(f"unknown algorithm {name!r}; choose one of: {', '.join(ALGORITHMS)}")
+    return ALGORITHMS[name]
+
+
+def learner_config(algo: str, **fields: Any) -> LearnerConfig:
+    """The config of ``algo``'s learner: its defaults, the fields its name fixes, then ``fields``.
+
+    A field the algorithm does not have, or one its name fixes, is a ConfigError that says so.
+    """
+    alg = _algorithm(algo)
+    settable = set(alg.fields())
+    for name in fields:
+        if name in alg.fixed:
+            raise ConfigError(f"{name} is set by the algorithm's name ({algo}: {name}={alg.fixed[name]}); "
+                              f"choose another --algo instead of setting it")
+        if name not in settable:
+            users = [a for a, spec in ALGORITHMS.items() if name in spec.fields()]
+            used = f"it is a setting of {', '.join(users)}" if users else "no algorithm has it"
+            raise ConfigError(f"{name} is not a setting of {algo} ({used}); leave it unset")
+    return alg.config_cls(**{**alg.fixed, **fields})
+
+
+def config_fields() -> dict[str, dataclasses.Field]:
+    """Every learner config field of every algorithm, by name, in declaration order (first seen)."""
+    out: dict[str, dataclasses.Field] = {}
+    for alg in ALGORITHMS.values():
+        for f in dataclasses.fields(alg.config_cls):
+            out.setdefault(f.name, f)
+    return out
+
+
+def field_defaults(name: str) -> dict[str, Any]:
+    """``{algorithm: default}`` of one learner field, for the algorithms that let users set it."""
+    return {a: spec.defaults()[name] for a, spec in ALGORITHMS.items() if name in spec.fields()}
