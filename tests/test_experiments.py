@@ -146,7 +146,8 @@ def test_runner_dispatches_new_interrupted_and_finished(tmp_path, monkeypatch):
     """Which runs are started, resumed and skipped, with a recording stand-in for train()."""
     calls = []
     monkeypatch.setattr(runner, "_execute_safely",
-                        lambda cfg, out, resume, trainer: (calls.append((Path(out), resume)), (0.0, None))[1])
+                        lambda cfgs, outs, resume, trainer, threads: (
+                            [calls.append((Path(o), resume)) for o in outs], (0.0, None))[1])
     fig, budget = FIGURES["fig10"], BUDGETS["smoke"]
     runs = runner.expand([fig], budget, 2, tmp_path)
     assert [r.out.relative_to(tmp_path).as_posix() for r in runs] == [
@@ -156,8 +157,9 @@ def test_runner_dispatches_new_interrupted_and_finished(tmp_path, monkeypatch):
         for f in files:
             (r.out / f).write_text(json.dumps(r.config.to_dict()) if f == "config.json" else "{}")
     results = runner.run_all(runs, workers=1, log=None)
-    assert [r.status for r in results] == ["skipped", "resumed", "trained", "trained"]
-    assert calls == [(runs[1].out, True), (runs[2].out, False), (runs[3].out, False)]
+    assert sorted((r.spec.label, r.status) for r in results) == sorted(
+        zip([r.label for r in runs], ["skipped", "resumed", "trained", "trained"]))
+    assert sorted(calls) == sorted([(runs[1].out, True), (runs[2].out, False), (runs[3].out, False)])
 
     # a directory holding a run of another configuration is refused, not overwritten
     other = runs[1].config.replace(batch_size=32).to_dict()
@@ -170,11 +172,13 @@ def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeyp
     """fig4's graded and fig10's piecewise variants are the same runs: train each seed once."""
     calls = []
 
-    def fake(cfg, out, resume, trainer):
-        calls.append(Path(out))
-        Path(out, "config.json").write_text(json.dumps(cfg))
-        Path(out, "metrics.csv").write_text(f"episode,team_return\n0,{cfg['seed']}\n")
-        Path(out, "summary.json").write_text("{}")
+    def fake(cfgs, outs, resume, trainer, threads):
+        for cfg, out in zip(cfgs, outs):
+            calls.append(Path(out))
+            Path(out).mkdir(parents=True)
+            Path(out, "config.json").write_text(json.dumps(cfg))
+            Path(out, "metrics.csv").write_text(f"episode,team_return\n0,{cfg['seed']}\n")
+            Path(out, "summary.json").write_text("{}")
         return 0.0, None
 
     monkeypatch.setattr(runner, "_execute_safely", fake)
@@ -196,7 +200,7 @@ def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeyp
     assert all("obstacles40" in p.as_posix() for p in calls)
 
     # a failed run fails its twins too, with a reason
-    monkeypatch.setattr(runner, "_execute_safely", lambda cfg, out, resume, trainer: (0.0, "RuntimeError: boom"))
+    monkeypatch.setattr(runner, "_execute_safely", lambda cfgs, outs, resume, trainer, threads: (0.0, "RuntimeError: boom"))
     results = runner.run_all(runner.expand([FIGURES["fig5"]], BUDGETS["smoke"], 1, tmp_path / "f"), workers=1,
                              log=None)
     assert [r.status for r in results] == ["failed", "failed"]

@@ -12,8 +12,16 @@ paper-20x20-8v2, graded reward, piecewise epsilon), so ``reproduce all`` trains 
 seed and copies the finished run directory to the other figures (status ``copied``). Each
 run is deterministic, so a copy is what training it again would write.
 
-Backends: ``local`` runs the runs in a pool of W worker processes (spawned, one
-torch thread each); ``ray`` submits each run as a Ray task (one CPU) to a local
+Run groups: the seeds of a (figure, variant) that are to be trained are trained together,
+as one run group in one process (:func:`~pursuit_marl.training.run.train_group`: one world of
+S x E worlds, one ensemble of every seed's members; each seed's run directory is exactly
+what the seed alone writes). How the seeds are grouped is chosen from the machine
+(:func:`plan_groups`): one group per (figure, variant), split in halves while there are
+fewer groups than workers, so that every worker has a group to train; the groups start
+longest first, so that the last one to finish is short.
+
+Backends: ``local`` runs the groups in a pool of W worker processes (spawned, one
+torch thread each); ``ray`` submits each group as a Ray task (one CPU) to a local
 Ray instance of W CPUs, or to an existing cluster at ``ray_address`` (whose
 workers must see ``<out>``). Each run is deterministic per seed, so both
 backends write the same metrics.
@@ -28,7 +36,7 @@ import shutil
 import sys
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
@@ -38,11 +46,16 @@ from ..training.checkpoint import write_atomic_text
 from ..training.config import TrainConfig
 from .specs import BUDGETS, Budget, FigureSpec, figures_for, run_config
 
-DEFAULT_TRAINER = "pursuit_marl.training.run:train"
+DEFAULT_TRAINER = "pursuit_marl.training.run:train_group"
 RAY_INSTALL_HINT = "pip install 'pursuit-marl[ray]'"
 
 # Fields that do not change what a run computes: a differing value does not make it another run.
 _COSMETIC_FIELDS = ("progress", "tensorboard", "device", "checkpoint_every")
+
+
+def say(message: str) -> None:
+    """The runner's default log: printed and flushed at once (so a piped `reproduce` shows progress)."""
+    print(message, flush=True)
 
 
 class BackendUnavailable(RuntimeError):
@@ -93,10 +106,10 @@ def run_state(spec: RunSpec) -> str:
             raise ConfigError(f"{d} has a summary.json but no config.json; delete it to rerun")
         return "new"
     try:
-        existing = json.loads((d / "config.json").read_text())
-    except json.JSONDecodeError as err:
-        raise ConfigError(f"{d}/config.json is not valid JSON ({err}); delete {d} to rerun") from None
-    planned = spec.config.to_dict()
+        existing = TrainConfig.from_dict(json.loads((d / "config.json").read_text())).resolved()
+    except (json.JSONDecodeError, ConfigError) as err:
+        raise ConfigError(f"{d}/config.json is not a valid run config ({err}); delete {d} to rerun") from None
+    planned = spec.config.resolved()
     differing = sorted(k for k in set(existing) | set(planned)
                        if k not in _COSMETIC_FIELDS and _norm(existing.get(k)) != _norm(planned.get(k)))
     if differing:
@@ -111,10 +124,11 @@ def _norm(v):
 
 
 def settings_key(config: TrainConfig) -> str:
-    """What a run computes, as canonical JSON: its config without the cosmetic fields, with the
-    world overrides (``env``) replaced by the whole world they make (the preset and overrides
-    ``{"reward_mode": "graded"}`` and ``{}`` are one world when graded is the preset's)."""
-    d = {k: v for k, v in _norm(config.to_dict()).items() if k not in _COSMETIC_FIELDS and k not in ("env", "preset")}
+    """What a run computes, as canonical JSON: its resolved config (every learner setting filled in)
+    without the cosmetic fields, with the world overrides (``env``) replaced by the whole world they
+    make (the preset and overrides ``{"reward_mode": "graded"}`` and ``{}`` are one world when graded
+    is the preset's)."""
+    d = {k: v for k, v in _norm(config.resolved()).items() if k not in _COSMETIC_FIELDS and k not in ("env", "preset")}
     d["world"] = _norm(config.world().to_dict())
     return json.dumps(d, sort_keys=True)
 
@@ -152,22 +166,24 @@ def load_trainer(path: str) -> Callable:
     return getattr(mod, name)
 
 
-def execute(config_dict: dict, out: str, resume: bool, trainer: str = DEFAULT_TRAINER) -> float:
-    """Run one training run in this process (a pool worker or a Ray task); returns its seconds."""
+def execute_group(config_dicts: list[dict], outs: list[str], resume: bool, trainer: str = DEFAULT_TRAINER,
+                  threads: int = 1) -> float:
+    """Train one run group in this process (a pool worker or a Ray task); returns its seconds."""
     import torch
 
-    torch.set_num_threads(1)
-    train = load_trainer(trainer)
+    torch.set_num_threads(threads)
+    train_group = load_trainer(trainer)
     t0 = time.perf_counter()
-    train(TrainConfig.from_dict(config_dict), Path(out), resume=resume)
+    train_group([TrainConfig.from_dict(c) for c in config_dicts], [Path(o) for o in outs], resume=resume)
     return time.perf_counter() - t0
 
 
-def _execute_safely(config_dict: dict, out: str, resume: bool, trainer: str) -> tuple[float, str | None]:
+def _execute_safely(config_dicts: list[dict], outs: list[str], resume: bool, trainer: str,
+                    threads: int = 1) -> tuple[float, str | None]:
     t0 = time.perf_counter()
     try:
-        return execute(config_dict, out, resume, trainer), None
-    except BaseException as err:  # report, do not kill the other runs
+        return execute_group(config_dicts, outs, resume, trainer, threads), None
+    except BaseException as err:  # report, do not kill the other groups
         return time.perf_counter() - t0, f"{type(err).__name__}: {err}\n{traceback.format_exc()}"
 
 
@@ -182,9 +198,108 @@ def import_ray():
     return ray
 
 
+# ---------------------------------------------------------------------------- groups
+@dataclass(frozen=True)
+class Group:
+    """Runs trained together in one process: the seeds of one (figure, variant), all new or all resumed."""
+
+    runs: tuple[RunSpec, ...]
+    resume: bool
+
+    @property
+    def label(self) -> str:
+        r = self.runs[0]
+        seeds = ",".join(str(x.seed) for x in self.runs)
+        return f"{r.figure}/{r.variant}/seed{seeds}" if len(self.runs) == 1 else f"{r.figure}/{r.variant}/seeds {seeds}"
+
+    @property
+    def cost(self) -> float:
+        """A rough relative cost, to start the long groups first: agent-steps, DRQN's thrice."""
+        c = self.runs[0].config
+        world = c.world()
+        per_run = c.episodes * c.num_envs * world.max_steps * (world.num_predators + world.num_prey)
+        return per_run * len(self.runs) * (3.0 if c.algo == "drqn" else 1.0)
+
+
+def plan_groups(todo: list[tuple[RunSpec, bool]], workers: int) -> list[Group]:
+    """Group the runs to train: one group per (figure, variant, resumed or new), then split the largest
+    group in halves while there are fewer groups than workers (each worker gets a group); longest first."""
+    by_key: dict[tuple[str, str, bool], list[RunSpec]] = {}
+    for spec, resumed in todo:
+        by_key.setdefault((spec.figure, spec.variant, resumed), []).append(spec)
+    groups = [Group(tuple(specs), resumed) for (_, _, resumed), specs in by_key.items()]
+    while len(groups) < workers and any(len(g.runs) > 1 for g in groups):
+        big = max((g for g in groups if len(g.runs) > 1), key=lambda g: len(g.runs))
+        half = (len(big.runs) + 1) // 2
+        i = groups.index(big)
+        groups[i:i + 1] = [Group(big.runs[:half], big.resume), Group(big.runs[half:], big.resume)]
+    return sorted(groups, key=lambda g: -g.cost)
+
+
+class _Progress:
+    """k/N runs done, elapsed time and an ETA (from the episodes logged so far), flushed; and, every
+    ``every`` seconds while groups train, how far each one is."""
+
+    def __init__(self, groups: list[Group], log: Callable[[str], None], every: float = 60.0) -> None:
+        self.groups, self.log, self.every = groups, log, every
+        self.total_runs = sum(len(g.runs) for g in groups)
+        self.done_runs = 0
+        self.t0 = time.perf_counter()
+        self.last = self.t0
+        self.start_episodes = {id(g): self._episodes(g) for g in groups}
+
+    @staticmethod
+    def _episodes(group: Group) -> int:
+        n = 0
+        for spec in group.runs:
+            path = spec.out / "metrics.csv"
+            if path.exists():
+                with open(path) as f:
+                    n += max(0, sum(1 for _ in f) - 1)
+        return n
+
+    def _fraction(self) -> float:
+        """The fraction of this call's work done, each group weighted by its cost."""
+        total = sum(g.cost for g in self.groups) or 1.0
+        done = 0.0
+        for g in self.groups:
+            planned = sum(s.config.episodes for s in g.runs) - self.start_episodes[id(g)]
+            played = self._episodes(g) - self.start_episodes[id(g)]
+            done += g.cost * (min(1.0, played / planned) if planned > 0 else 1.0)
+        return done / total
+
+    def _clock(self) -> str:
+        elapsed = time.perf_counter() - self.t0
+        frac = self._fraction()
+        eta = f", ETA {_hms(elapsed * (1 - frac) / frac)}" if 0 < frac < 1 else ""
+        return f"{self.done_runs}/{self.total_runs} runs done, {_hms(elapsed)} elapsed{eta}"
+
+    def finished(self, group: Group, status: str, seconds: float) -> None:
+        self.done_runs += len(group.runs)
+        self.log(f"  [{self._clock()}] {group.label}: {status} in {seconds:.1f}s")
+
+    def tick(self, running: Iterable[Group]) -> None:
+        now = time.perf_counter()
+        if now - self.last < self.every:
+            return
+        self.last = now
+        parts = []
+        for g in running:
+            parts.append(f"{g.label} at episode {self._episodes(g) // len(g.runs)}/{g.runs[0].config.episodes}")
+        if parts:
+            self.log(f"  [{self._clock()}] training: " + "; ".join(parts))
+
+
+def _hms(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}" if seconds >= 3600 else \
+        f"{seconds // 60}:{seconds % 60:02d}"
+
+
 def run_all(runs: list[RunSpec], workers: int = 1, backend: str = "local", ray_address: str | None = None,
-            trainer: str = DEFAULT_TRAINER, log: Callable[[str], None] | None = print) -> list[RunResult]:
-    """Run every run that is not finished; skip finished ones, resume interrupted ones."""
+            trainer: str = DEFAULT_TRAINER, log: Callable[[str], None] | None = say,
+            progress_every: float = 60.0) -> list[RunResult]:
+    """Run every run that is not finished (in run groups); skip finished ones, resume interrupted ones."""
     log = log or (lambda _msg: None)
     if backend not in ("local", "ray"):
         raise ConfigError(f"unknown backend {backend!r}; choose 'local' or 'ray'")
@@ -208,29 +323,32 @@ def run_all(runs: list[RunSpec], workers: int = 1, backend: str = "local", ray_a
         else:
             to_train[key] = (spec, state == "interrupted")
     todo = list(to_train.values())
-    skipped = len(results)
+    groups = plan_groups(todo, workers)
     n_twins = sum(len(v) for v in twins.values())
-    log(f"{len(runs)} runs: {skipped} finished already, {len(todo)} to run "
-        f"({sum(r for _, r in todo)} to resume), {n_twins} to copy from a run of the same settings, "
-        f"on {backend} with {workers} worker(s)")
+    log(f"{len(runs)} runs: {len(results)} finished already, {len(todo)} to run "
+        f"({sum(r for _, r in todo)} to resume) in {len(groups)} run group(s), {n_twins} to copy from a run of "
+        f"the same settings, on {backend} with {workers} worker(s)")
     results += _copy_twins(twins, finished, log)
-    if not todo:
+    if not groups:
         return results
 
-    for spec, _ in todo:
-        spec.out.mkdir(parents=True, exist_ok=True)
+    for group in groups:
+        for spec in group.runs:
+            spec.out.parent.mkdir(parents=True, exist_ok=True)
+    progress = _Progress(groups, log, progress_every)
     t0 = time.perf_counter()
+    threads = 1
     if backend == "local":
-        done = _run_local(todo, workers, trainer)
+        done = _run_local(groups, workers, trainer, threads, progress)
     else:
-        done = _run_ray(ray, todo, workers, ray_address, trainer)
-    for (spec, resumed), (seconds, error) in done:
-        status = "failed" if error else ("resumed" if resumed else "trained")
-        results.append(RunResult(spec, status, seconds, error))
-        log(f"  {spec.label}: {status} in {seconds:.1f}s" + (f"\n{error}" if error else ""))
-        if not error:
-            finished.setdefault(settings_key(spec.config), spec.out)
-    log(f"ran {len(todo)} runs in {time.perf_counter() - t0:.1f}s")
+        done = _run_ray(ray, groups, workers, ray_address, trainer, threads, progress)
+    for group, (seconds, error) in done:
+        for spec in group.runs:
+            status = "failed" if error else ("resumed" if group.resume else "trained")
+            results.append(RunResult(spec, status, seconds, error))
+            if not error:
+                finished.setdefault(settings_key(spec.config), spec.out)
+    log(f"ran {len(todo)} runs in {len(groups)} group(s) in {time.perf_counter() - t0:.1f}s")
     results += _copy_twins(twins, finished, log)
     for specs in twins.values():  # their twin failed
         for spec in specs:
@@ -254,23 +372,44 @@ def _copy_twins(twins: dict[str, list[RunSpec]], finished: dict[str, Path],
     return out
 
 
-def _run_local(todo, workers, trainer):
+def _group_args(group: Group, trainer: str, threads: int, resolve: bool = False) -> tuple:
+    outs = [str(s.out.resolve() if resolve else s.out) for s in group.runs]
+    return [s.config.to_dict() for s in group.runs], outs, group.resume, trainer, threads
+
+
+def _report(group: Group, outcome: tuple[float, str | None], progress: _Progress) -> None:
+    seconds, error = outcome
+    status = "failed" if error else ("resumed" if group.resume else "trained")
+    progress.finished(group, status, seconds)
+    if error:
+        progress.log(error)
+
+
+def _run_local(groups: list[Group], workers: int, trainer: str, threads: int, progress: _Progress):
     if workers == 1:
-        return [((spec, resumed), _execute_safely(spec.config.to_dict(), str(spec.out), resumed, trainer))
-                for spec, resumed in todo]
+        out = []
+        for g in groups:
+            outcome = _execute_safely(*_group_args(g, trainer, threads))
+            _report(g, outcome, progress)
+            out.append((g, outcome))
+        return out
     ctx = mp.get_context("spawn")
     out = []
-    with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx) as pool:
-        futures = {pool.submit(_execute_safely, spec.config.to_dict(), str(spec.out), resumed, trainer):
-                   (spec, resumed) for spec, resumed in todo}
-        for fut in as_completed(futures):
-            out.append((futures[fut], fut.result()))
-    order = {id(item[0]): i for i, item in enumerate(todo)}
-    out.sort(key=lambda r: order[id(r[0][0])])
-    return out
+    with ProcessPoolExecutor(max_workers=min(workers, len(groups)), mp_context=ctx) as pool:
+        futures = {pool.submit(_execute_safely, *_group_args(g, trainer, threads)): g for g in groups}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=5.0, return_when=FIRST_COMPLETED)
+            for fut in done:
+                _report(futures[fut], fut.result(), progress)
+                out.append((futures[fut], fut.result()))
+            progress.tick(futures[f] for f in pending if f.running())
+    order = {id(g): i for i, g in enumerate(groups)}
+    return sorted(out, key=lambda r: order[id(r[0])])
 
 
-def _run_ray(ray, todo, workers, ray_address, trainer):
+def _run_ray(ray, groups: list[Group], workers: int, ray_address: str | None, trainer: str, threads: int,
+             progress: _Progress):
     started_here = False
     if not ray.is_initialized():
         if ray_address:
@@ -279,10 +418,18 @@ def _run_ray(ray, todo, workers, ray_address, trainer):
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
         started_here = True
     try:
-        task = ray.remote(num_cpus=1)(_execute_safely)
-        refs = [task.remote(spec.config.to_dict(), str(spec.out.resolve()), resumed, trainer)
-                for spec, resumed in todo]
-        return [(item, res) for item, res in zip(todo, ray.get(refs))]
+        task = ray.remote(num_cpus=threads)(_execute_safely)
+        refs = {task.remote(*_group_args(g, trainer, threads, resolve=True)): g for g in groups}
+        out, pending = [], list(refs)
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1, timeout=5.0)
+            for ref in ready:
+                outcome = ray.get(ref)
+                _report(refs[ref], outcome, progress)
+                out.append((refs[ref], outcome))
+            progress.tick(refs[r] for r in pending)
+        order = {id(g): i for i, g in enumerate(groups)}
+        return sorted(out, key=lambda r: order[id(r[0])])
     finally:
         if started_here:
             ray.shutdown()
@@ -290,7 +437,7 @@ def _run_ray(ray, todo, workers, ray_address, trainer):
 
 def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = None, workers: int = 1,
               backend: str = "local", ray_address: str | None = None, trainer: str = DEFAULT_TRAINER,
-              log: Callable[[str], None] | None = print) -> list[RunResult]:
+              log: Callable[[str], None] | None = say) -> list[RunResult]:
     """Run (or finish) a figure's experiments, or every figure's with ``figure='all'``."""
     if budget not in BUDGETS:
         raise ConfigError(f"unknown budget {budget!r}; choose one of: {', '.join(BUDGETS)}")

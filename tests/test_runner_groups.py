@@ -1,0 +1,75 @@
+"""The runner trains each (figure, variant)'s seeds as run groups: planning, equivalence, progress."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from pursuit_marl.experiments import runner
+from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
+from pursuit_marl.training.metrics import TIMING_COLUMNS
+from pursuit_marl.training.run import train
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in csv.DictReader(f)]
+
+
+def test_groups_are_one_per_variant_split_for_idle_workers_and_longest_first(tmp_path):
+    smoke = BUDGETS["smoke"]
+    fig4 = [(s, False) for s in runner.expand([FIGURES["fig4"]], smoke, 5, tmp_path)]
+    groups = runner.plan_groups(fig4, workers=2)
+    assert sorted(len(g.runs) for g in groups) == [5, 5]
+    assert all(len({(s.figure, s.variant) for s in g.runs}) == 1 for g in groups)
+    fig6 = [(s, False) for s in runner.expand([FIGURES["fig6"]], smoke, 5, tmp_path)]
+    assert sorted(len(g.runs) for g in runner.plan_groups(fig6, workers=2)) == [2, 3]  # one variant, two workers
+    assert [len(g.runs) for g in runner.plan_groups(fig6, workers=1)] == [5]
+    assert sorted(len(g.runs) for g in runner.plan_groups(fig6, workers=16)) == [1] * 5
+    mixed = [(s, s.seed == 1) for s, _ in fig6]  # an interrupted seed resumes in a group of its own
+    assert sorted((g.resume, len(g.runs)) for g in runner.plan_groups(mixed, workers=1)) == [(False, 4), (True, 1)]
+    fig11 = [(s, False) for s in runner.expand([FIGURES["fig11"]], smoke, 2, tmp_path)]
+    assert runner.plan_groups(fig11, workers=2)[0].runs[0].variant == "drqn"  # the costliest starts first
+
+
+def test_a_group_run_by_the_runner_equals_the_seed_trained_alone(tmp_path):
+    fig, budget = FIGURES["fig10"], BUDGETS["smoke"]
+    results = runner.reproduce("fig10", "smoke", tmp_path / "r", seeds=3, workers=1, log=None)
+    assert {r.status for r in results} == {"trained"}
+    alone = train(run_config(fig, fig.variant("exponential"), budget, 2), tmp_path / "alone")
+    assert rows(tmp_path / "r" / "fig10" / "exponential" / "seed2" / "metrics.csv") == rows(alone / "metrics.csv")
+
+
+def test_progress_says_runs_done_elapsed_and_eta(tmp_path, monkeypatch):
+    lines = []
+
+    def fake(cfgs, outs, resume, trainer, threads):
+        for cfg, out in zip(cfgs, outs):
+            Path(out).mkdir(parents=True)
+            cols = "episode,team_return\n" + "".join(f"{e},0\n" for e in range(cfg["episodes"]))
+            Path(out, "metrics.csv").write_text(cols)
+        time.sleep(0.01)
+        return 0.5, None
+
+    monkeypatch.setattr(runner, "_execute_safely", fake)
+    runs = runner.expand([FIGURES["fig5"]], BUDGETS["smoke"], 2, tmp_path)
+    runner.run_all(runs, workers=1, log=lines.append)
+    done = [line for line in lines if "runs done" in line]
+    assert len(done) == 2  # one line per finished group
+    assert "2/4 runs done" in done[0] and "elapsed" in done[0] and "ETA" in done[0]
+    assert "4/4 runs done" in done[1] and "seeds 0,1" in done[1]
+
+
+def test_the_runner_log_is_flushed_when_piped():
+    code = ("import time; from pursuit_marl.experiments.runner import say; say('started'); time.sleep(30)")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        t0 = time.time()
+        line = proc.stdout.readline()
+        assert line.strip() == "started" and time.time() - t0 < 20
+    finally:
+        proc.kill()
+        proc.wait()
