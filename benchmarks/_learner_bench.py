@@ -109,13 +109,82 @@ def matmul_floor(kind: str, precision: str = "float32", n: int = 8, rows: int = 
     return 1.0 / max(_timeit(fn, min_time) for _ in range(3))
 
 
-def _learner(n, e, batch, capacity=2**16, precision="float32"):
+def _learner(n, e, batch, capacity=2**16, precision="float32", seeds=(0,), device="cpu"):
     cfg = DQNConfig(batch_size=batch, replay_capacity=capacity, precision=precision)
-    return DQNLearner(cfg, num_agents=n, num_envs=e, view_shape=VIEW, feature_size=FEAT, num_actions=ACTIONS, seed=0)
+    return DQNLearner(cfg, num_agents=n, num_envs=e, view_shape=VIEW, feature_size=FEAT, num_actions=ACTIONS,
+                      seeds=tuple(seeds), device=device)
+
+
+def update_flops(learner: DQNLearner, batch: int) -> float:
+    """FLOPs of one update: online forward and backward (~3 forwards) on s, target forward on s', per row."""
+    macs = sum(p.numel() for name, p in learner.online.named_parameters() if name.endswith("weight"))
+    return 2.0 * macs * batch * 4
+
+
+def update_shapes(n_nets: int, batch: int) -> list[tuple[int, int, int, int]]:
+    """The (members, rows, in, out) products of one update of the default network (forward layers)."""
+    return [(n_nets, batch, i, o) for i, o in zip(DIMS, DIMS[1:])]
+
+
+def matmul_peak(dtype: torch.dtype, shapes: list[tuple[int, int, int, int]], threads: list[int],
+                device: str = "cpu", seconds: float = 0.6) -> tuple[float, str]:
+    """The best FLOP/s of a matrix product in ``dtype`` over square products (1024^2, 2048^2), the given
+    batched shapes (members, rows, in, out) and thread counts; and which shape/threads gave it. A rate
+    measured this way bounds every update that uses these products, so a fraction of it stays <= 1."""
+    before = torch.get_num_threads()
+    candidates = [(1, 1024, 1024, 1024), (1, 2048, 2048, 2048)] + list(shapes)
+    best, which = 0.0, ""
+    try:
+        for t in threads:
+            torch.set_num_threads(t)
+            for m, r, i, o in candidates:
+                g = torch.Generator().manual_seed(0)
+                a = torch.randn(m, r, i, generator=g).to(device=device, dtype=dtype)
+                b = torch.randn(m, i, o, generator=g).to(device=device, dtype=dtype)
+                sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
+                torch.bmm(a, b)
+                sync()
+                for _ in range(3):
+                    n, t0 = 0, time.perf_counter()
+                    while time.perf_counter() - t0 < seconds / 3:
+                        torch.bmm(a, b)
+                        n += 1
+                    sync()
+                    rate = n * 2 * m * r * i * o / (time.perf_counter() - t0)
+                    if rate > best:
+                        best, which = rate, f"{m}x{r}x{i}x{o}, {t} thread(s)"
+    finally:
+        torch.set_num_threads(before)
+    return best, which
+
+
+def bench_group_update(seed_counts=(1, 3, 5), n=8, batch=256, precision="bfloat16", device="cpu",
+                       min_time=1.0, rounds=3) -> dict[int, dict[str, float]]:
+    """The grouped DQN update of S runs x n agents, batch per member, for each S: updates/s (wall and
+    CPU), milliseconds per run (S-th share), achieved GFLOP/s. Rounds alternate between the S values."""
+    learners = {}
+    for S in seed_counts:
+        lr = _learner(n, 16, batch, precision=precision, seeds=range(S), device=device)
+        _fill(lr, 120)
+        learners[S] = (lr, lr.memory.sample(batch))
+    wall = {S: [] for S in seed_counts}
+    cpu = {S: [] for S in seed_counts}
+    sync = torch.cuda.synchronize if str(device).startswith("cuda") else (lambda: None)
+    for _ in range(rounds):
+        for S, (lr, batch_) in learners.items():
+            wall[S].append(_timeit(lambda: (lr.update(batch_), sync()), min_time))
+            cpu[S].append(_CPU_RATES[-1])
+    out = {}
+    for S, (lr, _) in learners.items():
+        w, c = max(wall[S]), max(cpu[S])
+        out[S] = {"updates_per_s": w, "updates_per_cpu_s": c, "ms_per_run": 1e3 / w / S,
+                  "cpu_ms_per_run": 1e3 / c / S, "gflops": w * update_flops(lr, batch) / 1e9,
+                  "shapes": update_shapes(lr.n_nets, batch)}
+    return out
 
 
 def _fill(learner: DQNLearner, steps: int) -> None:
-    e, n = learner.num_envs, learner.num_agents
+    e, n = learner.num_envs * learner.num_runs, learner.num_agents
     g = torch.Generator().manual_seed(0)
     view = (torch.rand(e, n, *VIEW, generator=g) < 0.2).to(torch.uint8)
     feat = torch.rand(e, n, FEAT, generator=g)

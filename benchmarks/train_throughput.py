@@ -7,13 +7,17 @@ the default network (MLP 256-256, duelling head) and DQN update (batch 512, Adam
   the 8 agents' own nn.Modules (each batched over the worlds) and against a loop
   over every (world, agent) pair, as per-agent policies behind a dict API act;
 - update: one DQN update of all 8 agents against 8 nn.Modules with 8 Adams;
-- the machine's float32 matrix-multiply peak and the update's achieved FLOP rate;
+- the machine's matrix-multiply peak in each precision, the best over square products, the
+  update's own batched shapes and the thread counts 1 and torch's default (so that no fraction
+  of it can exceed 1), and the update's achieved FLOP rate;
+- the grouped update of S = 1, 3, 5 runs (run groups: S x 8 members, batch 256, the quick
+  budget's shapes) in both precisions: updates/s and milliseconds per run;
 - the matrix products alone of an update and of an action selection (the
   compute floor; naive time / floor bounds any same-precision ratio: the
   "ceiling" column);
 - the update in float32 and in the learners' bfloat16 mixed precision
   (``--precision``; the naive loop then runs under the same autocast); acting
-  is float32 in both (``learners/_precision.py`` says why), so it is measured once;
+  is float32 in both (``learners/precision.py`` says why), so it is measured once;
 - replay bytes per stored transition.
 
 Ratios are medians over rounds that time both sides one after the other
@@ -38,25 +42,12 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _learner_bench import _learner, bench_act, bench_update, matmul_floor  # noqa: E402
-
-
-def matmul_peak(seconds: float = 2.0, dtype: torch.dtype = torch.float32) -> float:
-    """GEMM FLOP/s of a 1024^2 matrix multiply in ``dtype`` (best of 3 windows)."""
-    a, b = torch.randn(1024, 1024).to(dtype), torch.randn(1024, 1024).to(dtype)
-    torch.mm(a, b)
-    best = 0.0
-    for _ in range(3):
-        n, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds / 3:
-            torch.mm(a, b)
-            n += 1
-        best = max(best, n / (time.perf_counter() - t0))
-    return best * 2 * 1024**3
+from _learner_bench import (_learner, bench_act, bench_group_update, bench_update, matmul_floor,  # noqa: E402
+                            matmul_peak, update_flops, update_shapes)
 
 
 def measure_act(rounds: int) -> dict[str, float]:
-    """Action selection (float32 in both precisions: learners/_precision.py) and its ceiling."""
+    """Action selection (float32 in both precisions: learners/precision.py) and its ceiling."""
     act = bench_act(rounds=rounds, min_time=0.5)
     floor = matmul_floor("act", rows=64)
     return {
@@ -93,13 +84,16 @@ def main() -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     precisions = ["float32", "bfloat16"] if args.precision == "both" else [args.precision]
-    peak = {"float32": matmul_peak(), "bfloat16": matmul_peak(dtype=torch.bfloat16)}
+    threads = sorted({1, torch.get_num_threads()})
+    shapes = update_shapes(8, 512) + [s for S in (1, 3, 5) for s in update_shapes(8 * S, 256)]
+    peaks = {p: matmul_peak(torch.float32 if p == "float32" else torch.bfloat16, shapes, threads)
+             for p in ("float32", "bfloat16")}
+    peak = {p: v[0] for p, v in peaks.items()}
     learner = _learner(8, 16, 512)
-    # FLOPs of one update of all 8 agents: online forward and backward (~3 forwards) on s, target forward on s'
-    macs = sum(p.numel() for name, p in learner.online.named_parameters() if name.endswith("weight"))
-    update_flops = 2 * macs * 512 * 4
+    flops = update_flops(learner, 512)  # one update of all 8 agents
     act = measure_act(args.rounds)
-    upd = {p: measure_update(p, args.rounds, update_flops) for p in precisions}
+    upd = {p: measure_update(p, args.rounds, flops) for p in precisions}
+    groups = {p: bench_group_update((1, 3, 5), precision=p, rounds=max(2, args.rounds // 2)) for p in precisions}
     bpt = learner.memory.bytes_per_transition
     e_n = 64 * 8
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}")
@@ -117,7 +111,13 @@ def main() -> None:
         print(f"the {p} update achieves {r['update_gflops']:.1f} GFLOP/s = "
               f"{r['update_gflops'] * 1e9 / peak['float32']:.0%} of the float32 peak, "
               f"{r['update_gflops'] * 1e9 / peak[p]:.0%} of the {p} peak")
-    print(f"matmul peak (1024^2): float32 {peak['float32'] / 1e9:.1f} GFLOP/s, bfloat16 {peak['bfloat16'] / 1e9:.1f} GFLOP/s")
+    for p, g in groups.items():
+        for S, r in g.items():
+            print(f"grouped update, S={S} runs x 8 agents x batch 256, {p}: {r['updates_per_s']:.2f} updates/s, "
+                  f"{r['ms_per_run']:.1f} ms per run ({r['cpu_ms_per_run']:.1f} CPU-ms), {r['gflops']:.1f} GFLOP/s = "
+                  f"{r['gflops'] * 1e9 / peak[p]:.0%} of the {p} peak")
+    for p, (v, which) in peaks.items():
+        print(f"matmul peak {p}: {v / 1e9:.1f} GFLOP/s (best of square and update shapes, threads {threads}: {which})")
     print(f"replay: {bpt:.1f} bytes per stored transition; 8 agents x 2^20 = {bpt * 8 * 2**20 / 2**30:.2f} GiB")
     first = upd[precisions[0]]
     out = {
@@ -131,6 +131,11 @@ def main() -> None:
         out[f"update_fraction_of_{p}_peak{suffix}"] = r["update_gflops"] * 1e9 / peak[p]
     out.update({"matmul_peak_gflops": peak["float32"] / 1e9, "matmul_peak_bf16_gflops": peak["bfloat16"] / 1e9,
                 "threads": torch.get_num_threads()})
+    for p, g in groups.items():
+        suffix = "" if p == "float32" else "_bf16"
+        for S, r in g.items():
+            out[f"group_S{S}_ms_per_run{suffix}"] = r["ms_per_run"]
+            out[f"group_S{S}_fraction_of_peak{suffix}"] = r["gflops"] * 1e9 / peak[p]
     print(json.dumps(out))
 
 
