@@ -1,0 +1,62 @@
+"""The package's modules import one way: no module reaches, directly or through others, back to itself.
+
+Every import counts, at the top of a module or inside a function (a lazy import still ties the
+two modules together). ``from . import sub`` counts as an import of ``sub``, not of the package.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pursuit_marl
+
+ROOT = Path(pursuit_marl.__file__).parent
+
+
+def module_graph() -> dict[str, set[str]]:
+    mods = {}
+    for p in ROOT.rglob("*.py"):
+        parts = p.relative_to(ROOT.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        mods[name] = p
+    graph: dict[str, set[str]] = {m: set() for m in mods}
+    for m, p in mods.items():
+        pkg = m if p.name == "__init__.py" else m.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(p.read_text())):
+            targets: list[str] = []
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                    base = ".".join(up + ([node.module] if node.module else []))
+                subs = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in mods]
+                targets = subs if subs else [base]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "__import__" and node.args
+                  and isinstance(node.args[0], ast.Constant)):
+                targets = [node.args[0].value]
+            graph[m].update(t for t in targets if t in mods and t != m and not m.startswith(t + "."))
+    return graph
+
+
+def test_no_import_cycles():
+    graph = module_graph()
+    assert len(graph) > 30 and any(graph.values()), "the graph must hold the package for the test to mean anything"
+    state: dict[str, int] = {}
+    cycles = []
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                cycles.append(path[path.index(n):] + [n] if n in path else [m, n])
+            elif n not in state:
+                visit(n, path + [n])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
