@@ -1,0 +1,66 @@
+"""TrainConfig: each hyper-parameter declared once (in its learner's config), its real default on --help,
+wrong values and types as one-line errors naming the field."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from pursuit_marl import ConfigError
+from pursuit_marl.cli import build_parser, main
+from pursuit_marl.learners.a2c import A2CConfig
+from pursuit_marl.learners.dqn import DQNConfig
+from pursuit_marl.learners.registry import ALGORITHMS, config_fields
+from pursuit_marl.training.config import LEARNER_FIELDS, UNSET, TrainConfig
+
+
+def test_learner_fields_are_the_learner_configs_own():
+    assert set(LEARNER_FIELDS) == set(config_fields())
+    # the range is the learner config's: the same value fails in both, with the same words
+    for field, value in (("lr", 2.0), ("hidden", tuple(range(1, 10))), ("gamma", -0.1), ("batch_size", 0)):
+        with pytest.raises(ConfigError) as direct:
+            DQNConfig(**{field: value})
+        with pytest.raises(ConfigError) as via_run:
+            TrainConfig(**{field: value})
+        assert str(direct.value) in str(via_run.value)
+
+
+def test_unset_learner_fields_take_each_algorithms_own_default():
+    assert TrainConfig().lr is UNSET
+    assert TrainConfig(algo="a2c").learner_config().lr == A2CConfig().lr
+    assert TrainConfig(algo="dqn").learner_config().lr == DQNConfig().lr != A2CConfig().lr
+    assert TrainConfig(algo="a2c", gae_lambda=None).learner_config().gae_lambda is None  # None is a value
+    assert "lr" not in TrainConfig().to_dict() and TrainConfig(lr=1e-3).to_dict()["lr"] == 1e-3
+    assert TrainConfig.from_dict(TrainConfig(lr=1e-3).to_dict()) == TrainConfig(lr=1e-3)
+    assert TrainConfig().resolved()["batch_size"] == DQNConfig().batch_size
+
+
+@pytest.mark.parametrize("fields, words", [
+    ({"lr": "fast"}, "lr='fast' is invalid"),
+    ({"episodes": "many"}, "episodes='many' is invalid"),
+    ({"hidden": "big"}, "hidden='big' is invalid"),
+    ({"eps_start": "high"}, "eps_start='high' is invalid"),
+    ({"algo": "a2c", "batch_size": 4}, "batch_size is not a setting of a2c"),
+    ({"algo": "dqn", "dueling": True}, "dueling is set by the algorithm's name"),
+    ({"drqn_dueling": True}, "drqn_dueling is now dueling"),
+])
+def test_wrong_values_in_a_config_file_are_one_line_errors(tmp_path, capsys, fields, words):
+    path = tmp_path / "run.json"
+    path.write_text(json.dumps(fields))
+    assert main(["train", "--config", str(path), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_train_help_shows_every_option_with_its_real_default_once():
+    train = build_parser()._subparsers._group_actions[0].choices["train"]
+    text = train.format_help()
+    assert "object at" not in text and "<the algorithm" not in text
+    for action in train._actions:
+        if action.option_strings and action.dest not in ("help", "config", "out", "seeds", "resume", "set"):
+            assert action.help.count("(default:") == 1, action.dest
+    assert re.search(r"--lr LR\s+Adam learning rate.*0\.0001 for dueling_dqn.*0\.0007 for a2c", " ".join(text.split()))
+    assert all(name in text for name in ALGORITHMS)
