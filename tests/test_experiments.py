@@ -1,7 +1,8 @@
-"""The experiments pipeline: specs -> runner (local and Ray) -> plots -> report, and the verdict logic.
+"""The experiments pipeline: specs -> runner (local and Ray) -> plots -> report, end to end.
 
-The end-to-end tests train for real at the ``smoke`` budget (seconds); the
-verdict tests use synthetic metrics whose answer is known.
+These tests train for real at the ``smoke`` budget (seconds). The statistics, verdict
+rules and report sections on synthetic metrics whose answer is known are in
+test_statistics.py and test_verdicts.py.
 """
 
 from __future__ import annotations
@@ -19,12 +20,9 @@ import pytest
 
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.experiments import commands, runner
-from pursuit_marl.experiments.data import load_figure, stage_slices, statistic, window
-from pursuit_marl.experiments.report import (FAILS, HOLDS, INCONCLUSIVE, build_report, evaluate_figure,
-                                             learning_checks, verdict)
-from pursuit_marl.experiments.specs import BUDGETS, FIGURES, Budget, run_config
-from pursuit_marl.experiments.specs import Test as ClaimTest
-from pursuit_marl.training.metrics import metric_columns
+from pursuit_marl.experiments.data import load_figure, statistic
+from pursuit_marl.experiments.report import FAILS, HOLDS, INCONCLUSIVE, evaluate_figure, evaluate_robustness, verdict
+from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, run_config
 
 TIME_COLUMNS = ("wall_time", "steps_per_second")
 VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE)
@@ -71,14 +69,17 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
             assert cfg["seed"] == seed and cfg["episodes"] == 3
             assert cfg["batch_size"] == 16 and cfg["updates_per_episode"] == 2 and cfg["env"]["max_steps"] == 20
             assert cfg["mode"] == v.overrides["mode"]
+            # the protocol: prey learn for the first third of the run, except in the robustness twins
+            assert cfg["prey"] == "flee" if v.robustness_of else (cfg["prey"], cfg["prey_train_episodes"]) == ("learned", 1)
             assert len(read_rows(d / "metrics.csv")) == 3
     for name in ("team_return.png", "team_return.svg", "team_return.csv"):
         assert (out / "fig5" / name).stat().st_size > 0
     with open(out / "fig5" / "team_return.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert list(rows[0]) == ["episode", "variant", "mean", "ci_low", "ci_high", "n_seeds"]
-    assert {r["variant"] for r in rows} == {"distributed", "centralised"} and len(rows) == 6
+    assert list(rows[0]) == ["episode", "games", "variant", "mean", "ci_low", "ci_high", "n_seeds"]
+    assert {r["variant"] for r in rows} == {v.name for v in spec.variants} and len(rows) == 3 * len(spec.variants)
     assert all(r["n_seeds"] == "2" for r in rows)
+    assert [r["games"] for r in rows[:3]] == ["1", "2", "3"]  # smoke plays one world per episode
 
     report = (out / "docs" / "reproduction.md").read_text()
     assert "](../fig5/team_return.png)" in report
@@ -91,18 +92,22 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
     # the verdict is computed from the logged numbers: recompute one by hand
     early = {v: [statistic(runs[v][s], "early") for s in (0, 1)] for v in ("distributed", "centralised")}
     d = np.subtract(early["distributed"], early["centralised"])
-    m = 0.1 * max(abs(np.mean(early["distributed"])), abs(np.mean(early["centralised"])))
-    assert evaluate_figure(spec, runs)[0][1][0].verdict == verdict("greater", d, m)[0]
+    m = 0.25 * max(abs(np.mean(early["distributed"])), abs(np.mean(early["centralised"])))  # "far": strong margin
+    assert evaluate_figure(spec, runs)[0][1][0].verdict == verdict("greater", d, m, strong=True)[0]
+    for claim, results in evaluate_robustness(spec, runs):  # the scripted-prey line
+        for r in results:
+            assert f"**{r.verdict}** ({r.reason})" in report.split("Robustness:")[1]
     for b in BUDGETS.values():
         assert f"**{b.name}**" in report
     assert "batch_size=16" in report  # the smoke settings, from the configs
+    assert "## Deviations from the paper" in report and "| steps per game | 400 " in report  # smoke plays 20
 
 
 def test_rerun_skips_finished_runs(smoke_fig5):
     before = {p: p.stat().st_mtime_ns for p in smoke_fig5.rglob("metrics.csv")}
     rows = all_metrics(smoke_fig5)
     results = runner.reproduce("fig5", "smoke", smoke_fig5, workers=2, log=None)
-    assert [r.status for r in results] == ["skipped"] * 4
+    assert [r.status for r in results] == ["skipped"] * 2 * len(FIGURES["fig5"].variants)
     assert {p: p.stat().st_mtime_ns for p in smoke_fig5.rglob("metrics.csv")} == before
     assert all_metrics(smoke_fig5) == rows
 
@@ -183,7 +188,7 @@ def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeyp
     status = {r.spec.label: r.status for r in results}
     assert status["fig10/piecewise/seed0"] == status["fig10/piecewise/seed1"] == "copied"
     assert status["fig4/graded/seed0"] == status["fig10/exponential/seed1"] == "trained"
-    assert len(calls) == 6 and tmp_path / "fig10" / "piecewise" / "seed0" not in calls
+    assert len(calls) == 2 * (len(FIGURES["fig4"].variants) + 1) and tmp_path / "fig10" / "piecewise" / "seed0" not in calls
     for seed in (0, 1):
         a, b = (tmp_path / f / v / f"seed{seed}" for f, v in (("fig4", "graded"), ("fig10", "piecewise")))
         assert (b / "metrics.csv").read_text() == (a / "metrics.csv").read_text()
@@ -199,7 +204,7 @@ def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeyp
     monkeypatch.setattr(runner, "_execute_safely", lambda cfg, out, resume, trainer: (0.0, "RuntimeError: boom"))
     results = runner.run_all(runner.expand([FIGURES["fig5"]], BUDGETS["smoke"], 1, tmp_path / "f"), workers=1,
                              log=None)
-    assert [r.status for r in results] == ["failed", "failed"]
+    assert [r.status for r in results] == ["failed"] * len(FIGURES["fig5"].variants)
 
 
 def _learners_available() -> bool:
@@ -227,11 +232,13 @@ def test_smoke_all_figures(smoke_fig5, tmp_path):
         spec = FIGURES[name]
         assert (out / name / "team_return.png").exists()
         n_tests = sum(len(c.tests) for c in spec.claims)
+        n_robust = sum(len(rs) for _, rs in evaluate_robustness(spec, load_figure(out, name)))
         section = text.split(f"(`{name}`)")[1].split("\n## ")[0]
-        assert sum(section.count(f"**{w}**") for w in VERDICT_WORDS) == n_tests
+        assert sum(section.count(f"**{w}**") for w in VERDICT_WORDS) == n_tests + n_robust
     for name in ("contribution_shares.png", "cooperative_capability.png", "cooperation.csv"):
         assert (out / "fig6" / name).exists()
     assert "![fig6: Cooperative capability by stage]" in text
+    assert "No runs found" in text.split("# This project's questions")[1]  # the schedule check was not run
     if not _learners_available():
         pytest.skip("fig11 not run: the A2C and DRQN learners are not implemented yet (the other figures passed)")
 
@@ -262,7 +269,7 @@ def test_ray_backend_matches_local(smoke_fig5, tmp_path):
     assert cli(["reproduce", "fig5", "--budget", "smoke", "--workers", "2", "--backend", "ray",
                 "--out", str(out), "--no-plots"]) == 0
     local, remote = all_metrics(smoke_fig5), all_metrics(out)
-    assert len(remote) == 4 and set(remote) == set(local)
+    assert len(remote) == 2 * len(FIGURES["fig5"].variants) and set(remote) == set(local)
     assert remote == local  # identical except the wall-clock columns
 
 
@@ -281,8 +288,13 @@ def test_cli_main_has_the_experiment_commands(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)
     assert main(["reproduce", "fig4", "--budget", "smoke", "--backend", "ray", "--out", str(tmp_path)]) == 2
     assert "pip install 'pursuit-marl[ray]'" in capsys.readouterr().err
-    assert main(["report", str(tmp_path), "--out", str(tmp_path / "r.md")]) == 0
-    assert "No runs found" in (tmp_path / "r.md").read_text()
+    capsys.readouterr()
+    # a report of zero runs (e.g. a mistyped directory) is an error, and nothing is written
+    (tmp_path / "r.md").write_text("the shipped report\n")
+    assert main(["report", str(tmp_path / "resluts"), "--out", str(tmp_path / "r.md")]) == 2
+    err = capsys.readouterr().err
+    assert "no runs found under" in err and "resluts" in err and len(err.strip().splitlines()) == 1
+    assert (tmp_path / "r.md").read_text() == "the shipped report\n"
 
 
 # ---------------------------------------------------------------------------- specs
@@ -301,17 +313,37 @@ def test_specs_cover_the_papers_figures():
                 cfg = run_config(fig, v, b, seed=3)  # every combination is a valid TrainConfig
                 assert cfg.seed == 3 and cfg.preset == fig.preset
             cfg = run_config(fig, v, paper, 0)
-            # DRQN's batch counts windows of burn_in + seq_len steps, set by its variant; the rest take Table 2's 512
+            # DRQN's batch counts windows of burn_in + seq_len steps (the paper budget's DRQN setting);
+            # the rest take Table 2's 512
             batch = 32 if v.overrides.get("algo") == "drqn" else 512
-            assert (cfg.episodes, cfg.updates_per_episode, cfg.batch_size, cfg.num_envs) == (
-                fig.paper_episodes, 1000, batch, 1)
-    assert paper.seeds == 5
+            assert (cfg.episodes, cfg.updates_per_episode, cfg.batch_size, cfg.num_envs, cfg.torso) == (
+                fig.paper_episodes, 1000, batch, 1, "conv")
+            if cfg.algo != "a2c":  # Table 2's learning rate is the DQN family's; A2C keeps its own
+                assert cfg.lr == 1e-4
+    assert paper.seeds == 5 and BUDGETS["quick"].seeds == 5
     smoke = run_config(FIGURES["fig4"], FIGURES["fig4"].variant("sparse"), BUDGETS["smoke"], 0)
     assert smoke.env == {"max_steps": 20, "reward_mode": "sparse"}  # budget env merged under the variant's
     assert run_config(FIGURES["fig9"], FIGURES["fig9"].variant("obstacles40"), paper, 0).world().num_obstacles == 40
 
 
-def test_budget_algo_overrides_apply_to_that_algorithm_only_and_after_the_variant():
+def test_prey_learn_for_a_third_of_the_run_except_in_the_robustness_twins():
+    quick = BUDGETS["quick"]
+    for fig in FIGURES.values():
+        for v in fig.variants:
+            cfg = run_config(fig, v, quick, 0)
+            if v.robustness_of is None:
+                assert cfg.prey == "learned" and cfg.prey_train_episodes == round(cfg.episodes / 3)
+            else:  # the twin differs from its main variant in the prey only
+                assert cfg.prey == "flee"
+                main = run_config(fig, fig.variant(v.robustness_of), quick, 0)
+                assert main.replace(prey="flee", prey_train_episodes=cfg.prey_train_episodes) == cfg
+    assert FIGURES["fig4"].robustness == {"sparse": "sparse_flee", "graded": "graded_flee"}
+    assert FIGURES["fig5"].robustness == {"distributed": "distributed_flee", "centralised": "centralised_flee"}
+    fig5 = {v.name: run_config(FIGURES["fig5"], v, quick, 0) for v in FIGURES["fig5"].variants}
+    assert fig5["centralised_global"].mode == "centralised" and fig5["centralised_global"].global_state
+
+
+def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_variant():
     base = BUDGETS["smoke"]
     budget = Budget(name="b", description="d", seeds=1, overrides=dict(base.overrides, updates_per_episode=6),
                     env=base.env, episodes=base.episodes,
@@ -319,173 +351,68 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_after_the_varian
     fig = FIGURES["fig11"]
     ups = {v.name: run_config(fig, v, budget, 0).updates_per_episode for v in fig.variants}
     assert ups == {"dueling_dqn": 6, "dqn": 6, "double_dqn": 6, "a2c": 6, "drqn": 3}
-    assert run_config(fig, fig.variant("drqn"), budget, 0).batch_size == 5  # wins over the variant's 32
-    # the default algorithm (a variant that names none) is matched too
+    assert run_config(fig, fig.variant("drqn"), budget, 0).batch_size == 5
+    # the default algorithm (a variant that names none) is matched too; a variant's own value wins
     default = Budget(name="b", description="d", seeds=1, overrides=base.overrides, env=base.env,
                      episodes=base.episodes, algo_overrides={"dueling_dqn": {"lr": 0.5}})
     assert run_config(FIGURES["fig4"], FIGURES["fig4"].variant("graded"), default, 0).lr == 0.5
+    sweep = EXTRA["sweep_fig11"]
+    picked = sweep.variant("dueling_dqn__lr=0.003__target_update=100")
+    assert run_config(sweep, picked, default, 0).lr == 0.003
     assert budget.settings()["drqn runs"] == {"updates_per_episode": 3, "batch_size": 5}
+    # the quick budget: A2C gets its own learning rate, the DQN family and DRQN the tuned one
+    quick = {v.name: run_config(fig, v, BUDGETS["quick"], 0) for v in fig.variants}
+    assert quick["a2c"].lr == 7e-4 and quick["dqn"].lr == quick["drqn"].lr == 1e-3
+    assert (quick["drqn"].batch_size, quick["drqn"].updates_per_episode) == (32, 32)
 
 
-# ---------------------------------------------------------------------------- verdicts
+def test_strong_words_need_strong_tests():
+    from pursuit_marl.experiments.specs import Claim, FigureSpec, Test, Variant, _check
 
-
-@pytest.mark.parametrize("kind,d,margin,expected", [
-    ("greater", [1.0, 1.2, 0.9], 0.1, HOLDS),
-    ("greater", [-1.0, -1.2, -0.9], 0.1, FAILS),
-    ("greater", [0.01, -0.01, 0.0], 0.5, FAILS),  # the claimed difference is absent
-    ("greater", [2.0, -1.0, 0.5], 0.1, INCONCLUSIVE),
-    ("less", [-1.0, -1.2, -0.9], 0.1, HOLDS),
-    ("less", [1.0, 1.2, 0.9], 0.1, FAILS),
-    ("similar", [0.01, -0.02, 0.0], 0.5, HOLDS),
-    ("similar", [3.0, 3.1, 2.9], 0.5, FAILS),
-    ("similar", [0.6, -0.6, 0.2], 0.5, INCONCLUSIVE),
-    ("near_zero", [0.0, 0.0, 0.0], 0.0, HOLDS),
-    ("greater", [5.0], 0.1, INCONCLUSIVE),  # one seed: no CI
-    ("greater", [1.0, float("nan")], 0.1, INCONCLUSIVE),
-])
-def test_verdict_rules(kind, d, margin, expected):
-    assert verdict(kind, d, margin)[0] == expected
-
-
-def _write_run(d: Path, team: np.ndarray, per_agent_share: np.ndarray | None = None, seed: int = 0,
-               n_predators: int = 8, max_steps: int = 400, finished: bool = True) -> None:
-    """A run directory in train()'s layout with the given team return per episode."""
-    d.mkdir(parents=True)
-    share = np.full(n_predators, 1 / n_predators) if per_agent_share is None else per_agent_share
-    cols = metric_columns(n_predators)
-    with open(d / "metrics.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(cols)
-        for ep, t in enumerate(team):
-            s = share[ep] if share.ndim == 2 else share
-            row = {"episode": ep, "step": (ep + 1) * max_steps, "team_return": t, "captures": 0, "epsilon": 0.1,
-                   "loss": 0.0, "steps_per_second": 1.0, "wall_time": float(ep),
-                   **{f"return_predator_{i}": t * s[i] for i in range(n_predators)},
-                   **{f"hits_k{k}": 0 for k in range(1, 9)}}
-            w.writerow([row.get(c, 0.0) for c in cols])
-    (d / "config.json").write_text(json.dumps({"seed": seed, "episodes": len(team), "env": {"max_steps": max_steps}}))
-    if finished:
-        (d / "summary.json").write_text(json.dumps({"episodes": len(team), "wall_time": 1.0}))
-
-
-def _curve(n, start, end, noise, rng):
-    return np.linspace(start, end, n) + rng.normal(0, noise, n)
-
-
-def _synthetic_fig5(root: Path, dist_early: float, cent_early: float, dist_final: float, cent_final: float,
-                    noise: float = 1.0, seeds: int = 4) -> dict:
-    rng = np.random.default_rng(0)
-    n = 90
-    for seed in range(seeds):
-        for name, early, final in (("distributed", dist_early, dist_final), ("centralised", cent_early, cent_final)):
-            # flat at `early` over the first third, then a ramp to `final` held over the last 10%
-            t = np.concatenate([np.full(30, early), np.linspace(early, final, 50), np.full(10, final)])
-            _write_run(root / "fig5" / name / f"seed{seed}", t + rng.normal(0, noise, n), seed=seed)
-    return {c.quote: [r.verdict for r in rs] for c, rs in evaluate_figure(FIGURES["fig5"], load_figure(root, "fig5"))}
-
-
-def test_fig5_claims_on_synthetic_metrics(tmp_path):
-    early_q, final_q = (c.quote for c in FIGURES["fig5"].claims)
-    v = _synthetic_fig5(tmp_path / "a", dist_early=50, cent_early=10, dist_final=100, cent_final=101)
-    assert v == {early_q: [HOLDS], final_q: [HOLDS]}
-    v = _synthetic_fig5(tmp_path / "b", dist_early=10, cent_early=50, dist_final=100, cent_final=40)
-    assert v == {early_q: [FAILS], final_q: [FAILS]}
-    v = _synthetic_fig5(tmp_path / "c", dist_early=30, cent_early=30, dist_final=100, cent_final=80, noise=60,
-                        seeds=3)
-    assert v == {early_q: [INCONCLUSIVE], final_q: [INCONCLUSIVE]}
-
-
-def test_fig4_sparse_converges_to_zero_on_synthetic_metrics(tmp_path):
-    rng = np.random.default_rng(1)
-    for seed in range(3):
-        _write_run(tmp_path / "fig4" / "sparse" / f"seed{seed}", _curve(100, -60, 0, 0.5, rng), seed=seed)
-        _write_run(tmp_path / "fig4" / "graded" / f"seed{seed}", _curve(100, 5, 120, 2, rng), seed=seed)
-    got = [[r.verdict for r in rs] for _, rs in evaluate_figure(FIGURES["fig4"], load_figure(tmp_path, "fig4"))]
-    assert got == [[HOLDS], [HOLDS], [HOLDS, HOLDS]]
-
-
-def test_learning_check_per_variant(tmp_path):
-    """A rising curve is learning, also from a negative start; a flat one is not; the report says which."""
-    rng = np.random.default_rng(3)
-    for seed in range(3):
-        _write_run(tmp_path / "fig4" / "sparse" / f"seed{seed}", _curve(60, -300, -15, 1.0, rng), seed=seed)
-        _write_run(tmp_path / "fig4" / "graded" / f"seed{seed}", _curve(60, 0.5, 0.5, 0.2, rng), seed=seed)
-    found = learning_checks(FIGURES["fig4"], load_figure(tmp_path, "fig4"))
-    checks = {label: r.verdict for label, r, _ in found}
-    rising = {label: k for label, _, k in found}
-    labels = {v.name: v.label for v in FIGURES["fig4"].variants}
-    assert checks[labels["sparse"]] == HOLDS
-    assert checks[labels["graded"]] in (FAILS, INCONCLUSIVE)
-    assert rising[labels["sparse"]] == 3 and rising[labels["graded"]] < 3
-    text = build_report(tmp_path, tmp_path / "report.md")
-    assert "Learning shown (final return above initial, CI of the difference above 0) by 1 of" in text
-    assert f"fig4 {labels['sparse']}: yes (3 of 3 seeds rising)" in text
-    assert f"fig4 {labels['graded']}: yes" not in text
-    # fig4 learned in one of its two variants; the other figures were not run
-    assert "Figures where some variant showed learning: 1 of 6 (fig4); where every variant did: 0 of 6 (none)." in text
-    shutil.rmtree(tmp_path / "fig4" / "graded")
-    for seed in range(3):  # now the graded reward rises too
-        _write_run(tmp_path / "fig4" / "graded" / f"seed{seed}", _curve(60, 0.5, 30, 0.2, rng), seed=seed)
-    text = build_report(tmp_path, tmp_path / "report.md")
-    assert "Figures where some variant showed learning: 1 of 6 (fig4); where every variant did: 1 of 6 (fig4)." in text
-
-
-def test_fig6_cooperation_on_synthetic_metrics(tmp_path):
-    """Unequal shares early, equal later: P falls, the claims about P hold and the shares are computed."""
-    n, N = 90, 4
-    early = np.array([0.55, 0.25, 0.15, 0.05])
-    shares = np.array([early + (np.full(N, 0.25) - early) * min(1.0, ep / 45) for ep in range(n)])
-    rng = np.random.default_rng(2)
-    for seed in range(3):
-        _write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", 40 + rng.normal(0, 1, n), shares,
-                   seed=seed, n_predators=N, max_steps=400)
-    runs = load_figure(tmp_path, "fig6")
-    r0 = runs["distributed"][0]
-    assert r0.num_predators == 4 and r0.steps_per_episode == 400
-    # P by hand for the later stage (episodes 61-90): all shares are 1/4 there, so P = 0
-    assert statistic(r0, "p_later") == pytest.approx(0.0, abs=1e-9)
-    team = r0.team_return[:30]
-    by_hand = np.std((team[:, None] * shares[:30]).mean(0) / 400)
-    assert statistic(r0, "p_early") == pytest.approx(by_hand, rel=1e-6)
-    (share_claim, share_res), (p_claim, p_res) = evaluate_figure(FIGURES["fig6"], runs)
-    assert [r.verdict for r in p_res] == [HOLDS, HOLDS]  # P and the spread of the shares both fall
-    assert share_res[0].verdict == FAILS  # shares are far from equal over the whole run
-    text = build_report(tmp_path, tmp_path / "report.md")
-    assert "later (episodes 61-90)" in text and "early (episodes 1-30)" in text
-
-
-def test_fig6_without_any_reward_is_inconclusive(tmp_path):
-    """A team that never earned a reward has no shares and no meaningful P: no verdict either way."""
-    for seed in range(3):
-        _write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", np.zeros(30), seed=seed, n_predators=4)
-    results = [r for _, rs in evaluate_figure(FIGURES["fig6"], load_figure(tmp_path, "fig6")) for r in rs]
-    assert [r.verdict for r in results] == [INCONCLUSIVE] * 3
-    from pursuit_marl.experiments.plots import plot_figure
-
-    assert (tmp_path / "fig6" / "cooperative_capability.png") in plot_figure(tmp_path, "fig6")
-
-
-def test_windows_and_stages():
-    assert window(100, "initial") == slice(0, 10) and window(100, "final") == slice(90, 100)
-    assert window(100, "early") == slice(0, 34) and window(3, "final") == slice(2, 3)
-    assert stage_slices(2100) == [slice(0, 700), slice(700, 1400), slice(1400, 2100)]
-    assert stage_slices(3) == [slice(0, 1), slice(1, 2), slice(2, 3)]
-
-
-def test_interrupted_runs_are_reported_as_unfinished(tmp_path):
-    rng = np.random.default_rng(3)
-    for seed in range(2):
-        _write_run(tmp_path / "fig10" / "piecewise" / f"seed{seed}", _curve(50, 0, 50, 1, rng), seed=seed)
-    _write_run(tmp_path / "fig10" / "exponential" / "seed0", _curve(20, 0, 10, 1, rng), finished=False)
-    text = build_report(tmp_path, tmp_path / "r.md")
-    section = text.split("(`fig10`)")[1].split("\n## ")[0]
-    assert "Unfinished runs" in section and "exponential/seed0 (20/20 episodes)" in section
-    assert "**inconclusive** (only 1 seed(s) with a defined value)" in section
-
-
-def test_test_spec_validation():
+    for fig in FIGURES.values():
+        for claim in fig.claims:
+            ordered = [t for t in claim.tests if t.kind in ("greater", "less")]
+            assert all(t.strong == claim.strong for t in ordered), claim.quote
+    assert [c.strong for c in FIGURES["fig11"].claims] == [False, False, False, True]
+    a, b = Variant("a", "A"), Variant("b", "B")
+    with pytest.raises(ValueError, match="strong"):  # "far" with a plain test is refused
+        _check(FigureSpec("f", "t", "Fig. 0", "paper-15x15-4v1", (a, b),
+                          (Claim("A is far better than B", (Test("greater", "a", "final", "b", "final"),)),)))
+    with pytest.raises(ValueError, match="strong"):  # and a strong test needs the word
+        _check(FigureSpec("f", "t", "Fig. 0", "paper-15x15-4v1", (a, b),
+                          (Claim("A is better than B", (Test("greater", "a", "final", "b", "final", strong=True),)),)))
     with pytest.raises(ValueError):
-        ClaimTest("bigger", "a", "final")
+        Test("similar", "a", "final", "b", "final", strong=True)
     with pytest.raises(ValueError):
-        ClaimTest("greater", "a", "no_such_statistic")
+        Test("bigger", "a", "final")
+    with pytest.raises(ValueError):
+        Test("greater", "a", "no_such_statistic")
+
+
+def test_schedule_check_compares_the_two_budgets_schedules():
+    spec = EXTRA["schedule"]
+    assert spec.origin == "project" and spec.x_axis == "cpu_minutes" and spec.seeds == 3
+    assert spec.preset == FIGURES["fig6"].preset and "schedule" not in [f.name for f in runner.figures_for("all")]
+    paper, quick = (spec.variant(f"{n}_schedule").overrides for n in ("paper", "quick"))
+    assert {k: paper[k] for k in ("num_envs", "updates_per_episode", "batch_size", "target_update", "lr")} == {
+        "num_envs": 1, "updates_per_episode": 1000, "batch_size": 512, "target_update": 1000, "lr": 1e-4}
+    assert (quick["num_envs"], quick["updates_per_episode"], quick["batch_size"]) == (16, 64, 256)
+    try:
+        cfg = run_config(spec, spec.variant("paper_schedule"), BUDGETS["quick"], 0)
+    except ConfigError as err:  # until TrainConfig gains cpu_minutes (runs that stop after a CPU time)
+        assert "cpu_minutes" in str(err)
+    else:
+        assert cfg.cpu_minutes == 15 and cfg.num_envs == 1 and cfg.precision == "bfloat16"
+
+
+def test_sweep_gives_every_algorithm_a_grid_of_the_same_size():
+    sweep = SWEEPS["sweep_fig11"]
+    spec = EXTRA["sweep_fig11"]
+    sizes = {name: len(sweep.settings(name)) for name in sweep.grids}
+    assert set(sizes) == {v.name for v in FIGURES["fig11"].variants} and set(sizes.values()) == {6}
+    assert len(spec.variants) == 30 and spec.origin == "sweep" and spec.seeds == 2
+    cfg = run_config(spec, spec.variant("a2c__lr=0.0003__n_steps=20"), BUDGETS["quick"], 1)
+    assert (cfg.algo, cfg.lr, cfg.n_steps, cfg.seed) == ("a2c", 3e-4, 20, 1001)  # sweep seeds apart from the figures'
+    uneven = type(sweep)(name="s", figure="fig11", grids={**sweep.grids, "a2c": {"lr": (1e-3,)}}, why={})
+    with pytest.raises(ValueError, match="same size"):
+        uneven.spec()

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..training.config import TrainConfig
 from ..training.metrics import contribution_shares, cooperative_capability, mean_ci95, read_metrics
+from .claims import QUANTITIES, STAGES
 from .specs import FigureSpec
 
 STAGE_NAMES = ("early", "middle", "later")
@@ -49,16 +49,40 @@ class RunData:
         return sum(1 for k in self.metrics if k.startswith("return_predator_"))
 
     def predator_returns(self) -> np.ndarray:
-        """(episodes, N) per-predator return per episode (averaged over the run's worlds)."""
+        """(episodes, N) per-predator return per game (each episode's mean over the run's worlds)."""
         return np.stack([self.metrics[f"return_predator_{i}"] for i in range(self.num_predators)], axis=1)
 
     @property
-    def steps_per_episode(self) -> int:
-        """The game length of the run's world (the preset's max_steps unless overridden)."""
-        try:
-            return TrainConfig.from_dict(self.config).world().max_steps
-        except Exception:  # a config written by another version: fall back to the env override or 400
-            return int(self.config.get("env", {}).get("max_steps", 400))
+    def hits(self) -> np.ndarray:
+        """Hits per game: prey-steps in which at least one predator hit a prey (sum over k of hits_k)."""
+        cols = [self.metrics[k] for k in self.metrics if k.startswith("hits_k")]
+        return np.sum(cols, axis=0) if cols else np.full(self.episodes, np.nan)
+
+    def quantity(self, prefix: str) -> np.ndarray:
+        """Per-episode values of a statistic's quantity: '' team return, 'captures_', 'hits_' (per game)."""
+        if prefix == "":
+            return self.team_return
+        if prefix == "captures_":
+            return self.metrics.get("captures", np.full(self.episodes, np.nan))
+        if prefix == "hits_":
+            return self.hits
+        raise KeyError(prefix)
+
+    @property
+    def worlds_per_episode(self) -> int:
+        """Games per episode: the run's num_envs (1 when its config does not say)."""
+        return int(self.config.get("num_envs", 1))
+
+    @property
+    def games(self) -> np.ndarray:
+        """Games played by the end of each episode (episodes x worlds per episode)."""
+        return (np.arange(self.episodes) + 1) * self.worlds_per_episode
+
+    @property
+    def cpu_minutes(self) -> np.ndarray | None:
+        """CPU minutes of the run by the end of each episode (metrics.csv's cpu_time), or None if not logged."""
+        t = self.metrics.get("cpu_time")
+        return None if t is None or not np.all(np.isfinite(t)) else t / 60.0
 
 
 _SEED_DIR = re.compile(r"^seed(\d+)$")
@@ -123,25 +147,24 @@ def _mean(x: np.ndarray) -> float:
 
 
 def stage_p(run: RunData, sl: slice) -> float:
-    """Cooperative capability P over the episodes in ``sl``: std of per-agent mean reward per step.
-
-    Undefined (nan) where no predator earned or lost any reward in the period: P = 0 there says nothing.
-    """
+    """Cooperative capability P over the episodes in ``sl`` (paper eq. 12, NOTES.md item 1): the
+    population std over the predators of each one's mean return per game, the scale of the
+    paper's P = 2.7386. Undefined (nan) where no predator earned or lost any reward in the period:
+    P = 0 there says nothing."""
     r = run.predator_returns()[sl]
     if len(r) == 0 or not np.any(r):
         return float("nan")
-    per_step = r.mean(axis=0) / run.steps_per_episode
-    return cooperative_capability(per_step)
+    return cooperative_capability(r.mean(axis=0))
 
 
-def share_deviation(run: RunData, sl: slice) -> float:
-    """Largest relative deviation of a predator's share from 1/N over ``sl``; nan if the team earned nothing."""
-    totals = run.predator_returns()[sl].sum(axis=0)
-    if len(totals) == 0 or totals.sum() <= 0:
+def stage_cv(run: RunData, sl: slice) -> float:
+    """The coefficient of variation of the predators' contribution shares over ``sl``: std/mean of
+    the shares, equal to P / (mean predator return per game), so scale-free. nan if the team's
+    return there is not positive (shares are undefined)."""
+    per_game = run.predator_returns()[sl].mean(axis=0) if len(run.predator_returns()[sl]) else np.array([])
+    if len(per_game) == 0 or per_game.mean() <= 0:
         return float("nan")
-    shares = np.asarray(contribution_shares(totals.tolist()))
-    equal = 1.0 / len(shares)
-    return float(np.max(np.abs(shares - equal)) / equal)
+    return cooperative_capability(per_game) / float(per_game.mean())
 
 
 def stage_shares(run: RunData, sl: slice) -> list[float]:
@@ -149,19 +172,19 @@ def stage_shares(run: RunData, sl: slice) -> list[float]:
     return contribution_shares(run.predator_returns()[sl].sum(axis=0).tolist())
 
 
+def _stage_slice(n: int, stage: str) -> slice:
+    return slice(0, n) if stage == "overall" else stage_slices(n)[STAGE_NAMES.index(stage)]
+
+
 def statistic(run: RunData, name: str) -> float:
     """The named statistic (see specs.STATISTICS) of one run."""
     n = run.episodes
-    if name in ("initial", "early", "final", "overall"):
-        return _mean(run.team_return[window(n, name)])
-    if name.startswith("p_"):
-        which = name[2:]
-        sl = slice(0, n) if which == "overall" else stage_slices(n)[STAGE_NAMES.index(which)]
-        return stage_p(run, sl)
-    if name == "share_dev":
-        return share_deviation(run, slice(0, n))
-    if name.startswith("share_dev_"):
-        return share_deviation(run, stage_slices(n)[STAGE_NAMES.index(name[len("share_dev_"):])])
+    for prefix in sorted(QUANTITIES, key=len, reverse=True):
+        if name.startswith(prefix) and name[len(prefix):] in ("initial", "early", "final", "overall"):
+            return _mean(run.quantity(prefix)[window(n, name[len(prefix):])])
+    for prefix, fn in (("p_", stage_p), ("cv_", stage_cv)):
+        if name.startswith(prefix) and name[len(prefix):] in STAGES:
+            return fn(run, _stage_slice(n, name[len(prefix):]))
     raise KeyError(f"unknown statistic {name!r}")
 
 
@@ -183,26 +206,46 @@ def smoothing_width(n: int, fraction: float = 0.05) -> int:
     return max(1, int(round(fraction * n)))
 
 
-def aggregate_curve(runs: dict[int, RunData], fraction: float = 0.05) -> dict[str, np.ndarray]:
-    """Smoothed team return per episode: mean over seeds and a 95% CI band (over the common episodes)."""
+def aggregate_curve(runs: dict[int, RunData], fraction: float = 0.05, x_axis: str = "games"
+                    ) -> dict[str, np.ndarray]:
+    """Smoothed team return: mean over seeds and a 95% CI band.
+
+    ``x_axis="games"``: per episode over the episodes every seed has, with ``x`` the games
+    played by the end of each (episodes x worlds per episode). ``"cpu_minutes"``: on a grid
+    of CPU minutes up to the shortest seed's, each seed's curve interpolated onto it (its
+    episodes end at different CPU times); needs the ``cpu_time`` column.
+    """
     seeds = sorted(runs)
     n = min(runs[s].episodes for s in seeds)
     width = smoothing_width(n, fraction)
-    curves = np.stack([smooth(runs[s].team_return[:n], width) for s in seeds])  # (S, n)
+    smoothed = {s: smooth(runs[s].team_return, smoothing_width(runs[s].episodes, fraction)) for s in seeds}
+    if x_axis == "games":
+        x = runs[seeds[0]].games[:n].astype(np.float64)
+        curves = np.stack([smooth(runs[s].team_return[:n], width) for s in seeds])  # (S, n)
+    elif x_axis == "cpu_minutes":
+        clocks = {s: runs[s].cpu_minutes for s in seeds}
+        if any(c is None for c in clocks.values()):
+            raise ValueError("these runs log no cpu_time column: they cannot be plotted against CPU minutes")
+        x = np.linspace(0.0, min(float(c[-1]) for c in clocks.values()), 200)
+        curves = np.stack([np.interp(x, clocks[s], smoothed[s]) for s in seeds])  # (S, 200)
+        n = len(x)
+    else:
+        raise ValueError(f"unknown x axis {x_axis!r}: choose games or cpu_minutes")
     stats = [mean_ci95(curves[:, t]) for t in range(n)]
-    episode = runs[seeds[0]].metrics["episode"][:n] if "episode" in runs[seeds[0]].metrics else np.arange(n)
     return {
-        "episode": np.asarray(episode, dtype=np.int64),
+        "x": x,
         "mean": np.array([s[0] for s in stats]),
         "ci_low": np.array([s[1] for s in stats]),
         "ci_high": np.array([s[2] for s in stats]),
         "n_seeds": np.full(n, len(seeds)),
         "width": np.array(width),
+        "worlds": np.array(runs[seeds[0]].worlds_per_episode),
     }
 
 
 def cooperation_table(runs: dict[int, RunData], stages: int = 3) -> dict:
-    """Per stage (and overall): each predator's share and P, mean and 95% CI over seeds."""
+    """Per stage (and overall): each predator's share, P and the shares' coefficient of variation,
+    mean and 95% CI over the seeds where each is defined."""
     seeds = sorted(runs)
     n = min(runs[s].episodes for s in seeds)
     N = runs[seeds[0]].num_predators
@@ -213,12 +256,17 @@ def cooperation_table(runs: dict[int, RunData], stages: int = 3) -> dict:
     for key, label, sl in periods:
         shares = np.array([stage_shares(runs[s], sl) for s in seeds])  # (S, N)
         ps = [stage_p(runs[s], sl) for s in seeds]
+        cvs = [stage_cv(runs[s], sl) for s in seeds]
         rows.append({
             "period": key, "label": label, "first": sl.start + 1, "last": sl.stop,
             "shares": [mean_ci95(shares[:, i]) for i in range(N)],
-            "P": mean_ci95(ps), "P_seeds": ps, "n_seeds": len(seeds),
+            "P": mean_ci95(_defined(ps)), "P_seeds": ps, "CV": mean_ci95(_defined(cvs)), "n_seeds": len(seeds),
         })
     return {"num_predators": N, "episodes": n, "rows": rows}
+
+
+def _defined(values) -> list[float]:
+    return [v for v in values if v is not None and np.isfinite(v)]
 
 
 def figure_runs_complete(runs: dict[str, dict[int, RunData]], fig: FigureSpec) -> bool:

@@ -1,8 +1,12 @@
 """The paper's figures redrawn from a results tree (PNG and SVG), with their data as CSV.
 
 For every figure: ``<results>/<figure>/team_return.{png,svg}``, the team return
-per episode (mean over seeds, lightly smoothed, with a 95% confidence band), and
-``team_return.csv`` (episode, variant, mean, ci_low, ci_high, n_seeds). For
+per game against the games played (episodes x worlds per episode; mean over
+seeds, lightly smoothed, with a 95% confidence band; the paper's scale in the
+caption), and ``team_return.csv`` (episode, games, variant, mean, ci_low,
+ci_high, n_seeds). A figure whose ``x_axis`` is ``cpu_minutes`` (the schedule
+check) is plotted against CPU minutes instead (``team_return.csv``: cpu_minutes,
+variant, ...). For
 figures with stages (fig6): ``contribution_shares.{png,svg}`` (each predator's
 share overall and per stage), ``cooperative_capability.{png,svg}`` (P by
 stage), and their data in ``cooperation.csv``.
@@ -21,10 +25,10 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .data import aggregate_curve, cooperation_table, load_figure  # noqa: E402
-from .specs import FIGURES, FigureSpec  # noqa: E402
+from .specs import FIGURE_NAMES, FigureSpec, spec_for  # noqa: E402
 
-Y_LABEL = "Total reward of predators"
-X_LABEL = "Episode"
+Y_LABEL = "Total reward of predators per game"
+X_LABELS = {"games": "Games played (episodes x worlds per episode)", "cpu_minutes": "CPU minutes"}
 FORMATS = ("png", "svg")
 
 
@@ -40,9 +44,9 @@ def _save(fig, base: Path) -> list[Path]:
 
 def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
     """Draw one figure's plots from its logged runs; returns the files written (none if no runs)."""
-    spec = FIGURES[figure] if isinstance(figure, str) else figure
+    spec = spec_for(figure) if isinstance(figure, str) else figure
     runs = load_figure(results, spec.name)
-    if not runs:
+    if not runs or spec.origin == "sweep":  # a sweep's outcome is its summary (sweeps.py), not 30 curves
         return []
     out_dir = Path(results) / spec.name
     written = []
@@ -50,40 +54,52 @@ def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
     # ---- learning curves
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     rows = []
-    width = 1
+    width, worlds = 1, set()
     for variant in spec.variants:
         if variant.name not in runs:
             continue
-        c = aggregate_curve(runs[variant.name])
+        c = aggregate_curve(runs[variant.name], x_axis=spec.x_axis)
         width = int(c["width"])
-        line, = ax.plot(c["episode"] + 1, c["mean"], label=f"{variant.label} (n={int(c['n_seeds'][0])})")
-        ax.fill_between(c["episode"] + 1, c["ci_low"], c["ci_high"], color=line.get_color(), alpha=0.2, linewidth=0)
-        for i in range(len(c["episode"])):
-            rows.append([int(c["episode"][i]), variant.name, c["mean"][i], c["ci_low"][i], c["ci_high"][i],
-                         int(c["n_seeds"][i])])
-    ax.set_xlabel(X_LABEL)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        worlds.add(int(c["worlds"]))
+        line, = ax.plot(c["x"], c["mean"], label=f"{variant.label} (n={int(c['n_seeds'][0])})",
+                        linestyle=":" if variant.robustness_of else "-")
+        ax.fill_between(c["x"], c["ci_low"], c["ci_high"], color=line.get_color(), alpha=0.2, linewidth=0)
+        for i in range(len(c["x"])):
+            x = ([i, int(c["x"][i])] if spec.x_axis == "games" else [c["x"][i]])
+            rows.append([*x, variant.name, c["mean"][i], c["ci_low"][i], c["ci_high"][i], int(c["n_seeds"][i])])
+    ax.set_xlabel(X_LABELS[spec.x_axis])
+    if spec.x_axis == "games":
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel(Y_LABEL)
-    ax.set_title(f"{spec.paper_figures}: {spec.title}")
-    ax.legend(loc="best", fontsize="small")
+    ax.set_title(f"{spec.paper_figures}: {spec.title}", fontsize=10 if len(spec.title) < 60 else 8)
+    ax.legend(loc="best", fontsize="x-small")
     ax.grid(alpha=0.3)
-    ax.text(0.99, 0.01, f"mean over seeds, moving average of {width} episode(s), 95% CI band",
-            transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="0.4")
+    fig.text(0.5, -0.01, _caption(spec, width, worlds), ha="center", va="top", fontsize=7, color="0.4")
     written += _save(fig, out_dir / "team_return")
     csv_path = out_dir / "team_return.csv"
     with open(csv_path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["episode", "variant", "mean", "ci_low", "ci_high", "n_seeds"])
+        w.writerow((["episode", "games"] if spec.x_axis == "games" else ["cpu_minutes"])
+                   + ["variant", "mean", "ci_low", "ci_high", "n_seeds"])
         w.writerows(rows)
     written.append(csv_path)
 
     # ---- cooperation (Figs. 6-8)
     if spec.stages:
-        for variant in spec.variants:
+        for variant in spec.main_variants:
             if variant.name in runs:
                 written += _plot_cooperation(out_dir, spec, runs[variant.name], variant.label)
                 break
     return written
+
+
+def _caption(spec: FigureSpec, width: int, worlds: set[int]) -> str:
+    """What the curves are, and the paper's scale (its x axis is games of one world)."""
+    per = "/".join(str(w) for w in sorted(worlds))
+    what = f"mean over seeds, moving average of {width} episode(s) of {per} game(s), 95% CI band"
+    if spec.x_axis == "cpu_minutes":
+        return what
+    return f"{what}; paper's scale: {spec.paper_episodes} games (1 world)"
 
 
 def _plot_cooperation(out_dir: Path, spec: FigureSpec, runs, label: str) -> list[Path]:
@@ -113,7 +129,7 @@ def _plot_cooperation(out_dir: Path, spec: FigureSpec, runs, label: str) -> list
     err = np.array([[r["P"][0] - r["P"][1], r["P"][2] - r["P"][0]] for r in stage_rows]).T
     ax.bar(np.arange(len(stage_rows)), means, 0.6, yerr=err, capsize=3, color="tab:purple")
     ax.set_xticks(np.arange(len(stage_rows)), [r["label"].replace(" (", "\n(") for r in stage_rows], fontsize=8)
-    ax.set_ylabel("Cooperative capability P (smaller is more cooperative)")
+    ax.set_ylabel("Cooperative capability P per game (smaller: more cooperative)")
     ax.set_title(f"Fig. 8: cooperative capability by stage (n={rows[0]['n_seeds']})")
     ax.grid(axis="y", alpha=0.3)
     written += _save(fig, out_dir / "cooperative_capability")
@@ -127,11 +143,13 @@ def _plot_cooperation(out_dir: Path, spec: FigureSpec, runs, label: str) -> list
             for i, (m, lo, hi) in enumerate(r["shares"]):
                 w.writerow([r["period"], eps, f"share_predator_{i}", m, lo, hi, r["n_seeds"]])
             w.writerow([r["period"], eps, "P", *r["P"], r["n_seeds"]])
+            w.writerow([r["period"], eps, "CV", *r["CV"], r["n_seeds"]])
     written.append(csv_path)
     return written
 
 
 def plot_all(results: str | Path, figures: list[str] | None = None) -> dict[str, list[Path]]:
-    """Plots for every figure that has runs under ``results`` (or the named ones)."""
-    names = figures or list(FIGURES)
+    """Plots for every figure (schedule check and sweeps included) that has runs under ``results``,
+    or the named ones."""
+    names = figures or list(FIGURE_NAMES)
     return {name: plot_figure(results, name) for name in names}

@@ -2,8 +2,12 @@
 
 For every figure: the paper's claims (quoted, from specs.py), the statistic that
 tests each, its value per variant with a 95% CI over seeds, the difference, and
-a verdict computed from those numbers by ``verdict``. Regenerate it with
+a verdict computed from those numbers (verdicts.py); a robustness line where a
+figure repeats its variants under another protocol; the deviations of the runs'
+settings from the paper's (deviations.py); and, marked as such, this project's own
+questions (the schedule check). Regenerate it with
 ``pursuit-marl report results/ --out docs/reproduction.md``; do not edit it.
+A results tree that holds no runs at all is an error: nothing is written.
 """
 
 from __future__ import annotations
@@ -11,138 +15,42 @@ from __future__ import annotations
 import math
 import os
 import shutil
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from ..errors import ConfigError
 from ..training.config import TrainConfig
-from ..training.metrics import mean_ci95
-from .data import RunData, cooperation_table, load_figure, load_manifest, statistic
-from .specs import BUDGETS, FIGURES, STATISTICS, Claim, FigureSpec, Test
+from .claims import STATISTICS, Test
+from .data import RunData, cooperation_table, load_figure, load_manifest
+from .deviations import deviations
+from .specs import BUDGETS, EXTRA, FIGURE_NAMES, FIGURES, PREY_TRAIN_FRACTION, FigureSpec
+from .sweeps import write_sweep_summaries
+from .text import cell as _cell
+from .text import ci as _ci
+from .text import fmt as _fmt
+from .text import short as _short
+from .verdicts import (FAILS, HOLDS, INCONCLUSIVE, VERDICT_RULES, LearningCheck, TestResult,  # noqa: F401
+                       answer_question, evaluate_figure, evaluate_robustness, evaluate_test, learning_checks, verdict)
 
-HOLDS, FAILS, INCONCLUSIVE = "holds", "does not hold", "inconclusive"
+PROJECT_FIGURES = ("schedule",)  # the project's questions reported beside the paper's figures (plus FIGURES of origin 'project')
 
-VERDICT_RULES = """\
-Each statistic is computed per seed (one training run), then averaged over seeds with a
-95% Student-t confidence interval. Comparisons are paired by seed: d = statistic(A) -
-statistic(B) for each seed present in both variants. The margin m is 10% of the larger
-|mean| of the two statistics (for "near zero", 10% of the |mean| of the reference
-statistic, or a fixed margin where stated).
-
-- **greater** (A > B; "less" is the same with the sign of d flipped): *holds* if the CI of
-  d lies above 0; *does not hold* if it lies below 0, or if it lies inside [-m, m] (the
-  claimed difference is absent); *inconclusive* otherwise.
-- **similar** (A = B): *holds* if the CI of d lies inside [-m, m]; *does not hold* if the
-  CI excludes 0 and |mean d| > m; *inconclusive* otherwise.
-- **near zero** (A = 0): as "similar", with d = statistic(A).
-- With fewer than 2 seeds, or an undefined statistic, the verdict is *inconclusive*."""
-
-
-@dataclass
-class TestResult:
-    test: Test
-    verdict: str
-    reason: str
-    a: tuple[float, float, float]  # mean, ci low, ci high of stat_a over seeds of variant a
-    b: tuple[float, float, float] | None
-    diff: tuple[float, float, float]
-    margin: float
-    seeds: int
-    per_seed: tuple[float, ...] = ()  # the values the verdict is computed from (differences, or stat_a for near_zero)
+PROTOCOL_TEXT = f"""\
+- **Prey learn, then stay fixed** (the paper trains its prey "with the same distributed
+  duelling-DQN algorithm ... for a period of time"; its reference code trains both teams in one
+  run): the prey learn alongside the predators for the first {PREY_TRAIN_FRACTION:.0%} of each run's episodes,
+  then are frozen, and the predators learn against that fixed opponent for the rest. Against
+  scripted fleeing prey (faster than their hunters) four predators never hit one at once, so
+  nothing is captured; Figs. 4 and 5 repeat their variants against them as a robustness line.
+- **Data-fair centralised learner**: in centralised mode `batch_size` and `replay_capacity` are
+  per agent, so the shared learner samples N x batch_size transitions per update and keeps N x
+  replay_capacity, as the N distributed learners do together.
+- **Each algorithm with its own settings**: baselines run with the settings their users would
+  choose at the budget (`Budget.algo_overrides`); at the quick budget those of Fig. 11 come from a
+  tuning sweep of the same size for every algorithm (docs/sweeps/fig11.md).
+- **Claims tested as stated**: "far", "much", "clearly", "excellent" claims must clear the strong
+  margin, not merely 0 (rules below)."""
 
 
-def verdict(kind: str, d: list[float] | np.ndarray, margin: float) -> tuple[str, str]:
-    """The verdict of one test from its per-seed values ``d`` and its margin (see VERDICT_RULES)."""
-    x = np.asarray([v for v in d if v is not None and math.isfinite(v)], dtype=np.float64)
-    if len(x) < 2:
-        return INCONCLUSIVE, f"only {len(x)} seed(s) with a defined value"
-    if kind == "less":
-        x = -x
-        kind = "greater"
-    m, lo, hi = mean_ci95(x)
-    margin = abs(margin)
-    if kind == "greater":
-        if lo > 0:
-            return HOLDS, "the CI of the difference lies above 0"
-        if hi < 0:
-            return FAILS, "the CI of the difference lies on the other side of 0"
-        if -margin <= lo and hi <= margin:
-            return FAILS, f"the CI of the difference lies within +-{margin:.3g}: no difference"
-        return INCONCLUSIVE, "the CI of the difference includes 0"
-    if kind in ("similar", "near_zero"):
-        if -margin <= lo and hi <= margin:
-            return HOLDS, f"the CI lies within the margin +-{margin:.3g}"
-        if (lo > 0 or hi < 0) and abs(m) > margin:
-            return FAILS, f"the CI excludes 0 and |mean| {abs(m):.3g} exceeds the margin {margin:.3g}"
-        return INCONCLUSIVE, f"the CI is not within the margin +-{margin:.3g}"
-    raise ValueError(f"unknown test kind {kind!r}")
-
-
-def _stat_by_seed(runs: dict[int, RunData], name: str) -> dict[int, float]:
-    return {s: statistic(r, name) for s, r in runs.items()}
-
-
-def evaluate_test(test: Test, runs: dict[str, dict[int, RunData]]) -> TestResult:
-    """Compute one test's statistics and verdict from the runs of its figure."""
-    nan3 = (float("nan"),) * 3
-    if test.a not in runs or test.var_b not in runs:
-        missing = [v for v in (test.a, test.var_b) if v not in runs]
-        return TestResult(test, INCONCLUSIVE, f"no runs of {', '.join(missing)}", nan3, None, nan3, float("nan"), 0)
-    sa = _stat_by_seed(runs[test.a], test.stat_a)
-    sb = _stat_by_seed(runs[test.var_b], test.st_b)
-    ma = mean_ci95(_finite(sa.values()))
-    mb = mean_ci95(_finite(sb.values()))
-    if test.kind == "near_zero":
-        d = [sa[s] for s in sorted(sa)]
-        ref = abs(mb[0]) if test.margin_abs is None else float("nan")
-        margin = test.margin_abs if test.margin_abs is not None else test.margin_rel * ref
-        b = mb if test.margin_abs is None else None
-    else:
-        common = sorted(set(sa) & set(sb))
-        d = [sa[s] - sb[s] for s in common]
-        margin = test.margin_rel * max(abs(ma[0]), abs(mb[0]))
-        b = mb
-    if not math.isfinite(margin):
-        margin = 0.0
-    v, reason = verdict(test.kind, d, margin)
-    return TestResult(test, v, reason, ma, b, mean_ci95(_finite(d)), margin, len(_finite(d)), tuple(d))
-
-
-def _finite(values) -> list[float]:
-    return [v for v in values if v is not None and math.isfinite(v)]
-
-
-def evaluate_figure(spec: FigureSpec, runs) -> list[tuple[Claim, list[TestResult]]]:
-    return [(claim, [evaluate_test(t, runs) for t in claim.tests]) for claim in spec.claims]
-
-
-def learning_checks(spec: FigureSpec, runs) -> list[tuple[str, TestResult, int]]:
-    """Did each variant learn under this budget? Its final return against its initial one
-    (the rules of VERDICT_RULES; for a reward that is negative while untrained, "above" still
-    means learning), and in how many seeds the final return is above the initial one. Not a
-    claim of the paper: a check that the budget was large enough."""
-    out = []
-    for v in spec.variants:
-        if v.name in runs:
-            r = evaluate_test(Test("greater", v.name, "final", stat_b="initial"), runs)
-            out.append((v.label, r, sum(x > 0 for x in _finite(r.per_seed))))
-    return out
-
-
-# ---------------------------------------------------------------------------- markdown
-
-
-def _fmt(x: float) -> str:
-    if x is None or not math.isfinite(x):
-        return "n/a"
-    return f"{x:.3g}" if abs(x) < 1000 else f"{x:.0f}"
-
-
-def _ci(t: tuple[float, float, float] | None) -> str:
-    if t is None:
-        return "-"
-    return f"{_fmt(t[0])} [{_fmt(t[1])}, {_fmt(t[2])}]"
+# ---------------------------------------------------------------------------- markdown helpers
 
 
 _KIND_WORDS = {"greater": ">", "less": "<", "similar": "≈", "near_zero": "≈ 0"}
@@ -152,10 +60,19 @@ def _describe_test(t: Test, spec: FigureSpec) -> str:
     la = f"{spec.variant(t.a).label}: {t.stat_a}"
     if t.kind == "near_zero":
         ref = (f"margin {t.margin_abs:g}" if t.margin_abs is not None
-               else f"margin {t.margin_rel:.0%} of abs({spec.variant(t.var_b).label}: {t.st_b})")
+               else f"margin {t.margin_fraction:.0%} of abs({spec.variant(t.var_b).label}: {t.st_b})")
         return f"{la} ≈ 0 ({ref})"
     lb = f"{spec.variant(t.var_b).label}: {t.st_b}"
-    return f"{la} {_KIND_WORDS[t.kind]} {lb}"
+    strong = f" by {t.margin_fraction:.0%} (strong)" if t.strong else ""
+    return f"{la} {_KIND_WORDS[t.kind]} {lb}{strong}"
+
+
+def _rel(path: Path, out: Path) -> str:
+    return Path(os.path.relpath(path.resolve(), out.resolve().parent)).as_posix()
+
+
+def _learned_word(verdict_: str) -> str:
+    return "yes" if verdict_ == HOLDS else "no" if verdict_ == FAILS else "not shown"
 
 
 def _settings_table(runs: dict[str, dict[int, RunData]], spec: FigureSpec) -> list[str]:
@@ -189,18 +106,116 @@ def _settings_table(runs: dict[str, dict[int, RunData]], spec: FigureSpec) -> li
     return lines
 
 
-def _cell(text: str) -> str:
-    """Text safe inside a markdown table cell."""
-    return str(text).replace("|", "\\|").replace("\n", " ")
+# ---------------------------------------------------------------------------- sections
 
 
-def _short(v) -> str:
-    s = str(v)
-    return s if len(s) <= 80 else s[:77] + "..."
+def _heading(spec: FigureSpec) -> str:
+    mark = " — this project's question, not the paper's" if spec.origin == "project" else ""
+    return f"## {spec.paper_figures}: {spec.title} (`{spec.name}`){mark}"
 
 
-def _rel(path: Path, out: Path) -> str:
-    return Path(os.path.relpath(path.resolve(), out.resolve().parent)).as_posix()
+def _run_lines(results: Path, spec: FigureSpec, runs, out: Path, figures_dir: Path | None) -> list[str]:
+    """What was run (world, budget, seeds, episodes, settings), the notes and the plots."""
+    budget = load_manifest(results, spec.name).get("budget", "unknown")
+    n_runs = sum(len(s) for s in runs.values())
+    unfinished = [f"{r.variant}/seed{r.seed} ({r.episodes}/{r.planned_episodes} episodes)"
+                  for seeds in runs.values() for r in seeds.values() if not r.finished]
+    episodes = sorted({r.episodes for seeds in runs.values() for r in seeds.values()})
+    games = sorted({r.episodes * r.worlds_per_episode for seeds in runs.values() for r in seeds.values()})
+    labels = {v.name: v.label for v in spec.variants}
+    order = [v.name for v in spec.variants] + sorted(set(runs) - set(labels))
+    per_variant = ", ".join(f"{labels.get(v, v)}: {len(runs[v])} seeds" for v in order if v in runs)
+    scale = (f" (paper scale: {spec.paper_episodes} games; {spec.episodes_note})" if spec.origin == "paper"
+             else f" ({spec.episodes_note})" if spec.episodes_note else "")
+    lines = [f"World `{spec.preset}`; budget **{budget}**; {n_runs} runs ({per_variant}); "
+             f"episodes per run: {', '.join(map(str, episodes))}, games per run: {', '.join(map(str, games))}"
+             f"{scale}.", ""]
+    if unfinished:
+        lines += [f"Unfinished runs (included as far as they got): {', '.join(unfinished)}.", ""]
+    lines += [f"Note: {n}" for n in spec.notes] + ([""] if spec.notes else [])
+    lines += _settings_table(runs, spec)
+    fig_dir = results / spec.name
+    for name, caption in (("team_return", "Team return"), ("contribution_shares", "Contribution shares"),
+                          ("cooperative_capability", "Cooperative capability by stage")):
+        png = fig_dir / f"{name}.png"
+        if png.exists():
+            if figures_dir is not None:
+                figures_dir.mkdir(parents=True, exist_ok=True)
+                png = Path(shutil.copyfile(png, figures_dir / f"{spec.name}-{name}.png"))
+            lines += [f"![{spec.name}: {caption}]({_rel(png, out)})", ""]
+    if spec.stages:
+        for v in spec.main_variants:
+            if v.name in runs:
+                lines += _cooperation_markdown(cooperation_table(runs[v.name], spec.stages), v.label)
+    return lines
+
+
+def _learning_markdown(checks: list[LearningCheck]) -> list[str]:
+    lines = ["Did this budget show learning? Each variant's final team return against its initial one (not a "
+             "claim of the paper; the same verdict rules), and its captures per game:", "",
+             "| variant | initial return | final return | difference [95% CI] | seeds rising | learned | "
+             "captures per game: initial | final |", "|---|---|---|---|---|---|---|---|"]
+    for c in checks:
+        r = c.result
+        lines.append(f"| {_cell(c.label)} | {_ci(r.b)} | {_ci(r.a)} | {_ci(r.diff)} | {c.rising} of {r.seeds} | "
+                     f"**{_learned_word(r.verdict)}** ({r.reason}) | {_ci(c.captures_initial)} | "
+                     f"{_ci(c.captures_final)} |")
+    return lines + [""]
+
+
+def _claims_markdown(spec: FigureSpec, evaluated) -> list[str]:
+    lines = ["| claim (paper, quoted) | test | statistic | A: mean [95% CI] | B: mean [95% CI] | "
+             "difference [95% CI] | margin | seeds | verdict |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for claim, results_ in evaluated:
+        for i, r in enumerate(results_):
+            t = r.test
+            stat = STATISTICS[t.stat_a] if t.st_b == t.stat_a else f"{t.stat_a} vs {t.st_b}"
+            quote = (f"“{claim.quote}”" + (f" (read as: {claim.reading})" if claim.reading else "")) if i == 0 else "″"
+            cells = [quote, _describe_test(t, spec), stat, _ci(r.a), _ci(r.b), _ci(r.diff), _fmt(r.margin),
+                     str(r.seeds), f"**{r.verdict}** ({r.reason})"]
+            lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+    return lines + [""]
+
+
+def _robustness_markdown(spec: FigureSpec, runs) -> list[str]:
+    evaluated = evaluate_robustness(spec, runs)
+    if not evaluated or not any(r.seeds for _, rs in evaluated for r in rs):
+        return []
+    lines = ["Robustness: the same tests with every variant replaced by its twin against scripted fleeing prey "
+             "(not counted in the summary):", "",
+             "| claim | test | difference [95% CI] | seeds | verdict |", "|---|---|---|---|---|"]
+    for claim, rs in evaluated:
+        for r in rs:
+            lines.append(f"| {_cell(_short(claim.quote))} | {_cell(_describe_test(r.test, spec))} | {_ci(r.diff)} | "
+                         f"{r.seeds} | **{r.verdict}** ({r.reason}) |")
+    return lines + [""]
+
+
+def _question_markdown(spec: FigureSpec, runs) -> list[str]:
+    lines = []
+    for q in spec.questions:
+        rows = answer_question(q, spec, runs)
+        lines += [f"**Question: {q.text}** (this project's, not the paper's)", ""]
+        if q.kind == "learns":
+            learned = [r.label for r in rows if r.result.verdict == HOLDS]
+            lines += [f"Answer: learning shown by {len(learned)} of {len(rows)} ({', '.join(learned) or 'none'}).", "",
+                      "| variant | final - initial return [95% CI] | learned |", "|---|---|---|"]
+            lines += [f"| {_cell(r.label)} | {_ci(r.value)} | **{_learned_word(r.result.verdict)}** "
+                      f"({r.result.reason}) |" for r in rows]
+        else:
+            ahead = [r.label for r in rows[1:] if r.result.verdict == HOLDS]
+            level = [r.label for r in rows[1:] if r.result.verdict != HOLDS]
+            answer = f"Answer: {rows[0].label} has the highest mean {q.stat}" if rows else "Answer: not run"
+            answer += f"; it is ahead of {', '.join(ahead)} (CI of the paired difference above 0)" if ahead else ""
+            answer += f"; it is not separated from {', '.join(level)}" if level else ""
+            lines += [answer + ".", "", f"| variant | {q.stat}: mean [95% CI] | leader ahead? (paired difference) |",
+                      "|---|---|---|"]
+            lines += [f"| {_cell(r.label)} | {_ci(r.value)} | "
+                      + ("leader" if r.result is None else f"**{r.result.verdict}** ({_ci(r.result.diff)})") + " |"
+                      for r in rows]
+        lines.append("")
+    return lines
 
 
 def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path | None = None
@@ -212,131 +227,119 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
     there, so that the report can be committed with its images while results/ is not.
     """
     runs = load_figure(results, spec.name)
-    manifest = load_manifest(results, spec.name)
-    lines = [f"## {spec.paper_figures}: {spec.title} (`{spec.name}`)", ""]
+    lines = [_heading(spec), ""]
     if not runs:
         lines += [f"No runs found under `{_rel(results / spec.name, out)}`: "
                   f"run `pursuit-marl reproduce {spec.name}`.", ""]
         return (lines, [(spec.name, c.quote, _describe_test(t, spec), "not run") for c in spec.claims for t in c.tests],
                 [(spec.name, v.label, "not run", 0, 0) for v in spec.variants])
-
-    budget = manifest.get("budget", "unknown")
-    n_runs = sum(len(s) for s in runs.values())
-    unfinished = [f"{r.variant}/seed{r.seed} ({r.episodes}/{r.planned_episodes} episodes)"
-                  for seeds in runs.values() for r in seeds.values() if not r.finished]
-    episodes = sorted({r.episodes for seeds in runs.values() for r in seeds.values()})
-    labels = {v.name: v.label for v in spec.variants}
-    order = [v.name for v in spec.variants] + sorted(set(runs) - set(labels))
-    per_variant = ", ".join(f"{labels.get(v, v)}: {len(runs[v])} seeds" for v in order if v in runs)
-    lines += [f"World `{spec.preset}`; budget **{budget}**; {n_runs} runs ({per_variant}); "
-              f"episodes per run: {', '.join(map(str, episodes))} "
-              f"(paper scale: {spec.paper_episodes}; {spec.episodes_note}).", ""]
-    if unfinished:
-        lines += [f"Unfinished runs (included as far as they got): {', '.join(unfinished)}.", ""]
-    lines += _settings_table(runs, spec)
-
-    fig_dir = results / spec.name
-    for name, caption in (("team_return", "Team return per episode"),
-                          ("contribution_shares", "Contribution shares"),
-                          ("cooperative_capability", "Cooperative capability by stage")):
-        png = fig_dir / f"{name}.png"
-        if png.exists():
-            if figures_dir is not None:
-                figures_dir.mkdir(parents=True, exist_ok=True)
-                png = Path(shutil.copyfile(png, figures_dir / f"{spec.name}-{name}.png"))
-            lines += [f"![{spec.name}: {caption}]({_rel(png, out)})", ""]
-
-    if spec.stages:
-        for v in spec.variants:
-            if v.name in runs:
-                lines += _cooperation_markdown(cooperation_table(runs[v.name], spec.stages), v.label)
-
+    lines += _run_lines(results, spec, runs, out, figures_dir)
     checks = learning_checks(spec, runs)
-    lines += ["Did this budget show learning? Each variant's final return against its initial one "
-              "(not a claim of the paper; the same verdict rules):", "",
-              "| variant | initial | final | difference [95% CI] | seeds rising | learned |", "|---|---|---|---|---|---|"]
-    for label, r, rising in checks:
-        lines.append(f"| {_cell(label)} | {_ci(r.b)} | {_ci(r.a)} | {_ci(r.diff)} | {rising} of {r.seeds} | "
-                     f"**{'yes' if r.verdict == HOLDS else 'no' if r.verdict == FAILS else 'not shown'}** ({r.reason}) |")
-    lines.append("")
-    learning = [(spec.name, label, r.verdict, rising, r.seeds) for label, r, rising in checks]
-
-    lines += ["| claim (paper, quoted) | test | statistic | A: mean [95% CI] | B: mean [95% CI] | "
-              "difference [95% CI] | margin | seeds | verdict |",
-              "|---|---|---|---|---|---|---|---|---|"]
-    summary = []
-    for claim, results_ in evaluate_figure(spec, runs):
-        for i, r in enumerate(results_):
-            t = r.test
-            stat = STATISTICS[t.stat_a] if t.st_b == t.stat_a else f"{t.stat_a} vs {t.st_b}"
-            quote = (f"“{claim.quote}”" + (f" (read as: {claim.reading})" if claim.reading else "")) if i == 0 else "″"
-            cells = [quote, _describe_test(t, spec), stat, _ci(r.a), _ci(r.b), _ci(r.diff), _fmt(r.margin),
-                     str(r.seeds), f"**{r.verdict}** ({r.reason})"]
-            lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
-            summary.append((spec.name, claim.quote, _describe_test(t, spec), r.verdict))
-    lines.append("")
+    lines += _learning_markdown(checks)
+    learning = [(spec.name, c.label, c.result.verdict, c.rising, c.result.seeds) for c in checks]
+    evaluated = evaluate_figure(spec, runs)
+    if evaluated:
+        lines += _claims_markdown(spec, evaluated)
+    lines += _robustness_markdown(spec, runs)
+    lines += _question_markdown(spec, runs)
+    summary = [(spec.name, claim.quote, _describe_test(r.test, spec), r.verdict) for claim, rs in evaluated for r in rs]
     return lines, summary, learning
 
 
 def _cooperation_markdown(table: dict, label: str) -> list[str]:
     N = table["num_predators"]
-    lines = [f"Contribution shares and cooperative capability P ({label}; P per step, mean [95% CI] over "
-             f"{table['rows'][0]['n_seeds']} seeds):", "",
-             "| period | " + " | ".join(f"predator {i + 1} share" for i in range(N)) + " | P |",
-             "|---" * (N + 2) + "|"]
+    lines = [f"Contribution shares, cooperative capability P (per game) and the shares' coefficient of variation "
+             f"({label}; mean [95% CI] over {table['rows'][0]['n_seeds']} seeds):", "",
+             "| period | " + " | ".join(f"predator {i + 1} share" for i in range(N)) + " | P | CV |",
+             "|---" * (N + 3) + "|"]
     for r in table["rows"]:
-        lines.append(f"| {r['label']} | " + " | ".join(_ci(s) for s in r["shares"]) + f" | {_ci(r['P'])} |")
+        lines.append(f"| {r['label']} | " + " | ".join(_ci(s) for s in r["shares"])
+                     + f" | {_ci(r['P'])} | {_ci(r['CV'])} |")
     return lines + [""]
 
 
+def _deviations_markdown(figures: list[tuple[FigureSpec, dict]]) -> list[str]:
+    found, same = deviations(figures)
+    lines = ["## Deviations from the paper", "",
+             "Computed from the runs' config.json against the paper's values (Table 2, Algorithm 1, the figures' "
+             "game counts, learned prey, convolutional layers); each difference with its size and the runs it "
+             "applies to.", "",
+             "| setting | paper (source) | these runs | size | runs |", "|---|---|---|---|---|"]
+    for d in found:
+        for i, (value, size, where) in enumerate(d.groups):
+            head = (f"{_cell(d.setting.name)} | {_cell(d.paper)} ({_cell(d.setting.source)})" if i == 0 else "″ | ″")
+            lines.append(f"| {head} | {_cell(value)} | {_cell(size)} | {_cell(_where(where))} |")
+    lines.append("")
+    if same:
+        lines += [f"As the paper in every run: {', '.join(same)}.", ""]
+    return lines
+
+
+def _where(names: list[str]) -> str:
+    figures = sorted({n.split("/")[0] for n in names}, key=lambda f: FIGURE_NAMES.index(f) if f in FIGURE_NAMES else 99)
+    if len(names) > 6:
+        return f"{len(names)} variants of {', '.join(figures)}"
+    return ", ".join(names)
+
+
+def _head(results: Path, out: Path, summary, learning) -> list[str]:
+    decided = sum(v in (HOLDS, FAILS) for *_, v in summary)
+    shown = sum(v == HOLDS for _, _, v, _, _ in learning)
+    rising_all = sum(n > 0 and r == n for _, _, _, r, n in learning)
+    return [
+        "# Reproduction report", "",
+        f"Generated by `pursuit-marl report {results.as_posix()} --out {out.as_posix()}` from the logged "
+        f"`metrics.csv` and `config.json` of every run under `{results.as_posix()}`; do not edit by hand, "
+        f"regenerate. The claims are quoted from the paper (section 5); everything else is computed. Sections "
+        f"marked \"this project's question\" ask questions of this project, not claims of the paper.", "",
+        "## The protocol", "", PROTOCOL_TEXT, "",
+        "## How the claims are tested", "",
+        "Statistics (per game: each episode's value is the mean over the run's parallel worlds of one game's):", "",
+        *[f"- `{k}`: {v}" for k, v in STATISTICS.items()], "",
+        VERDICT_RULES, "",
+        "## Summary", "",
+        f"Claim tests decided: {decided} of {len(summary)} (holds: {sum(v == HOLDS for *_, v in summary)}, does not "
+        f"hold: {sum(v == FAILS for *_, v in summary)}, inconclusive: {sum(v == INCONCLUSIVE for *_, v in summary)}, "
+        f"not run: {sum(v == 'not run' for *_, v in summary)}).", "",
+        "| figure | claim | test | verdict |", "|---|---|---|---|",
+        *[f"| {f} | {_cell(_short(q))} | {_cell(t)} | **{v}** |" for f, q, t, v in summary], "",
+        f"Learning shown (final return above initial, CI of the difference above 0) by {shown} of "
+        f"{len(learning)} variants; final above initial in every seed in {rising_all} of them: "
+        + ", ".join(f"{f} {_cell(label)}: {v if v == 'not run' else _learned_word(v)}"
+                    f"{f' ({r} of {n} seeds rising)' if n else ''}" for f, label, v, r, n in learning) + ".", "",
+        _figures_that_learned(learning), "",
+    ]
+
+
 def build_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> str:
-    """The whole report as markdown (``out`` is where it will be written, for relative links)."""
+    """The whole report as markdown (``out`` is where it will be written, for relative links).
+
+    Raises ConfigError if ``results`` holds no run of any figure (a mistyped directory)."""
     results, out = Path(results), Path(out)
     figures_dir = Path(figures_dir) if figures_dir is not None else None
+    paper = [s for s in FIGURES.values() if s.origin == "paper"]
+    project = [s for s in FIGURES.values() if s.origin == "project"] + [EXTRA[n] for n in PROJECT_FIGURES]
+    loaded = [(spec, load_figure(results, spec.name)) for spec in paper + project]
+    if not any(runs for _, runs in loaded):
+        raise ConfigError(f"no runs found under {results}: it holds none of {', '.join(s.name for s in paper + project)}"
+                          f" with a metrics.csv; check the directory, or run `pursuit-marl reproduce` first "
+                          f"(nothing was written)")
     sections, summary, learning = [], [], []
-    for spec in FIGURES.values():
+    for spec in paper:
         lines, rows, learned = figure_section(results, spec, out, figures_dir)
         sections += lines
         summary += rows
         learning += learned
-    shown = sum(v == HOLDS for _, _, v, _, _ in learning)
-    rising_all = sum(n > 0 and r == n for _, _, _, r, n in learning)
-    head = [
-        "# Reproduction report",
-        "",
-        f"Generated by `pursuit-marl report {results.as_posix()} --out {out.as_posix()}` from the logged "
-        f"`metrics.csv` and `config.json` of every run under `{results.as_posix()}`; do not edit by hand, "
-        f"regenerate. The claims are quoted from the paper (section 5); everything else is computed.",
-        "",
-        "## How the claims are tested",
-        "",
-        "Statistics (all of the team return, i.e. the sum of the predators' returns per episode, averaged "
-        "over the run's parallel worlds):",
-        "",
-        *[f"- `{k}`: {v}" for k, v in STATISTICS.items()],
-        "",
-        VERDICT_RULES,
-        "",
-        "## Summary",
-        "",
-        "| figure | claim | test | verdict |",
-        "|---|---|---|---|",
-        *[f"| {f} | {_cell(_short(q))} | {_cell(t)} | **{v}** |" for f, q, t, v in summary],
-        "",
-        f"Learning shown (final return above initial, CI of the difference above 0) by {shown} of "
-        f"{len(learning)} variants; final above initial in every seed in {rising_all} of them: "
-        + ", ".join(f"{f} {_cell(label)}: {'yes' if v == HOLDS else v if v == 'not run' else 'no' if v == FAILS else 'not shown'}"
-                    f"{f' ({r} of {n} seeds rising)' if n else ''}" for f, label, v, r, n in learning) + ".",
-        "",
-        _figures_that_learned(learning),
-        "",
-    ]
-    budgets = ["## Budgets", "",
-               "Each budget's settings (TrainConfig fields written into every run's config.json):", ""]
+    questions = ["# This project's questions", "",
+                 "Not claims of the paper: questions this project asks of its own runs.", ""]
+    for spec in project:
+        questions += figure_section(results, spec, out, figures_dir)[0]
+    budgets = ["## Budgets", "", "Each budget's settings (TrainConfig fields written into every run's config.json):", ""]
     for b in BUDGETS.values():
         budgets += [f"- **{b.name}**: {b.description}. "
                     + ", ".join(f"`{k}={_short(v)}`" for k, v in b.settings().items()), ""]
-    return "\n".join(head + sections + budgets) + "\n"
+    deviations_ = _deviations_markdown([(s, r) for s, r in loaded if s.origin == "paper" and r])
+    return "\n".join(_head(results, out, summary, learning) + deviations_ + sections + questions + budgets) + "\n"
 
 
 def _figures_that_learned(learning: list) -> str:
@@ -349,7 +352,11 @@ def _figures_that_learned(learning: list) -> str:
 
 
 def write_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> Path:
+    """Write the report (and the summary of every finished sweep in ``results``, into
+    ``<out's folder>/sweeps/``); raises ConfigError, writing nothing, if ``results`` holds no runs."""
     out = Path(out)
+    text = build_report(results, out, figures_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(build_report(results, out, figures_dir))
+    out.write_text(text)
+    write_sweep_summaries(results, out.parent / "sweeps")
     return out

@@ -1,10 +1,12 @@
-"""The paper's experiments as data: one spec per figure, the claims it makes, and the budgets.
+"""The experiments as data: one spec per figure, the claims or questions it tests, the budgets.
 
 A *figure* (``FigureSpec``) names a world, the variants it compares (each a set
-of ``TrainConfig`` overrides) and the claims the paper makes about them, quoted.
-A *claim* is tested by one or more ``Test``s: a statistic of each run's logged
+of ``TrainConfig`` overrides) and what it tests: the paper's *claims* (quoted,
+``origin="paper"``) or this project's own *questions* (``origin="project"``). A
+claim is tested by one or more ``Test``s: a statistic of each run's logged
 metrics (``STATISTICS``), compared across variants (or stages of one variant)
-per seed, and judged from its 95% confidence interval (``report.verdict``).
+per seed and judged from its 95% confidence interval (``verdicts.verdict``). A
+question (``Question``) ranks the variants or asks which of them learned.
 
 A *budget* (``Budget``) sets the scale: how many episodes, updates, worlds and
 seeds. ``paper`` is the paper's scale; ``quick`` fits a figure into about 20
@@ -12,111 +14,81 @@ minutes on a 2-core CPU; ``smoke`` runs everything end to end in seconds.
 Budget settings are plain ``TrainConfig`` fields, so each run's ``config.json``
 records the budget it ran under. To recalibrate ``quick``, edit ``BUDGETS``
 below: it is the only place those numbers live.
+
+The protocol every budget shares (``PROTOCOL``):
+
+- **Prey learn, then stay fixed.** The paper trains its prey "with the same
+  distributed duelling-DQN algorithm ... for a period of time" (section 4.2), and
+  its reference code (MAgent's pursuit example) trains both teams in the same
+  run. So the prey learn alongside the predators for the first
+  ``PREY_TRAIN_FRACTION`` of the run's episodes (``prey="learned"``,
+  ``prey_train_episodes``) and are frozen (greedy, no more updates) for the rest,
+  in which the predators learn against a fixed opponent. Against scripted fleeing
+  prey nothing is captured (scripted greedy predators: 0.005 captures per game on
+  paper-15x15-4v1; see docs/benchmarks.md for the measurement with learned prey),
+  so that protocol is kept only as a robustness line for Figs. 4 and 5.
+- **Fair baselines.** Each algorithm runs with its own settings at each budget
+  (``Budget.algo_overrides``); at the quick budget those of Fig. 11 are picked by a
+  tuning sweep of the same size for every algorithm (``SWEEPS``).
+- **Data-fair centralised learner.** In centralised mode ``batch_size`` and
+  ``replay_capacity`` are per agent: the shared learner samples N x batch_size
+  transitions per update and keeps N x replay_capacity, as the N distributed
+  learners do together.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
+from ..errors import ConfigError
 from ..training.config import TrainConfig
-
-# ---------------------------------------------------------------------------- claims
-
-
-@dataclass(frozen=True)
-class Test:
-    """One comparison that decides (part of) a claim.
-
-    ``kind``:
-
-    - ``greater`` / ``less``: stat_a(a) - stat_b(b), per seed, is > 0 / < 0.
-    - ``similar``: the difference lies within +-margin, margin = ``margin_rel`` times
-      the larger |mean| of the two statistics.
-    - ``near_zero``: stat_a(a) lies within +-margin of zero, margin = ``margin_rel``
-      times |mean stat_b(b)| (the reference scale), or ``margin_abs`` when given.
-
-    ``b`` and ``stat_b`` default to ``a`` and ``stat_a``; a test of one variant
-    across two statistics (``learns``: final vs initial) names only ``a``.
-    """
-
-    kind: str
-    a: str
-    stat_a: str
-    b: str | None = None
-    stat_b: str | None = None
-    margin_rel: float = 0.10
-    margin_abs: float | None = None
-
-    def __post_init__(self) -> None:
-        if self.kind not in ("greater", "less", "similar", "near_zero"):
-            raise ValueError(f"Test.kind {self.kind!r}: choose greater, less, similar or near_zero")
-        for s in (self.stat_a, self.stat_b):
-            if s is not None and s not in STATISTICS:
-                raise ValueError(f"unknown statistic {s!r}; known: {', '.join(STATISTICS)}")
-
-    @property
-    def var_b(self) -> str:
-        return self.b if self.b is not None else self.a
-
-    @property
-    def st_b(self) -> str:
-        return self.stat_b if self.stat_b is not None else self.stat_a
-
-
-@dataclass(frozen=True)
-class Claim:
-    """A statement of the paper (``quote``, verbatim), tested by ``tests`` (each judged on its own).
-
-    ``reading`` says how the quote is read where that is not obvious from the tests.
-    """
-
-    quote: str
-    tests: tuple[Test, ...]
-    reading: str = ""
-
-
-# Statistic name -> description. The functions are in report.py (they read metrics);
-# the names live here so that specs can be validated without importing the report.
-STATISTICS: dict[str, str] = {
-    "initial": "mean team return over the first 10% of episodes",
-    "early": "mean team return over the first third of episodes",
-    "final": "mean team return over the last 10% of episodes",
-    "overall": "mean team return over all episodes (area under the learning curve)",
-    "p_early": "cooperative capability P (population std of per-agent mean reward per step) in the early stage",
-    "p_middle": "cooperative capability P in the middle stage",
-    "p_later": "cooperative capability P in the later stage",
-    "p_overall": "cooperative capability P over the whole run",
-    "share_dev": "largest relative deviation of a predator's contribution share from the equal share 1/N, "
-                 "over the whole run",
-    "share_dev_early": "share_dev over the early stage",
-    "share_dev_later": "share_dev over the later stage",
-}
+from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
 
 # ---------------------------------------------------------------------------- figures
 
 
 @dataclass(frozen=True)
 class Variant:
-    """One learning curve of a figure: a directory name, the paper's label, TrainConfig overrides."""
+    """One learning curve of a figure: a directory name, a label, TrainConfig overrides.
+
+    ``robustness_of``: this variant repeats that one under another protocol (e.g. scripted
+    prey); its results are a robustness line in the report, not a test of the claims.
+    """
 
     name: str
     label: str
     overrides: dict = field(default_factory=dict)
+    robustness_of: str | None = None
 
 
 @dataclass(frozen=True)
 class FigureSpec:
+    """A figure: world, variants, what it tests (paper claims or project questions), and how it is run.
+
+    ``x_axis``: what its curves are plotted against, ``games`` (episodes x worlds) or
+    ``cpu_minutes``. ``seeds``: seeds this figure is meant for when not the budget's.
+    ``seed_offset``: run k of a variant trains with seed ``seed_offset + k`` (a sweep uses
+    seeds the figures do not, so that no figure is judged on the seeds it was tuned on).
+    ``notes``: what a reader must know to read the results (written into the report).
+    """
+
     name: str
     title: str
     paper_figures: str
     preset: str
     variants: tuple[Variant, ...]
-    claims: tuple[Claim, ...]
-    paper_episodes: int
-    episodes_note: str
+    claims: tuple[Claim, ...] = ()
+    paper_episodes: int = 2000
+    episodes_note: str = ""
     stages: int = 0  # > 0: split the run into this many equal stages (fig6)
     overrides: dict = field(default_factory=dict)  # TrainConfig overrides common to every variant
+    origin: str = "paper"  # 'paper': claims of the paper; 'project': this project's questions; 'sweep'
+    questions: tuple[Question, ...] = ()
+    notes: tuple[str, ...] = ()
+    x_axis: str = "games"
+    seeds: int | None = None
+    seed_offset: int = 0
 
     def variant(self, name: str) -> Variant:
         for v in self.variants:
@@ -124,64 +96,116 @@ class FigureSpec:
                 return v
         raise KeyError(f"{self.name} has no variant {name!r}; it has {', '.join(v.name for v in self.variants)}")
 
+    @property
+    def main_variants(self) -> tuple[Variant, ...]:
+        return tuple(v for v in self.variants if v.robustness_of is None)
+
+    @property
+    def robustness(self) -> dict[str, str]:
+        """main variant -> its robustness twin."""
+        return {v.robustness_of: v.name for v in self.variants if v.robustness_of is not None}
+
 
 _DEFAULT_EPISODES = 2000
 _DEFAULT_NOTE = ("the paper does not state the episode count of this figure; 2000 is assumed "
                  "(the scale of its 2100-episode cooperation experiment)")
+FLEE = {"prey": "flee"}
+_FLEE_LABEL = " (scripted fleeing prey)"
 
-FIGURES: dict[str, FigureSpec] = {}
+FIGURES: dict[str, FigureSpec] = {}  # the figures of `reproduce all` and of the report
+EXTRA: dict[str, FigureSpec] = {}  # runnable like a figure, run on their own: the schedule check, sweeps
 
 
-def _fig(spec: FigureSpec) -> None:
+def _check(spec: FigureSpec) -> FigureSpec:
+    """Validate a spec's cross-references and its claims' strength words; returns it."""
+    names = [v.name for v in spec.variants]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{spec.name}: variant names repeat")
+    if spec.origin not in ("paper", "project", "sweep") or spec.x_axis not in ("games", "cpu_minutes"):
+        raise ValueError(f"{spec.name}: origin {spec.origin!r} or x_axis {spec.x_axis!r} unknown")
+    for v in spec.variants:
+        if v.robustness_of is not None:
+            spec.variant(v.robustness_of)
     for claim in spec.claims:
         for t in claim.tests:
             for v in (t.a, t.var_b):
                 spec.variant(v)  # raises on a typo
-    FIGURES[spec.name] = spec
+        ordered = [t for t in claim.tests if t.kind in ("greater", "less")]
+        if claim.strong and (not ordered or not all(t.strong for t in ordered)):
+            raise ValueError(f"{spec.name}: the claim {claim.quote[:60]!r}... says a difference is large: its "
+                             f"greater/less tests must be strong=True (the strong margin rule)")
+        if not claim.strong and any(t.strong for t in claim.tests):
+            raise ValueError(f"{spec.name}: the claim {claim.quote[:60]!r}... has a strong test but no strong word")
+    return spec
 
 
+def _fig(spec: FigureSpec) -> None:
+    FIGURES[spec.name] = _check(spec)
+
+
+def _flee(v: Variant) -> Variant:
+    return Variant(f"{v.name}_flee", v.label + _FLEE_LABEL, {**v.overrides, **FLEE}, robustness_of=v.name)
+
+
+_SPARSE = Variant("sparse", "Direct sparse reward", {"env": {"reward_mode": "sparse"}})
+_GRADED = Variant("graded", "Graded reward", {"env": {"reward_mode": "graded"}})
 _fig(FigureSpec(
     name="fig4",
     title="Sparse versus graded reward",
     paper_figures="Fig. 4",
     preset="paper-20x20-8v2",
-    variants=(
-        Variant("sparse", "Direct sparse reward", {"env": {"reward_mode": "sparse"}}),
-        Variant("graded", "Graded reward", {"env": {"reward_mode": "graded"}}),
-    ),
+    variants=(_SPARSE, _GRADED, _flee(_SPARSE), _flee(_GRADED)),
     claims=(
         Claim("under this reward function, the predator agents could not learn to capture the prey agents "
-              "successfully ... the reward gradually converges to zero",
-              (Test("near_zero", "sparse", "final", "graded", "final"),)),
+              "successfully",
+              (Test("near_zero", "sparse", "captures_final", "graded", "captures_final"),),
+              reading="at the end, the sparse reward's predators capture less than 10% of what the graded "
+                      "reward's capture per game"),
+        Claim("the reward gradually converges to zero",
+              (Test("near_zero", "sparse", "final", "sparse", "initial"),),
+              reading="the sparse team return ends within 10% of its initial magnitude of zero"),
         Claim("the agents can learn to maximise the reward value",
               (Test("greater", "sparse", "final", "sparse", "initial"),)),
         Claim("In order to introduce more intermediate reward, we design the reward function as follows",
               (Test("greater", "graded", "final", "graded", "initial"),
-               Test("greater", "graded", "final", "sparse", "final")),
-              reading="the graded reward is the remedy for the sparse one: it learns, and ends above it"),
+               Test("greater", "graded", "captures_final", "sparse", "captures_final"),
+               Test("greater", "graded", "hits_final", "sparse", "hits_final")),
+              reading="the graded reward is the remedy for the sparse one: under it the predators learn, and "
+                      "at the end they capture and hit more per game than under the sparse reward (returns "
+                      "under two reward functions are not compared: one carries -0.2 per move)"),
     ),
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
 ))
 
+_DIST = Variant("distributed", "Distributed duelling DQN", {"mode": "distributed"})
+_CENT = Variant("centralised", "Centralised duelling DQN (local views)", {"mode": "centralised"})
 _fig(FigureSpec(
     name="fig5",
     title="Centralised versus distributed duelling DQN",
     paper_figures="Fig. 5",
     preset="paper-20x20-8v2",
-    variants=(
-        Variant("distributed", "Distributed duelling DQN", {"mode": "distributed"}),
-        Variant("centralised", "Centralised duelling DQN", {"mode": "centralised"}),
-    ),
+    variants=(_DIST, _CENT,
+              Variant("centralised_global", "Centralised duelling DQN (global state)",
+                      {"mode": "centralised", "global_state": True}),
+              _flee(_DIST), _flee(_CENT)),
     claims=(
         Claim("it is clear that the distributed duelling DQN is far more efficient than the centralised DQN, "
               "especially in the early stage",
-              (Test("greater", "distributed", "early", "centralised", "early"),)),
+              (Test("greater", "distributed", "early", "centralised", "early", strong=True),
+               Test("greater", "distributed", "early", "centralised_global", "early", strong=True))),
         Claim("the total reward value at the end of convergence is similar",
-              (Test("similar", "distributed", "final", "centralised", "final"),)),
+              (Test("similar", "distributed", "final", "centralised", "final"),
+               Test("similar", "distributed", "final", "centralised_global", "final"))),
     ),
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
+    notes=("The comparison is data-fair: in centralised mode `batch_size` and `replay_capacity` are per agent, "
+           "so the one shared learner samples N x batch_size transitions per update and keeps N x "
+           "replay_capacity, as the N distributed learners do together.",
+           "The paper's centralised method has \"full observability of the environment to receive the "
+           "joint-state-action information\": the global-state variant adds the whole map to the shared "
+           "network's input; the local-view variant sees what each predator sees (and its index)."),
 ))
 
 _fig(FigureSpec(
@@ -192,19 +216,23 @@ _fig(FigureSpec(
     variants=(Variant("distributed", "Distributed duelling DQN", {}),),
     claims=(
         Claim("the performance of the four agents is almost the same over the entire period",
-              (Test("near_zero", "distributed", "share_dev", margin_abs=0.10),),
-              reading="every predator's share of the team reward is within 10% (relative) of 1/4"),
+              (Test("near_zero", "distributed", "cv_overall", margin_abs=0.10),),
+              reading="the coefficient of variation of the four predators' contribution shares over the whole "
+                      "run is within 0.10 (shares typically within 10% of 1/4)"),
         Claim("At the beginning of learning, the agents may not be able to cooperate over their behaviours, so "
               "the performance difference between the agents is still huge. ... the difference in the performance "
               "between the agents in the later period will be much smaller",
-              (Test("less", "distributed", "p_later", "distributed", "p_early"),
-               Test("less", "distributed", "share_dev_later", "distributed", "share_dev_early")),
-              reading="P (Fig. 8) is smaller in the later stage than in the early one; so is the spread of "
-                      "the contribution shares (Fig. 7), which does not grow with the size of the rewards"),
+              (Test("less", "distributed", "p_later", "distributed", "p_early", strong=True),
+               Test("less", "distributed", "cv_later", "distributed", "cv_early", strong=True)),
+              reading="P (Fig. 8, per game) is much smaller in the later stage than in the early one; so is the "
+                      "scale-free spread of the contribution shares (their coefficient of variation), which does "
+                      "not grow with the size of the rewards as P does"),
     ),
     paper_episodes=2100,
     episodes_note="the paper states 2100 episodes in three stages of 700 (early, middle, later)",
     stages=3,
+    notes=("The paper reports P = 2.7386 for its four predators over the whole run (Fig. 6); P here is computed "
+           "the same way, from each predator's mean return per game.",),
 ))
 
 _fig(FigureSpec(
@@ -218,7 +246,7 @@ _fig(FigureSpec(
     ),
     claims=(
         Claim("The agents show excellent learning efficiency with obstacles",
-              (Test("greater", "obstacles40", "final", "obstacles40", "initial"),)),
+              (Test("greater", "obstacles40", "final", "obstacles40", "initial", strong=True),)),
         Claim("obstacles can hinder the move of prey agents, which can facilitate the learning of predators "
               "accordingly",
               (Test("greater", "obstacles40", "early", "no_obstacles", "early"),),
@@ -257,8 +285,7 @@ _fig(FigureSpec(
         Variant("dqn", "DQN", {"algo": "dqn"}),
         Variant("double_dqn", "Double DQN", {"algo": "double_dqn"}),
         Variant("a2c", "A2C", {"algo": "a2c"}),
-        # DRQN batches are windows of burn_in + seq_len steps: 32 of them hold about as many steps as 512 transitions
-        Variant("drqn", "DRQN", {"algo": "drqn", "batch_size": 32}),
+        Variant("drqn", "DRQN", {"algo": "drqn"}),
     ),
     claims=(
         Claim("the learning efficiency of distributed duelling DQN is comparable with many existing algorithms",
@@ -273,24 +300,14 @@ _fig(FigureSpec(
               (Test("greater", "dueling_dqn", "early", "double_dqn", "early"),
                Test("greater", "dueling_dqn", "early", "dqn", "early"))),
         Claim("The A2C and the DRQN algorithms all perform far worse than the distributed duelling DQN algorithm",
-              (Test("greater", "dueling_dqn", "overall", "a2c", "overall"),
-               Test("greater", "dueling_dqn", "overall", "drqn", "overall"))),
+              (Test("greater", "dueling_dqn", "overall", "a2c", "overall", strong=True),
+               Test("greater", "dueling_dqn", "overall", "drqn", "overall", strong=True))),
     ),
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
+    notes=("Every algorithm runs with its own settings (`Budget.algo_overrides`); at the quick budget these were "
+           "picked by a tuning sweep of the same size for each algorithm (docs/sweeps/fig11.md).",),
 ))
-
-FIGURE_NAMES: tuple[str, ...] = tuple(FIGURES)
-
-
-def figures_for(name: str) -> list[FigureSpec]:
-    """``all`` or one figure name -> the figure specs."""
-    if name == "all":
-        return list(FIGURES.values())
-    if name not in FIGURES:
-        raise KeyError(f"unknown figure {name!r}; choose one of: {', '.join(FIGURE_NAMES)}, all")
-    return [FIGURES[name]]
-
 
 # ---------------------------------------------------------------------------- budgets
 
@@ -302,8 +319,9 @@ class Budget:
     ``episodes`` maps figure name -> episodes; a figure not listed uses its
     ``paper_episodes`` (``episodes=None``) or ``episodes["default"]``.
     ``env`` is merged under each variant's own env overrides. ``algo_overrides`` maps an
-    algorithm name -> overrides applied after the variant's, for settings whose fair value
-    differs by algorithm within one budget (DRQN replays windows, not single transitions).
+    algorithm name -> its own settings at this budget (learning rate, DRQN's window
+    batches, a sweep's picks), applied over ``overrides`` and under the figure's and
+    the variant's own overrides.
     """
 
     name: str
@@ -327,52 +345,76 @@ class Budget:
         if self.env:
             d["env"] = dict(self.env)
         for algo, over in self.algo_overrides.items():
-            d[f"{algo} runs"] = dict(over)
+            if over:
+                d[f"{algo} runs"] = dict(over)
         return d
 
 
-# Settings common to every experiment run whatever the budget.
-COMMON_OVERRIDES: dict[str, Any] = {"progress": False, "device": "cpu"}
+PREY_TRAIN_FRACTION = 1 / 3
+"""Prey learn for the first third of a run's episodes, then stay fixed (module docstring)."""
+# Settings common to every experiment run whatever the budget: the protocol.
+COMMON_OVERRIDES: dict[str, Any] = {"progress": False, "device": "cpu", "prey": "learned"}
+DQN_FAMILY = ("dueling_dqn", "dqn", "double_dqn", "dueling_double_dqn")
+
+
+def _per_algo(dqn: dict, drqn: dict | None = None, a2c: dict | None = None) -> dict[str, dict]:
+    """algo_overrides giving every DQN-family algorithm ``dqn``, DRQN ``dqn`` + ``drqn``, A2C ``a2c``."""
+    out = {algo: dict(dqn) for algo in DQN_FAMILY}
+    out["drqn"] = {**dqn, **(drqn or {})}
+    out["a2c"] = dict(a2c or {})
+    return out
+
+
+# The quick budget's per-algorithm settings of Fig. 11's algorithms, from the tuning sweep
+# (SWEEPS["sweep_fig11"]; its summary, written by `pursuit-marl report`, is docs/sweeps/fig11.md and
+# prints this dict with the picks). Until the sweep has run: the DQN family's learning rate and target
+# period of the previous quick budget, A2C its own default learning rate.
+TUNED_QUICK: dict[str, dict] = {
+    **{algo: {"lr": 1e-3, "target_update": 200} for algo in DQN_FAMILY},
+    "drqn": {"lr": 1e-3, "target_update": 200},
+    "a2c": {"lr": 7e-4},  # A2C's own default (A2CConfig.lr)
+}
+
+# Table 2 (the paper's algorithm; applied to its DQN family and DRQN), Algorithm 1, and the conv layers.
+_PAPER_SCHEDULE = dict(num_envs=1, updates_per_episode=1000, batch_size=512, replay_capacity=2**20,
+                       target_update=1000, gamma=0.99)
+_QUICK_SCHEDULE = dict(num_envs=16, updates_per_episode=64, batch_size=256, replay_capacity=2**17)
 
 BUDGETS: dict[str, Budget] = {
     "paper": Budget(
         name="paper",
         description="the paper's scale: Table 2's hyper-parameters, 1000 updates of 512 after each 400-step "
-                    "episode, one world, 5 seeds",
+                    "episode, one world, conv torso, 5 seeds",
         seeds=5,
-        overrides=dict(num_envs=1, updates_per_episode=1000, batch_size=512, replay_capacity=2**20,
-                       target_update=1000, lr=1e-4, gamma=0.99, checkpoint_every=50),
+        overrides=dict(**_PAPER_SCHEDULE, torso="conv", checkpoint_every=50),
         episodes=None,
+        # DRQN batches are windows of burn_in + seq_len steps: 32 of them hold about as many steps as 512 transitions
+        algo_overrides=_per_algo({"lr": 1e-4}, drqn={"batch_size": 32}),
     ),
-    # Calibrate here: each figure must finish within ~20 minutes on a 2-core CPU with 3 seeds
-    # (i.e. 3 * variants runs on 2 workers) and still show learning.
+    # Calibrate here: each figure must finish within ~20 minutes on a 2-core CPU (i.e. seeds * variants
+    # runs on 2 workers) and still show learning.
     "quick": Budget(
         name="quick",
-        description="a scaled-down schedule that finishes each figure in about 20 minutes on a 2-core CPU "
-                    "with 3 seeds: fewer episodes, several worlds per episode, fewer and smaller updates in "
-                    "bfloat16 mixed precision, the epsilon schedule stretched to the run",
-        seeds=3,
-        overrides=dict(num_envs=16, updates_per_episode=64, batch_size=256, replay_capacity=2**17,
-                       target_update=200, lr=1e-3, eps_scale=True, checkpoint_every=10,
-                       precision="bfloat16"),
+        description="a scaled-down schedule: fewer episodes, several worlds per episode, fewer and smaller "
+                    "updates in bfloat16 mixed precision, the epsilon schedule stretched to the run, 5 seeds",
+        seeds=5,
+        overrides=dict(**_QUICK_SCHEDULE, eps_scale=True, checkpoint_every=10, precision="bfloat16"),
         # DRQN's update replays 32 windows of 16 learned steps (512 transitions, twice a DQN batch of
         # 256), so half the updates learn from as many transitions per episode, at its far higher cost
         # per update (a GRU unrolled over 24 steps).
-        algo_overrides={"drqn": dict(updates_per_episode=32)},
-        # Measured in CPU seconds per run (= wall time with one single-threaded run per core): 183-207 s
-        # for 50 episodes on 20x20, 445-450 s for fig6's 180 on 15x15, on 30x30 101-121 s (DQN family,
-        # A2C) and 214-233 s (DRQN): per figure 9.6 (fig4), 7.2, 15, 9.3, 9.3 and about 18.5 minutes
-        # (fig11: 16.8 of work, then its last DRQN run alone) on 2 workers; `reproduce all` 49 minutes
-        # of work, its 9 twin runs copied (docs/benchmarks.md).
-        # Calibrated on this 2-core CPU with two runs sharing it. bfloat16 products make a batch-256
-        # update of 8 agents 1.6x faster than float32 here (this CPU has AMX; a CPU without bfloat16
-        # units emulates it, slower than float32, and the trainer warns), which buys 64 updates per
-        # episode instead of 32 in about the same time. At 32 float32 updates the graded reward rose in
-        # every seed but not consistently enough to show (finals 1.6, 11.9, 12.5 from 0.4); at 64
-        # bfloat16 updates it ended at 9.6, 9.0 and 13.9 from 0.3-0.5.
+        algo_overrides={algo: {**TUNED_QUICK.get(algo, {}), **extra} for algo, extra in
+                        _per_algo({}, drqn={"updates_per_episode": 32, "batch_size": 32}).items()},
+        # Measured in CPU seconds per run with scripted prey (= wall time with one single-threaded run per
+        # core): 183-207 s for 50 episodes on 20x20, 445-450 s for fig6's 180 on 15x15, on 30x30 101-121 s
+        # (DQN family, A2C) and 214-233 s (DRQN) (docs/benchmarks.md).
+        # bfloat16 products make a batch-256 update of 8 agents 1.6x faster than float32 here (this CPU has
+        # AMX; a CPU without bfloat16 units emulates it, slower than float32, and the trainer warns), which
+        # buys 64 updates per episode instead of 32 in about the same time.
         # 25 episodes (12 for fig11) were too few for the graded reward and for 30x30 to show learning.
-        # fig6 (three runs, so two rounds on 2 workers) has room for 180 episodes, three stages of 60:
-        # at 90 its seeds ended at 2.1, 6.1 and 21.0, and 30-episode stages made P per stage noise.
+        # fig6 has room for 180 episodes, three stages of 60: at 90 its seeds ended at 2.1, 6.1 and 21.0,
+        # and 30-episode stages made P per stage noise.
+        # The torso stays the MLP: MAgent's conv torso costs several times its CPU time per update here
+        # (docs/benchmarks.md, "conv torso at the quick budget"); the report lists it as a deviation.
         episodes={"default": 50, "fig6": 180, "fig11": 32},
     ),
     "smoke": Budget(
@@ -389,18 +431,174 @@ BUDGETS: dict[str, Budget] = {
 }
 
 
+def algo_of(*overrides: dict) -> str:
+    """The algorithm a run of these overrides (later wins) trains."""
+    algo = TrainConfig.algo
+    for over in overrides:
+        algo = over.get("algo", algo)
+    return algo
+
+
 def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int) -> TrainConfig:
-    """The TrainConfig of one run: preset, figure overrides, budget, variant, seed (later wins; env merged)."""
+    """The TrainConfig of one run. Later wins: the preset, the protocol (COMMON_OVERRIDES), the budget,
+    the budget's settings for the run's algorithm, the figure's overrides, the variant's; env merged.
+    The budget's episodes unless the figure or variant sets them; learned prey learn for the first
+    PREY_TRAIN_FRACTION of them unless prey_train_episodes is set; the seed is ``figure.seed_offset + seed``.
+    """
     env: dict[str, Any] = dict(budget.env)
     env.update(figure.overrides.get("env", {}))
     env.update(variant.overrides.get("env", {}))
-    fields_: dict[str, Any] = {"preset": figure.preset}
-    fields_.update(COMMON_OVERRIDES)
-    fields_.update(budget.overrides)
-    fields_.update({k: v for k, v in figure.overrides.items() if k != "env"})
-    fields_.update({k: v for k, v in variant.overrides.items() if k != "env"})
-    fields_.update(budget.algo_overrides.get(fields_.get("algo", TrainConfig.algo), {}))
-    fields_["env"] = env
+    own = [{k: v for k, v in o.items() if k != "env"} for o in (figure.overrides, variant.overrides)]
+    fields_: dict[str, Any] = {"preset": figure.preset, **COMMON_OVERRIDES, **budget.overrides}
+    fields_.update(budget.algo_overrides.get(algo_of(fields_, *own), {}))
     fields_["episodes"] = budget.episodes_for(figure)
-    fields_["seed"] = seed
-    return TrainConfig(**fields_)
+    for o in own:
+        fields_.update(o)
+    fields_["env"] = env
+    fields_["seed"] = figure.seed_offset + seed
+    if fields_.get("prey") == "learned" and not any("prey_train_episodes" in o for o in own):
+        fields_["prey_train_episodes"] = max(1, round(PREY_TRAIN_FRACTION * fields_["episodes"]))
+    known = {f.name for f in fields(TrainConfig)}
+    missing = sorted(set(fields_) - known)
+    if missing:
+        raise ConfigError(f"{figure.name}/{variant.name} sets {', '.join(missing)}, which this version's "
+                          f"TrainConfig does not have; update pursuit-marl to run it")
+    return TrainConfig.from_dict(fields_)
+
+
+# ---------------------------------------------------------------------------- the schedule check
+
+SCHEDULE_KEYS = ("num_envs", "updates_per_episode", "batch_size", "replay_capacity", "target_update", "lr")
+SCHEDULE_CPU_MINUTES = 15.0
+
+
+def schedule_of(budget: Budget, algo: str = TrainConfig.algo) -> dict[str, Any]:
+    """A budget's update schedule (worlds, updates, batch, memory, target period, lr) for one algorithm."""
+    merged = {**budget.overrides, **budget.algo_overrides.get(algo, {})}
+    return {k: merged[k] for k in SCHEDULE_KEYS if k in merged}
+
+
+# Episodes each schedule plays in SCHEDULE_CPU_MINUTES on fig6's world (measured CPU seconds per episode,
+# docs/benchmarks.md), so that each one's stretched epsilon schedule spans its run; the run stops at the
+# CPU time (cpu_minutes) if that comes first.
+_SCHEDULE_EPISODES = {"paper": 40, "quick": 360}
+
+
+def _describe(schedule: dict[str, Any]) -> str:
+    worlds = schedule["num_envs"]
+    return (f"{worlds} world{'s' if worlds > 1 else ''}, {schedule['updates_per_episode']} updates of "
+            f"{schedule['batch_size']} per episode, lr {schedule['lr']:g}, target update {schedule['target_update']}")
+
+EXTRA["schedule"] = _check(FigureSpec(
+    name="schedule",
+    title="the paper's update schedule against the quick one at equal CPU time",
+    paper_figures="Schedule check",
+    preset="paper-15x15-4v1",
+    origin="project",
+    variants=tuple(
+        Variant(f"{name}_schedule", f"{label} schedule ({_describe(schedule_of(BUDGETS[name]))})",
+                {**schedule_of(BUDGETS[name]), "episodes": _SCHEDULE_EPISODES[name]})
+        for name, label in (("paper", "Paper's"), ("quick", "Quick"))),
+    questions=(
+        Question("Which schedule reaches the higher team return after the same CPU time?", "highest", "final"),
+        Question("Which schedule learns more per CPU minute over the whole run (area under the curve)?",
+                 "highest", "overall"),
+        Question("Does each schedule learn?", "learns"),
+    ),
+    paper_episodes=_SCHEDULE_EPISODES["paper"],
+    episodes_note=f"each run stops after {SCHEDULE_CPU_MINUTES:g} CPU minutes",
+    overrides={"cpu_minutes": SCHEDULE_CPU_MINUTES},
+    notes=("Run it with `pursuit-marl reproduce schedule --budget quick --seeds 3`; both schedules use the "
+           "quick budget's precision, network and stretched epsilon schedule, so only the update schedule "
+           "differs. Curves are plotted against CPU minutes. This tells a user which budget to scale up.",),
+    x_axis="cpu_minutes",
+    seeds=3,
+))
+
+# ---------------------------------------------------------------------------- tuning sweeps
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A tuning sweep: for each variant of ``figure``, a grid of settings, each run on ``seeds`` seeds.
+
+    Every variant gets a grid of the same size, so each algorithm gets as many tries. The
+    settings are scored by ``pick_by`` (mean over the sweep's seeds); the best one of each
+    variant is its pick. Sweep seeds start at ``seed_offset``, apart from the figures' seeds.
+    """
+
+    name: str
+    figure: str
+    grids: dict  # variant name -> {field: (values...)}
+    why: dict  # variant name -> why these values
+    seeds: int = 2
+    seed_offset: int = 1000
+    pick_by: str = "overall"
+
+    def settings(self, variant: str) -> list[dict[str, Any]]:
+        """Every combination of the variant's grid, in grid order."""
+        combos: list[dict[str, Any]] = [{}]
+        for key, values in self.grids[variant].items():
+            combos = [{**c, key: v} for c in combos for v in values]
+        return combos
+
+    def entries(self) -> list[tuple[Variant, dict[str, Any], Variant]]:
+        """(the figure's variant, one setting of its grid, the sweep's variant that runs it), in order."""
+        fig = FIGURES[self.figure]
+        sizes = {len(self.settings(v)) for v in self.grids}
+        if len(sizes) != 1 or set(self.grids) != {v.name for v in fig.main_variants}:
+            raise ValueError(f"sweep {self.name}: give every variant of {self.figure} a grid of the same size")
+        out = []
+        for base in fig.main_variants:
+            for s in self.settings(base.name):
+                tag = "__".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in s.items())
+                out.append((base, s, Variant(f"{base.name}__{tag}", f"{base.label}, {tag.replace('__', ', ')}",
+                                             {**base.overrides, **s})))
+        return out
+
+    def spec(self) -> FigureSpec:
+        """The sweep as a figure-like spec the runner runs: one variant per (variant, setting)."""
+        fig = FIGURES[self.figure]
+        return _check(FigureSpec(
+            name=self.name, title=f"Tuning sweep of {fig.paper_figures}", paper_figures=fig.paper_figures,
+            preset=fig.preset, variants=tuple(v for *_, v in self.entries()), origin="sweep",
+            paper_episodes=fig.paper_episodes, episodes_note=fig.episodes_note, overrides=fig.overrides,
+            seeds=self.seeds, seed_offset=self.seed_offset))
+
+
+_LRS = (3e-4, 1e-3, 3e-3)
+_TARGETS = (100, 400)
+SWEEPS: dict[str, Sweep] = {
+    "sweep_fig11": Sweep(
+        name="sweep_fig11",
+        figure="fig11",
+        grids={**{a: {"lr": _LRS, "target_update": _TARGETS} for a in ("dueling_dqn", "dqn", "double_dqn", "drqn")},
+               "a2c": {"lr": _LRS, "n_steps": (5, 20)}},
+        why={**{a: "the learning rate (3x either side of the quick budget's 1e-3) and the target network's "
+                   "period (100 or 400 updates: 20 or 5 syncs in a 2,048-update run), the two settings DQN "
+                   "users tune first" for a in ("dueling_dqn", "dqn", "double_dqn", "drqn")},
+             "a2c": "the learning rate (the same three values, which bracket A2C's own default 7e-4) and the "
+                    "rollout length (Stable-Baselines3's 5 steps, or 20 for less biased returns in 400-step "
+                    "games), the two settings A2C users tune first"},
+    ),
+}
+for _sweep in SWEEPS.values():
+    EXTRA[_sweep.name] = _sweep.spec()
+
+FIGURE_NAMES: tuple[str, ...] = tuple(FIGURES) + tuple(EXTRA)  # everything `reproduce` can run
+
+
+def spec_for(name: str) -> FigureSpec:
+    """A figure, the schedule check or a sweep, by name."""
+    if name in FIGURES:
+        return FIGURES[name]
+    if name in EXTRA:
+        return EXTRA[name]
+    raise KeyError(f"unknown figure {name!r}; choose one of: {', '.join(FIGURE_NAMES)}, all")
+
+
+def figures_for(name: str) -> list[FigureSpec]:
+    """``all`` (every figure of the report; not the schedule check or the sweeps) or one name -> specs."""
+    if name == "all":
+        return list(FIGURES.values())
+    return [spec_for(name)]

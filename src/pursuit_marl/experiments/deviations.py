@@ -1,0 +1,167 @@
+"""How the runs differ from the paper: each setting of their config.json against the paper's value.
+
+The paper's values are Table 2 (batch 512, lr 1e-4, gamma 0.99, target update 1000,
+memory 2^20), Algorithm 1 (1000 batches after each 400-step game, one world), the
+figures' game counts (2000, or 2100 for Figs. 6-8), learned prey and convolutional
+layers. Quantities derived from several settings (games per run, transitions
+sampled per transition stored) are computed per run, so that a difference is
+given with its size (for example "transitions sampled per transition stored: 2.56
+vs 1,280").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from ..env import PursuitConfig
+from .data import RunData
+from .specs import FigureSpec
+
+PAPER_STEPS = 400
+PAPER_BATCH = 512
+PAPER_UPDATES = 1000
+PAPER_REPLAY_RATIO = PAPER_UPDATES * PAPER_BATCH / PAPER_STEPS  # 1,280 sampled per stored, per agent
+ON_POLICY = ("a2c",)
+
+
+def _steps(c: dict) -> int:
+    try:
+        return PursuitConfig.preset(c.get("preset", "paper-20x20-8v2"), **c.get("env", {})).max_steps
+    except Exception:  # a config of another version: its explicit override, else the paper's
+        return int(c.get("env", {}).get("max_steps", PAPER_STEPS))
+
+
+def _transitions_per_update(c: dict) -> float | None:
+    """Transitions one agent's update learns from: a DQN batch, or DRQN windows x their trained steps."""
+    b = c.get("batch_size")
+    if b is None or c.get("algo") in ON_POLICY:
+        return None
+    return float(b * c.get("seq_len", 16)) if c.get("algo") == "drqn" else float(b)
+
+
+def _replay_ratio(c: dict) -> float | None:
+    """Transitions sampled per transition stored, per agent (A2C learns from each once)."""
+    if c.get("algo") in ON_POLICY:
+        return 1.0
+    per_update = _transitions_per_update(c)
+    if per_update is None or c.get("updates_per_episode") is None:
+        return None
+    return c["updates_per_episode"] * per_update / (_steps(c) * c.get("num_envs", 1))
+
+
+def _dqn_only(name: str) -> Callable[[dict], Any]:
+    return lambda c: None if c.get("algo") in ON_POLICY else c.get(name, "default")
+
+
+PAPER_PREY = "learned for a period, then fixed"
+PAPER_EPSILON = "in episodes, as the reference code (breakpoints 200 and 400)"
+
+
+def _prey(c: dict) -> str:
+    if c.get("team") == "prey":
+        return "scripted greedy predators (a prey training run)"
+    if c.get("prey") != "learned":
+        return f"scripted ({c.get('prey')})"
+    if c.get("prey_checkpoint"):
+        return "learned in a separate run, then fixed"
+    return PAPER_PREY if c.get("prey_train_episodes", 0) < c.get("episodes", 0) else "learned throughout"
+
+
+def _epsilon(c: dict) -> str:
+    return "stretched to each run's length" if c.get("eps_scale") else PAPER_EPSILON
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One compared setting: its name, the paper's value and where the paper gives it, and how a
+    run's value is read from its config (None: not applicable to that run)."""
+
+    name: str
+    paper: Any
+    source: str
+    value: Callable[[dict, FigureSpec], Any]
+
+
+SETTINGS: tuple[Setting, ...] = (
+    Setting("games per run (episodes x worlds per episode)", None, "section 5 (2000 assumed; 2100 for Figs. 6-8)",
+            lambda c, f: c.get("episodes", 0) * c.get("num_envs", 1)),
+    Setting("worlds played per episode", 1, "Algorithm 1", lambda c, f: c.get("num_envs", 1)),
+    Setting("steps per game", PAPER_STEPS, "section 4.2, Table 2", lambda c, f: _steps(c)),
+    Setting("updates after each episode", PAPER_UPDATES, "Algorithm 1",
+            lambda c, f: None if c.get("algo") in ON_POLICY else c.get("updates_per_episode", "default")),
+    Setting("transitions per update per agent (batch size)", PAPER_BATCH, "Table 2",
+            lambda c, f: _transitions_per_update(c)),
+    Setting("transitions sampled per transition stored", PAPER_REPLAY_RATIO,
+            "Algorithm 1 and Table 2: 1000 x 512 / 400", lambda c, f: _replay_ratio(c)),
+    Setting("learning rate", 1e-4, "Table 2", lambda c, f: c.get("lr", "default")),
+    Setting("reward decay (gamma)", 0.99, "Table 2", lambda c, f: c.get("gamma", "default")),
+    Setting("target update (updates between syncs)", 1000, "Table 2", lambda c, f: _dqn_only("target_update")(c)),
+    Setting("memory size (transitions per agent)", 2**20, "Table 2", lambda c, f: _dqn_only("replay_capacity")(c)),
+    Setting("network torso", "conv", "section 4.1 (convolutional layers)", lambda c, f: c.get("torso", "mlp")),
+    Setting("prey", PAPER_PREY, "section 4.2", lambda c, f: _prey(c)),
+    Setting("update precision", "float32", "not stated; the usual", lambda c, f: c.get("precision", "float32")),
+    Setting("epsilon schedule", PAPER_EPSILON, "section 5.2.5; MAgent's pursuit example", lambda c, f: _epsilon(c)),
+)
+
+
+@dataclass
+class Deviation:
+    setting: Setting
+    paper: str
+    groups: list[tuple[str, str, list[str]]]  # (value, size of the difference, the figure/variants using it)
+
+
+def _text(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1000 else f"{v:,.0f}"
+    if isinstance(v, int) and not isinstance(v, bool):
+        return f"2^{int(math.log2(v))}" if v >= 2**16 and v & (v - 1) == 0 else f"{v:,}"
+    return str(v)
+
+
+def _size(v: Any, paper: Any) -> str:
+    """How far a numeric value is from the paper's: a factor; '' where not numeric."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not isinstance(paper, (int, float)) or not paper:
+        return ""
+    r = v / paper
+    if r >= 1:
+        return f"{_factor(r)}x the paper's"
+    return f"1/{_factor(1 / r)} of the paper's" if r > 0 else "none"
+
+
+def _factor(x: float) -> str:
+    return f"{x:,.0f}" if x >= 100 else f"{x:.3g}"
+
+
+def deviations(figures: list[tuple[FigureSpec, dict[str, dict[int, RunData]]]]) -> tuple[list[Deviation], list[str]]:
+    """Every setting on which some run differs from the paper (with the sizes), and the names of
+    the settings on which every run agrees with it."""
+    out, same = [], []
+    for setting in SETTINGS:
+        groups: dict[tuple[str, str], list[str]] = {}
+        differs = False
+        for spec, runs in figures:
+            for vname, seeds in runs.items():
+                config = next(iter(seeds.values())).config
+                if not config:
+                    continue
+                value = setting.value(config, spec)
+                if value is None:
+                    continue
+                paper = spec.paper_episodes if setting.paper is None else setting.paper
+                equal = value == paper or (isinstance(value, float) and isinstance(paper, (int, float))
+                                           and math.isclose(value, paper, rel_tol=1e-9))
+                differs |= not equal
+                size = "as the paper" if equal else _size(value, paper)
+                label = _text(value) if setting.paper is not None else f"{_text(value)} of {_text(paper)}"
+                groups.setdefault((label, size), []).append(f"{spec.name}/{vname}")
+        if not groups:
+            continue
+        if differs:
+            paper_text = "each figure's" if setting.paper is None else _text(setting.paper)
+            out.append(Deviation(setting, paper_text, [(v, s, w) for (v, s), w in groups.items()]))
+        else:
+            same.append(setting.name)
+    return out, same

@@ -1,0 +1,47 @@
+"""Run directories in train()'s layout with metrics chosen by the test, for the report's statistics."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from pursuit_marl.training.metrics import metric_columns
+
+
+def write_run(d: Path, team: np.ndarray, per_agent_share: np.ndarray | None = None, seed: int = 0,
+              n_predators: int = 8, max_steps: int = 400, finished: bool = True, captures=None, hits=None,
+              num_envs: int = 1, cpu_seconds_per_episode: float | None = None, config: dict | None = None) -> None:
+    """A run whose episode e has team return ``team[e]``, split between the predators by
+    ``per_agent_share`` (one share vector, or one per episode), ``captures[e]`` captures and
+    ``hits[e]`` hits by one predator (hits_k1; zero when not given); with
+    ``cpu_seconds_per_episode`` a ``cpu_time`` column is written."""
+    d.mkdir(parents=True)
+    n = len(team)
+    share = np.full(n_predators, 1 / n_predators) if per_agent_share is None else np.asarray(per_agent_share)
+    captures = np.zeros(n) if captures is None else np.asarray(captures, dtype=float)
+    hits = np.zeros(n) if hits is None else np.asarray(hits, dtype=float)
+    cols = metric_columns(n_predators) + (["cpu_time"] if cpu_seconds_per_episode is not None else [])
+    with open(d / "metrics.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for ep, t in enumerate(team):
+            s = share[ep] if share.ndim == 2 else share
+            row = {"episode": ep, "step": (ep + 1) * max_steps * num_envs, "team_return": t, "captures": captures[ep],
+                   "epsilon": 0.1, "loss": 0.0, "steps_per_second": 1.0, "wall_time": float(ep),
+                   **{f"return_predator_{i}": t * s[i] for i in range(n_predators)},
+                   **{f"hits_k{k}": 0 for k in range(1, 9)}, "hits_k1": hits[ep]}
+            if cpu_seconds_per_episode is not None:
+                row["cpu_time"] = (ep + 1) * cpu_seconds_per_episode
+            w.writerow([row.get(c, 0.0) for c in cols])
+    cfg = {"seed": seed, "episodes": n, "num_envs": num_envs, "env": {"max_steps": max_steps}, **(config or {})}
+    (d / "config.json").write_text(json.dumps(cfg))
+    if finished:
+        (d / "summary.json").write_text(json.dumps({"episodes": n, "wall_time": 1.0}))
+
+
+def curve(n: int, start: float, end: float, noise: float, rng: np.random.Generator) -> np.ndarray:
+    """A straight rise from start to end over n episodes, with Gaussian noise."""
+    return np.linspace(start, end, n) + rng.normal(0, noise, n)

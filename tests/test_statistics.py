@@ -1,0 +1,110 @@
+"""The report's statistics on synthetic runs, each checked against an independent statement of it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from synthetic_runs import write_run
+
+from pursuit_marl.experiments.claims import STATISTICS
+from pursuit_marl.experiments.data import aggregate_curve, cooperation_table, load_figure, stage_slices, statistic, window
+
+
+def _one(tmp_path, **kw):
+    write_run(tmp_path / "fig6" / "distributed" / "seed0", **kw)
+    return load_figure(tmp_path, "fig6")["distributed"][0]
+
+
+def test_windows_and_stages():
+    assert window(100, "initial") == slice(0, 10) and window(100, "final") == slice(90, 100)
+    assert window(100, "early") == slice(0, 34) and window(3, "final") == slice(2, 3)
+    assert stage_slices(2100) == [slice(0, 700), slice(700, 1400), slice(1400, 2100)]
+    assert stage_slices(3) == [slice(0, 1), slice(1, 2), slice(2, 3)]
+
+
+def test_captures_and_hits_per_game(tmp_path):
+    """Captures per game from the captures column; hits per game = prey-steps hit by >= 1 predator = sum of hits_k."""
+    n = 20
+    captures = np.arange(n) * 0.1
+    run = _one(tmp_path, team=np.ones(n), captures=captures, hits=np.arange(n, dtype=float), n_predators=4)
+    # add hits by 2 and by 4 predators at once, which count once each (one prey-step each)
+    run.metrics["hits_k2"] = np.full(n, 3.0)
+    run.metrics["hits_k4"] = np.full(n, 0.5)
+    assert statistic(run, "captures_final") == pytest.approx(np.mean(captures[18:]))
+    assert statistic(run, "captures_initial") == pytest.approx(np.mean(captures[:2]))
+    by_hand = [sum(run.metrics[f"hits_k{k}"][e] for k in range(1, 9)) for e in range(n)]
+    assert statistic(run, "hits_overall") == pytest.approx(np.mean(by_hand))
+    assert statistic(run, "hits_early") == pytest.approx(np.mean(by_hand[:7]))
+
+
+def test_cooperative_capability_is_per_game_and_the_cv_is_scale_free(tmp_path):
+    """P is the population std of the predators' mean returns per game (the paper's scale, not per
+    step); the CV of the shares equals std(shares) / mean(shares) and does not change when every
+    reward doubles, while P doubles."""
+    rng = np.random.default_rng(0)
+    n, N = 30, 4
+    shares = rng.dirichlet(np.ones(N), size=n)
+    team = rng.uniform(10, 50, n)
+    run = _one(tmp_path / "a", team=team, per_agent_share=shares, n_predators=N, max_steps=400)
+    per_agent = team[:, None] * shares  # (n, N) returns per game
+    for stage, sl in zip(("early", "middle", "later"), stage_slices(n)):
+        R = per_agent[sl].mean(axis=0)
+        mu = sum(R) / N
+        p = math.sqrt(sum((r - mu) ** 2 for r in R) / N)  # eq. 12 with the square (NOTES.md item 1)
+        assert statistic(run, f"p_{stage}") == pytest.approx(p, rel=1e-5)
+        s = R / R.sum()
+        assert statistic(run, f"cv_{stage}") == pytest.approx(np.std(s) / np.mean(s), rel=1e-5)
+    doubled = _one(tmp_path / "b", team=2 * team, per_agent_share=shares, n_predators=N)
+    assert statistic(doubled, "p_overall") == pytest.approx(2 * statistic(run, "p_overall"), rel=1e-5)
+    assert statistic(doubled, "cv_overall") == pytest.approx(statistic(run, "cv_overall"), rel=1e-5)
+    # P does not depend on the game length (it was per step before)
+    longer = _one(tmp_path / "c", team=team, per_agent_share=shares, n_predators=N, max_steps=800)
+    assert statistic(longer, "p_overall") == pytest.approx(statistic(run, "p_overall"), rel=1e-5)
+
+
+def test_undefined_cooperation_statistics_are_nan(tmp_path):
+    run = _one(tmp_path, team=np.zeros(12), n_predators=4)
+    assert all(math.isnan(statistic(run, f"{k}_{s}")) for k in ("p", "cv") for s in ("early", "later", "overall"))
+    assert statistic(run, "final") == 0.0
+
+
+def test_every_listed_statistic_is_computed(tmp_path):
+    run = _one(tmp_path, team=np.linspace(1, 10, 30), n_predators=4, captures=np.ones(30))
+    for name in STATISTICS:
+        assert math.isfinite(statistic(run, name)), name
+    with pytest.raises(KeyError):
+        statistic(run, "captures_last")
+
+
+def test_curves_count_games_and_cpu_minutes(tmp_path):
+    for seed, rate in ((0, 6.0), (1, 12.0)):
+        write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", np.arange(20, dtype=float) + seed,
+                  n_predators=4, num_envs=16, cpu_seconds_per_episode=rate)
+    runs = load_figure(tmp_path, "fig6")["distributed"]
+    c = aggregate_curve(runs, fraction=0.0)  # no smoothing
+    assert list(c["x"][:3]) == [16, 32, 48] and c["x"][-1] == 20 * 16  # games = episodes x worlds
+    assert c["mean"][0] == pytest.approx(0.5)
+    t = aggregate_curve(runs, fraction=0.0, x_axis="cpu_minutes")
+    assert t["x"][-1] == pytest.approx(20 * 6.0 / 60)  # up to the shortest seed's CPU time
+    i = 100
+    by_hand = [np.interp(t["x"][i], (np.arange(20) + 1) * rate / 60, np.arange(20) + seed)
+               for seed, rate in ((0, 6.0), (1, 12.0))]
+    assert t["mean"][i] == pytest.approx(np.mean(by_hand))
+    del runs[0].metrics["cpu_time"]
+    with pytest.raises(ValueError, match="cpu_time"):
+        aggregate_curve(runs, x_axis="cpu_minutes")
+
+
+def test_cooperation_table_has_p_and_cv_per_stage(tmp_path):
+    shares = np.array([0.4, 0.3, 0.2, 0.1])
+    for seed in range(3):
+        write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", np.full(30, 40.0 + seed), shares,
+                  seed=seed, n_predators=4)
+    table = cooperation_table(load_figure(tmp_path, "fig6")["distributed"])
+    assert [r["period"] for r in table["rows"]] == ["overall", "early", "middle", "later"]
+    cv = np.std(shares) / np.mean(shares)
+    for r in table["rows"]:
+        assert r["CV"][0] == pytest.approx(cv) and r["shares"][0][0] == pytest.approx(0.4)
+        assert r["P"][0] == pytest.approx(np.mean([np.std((40.0 + s) * shares) for s in range(3)]))

@@ -1,0 +1,284 @@
+"""Verdict rules, claims, questions, deviations and sweep summaries on synthetic runs with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from synthetic_runs import curve, write_run
+
+from pursuit_marl.errors import ConfigError
+from pursuit_marl.experiments.data import load_figure, statistic
+from pursuit_marl.experiments.deviations import deviations
+from pursuit_marl.experiments.report import build_report, write_report
+from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, FigureSpec, Variant, run_config
+from pursuit_marl.experiments.sweeps import picks, sweep_rows
+from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, answer_question, evaluate_figure,
+                                               evaluate_robustness, learning_checks, verdict)
+
+
+@pytest.mark.parametrize("kind,d,margin,strong,expected", [
+    ("greater", [1.0, 1.2, 0.9], 0.1, False, HOLDS),
+    ("greater", [-1.0, -1.2, -0.9], 0.1, False, FAILS),
+    ("greater", [0.01, -0.01, 0.0], 0.5, False, FAILS),  # the claimed difference is absent
+    ("greater", [2.0, -1.0, 0.5], 0.1, False, INCONCLUSIVE),
+    ("less", [-1.0, -1.2, -0.9], 0.1, False, HOLDS),
+    ("less", [1.0, 1.2, 0.9], 0.1, False, FAILS),
+    # strong ("far", "much"): the CI must clear the strong margin, not merely 0
+    ("greater", [1.0, 1.2, 0.9], 0.25, True, HOLDS),
+    ("greater", [0.010, 0.012, 0.011], 0.25, True, FAILS),  # positive but tiny: not "far"
+    ("greater", [0.3, 0.1, 0.5], 0.25, True, INCONCLUSIVE),  # the CI straddles the margin
+    ("greater", [-1.0, -1.1, -0.9], 0.25, True, FAILS),
+    ("less", [-1.0, -1.2, -0.9], 0.25, True, HOLDS),
+    ("less", [-0.01, -0.012, -0.011], 0.25, True, FAILS),
+    ("similar", [0.01, -0.02, 0.0], 0.5, False, HOLDS),
+    ("similar", [3.0, 3.1, 2.9], 0.5, False, FAILS),
+    ("similar", [0.6, -0.6, 0.2], 0.5, False, INCONCLUSIVE),
+    ("near_zero", [0.0, 0.0, 0.0], 0.0, False, HOLDS),
+    ("greater", [5.0], 0.1, False, INCONCLUSIVE),  # one seed: no CI
+    ("greater", [1.0, float("nan")], 0.1, True, INCONCLUSIVE),
+])
+def test_verdict_rules(kind, d, margin, strong, expected):
+    assert verdict(kind, d, margin, strong=strong)[0] == expected
+
+
+def _fig11(root, dueling: float, others: float, noise: float = 0.05, seeds: int = 5) -> dict:
+    rng = np.random.default_rng(4)
+    for seed in range(seeds):
+        for v in FIGURES["fig11"].variants:
+            level = dueling if v.name == "dueling_dqn" else others
+            write_run(root / "fig11" / v.name / f"seed{seed}", np.full(40, level) + rng.normal(0, noise, 40), seed=seed)
+    return {c.quote: [r.verdict for r in rs] for c, rs in evaluate_figure(FIGURES["fig11"], load_figure(root, "fig11"))}
+
+
+def test_far_claim_with_a_tiny_positive_difference_does_not_hold(tmp_path):
+    far = FIGURES["fig11"].claims[3].quote
+    tiny = _fig11(tmp_path / "tiny", dueling=101.0, others=100.0)
+    assert tiny[far] == [FAILS, FAILS]
+    # the same difference passes the plain rule: the strong margin is what decides
+    runs = load_figure(tmp_path / "tiny", "fig11")
+    d = [statistic(runs["dueling_dqn"][s], "overall") - statistic(runs["a2c"][s], "overall") for s in range(5)]
+    assert min(d) > 0 and verdict("greater", d, 10.1)[0] == HOLDS
+    large = _fig11(tmp_path / "large", dueling=150.0, others=100.0)
+    assert large[far] == [HOLDS, HOLDS]
+
+
+def _synthetic_fig5(root, dist_early, cent_early, dist_final, cent_final, noise=1.0, seeds=4) -> dict:
+    rng = np.random.default_rng(0)
+    for seed in range(seeds):
+        for name in ("distributed", "centralised", "centralised_global"):
+            early, final = (dist_early, dist_final) if name == "distributed" else (cent_early, cent_final)
+            # flat at `early` over the first third, then a ramp to `final` held over the last 10%
+            t = np.concatenate([np.full(30, early), np.linspace(early, final, 50), np.full(10, final)])
+            write_run(root / "fig5" / name / f"seed{seed}", t + rng.normal(0, noise, 90), seed=seed)
+    return {c.quote: [r.verdict for r in rs] for c, rs in evaluate_figure(FIGURES["fig5"], load_figure(root, "fig5"))}
+
+
+def test_fig5_claims_on_synthetic_metrics(tmp_path):
+    early_q, final_q = (c.quote for c in FIGURES["fig5"].claims)
+    v = _synthetic_fig5(tmp_path / "a", dist_early=50, cent_early=10, dist_final=100, cent_final=101)
+    assert v == {early_q: [HOLDS, HOLDS], final_q: [HOLDS, HOLDS]}
+    v = _synthetic_fig5(tmp_path / "b", dist_early=10, cent_early=50, dist_final=100, cent_final=40)
+    assert v == {early_q: [FAILS, FAILS], final_q: [FAILS, FAILS]}
+    v = _synthetic_fig5(tmp_path / "c", dist_early=30, cent_early=30, dist_final=100, cent_final=80, noise=60, seeds=3)
+    assert v == {early_q: [INCONCLUSIVE, INCONCLUSIVE], final_q: [INCONCLUSIVE, INCONCLUSIVE]}
+    # distributed early 10% above centralised: above 0, but not "far" (the strong margin is 25%)
+    v = _synthetic_fig5(tmp_path / "d", dist_early=55, cent_early=50, dist_final=100, cent_final=100, noise=0.5)
+    assert v[early_q] == [FAILS, FAILS]
+
+
+def test_fig4_compares_captures_and_hits_not_returns(tmp_path):
+    """Sparse returns rise to zero and capture nothing; the graded reward captures and hits more."""
+    rng = np.random.default_rng(1)
+    n = 100
+    for seed in range(3):
+        for name, team, caps, hits in (
+                ("sparse", curve(n, -60, 0, 0.5, rng), np.zeros(n), np.full(n, 2.0) + rng.normal(0, 0.1, n)),
+                ("graded", curve(n, 5, 120, 2, rng), np.linspace(0, 1, n), curve(n, 2, 40, 1, rng)),
+                # the robustness twins against scripted prey: nothing is captured, graded hits more
+                ("sparse_flee", curve(n, -60, -1, 0.5, rng), np.zeros(n), np.full(n, 1.0)),
+                ("graded_flee", curve(n, 1, 5, 0.3, rng), np.zeros(n), curve(n, 1, 5, 0.2, rng))):
+            write_run(tmp_path / "fig4" / name / f"seed{seed}", team, seed=seed, captures=caps, hits=hits)
+    runs = load_figure(tmp_path, "fig4")
+    got = [[r.verdict for r in rs] for _, rs in evaluate_figure(FIGURES["fig4"], runs)]
+    assert got == [[HOLDS], [HOLDS], [HOLDS], [HOLDS, HOLDS, HOLDS]]
+    robust = {c.quote: [(r.test.a, r.verdict) for r in rs] for c, rs in evaluate_robustness(FIGURES["fig4"], runs)}
+    remedy = FIGURES["fig4"].claims[3].quote
+    # no captures on either side: the claimed difference is absent
+    assert robust[remedy] == [("graded_flee", HOLDS), ("graded_flee", FAILS), ("graded_flee", HOLDS)]
+    text = build_report(tmp_path, tmp_path / "r.md")
+    section = text.split("(`fig4`)")[1].split("\n## ")[0]
+    assert "Robustness:" in section and "captures per game: initial | final |" in section
+
+
+def test_learning_check_per_variant(tmp_path):
+    """A rising curve is learning, also from a negative start; a flat one is not; the report says which."""
+    rng = np.random.default_rng(3)
+    for seed in range(3):
+        write_run(tmp_path / "fig4" / "sparse" / f"seed{seed}", curve(60, -300, -15, 1.0, rng), seed=seed,
+                  captures=np.linspace(0, 0.6, 60))
+        write_run(tmp_path / "fig4" / "graded" / f"seed{seed}", curve(60, 0.5, 0.5, 0.2, rng), seed=seed)
+    found = {c.variant: c for c in learning_checks(FIGURES["fig4"], load_figure(tmp_path, "fig4"))}
+    assert found["sparse"].result.verdict == HOLDS and found["sparse"].rising == 3
+    assert found["graded"].result.verdict in (FAILS, INCONCLUSIVE) and found["graded"].rising < 3
+    assert found["sparse"].captures_final[0] == pytest.approx(np.linspace(0, 0.6, 60)[54:].mean())
+    labels = {v.name: v.label for v in FIGURES["fig4"].variants}
+    text = build_report(tmp_path, tmp_path / "report.md")
+    assert "Learning shown (final return above initial, CI of the difference above 0) by 1 of" in text
+    assert f"fig4 {labels['sparse']}: yes (3 of 3 seeds rising)" in text
+    assert f"fig4 {labels['graded']}: yes" not in text
+    assert "Figures where some variant showed learning: 1 of 6 (fig4); where every variant did: 0 of 6 (none)." in text
+    assert "Claim tests decided:" in text
+
+
+def test_fig6_cooperation_claims_on_synthetic_metrics(tmp_path):
+    """Unequal shares early, equal later, at a constant team return: P and the CV both fall."""
+    n, N = 90, 4
+    early = np.array([0.55, 0.25, 0.15, 0.05])
+    shares = np.array([early + (np.full(N, 0.25) - early) * min(1.0, ep / 45) for ep in range(n)])
+    rng = np.random.default_rng(2)
+    for seed in range(3):
+        write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", 40 + rng.normal(0, 1, n), shares,
+                  seed=seed, n_predators=N)
+    runs = load_figure(tmp_path, "fig6")
+    assert statistic(runs["distributed"][0], "cv_later") == pytest.approx(0.0, abs=1e-9)
+    (share_claim, share_res), (p_claim, p_res) = evaluate_figure(FIGURES["fig6"], runs)
+    assert [r.verdict for r in p_res] == [HOLDS, HOLDS]
+    assert share_res[0].verdict == FAILS  # shares are far from equal over the whole run
+    text = build_report(tmp_path, tmp_path / "report.md")
+    assert "later (episodes 61-90)" in text and "P = 2.7386" in text
+
+
+def test_p_that_grows_with_the_reward_does_not_show_the_claim_but_the_cv_does(tmp_path):
+    """Shares move a little towards equal while the rewards grow tenfold: the raw P rises (it grows
+    with the reward), the scale-free CV falls, but not by the "much" the claim needs."""
+    n, N = 90, 4
+    early, later = np.array([0.4, 0.3, 0.2, 0.1]), np.array([0.34, 0.26, 0.22, 0.18])
+    rng = np.random.default_rng(5)
+    for seed in range(3):
+        shares = np.array([early + (later - early) * ep / (n - 1) for ep in range(n)])
+        write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", np.linspace(10, 100, n) + rng.normal(0, 1, n),
+                  shares, seed=seed, n_predators=N)
+    (_, _), (_, p_res) = evaluate_figure(FIGURES["fig6"], load_figure(tmp_path, "fig6"))
+    p_test, cv_test = p_res
+    assert p_test.verdict == FAILS and p_test.diff[0] > 0  # P rose
+    assert cv_test.diff[0] < 0 and cv_test.verdict == HOLDS  # the CV fell by more than 25%
+
+
+def test_fig6_without_any_reward_is_inconclusive(tmp_path):
+    for seed in range(3):
+        write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", np.zeros(30), seed=seed, n_predators=4)
+    results = [r for _, rs in evaluate_figure(FIGURES["fig6"], load_figure(tmp_path, "fig6")) for r in rs]
+    assert [r.verdict for r in results] == [INCONCLUSIVE] * 3
+
+
+def test_interrupted_runs_are_reported_as_unfinished(tmp_path):
+    rng = np.random.default_rng(3)
+    for seed in range(2):
+        write_run(tmp_path / "fig10" / "piecewise" / f"seed{seed}", curve(50, 0, 50, 1, rng), seed=seed)
+    write_run(tmp_path / "fig10" / "exponential" / "seed0", curve(20, 0, 10, 1, rng), finished=False)
+    section = build_report(tmp_path, tmp_path / "r.md").split("(`fig10`)")[1].split("\n## ")[0]
+    assert "Unfinished runs" in section and "exponential/seed0 (20/20 episodes)" in section
+    assert "**inconclusive** (only 1 seed(s) with a defined value)" in section
+
+
+def test_a_report_of_zero_runs_is_an_error_and_writes_nothing(tmp_path):
+    out = tmp_path / "docs" / "reproduction.md"
+    with pytest.raises(ConfigError, match="no runs found under"):
+        write_report(tmp_path / "resluts", out)
+    (tmp_path / "results" / "fig4" / "graded" / "seed0").mkdir(parents=True)  # a directory without metrics
+    with pytest.raises(ConfigError):
+        write_report(tmp_path / "results", out)
+    assert not out.exists() and not (tmp_path / "docs").exists()
+
+
+def test_project_questions_rank_the_variants(tmp_path, monkeypatch):
+    """A figure of this project's questions (as the `ctde` one will be) is data only: variants and questions."""
+    from pursuit_marl.experiments.specs import METHOD_QUESTIONS
+
+    spec = FigureSpec("ctde", "Methods", "Methods compared", "paper-15x15-4v1",
+                      (Variant("a", "Method A"), Variant("b", "Method B"), Variant("c", "Method C")),
+                      origin="project", questions=METHOD_QUESTIONS)
+    monkeypatch.setitem(FIGURES, "ctde", spec)
+    rng = np.random.default_rng(6)
+    for seed in range(5):
+        for name, start, end in (("a", 0, 50), ("b", 0, 50), ("c", 0, 0)):
+            write_run(tmp_path / "ctde" / name / f"seed{seed}", curve(60, start, end, 0.5, rng), seed=seed, n_predators=4)
+    runs = load_figure(tmp_path, "ctde")
+    ranking = answer_question(METHOD_QUESTIONS[1], spec, runs)
+    assert {r.variant for r in ranking[:2]} == {"a", "b"} and ranking[0].result is None
+    assert ranking[1].result.verdict != HOLDS and ranking[2].result.verdict == HOLDS  # A and B level, ahead of C
+    leader, second = ranking[0].label, ranking[1].label
+    text = build_report(tmp_path, tmp_path / "r.md")
+    section = text.split("# This project's questions")[1]
+    assert "this project's question, not the paper's" in section
+    assert "Answer: learning shown by 2 of 3 (Method A, Method B)." in section
+    assert (f"Answer: {leader} has the highest mean final; it is ahead of Method C (CI of the paired difference "
+            f"above 0); it is not separated from {second}.") in section
+    assert "ctde" not in text.split("# This project's questions")[0].split("## Summary")[1]  # not a paper claim
+
+
+def test_schedule_check_is_plotted_against_cpu_minutes_and_answered(tmp_path):
+    from pursuit_marl.experiments.plots import plot_figure
+
+    spec = EXTRA["schedule"]
+    rng = np.random.default_rng(7)
+    for seed in range(3):
+        write_run(tmp_path / "schedule" / "paper_schedule" / f"seed{seed}", curve(40, 0, 5, 0.3, rng), seed=seed,
+                  n_predators=4, cpu_seconds_per_episode=22.5)
+        write_run(tmp_path / "schedule" / "quick_schedule" / f"seed{seed}", curve(360, 0, 30, 1.0, rng), seed=seed,
+                  n_predators=4, num_envs=16, cpu_seconds_per_episode=2.5)
+    written = plot_figure(tmp_path, "schedule")
+    assert tmp_path / "schedule" / "team_return.png" in written
+    assert (tmp_path / "schedule" / "team_return.csv").read_text().startswith("cpu_minutes,variant,")
+    text = build_report(tmp_path, tmp_path / "r.md")
+    section = text.split("(`schedule`)")[1]
+    assert f"Answer: {spec.variant('quick_schedule').label} has the highest mean final; it is ahead of" in section
+
+
+def test_deviations_list_each_difference_with_its_size(tmp_path):
+    quick, paper = BUDGETS["quick"], BUDGETS["paper"]
+    fig = FIGURES["fig11"]
+    runs = {}
+    for v in (fig.variant("dueling_dqn"), fig.variant("a2c")):
+        cfg = run_config(fig, v, quick, 0).to_dict()
+        write_run(tmp_path / "q" / "fig11" / v.name / "seed0", np.ones(32), config=cfg)
+    runs = load_figure(tmp_path / "q", "fig11")
+    found, same = deviations([(fig, runs)])
+    rows = {d.setting.name: d for d in found}
+    ratio = rows["transitions sampled per transition stored"]
+    assert ("2.56", "1/500 of the paper's", ["fig11/dueling_dqn"]) in ratio.groups  # 64 x 256 / (400 x 16) vs 1,280
+    assert ("1", "1/1,280 of the paper's", ["fig11/a2c"]) in ratio.groups  # on-policy: each transition once
+    assert sorted(rows["learning rate"].groups) == [("0.0007", "7x the paper's", ["fig11/a2c"]),
+                                                    ("0.001", "10x the paper's", ["fig11/dueling_dqn"])]
+    assert [g[2] for g in rows["target update (updates between syncs)"].groups] == [["fig11/dueling_dqn"]]  # not A2C
+    assert rows["games per run (episodes x worlds per episode)"].groups[0][:2] == ("512 of 2,000", "1/3.91 of the paper's")
+    assert rows["network torso"].groups[0][0] == "mlp" and "reward decay (gamma)" in same and "prey" in same
+    # the paper budget deviates in nothing Table 2 or Algorithm 1 gives
+    cfg = run_config(fig, fig.variant("dueling_dqn"), paper, 0).to_dict()
+    write_run(tmp_path / "p" / "fig11" / "dueling_dqn" / "seed0", np.ones(5), config=cfg)
+    found, same = deviations([(fig, load_figure(tmp_path / "p", "fig11"))])
+    assert [d.setting.name for d in found] == []
+    assert {"learning rate", "transitions sampled per transition stored", "network torso", "memory size "
+            "(transitions per agent)", "games per run (episodes x worlds per episode)"} <= set(same)
+
+
+def test_sweep_summary_picks_each_algorithms_best_setting(tmp_path):
+    sweep = SWEEPS["sweep_fig11"]
+    best = {"dueling_dqn": "dueling_dqn__lr=0.001__target_update=400", "a2c": "a2c__lr=0.003__n_steps=20"}
+    rng = np.random.default_rng(8)
+    for base, setting, v in sweep.entries():
+        if base.name not in best:
+            continue
+        level = 50.0 if v.name == best[base.name] else 10.0 + 10 * rng.random()
+        for seed in range(sweep.seeds):
+            write_run(tmp_path / "results" / sweep.name / v.name / f"seed{seed}", np.full(32, level), seed=1000 + seed)
+    rows = sweep_rows(tmp_path / "results", sweep)
+    assert len(rows) == 12 and all(r.finished for r in rows)
+    chosen = picks(rows)
+    assert {k: r.variant for k, r in chosen.items()} == best
+    write_run(tmp_path / "results" / "fig4" / "graded" / "seed0", np.ones(10))  # the report needs a figure's runs
+    write_report(tmp_path / "results", tmp_path / "docs" / "reproduction.md")
+    summary = (tmp_path / "docs" / "sweeps" / "fig11.md").read_text()
+    assert "**Incomplete:** 18 of 30 settings" in summary
+    assert "{'dueling_dqn': {'lr': 0.001, 'target_update': 400}, 'a2c': {'lr': 0.003, 'n_steps': 20}}" in summary
+    assert "| A2C | `lr=0.003`, `n_steps=20` | 50 [50, 50] |" in summary
