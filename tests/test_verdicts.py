@@ -253,6 +253,10 @@ def test_deviations_list_each_difference_with_its_size(tmp_path):
     assert [g[2] for g in rows["target update (updates between syncs)"].groups] == [["fig11/dueling_dqn"]]  # not A2C
     assert rows["games per run (episodes x worlds per episode)"].groups[0][:2] == ("512 of 2,000", "1/3.91 of the paper's")
     assert rows["network torso"].groups[0][0] == "mlp" and "reward decay (gamma)" in same and "prey" in same
+    # a learner setting left to the algorithm (None in config.json) is reported as such
+    write_run(tmp_path / "n" / "fig11" / "a2c" / "seed0", np.ones(4), config={"algo": "a2c", "lr": None})
+    found, _ = deviations([(fig, load_figure(tmp_path / "n", "fig11"))])
+    assert [g[0] for d in found if d.setting.name == "learning rate" for g in d.groups] == ["the algorithm's default"]
     # the paper budget deviates in nothing Table 2 or Algorithm 1 gives
     cfg = run_config(fig, fig.variant("dueling_dqn"), paper, 0).to_dict()
     write_run(tmp_path / "p" / "fig11" / "dueling_dqn" / "seed0", np.ones(5), config=cfg)

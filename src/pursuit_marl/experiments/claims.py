@@ -33,6 +33,22 @@ STATISTICS: dict[str, str] = {
                   f"by the predators' mean return per game (scale-free)" for s, span in STAGES.items()},
 }
 
+
+
+def statistics_legend() -> list[str]:
+    """The statistics' names explained in a few lines (markdown list items), for the report."""
+    return [
+        "- `<quantity><window>`: the mean of a per-game quantity over a window of the run's episodes; "
+        "quantities: " + "; ".join(f"`{q or '(none)'}` {what}" for q, what in QUANTITIES.items()) + "; windows: "
+        + "; ".join(f"`{w}` {span}" for w, span in WINDOWS.items()) + ".",
+        "- `p_<stage>`: the cooperative capability P (paper eq. 12 with the square): the population std over the "
+        "predators of each predator's mean return per game; stages `early`, `middle`, `later` (thirds of the "
+        "run) and `overall`.",
+        "- `cv_<stage>`: the coefficient of variation of the predators' contribution shares over the stage: P "
+        "divided by the predators' mean return per game, so scale-free (P grows with the rewards themselves).",
+    ]
+
+
 MARGIN_REL = 0.10
 """A plain comparison's margin: 10% of the larger |mean| of the two statistics."""
 STRONG_MARGIN_REL = 0.25

@@ -51,8 +51,18 @@ def _replay_ratio(c: dict) -> float | None:
     return c["updates_per_episode"] * per_update / (_steps(c) * c.get("num_envs", 1))
 
 
-def _dqn_only(name: str) -> Callable[[dict], Any]:
-    return lambda c: None if c.get("algo") in ON_POLICY else c.get(name, "default")
+DEFAULT = "the algorithm's default"
+
+
+def _field(name: str, dqn_only: bool = False) -> Callable[[dict, FigureSpec], Any]:
+    """A config field's value; a field left at None means the algorithm's own default; None where
+    the field does not apply (``dqn_only`` and an on-policy algorithm)."""
+    def value(c: dict, f: FigureSpec) -> Any:
+        if dqn_only and c.get("algo") in ON_POLICY:
+            return None
+        v = c.get(name)
+        return DEFAULT if v is None else v
+    return value
 
 
 PAPER_PREY = "learned for a period, then fixed"
@@ -90,15 +100,15 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("worlds played per episode", 1, "Algorithm 1", lambda c, f: c.get("num_envs", 1)),
     Setting("steps per game", PAPER_STEPS, "section 4.2, Table 2", lambda c, f: _steps(c)),
     Setting("updates after each episode", PAPER_UPDATES, "Algorithm 1",
-            lambda c, f: None if c.get("algo") in ON_POLICY else c.get("updates_per_episode", "default")),
+            _field("updates_per_episode", dqn_only=True)),
     Setting("transitions per update per agent (batch size)", PAPER_BATCH, "Table 2",
             lambda c, f: _transitions_per_update(c)),
     Setting("transitions sampled per transition stored", PAPER_REPLAY_RATIO,
             "Algorithm 1 and Table 2: 1000 x 512 / 400", lambda c, f: _replay_ratio(c)),
-    Setting("learning rate", 1e-4, "Table 2", lambda c, f: c.get("lr", "default")),
-    Setting("reward decay (gamma)", 0.99, "Table 2", lambda c, f: c.get("gamma", "default")),
-    Setting("target update (updates between syncs)", 1000, "Table 2", lambda c, f: _dqn_only("target_update")(c)),
-    Setting("memory size (transitions per agent)", 2**20, "Table 2", lambda c, f: _dqn_only("replay_capacity")(c)),
+    Setting("learning rate", 1e-4, "Table 2", _field("lr")),
+    Setting("reward decay (gamma)", 0.99, "Table 2", _field("gamma")),
+    Setting("target update (updates between syncs)", 1000, "Table 2", _field("target_update", dqn_only=True)),
+    Setting("memory size (transitions per agent)", 2**20, "Table 2", _field("replay_capacity", dqn_only=True)),
     Setting("network torso", "conv", "section 4.1 (convolutional layers)", lambda c, f: c.get("torso", "mlp")),
     Setting("prey", PAPER_PREY, "section 4.2", lambda c, f: _prey(c)),
     Setting("update precision", "float32", "not stated; the usual", lambda c, f: c.get("precision", "float32")),

@@ -15,11 +15,12 @@ from __future__ import annotations
 import math
 import os
 import shutil
+from fractions import Fraction
 from pathlib import Path
 
 from ..errors import ConfigError
 from ..training.config import TrainConfig
-from .claims import STATISTICS, Test
+from .claims import STATISTICS, Test, statistics_legend
 from .data import RunData, cooperation_table, load_figure, load_manifest
 from .deviations import deviations
 from .specs import BUDGETS, EXTRA, FIGURE_NAMES, FIGURES, PREY_TRAIN_FRACTION, FigureSpec
@@ -36,10 +37,11 @@ PROJECT_FIGURES = ("schedule",)  # the project's questions reported beside the p
 PROTOCOL_TEXT = f"""\
 - **Prey learn, then stay fixed** (the paper trains its prey "with the same distributed
   duelling-DQN algorithm ... for a period of time"; its reference code trains both teams in one
-  run): the prey learn alongside the predators for the first {PREY_TRAIN_FRACTION:.0%} of each run's episodes,
+  run): the prey learn alongside the predators for the first {Fraction(PREY_TRAIN_FRACTION).limit_denominator(10)} of each run's episodes,
   then are frozen, and the predators learn against that fixed opponent for the rest. Against
-  scripted fleeing prey (faster than their hunters) four predators never hit one at once, so
-  nothing is captured; Figs. 4 and 5 repeat their variants against them as a robustness line.
+  scripted fleeing prey (faster than their hunters) four predators almost never hit one at once
+  (scripted greedy predators: 0.005 captures per game on paper-15x15-4v1), so Figs. 4 and 5
+  repeat their variants against them only as a robustness line.
 - **Data-fair centralised learner**: in centralised mode `batch_size` and `replay_capacity` are
   per agent, so the shared learner samples N x batch_size transitions per update and keeps N x
   replay_capacity, as the N distributed learners do together.
@@ -170,7 +172,8 @@ def _claims_markdown(spec: FigureSpec, evaluated) -> list[str]:
     for claim, results_ in evaluated:
         for i, r in enumerate(results_):
             t = r.test
-            stat = STATISTICS[t.stat_a] if t.st_b == t.stat_a else f"{t.stat_a} vs {t.st_b}"
+            stat = (STATISTICS[t.stat_a] if t.st_b == t.stat_a else f"{t.stat_a} (scale: {t.st_b})"
+                    if t.kind == "near_zero" else f"{t.stat_a} vs {t.st_b}")
             quote = (f"“{claim.quote}”" + (f" (read as: {claim.reading})" if claim.reading else "")) if i == 0 else "″"
             cells = [quote, _describe_test(t, spec), stat, _ci(r.a), _ci(r.b), _ci(r.diff), _fmt(r.margin),
                      str(r.seeds), f"**{r.verdict}** ({r.reason})"]
@@ -295,7 +298,7 @@ def _head(results: Path, out: Path, summary, learning) -> list[str]:
         "## The protocol", "", PROTOCOL_TEXT, "",
         "## How the claims are tested", "",
         "Statistics (per game: each episode's value is the mean over the run's parallel worlds of one game's):", "",
-        *[f"- `{k}`: {v}" for k, v in STATISTICS.items()], "",
+        *statistics_legend(), "",
         VERDICT_RULES, "",
         "## Summary", "",
         f"Claim tests decided: {decided} of {len(summary)} (holds: {sum(v == HOLDS for *_, v in summary)}, does not "

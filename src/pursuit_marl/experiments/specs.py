@@ -478,11 +478,11 @@ def schedule_of(budget: Budget, algo: str = TrainConfig.algo) -> dict[str, Any]:
     return {k: merged[k] for k in SCHEDULE_KEYS if k in merged}
 
 
-# Episodes each schedule plays in SCHEDULE_CPU_MINUTES on fig6's world (measured CPU seconds per episode,
-# docs/benchmarks.md), so that each one's stretched epsilon schedule spans its run; the run stops at the
-# CPU time (cpu_minutes) if that comes first.
-_SCHEDULE_EPISODES = {"paper": 40, "quick": 360}
-
+# Episodes each schedule plays in SCHEDULE_CPU_MINUTES on fig6's world, so that each one's stretched
+# epsilon schedule spans its run; the run stops at the CPU time (cpu_minutes) if that comes first.
+# Measured with learned prey (docs/benchmarks.md, fourth session), one thread, bfloat16: the paper's
+# schedule 26.7 CPU s per episode (900 / 26.7 = 34), the quick one 2.47 (444.7 s for 180 episodes: 364).
+_SCHEDULE_EPISODES = {"paper": 34, "quick": 364}
 
 def _describe(schedule: dict[str, Any]) -> str:
     worlds = schedule["num_envs"]
