@@ -266,10 +266,11 @@ def test_plot_and_report_commands_redraw_without_training(smoke_fig5, tmp_path, 
 def test_ray_backend_matches_local(smoke_fig5, tmp_path):
     pytest.importorskip("ray", reason="Ray is not installed (pip install 'pursuit-marl[ray]')")
     out = tmp_path / "ray_results"
-    assert cli(["reproduce", "fig5", "--budget", "smoke", "--workers", "2", "--backend", "ray",
+    assert cli(["reproduce", "fig5", "--budget", "smoke", "--seeds", "1", "--workers", "2", "--backend", "ray",
                 "--out", str(out), "--no-plots"]) == 0
-    local, remote = all_metrics(smoke_fig5), all_metrics(out)
-    assert len(remote) == 2 * len(FIGURES["fig5"].variants) and set(remote) == set(local)
+    remote = all_metrics(out)
+    local = {k: v for k, v in all_metrics(smoke_fig5).items() if "/seed0/" in k}  # the same seed-0 runs
+    assert len(remote) == len(FIGURES["fig5"].variants) and set(remote) == set(local)
     assert remote == local  # identical except the wall-clock columns
 
 
@@ -413,6 +414,7 @@ def test_sweep_gives_every_algorithm_a_grid_of_the_same_size():
     assert len(spec.variants) == 30 and spec.origin == "sweep" and spec.seeds == 2
     cfg = run_config(spec, spec.variant("a2c__lr=0.0003__n_steps=20"), BUDGETS["quick"], 1)
     assert (cfg.algo, cfg.lr, cfg.n_steps, cfg.seed) == ("a2c", 3e-4, 20, 1001)  # sweep seeds apart from the figures'
+    assert cfg.episodes == run_config(FIGURES["fig11"], FIGURES["fig11"].variant("a2c"), BUDGETS["quick"], 0).episodes == 32
     uneven = type(sweep)(name="s", figure="fig11", grids={**sweep.grids, "a2c": {"lr": (1e-3,)}}, why={})
     with pytest.raises(ValueError, match="same size"):
         uneven.spec()

@@ -280,8 +280,11 @@ def test_sweep_summary_picks_each_algorithms_best_setting(tmp_path):
     assert len(rows) == 12 and all(r.finished for r in rows)
     chosen = picks(rows)
     assert {k: r.variant for k, r in chosen.items()} == best
-    write_run(tmp_path / "results" / "fig4" / "graded" / "seed0", np.ones(10))  # the report needs a figure's runs
-    write_report(tmp_path / "results", tmp_path / "docs" / "reproduction.md")
+    # a tree of sweep runs only: the summary is written, the report is left alone
+    assert write_report(tmp_path / "results", tmp_path / "docs" / "reproduction.md") == tmp_path / "docs" / "sweeps" / "fig11.md"
+    assert not (tmp_path / "docs" / "reproduction.md").exists()
+    write_run(tmp_path / "results" / "fig4" / "graded" / "seed0", np.ones(10))
+    assert write_report(tmp_path / "results", tmp_path / "docs" / "reproduction.md") == tmp_path / "docs" / "reproduction.md"
     summary = (tmp_path / "docs" / "sweeps" / "fig11.md").read_text()
     assert "**Incomplete:** 18 of 30 settings" in summary
     assert "{'dueling_dqn': {'lr': 0.001, 'target_update': 400}, 'a2c': {'lr': 0.003, 'n_steps': 20}}" in summary

@@ -355,10 +355,18 @@ def _figures_that_learned(learning: list) -> str:
 
 
 def write_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> Path:
-    """Write the report (and the summary of every finished sweep in ``results``, into
-    ``<out's folder>/sweeps/``); raises ConfigError, writing nothing, if ``results`` holds no runs."""
+    """Write the report, and the summary of every sweep in ``results`` into ``<out's folder>/sweeps/``;
+    returns the report's path. A tree with sweep runs but no figure runs writes only the sweep
+    summaries (returning the first) and leaves ``out`` as it was. A tree with no runs at all raises
+    ConfigError and writes nothing."""
     out = Path(out)
-    text = build_report(results, out, figures_dir)
+    try:
+        text = build_report(results, out, figures_dir)
+    except ConfigError:
+        written = write_sweep_summaries(results, out.parent / "sweeps")
+        if written:
+            return written[0]
+        raise
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     write_sweep_summaries(results, out.parent / "sweeps")

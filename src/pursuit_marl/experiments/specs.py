@@ -8,32 +8,29 @@ metrics (``STATISTICS``), compared across variants (or stages of one variant)
 per seed and judged from its 95% confidence interval (``verdicts.verdict``). A
 question (``Question``) ranks the variants or asks which of them learned.
 
-A *budget* (``Budget``) sets the scale: how many episodes, updates, worlds and
-seeds. ``paper`` is the paper's scale; ``quick`` fits a figure into about 20
-minutes on a 2-core CPU; ``smoke`` runs everything end to end in seconds.
-Budget settings are plain ``TrainConfig`` fields, so each run's ``config.json``
-records the budget it ran under. To recalibrate ``quick``, edit ``BUDGETS``
-below: it is the only place those numbers live.
+A *budget* (``Budget``) sets the scale: episodes, updates, worlds, seeds. ``paper``
+is the paper's scale; ``quick`` a scaled-down schedule for a 2-core CPU; ``smoke``
+runs everything end to end in seconds. Budget settings are plain ``TrainConfig``
+fields, so each run's ``config.json`` records them; ``BUDGETS`` below is the only
+place those numbers live.
 
-The protocol every budget shares (``PROTOCOL``):
+The protocol every budget shares:
 
 - **Prey learn, then stay fixed.** The paper trains its prey "with the same
   distributed duelling-DQN algorithm ... for a period of time" (section 4.2), and
-  its reference code (MAgent's pursuit example) trains both teams in the same
-  run. So the prey learn alongside the predators for the first
-  ``PREY_TRAIN_FRACTION`` of the run's episodes (``prey="learned"``,
-  ``prey_train_episodes``) and are frozen (greedy, no more updates) for the rest,
-  in which the predators learn against a fixed opponent. Against scripted fleeing
-  prey nothing is captured (scripted greedy predators: 0.005 captures per game on
-  paper-15x15-4v1; see docs/benchmarks.md for the measurement with learned prey),
-  so that protocol is kept only as a robustness line for Figs. 4 and 5.
+  its reference code (MAgent's pursuit example) trains both teams in one run. So
+  the prey learn alongside the predators for the first ``PREY_TRAIN_FRACTION`` of
+  the run's episodes (``prey="learned"``, ``prey_train_episodes``), then are frozen
+  (greedy, no more updates). Against scripted fleeing prey nothing is captured
+  (scripted greedy predators: 0.005 captures per game on paper-15x15-4v1); against
+  the learned prey trained predators capture (docs/benchmarks.md, fourth session),
+  so scripted prey are kept only as a robustness line for Figs. 4 and 5.
 - **Fair baselines.** Each algorithm runs with its own settings at each budget
   (``Budget.algo_overrides``); at the quick budget those of Fig. 11 are picked by a
   tuning sweep of the same size for every algorithm (``SWEEPS``).
 - **Data-fair centralised learner.** In centralised mode ``batch_size`` and
-  ``replay_capacity`` are per agent: the shared learner samples N x batch_size
-  transitions per update and keeps N x replay_capacity, as the N distributed
-  learners do together.
+  ``replay_capacity`` are per agent (the shared learner samples N x batch_size and
+  keeps N x replay_capacity, as the N distributed learners do together).
 """
 
 from __future__ import annotations
@@ -71,6 +68,8 @@ class FigureSpec:
     ``seed_offset``: run k of a variant trains with seed ``seed_offset + k`` (a sweep uses
     seeds the figures do not, so that no figure is judged on the seeds it was tuned on).
     ``notes``: what a reader must know to read the results (written into the report).
+    ``budget_figure``: the figure whose episode count a budget gives this spec (a sweep plays
+    as many episodes as the figure it tunes); default its own name.
     """
 
     name: str
@@ -89,6 +88,7 @@ class FigureSpec:
     x_axis: str = "games"
     seeds: int | None = None
     seed_offset: int = 0
+    budget_figure: str | None = None
 
     def variant(self, name: str) -> Variant:
         for v in self.variants:
@@ -335,7 +335,7 @@ class Budget:
     def episodes_for(self, figure: FigureSpec) -> int:
         if self.episodes is None:
             return figure.paper_episodes
-        return int(self.episodes.get(figure.name, self.episodes["default"]))
+        return int(self.episodes.get(figure.budget_figure or figure.name, self.episodes["default"]))
 
     def settings(self) -> dict[str, Any]:
         """Everything this budget sets, for the report."""
@@ -404,17 +404,12 @@ BUDGETS: dict[str, Budget] = {
         # per update (a GRU unrolled over 24 steps).
         algo_overrides={algo: {**TUNED_QUICK.get(algo, {}), **extra} for algo, extra in
                         _per_algo({}, drqn={"updates_per_episode": 32, "batch_size": 32}).items()},
-        # Measured in CPU seconds per run with scripted prey (= wall time with one single-threaded run per
-        # core): 183-207 s for 50 episodes on 20x20, 445-450 s for fig6's 180 on 15x15, on 30x30 101-121 s
-        # (DQN family, A2C) and 214-233 s (DRQN) (docs/benchmarks.md).
-        # bfloat16 products make a batch-256 update of 8 agents 1.6x faster than float32 here (this CPU has
-        # AMX; a CPU without bfloat16 units emulates it, slower than float32, and the trainer warns), which
-        # buys 64 updates per episode instead of 32 in about the same time.
-        # 25 episodes (12 for fig11) were too few for the graded reward and for 30x30 to show learning.
-        # fig6 has room for 180 episodes, three stages of 60: at 90 its seeds ended at 2.1, 6.1 and 21.0,
-        # and 30-episode stages made P per stage noise.
-        # The torso stays the MLP: MAgent's conv torso costs several times its CPU time per update here
-        # (docs/benchmarks.md, "conv torso at the quick budget"); the report lists it as a deviation.
+        # Calibrated in CPU seconds per run (docs/benchmarks.md): with scripted prey 183-207 s for 50 episodes
+        # on 20x20, 445-450 s for fig6's 180 on 15x15 (three stages of 60; 30-episode stages made P per stage
+        # noise), 101-121 s on 30x30 (DQN family, A2C), 214-233 s (DRQN); 25 episodes (12 for fig11) were too
+        # few to show learning. bfloat16 products (this CPU has AMX) buy 64 updates per episode instead of 32.
+        # The torso stays the MLP: MAgent's conv torso costs 2.1x its CPU time per episode here
+        # (docs/benchmarks.md, fourth session); the report lists it as a deviation.
         episodes={"default": 50, "fig6": 180, "fig11": 32},
     ),
     "smoke": Budget(
@@ -563,7 +558,7 @@ class Sweep:
             name=self.name, title=f"Tuning sweep of {fig.paper_figures}", paper_figures=fig.paper_figures,
             preset=fig.preset, variants=tuple(v for *_, v in self.entries()), origin="sweep",
             paper_episodes=fig.paper_episodes, episodes_note=fig.episodes_note, overrides=fig.overrides,
-            seeds=self.seeds, seed_offset=self.seed_offset))
+            seeds=self.seeds, seed_offset=self.seed_offset, budget_figure=fig.name))
 
 
 _LRS = (3e-4, 1e-3, 3e-3)
