@@ -409,7 +409,7 @@ BUDGETS: dict[str, Budget] = {
         # noise), 101-121 s on 30x30 (DQN family, A2C), 214-233 s (DRQN); 25 episodes (12 for fig11) were too
         # few to show learning. bfloat16 products (this CPU has AMX) buy 64 updates per episode instead of 32.
         # The torso stays the MLP: MAgent's conv torso costs 2.1x its CPU time per episode here
-        # (docs/benchmarks.md, fourth session); the report lists it as a deviation.
+        # and learned less per episode (docs/benchmarks.md, fourth session); the report lists it as a deviation.
         episodes={"default": 50, "fig6": 180, "fig11": 32},
     ),
     "smoke": Budget(
