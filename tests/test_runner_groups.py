@@ -23,7 +23,7 @@ def test_groups_are_one_per_variant_split_for_idle_workers_and_longest_first(tmp
     smoke = BUDGETS["smoke"]
     fig4 = [(s, False) for s in runner.expand([FIGURES["fig4"]], smoke, 5, tmp_path)]
     groups = runner.plan_groups(fig4, workers=2)
-    assert sorted(len(g.runs) for g in groups) == [5, 5]
+    assert sorted(len(g.runs) for g in groups) == [5] * len(FIGURES["fig4"].variants)
     assert all(len({(s.figure, s.variant) for s in g.runs}) == 1 for g in groups)
     fig6 = [(s, False) for s in runner.expand([FIGURES["fig6"]], smoke, 5, tmp_path)]
     assert sorted(len(g.runs) for g in runner.plan_groups(fig6, workers=2)) == [2, 3]  # one variant, two workers
@@ -58,9 +58,10 @@ def test_progress_says_runs_done_elapsed_and_eta(tmp_path, monkeypatch):
     runs = runner.expand([FIGURES["fig5"]], BUDGETS["smoke"], 2, tmp_path)
     runner.run_all(runs, workers=1, log=lines.append)
     done = [line for line in lines if "runs done" in line]
-    assert len(done) == 2  # one line per finished group
-    assert "2/4 runs done" in done[0] and "elapsed" in done[0] and "ETA" in done[0]
-    assert "4/4 runs done" in done[1] and "seeds 0,1" in done[1]
+    n = len(FIGURES["fig5"].variants)
+    assert len(done) == n  # one line per finished group (one per variant)
+    assert f"2/{2 * n} runs done" in done[0] and "elapsed" in done[0] and "ETA" in done[0]
+    assert f"{2 * n}/{2 * n} runs done" in done[-1] and "seeds 0,1" in done[-1] and "ETA" not in done[-1]
 
 
 def test_the_runner_log_is_flushed_when_piped():
