@@ -266,14 +266,16 @@ def test_position_feature_is_the_exact_quotient(height, width):
     for every cell (the reference computes the IEEE float32 quotient)."""
     cfg = PursuitConfig(height=height, width=width, num_predators=1, num_prey=1, capture_threshold=1,
                         obs_agent_index=False, obs_last_action=False, obs_last_reward=False)
-    env = PursuitEnv(cfg, num_envs=1, seed=0)
+    cells = [(r, c) for r in range(height) for c in range(width)]
+    env = PursuitEnv(cfg, num_envs=len(cells), seed=0)
     env.reset()
+    env.set_state(obstacles=torch.zeros(len(cells), height, width, dtype=torch.bool),
+                  predator_pos=torch.tensor(cells)[:, None, :],
+                  prey_pos=torch.tensor([[(1, 1)] if cell == (0, 0) else [(0, 0)] for cell in cells]))
+    features = env.observe().predator_features[:, 0].tolist()
     bad = []
-    for r in range(height):
-        for c in range(width):
-            env.predator_pos[0, 0] = torch.tensor([r, c])
-            got = env.observe().predator_features[0, 0].tolist()
-            want = [float(np.float32(r) / np.float32(height - 1)), float(np.float32(c) / np.float32(width - 1))]
-            if got != want:
-                bad.append(((r, c), got, want))
+    for (r, c), got in zip(cells, features):
+        want = [float(np.float32(r) / np.float32(height - 1)), float(np.float32(c) / np.float32(width - 1))]
+        if got != want:
+            bad.append(((r, c), got, want))
     assert not bad, f"{len(bad)} cells with inexact position features, e.g. (cell, env, exact): {bad[:3]}"

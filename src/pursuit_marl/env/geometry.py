@@ -44,3 +44,39 @@ def view_mask(radius: int, size: int) -> torch.Tensor:
     idx = torch.arange(w, dtype=torch.float64) - centre
     dist2 = idx[:, None] ** 2 + idx[None, :] ** 2
     return dist2 <= radius * radius + 1e-9
+
+
+class PaddedGrid:
+    """The flat index of a cell in the grid padded by ``pad`` cells on every side.
+
+    Every body is kept as the flat index of its top-left cell in this padded grid
+    (``(row + pad) * width + col + pad``): a move is one addition, an attack or view
+    cell is an offset, and, with ``pad`` at least the largest view radius + 1,
+    every claim, attack cell and view window of a body in the grid stays inside
+    the padded grid, so no index needs clamping.
+    """
+
+    def __init__(self, height: int, width: int, pad: int):
+        self.height, self.width_inner, self.pad = height, width, pad
+        self.width = width + 2 * pad  # row length of the padded grid
+        self.size = (height + 2 * pad) * self.width  # cells of the padded grid
+        self.first = pad * self.width + pad  # flat index of cell (0, 0)
+
+    def offset(self, dr: int, dc: int) -> int:
+        """Flat offset of a relative move (dr, dc)."""
+        return dr * self.width + dc
+
+    def rows_cols(self) -> torch.Tensor:
+        """(size, 2) int64: (row, col) of every flat index (negative or >= H, W in the padding)."""
+        f = torch.arange(self.size, dtype=torch.int64)
+        return torch.stack([f // self.width - self.pad, f % self.width - self.pad], -1)
+
+    def inside(self) -> torch.Tensor:
+        """(size,) bool: the flat index is a cell of the grid (not padding)."""
+        rc = self.rows_cols()
+        return (rc[:, 0] >= 0) & (rc[:, 0] < self.height) & (rc[:, 1] >= 0) & (rc[:, 1] < self.width_inner)
+
+    def of_cells(self) -> torch.Tensor:
+        """(H*W,) int64: flat index of each cell r*W + c of the unpadded grid."""
+        u = torch.arange(self.height * self.width_inner, dtype=torch.int64)
+        return (u // self.width_inner + self.pad) * self.width + u % self.width_inner + self.pad

@@ -1,0 +1,227 @@
+"""The optimised kernels of a step: attacks, moves and views on flat cell indices.
+
+Every body is the flat index of its top-left cell in the padded grid
+(:class:`geometry.PaddedGrid`), so a move is an addition and a neighbouring cell
+an offset. Each family has one signature; where there are two variants they give
+the same results (the parity and golden tests force each one):
+
+- :func:`attack_hits` - which prey each attack hits, by a table of relative offsets;
+- moves, one sub-step loop of the rule book's claims:
+  :func:`moves_pairwise` compares every claim with every other body and claim of
+  its world (any body size; few agents), :func:`moves_scatter` marks bodies and
+  claims on per-cell grids of all worlds (1x1 bodies; many worlds or agents);
+- :func:`views` - every observer's window gathered from the static grid, then
+  every body cell written into the windows that see it.
+
+The tables are built once per world config by :class:`KernelTables` (plain
+loops over the few offsets of a body, an attack or a window).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import geometry
+from .arrays import Arrays
+from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
+
+MOVE_KERNELS = ("pairwise", "scatter")
+
+
+@dataclass(frozen=True)
+class KernelChoice:
+    """Which implementation steps the worlds; every choice gives the same results.
+
+    arrays: "numpy" (host arrays: quickest for few worlds on the CPU) or "torch".
+    moves: "pairwise" (any body size) or "scatter" (1x1 predators only).
+    sync_free: never read device data on the host inside ``step`` (respawns and
+        resets are then computed for every world and applied where they happen);
+        the default on CUDA. Without it, the step reads a few flags to skip work,
+        which costs nothing on the CPU.
+    """
+
+    arrays: str = "torch"
+    moves: str = "pairwise"
+    sync_free: bool = False
+
+
+def choose_kernels(config: PursuitConfig, num_envs: int, device_type: str) -> KernelChoice:
+    """The quickest choice measured for this size (docs/benchmarks.md, env section)."""
+    agents = config.num_predators + config.num_prey
+    if device_type == "cpu" and num_envs * agents <= 160:
+        return KernelChoice("numpy", "pairwise", False)
+    scatter = config.predator_size == 1 and num_envs * agents * agents > 1600
+    return KernelChoice("torch", "scatter" if scatter else "pairwise", device_type != "cpu")
+
+
+class KernelTables:
+    """Constant tables of one world config, as arrays of ``xp``."""
+
+    def __init__(self, cfg: PursuitConfig, grid: geometry.PaddedGrid, xp: Arrays, num_envs: int):
+        N, M, s = cfg.num_predators, cfg.num_prey, cfg.predator_size
+        L, Wp = grid.size, grid.width
+        self.grid = grid
+        arr = lambda x, dtype=xp.int64: xp.asarray(np.asarray(x), dtype)  # noqa: E731
+        dirs = [grid.offset(dr, dc) for dr, dc in geometry.DIRECTIONS_T.tolist()]  # stay + 8 moves
+        # per action of the combined index (predators 0..16, then prey 17..25): flat step and "moves"
+        self.action_base = arr([0] * N + [NUM_PREDATOR_ACTIONS] * M)  # (A,)
+        self.action_count = arr([NUM_PREDATOR_ACTIONS] * N + [NUM_PREY_ACTIONS] * M)
+        nP = NUM_PREDATOR_ACTIONS
+        self.move_step = arr(dirs + [0] * (nP - 9) + dirs)
+        self.is_move = arr([0] + [1] * 8 + [0] * (nP - 9) + [0] + [1] * 8)
+        self.predator_is_move = arr([False] + [True] * 8 + [False] * (nP - 9), xp.bool_)
+
+        # attacks: attack_hit[action * span + L + (prey cell - attacker cell)]
+        span = 2 * L + 1
+        hit = np.zeros(nP * span, dtype=bool)
+        for d, cells in enumerate(geometry.attack_offsets(s).tolist()):
+            for dr, dc in cells:
+                hit[(9 + d) * span + L + grid.offset(dr, dc)] = True
+        self.attack_hit = arr(hit, xp.bool_)
+        self.attack_base = arr(np.arange(nP) * span + L)
+
+        # moves of 2x2 bodies: overlap[pair * span + L + (other cell - claimed cell)] for the four
+        # pairs of sizes (claimer, other); the walls of a 2x2 anchor follow the 1x1 walls (offset L)
+        self.body_cells = arr([grid.offset(dr, dc) for dr, dc in geometry.body_offsets(s).tolist()])
+        self.void_claim = 8 * L + 4  # a "cell" that overlaps nothing (claims of agents not moving)
+        others = np.broadcast_to(~np.eye(N + M, dtype=bool), (num_envs, N + M, N + M))
+        self.others = arr(np.ascontiguousarray(others), xp.bool_)  # (E, A, A): body j counts against i if j != i
+        self.wall_row = arr(np.arange(num_envs)[:, None] * L * (1 if s == 1 else 2)
+                            + np.array([L * (s > 1)] * N + [0] * M))  # (E, A) start of each agent's walls
+        if s > 1:
+            overlap = np.zeros(16 * L + 8, dtype=bool)
+            for t, (si, sj) in enumerate(((s, s), (s, 1), (1, s), (1, 1))):
+                for dr in range(-sj + 1, si):
+                    for dc in range(-sj + 1, si):
+                        overlap[t * span + L + grid.offset(dr, dc)] = True
+            self.overlap = arr(overlap, xp.bool_)
+            prey = np.arange(N + M) >= N
+            self.overlap_base = arr((2 * prey[None, :] + np.tile(prey, 2)[:, None]) * span + L)  # (2A, A)
+        else:
+            self.overlap = self.overlap_base = None
+        self.xp, self._grids = xp, None
+
+    def scatter_grids(self, size: int):
+        """Per-cell grids of all worlds for :func:`moves_scatter`: covered (False) and best claim (-1);
+        kept from call to call, and left clear by the kernel after each use."""
+        if self._grids is None or self._grids[0].shape[0] != size:
+            self._grids = (self.xp.zeros(size, self.xp.bool_), self.xp.full((size,), -1, self.xp.int64))
+        return self._grids
+
+
+def attack_hits(xp: Arrays, t: KernelTables, predator_cell, prey_cell, actions, prey_alive):
+    """(E, N, M) bool: predator i's attack (action 9..16) hits prey j, which is in the game."""
+    base = predator_cell - xp.take(t.attack_base, actions)  # (E, N)
+    hit = xp.take(t.attack_hit, prey_cell[:, None, :] - base[:, :, None])
+    return hit & prey_alive[:, None, :]
+
+
+def moves_pairwise(xp: Arrays, t: KernelTables, cell, step, want, priority, present, walls, substeps):
+    """Resolve the moves (rule book, order of a step, item 4), each claim against every body and claim.
+
+    cell, step, want, priority: (E, A) flat cell, flat step of the move, cells it wants to
+    cover this step, priority (larger wins). present: (E, A) bool, the bodies in the game
+    (None: all). walls: (E, L) bool, or (E, 2L) [1x1 | 2x2 anchors] with 2x2 predators.
+    Returns the new (E, A) cells.
+    """
+    counts = priority[:, :, None] > priority[:, None, :]  # (E, A, A): claim j counts against claimer i
+    others = t.others
+    if present is not None:
+        others = others & present[:, :, None]
+        want = xp.where(present, want, 0)
+    mask = xp.cat([others, counts], 1)  # (E, 2A, A): bodies, then claims
+    ok = None
+    for sub in range(substeps):
+        moving = want > 0 if sub == 0 else ok & (want > sub)
+        target = cell + step
+        blocked = xp.take(walls, target + t.wall_row)
+        bodies_and_claims = xp.cat([cell, xp.where(moving, target, t.void_claim)], 1)[:, :, None]
+        if t.overlap is None:
+            meets = bodies_and_claims == target[:, None, :]
+        else:
+            meets = xp.take(t.overlap, bodies_and_claims - target[:, None, :] + t.overlap_base)
+        ok = moving > ((meets & mask).any(1) | blocked)  # moving and not blocked
+        cell = xp.where(ok, target, cell)
+    return cell
+
+
+def moves_scatter(xp: Arrays, t: KernelTables, cell, step, want, priority, present, walls, substeps):
+    """:func:`moves_pairwise` for 1x1 bodies on flat per-cell grids of all worlds (same arguments).
+
+    A moving 1x1 body never claims its own cell, so "covered by another agent" is
+    "covered"; the highest priority among the claims of a cell is a scatter-max.
+    """
+    E, A = cell.shape
+    L = walls.shape[1]
+    spare = E * L  # one extra cell: absent bodies and void claims go there
+    covered, best = t.scatter_grids(E * L + 1)
+    world = t.wall_row
+    if present is not None:
+        want = xp.where(present, want, 0)
+    ok = None
+    for sub in range(substeps):
+        moving = want > 0 if sub == 0 else ok & (want > sub)
+        target = cell + step
+        g = target + world
+        bodies = cell + world if present is None else xp.where(present, cell + world, spare)
+        xp.set_at(covered, bodies, True)
+        xp.max_at(best, xp.where(moving, g, spare), priority)
+        ok = moving & (xp.take(best, g) == priority) & ~(xp.take(covered, g) | xp.take(walls, g))
+        xp.set_at(covered, bodies, False)
+        xp.set_at(best, xp.where(moving, g, spare), -1)
+        cell = xp.where(ok, target, cell)
+    return cell
+
+
+MOVES = {"pairwise": moves_pairwise, "scatter": moves_scatter}
+
+
+class ViewTables:
+    """One team's view tables, for E worlds of n observers.
+
+    ``gather[k]`` (w w,) is the offset from the observer's cell of what channel 0 of window
+    cell k shows: the static grid (obstacle or outside) where the cell is visible, a zero
+    otherwise (the source is [static | zeros] per world). Channels 1-3 start as constants:
+    zeros, zeros and the visibility mask. ``slot[base + rel]`` is the window slot where a body
+    cell at relative offset ``rel`` from the observer appears (base L: a predator cell,
+    channel 1; base 3L: a prey, channel 2), or a mask cell (already 1) where it is not seen:
+    outside the window or the circle, the observer's own body, or a prey out of the game
+    (body source 5L).
+    """
+
+    def __init__(self, grid: geometry.PaddedGrid, radius: int, size: int, own_channel: int, xp: Arrays,
+                 num_envs: int, n: int):
+        L = grid.size
+        w = 2 * radius + size
+        self.window, ww = w, w * w
+        mask = geometry.view_mask(radius, size).reshape(-1).numpy()
+        rel = [grid.offset(a - radius, b - radius) for a in range(w) for b in range(w)]
+        zero = L - grid.first  # observer cell + this lies in the zeros half of its world's source
+        self.gather = xp.asarray(np.array([r if v else zero for r, v in zip(rel, mask)]), xp.int64)
+        constant = np.concatenate([np.zeros(2 * ww, np.uint8), mask.astype(np.uint8)])
+        self.constant = xp.asarray(np.ascontiguousarray(np.broadcast_to(constant, (num_envs, n, 3 * ww))))
+        sink = 3 * ww + radius * w + radius  # the mask cell of the window's centre (always 1)
+        slot = np.full(5 * L + 1, sink, dtype=np.int64)
+        own = {(a, b) for a in range(radius, radius + size) for b in range(radius, radius + size)}
+        for channel, base in ((1, L), (2, 3 * L)):
+            for k, (r, v) in enumerate(zip(rel, mask)):
+                if v and not (channel == own_channel and divmod(k, w) in own):
+                    slot[base + r] = channel * ww + k
+        self.slot = xp.asarray(slot, xp.int64)
+        self.world = xp.asarray(np.arange(num_envs)[:, None] * 2 * L)  # (E, 1) start of each world's source
+        self.row = xp.asarray((np.arange(num_envs * n) * 4 * ww).reshape(num_envs, n, 1))  # (E, n, 1)
+
+
+def views(xp: Arrays, t: ViewTables, source, observer_cell, body_source):
+    """(E, n, 4 w w) uint8 views of the observers at flat cells observer_cell (E, n).
+
+    source: (E, 2L) uint8 [static | zeros] of each world; body_source: (E, J) every body
+    cell as channel base + flat cell (see :class:`ViewTables`).
+    """
+    channel0 = xp.take(source, (observer_cell + t.world)[:, :, None] + t.gather)  # (E, n, ww)
+    out = xp.cat([channel0, t.constant], 2)
+    slot = xp.take(t.slot, body_source[:, None, :] - observer_cell[:, :, None])  # (E, n, J)
+    xp.set_at(out.reshape(-1), slot + t.row, 1)
+    return out
