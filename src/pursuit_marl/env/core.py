@@ -123,8 +123,15 @@ class PursuitEnv(StateEditor):
         self._outside = xp.asarray((~grid.inside()).numpy())
         self._one_hot = {team: xp.asarray(torch.cat([torch.eye(n), torch.zeros(1, n)]).numpy())  # row -1: none yet
                          for team, n in (("predator", NUM_PREDATOR_ACTIONS), ("prey", NUM_PREY_ACTIONS))}
-        self._agent_index = {team: xp.asarray(torch.eye(n).expand(E, n, n).numpy())
-                             for team, n in (("predator", N), ("prey", M))}
+        self._feature_slices, self._feature_template = {}, {}
+        for team, n, n_actions in (("predator", N, NUM_PREDATOR_ACTIONS), ("prey", M, NUM_PREY_ACTIONS)):
+            sizes = dict(index=n * cfg.obs_agent_index, action=n_actions * cfg.obs_last_action,
+                         reward=cfg.obs_last_reward, position=2 * cfg.obs_position)
+            ends = np.cumsum(list(sizes.values()))
+            self._feature_slices[team] = {part: slice(end - size, end) for (part, size), end in zip(sizes.items(), ends)}
+            template = np.zeros((E, n, cfg.feature_size(team)), np.float32)
+            template[:, :, : sizes["index"]] = np.eye(n, dtype=np.float32)[:, : sizes["index"]]
+            self._feature_template[team] = xp.asarray(template)
         self._k_range = xp.asarray(np.arange(1, MAX_HITS_K + 1))
         t = np.arange(cfg.max_steps + 1, dtype=np.float64)  # sub-steps of a step by its counter (host)
         self._substeps_at = np.maximum(1, np.floor((t + 1) * cfg.prey_speed) - np.floor(t * cfg.prey_speed)).astype(np.int64)
@@ -160,6 +167,19 @@ class PursuitEnv(StateEditor):
 
     def step(self, predator_actions, prey_actions) -> StepResult:
         """Play one step in every world (see the class docstring for auto-reset)."""
+        res = self.step_arrays(predator_actions, prey_actions)
+        tensor, info = self._xp.torch, res.info
+        obs = Observations(*map(tensor, res.obs))
+        final_obs = obs if info.final_obs is res.obs else Observations(*map(tensor, info.final_obs))
+        info = StepInfo(tensor(info.hits_by_k), tensor(info.captures), final_obs,
+                        Draws(tensor(info.draws.priority), tensor(info.draws.respawn_pos)), tensor(info.captured),
+                        None if info.final_state is None else tensor(info.final_state))
+        return StepResult(obs, tensor(res.predator_rewards), tensor(res.prey_rewards), tensor(res.terminated),
+                          tensor(res.truncated), info)
+
+    def step_arrays(self, predator_actions, prey_actions) -> StepResult:
+        """:meth:`step` with every output in the world's own arrays (NumPy arrays when
+        ``kernels.arrays == "numpy"``, else torch tensors): for adapters that want NumPy."""
         if self._needs_reset:
             raise RuntimeError("PursuitEnv.step was called before reset(); call env.reset() first.")
         xp, t, cfg, N = self._xp, self._tables, self.config, self.N
@@ -201,21 +221,21 @@ class PursuitEnv(StateEditor):
             terminated = ~self._prey_alive.any(1)
             self._all_alive = False
         truncated = (self._step_count >= cfg.max_steps) & ~terminated
-        final_obs = obs = self.observe()
-        final_state = self.state() if self.record_final_state else None
+        final_obs = obs = self._observe_arrays()
+        final_state = self._state_array() if self.record_final_state else None
         done, rows = self._finished(terminated | truncated)
         if rows is None or len(rows):
             self._start_episodes(done, rows)
-            fresh = self.observe()
-            obs = Observations(*(torch.where(xp.torch(done).view(-1, *[1] * (a.dim() - 1)), a, b)
-                                 for a, b in zip(fresh, final_obs)))
-        info = StepInfo(xp.torch(hits_by_k), xp.torch(captured.sum(1)), final_obs,
-                        Draws(xp.torch(priority), xp.torch(respawn_pos)), xp.torch(captured), final_state)
-        return StepResult(obs, xp.torch(predator_rewards), xp.torch(prey_rewards), xp.torch(terminated),
-                          xp.torch(truncated), info)
+            fresh = self._observe_arrays()
+            obs = Observations(*(xp.where(done.reshape(-1, *[1] * (a.ndim - 1)), a, b) for a, b in zip(fresh, final_obs)))
+        info = StepInfo(hits_by_k, captured.sum(1), final_obs, Draws(priority, respawn_pos), captured, final_state)
+        return StepResult(obs, predator_rewards, prey_rewards, terminated, truncated, info)
 
     def observe(self) -> Observations:
         """Both teams' observations of the current state."""
+        return Observations(*map(self._xp.torch, self._observe_arrays()))
+
+    def _observe_arrays(self) -> Observations:
         xp, N, E, L = self._xp, self.N, self.num_envs, self._grid.size
         predators, prey = self._cell[:, :N], self._cell[:, N:]
         alive = self._prey_alive
@@ -230,10 +250,13 @@ class PursuitEnv(StateEditor):
         if not self._all_alive:  # prey out of the game see nothing and have all-zero features
             qv = qv * alive[:, :, None]
             qf = qf * alive[:, :, None]
-        return Observations(xp.torch(pv), xp.torch(pf), xp.torch(qv.reshape(E, self.M, 4, qw, qw)), xp.torch(qf))
+        return Observations(pv, pf, qv.reshape(E, self.M, 4, qw, qw), qf)
 
     def state(self) -> torch.Tensor:
         """Global state (E, 3, H, W) uint8: channels obstacle, predator body cells, prey."""
+        return self._xp.torch(self._state_array())
+
+    def _state_array(self):
         xp, E, cfg = self._xp, self.num_envs, self.config
         HW = cfg.height * cfg.width
         st = xp.zeros((E, 3, HW + 1), xp.uint8)  # + a sink cell for prey out of the game
@@ -241,13 +264,17 @@ class PursuitEnv(StateEditor):
         world = xp.arange(E)[:, None]
         st[world, 1, xp.take(self._cell_index, (self._cell[:, : self.N, None] + self._tables.body_cells).reshape(E, -1))] = 1
         st[world, 2, xp.where(self._prey_alive, xp.take(self._cell_index, self._cell[:, self.N:]), HW)] = 1
-        return xp.torch(xp.copy(st[:, :, :HW]).reshape(E, 3, cfg.height, cfg.width))
+        return xp.copy(st[:, :, :HW]).reshape(E, 3, cfg.height, cfg.width)
 
     def uniform(self, stream: int, shape_tail: tuple[int, ...]) -> torch.Tensor:
         """Deterministic uniforms in [0, 1) of shape (E, *shape_tail) for this step and stream."""
+        return hash_uniform(self._xp.torch(self.uniform_keys(stream, math.prod(shape_tail)))).view(
+            self.num_envs, *shape_tail)
+
+    def uniform_keys(self, stream: int, n: int):
+        """(E, n) the 32-bit keys behind :meth:`uniform` (in the world's own arrays)."""
         key = step_key(self._world_key, self._step_count)
-        keys = self._streams.keys(key, draws.USER_STREAMS + int(stream), math.prod(shape_tail))
-        return hash_uniform(self._xp.torch(keys)).view(self.num_envs, *shape_tail)
+        return self._streams.keys(key, draws.USER_STREAMS + int(stream), n)
 
     # ------------------------------------------------------------------ rewards (rule book, "Rewards")
     def _predator_rewards(self, actions, hit, k, captured):
@@ -331,19 +358,16 @@ class PursuitEnv(StateEditor):
 
     def _features(self, team: str, cells):
         """(E, n, F) float32: [one-hot index in team | one-hot last action | last reward | position]."""
-        cfg, xp = self.config, self._xp
-        parts = []
-        if cfg.obs_agent_index:
-            parts.append(self._agent_index[team])
+        cfg = self.config
+        out = self._xp.copy(self._feature_template[team])  # the index part is constant
+        at = self._feature_slices[team]
         if cfg.obs_last_action:
-            parts.append(self._one_hot[team][self._last_action[team]])
+            out[:, :, at["action"]] = self._one_hot[team][self._last_action[team]]
         if cfg.obs_last_reward:
-            parts.append(self._last_reward[team][:, :, None])
+            out[:, :, at["reward"]] = self._last_reward[team][:, :, None]
         if cfg.obs_position:
-            parts.append(self._position_feature[cells])
-        if not parts:
-            return xp.zeros((self.num_envs, cells.shape[1], 0), xp.float32)
-        return xp.cat(parts, 2)
+            out[:, :, at["position"]] = self._position_feature[cells]
+        return out
 
     # ------------------------------------------------------------------ episodes
     def _start_episodes(self, mask, rows) -> None:

@@ -7,7 +7,17 @@ is reproducible from ``reset(seed=...)``.
 
 Observations are ``Dict(view=Box(0, 1, (4, h, w), uint8), features=Box(F,))``:
 the view's channels are obstacle/outside, other predators (prey: predators),
-prey (prey: other prey), visibility mask. See docs/environment.md.
+prey (prey: other prey), visibility mask. With ``flat_obs=True`` they are one
+float32 ``Box((4*h*w + F,))`` instead: the view flattened (channels first) and
+then the features, which is what single-policy libraries (Stable-Baselines3's
+``MlpPolicy``, SuperSuit's wrappers) take as they are. See docs/environment.md.
+
+Actions follow PettingZoo's conventions: ``step`` takes a dict with an action
+for every agent in ``env.agents``, each a member of ``action_space(agent)``
+(``Discrete.contains``: a Python or NumPy integer, or a 0-d integer array);
+anything else is a ``ValueError`` naming the agent and the value. Actions for
+agents that have left (in ``possible_agents`` but not in ``agents``) are ignored,
+as PettingZoo's own AEC-to-parallel conversion does.
 """
 
 from __future__ import annotations
@@ -21,9 +31,11 @@ from pettingzoo import ParallelEnv
 
 from ..errors import ConfigError
 from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
-from .core import PursuitEnv
-from .policies import PREY_POLICIES, scripted_actions
+from .core import Observations, PursuitEnv
+from .policies import PREY_POLICIES, make_policy, random_team_actions
 from .render import render_frame
+
+_PREY_STREAM = 2  # the scripted prey's noise stream (policies.scripted_actions uses the same)
 
 
 def resolve_config(preset_or_config: str | PursuitConfig | dict, **overrides: Any) -> PursuitConfig:
@@ -49,37 +61,43 @@ class PursuitParallelEnv(ParallelEnv):
         learning_prey: bool = False,
         render_mode: str | None = None,
         device: str = "cpu",
+        flat_obs: bool = False,
     ):
         if not learning_prey and prey_policy not in PREY_POLICIES:
             raise ConfigError(f"prey_policy={prey_policy!r} is invalid: choose one of {', '.join(PREY_POLICIES)}")
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode={render_mode!r} is invalid: use None or 'rgb_array'")
+        if not isinstance(flat_obs, bool):
+            raise ConfigError(f"flat_obs={flat_obs!r} is invalid: use True (one float32 Box) or False (a Dict)")
         self.config = config
         self.prey_policy = prey_policy
         self.learning_prey = learning_prey
         self.render_mode = render_mode
+        self.flat_obs = flat_obs
         self.world = PursuitEnv(config, num_envs=1, device=device, seed=0)
         N, M = config.num_predators, config.num_prey
         self._predators = [f"predator_{i}" for i in range(N)]
         self._prey = [f"prey_{j}" for j in range(M)]
+        self._index = {a: i for i, a in enumerate(self._predators + self._prey)}  # predators 0..N-1, prey N..
         self.possible_agents = self._predators + (self._prey if learning_prey else [])
         self.agents: list[str] = []
-        pred_space = spaces.Dict(
-            view=spaces.Box(0, 1, (4, config.predator_window, config.predator_window), np.uint8),
-            features=spaces.Box(-np.inf, np.inf, (config.feature_size("predator"),), np.float32),
-        )
-        prey_space = spaces.Dict(
-            view=spaces.Box(0, 1, (4, config.prey_window, config.prey_window), np.uint8),
-            features=spaces.Box(-np.inf, np.inf, (config.feature_size("prey"),), np.float32),
-        )
+        pred_space = self._space(config.predator_window, config.feature_size("predator"))
+        prey_space = self._space(config.prey_window, config.feature_size("prey"))
         self.observation_spaces = {a: pred_space for a in self._predators}
         self.observation_spaces.update({a: prey_space for a in self._prey})
         self.action_spaces = {a: spaces.Discrete(NUM_PREDATOR_ACTIONS) for a in self._predators}
         self.action_spaces.update({a: spaces.Discrete(NUM_PREY_ACTIONS) for a in self._prey})
         self.state_space = spaces.Box(0, 1, (3, config.height, config.width), np.uint8)
+        self._scripted_prey = None if learning_prey else make_policy(prey_policy, "prey", config)
         self._seed_rng = np.random.default_rng()
         self._obs = None
         self._last_predator_actions = None
+
+    def _space(self, window: int, features: int) -> spaces.Space:
+        if self.flat_obs:
+            return spaces.Box(-np.inf, np.inf, (4 * window * window + features,), np.float32)
+        return spaces.Dict(view=spaces.Box(0, 1, (4, window, window), np.uint8),
+                           features=spaces.Box(-np.inf, np.inf, (features,), np.float32))
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self.observation_spaces[agent]
@@ -94,40 +112,36 @@ class PursuitParallelEnv(ParallelEnv):
             world_seed = int(seed)
         else:
             world_seed = int(self._seed_rng.integers(0, 2**31 - 1))
-        self._obs = self.world.reset(seed=world_seed)
+        self.world.reset(seed=world_seed)
+        self._obs = self.world._observe_arrays()
         self.agents = list(self.possible_agents)
         self._last_predator_actions = None
         return self._agent_obs(self._obs), {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, Any]):
+        if self._obs is None:
+            raise RuntimeError("step() was called before reset(); call reset() first.")
         if not self.agents:
-            raise RuntimeError("step() called on a finished episode; call reset() first.")
-        unknown = set(actions) - set(self.possible_agents)
-        if unknown:
-            raise ValueError(f"unknown agent(s) {sorted(unknown)}; agents are {self.possible_agents}")
-        pa = torch.tensor([[int(actions.get(a, 0)) for a in self._predators]])
-        if self.learning_prey:
-            qa = torch.tensor([[int(actions.get(a, 0)) for a in self._prey]])
-        else:
-            qa = scripted_actions(self.prey_policy, "prey", self.world, self._obs)
-        res = self.world.step(pa, qa)
-        self._last_predator_actions = pa
+            raise RuntimeError("step() was called on a finished episode (every agent is done); call reset() "
+                               "to start a new one.")
+        world, N = self.world, self.config.num_predators
+        act = np.zeros((1, N + self.config.num_prey), dtype=np.int64)
+        self._read_actions(actions, act[0])
+        if not self.learning_prey:
+            act[:, N:] = self._prey_actions()
+        res = world.step_arrays(act[:, :N], act[:, N:])
+        self._last_predator_actions = torch.from_numpy(act[:, :N])
         self._obs = res.obs
         obs = self._agent_obs(res.info.final_obs)
         term, trunc = bool(res.terminated[0]), bool(res.truncated[0])
-        pred_r = res.predator_rewards[0].tolist()
-        prey_r = res.prey_rewards[0].tolist()
-        left = (res.info.captured[0] & (not self.config.respawn_prey)).tolist()  # prey that left the game
+        rewards_all = np.concatenate([_host(res.predator_rewards)[0], _host(res.prey_rewards)[0]]).tolist()
+        left = _host(res.info.captured)[0].tolist() if not self.config.respawn_prey else None  # prey that left
+        team = {"captures": int(res.info.captures[0]), "hits_by_k": _host(res.info.hits_by_k)[0].tolist()}
         rewards, terms, truncs, infos = {}, {}, {}, {}
-        team = {"captures": int(res.info.captures[0]), "hits_by_k": res.info.hits_by_k[0].tolist()}
         for a in self.agents:
-            if a.startswith("predator"):
-                rewards[a] = pred_r[int(a.split("_")[1])]
-                terms[a] = term
-            else:
-                j = int(a.split("_")[1])
-                rewards[a] = prey_r[j]
-                terms[a] = term or left[j]
+            i = self._index[a]
+            rewards[a] = rewards_all[i]
+            terms[a] = term or (i >= N and left is not None and left[i - N])
             truncs[a] = trunc
             infos[a] = dict(team)
         obs = {a: obs[a] for a in self.agents}
@@ -146,13 +160,49 @@ class PursuitParallelEnv(ParallelEnv):
         pass
 
     # ------------------------------------------------------------------ helpers
-    def _agent_obs(self, obs) -> dict[str, dict[str, np.ndarray]]:
-        pv, pf = obs.predator_view[0].cpu().numpy(), obs.predator_features[0].cpu().numpy()
-        out = {a: {"view": pv[i], "features": pf[i]} for i, a in enumerate(self._predators)}
+    def _read_actions(self, actions: dict[str, Any], out: np.ndarray) -> None:
+        """Write each live agent's action into out (by agent index), checked as PettingZoo envs do."""
+        if not isinstance(actions, dict):
+            raise ValueError(f"step() takes a dict of actions {{agent: action}}, got {type(actions).__name__}")
+        unknown = [a for a in actions if a not in self._index or a not in self.possible_agents]
+        if unknown:
+            raise ValueError(f"step() got actions for unknown agent(s) {unknown}; agents are {self.possible_agents}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"step() got no action for agent(s) {missing}: every agent in env.agents must act "
+                             f"(live agents: {self.agents})")
+        for a in self.agents:
+            value = actions[a]
+            if type(value) is not int or not 0 <= value < self.action_spaces[a].n:  # quick path for plain ints
+                if not self.action_spaces[a].contains(value):
+                    raise ValueError(f"action for agent {a!r} is {value!r} ({type(value).__name__}); it must be an "
+                                     f"integer in 0..{self.action_spaces[a].n - 1}, a member of "
+                                     f"action_space({a!r}) = {self.action_spaces[a]}")
+            out[self._index[a]] = value
+
+    def _prey_actions(self):
+        world, M = self.world, self.config.num_prey
+        if self.prey_policy == "random":
+            return _host(random_team_actions("prey", world, M))
+        view = torch.as_tensor(self._obs.prey_view)
+        return self._scripted_prey(view, world.uniform(_PREY_STREAM, (M, NUM_PREY_ACTIONS))).cpu().numpy()
+
+    def _agent_obs(self, obs: Observations) -> dict[str, Any]:
+        teams = [(self._predators, _host(obs.predator_view)[0], _host(obs.predator_features)[0])]
         if self.learning_prey:
-            qv, qf = obs.prey_view[0].cpu().numpy(), obs.prey_features[0].cpu().numpy()
-            out.update({a: {"view": qv[j], "features": qf[j]} for j, a in enumerate(self._prey)})
+            teams.append((self._prey, _host(obs.prey_view)[0], _host(obs.prey_features)[0]))
+        out = {}
+        for agents, view, features in teams:
+            if self.flat_obs:
+                flat = np.concatenate([view.reshape(len(agents), -1).astype(np.float32), features], 1)
+                out.update(zip(agents, flat))
+            else:
+                out.update({a: {"view": view[i], "features": features[i]} for i, a in enumerate(agents)})
         return out
+
+
+def _host(x) -> np.ndarray:
+    return x.cpu().numpy() if isinstance(x, torch.Tensor) else x
 
 
 def parallel_env(
@@ -161,6 +211,7 @@ def parallel_env(
     learning_prey: bool = False,
     render_mode: str | None = None,
     device: str = "cpu",
+    flat_obs: bool = False,
     **overrides: Any,
 ) -> PursuitParallelEnv:
     """A PettingZoo ParallelEnv of the pursuit world.
@@ -171,6 +222,9 @@ def parallel_env(
         learning_prey: if True, prey are agents too (``prey_0`` ...).
         render_mode: None or 'rgb_array'.
         device: torch device of the underlying world.
+        flat_obs: if True, each observation is one float32 vector (view flattened, then features)
+            in a ``Box``, for libraries whose policies take flat vectors; otherwise a ``Dict``.
         **overrides: PursuitConfig fields to change, e.g. ``num_obstacles=40``.
     """
-    return PursuitParallelEnv(resolve_config(preset_or_config, **overrides), prey_policy, learning_prey, render_mode, device)
+    return PursuitParallelEnv(resolve_config(preset_or_config, **overrides), prey_policy, learning_prey, render_mode,
+                              device, flat_obs)

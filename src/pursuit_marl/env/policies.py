@@ -117,3 +117,10 @@ def scripted_actions(name: str, team: str, env, obs) -> torch.Tensor:
     view = obs.predator_view if team == "predator" else obs.prey_view
     noise = env.uniform(_STREAM[team], (view.shape[1], num_actions(team)))
     return make_policy(name, team, env.config)(view, noise)
+
+
+def random_team_actions(team: str, env, n: int):
+    """``scripted_actions("random", team, ...)`` without the views, in the env's own arrays (E, n):
+    the argmax of the noise is the argmax of its keys' top 24 bits, the same action and tie-break."""
+    keys = env.uniform_keys(_STREAM[team], n * num_actions(team))
+    return (keys >> 8).reshape(env.num_envs, n, num_actions(team)).argmax(-1)
