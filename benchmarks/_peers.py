@@ -82,9 +82,10 @@ the same "Euclidean distance <= R" rule, attacks on the 8 neighbouring cells,
 9. *Placement.* MAgent2 draws walls and agents by rejection sampling of random
    blank cells; ours draws uniformly from free cells (the same law).
 
-**PettingZoo SISL pursuit** (``pettingzoo.sisl.pursuit_v5``; PettingZoo 1.27
-raises ``DeprecatedEnv`` for ``pursuit_v4``, which is used only where it still
-exists; pure Python / NumPy, parallel API over the AEC env): ``x_size=20,
+**PettingZoo SISL pursuit** (``sisl/pursuit_v6`` from PettingZoo 1.28's registry,
+``pettingzoo.make("parallel", "sisl/pursuit_v6", ...)``; older releases' newest
+``pettingzoo.sisl.pursuit_v*`` module where ``make`` does not exist; pure Python /
+NumPy, parallel API over the AEC env): ``x_size=20,
 y_size=20, n_pursuers=8, n_evaders=2, max_cycles=400``, other arguments
 default. Differs: only the 8 pursuers are agents (the 2 evaders move by SISL's
 internal random policy and get no observations, so agent-steps count 8 per
@@ -415,19 +416,27 @@ def measure_magent2_raw(
 # ------------------------------------------------------------ PettingZoo SISL
 
 
-def _sisl_pursuit_module():
-    """``pursuit_v5`` where it exists; ``pursuit_v4`` (the name in the issue) otherwise."""
-    try:
-        from pettingzoo.sisl import pursuit_v5 as mod
-    except ImportError:
-        from pettingzoo.sisl import pursuit_v4 as mod
-    return mod
+def _sisl_pursuit_parallel_env(**kwargs):
+    """SISL pursuit through PettingZoo's registry (``sisl/pursuit_v6``, PettingZoo >= 1.28), or
+    the newest ``pettingzoo.sisl.pursuit_v*`` module of older releases; returns (env, its name)."""
+    import pettingzoo
+
+    if hasattr(pettingzoo, "make"):
+        return pettingzoo.make("parallel", "sisl/pursuit_v6", **kwargs), "pettingzoo.make('parallel', 'sisl/pursuit_v6')"
+    import importlib
+
+    for version in (6, 5, 4):
+        try:
+            mod = importlib.import_module(f"pettingzoo.sisl.pursuit_v{version}")
+            return mod.parallel_env(**kwargs), f"{mod.__name__}.parallel_env"
+        except ImportError:
+            continue
+    raise ImportError("no SISL pursuit in this PettingZoo (install pettingzoo[sisl])")
 
 
 def measure_pettingzoo(seconds: float = 4.0, warmup: float = 0.5, seed: int = 0) -> PeerResult:
     """PettingZoo SISL pursuit, parallel API, 20x20, 8 pursuers, 2 evaders, 400 cycles."""
-    mod = _sisl_pursuit_module()
-    env = mod.parallel_env(
+    env, api = _sisl_pursuit_parallel_env(
         x_size=GRID, y_size=GRID, n_pursuers=NUM_PREDATORS, n_evaders=NUM_PREY, max_cycles=MAX_STEPS
     )
     env.reset(seed=seed)
@@ -440,7 +449,7 @@ def measure_pettingzoo(seconds: float = 4.0, warmup: float = 0.5, seed: int = 0)
         warmup,
         seed,
         notes={
-            "api": f"{mod.__name__}.parallel_env",
+            "api": api,
             "pursuer_actions": int(env.action_space(a0).n),
             "pursuer_obs": [int(x) for x in env.observation_space(a0).shape],
             "evaders_are_agents": False,
