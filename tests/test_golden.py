@@ -35,8 +35,11 @@ def load(name: str) -> dict[str, np.ndarray]:
 
 
 def same(got: np.ndarray, want: np.ndarray, where: str) -> None:
+    """Equal bit for bit (floats compared as their bits, so -0.0 is not 0.0)."""
     assert got.shape == want.shape, f"{where}: shape {got.shape}, recorded {want.shape}"
     assert got.dtype == want.dtype, f"{where}: dtype {got.dtype}, recorded {want.dtype}"
+    if got.dtype.kind == "f":
+        got, want = got.view(f"u{got.itemsize}"), want.view(f"u{want.itemsize}")
     if not np.array_equal(got, want):
         bad = np.argwhere(got != want)
         raise AssertionError(f"{where}: {len(bad)} entries differ, first at {bad[0].tolist()}: "
@@ -129,3 +132,24 @@ def test_a_changed_output_is_caught():
     bits[len(bits) // 2].flat[0] ^= 1
     with pytest.raises(AssertionError, match="flipped: 1 entries differ"):
         same(bits, data["predator_view"], "flipped")
+
+
+VARIANT_CASES = ["e1-15x15-2x2-sparse-norespawn", "e3-grid-kernel-crowded", "e128-obstacles40-random",
+                 "e128-30x30-2x2-sparse-norespawn", "e160-15x15-4v1-norespawn-fast"]
+
+
+@pytest.mark.parametrize("variant", ["numpy-pairwise", "torch-pairwise", "torch-scatter", "torch-pairwise-sync-free",
+                                     "torch-scatter-sync-free"])
+def test_every_kernel_variant_reproduces_the_recordings(variant):
+    """Each kernel variant, forced, replays recordings of few and many worlds bit for bit."""
+    from test_reference_parity import VARIANTS
+
+    kernels = VARIANTS[variant]
+    played = 0
+    for name in VARIANT_CASES:
+        case = json.loads(str(load(name)["meta"]))
+        if kernels.moves == "scatter" and make_config(case).predator_size != 1:
+            continue
+        replay(name, lambda cfg, **kw: PursuitEnv(cfg, kernels=kernels, **kw))
+        played += 1
+    assert played >= 3

@@ -11,6 +11,12 @@ Action policies (drawn per world per episode) include a "hunter" that attacks
 any prey it can hit and otherwise walks toward the nearest prey, so that
 captures and blocked moves really happen; the test counts both and fails if it
 did not see them, so it cannot pass vacuously.
+
+Every kernel variant (``kernels.KernelChoice``: NumPy or torch arrays, pairwise or
+scatter moves, with and without ``sync_free``) is forced in turn, with few worlds
+(E = 6) and with many (E = 128, short episodes so that every world auto-resets),
+across the configs below (2x2 bodies, obstacles, sparse and graded, respawn on
+and off); the test checks that the variant asked for is the one that ran.
 """
 
 from __future__ import annotations
@@ -19,8 +25,11 @@ import numpy as np
 import pytest
 import torch
 
+import dataclasses
+
 from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.config import DIRECTIONS
+from pursuit_marl.env.kernels import KernelChoice
 from pursuit_marl.env.reference import ReferenceWorld, attack_cells
 
 CONFIGS = {
@@ -63,6 +72,14 @@ CONFIGS = {
 }
 
 E = 6
+#: every kernel variant, by a readable name
+VARIANTS = {
+    "numpy-pairwise": KernelChoice("numpy", "pairwise", False),
+    "torch-pairwise": KernelChoice("torch", "pairwise", False),
+    "torch-scatter": KernelChoice("torch", "scatter", False),
+    "torch-pairwise-sync-free": KernelChoice("torch", "pairwise", True),
+    "torch-scatter-sync-free": KernelChoice("torch", "scatter", True),
+}
 #: Allowed difference of the position features, in float32 units in the last place. The rule book's
 #: value is row / (height - 1), correctly rounded, so 0 (exact) is required; raise it only to debug.
 POSITION_ULPS = 0
@@ -156,9 +173,13 @@ MODES = ("uniform", "attacky", "hunter", "hunter")
 
 
 # ---------------------------------------------------------------------- the parity run
-def run_parity(cfg: PursuitConfig, seed: int, episodes: int) -> dict[str, int]:
+def run_parity(cfg: PursuitConfig, seed: int, episodes: int, num_envs: int = E,
+               kernels: KernelChoice | None = None) -> dict[str, int]:
     rng = np.random.default_rng(seed)
-    env = PursuitEnv(cfg, num_envs=E, device="cpu", seed=seed)
+    E = num_envs
+    env = PursuitEnv(cfg, num_envs=E, device="cpu", seed=seed, kernels=kernels)
+    if kernels is not None:
+        assert env.kernels == kernels, f"asked for {kernels}, ran {env.kernels}"
     obs = env.reset()
     refs = [ref_from_env(cfg, env, e) for e in range(E)]
     modes = [MODES[int(rng.integers(len(MODES)))] for _ in range(E)]
@@ -239,6 +260,52 @@ def test_batched_env_matches_reference(name):
         assert counts["terminated"] > 0, counts
     assert counts["truncated"] > 0, counts
     assert counts["priority_losses"] > 0, counts
+
+
+def variant_configs(variant: str, many: bool = False):
+    """The configs a variant can run (scatter moves: 1x1 predators only). With many worlds, four
+    that still cover 2x2 bodies (where the variant allows them), obstacles, sparse and graded,
+    respawn on and off."""
+    names = [name for name in sorted(CONFIGS)
+             if VARIANTS[variant].moves != "scatter" or CONFIGS[name].get("predator_size", 1) == 1]
+    if many:
+        keep = {"7x11-graded-respawn", "9x7-fast-norespawn", "6x6-crowded-sparse", "8x8-2x2-sparse-norespawn",
+                "12x9-8v2" if VARIANTS[variant].moves == "scatter" else "10x12-2x2-graded"}
+        names = [n for n in names if n in keep][:4]
+    return names
+
+
+def assert_exercised(counts: dict[str, int], cfgs: list[PursuitConfig]) -> None:
+    assert counts["captures"] > 0 and counts["blocked"] > 0 and counts["multi_hits"] > 0, counts
+    assert counts["truncated"] > 0 and counts["priority_losses"] > 0, counts
+    if any(not c.respawn_prey for c in cfgs):
+        assert counts["terminated"] > 0, counts
+
+
+@pytest.mark.parametrize("variant", [v for v in VARIANTS if v != "numpy-pairwise"])
+def test_each_kernel_variant_matches_reference_with_few_worlds(variant):
+    """The default variant for few worlds runs test_batched_env_matches_reference; the others here."""
+    total: dict[str, int] = {}
+    cfgs = []
+    for name in variant_configs(variant):
+        cfgs.append(PursuitConfig(**CONFIGS[name]))
+        counts = run_parity(cfgs[-1], seed=77 + sorted(CONFIGS).index(name), episodes=6,
+                            kernels=VARIANTS[variant])
+        total = {k: total.get(k, 0) + v for k, v in counts.items()}
+    assert_exercised(total, cfgs)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_each_kernel_variant_matches_reference_with_many_worlds(variant):
+    """E = 128 worlds of 8-step episodes: each world plays one episode and auto-resets."""
+    total: dict[str, int] = {}
+    cfgs = []
+    for name in variant_configs(variant, many=True):
+        cfgs.append(dataclasses.replace(PursuitConfig(**CONFIGS[name]), max_steps=8))
+        counts = run_parity(cfgs[-1], seed=5 + sorted(CONFIGS).index(name), episodes=128, num_envs=128,
+                            kernels=VARIANTS[variant])
+        total = {k: total.get(k, 0) + v for k, v in counts.items()}
+    assert_exercised(total, cfgs)
 
 
 def test_parity_runs_exercised_the_subtle_move_rule():

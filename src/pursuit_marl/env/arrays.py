@@ -37,6 +37,7 @@ class NumpyArrays(Arrays):
 
     name = "numpy"
     int64, float32, float64, bool_, uint8 = np.int64, np.float32, np.float64, np.bool_, np.uint8
+    index = np.int64  # indices into large gathers (NumPy converts any other type first)
     device = torch.device("cpu")
     where = staticmethod(np.where)
     floor = staticmethod(np.floor)
@@ -62,7 +63,7 @@ class NumpyArrays(Arrays):
         return np.stack(parts, axis)
 
     def astype(self, x, dtype):
-        return x.astype(dtype)
+        return x.astype(dtype, copy=False)
 
     def copy(self, x):
         return x.copy()
@@ -95,11 +96,18 @@ class NumpyArrays(Arrays):
         """table.flat[idx], in idx's shape."""
         return table.reshape(-1)[idx]
 
+    def rows(self, table, idx):
+        """table[idx] for a 2-D table: rows, in idx's shape + (columns,); -1 is the last row."""
+        return table[idx]
+
+    def inverse_permutation(self, order):
+        """For permutations ``order`` along the last axis: out[..., order[..., i]] = i."""
+        out = np.empty_like(order)
+        np.put_along_axis(out, order, np.arange(order.shape[-1]), -1)
+        return out
+
     def set_at(self, flat, idx, value) -> None:
         flat[idx.reshape(-1)] = value
-
-    def max_at(self, flat, idx, values) -> None:
-        np.maximum.at(flat, idx.reshape(-1), values.reshape(-1))
 
     torch = staticmethod(torch.from_numpy)  # a tensor sharing the array's memory
 
@@ -113,6 +121,7 @@ class TorchArrays(Arrays):
 
     name = "torch"
     int64, float32, float64, bool_, uint8 = torch.int64, torch.float32, torch.float64, torch.bool, torch.uint8
+    index = torch.int32  # indices into large gathers: half the memory traffic of int64
     where = staticmethod(torch.where)
     floor = staticmethod(torch.floor)
 
@@ -168,8 +177,18 @@ class TorchArrays(Arrays):
 
     def take(self, table, idx):
         if idx.numel() <= 4096:  # torch.take is quicker for few indices, index_select for many
-            return torch.take(table, idx)
+            return torch.take(table, idx.long())  # take needs int64 indices
         return table.reshape(-1).index_select(0, idx.reshape(-1)).view(idx.shape)
+
+    def rows(self, table, idx):
+        if idx.numel() <= 4096:
+            return table[idx]
+        # index_select takes no negative index: -1 (the last row, as table[idx] reads it) wraps round
+        return table.index_select(0, idx.reshape(-1) % table.shape[0]).view(*idx.shape, table.shape[1])
+
+    def inverse_permutation(self, order):
+        out = torch.empty_like(order)
+        return out.scatter_(-1, order, torch.arange(order.shape[-1], device=order.device).expand_as(order))
 
     def set_at(self, flat, idx, value) -> None:
         flat.index_fill_(0, idx.reshape(-1), value)

@@ -111,35 +111,31 @@ class PursuitEnv(StateEditor):
         self._prey_views = ViewTables(grid, cfg.prey_view_radius, 1, 2, xp, E, M)
         self._move = MOVES[kernels.moves]
         self._streams = draws.Streams(xp)
+        HW = cfg.height * cfg.width
+        for stream, n in ((draws.PRIORITY, N + M), (draws.RESPAWN, HW), (draws.CELLS, HW), (draws.PREDATORS_2X2, N * HW)):
+            self._streams.prepare(stream, n)
         self._draws = draws.StepDraws(xp, self._streams, N, M, cfg.prey_speed, cfg.max_steps, E)
         rows_cols = grid.rows_cols()
         self._rows_cols = xp.asarray(rows_cols.numpy())  # flat cell -> (row, col)
         position = rows_cols.to(torch.float32) / torch.tensor([float(cfg.height - 1), float(cfg.width - 1)])
         self._position_feature = xp.asarray(position.numpy())  # flat cell -> (row/(H-1), col/(W-1)), float32
-        HW = cfg.height * cfg.width
         index = torch.where(grid.inside(), rows_cols[:, 0] * cfg.width + rows_cols[:, 1], HW)
         self._cell_index = xp.asarray(index.numpy())  # flat cell -> r*W + c (padding: HW)
         self._flat_of_cell = xp.asarray(grid.of_cells().numpy())
         self._outside = xp.asarray((~grid.inside()).numpy())
         self._one_hot = {team: xp.asarray(torch.cat([torch.eye(n), torch.zeros(1, n)]).numpy())  # row -1: none yet
                          for team, n in (("predator", NUM_PREDATOR_ACTIONS), ("prey", NUM_PREY_ACTIONS))}
-        self._feature_slices, self._feature_template = {}, {}
-        for team, n, n_actions in (("predator", N, NUM_PREDATOR_ACTIONS), ("prey", M, NUM_PREY_ACTIONS)):
-            sizes = dict(index=n * cfg.obs_agent_index, action=n_actions * cfg.obs_last_action,
-                         reward=cfg.obs_last_reward, position=2 * cfg.obs_position)
-            ends = np.cumsum(list(sizes.values()))
-            self._feature_slices[team] = {part: slice(end - size, end) for (part, size), end in zip(sizes.items(), ends)}
-            template = np.zeros((E, n, cfg.feature_size(team)), np.float32)
-            template[:, :, : sizes["index"]] = np.eye(n, dtype=np.float32)[:, : sizes["index"]]
-            self._feature_template[team] = xp.asarray(template)
+        self._agent_index = {team: xp.asarray(np.ascontiguousarray(np.broadcast_to(np.eye(n, dtype=np.float32), (E, n, n))))
+                             for team, n in (("predator", N), ("prey", M))}
         self._k_range = xp.asarray(np.arange(1, MAX_HITS_K + 1))
+        self._no_respawn = xp.full((E, M, 2), -1, xp.int64)  # respawn_pos of a step without respawns
         t = np.arange(cfg.max_steps + 1, dtype=np.float64)  # sub-steps of a step by its counter (host)
         self._substeps_at = np.maximum(1, np.floor((t + 1) * cfg.prey_speed) - np.floor(t * cfg.prey_speed)).astype(np.int64)
         # the state (filled by reset)
         self._seeds = xp.asarray(seed + np.arange(E))
         self._episode = xp.zeros(E, xp.int64)
         self._step_count = xp.zeros(E, xp.int64)
-        self._host_steps = np.zeros(E, np.int64)  # the step counters on the host, None where unknown there
+        self._set_host_steps(np.zeros(E, np.int64))
         self._world_key = world_key(self._seeds, self._episode)
         self._obstacles = xp.zeros((E, cfg.height, cfg.width), xp.bool_)
         self._cell = xp.full((E, N + M), grid.first, xp.int64)
@@ -205,14 +201,13 @@ class PursuitEnv(StateEditor):
         present = None if everyone else xp.cat([xp.full((self.num_envs, N), True, xp.bool_), self._prey_alive], 1)
         self._cell = self._move(xp, t, self._cell, xp.take(t.move_step, act), xp.take(t.is_move, act) * wanted,
                                 priority, present, self._walls, self._substeps())
-        respawn_pos = self._respawn(key, captured) if cfg.respawn_prey and any_captured else \
-            xp.full((self.num_envs, self.M, 2), -1, xp.int64)
+        respawn_pos = self._respawn(key, captured) if cfg.respawn_prey and any_captured else xp.copy(self._no_respawn)
 
         # 5. The counter advances; observations; worlds that finished start a new episode
         self._step_count = self._step_count + 1
         self._draws.advance()
         if self._host_steps is not None:
-            self._host_steps = self._host_steps + 1
+            self._host_steps, self._host_most = self._host_steps + 1, self._host_most + 1
         self._last_action = {"predator": pa, "prey": qa if self._all_alive else xp.where(alive, qa, -1)}
         self._last_reward = {"predator": predator_rewards, "prey": prey_rewards}
         if cfg.respawn_prey:
@@ -323,7 +318,15 @@ class PursuitEnv(StateEditor):
         """Movement sub-steps this step: the most cells any prey may cover (1 for predators)."""
         if self._host_steps is None:
             return max(1, math.ceil(self.config.prey_speed))
+        if self._host_uniform:
+            return int(self._substeps_at[self._host_most])
         return int(self._substeps_at[self._host_steps].max())
+
+    def _set_host_steps(self, steps) -> None:
+        """The worlds' step counters as known on the host (a NumPy array), or None where unknown."""
+        self._host_steps = steps
+        if steps is not None:
+            self._host_most, self._host_uniform = int(steps.max()), bool((steps == steps[0]).all())
 
     def _respawn(self, key, captured):
         """Put each captured prey on a distinct uniformly random free cell (end of the step); returns
@@ -348,26 +351,33 @@ class PursuitEnv(StateEditor):
 
     def _finished(self, done):
         """(done, rows): the worlds that start a new episode, as a mask and, where the host knows
-        them, as host indices (rows None: not known on the host; every world is then redrawn)."""
+        them, as host indices (rows None: every world's new layout is drawn and taken where done
+        holds, which reads nothing on the host)."""
+        max_steps = self.config.max_steps
         if self._host_steps is not None and self.config.respawn_prey:  # only truncations: the counters say
-            return done, np.nonzero(self._host_steps >= self.config.max_steps)[0]
-        if self.kernels.sync_free:
-            self._host_steps = None
+            if self._host_most < max_steps:
+                return done, ()
+            if not self.kernels.sync_free:
+                return done, np.nonzero(self._host_steps >= max_steps)[0]
+            self._set_host_steps(np.where(self._host_steps >= max_steps, 0, self._host_steps))
+            self._draws.forget()
+            return done, None
+        if self.kernels.sync_free:  # terminations are known on the device only
+            self._set_host_steps(None)
             return done, None
         return done, np.nonzero(_host(done))[0]
 
     def _features(self, team: str, cells):
         """(E, n, F) float32: [one-hot index in team | one-hot last action | last reward | position]."""
-        cfg = self.config
-        out = self._xp.copy(self._feature_template[team])  # the index part is constant
-        at = self._feature_slices[team]
+        cfg, xp = self.config, self._xp
+        parts = [self._agent_index[team]] if cfg.obs_agent_index else []
         if cfg.obs_last_action:
-            out[:, :, at["action"]] = self._one_hot[team][self._last_action[team]]
+            parts.append(xp.rows(self._one_hot[team], self._last_action[team]))
         if cfg.obs_last_reward:
-            out[:, :, at["reward"]] = self._last_reward[team][:, :, None]
+            parts.append(self._last_reward[team][:, :, None])
         if cfg.obs_position:
-            out[:, :, at["position"]] = self._position_feature[cells]
-        return out
+            parts.append(xp.rows(self._position_feature, cells))
+        return xp.cat(parts, 2) if parts else xp.zeros((self.num_envs, cells.shape[1], 0), xp.float32)
 
     # ------------------------------------------------------------------ episodes
     def _start_episodes(self, mask, rows) -> None:
@@ -389,12 +399,14 @@ class PursuitEnv(StateEditor):
             self._obstacles[idx] = obstacles.reshape(-1, cfg.height, cfg.width)
             self._cell[idx] = cells
             if self._host_steps is not None:
-                self._host_steps = self._host_steps.copy()
-                self._host_steps[rows] = 0
+                steps = self._host_steps.copy()
+                steps[rows] = 0
+                self._set_host_steps(steps)
             self._draws.redraw_rows(rows, self._world_key, self._step_count)
         self._prey_alive = self._prey_alive | mask[:, None]
         if rows is not None and len(rows) == E:  # every world starts afresh: all that the host knows holds
-            self._all_alive, self._host_steps = True, np.zeros(E, np.int64)
+            self._all_alive = True
+            self._set_host_steps(np.zeros(E, np.int64))
             self._draws.forget()
         self._forget_last_actions(mask)
         self._refresh_static()
@@ -426,8 +438,9 @@ def _check_kernels(k: KernelChoice, cfg: PursuitConfig, device: torch.device) ->
     if not isinstance(k, KernelChoice) or k.arrays not in ("numpy", "torch") or k.moves not in MOVES:
         raise ConfigError(f"PursuitEnv kernels={k!r} is invalid: give a KernelChoice(arrays='numpy'|'torch', "
                           f"moves={'|'.join(repr(m) for m in MOVES)}, sync_free=bool) or None.")
-    if k.arrays == "numpy" and device.type != "cpu":
-        raise ConfigError(f"PursuitEnv kernels arrays='numpy' runs on the CPU only, not on device {device}.")
+    if k.arrays == "numpy" and (device.type != "cpu" or k.moves != "pairwise" or k.sync_free):
+        raise ConfigError(f"PursuitEnv kernels {k} cannot be: arrays='numpy' runs on the CPU, with "
+                          f"moves='pairwise' and sync_free=False (the host's arrays need no sync).")
     if k.moves == "scatter" and cfg.predator_size != 1:
         raise ConfigError("PursuitEnv kernels moves='scatter' needs 1x1 predators (predator_size=1); use 'pairwise'.")
 
@@ -437,6 +450,8 @@ def _host(x) -> np.ndarray:
 
 
 def _action_array(actions, shape, name: str) -> torch.Tensor:
+    if type(actions) is torch.Tensor and actions.dtype == torch.int64 and actions.shape == shape:
+        return actions  # the usual case, checked quickly
     if not isinstance(actions, torch.Tensor):
         actions = torch.as_tensor(np.asarray(actions))
     if tuple(actions.shape) != shape:

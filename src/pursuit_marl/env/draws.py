@@ -30,8 +30,14 @@ class Streams:
     def keys(self, step_key_E, stream: int, n: int):
         table = self._tables.get((stream, n))
         if table is None:
-            table = self._tables[(stream, n)] = self.xp.asarray(slot_table(stream, n).numpy(), self.xp.int64)
+            table = self.prepare(stream, n)
         return keys_from(step_key_E, table)
+
+    def prepare(self, stream: int, n: int):
+        """Make (and keep) the slot table of a stream: done for the world's own streams when it is
+        built, so that no step moves a table to the device."""
+        table = self._tables[(stream, n)] = self.xp.asarray(slot_table(stream, n).numpy(), self.xp.int64)
+        return table
 
 
 def step_values(xp: Arrays, streams: Streams, world_key, t, num_predators: int, num_prey: int, prey_speed: float):
@@ -42,7 +48,7 @@ def step_values(xp: Arrays, streams: Streams, world_key, t, num_predators: int, 
     A = num_predators + num_prey
     sk = step_key(world_key, t)
     keys = streams.keys(sk.reshape(-1), PRIORITY, A).reshape(L, n, A)
-    priority = xp.argsort(xp.argsort(keys, -1), -1)
+    priority = xp.inverse_permutation(xp.argsort(keys, -1))  # the rank of each agent's key
     tf = xp.astype(t, xp.float64)
     prey_cells = xp.astype(xp.floor((tf + 1) * prey_speed) - xp.floor(tf * prey_speed), xp.int64)
     cells = xp.cat([xp.full((L, n, num_predators), 1, xp.int64),

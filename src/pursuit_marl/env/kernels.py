@@ -34,8 +34,9 @@ MOVE_KERNELS = ("pairwise", "scatter")
 class KernelChoice:
     """Which implementation steps the worlds; every choice gives the same results.
 
-    arrays: "numpy" (host arrays: quickest for few worlds on the CPU) or "torch".
-    moves: "pairwise" (any body size) or "scatter" (1x1 predators only).
+    arrays: "numpy" (host arrays: quickest for few worlds on the CPU; pairwise moves, no
+        sync_free) or "torch".
+    moves: "pairwise" (any body size) or "scatter" (1x1 predators, torch arrays).
     sync_free: never read device data on the host inside ``step`` (respawns and
         resets are then computed for every world and applied where they happen);
         the default on CUDA. Without it, the step reads a few flags to skip work,
@@ -199,7 +200,7 @@ class ViewTables:
         mask = geometry.view_mask(radius, size).reshape(-1).numpy()
         rel = [grid.offset(a - radius, b - radius) for a in range(w) for b in range(w)]
         zero = L - grid.first  # observer cell + this lies in the zeros half of its world's source
-        self.gather = xp.asarray(np.array([r if v else zero for r, v in zip(rel, mask)]), xp.int64)
+        self.gather = xp.asarray(np.array([r if v else zero for r, v in zip(rel, mask)]), xp.index)
         constant = np.concatenate([np.zeros(2 * ww, np.uint8), mask.astype(np.uint8)])
         self.constant = xp.asarray(np.ascontiguousarray(np.broadcast_to(constant, (num_envs, n, 3 * ww))))
         sink = 3 * ww + radius * w + radius  # the mask cell of the window's centre (always 1)
@@ -210,7 +211,7 @@ class ViewTables:
                 if v and not (channel == own_channel and divmod(k, w) in own):
                     slot[base + r] = channel * ww + k
         self.slot = xp.asarray(slot, xp.int64)
-        self.world = xp.asarray(np.arange(num_envs)[:, None] * 2 * L)  # (E, 1) start of each world's source
+        self.world = xp.asarray(np.arange(num_envs)[:, None] * 2 * L, xp.index)  # (E, 1) start of each world's source
         self.row = xp.asarray((np.arange(num_envs * n) * 4 * ww).reshape(num_envs, n, 1))  # (E, n, 1)
 
 
@@ -220,7 +221,7 @@ def views(xp: Arrays, t: ViewTables, source, observer_cell, body_source):
     source: (E, 2L) uint8 [static | zeros] of each world; body_source: (E, J) every body
     cell as channel base + flat cell (see :class:`ViewTables`).
     """
-    channel0 = xp.take(source, (observer_cell + t.world)[:, :, None] + t.gather)  # (E, n, ww)
+    channel0 = xp.take(source, (xp.astype(observer_cell, xp.index) + t.world)[:, :, None] + t.gather)  # (E, n, ww)
     out = xp.cat([channel0, t.constant], 2)
     slot = xp.take(t.slot, body_source[:, None, :] - observer_cell[:, :, None])  # (E, n, J)
     xp.set_at(out.reshape(-1), slot + t.row, 1)

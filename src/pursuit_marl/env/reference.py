@@ -451,11 +451,12 @@ class ReferenceWorld:
                 self.stats["losses_to_failed_claims"] += 1
 
     # ------------------------------------------------------------------ observations
-    def _view(self, top_left: Cell, size: int, radius: int, self_key: tuple[str, int]) -> np.ndarray:
-        """The (4, win, win) view of the agent ``self_key`` whose body has top-left ``top_left``."""
+    def _view(self, top_left: Cell, size: int, radius: int, self_key: tuple[str, int],
+              owner: dict[Cell, tuple[str, int]]) -> np.ndarray:
+        """The (4, win, win) view of the agent ``self_key`` whose body has top-left ``top_left``;
+        ``owner`` is :meth:`occupancy` (computed once for all the views of a step)."""
         win = 2 * radius + size
         view = np.zeros((NUM_CHANNELS, win, win), dtype=np.uint8)
-        owner = self.occupancy()
         r0 = top_left[0] - radius
         c0 = top_left[1] - radius
         for a in range(win):
@@ -512,13 +513,15 @@ class ReferenceWorld:
         predator_features = np.zeros((self.N, cfg.feature_size("predator")), dtype=np.float32)
         prey_view = np.zeros((self.M, NUM_CHANNELS, qw, qw), dtype=np.uint8)
         prey_features = np.zeros((self.M, cfg.feature_size("prey")), dtype=np.float32)
+        owner = self.occupancy()
         for i in range(self.N):
-            predator_view[i] = self._view(self.predator_pos[i], self.size, cfg.predator_view_radius, ("predator", i))
+            predator_view[i] = self._view(self.predator_pos[i], self.size, cfg.predator_view_radius, ("predator", i),
+                                          owner)
             predator_features[i] = self._features("predator", i)
         for j in range(self.M):
             if not self.prey_alive[j]:
                 continue  # left the game: all-zero view and features
-            prey_view[j] = self._view(self.prey_pos[j], 1, cfg.prey_view_radius, ("prey", j))
+            prey_view[j] = self._view(self.prey_pos[j], 1, cfg.prey_view_radius, ("prey", j), owner)
             prey_features[j] = self._features("prey", j)
         return ReferenceObs(predator_view, predator_features, prey_view, prey_features)
 

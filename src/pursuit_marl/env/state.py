@@ -90,7 +90,7 @@ class StateEditor:
         self._prey_alive = xp.asarray(alive)
         self._all_alive = bool(alive.all()) and cfg.respawn_prey
         self._step_count = xp.asarray(steps)
-        self._host_steps = steps.copy()
+        self._set_host_steps(steps.copy())
         self._draws.forget()
         self._refresh_static()
 
