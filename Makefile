@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 # the package's open range (torch>=2.3) is already satisfied and no CUDA build is pulled.
 TORCH   := torch==2.13.0
 
-.PHONY: install demo test bench reproduce clean
+.PHONY: install demo test bench coverage reproduce clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -23,6 +23,14 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# line coverage of the world (src/pursuit_marl/env) by its own tests; fails under 95%
+ENV_TESTS := tests/test_golden.py tests/test_reference_parity.py tests/test_reference_rules.py \
+	tests/test_env_invariants.py tests/test_env_sync.py tests/test_env_state.py tests/test_pettingzoo.py \
+	tests/test_vector_env.py tests/test_config.py
+coverage: $(STAMP)
+	$(BIN)/python -m pytest -q --cov=pursuit_marl.env --cov-report=term-missing \
+		--cov-fail-under=95 $(ENV_TESTS)
 
 bench: $(STAMP)
 	$(BIN)/pip install -q -e ".[peers]"

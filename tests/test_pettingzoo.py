@@ -67,3 +67,106 @@ def test_bad_arguments_are_clear():
         pursuit_marl.parallel_env("paper-99x99")
     with pytest.raises(ConfigError, match="num_obstacles"):
         pursuit_marl.parallel_env("paper-15x15-4v1", num_obstacles=-1)
+
+
+# ---------------------------------------------------------------------- actions checked as PettingZoo envs do
+def _ready(**kw):
+    env = pursuit_marl.parallel_env("paper-15x15-4v1", max_steps=30, **kw)
+    env.reset(seed=1)
+    return env
+
+
+@pytest.mark.parametrize("value, shown", [
+    (np.float64(3.7), r"3\.7"), (2.5, r"2\.5"), ("3", "'3'"), (None, "None"), (np.array([3]), r"array\(\[3\]\)"),
+    (17, "17"), (-1, "-1"), (np.int64(99), "99"),
+])
+def test_bad_action_names_the_agent_and_the_value(value, shown):
+    env = _ready()
+    before = env.state().copy()
+    acts = {a: 0 for a in env.agents}
+    acts["predator_2"] = value
+    with pytest.raises(ValueError, match=rf"action for agent 'predator_2' is [^;]*{shown}[^;]*; it must be an integer in 0\.\.16"):
+        env.step(acts)
+    assert np.array_equal(env.state(), before) and int(env.world.step_count[0]) == 0  # nothing was played
+
+
+def test_good_actions_of_every_integer_kind_are_taken():
+    env = _ready()
+    kinds = [3, np.int64(3), np.int32(3), np.array(3), np.uint8(3)]
+    env.step({a: kinds[i % len(kinds)] for i, a in enumerate(env.agents)})
+    assert int(env.world.step_count[0]) == 1
+
+
+def test_missing_live_agent_and_unknown_agent_are_errors():
+    env = _ready()
+    with pytest.raises(ValueError, match=r"no action for agent\(s\) \['predator_3'\]"):
+        env.step({a: 0 for a in env.agents if a != "predator_3"})
+    with pytest.raises(ValueError, match=r"unknown agent\(s\) \['prey_0'\]"):  # prey are scripted here
+        env.step({**{a: 0 for a in env.agents}, "prey_0": 1})
+    with pytest.raises(ValueError, match="dict of actions"):
+        env.step([0, 0, 0, 0])
+
+
+def test_step_before_reset_and_after_the_end_say_what_to_do():
+    env = pursuit_marl.parallel_env("paper-15x15-4v1", max_steps=2)
+    with pytest.raises(RuntimeError, match=r"before reset\(\); call reset\(\) first"):
+        env.step({"predator_0": 0})
+    env.reset(seed=0)
+    for _ in range(2):
+        env.step({a: 0 for a in env.agents})
+    assert env.agents == []
+    with pytest.raises(RuntimeError, match=r"finished episode .* call reset\(\)"):
+        env.step({})
+
+
+def test_actions_of_agents_that_have_left_are_ignored():
+    env = pursuit_marl.parallel_env("paper-15x15-4v1", learning_prey=True, respawn_prey=False, capture_threshold=1,
+                                    max_steps=50, height=5, width=5)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        if "prey_0" not in env.agents:
+            break
+        env.step({a: int(rng.integers(9, 17)) if a.startswith("predator") else 0 for a in env.agents})
+    if env.agents:  # the prey left; the predators' episode is over too (terminated)
+        env.step({**{a: 0 for a in env.agents}, "prey_0": 3})
+
+
+# ---------------------------------------------------------------------- flat observations
+def test_flat_obs_is_the_view_then_the_features_as_float32():
+    flat = pursuit_marl.parallel_env("paper-15x15-4v1", max_steps=20, flat_obs=True)
+    plain = pursuit_marl.parallel_env("paper-15x15-4v1", max_steps=20)
+    space = flat.observation_space("predator_0")
+    assert space.dtype == np.float32 and space.shape == (4 * 7 * 7 + plain.config.feature_size("predator"),)
+    fo, _ = flat.reset(seed=4)
+    po, _ = plain.reset(seed=4)
+    for _ in range(5):
+        for a in po:
+            want = np.concatenate([po[a]["view"].reshape(-1).astype(np.float32), po[a]["features"]])
+            assert fo[a].dtype == np.float32 and np.array_equal(fo[a], want)
+            assert space.contains(fo[a])
+        acts = {a: (i * 5) % 17 for i, a in enumerate(flat.agents)}
+        fo, *_ = flat.step(acts)
+        po, *_ = plain.step(acts)
+
+
+def test_flat_obs_passes_the_parallel_api_test():
+    parallel_api_test(pursuit_marl.parallel_env("paper-15x15-4v1", max_steps=40, flat_obs=True, learning_prey=True),
+                      num_cycles=50)
+    with pytest.raises(ConfigError, match="flat_obs"):
+        pursuit_marl.parallel_env("paper-15x15-4v1", flat_obs="yes")
+
+
+def test_random_prey_without_views_act_as_the_scripted_random_policy():
+    import torch
+
+    from pursuit_marl.env import PursuitConfig, PursuitEnv
+    from pursuit_marl.env.policies import random_team_actions, scripted_actions
+
+    for E in (1, 200):  # NumPy and torch worlds
+        env = PursuitEnv(PursuitConfig.preset("paper-20x20-8v2"), num_envs=E, seed=2)
+        obs = env.reset()
+        for _ in range(3):
+            fast = torch.as_tensor(random_team_actions("prey", env, 2))
+            assert torch.equal(fast, scripted_actions("random", "prey", env, obs))
+            obs = env.step(torch.zeros(E, 8, dtype=torch.int64), fast).obs
