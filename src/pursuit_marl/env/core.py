@@ -125,7 +125,7 @@ class PursuitEnv(StateEditor):
         self._outside = xp.asarray((~grid.inside()).numpy())
         self._one_hot = {team: xp.asarray(torch.cat([torch.eye(n), torch.zeros(1, n)]).numpy())  # row -1: none yet
                          for team, n in (("predator", NUM_PREDATOR_ACTIONS), ("prey", NUM_PREY_ACTIONS))}
-        self._agent_index = {team: xp.asarray(np.ascontiguousarray(np.broadcast_to(np.eye(n, dtype=np.float32), (E, n, n))))
+        self._agent_index = {team: xp.asarray(np.broadcast_to(np.eye(n, dtype=np.float32), (E, n, n)).copy())
                              for team, n in (("predator", N), ("prey", M))}
         self._k_range = xp.asarray(np.arange(1, MAX_HITS_K + 1))
         self._no_respawn = xp.full((E, M, 2), -1, xp.int64)  # respawn_pos of a step without respawns

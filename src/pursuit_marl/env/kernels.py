@@ -88,7 +88,7 @@ class KernelTables:
         self.body_cells = arr([grid.offset(dr, dc) for dr, dc in geometry.body_offsets(s).tolist()])
         self.void_claim = 8 * L + 4  # a "cell" that overlaps nothing (claims of agents not moving)
         others = np.broadcast_to(~np.eye(N + M, dtype=bool), (num_envs, N + M, N + M))
-        self.others = arr(np.ascontiguousarray(others), xp.bool_)  # (E, A, A): body j counts against i if j != i
+        self.others = arr(others.copy(), xp.bool_)  # (E, A, A): body j counts against i if j != i
         self.wall_row = arr(np.arange(num_envs)[:, None] * L * (1 if s == 1 else 2)
                             + np.array([L * (s > 1)] * N + [0] * M))  # (E, A) start of each agent's walls
         if s > 1:
@@ -202,7 +202,7 @@ class ViewTables:
         zero = L - grid.first  # observer cell + this lies in the zeros half of its world's source
         self.gather = xp.asarray(np.array([r if v else zero for r, v in zip(rel, mask)]), xp.index)
         constant = np.concatenate([np.zeros(2 * ww, np.uint8), mask.astype(np.uint8)])
-        self.constant = xp.asarray(np.ascontiguousarray(np.broadcast_to(constant, (num_envs, n, 3 * ww))))
+        self.constant = xp.asarray(np.broadcast_to(constant, (num_envs, n, 3 * ww)).copy())
         sink = 3 * ww + radius * w + radius  # the mask cell of the window's centre (always 1)
         slot = np.full(5 * L + 1, sink, dtype=np.int64)
         own = {(a, b) for a in range(radius, radius + size) for b in range(radius, radius + size)}
