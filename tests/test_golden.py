@@ -134,7 +134,7 @@ def test_a_changed_output_is_caught():
         same(bits, data["predator_view"], "flipped")
 
 
-VARIANT_CASES = ["e1-15x15-2x2-sparse-norespawn", "e3-grid-kernel-crowded", "e128-obstacles40-random",
+VARIANT_CASES = ["e3-forced-grid-2x2", "e3-grid-kernel-crowded", "e128-obstacles40-random",
                  "e128-30x30-2x2-sparse-norespawn", "e160-15x15-4v1-norespawn-fast"]
 
 

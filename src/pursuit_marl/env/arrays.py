@@ -94,7 +94,7 @@ class NumpyArrays(Arrays):
 
     def take(self, table, idx):
         """table.flat[idx], in idx's shape."""
-        return table.reshape(-1)[idx]
+        return (table if table.ndim == 1 else table.reshape(-1))[idx]
 
     def rows(self, table, idx):
         """table[idx] for a 2-D table: rows, in idx's shape + (columns,); -1 is the last row."""

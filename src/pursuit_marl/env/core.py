@@ -28,7 +28,7 @@ from ..rng import hash_uniform, step_key, world_key
 from . import draws, geometry
 from .arrays import arrays_for
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
-from .kernels import MOVES, KernelChoice, KernelTables, ViewTables, attack_hits, choose_kernels, views
+from .kernels import MOVES, KernelChoice, KernelTables, ViewTables, attack_hits, check_kernels, choose_kernels, views
 from .state import StateEditor
 
 
@@ -99,7 +99,7 @@ class PursuitEnv(StateEditor):
         self.config = cfg = config
         self.num_envs = E = num_envs
         self.kernels = kernels = kernels or choose_kernels(cfg, E, self.device.type)
-        _check_kernels(kernels, cfg, self.device)
+        check_kernels(kernels, cfg, self.device)
         #: set True to get ``info.final_state`` (the global state before auto-reset) from every step
         self.record_final_state = False
         self.seed = seed
@@ -268,7 +268,7 @@ class PursuitEnv(StateEditor):
 
     def uniform_keys(self, stream: int, n: int):
         """(E, n) the 32-bit keys behind :meth:`uniform` (in the world's own arrays)."""
-        key = step_key(self._world_key, self._step_count)
+        key = self._draws.values(self._world_key, self._step_count, self._host_steps)[0]  # this step's key
         return self._streams.keys(key, draws.USER_STREAMS + int(stream), n)
 
     # ------------------------------------------------------------------ rewards (rule book, "Rewards")
@@ -432,17 +432,6 @@ class PursuitEnv(StateEditor):
             wall = xp.cat([wall, w2], 1)
         self._walls = wall
         self._view_source = xp.cat([xp.astype(obstacle | self._outside, xp.uint8), xp.zeros((E, g.size), xp.uint8)], 1)
-
-
-def _check_kernels(k: KernelChoice, cfg: PursuitConfig, device: torch.device) -> None:
-    if not isinstance(k, KernelChoice) or k.arrays not in ("numpy", "torch") or k.moves not in MOVES:
-        raise ConfigError(f"PursuitEnv kernels={k!r} is invalid: give a KernelChoice(arrays='numpy'|'torch', "
-                          f"moves={'|'.join(repr(m) for m in MOVES)}, sync_free=bool) or None.")
-    if k.arrays == "numpy" and (device.type != "cpu" or k.moves != "pairwise" or k.sync_free):
-        raise ConfigError(f"PursuitEnv kernels {k} cannot be: arrays='numpy' runs on the CPU, with "
-                          f"moves='pairwise' and sync_free=False (the host's arrays need no sync).")
-    if k.moves == "scatter" and cfg.predator_size != 1:
-        raise ConfigError("PursuitEnv kernels moves='scatter' needs 1x1 predators (predator_size=1); use 'pairwise'.")
 
 
 def _host(x) -> np.ndarray:

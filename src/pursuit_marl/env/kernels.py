@@ -24,11 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import geometry
+from ..errors import ConfigError
 from .arrays import Arrays
 from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
-
-MOVE_KERNELS = ("pairwise", "scatter")
-
 
 @dataclass(frozen=True)
 class KernelChoice:
@@ -55,6 +53,18 @@ def choose_kernels(config: PursuitConfig, num_envs: int, device_type: str) -> Ke
         return KernelChoice("numpy", "pairwise", False)
     scatter = config.predator_size == 1 and num_envs * agents * agents > 1600
     return KernelChoice("torch", "scatter" if scatter else "pairwise", device_type != "cpu")
+
+
+def check_kernels(k: KernelChoice, cfg: PursuitConfig, device) -> None:
+    """Raise ConfigError unless the choice is one the world can run."""
+    if not isinstance(k, KernelChoice) or k.arrays not in ("numpy", "torch") or k.moves not in MOVES:
+        raise ConfigError(f"PursuitEnv kernels={k!r} is invalid: give a KernelChoice(arrays='numpy'|'torch', "
+                          f"moves={'|'.join(repr(m) for m in MOVES)}, sync_free=bool) or None.")
+    if k.arrays == "numpy" and (device.type != "cpu" or k.moves != "pairwise" or k.sync_free):
+        raise ConfigError(f"PursuitEnv kernels {k} cannot be: arrays='numpy' runs on the CPU, with "
+                          f"moves='pairwise' and sync_free=False (the host's arrays need no sync).")
+    if k.moves == "scatter" and cfg.predator_size != 1:
+        raise ConfigError("PursuitEnv kernels moves='scatter' needs 1x1 predators (predator_size=1); use 'pairwise'.")
 
 
 class KernelTables:
