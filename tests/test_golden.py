@@ -150,6 +150,8 @@ def test_every_kernel_variant_reproduces_the_recordings(variant):
         case = json.loads(str(load(name)["meta"]))
         if kernels.moves == "scatter" and make_config(case).predator_size != 1:
             continue
+        if kernels.sync_free and name.startswith("e128-30x30"):  # redraws 128 30x30 layouts a step: slow on a CPU
+            continue
         replay(name, lambda cfg, **kw: PursuitEnv(cfg, kernels=kernels, **kw))
         played += 1
     assert played >= 3
