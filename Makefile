@@ -34,7 +34,8 @@ coverage: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/pip install -q -e ".[peers]"
-	$(BIN)/python benchmarks/env_throughput.py
+	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/env_throughput.py
+	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/sb3_throughput.py
 	$(BIN)/python benchmarks/train_throughput.py
 
 clean:

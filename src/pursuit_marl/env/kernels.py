@@ -47,11 +47,12 @@ class KernelChoice:
 
 
 def choose_kernels(config: PursuitConfig, num_envs: int, device_type: str) -> KernelChoice:
-    """The quickest choice measured for this size (docs/benchmarks.md, env section)."""
+    """The quickest choice measured for this size (docs/benchmarks.md, "Kernel choice")."""
     agents = config.num_predators + config.num_prey
-    if device_type == "cpu" and num_envs * agents <= 160:
+    if device_type == "cpu" and num_envs * agents <= 2560:
         return KernelChoice("numpy", "pairwise", False)
-    scatter = config.predator_size == 1 and num_envs * agents * agents > 1600
+    # pairwise moves compare A x 2A pairs per world: quicker for the paper's teams, not for large ones
+    scatter = config.predator_size == 1 and agents > 16
     return KernelChoice("torch", "scatter" if scatter else "pairwise", device_type != "cpu")
 
 
