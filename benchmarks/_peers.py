@@ -469,8 +469,10 @@ PEERS: dict[str, Callable[..., PeerResult]] = {
 def main(argv: list[str] | None = None) -> None:
     """``python benchmarks/_peers.py NAME [--seconds S] [--warmup W] [--seed K]``: one
     peer's measurement; the last stdout line is its :class:`PeerResult` as JSON.
-    ``env_throughput.py`` runs each peer this way, in a child process, so that a
-    crash inside a peer's C++ engine is reported instead of ending the benchmark."""
+    ``env_throughput.py`` runs the informational peers this way, in a child process, so
+    that a crash inside a peer's C++ engine is reported instead of ending the benchmark
+    (MAgent2 through its PettingZoo API runs in the benchmark's own process, alternating
+    with ours)."""
     import argparse
     import json
 
