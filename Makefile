@@ -6,28 +6,48 @@ STAMP   := $(VENV)/.installed
 # The CPU build of torch is on disk for this exact version; install it first so that
 # the package's open range (torch>=2.3) is already satisfied and no CUDA build is pulled.
 TORCH   := torch==2.13.0
+# pyproject.toml keeps open ranges for library users; the make targets and CI install the
+# exact versions the test suite last passed on (regenerate with `make constraints`).
+CONSTRAINTS := constraints.txt
+PIP     := $(BIN)/pip install -q -c $(CONSTRAINTS)
+# Every extra of pyproject.toml: `make constraints` pins them all (add new extras here).
+EXTRAS  := dev,peers,tensorboard,ray
+LOCK_VENV := .venv-constraints
 
-.PHONY: install demo test bench reproduce clean
+.PHONY: install demo test bench reproduce clean constraints
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(CONSTRAINTS)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q $(TORCH)
-	$(BIN)/pip install -q -e ".[dev]"
+	$(PIP) $(TORCH)
+	$(PIP) -e ".[dev]"
 	touch $(STAMP)
 
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/pursuit-marl demo --out demo
+	OMP_NUM_THREADS=1 $(BIN)/pursuit-marl demo --out demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
-	$(BIN)/pip install -q -e ".[peers]"
+	$(PIP) -e ".[peers]"
 	$(BIN)/python benchmarks/env_throughput.py
 	$(BIN)/python benchmarks/train_throughput.py
 
+# Re-pin: a throw-away venv resolves pyproject.toml's open ranges (every extra) afresh, the test
+# suite must pass in it, and only then are its versions written to constraints.txt.
+constraints:
+	rm -rf $(LOCK_VENV)
+	$(PY) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/pip install -q --upgrade pip
+	$(LOCK_VENV)/bin/pip install -q $(TORCH)
+	$(LOCK_VENV)/bin/pip install -q -e ".[$(EXTRAS)]"
+	$(LOCK_VENV)/bin/python -m pytest -q -p no:cacheprovider
+	$(LOCK_VENV)/bin/python tools/write_constraints.py --out $(CONSTRAINTS)
+	rm -rf $(LOCK_VENV)
+	$(MAKE) install
+
 clean:
-	rm -rf $(VENV) demo .pytest_cache
+	rm -rf $(VENV) $(LOCK_VENV) demo .pytest_cache
