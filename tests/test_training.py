@@ -103,8 +103,8 @@ def test_resume_extends_a_finished_run(tmp_path):
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
     cfg = tiny(episodes=2, updates_per_episode=2, checkpoint_every=1)
     run = train(cfg, tmp_path / "r")
-    latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
-    (latest / "tensors.safetensors").write_bytes(b"not a safetensors file")
+    for ckpt in (run / "checkpoints").glob("ep-*"):  # no intact one left to fall back to (tests/test_rundir.py)
+        (ckpt / "tensors.safetensors").write_bytes(b"not a safetensors file")
     with pytest.raises(CheckpointError, match="corrupt"):
         train(cfg.replace(episodes=3), run, resume=True)
     assert main(["evaluate", "--run", str(run), "--episodes", "4"]) == 2

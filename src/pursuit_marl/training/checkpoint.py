@@ -5,15 +5,21 @@ A checkpoint is a folder ``checkpoints/ep-000123/`` holding ``tensors.safetensor
 (counters, the episode reached, the config). It is written under a temporary
 name and renamed into place, and ``checkpoints/latest`` (a one-line file, itself
 replaced atomically) names the newest complete one. A crash at any moment leaves
-either the old or the new checkpoint, never a half-written one. Loading never
-unpickles: safetensors and JSON hold only tensors, numbers and strings.
+either the old or the new checkpoint, never a half-written one; a write that
+fails (a full disk) removes what it wrote. Loading never unpickles: safetensors and
+JSON hold only tensors, numbers and strings. The newest two checkpoints are kept,
+so when the latest turns out corrupt, :func:`load_latest_checkpoint` goes on from
+the one before it, with a warning naming the bad file.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import re
 import shutil
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -23,56 +29,153 @@ from safetensors.torch import load_file, save_file
 
 from ..errors import CheckpointError
 
+CHECKPOINTS_DIR = "checkpoints"
+LATEST_FILE = "latest"
 _TENSORS = "tensors.safetensors"
 _STATE = "state.json"
 _KEEP = 2
+_VALID_NAME = re.compile(r"ep-\d+")
+
+
+class CheckpointWarning(UserWarning):
+    """A checkpoint was skipped (corrupt, incomplete or wrongly named by ``latest``) for an older intact one."""
 
 
 def write_atomic_text(path: Path, text: str) -> None:
-    """Write a text file by writing a temporary sibling, syncing it, and renaming it over the target."""
+    """Write a text file by writing a temporary sibling, syncing it, and renaming it over the target.
+
+    A failure (disk full, say) leaves the target as it was and removes the temporary file.
+    """
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def _fsync(path: Path) -> None:
+    with open(path, "rb") as f:
         os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def save_checkpoint(run_dir: Path, episode: int, tensors: dict[str, torch.Tensor], state: dict[str, Any]) -> Path:
-    """Write checkpoint ``ep-{episode}`` atomically and point ``latest`` at it; keep the newest two."""
-    root = Path(run_dir) / "checkpoints"
+    """Write checkpoint ``ep-{episode}`` atomically and point ``latest`` at it; keep the newest two.
+
+    If it cannot be written (a full disk, say), nothing of it is left behind, the previous
+    checkpoint is still the latest, and a CheckpointError says so.
+    """
+    root = Path(run_dir) / CHECKPOINTS_DIR
     root.mkdir(parents=True, exist_ok=True)
     name = f"ep-{episode:06d}"
     tmp = root / f".{name}.tmp-{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
-    save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp / _TENSORS))
-    with open(tmp / _STATE, "w") as f:
-        json.dump({**state, "episode": episode}, f, indent=1)
-        f.flush()
-        os.fsync(f.fileno())
-    final = root / name
-    if final.exists():
-        shutil.rmtree(final)
-    os.replace(tmp, final)
-    write_atomic_text(root / "latest", name + "\n")
-    done = sorted(p for p in root.glob("ep-*") if p.is_dir())
-    for old in done[:-_KEEP]:
+    try:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp / _TENSORS))
+        _fsync(tmp / _TENSORS)
+        with open(tmp / _STATE, "w") as f:
+            json.dump({**state, "episode": episode}, f, indent=1)
+            f.flush()
+            os.fsync(f.fileno())
+        final = root / name
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+        write_atomic_text(root / LATEST_FILE, name + "\n")
+    except (OSError, SafetensorError) as err:
+        shutil.rmtree(tmp, ignore_errors=True)
+        previous = _pointer_name(root)
+        kept = f"the latest checkpoint is still {previous}" if previous else "no earlier checkpoint exists"
+        raise CheckpointError(
+            f"could not write checkpoint {name} in {root}: {_reason(err)}; nothing of it was kept and {kept}. "
+            "Free some space, then continue with --resume"
+        ) from None
+    done = sorted(p for p in root.glob("ep-*") if p.is_dir() and p.name <= name)
+    later = [p for p in root.glob("ep-*") if p.is_dir() and p.name > name]  # corrupt ones a resume skipped
+    for old in done[:-_KEEP] + later:
         shutil.rmtree(old, ignore_errors=True)
     return final
 
 
-def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The newest complete checkpoint of a run, or None if it has none."""
-    root = Path(run_dir) / "checkpoints"
-    pointer = root / "latest"
-    if not pointer.exists():
+def _reason(err: Exception) -> str:
+    if isinstance(err, OSError):
+        return err.strerror or str(err)
+    text = str(err)  # safetensors wraps the OS error in its own message
+    return "No space left on device" if "StorageFull" in text or "No space left" in text else text
+
+
+def _pointer_name(root: Path) -> str | None:
+    try:
+        return (root / LATEST_FILE).read_text().strip() or None
+    except OSError:
         return None
-    path = root / pointer.read_text().strip()
-    if not (path / _STATE).exists() or not (path / _TENSORS).exists():
-        raise CheckpointError(f"{pointer} names {path.name}, which is missing or incomplete; delete {root} to start over")
-    return path
+
+
+def _is_complete(path: Path) -> bool:
+    return (path / _STATE).is_file() and (path / _TENSORS).is_file()
+
+
+def _candidates(root: Path) -> list[Path]:
+    """Checkpoint folders to try, best first: the one ``latest`` names, then the others, newest first."""
+    named = _pointer_name(root)
+    others = sorted((p for p in root.glob("ep-*") if p.is_dir()), key=lambda p: p.name, reverse=True)
+    first = [root / named] if named and _VALID_NAME.fullmatch(named) and (root / named).is_dir() else []
+    return first + [p for p in others if not first or p != first[0]]
+
+
+def latest_checkpoint(run_dir: Path) -> Path | None:
+    """The checkpoint ``latest`` names if it is complete, else the newest complete one; None if there is none.
+
+    A ``latest`` pointer naming a missing or incomplete folder is warned about, not fatal: the run
+    goes on from the newest complete checkpoint (see :func:`load_latest_checkpoint` for corrupt files).
+    """
+    root = Path(run_dir) / CHECKPOINTS_DIR
+    named = _pointer_name(root)
+    for path in _candidates(root):
+        if _is_complete(path):
+            if named and path.name != named:
+                warnings.warn(CheckpointWarning(
+                    f"{root / LATEST_FILE} names {named!r}, which is missing or incomplete; using {path.name}, "
+                    "the newest complete checkpoint"))
+            return path
+    return None
+
+
+def load_latest_checkpoint(run_dir: Path) -> tuple[Path, dict[str, torch.Tensor], dict[str, Any]] | None:
+    """(path, tensors, state) of the newest intact checkpoint of a run, or None if it has no checkpoint.
+
+    A corrupt or incomplete newer checkpoint is skipped with a warning naming the bad file, so
+    that evaluating, rendering and resuming go on from the previous one, which is still on
+    disk. If every checkpoint is bad, a CheckpointError lists them.
+    """
+    root = Path(run_dir) / CHECKPOINTS_DIR
+    named = _pointer_name(root)
+    bad = []
+    if named and not (root / named).is_dir():
+        bad.append(f"{root / LATEST_FILE} names {named!r}, which does not exist")
+    for path in _candidates(root):
+        if not _is_complete(path):
+            bad.append(f"{path.name} is incomplete")
+            continue
+        try:
+            tensors, state = load_checkpoint(path)
+        except CheckpointError as err:
+            bad.append(str(err))
+            continue
+        if bad:
+            warnings.warn(CheckpointWarning(f"skipped a bad checkpoint ({'; '.join(bad)}); using {path}"))
+        return path, tensors, state
+    if bad:
+        raise CheckpointError(f"no intact checkpoint in {root} ({'; '.join(bad)}); start the run again in a new "
+                              "--out directory")
+    return None
 
 
 def load_checkpoint(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
@@ -81,13 +184,13 @@ def load_checkpoint(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]
     try:
         tensors = load_file(str(path / _TENSORS))
     except (SafetensorError, OSError, ValueError) as err:
-        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({_TENSORS}: {err})") from None
+        raise CheckpointError(f"checkpoint {path / _TENSORS} is corrupt or unreadable ({err})") from None
     try:
         state = json.loads((path / _STATE).read_text())
     except (OSError, json.JSONDecodeError) as err:
-        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({_STATE}: {err})") from None
+        raise CheckpointError(f"checkpoint {path / _STATE} is corrupt or unreadable ({err})") from None
     if not isinstance(state, dict) or "episode" not in state:
-        raise CheckpointError(f"checkpoint {path} has no episode counter in {_STATE}")
+        raise CheckpointError(f"checkpoint {path / _STATE} has no episode counter")
     return tensors, state
 
 

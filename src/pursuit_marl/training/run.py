@@ -27,7 +27,7 @@ import torch
 from ..env import PursuitConfig, PursuitEnv
 from ..errors import CheckpointError, ConfigError
 from ..learners._precision import cpu_has_native_bfloat16
-from .checkpoint import check_tensors_match, latest_checkpoint, load_checkpoint, save_checkpoint, write_atomic_text
+from .checkpoint import check_tensors_match, load_latest_checkpoint, save_checkpoint, write_atomic_text
 from .config import TrainConfig
 from .metrics import MetricsLog, metric_columns
 from .rundir import SUMMARY_FILE, is_finished, run_directory
@@ -62,9 +62,9 @@ def _train(config: TrainConfig, out: Path, resume: bool) -> None:
     schedule = epsilon_schedule(config)
 
     start, wall_offset, cpu_offset, total_steps = 0, 0.0, 0.0, 0
-    ckpt = latest_checkpoint(out) if resume else None
-    if ckpt is not None:
-        tensors, state = load_checkpoint(ckpt)
+    found = load_latest_checkpoint(out) if resume else None  # skips a corrupt latest, with a warning
+    if found is not None:
+        ckpt, tensors, state = found
         expected = {}
         for team in teams:
             expected.update(team.state_tensors())
