@@ -1,24 +1,70 @@
-"""`pursuit-marl` command line: render | demo (and the training commands registered below).
+"""`pursuit-marl`: the command line of pursuit-marl.
 
 Each subcommand is a small function over parsed arguments; errors users can fix
-(bad config values, missing files) are printed as one clear line, exit code 2.
+(bad config values, missing files, a full disk) are printed as one clear line,
+exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
+import warnings
 from pathlib import Path
 
 from .errors import CheckpointError, ConfigError
 
+DESCRIPTION = (
+    "Cooperative multi-robot pursuit with multi-agent deep reinforcement learning: watch scripted or trained "
+    "predator teams hunt prey, train a team (the paper's distributed duelling DQN or a baseline), evaluate it "
+    "against scripted teams, and reproduce the paper's experiments."
+)
+EPILOG = """\
+start here:
+  pursuit-marl demo                      a team trains for a few minutes and beats the scripted greedy team
+  pursuit-marl render --views            watch scripted greedy predators hunt fleeing prey (episode.gif)
+  pursuit-marl train --help              every hyper-parameter of a training run
+  pursuit-marl COMMAND --help            the options of any command
+"""
+DEFAULT_PRESET = "paper-20x20-8v2"
 
-def _add_world_args(p: argparse.ArgumentParser) -> None:
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, except where there is nothing to show (a flag, no default) or the help says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        nothing = action.default is None or action.default is False or action.default == [] \
+            or action.default == argparse.SUPPRESS
+        if "default" in text or nothing:
+            return text
+        return super()._get_help_string(action)
+
+
+def _int_in(lo: int, hi: int):
+    """An argparse type: an integer from lo to hi, else a one-line usage error."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer from {lo} to {hi}, got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be from {lo} to {hi}, got {value}")
+        return value
+    return parse
+
+
+def add_world_args(p: argparse.ArgumentParser, with_run: bool = False) -> None:
+    """--preset and --set; with a --run, they change the run's world (where its networks fit)."""
     from .env import PRESETS
 
-    p.add_argument("--preset", default="paper-20x20-8v2", help=f"world preset: {', '.join(PRESETS)}")
+    tail = "; with --run: the run's own world" if with_run else ""
+    p.add_argument("--preset", default=None, metavar="NAME",
+                   help=f"world preset: {', '.join(PRESETS)} (default: {DEFAULT_PRESET}{tail})")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a PursuitConfig field, e.g. --set num_obstacles=40 (repeatable)")
+                   help="override a world (PursuitConfig) field, e.g. --set num_obstacles=40 (repeatable)"
+                        + ("; with --run, the trained team plays in the changed world" if with_run else ""))
 
 
 def parse_overrides(pairs: list[str]) -> dict:
@@ -37,25 +83,37 @@ def parse_overrides(pairs: list[str]) -> dict:
     return out
 
 
-def _world_config(args):
-    from .env.pettingzoo_env import resolve_config
+def world_from_args(args, base=None):
+    """The world of --preset and --set: the preset (or else ``base``, or the default preset), fields changed by --set."""
+    from .env import PursuitConfig
 
-    return resolve_config(args.preset, **parse_overrides(args.set))
+    overrides = parse_overrides(args.set)
+    if args.preset or base is None:
+        return PursuitConfig.preset(args.preset or DEFAULT_PRESET, **overrides)
+    return PursuitConfig.from_dict({**base.to_dict(), **overrides})
 
 
 def cmd_render(args) -> int:
-    from .env.render import save_gif
+    from .env.render import check_render_options
     from .play import play_episode, scripted_team
 
+    check_render_options(args.out, args.fps, args.cell)  # before the episode is played
     if args.run:
-        from .training.policies import load_team_policies
+        from .training.policies import as_policy, load_run_config, load_trained
 
-        config, predators, prey = load_team_policies(args.run, prey_override=args.prey if args.prey_given else None)
+        world = world_from_args(args, base=load_run_config(args.run).world()) if (args.preset or args.set) else None
+        scripted = {side: name for side, name in (("predator", args.predators), ("prey", args.prey)) if name}
+        trained = load_trained(args.run, num_envs=1, world=world, scripted=scripted)
+        world = trained.world
+        predators, prey = as_policy(trained.side("predator")), as_policy(trained.side("prey"))
+        print(f"predators: {trained.describe('predator', args.run)}; prey: {trained.describe('prey', args.run)}"
+              + ("" if world == trained.config.world() else "; in a world it did not train in"))
     else:
-        config = _world_config(args)
-        predators, prey = scripted_team(args.predators, "predator"), scripted_team(args.prey, "prey")
-    summary = play_episode(config, predators, prey, seed=args.seed, render=True, show_views=args.views, cell=args.cell)
-    path = save_gif(summary.frames, args.out, fps=args.fps)
+        world = world_from_args(args)
+        predators = scripted_team(args.predators or "greedy", "predator")
+        prey = scripted_team(args.prey or "flee", "prey")
+    summary = play_episode(world, predators, prey, seed=args.seed, render=True, show_views=args.views, cell=args.cell)
+    path = summary.save(args.out, fps=args.fps)
     print(summary.describe())
     print(f"wrote {path} ({len(summary.frames)} frames)")
     return 0
@@ -63,44 +121,44 @@ def cmd_render(args) -> int:
 
 def cmd_demo(args) -> int:
     from .demo import run_demo
-    from .env.render import save_gif
-    from .play import play_episode, scripted_team
 
-    out = Path(args.out)
-    config = _world_config(args)
-    greedy = play_episode(config, scripted_team("greedy", "predator"), scripted_team("flee", "prey"),
-                          seed=args.seed, render=True, show_views=True)
-    rand = play_episode(config, scripted_team("random", "predator"), scripted_team("flee", "prey"), seed=args.seed)
-    print(f"world {args.preset}: greedy predators vs fleeing prey: {greedy.describe()}")
-    print(f"world {args.preset}: random predators vs fleeing prey: {rand.describe()}")
-    print(f"wrote {save_gif(greedy.frames, out / 'greedy_vs_flee.gif')}")
-    if not args.no_train:
-        run_demo(out, seed=args.seed, episodes=args.episodes)
+    run_demo(args.out, seed=args.seed, episodes=args.episodes, train=not args.no_train)
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pursuit-marl", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    from .demo import DEMO_CONFIG, describe_demo
 
-    p = sub.add_parser("render", help="play one episode and save it as a GIF")
-    _add_world_args(p)
-    p.add_argument("--run", help="a training run directory: render its learned team (world from its config)")
-    p.add_argument("--predators", default="greedy", choices=["greedy", "random"], help="scripted predators")
-    p.add_argument("--prey", default=None, choices=["flee", "random"], help="scripted prey (default flee)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="episode.gif")
+    parser = argparse.ArgumentParser(prog="pursuit-marl", description=textwrap.fill(DESCRIPTION, 79), epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", title="commands")
+
+    p = sub.add_parser("render", formatter_class=HelpFormatter, help="play one episode and save it as a GIF or PNG",
+                       description="Play one episode and save it as an animated GIF or PNG: scripted teams in any "
+                                   "world, or a trained team (--run) in its own world or another one where its "
+                                   "networks fit (--preset, --set).")
+    add_world_args(p, with_run=True)
+    p.add_argument("--run", help="a training run directory: render its trained team")
+    p.add_argument("--predators", default=None, choices=["greedy", "random"],
+                   help="scripted predators (default: greedy; with --run: the run's trained predators, which this "
+                        "replaces)")
+    p.add_argument("--prey", default=None, choices=["flee", "random"],
+                   help="scripted prey (default: flee; with --run: the run's own prey, which this replaces)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the episode's world")
+    p.add_argument("--out", default="episode.gif", help="the file to write: .gif, or .png (an animated PNG)")
     p.add_argument("--views", action="store_true", help="shade each predator's visible cells")
-    p.add_argument("--cell", type=int, default=20, help="pixels per grid cell")
-    p.add_argument("--fps", type=int, default=8)
+    p.add_argument("--cell", type=_int_in(4, 100), default=20, help="pixels per grid cell, 4..100")
+    p.add_argument("--fps", type=_int_in(1, 50), default=8, help="frames per second, 1..50")
     p.set_defaults(func=cmd_render)
 
-    p = sub.add_parser("demo", help="scripted teams play; then a small team trains, is evaluated, plotted and rendered")
-    _add_world_args(p)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="demo")
-    p.add_argument("--episodes", type=int, default=None, help="training episodes of the demo team (default 60)")
-    p.add_argument("--no-train", action="store_true", help="only the scripted teams")
+    p = sub.add_parser("demo", formatter_class=HelpFormatter,
+                       help="a team trains for a few minutes, then plays the scripted teams: table, plot, GIFs",
+                       description=describe_demo())
+    p.add_argument("--seed", type=int, default=0, help="seed of the training run and of the rendered episodes")
+    p.add_argument("--out", default="demo", help="output directory")
+    p.add_argument("--episodes", type=_int_in(1, 100_000), default=DEMO_CONFIG.episodes,
+                   help="training episodes of the demo team")
+    p.add_argument("--no-train", action="store_true", help="only the scripted teams (seconds)")
     p.set_defaults(func=cmd_demo)
 
     for register in _EXTRA_COMMANDS:
@@ -109,28 +167,37 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _register_training_commands(sub) -> None:
-    try:
-        from .training.commands import register
-    except ImportError:  # the training package is optional for the env-only commands
-        return
+    from .training.commands import register
+
     register(sub)
 
 
-_EXTRA_COMMANDS = [_register_training_commands]
-_EXTRA_COMMANDS.append(lambda sub: __import__("pursuit_marl.experiments.commands", fromlist=["register"]).register(sub))  # reproduce | plot | report
+def _register_experiment_commands(sub) -> None:  # reproduce | plot | report
+    from .experiments.commands import register
+
+    register(sub)
+
+
+_EXTRA_COMMANDS = [_register_training_commands, _register_experiment_commands]
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"pursuit-marl: warning: {message}", file=sys.stderr if file is None else file)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "command", None) == "render":
-        args.prey_given = args.prey is not None
-        args.prey = args.prey or "flee"
-    try:
-        return args.func(args)
-    except (ConfigError, CheckpointError, FileNotFoundError) as err:
-        print(f"pursuit-marl {args.command}: error: {err}", file=sys.stderr)
-        return 2
+    with warnings.catch_warnings():
+        warnings.showwarning = _one_line_warning  # restored on exit (main is also called from tests)
+        try:
+            return args.func(args)
+        except (ConfigError, CheckpointError) as err:
+            print(f"pursuit-marl {args.command}: error: {err}", file=sys.stderr)
+        except OSError as err:  # a missing file, a full disk, no permission: the system's reason and the path
+            where = f": {err.filename}" if err.filename else ""
+            print(f"pursuit-marl {args.command}: error: {err.strerror or err}{where}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Drawing one world of a batched env as an RGB frame, and saving episodes as GIF."""
+"""Drawing one world of a batched env as an RGB frame, and saving episodes as animated GIF or PNG."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 import torch
 from PIL import Image, ImageDraw
 
+from ..errors import ConfigError
 from . import geometry
 
 _BACKGROUND = (250, 250, 245)
@@ -17,6 +18,8 @@ _GRID = (225, 225, 220)
 _OBSTACLE = (70, 70, 75)
 _PREY = (220, 30, 40)
 _TEXT = (20, 20, 20)
+_CAPTURE = (255, 190, 0)
+_ONE_LINE_WIDTH = 240  # pixels a caption of step, return and captures needs on one line
 
 
 def predator_colours(n: int) -> list[tuple[int, int, int]]:
@@ -36,16 +39,24 @@ def render_frame(
     show_views: bool = False,
     predator_actions: torch.Tensor | None = None,
     caption: str | None = None,
+    captured: torch.Tensor | None = None,
 ) -> np.ndarray:
     """An RGB frame (height*cell [+ caption], width*cell, 3) uint8 of world ``world``.
 
+    ``env`` is anything with the env's ``config``, ``obstacles``, ``predator_pos``,
+    ``prey_pos`` and ``prey_alive`` (a :class:`PursuitEnv`, or a snapshot of one).
     ``predator_actions`` (E, N), when given, draws each attack of the step as a
-    line from the attacker to the cells it hits. ``show_views`` outlines each
-    predator's visible cells.
+    line from the attacker to the cells it hits; ``captured`` (E, M) bool rings
+    the prey those attacks capture. ``show_views`` shades each predator's
+    visible cells.
     """
+    check_render_options(cell=cell)
     cfg = env.config
     H, W, s = cfg.height, cfg.width, cfg.predator_size
-    top = 18 if caption else 0
+    # narrow frames get a two-line caption, decided by the width alone so that every frame of a world
+    # has the same size (an animation's frames must)
+    two_lines = W * cell < _ONE_LINE_WIDTH
+    top = (30 if two_lines else 18) if caption else 0
     img = Image.new("RGB", (W * cell, H * cell + top), _BACKGROUND)
     draw = ImageDraw.Draw(img, "RGBA")
     for r in range(H + 1):
@@ -82,19 +93,68 @@ def render_frame(
                 for dr, dc in {tuple(x) for x in off[a - 9].tolist()}:
                     end = ((c + dc + 0.5) * cell, top + (r + dr + 0.5) * cell)
                     draw.line([start, end], fill=colours[i], width=max(2, cell // 6))
+    if captured is not None:
+        for j in captured[world].nonzero().flatten().tolist():
+            r, c = env.prey_pos[world, j].tolist()
+            for k, colour in enumerate((_CAPTURE, _TEXT)):  # a thick gold ring, outlined so it shows on any cell
+                draw.ellipse(box(r, c, inset=-cell // 2 - k), outline=colour, width=max(2, cell // 5) if k == 0 else 1)
     if caption:
-        draw.text((4, 3), caption, fill=_TEXT)
+        draw.text((4, 3), _wrap(caption, two_lines), fill=_TEXT, spacing=2)
     return np.asarray(img)
 
 
-def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 8) -> Path:
-    """Write frames as an animated GIF (parent folders created); returns the path."""
+def _wrap(caption: str, two_lines: bool) -> str:
+    """The caption's parts (separated by two spaces) on one line, or split over two."""
+    parts = caption.split("  ")
+    if not two_lines or len(parts) < 2:
+        return caption
+    half = (len(parts) + 1) // 2
+    return "  ".join(parts[:half]) + "\n" + "  ".join(parts[half:])
+
+
+#: File suffixes an episode can be saved as, and the format written: PNG is an animated PNG (APNG),
+#: which browsers and most viewers play like a GIF, with exact colours.
+ANIMATION_FORMATS = {".gif": "GIF", ".png": "PNG"}
+#: Frame rates a GIF can show: its frame delays are counted in 10 ms, and viewers slow delays under 20 ms down.
+FPS_RANGE = (1, 50)
+CELL_RANGE = (4, 100)
+HOLD = 4
+
+
+def check_render_options(path: str | Path | None = None, fps: int | None = None, cell: int | None = None) -> None:
+    """Raise a ConfigError naming a bad output name, frame rate or cell size (checked before an episode is played)."""
+    if path is not None and Path(path).suffix.lower() not in ANIMATION_FORMATS:
+        raise ConfigError(f"cannot save an episode as {Path(path).name!r}: the name must end in "
+                          f"{' or '.join(ANIMATION_FORMATS)} (an animated PNG)")
+    for name, value, (lo, hi) in (("fps", fps, FPS_RANGE), ("cell", cell, CELL_RANGE)):
+        if value is not None and not (isinstance(value, int) and lo <= value <= hi):
+            raise ConfigError(f"{name} must be an integer from {lo} to {hi}, got {value!r}")
+
+
+def save_animation(frames: Sequence[np.ndarray], path: str | Path, fps: int = 8, hold: Sequence[int] = ()) -> Path:
+    """Write frames as an animated GIF or PNG, by the path's suffix (parent folders created); returns the path.
+
+    The frames at the indices ``hold`` (a capture, say) stay on screen :data:`HOLD` times longer.
+    Written to a temporary sibling and renamed, so a failed write leaves no partial file.
+    """
     if not frames:
-        raise ValueError("save_gif needs at least one frame")
+        raise ValueError("save_animation needs at least one frame")
+    check_render_options(path, fps)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(f) for f in frames]
-    tmp = path.with_name(path.name + ".tmp")
-    images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
-    tmp.replace(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        held = set(hold)
+        durations = [round(1000 / fps) * (HOLD if i in held else 1) for i in range(len(images))]
+        images[0].save(tmp, format=ANIMATION_FORMATS[path.suffix.lower()], save_all=True, append_images=images[1:],
+                       duration=durations, loop=0)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
+
+
+#: The older name, for callers that save GIFs.
+save_gif = save_animation

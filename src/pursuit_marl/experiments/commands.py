@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 from .specs import BUDGETS, FIGURE_NAMES
 
@@ -41,17 +42,30 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_plot(args) -> int:
+    from .data import load_figure
     from .plots import plot_all
 
-    names = None if args.figure in (None, "all") else [args.figure]
-    any_written = False
-    for name, paths in plot_all(args.results, names).items():
-        if paths:
-            any_written = True
-            print(f"{name}: wrote {', '.join(str(p) for p in paths)}")
-    if not any_written:
-        print(f"pursuit-marl plot: no runs found under {args.results}", file=sys.stderr)
+    results = Path(args.results)
+    if not results.is_dir():
+        print(f"pursuit-marl plot: error: {results} does not exist; run the experiments first, e.g. "
+              f"pursuit-marl reproduce fig5 --out {results}", file=sys.stderr)
         return 2
+    held = [name for name in FIGURE_NAMES if load_figure(results, name)]
+    wanted = list(FIGURE_NAMES) if args.figure in (None, "all") else [args.figure]
+    missing = [name for name in wanted if name not in held]
+    if args.figure not in (None, "all") and missing:
+        holds = f"it holds runs of {', '.join(held)} (plot them with --figure NAME, or all without --figure)" if held \
+            else "it holds no runs of any figure"
+        print(f"pursuit-marl plot: error: {results} holds no runs of {args.figure}; {holds}. Run it with: "
+              f"pursuit-marl reproduce {args.figure} --out {results}", file=sys.stderr)
+        return 2
+    if not held:
+        print(f"pursuit-marl plot: error: no runs found under {results} (a run is "
+              f"{results}/FIGURE/VARIANT/seedK/metrics.csv); run the experiments first, e.g. "
+              f"pursuit-marl reproduce fig5 --out {results}", file=sys.stderr)
+        return 2
+    for name, paths in plot_all(results, [n for n in wanted if n in held]).items():
+        print(f"{name}: wrote {', '.join(str(p) for p in paths)}")
     return 0
 
 

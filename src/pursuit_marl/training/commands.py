@@ -91,35 +91,82 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    from ..cli import world_from_args
     from ..play import scripted_team
     from .evaluation import play_games, summarise
-    from .policies import as_policy, load_teams
+    from .metrics import mean_ci95
+    from .policies import as_policy, load_run_config, load_trained
 
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
-    config, teams = load_teams(args.run, num_envs=args.episodes, device=args.device)
-    by = {t.side: t for t in teams}
-    world = config.world()
-    seed = args.seed
-    result = {"run": str(args.run), "episodes": args.episodes, "seed": seed, "team": config.team, "world": world.to_dict()}
+    world = world_from_args(args, base=load_run_config(args.run).world()) if (args.preset or args.set) else None
+    trained = load_trained(args.run, num_envs=args.episodes, device=args.device, world=world)
+    config, world, seed = trained.config, trained.world, args.seed
+    result = {"run": str(args.run), "checkpoint": trained.checkpoint.name, "episodes": args.episodes, "seed": seed,
+              "team": config.team, "world": world.to_dict(), "own_world": world == config.world()}
     if config.team == "prey":
         # a prey run: the learned prey against scripted prey, all chased by the greedy predators
         greedy = scripted_team("greedy", "predator")
-        contenders = {"learned": (greedy, as_policy(by["prey"])), "flee": (greedy, scripted_team("flee", "prey")),
+        contenders = {"learned": (greedy, as_policy(trained.side("prey"))), "flee": (greedy, scripted_team("flee", "prey")),
                       "random": (greedy, scripted_team("random", "prey"))}
         result["predators"] = "greedy"
     else:
-        prey = scripted_team(args.prey, "prey") if args.prey else as_policy(by["prey"])
-        contenders = {"learned": (as_policy(by["predator"]), prey), "greedy": (scripted_team("greedy", "predator"), prey),
+        prey = scripted_team(args.prey, "prey") if args.prey else as_policy(trained.side("prey"))
+        contenders = {"learned": (as_policy(trained.side("predator")), prey),
+                      "greedy": (scripted_team("greedy", "predator"), prey),
                       "random": (scripted_team("random", "predator"), prey)}
-        result["prey"] = args.prey or by["prey"].describe()
+        result["prey"] = args.prey or trained.side("prey").describe()
+    own = "prey_returns" if config.team == "prey" else "team"  # what the learning side maximises, per game
+    per_game = {}
     for name, (predators, prey) in contenders.items():
-        result[name] = summarise(play_games(world, predators, prey, args.episodes, seed, device=args.device))
+        games = play_games(world, predators, prey, args.episodes, seed, device=args.device)
+        result[name] = summarise(games)
+        per_game[name] = games["returns"].sum(1) if own == "team" else games["prey_returns"]
+    baseline = list(contenders)[1]
+    diff = mean_ci95((per_game["learned"] - per_game[baseline]).tolist())
+    result[f"learned_minus_{baseline}"] = {"quantity": "prey return" if own != "team" else "team return",
+                                           "mean": diff[0], "ci95": [diff[1], diff[2]]}
     out = Path(args.out) if args.out else Path(args.run) / "evaluation.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n")
-    print(json.dumps({k: result[k] for k in contenders}, indent=1))
+    if args.json:
+        print(json.dumps(result, indent=1))
+    else:
+        print(evaluation_table(result, list(contenders)))
     print(f"wrote {out}")
     return 0
+
+
+def evaluation_table(result: dict, names: list[str]) -> str:
+    """The evaluation as a few lines a person reads: one row per team, means with 95% CIs."""
+    prey_run = result["team"] == "prey"
+    w = result["world"]
+    n, s = result["episodes"], result["seed"]
+    who = "prey (chased by greedy predators)" if prey_run else "predator team"
+    head = (f"{n} games on seeds {s}..{s + n - 1}, {w['height']}x{w['width']} world, {w['num_predators']} predators, "
+            f"{w['num_prey']} prey, {w['num_obstacles']} obstacles, {w['max_steps']} steps"
+            + ("" if result["own_world"] else " (not the world it trained in)")
+            + f"; {result['checkpoint']}")
+    ci = lambda m, lohi, f: f"{m:{f}} ({lohi[0]:{f}}..{lohi[1]:{f}})"
+    rows = [(f"{who}", "team return / game", "captures / game") + (("prey return / game",) if prey_run else ()) + ("P",)]
+    for name in names:
+        e = result[name]
+        row = (name, ci(e["team_return_mean"], e["team_return_ci95"], ".1f"),
+               ci(e["captures_per_game"], e["captures_ci95"], ".2f"))
+        if prey_run:
+            row += (ci(e["prey_return_mean"], e["prey_return_ci95"], ".1f"),)
+        rows.append(row + (f"{e['cooperative_capability_P']:.3f}",))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = [head] + ["  ".join(c.ljust(wd) if i == 0 else c.rjust(wd) for i, (c, wd) in enumerate(zip(r, widths)))
+                      for r in rows]
+    key, d = next((k, v) for k, v in result.items() if k.startswith("learned_minus_"))
+    base = key[len("learned_minus_"):]
+    lo, hi = d["ci95"]
+    verdict = "better" if lo > 0 else "worse" if hi < 0 else "no clear difference"
+    lines.append(f"learned - {base}: {d['mean']:+.1f} {d['quantity']} per game (95% CI {lo:+.1f}..{hi:+.1f}, "
+                 f"paired on the same seeds): {verdict}")
+    lines.append("(means with 95% confidence intervals; P: cooperative capability, smaller = more equal shares)")
+    return "\n".join(lines)
 
 
 def register(sub) -> None:
@@ -133,12 +180,21 @@ def register(sub) -> None:
     add_train_options(p)
     p.set_defaults(func=cmd_train)
 
-    p = sub.add_parser("evaluate", help="play a trained team greedily beside scripted baselines on the same seeds")
+    from ..cli import HelpFormatter, add_world_args
+
+    p = sub.add_parser("evaluate", formatter_class=HelpFormatter,
+                       help="play a trained team greedily beside scripted baselines on the same seeds",
+                       description="Play a trained team greedily in --episodes worlds, beside the scripted greedy and "
+                                   "random teams on the same seeds; print team return and captures per game with 95% "
+                                   "confidence intervals, and write everything as JSON. --preset and --set play the "
+                                   "team in another world where its networks fit (e.g. --set num_obstacles=20).")
     p.add_argument("--run", required=True, help="a training run directory")
     p.add_argument("--episodes", type=int, default=100, help="games to play (as parallel worlds)")
     p.add_argument("--seed", type=int, default=12345, help="world e plays seed + e (the same for every team)")
     p.add_argument("--prey", choices=["flee", "random"], default=None,
                    help="scripted prey to play against (default: the run's own prey)")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--out", default=None, help="where to write the JSON (default RUN/evaluation.json)")
+    add_world_args(p, with_run=True)
+    p.add_argument("--device", default="cpu", help="torch device: cpu or cuda[:i]")
+    p.add_argument("--out", default=None, help="where to write the JSON (default: RUN/evaluation.json)")
+    p.add_argument("--json", action="store_true", help="print the whole JSON instead of the table")
     p.set_defaults(func=cmd_evaluate)

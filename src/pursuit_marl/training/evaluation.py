@@ -43,17 +43,22 @@ def play_games(config: PursuitConfig, predators: TeamPolicy, prey: TeamPolicy, g
 
 
 def summarise(games: dict[str, torch.Tensor]) -> dict:
-    """Mean team return with a 95% CI, captures per game, P, each predator's share, the prey's return."""
+    """Team return, captures and the prey's return per game (means with 95% CIs), P, each predator's share."""
     returns = games["returns"]
     team = returns.sum(1).tolist()
     mean, lo, hi = mean_ci95(team)
+    _, cap_lo, cap_hi = mean_ci95(games["captures"].double().tolist())
+    cap_lo = max(0.0, cap_lo)  # a count: the interval of its mean does not reach below zero
+    _, prey_lo, prey_hi = mean_ci95(games["prey_returns"].tolist())
     per_step = (returns.sum(0) / games["steps"].sum()).tolist()  # each agent's mean reward per step
     return {
         "games": len(team),
         "team_return_mean": mean,
         "team_return_ci95": [lo, hi],
         "captures_per_game": float(games["captures"].double().mean()),
+        "captures_ci95": [cap_lo, cap_hi],
         "prey_return_mean": float(games["prey_returns"].mean()),
+        "prey_return_ci95": [prey_lo, prey_hi],
         "cooperative_capability_P": cooperative_capability(per_step),
         "contribution_shares": contribution_shares(returns.sum(0).tolist()),
     }

@@ -1,16 +1,32 @@
-"""Learned teams of a finished (or checkpointed) run, as team policies for evaluation and rendering."""
+"""Learned teams of a finished (or checkpointed) run, as team policies for evaluation and rendering.
+
+A trained team can play in another world than the one it learned in (another size,
+obstacles, game length, prey speed) as long as its networks fit: the same number of
+agents, body size, view radius and observation features (and, for a centralised
+learner with the global map, the same grid size). :func:`check_world_fits` says
+which field does not fit, and how to make it fit.
+"""
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
+from ..env import PursuitConfig
 from ..errors import CheckpointError, ConfigError
-from .checkpoint import check_tensors_match, latest_checkpoint, load_checkpoint
+from .checkpoint import check_tensors_match, load_latest_checkpoint
 from .config import TrainConfig
 from .teams import LearningTeam, ScriptedTeam, build_teams
+
+#: World fields that shape a side's networks (its inputs and its number of agents).
+_SHAPE_FIELDS = {
+    "predator": ("num_predators", "predator_size", "predator_view_radius"),
+    "prey": ("num_prey", "prey_view_radius"),
+}
+_FEATURE_FIELDS = ("obs_agent_index", "obs_last_action", "obs_last_reward", "obs_position")
 
 
 def load_run_config(run_dir: str | Path) -> TrainConfig:
@@ -24,24 +40,95 @@ def load_run_config(run_dir: str | Path) -> TrainConfig:
         raise CheckpointError(f"{path} is corrupt or from another version: {err}") from None
 
 
-def load_teams(run_dir: str | Path, num_envs: int, device: str = "cpu"):
-    """(config, teams) of a run with their weights from its latest checkpoint, built for ``num_envs`` worlds."""
-    config = load_run_config(run_dir)
-    ckpt = latest_checkpoint(Path(run_dir))
-    if ckpt is None:
-        raise CheckpointError(f"{run_dir} has no checkpoint yet; wait for the first one or train longer")
-    tensors, _ = load_checkpoint(ckpt)
-    config = config.replace(num_envs=num_envs, device=device, prey_checkpoint=None)
-    teams = build_teams(config, config.world(), torch.device(device), num_envs=num_envs, for_play=True)
-    expected = {}
-    for team in teams:
-        expected.update(team.state_tensors())
-    check_tensors_match(expected, tensors, ckpt)
-    for team in teams:
-        team.load_state_tensors(tensors)
+def check_device(device: str) -> None:
+    """A clear error for a device torch cannot use here (instead of an assertion deep inside torch)."""
+    try:
+        dev = torch.device(device)
+    except RuntimeError:
+        raise ConfigError(f"--device {device!r} is not a torch device; use 'cpu' or 'cuda[:i]'") from None
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"--device {device} was asked for, but torch finds no CUDA device; use --device cpu")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ConfigError(f"--device {device}: torch sees {torch.cuda.device_count()} CUDA device(s), "
+                              f"numbered from 0")
+    elif dev.type != "cpu":
+        raise ConfigError(f"--device {device!r} is not supported; use 'cpu' or 'cuda[:i]'")
+
+
+def check_world_fits(config: TrainConfig, world: PursuitConfig, learned_sides: tuple[str, ...]) -> None:
+    """Raise a ConfigError naming each field of ``world`` that the run's learned networks cannot play with."""
+    trained = config.world()
+    fields = list(_FEATURE_FIELDS)
+    for side in learned_sides:
+        fields += _SHAPE_FIELDS[side]
+    if config.mode == "centralised" and config.global_state:
+        fields += ["height", "width"]  # the global map is an input of the network
+    bad = [f for f in dict.fromkeys(fields) if getattr(world, f) != getattr(trained, f)]
+    if bad:
+        raise ConfigError(
+            "the trained team cannot play in this world: its networks were built for "
+            + ", ".join(f"{f}={getattr(trained, f)!r} (this world: {getattr(world, f)!r})" for f in bad)
+            + f". Keep those fields as they were (e.g. --set {bad[0]}={json.dumps(getattr(trained, bad[0]))}); "
+            "grid size, obstacles, game length, prey speed and rewards may change"
+        )
+
+
+@dataclass
+class TrainedTeams:
+    """A run's teams ready to play: its config, the world they play in, the teams, the checkpoint read."""
+
+    config: TrainConfig
+    world: PursuitConfig
+    teams: list
+    checkpoint: Path
+
+    def side(self, name: str):
+        return next(t for t in self.teams if t.side == name)
+
+    def describe(self, side: str, run_dir: str | Path) -> str:
+        """'learned (runs/x, ep-000050)' or 'scripted greedy', for the lines saying who plays."""
+        team = self.side(side)
         if isinstance(team, LearningTeam):
-            team.frozen = True  # play greedily
-    return config, teams
+            return f"learned ({run_dir}, {self.checkpoint.name})"
+        return f"scripted {team.name}"
+
+
+def load_trained(run_dir: str | Path, num_envs: int, device: str = "cpu", world: PursuitConfig | None = None,
+                 scripted: dict[str, str] | None = None) -> TrainedTeams:
+    """A run's teams, the learned ones loaded from its newest intact checkpoint, built for ``num_envs`` worlds.
+
+    ``world``: play in this world instead of the run's own (see :func:`check_world_fits`).
+    ``scripted``: side -> scripted policy name, replacing that side's team (learned or not).
+    """
+    check_device(device)
+    config = load_run_config(run_dir)
+    world = world or config.world()
+    scripted = scripted or {}
+    found = load_latest_checkpoint(Path(run_dir))
+    if found is None:
+        raise CheckpointError(f"{run_dir} has no checkpoint yet; wait for the first one or train longer")
+    ckpt, tensors, _ = found
+    config = config.replace(num_envs=num_envs, device=device, prey_checkpoint=None)
+    teams = build_teams(config, world, torch.device(device), num_envs=num_envs, for_play=True)
+    teams = [ScriptedTeam(scripted[t.side], t.side, world) if t.side in scripted else t for t in teams]
+    learned = [t for t in teams if isinstance(t, LearningTeam)]
+    check_world_fits(config, world, tuple(t.side for t in learned))
+    expected = {}
+    for team in learned:
+        expected.update(team.state_tensors())
+    sides = {t.side for t in learned}
+    check_tensors_match(expected, {k: v for k, v in tensors.items() if k.split(".", 1)[0] in sides}, ckpt)
+    for team in learned:
+        team.load_state_tensors(tensors)
+        team.frozen = True  # play greedily
+    return TrainedTeams(config, world, teams, ckpt)
+
+
+def load_teams(run_dir: str | Path, num_envs: int, device: str = "cpu"):
+    """(config, teams) of a run in its own world (see :func:`load_trained`)."""
+    trained = load_trained(run_dir, num_envs, device)
+    return trained.config, trained.teams
 
 
 def as_policy(team):
@@ -49,21 +136,23 @@ def as_policy(team):
     return lambda env, obs: team.act(env, obs, 0.0, env.state() if team.wants_state else None)
 
 
-def load_team_policies(run_dir: str | Path, prey_override: str | None = None, num_envs: int = 1, device: str = "cpu"):
-    """(world config, predator policy, prey policy) of a run; ``prey_override`` swaps in scripted prey."""
-    config, teams = load_teams(run_dir, num_envs, device)
-    by = {t.side: t for t in teams}
-    world = config.world()
-    prey = ScriptedTeam(prey_override, "prey", world) if prey_override else by["prey"]
-    return world, as_policy(by["predator"]), as_policy(prey)
+def load_team_policies(run_dir: str | Path, prey_override: str | None = None, num_envs: int = 1, device: str = "cpu",
+                       world: PursuitConfig | None = None, predator_override: str | None = None):
+    """(world config, predator policy, prey policy) of a run; the overrides swap in scripted teams."""
+    scripted = {side: name for side, name in (("predator", predator_override), ("prey", prey_override)) if name}
+    trained = load_trained(run_dir, num_envs, device, world=world, scripted=scripted)
+    return trained.world, as_policy(trained.side("predator")), as_policy(trained.side("prey"))
 
 
 def load_prey_into(prey: LearningTeam, run_dir: str | Path) -> None:
     """Load a trained prey team (from a run that trained prey) into a prey LearningTeam."""
-    ckpt = latest_checkpoint(Path(run_dir))
-    if ckpt is None:
+    if not Path(run_dir).is_dir():
+        raise CheckpointError(f"--prey-checkpoint {run_dir} does not exist; give the run directory of a run that "
+                              "trained prey (--team prey or --prey learned)")
+    found = load_latest_checkpoint(Path(run_dir))
+    if found is None:
         raise CheckpointError(f"--prey-checkpoint {run_dir} has no checkpoint")
-    tensors, _ = load_checkpoint(ckpt)
+    ckpt, tensors, _ = found
     mine = {k: v for k, v in tensors.items() if k.startswith("prey.")}
     if not mine:
         raise CheckpointError(f"--prey-checkpoint {run_dir} holds no trained prey (train one with --team prey "
