@@ -1,82 +1,127 @@
-"""`make demo`: train a small distributed duelling DQN team for a few minutes, evaluate it
-against the scripted baselines on the same seeds, plot its learning curve and render it."""
+"""`make demo`: a distributed duelling DQN team learns, for a few minutes on two CPU cores, to
+out-hunt the scripted greedy team, in a small world where that shows within minutes.
+
+The demo plays the scripted teams (a GIF of the greedy team's captures), trains the
+team, evaluates it beside the greedy and random teams on the same 100 seeds (the table
+``evaluate`` prints), draws its learning curve and the comparison with 95% confidence
+intervals, and renders an episode of the learned team.
+"""
 
 from __future__ import annotations
 
 import json
 import time
-from types import SimpleNamespace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
-from .env.render import save_gif
-from .play import play_episode
-from .training.commands import cmd_evaluate
+from .play import play_episode, scripted_team
 from .training.config import TrainConfig
 from .training.metrics import read_metrics
-from .training.policies import load_team_policies
-from .training.run import train
 
-#: A small world where learning shows within minutes on two CPU cores.
+#: The demo's world and schedule. An 8x8 world, 3 predators, one prey moving at random, 100-step games;
+#: two predators hitting the prey at once capture it (it reappears elsewhere). Greedy predators score
+#: well here (about 8 captures a game), so beating them takes teamwork: attacking together (graded
+#: reward: +k to each of k attackers) rather than one at a time. The length was chosen by measuring
+#: (docs/benchmarks.md, "The demo"): shorter runs end below the greedy team.
 DEMO_CONFIG = TrainConfig(
     preset="paper-15x15-4v1",
     env={"height": 8, "width": 8, "num_predators": 3, "max_steps": 100, "capture_threshold": 2},
-    prey="random", episodes=50, num_envs=8, updates_per_episode=40, batch_size=128, lr=1e-3, hidden=(128, 128),
-    target_update=100, replay_capacity=100_000, eps_points=((0, 1.0), (25, 0.1), (45, 0.05)),
-    checkpoint_every=10,
+    prey="random", episodes=400, num_envs=8, updates_per_episode=40, batch_size=128, lr=1e-3, hidden=(128, 128),
+    target_update=100, replay_capacity=100_000, eps_points=((0, 1.0), (100, 0.1), (250, 0.02)), eps_scale=False,
+    checkpoint_every=50,
 )
+EVAL_GAMES = 100
+EVAL_SEED = 12345
 
 
-def plot_run(run_dir: Path, evaluation: dict | None, out: Path) -> Path:
-    """Team return per episode (raw and smoothed), with the baselines' evaluation means as lines."""
+def describe_demo(config: TrainConfig = DEMO_CONFIG) -> str:
+    w = config.world()
+    return (
+        f"Train the paper's distributed duelling DQN for {config.episodes} episodes (each {config.num_envs} games "
+        f"played at once; about 3 minutes on two CPU cores) with {w.num_predators} predators against "
+        f"{w.num_prey} randomly moving prey on an {w.height}x{w.width} grid ({w.max_steps}-step games; "
+        f"{w.capture_threshold} predators attacking at once capture), then play it beside the scripted greedy and "
+        f"random predators on the same {EVAL_GAMES} seeds. Writes a table (evaluation.json), a plot "
+        "(demo.png: learning curve and comparison with 95% confidence intervals) and GIFs of the greedy and the "
+        "learned team."
+    )
+
+
+def plot_demo(run_dir: Path | None, evaluation: dict | None, out: Path) -> Path:
+    """Left: team return per training episode (raw and smoothed) with the evaluated teams as lines.
+    Right: the evaluated teams' team return per game with 95% confidence intervals."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    m = read_metrics(run_dir / "metrics.csv")
-    ep, ret = m["episode"], m["team_return"]
-    k = max(1, len(ret) // 20)
-    smooth = np.convolve(ret, np.ones(k) / k, mode="valid")
-    fig, ax = plt.subplots(figsize=(6.4, 4))
-    ax.plot(ep, ret, alpha=0.3, color="C0")
-    ax.plot(ep[k - 1:], smooth, color="C0", label="Distributed duelling DQN (training, epsilon-greedy)")
+    names = ("learned", "greedy", "random")
+    labels = {"learned": "learned team", "greedy": "scripted greedy", "random": "random"}
+    colours = {"learned": "C0", "greedy": "C2", "random": "C3"}
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [2, 1]})
+    if run_dir is not None:
+        m = read_metrics(run_dir / "metrics.csv")
+        ep, ret = m["episode"], m["team_return"]
+        k = max(1, len(ret) // 20)
+        smooth = np.convolve(ret, np.ones(k) / k, mode="valid")
+        ax.plot(ep, ret, alpha=0.25, color="C0")
+        ax.plot(ep[k - 1:], smooth, color="C0", label="learning (epsilon-greedy play)")
     if evaluation:
-        for name, colour in (("learned", "C0"), ("greedy", "C2"), ("random", "C3")):
-            label = {"learned": "learned team, greedy play", "greedy": "scripted greedy predators",
-                     "random": "random predators"}[name]
-            ax.axhline(evaluation[name]["team_return_mean"], ls="--", color=colour, label=f"{label} (evaluation)")
-    ax.set_xlabel("Episode")
-    ax.set_ylabel("Total reward of predators")
+        for name in names:
+            ax.axhline(evaluation[name]["team_return_mean"], ls="--", color=colours[name],
+                       label=f"{labels[name]} (evaluation)")
+        means = [evaluation[n]["team_return_mean"] for n in names]
+        err = np.array([[m - evaluation[n]["team_return_ci95"][0], evaluation[n]["team_return_ci95"][1] - m]
+                        for n, m in zip(names, means)]).T
+        bx.bar([labels[n] for n in names], means, yerr=err, capsize=6, color=[colours[n] for n in names])
+        bx.set_title(f"{evaluation['episodes']} games, same seeds (95% CI)", fontsize=9)
+    ax.set_xlabel("Training episode")
+    ax.set_ylabel("Total reward of predators per game")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
+    bx.set_ylabel("Total reward of predators per game")
+    bx.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
 
 
-def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None) -> dict:
+def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train: bool = True) -> dict | None:
+    """The whole demo; returns the evaluation (None with ``train=False``)."""
     out = Path(out)
-    run_dir = out / "run"
     config = DEMO_CONFIG.replace(seed=seed, episodes=episodes or DEMO_CONFIG.episodes)
-    t0 = time.perf_counter()
-    train(config, run_dir, resume=True)
-    print(f"trained {config.episodes} episodes in {time.perf_counter() - t0:.0f} s -> {run_dir}")
+    world = config.world()
+    print(f"demo world: {world.height}x{world.width}, {world.num_predators} predators, {world.num_prey} random prey, "
+          f"{world.max_steps}-step games, {world.capture_threshold} attackers capture")
+    for name in ("greedy", "random"):
+        episode = play_episode(world, scripted_team(name, "predator"), scripted_team(config.prey, "prey"), seed=seed,
+                               render=name == "greedy", show_views=True)
+        print(f"  scripted {name} predators, one game: {episode.describe()}")
+        if episode.frames:
+            print(f"  wrote {episode.save(out / 'greedy_team.gif')}")
+    if not train:
+        return None
 
-    cmd_evaluate(SimpleNamespace(run=str(run_dir), episodes=100, seed=12345, prey=None, device="cpu",
-                                 out=str(out / "evaluation.json")))
+    from .training.commands import cmd_evaluate
+    from .training.policies import load_team_policies
+    from .training.run import train as train_run
+
+    run_dir = out / "run"
+    t0, c0 = time.perf_counter(), time.process_time()
+    train_run(config, run_dir, resume=(run_dir / "config.json").exists())
+    summary = json.loads((run_dir / "summary.json").read_text())
+    print(f"trained {config.episodes} episodes in {time.perf_counter() - t0:.0f} s "
+          f"(the run's CPU time: {summary['cpu_time']:.0f} s) -> {run_dir}")
+
+    cmd_evaluate(SimpleNamespace(run=str(run_dir), episodes=EVAL_GAMES, seed=EVAL_SEED, prey=None, device="cpu",
+                                 out=str(out / "evaluation.json"), preset=None, set=[], json=False))
     evaluation = json.loads((out / "evaluation.json").read_text())
-    plot = plot_run(run_dir, evaluation, out / "learning_curve.png")
+    plot = plot_demo(run_dir, evaluation, out / "demo.png")
     world, predators, prey = load_team_policies(run_dir)
     episode = play_episode(world, predators, prey, seed=seed, render=True, show_views=True)
-    gif = save_gif(episode.frames, out / "learned_team.gif")
-    print(f"learned team, one episode: {episode.describe()}")
-    for name in ("learned", "greedy", "random"):
-        e = evaluation[name]
-        lo, hi = e["team_return_ci95"]
-        print(f"  {name:8s} team return {e['team_return_mean']:7.1f}  (95% CI {lo:.1f}..{hi:.1f}), "
-              f"captures/game {e['captures_per_game']:.2f}, P {e['cooperative_capability_P']:.3f}")
-    print(f"wrote {plot} and {gif}")
+    print(f"  learned team, one game: {episode.describe()}")
+    print(f"wrote {plot} and {episode.save(out / 'learned_team.gif')}")
     return evaluation
