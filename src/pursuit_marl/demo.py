@@ -28,7 +28,7 @@ from .training.metrics import read_metrics
 DEMO_CONFIG = TrainConfig(
     preset="paper-15x15-4v1",
     env={"height": 8, "width": 8, "num_predators": 3, "max_steps": 100, "capture_threshold": 2},
-    prey="random", episodes=400, num_envs=8, updates_per_episode=40, batch_size=128, lr=1e-3, hidden=(128, 128),
+    prey="random", episodes=300, num_envs=8, updates_per_episode=40, batch_size=128, lr=1e-3, hidden=(128, 128),
     target_update=100, replay_capacity=100_000, eps_points=((0, 1.0), (100, 0.1), (250, 0.02)), eps_scale=False,
     checkpoint_every=50,
 )
@@ -75,7 +75,10 @@ def plot_demo(run_dir: Path | None, evaluation: dict | None, out: Path) -> Path:
         means = [evaluation[n]["team_return_mean"] for n in names]
         err = np.array([[m - evaluation[n]["team_return_ci95"][0], evaluation[n]["team_return_ci95"][1] - m]
                         for n, m in zip(names, means)]).T
-        bx.bar([labels[n] for n in names], means, yerr=err, capsize=6, color=[colours[n] for n in names])
+        bars = bx.bar([labels[n].replace(" ", "\n") for n in names], means, yerr=err, capsize=6,
+                      color=[colours[n] for n in names])
+        bx.bar_label(bars, [f"{m:.1f}" for m in means], padding=8, fontsize=8)
+        bx.set_ylim(0, 1.15 * max(evaluation[n]["team_return_ci95"][1] for n in names))
         bx.set_title(f"{evaluation['episodes']} games, same seeds (95% CI)", fontsize=9)
     ax.set_xlabel("Training episode")
     ax.set_ylabel("Total reward of predators per game")

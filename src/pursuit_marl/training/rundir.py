@@ -235,6 +235,7 @@ def run_directory(config: TrainConfig, out: str | Path, resume: bool) -> Iterato
         raise ConfigError(f"--out {out} is a file, not a directory; choose another --out")
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
+    had_lock_file = (out / LOCK_FILE).exists()
     lock = RunDirLock(out)
     try:
         lock.acquire()
@@ -260,7 +261,7 @@ def run_directory(config: TrainConfig, out: str | Path, resume: bool) -> Iterato
         raise
     finally:
         _HELD.discard(key)
-        lock.release(remove=undone)
+        lock.release(remove=undone and not had_lock_file)
         if undone and created:
             with contextlib.suppress(OSError):
                 out.rmdir()  # only if empty: never anything but what this call made
