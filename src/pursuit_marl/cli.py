@@ -120,8 +120,13 @@ def cmd_render(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    import torch
+
     from .demo import run_demo
 
+    # The demo's networks are small: a second intra-op thread only adds contention (on two shared cores
+    # it made training several times slower, docs/benchmarks.md), so the demo runs on one.
+    torch.set_num_threads(1)
     run_demo(args.out, seed=args.seed, episodes=args.episodes, train=not args.no_train)
     return 0
 
