@@ -37,15 +37,17 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/train_throughput.py
 
 # Re-pin: a throw-away venv resolves pyproject.toml's open ranges (every extra) afresh, the test
-# suite must pass in it, and only then are its versions written to constraints.txt.
+# suite must pass in it, and only then are its versions written to constraints.txt (then checked
+# by tests/test_install.py, which compares the old pins with the venv and so runs last).
 constraints:
 	rm -rf $(LOCK_VENV)
 	$(PY) -m venv $(LOCK_VENV)
 	$(LOCK_VENV)/bin/pip install -q --upgrade pip
 	$(LOCK_VENV)/bin/pip install -q $(TORCH)
 	$(LOCK_VENV)/bin/pip install -q -e ".[$(EXTRAS)]"
-	$(LOCK_VENV)/bin/python -m pytest -q -p no:cacheprovider
+	$(LOCK_VENV)/bin/python -m pytest -q -p no:cacheprovider --ignore tests/test_install.py
 	$(LOCK_VENV)/bin/python tools/write_constraints.py --out $(CONSTRAINTS)
+	$(LOCK_VENV)/bin/python -m pytest -q -p no:cacheprovider tests/test_install.py
 	rm -rf $(LOCK_VENV)
 	$(MAKE) install
 

@@ -97,7 +97,7 @@ def render_frame(
         for j in captured[world].nonzero().flatten().tolist():
             r, c = env.prey_pos[world, j].tolist()
             for k, colour in enumerate((_CAPTURE, _TEXT)):  # a thick gold ring, outlined so it shows on any cell
-                draw.ellipse(box(r, c, inset=-cell // 2 - k), outline=colour, width=max(2, cell // 5) if k == 0 else 1)
+                draw.ellipse(box(r, c, inset=-cell // 4 - k), outline=colour, width=max(2, cell // 5) if k == 0 else 1)
     if caption:
         draw.text((4, 3), _wrap(caption, two_lines), fill=_TEXT, spacing=2)
     return np.asarray(img)
