@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import colorsys
+import contextlib
 from pathlib import Path
 from typing import Sequence
 
@@ -150,8 +151,11 @@ def save_animation(frames: Sequence[np.ndarray], path: str | Path, fps: int = 8,
         images[0].save(tmp, format=ANIMATION_FORMATS[path.suffix.lower()], save_all=True, append_images=images[1:],
                        duration=durations, loop=0)
         tmp.replace(path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
+    except BaseException as err:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        if isinstance(err, OSError):  # name the file asked for, not the temporary one
+            raise OSError(err.errno, err.strerror, str(path)) from None
         raise
     return path
 

@@ -148,7 +148,8 @@ def evaluation_table(result: dict, names: list[str]) -> str:
             + ("" if result["own_world"] else " (not the world it trained in)")
             + f"; {result['checkpoint']}")
     ci = lambda m, lohi, f: f"{m:{f}} ({lohi[0]:{f}}..{lohi[1]:{f}})"
-    rows = [(f"{who}", "team return / game", "captures / game") + (("prey return / game",) if prey_run else ()) + ("P",)]
+    ret = "predators' return / game" if prey_run else "team return / game"
+    rows = [(who, ret, "captures / game") + (("prey return / game",) if prey_run else ()) + ("P",)]
     for name in names:
         e = result[name]
         row = (name, ci(e["team_return_mean"], e["team_return_ci95"], ".1f"),
