@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from .env import PursuitConfig, PursuitEnv
-from .env.render import render_frame
+from .env.render import check_render_options, render_frame, save_animation
 from .training.rollout import play_games
 from .training.teams import ScriptedTeam, Team
 
@@ -29,6 +29,11 @@ class EpisodeSummary:
     hits_by_k: list[int]
     steps: int
     frames: list[np.ndarray] = field(default_factory=list, repr=False)
+    capture_frames: list[int] = field(default_factory=list)  # indices of the frames of steps that capture
+
+    def save(self, path, fps: int = 8):
+        """Save the frames as an animated GIF or PNG (by the suffix), holding each capture on screen a while."""
+        return save_animation(self.frames, path, fps=fps, hold=self.capture_frames)
 
     def describe(self) -> str:
         hits = ", ".join(f"k={k + 1}: {n}" for k, n in enumerate(self.hits_by_k) if n)
@@ -48,20 +53,28 @@ def play_episode(
     cell: int = 20,
 ) -> EpisodeSummary:
     """Play one episode in a single world (the rollout loop of training and evaluation); optionally
-    collect a frame per step."""
-    env = PursuitEnv(config, num_envs=1, seed=seed)
-    frames = []
+    collect a frame per step.
 
-    def draw(env, pa, qa, t, returns, captures) -> None:
+    Each step's frame shows the positions the step starts from (where its attacks are
+    resolved), its attacks as lines, and a ring around each prey those attacks capture.
+    """
+    if render:
+        check_render_options(cell=cell)
+    env = PursuitEnv(config, num_envs=1, seed=seed)
+    frames, capture_frames = [], []
+
+    def draw(before, pa, qa, res, t, returns, captures) -> None:
         if t == 0:
-            frames.append(render_frame(env, 0, cell=cell, show_views=show_views, caption="step 0"))
-        # draw the attacks on the positions they are resolved on (the start of the step)
-        frames.append(render_frame(env, 0, cell=cell, show_views=show_views, predator_actions=pa,
-                                   caption=f"step {t + 1}  return {float(returns[0].sum()):.0f}  "
-                                           f"captures {int(captures[0])}"))
+            frames.append(render_frame(before, 0, cell=cell, show_views=show_views, caption="step 0"))
+        step_captures = int(res.info.captures[0])
+        caption = f"step {t + 1}  return {float(returns[0].sum()):.0f}  captures {int(captures[0])}"
+        frames.append(render_frame(before, 0, cell=cell, show_views=show_views, predator_actions=pa,
+                                   captured=res.info.captured, caption=caption + ("  capture!" if step_captures else "")))
+        if step_captures:
+            capture_frames.append(len(frames) - 1)
 
     totals = play_games(env, predators, prey, [seed], epsilon=0.0, stop_when_done=True,
                         on_step=draw if render else None)
     ret = totals.returns[0]
     return EpisodeSummary(float(ret.sum()), ret.tolist(), int(totals.captures[0]), totals.hits[0].tolist(),
-                          int(totals.steps[0]), frames)
+                          int(totals.steps[0]), frames, capture_frames)

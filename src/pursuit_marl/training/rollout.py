@@ -36,9 +36,20 @@ class GameTotals(NamedTuple):
     steps: torch.Tensor  # (W,) int64: the game's length
 
 
-#: ``on_step(env, predator_actions, prey_actions, t, returns, captures)``, called before step t with the
-#: actions about to be played and the totals so far ((W, N) returns, (W,) captures): rendering draws frames.
-StepHook = Callable[[PursuitEnv, torch.Tensor, torch.Tensor, int, torch.Tensor, torch.Tensor], None]
+class Snapshot(NamedTuple):
+    """The drawable state of the worlds (what :func:`~pursuit_marl.env.render.render_frame` reads)."""
+
+    config: object
+    obstacles: torch.Tensor
+    predator_pos: torch.Tensor
+    prey_pos: torch.Tensor
+    prey_alive: torch.Tensor
+
+
+#: ``on_step(before, predator_actions, prey_actions, res, t, returns, captures)``, called after step t with
+#: the state the step started from (a :class:`Snapshot`: where its attacks were resolved), its actions,
+#: its StepResult and the totals including it ((W, N) returns, (W,) captures): rendering draws frames.
+StepHook = Callable[[Snapshot, torch.Tensor, torch.Tensor, object, int, torch.Tensor, torch.Tensor], None]
 
 
 def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int] | torch.Tensor,
@@ -49,7 +60,7 @@ def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int
     ``epsilon``: the learners' exploration (frozen teams play greedily). ``config``: the run's
     schedule for updates during the game (None: no updates during the game). ``stop_when_done``:
     stop once every world's first game is over (evaluation, rendering) instead of playing all
-    ``max_steps`` steps. ``on_step`` is called before each step with the actions about to be played.
+    ``max_steps`` steps. ``on_step`` is called after each step (see :data:`StepHook`).
     """
     obs = env.reset(seed=seeds)
     teams = (predators, prey)
@@ -70,8 +81,8 @@ def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int
         state = env.state() if wants_state else None
         pa = predators.act(env, obs, epsilon, state)
         qa = prey.act(env, obs, epsilon, state)
-        if on_step is not None:
-            on_step(env, pa, qa, t, returns, captures)
+        before = None if on_step is None else Snapshot(env.config, env.obstacles, env.predator_pos, env.prey_pos,
+                                                        env.prey_alive)  # copies: the env's readers copy
         res = env.step(pa, qa)
         next_state = env.state() if record_state else None
         for team, actions in ((predators, pa), (prey, qa)):
@@ -84,6 +95,8 @@ def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int
         captures += res.info.captures * playing
         hits += res.info.hits_by_k * playing[:, None]
         steps += playing
+        if on_step is not None:
+            on_step(before, pa, qa, res, t, returns, captures)
         playing &= ~(res.terminated | res.truncated)
         obs = res.obs
         if stop_when_done and not bool(playing.any()):

@@ -34,7 +34,7 @@ import torch
 from ..env import PursuitEnv
 from ..errors import ConfigError
 from ..learners.precision import cpu_has_native_bfloat16
-from .checkpoint import check_tensors_match, latest_checkpoint, load_checkpoint, save_checkpoint, write_atomic_text
+from .checkpoint import check_tensors_match, load_latest_checkpoint, save_checkpoint, write_atomic_text
 from .config import TrainConfig
 from .metrics import MetricsLog, metric_columns
 from .policies import load_prey_into
@@ -113,10 +113,10 @@ class _Run:
     ckpt: Path | None = None
 
     def load_checkpoint(self) -> None:
-        self.ckpt = latest_checkpoint(self.out)
-        if self.ckpt is None:
+        found = load_latest_checkpoint(self.out)  # skips a corrupt latest, with a warning
+        if found is None:
             return
-        self.tensors, state = load_checkpoint(self.ckpt)
+        self.ckpt, self.tensors, state = found
         self.start, self.wall_offset = int(state["episode"]), float(state["wall_time"])
         self.total_steps = int(state["total_steps"])
         self.cpu_offset = float(state.get("cpu_time", 0.0))  # absent in checkpoints of older versions
