@@ -26,7 +26,8 @@ def test_relative_links_lead_to_files_of_the_repository(doc):
 
 
 # docs/environment.md still names ../paper/NOTES.md: its owner moves it to paper-notes.md; then add it here
-NAMING = [ROOT / "README.md", ROOT / "docs" / "guide.md", ROOT / "docs" / "paper-notes.md"]
+NAMING = [ROOT / "README.md", ROOT / "docs" / "guide.md", ROOT / "docs" / "paper-notes.md", ROOT / "docs" / "environment.md",
+          ROOT / "docs" / "env-api.md", ROOT / "docs" / "design.md"]
 MD_NAME = re.compile(r"(?<![\w/.-])((?:\.\./|[\w-]+/)*[\w-]+\.md)\b")
 
 

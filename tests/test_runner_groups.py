@@ -74,3 +74,19 @@ def test_the_runner_log_is_flushed_when_piped():
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_seeds_default_to_the_figures_own_then_the_budgets(tmp_path, capsys):
+    from pursuit_marl.cli import main
+    from pursuit_marl.experiments.specs import spec_for
+
+    smoke = BUDGETS["smoke"]
+    schedule = spec_for("schedule")
+    assert schedule.seeds == 3
+    assert {r.seed for r in runner.expand([schedule], smoke, None, tmp_path)} == {0, 1, 2}
+    assert {r.seed for r in runner.expand([FIGURES["fig4"]], smoke, None, tmp_path)} == set(range(smoke.seeds))
+    assert {r.seed for r in runner.expand([schedule], smoke, 1, tmp_path)} == {0}  # --seeds wins
+    assert all(r.config.device == "cuda" for r in runner.expand([FIGURES["fig4"]], smoke, 1, tmp_path, "cuda"))
+    if not __import__("torch").cuda.is_available():
+        assert main(["reproduce", "fig4", "--budget", "smoke", "--device", "cuda", "--out", str(tmp_path / "r")]) == 2
+        assert "no CUDA device" in capsys.readouterr().err and not (tmp_path / "r").exists()

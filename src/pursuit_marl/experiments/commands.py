@@ -22,7 +22,7 @@ def cmd_reproduce(args) -> int:
 
     try:
         results = reproduce(args.figure, args.budget, args.out, seeds=args.seeds, workers=args.workers,
-                            backend=args.backend, ray_address=args.ray_address)
+                            backend=args.backend, ray_address=args.ray_address, device=args.device)
     except BackendUnavailable as err:
         print(f"pursuit-marl reproduce: error: {err}", file=sys.stderr)
         return 2
@@ -77,12 +77,18 @@ def cmd_report(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("reproduce", help="run a paper figure's experiments (skips finished runs, resumes others)")
+    p = sub.add_parser("reproduce", help="run a paper figure's experiments (skips finished runs, resumes others)",
+                       description="Run a figure's experiments: every variant's seeds train together as run "
+                                   "groups (one process per group), skipping finished runs and resuming "
+                                   "interrupted ones; then draw the plots.")
     p.add_argument("figure", choices=list(FIGURE_NAMES) + ["all"], help="which figure (fig6 covers Figs. 6-8)")
     p.add_argument("--budget", default="quick", choices=list(BUDGETS),
                    help="scale: paper (the paper's), quick (~20 min per figure on 2 CPUs), smoke (seconds)")
-    p.add_argument("--seeds", type=int, default=None, help="seeds per variant (default: the budget's)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: CPU count)")
+    p.add_argument("--seeds", type=int, default=None,
+                   help="seeds per variant (default: the figure's own where it has one, else the budget's)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="run groups trained at once, one process each (default: CPU count)")
+    p.add_argument("--device", default="cpu", help="torch device of every run: cpu or cuda[:i] (default: cpu)")
     p.add_argument("--out", default="results", help="results directory (default results/)")
     p.add_argument("--backend", default="local", choices=["local", "ray"],
                    help="local process pool (default) or Ray tasks (pip install 'pursuit-marl[ray]')")

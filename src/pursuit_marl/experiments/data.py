@@ -147,7 +147,7 @@ def _mean(x: np.ndarray) -> float:
 
 
 def stage_p(run: RunData, sl: slice) -> float:
-    """Cooperative capability P over the episodes in ``sl`` (paper eq. 12, NOTES.md item 1): the
+    """Cooperative capability P over the episodes in ``sl`` (paper eq. 12, docs/paper-notes.md item 1): the
     population std over the predators of each one's mean return per game, the scale of the
     paper's P = 2.7386. Undefined (nan) where no predator earned or lost any reward in the period:
     P = 0 there says nothing."""

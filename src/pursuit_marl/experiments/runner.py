@@ -87,14 +87,26 @@ def run_dir(out: str | Path, figure: str, variant: str, seed: int) -> Path:
     return Path(out) / figure / variant / f"seed{seed}"
 
 
-def expand(figures: Iterable[FigureSpec], budget: Budget, seeds: int, out: str | Path) -> list[RunSpec]:
-    """Every (figure, variant, seed) run of the given figures under a budget."""
+def seeds_of(fig: FigureSpec, budget: Budget, seeds: int | None) -> int:
+    """Seeds per variant: ``seeds`` if given, else the figure's own (a sweep's, the schedule check's), else
+    the budget's."""
+    k = seeds if seeds is not None else (fig.seeds or budget.seeds)
+    if k < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {k}")
+    return k
+
+
+def expand(figures: Iterable[FigureSpec], budget: Budget, seeds: int | None, out: str | Path,
+           device: str = "cpu") -> list[RunSpec]:
+    """Every (figure, variant, seed) run of the given figures under a budget (seeds: see :func:`seeds_of`)."""
     runs = []
     for fig in figures:
         for variant in fig.variants:
-            for seed in range(seeds):
-                runs.append(RunSpec(fig.name, variant.name, seed, run_config(fig, variant, budget, seed),
-                                    run_dir(out, fig.name, variant.name, seed)))
+            for seed in range(seeds_of(fig, budget, seeds)):
+                config = run_config(fig, variant, budget, seed)
+                if device != config.device:
+                    config = config.replace(device=device)
+                runs.append(RunSpec(fig.name, variant.name, seed, config, run_dir(out, fig.name, variant.name, seed)))
     return runs
 
 
@@ -437,8 +449,9 @@ def _run_ray(ray, groups: list[Group], workers: int, ray_address: str | None, tr
 
 def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = None, workers: int = 1,
               backend: str = "local", ray_address: str | None = None, trainer: str = DEFAULT_TRAINER,
-              log: Callable[[str], None] | None = say) -> list[RunResult]:
-    """Run (or finish) a figure's experiments, or every figure's with ``figure='all'``."""
+              log: Callable[[str], None] | None = say, device: str = "cpu") -> list[RunResult]:
+    """Run (or finish) a figure's experiments, or every figure's with ``figure='all'``; ``device`` is where
+    every run trains (not part of what a run computes: a run may resume on another device)."""
     if budget not in BUDGETS:
         raise ConfigError(f"unknown budget {budget!r}; choose one of: {', '.join(BUDGETS)}")
     try:
@@ -446,14 +459,18 @@ def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = Non
     except KeyError as err:
         raise ConfigError(str(err.args[0])) from None
     b = BUDGETS[budget]
-    k = b.seeds if seeds is None else seeds
-    if k < 1:
-        raise ConfigError(f"--seeds must be >= 1, got {k}")
-    runs = expand(figs, b, k, out)
+    if device != "cpu" and not (device.startswith("cuda")):
+        raise ConfigError(f"--device {device!r} is invalid: use 'cpu' or 'cuda[:i]'")
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ConfigError("--device cuda was asked for, but torch finds no CUDA device; use --device cpu")
+    runs = expand(figs, b, seeds, out, device)
     for spec in runs:
         run_state(spec)  # refuse a results tree of another budget before touching anything
     for fig in figs:
-        _write_manifest(Path(out) / fig.name, fig, b, k)
+        _write_manifest(Path(out) / fig.name, fig, b, seeds_of(fig, b, seeds))
     return run_all(runs, workers=workers, backend=backend, ray_address=ray_address, trainer=trainer, log=log)
 
 

@@ -10,7 +10,7 @@
     with a leading agent axis N and updated in one batched step; because the loss is
     a sum of per-agent losses, members never mix and Adam is element-wise, this is
     exactly N separate learners (``tests/test_ensemble_independence.py``).
-``"centralised"`` (the paper's baseline, NOTES item 8)
+``"centralised"`` (the paper's baseline, docs/paper-notes.md item 8)
     one network and one replay memory shared by all predators, trained on every
     predator's transitions (the agent index is already in the features); with
     ``global_state=True`` the global map is an extra input. The comparison is data-fair:
@@ -18,7 +18,7 @@
     N x batch_size transitions per update from a memory of N x replay_capacity slots, as
     many as the N distributed learners see and keep together.
 
-TD target (NOTES items 2 and 3), per agent and sampled transition:
+TD target (docs/paper-notes.md items 2 and 3), per agent and sampled transition:
 
     DQN:    y = r + gamma * (1 - terminated) * max_a Q_target(s', a)
     double: y = r + gamma * (1 - terminated) * Q_target(s', argmax_a Q_online(s', a))

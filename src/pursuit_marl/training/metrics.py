@@ -1,6 +1,6 @@
 """Per-episode metrics: the CSV log of a run, and the paper's cooperation statistics.
 
-Cooperative capability (paper eq. 12, corrected per NOTES.md item 1): with R_i an
+Cooperative capability (paper eq. 12, corrected per docs/paper-notes.md item 1): with R_i an
 agent's mean reward per step over a period and mu their mean,
 P = sqrt(1/N * sum_i (R_i - mu)^2), the population standard deviation. A smaller
 P means the agents contribute more equally. Contribution shares are R_i / sum R.
