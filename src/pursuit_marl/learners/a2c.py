@@ -57,7 +57,7 @@ from .ensemble import EnsembleLinear
 from .networks import build_torso
 from .precision import forward_precision
 
-__all__ = ["A2CConfig", "A2CLearner", "ActorCriticNetwork", "gae_advantages", "nstep_returns"]
+__all__ = ["A2CConfig", "A2CLearner", "ActorCriticNetwork", "advantages_and_returns", "gae_advantages", "nstep_returns"]
 
 
 
@@ -90,6 +90,18 @@ def gae_advantages(rewards: torch.Tensor, values: torch.Tensor, next_values: tor
         last = delta[t] + carry[t] * last
         adv[t] = last
     return adv
+
+
+def advantages_and_returns(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
+                           terminated: torch.Tensor, truncated: torch.Tensor, gamma: float,
+                           gae_lambda: float | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(advantages, returns) of a time-major rollout: GAE (returns = A + V), or with ``gae_lambda`` None
+    n-step returns (A = G - V). Arguments as :func:`gae_advantages`."""
+    if gae_lambda is None:
+        returns = nstep_returns(rewards, next_values, terminated, truncated, gamma)
+        return returns - values, returns
+    adv = gae_advantages(rewards, values, next_values, terminated, truncated, gamma, gae_lambda)
+    return adv, adv + values
 
 
 def nstep_returns(rewards: torch.Tensor, next_values: torch.Tensor, terminated: torch.Tensor, truncated: torch.Tensor,
@@ -154,14 +166,15 @@ class A2CConfig(LearnerConfig):
     value_coef: float = 0.5
     """Value loss coefficient, >= 0."""
 
-    def _validate(self) -> None:
-        need = validate_learner_fields(self, "A2CConfig", dense=("conv_dense", "feature_dense", "global_dense"))
+    def _validate(self):
+        need = validate_learner_fields(self, type(self).__name__, dense=("conv_dense", "feature_dense", "global_dense"))
         need(_is_int(self.n_steps) and self.n_steps >= 1, "n_steps", "allowed is an integer >= 1")
         need(self.gae_lambda is None or (_is_num(self.gae_lambda) and 0 <= self.gae_lambda <= 1), "gae_lambda",
              "allowed is None or a number in [0, 1]")
         for name in ("entropy_coef", "value_coef"):
             v = getattr(self, name)
             need(_is_num(v) and v >= 0, name, "allowed is a number >= 0")
+        return need  # for subclasses' own checks
 
     @property
     def algorithm(self) -> str:
@@ -185,12 +198,16 @@ class A2CLearner(EnsembleLearner):
 
     def __init__(self, config: A2CConfig, **kwargs: Any) -> None:
         super().__init__(config, **kwargs)
-        self.net = self.build_ensemble(lambda n, g: ActorCriticNetwork(
-            n, self.view_shape, self.feature_size, self.num_actions, torso=config.torso, hidden=config.hidden,
-            conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
-            global_shape=self.global_shape, global_dense=config.global_dense, generator=g))
+        self.net = self._build_network()
         self.optimizer = self.make_optimizer(self.net)
         self._alloc_rollout()
+
+    def _build_network(self) -> nn.Module:
+        config = self.config
+        return self.build_ensemble(lambda n, g: ActorCriticNetwork(
+            n, self.view_shape, self.feature_size, self.num_actions, torso=config.torso, hidden=config.hidden,
+            conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
+            global_shape=self.input_global_shape, global_dense=config.global_dense, generator=g))
 
     def _alloc_rollout(self) -> None:
         T, n, R, dev = self.config.n_steps, self.n_nets, self.rows, self.device
@@ -219,6 +236,11 @@ class A2CLearner(EnsembleLearner):
         per_run = e // self.num_runs
         return self.layout.from_nets(torch.softmax(logits, dim=-1), per_run), self.layout.from_nets(value, per_run)
 
+    def action_probs(self, view: torch.Tensor, features: torch.Tensor,
+                     global_state: torch.Tensor | None = None) -> torch.Tensor:
+        """Action probabilities (E, N, A): what :meth:`act` samples from."""
+        return self.policy(view, features, global_state)[0]
+
     @torch.no_grad()
     def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
             global_state: torch.Tensor | None = None) -> torch.Tensor:
@@ -227,7 +249,7 @@ class A2CLearner(EnsembleLearner):
         ``epsilon``: a float or a tensor broadcastable to (E, N); only whether it is 0 matters.
         Each call is one draw of every run's acting stream (E*N uniforms).
         """
-        probs, _ = self.policy(view, features, global_state)
+        probs = self.action_probs(view, features, global_state)
         e = probs.shape[0]
         u = self.act_draws.uniform(e // self.num_runs * self.num_agents).reshape(e, self.num_agents, 1)
         sampled = (probs.cumsum(dim=-1) < u).sum(dim=-1).clamp(max=self.num_actions - 1)
@@ -317,12 +339,7 @@ class A2CLearner(EnsembleLearner):
             # time-major (T, n, R) for the return formulas; a run's members share its flags
             term, trunc = self._member_flags(self._term[:T]), self._member_flags(self._trunc[:T])
             v_tm, nv_tm, r_tm = values.detach().transpose(0, 1), next_values.transpose(0, 1), self._reward[:T]
-            if cfg.gae_lambda is None:
-                returns = nstep_returns(r_tm, nv_tm, term, trunc, cfg.gamma)
-                adv = returns - v_tm
-            else:
-                adv = gae_advantages(r_tm, v_tm, nv_tm, term, trunc, cfg.gamma, cfg.gae_lambda)
-                returns = adv + v_tm
+            adv, returns = advantages_and_returns(r_tm, v_tm, nv_tm, term, trunc, cfg.gamma, cfg.gae_lambda)
             adv, returns = adv.transpose(0, 1), returns.transpose(0, 1)  # (n, T, R)
         logp_all = torch.log_softmax(logits, dim=-1)
         logp = logp_all.gather(-1, nets(self._action).unsqueeze(-1)).squeeze(-1)

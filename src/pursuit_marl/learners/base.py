@@ -154,10 +154,11 @@ class EnsembleLearner:
         if self.max_actions is not None and num_actions > self.max_actions:
             raise ConfigError(f"{name}.num_actions={num_actions} is invalid: replay stores actions as uint8, "
                               f"allowed is <= {self.max_actions}.")
-        if config.global_state != (global_shape is not None):
+        if self.global_state_needed(config) != (global_shape is not None):
             raise ConfigError(
                 f"{name}.global_shape={global_shape!r} is invalid with {cls.__name__}.global_state="
-                f"{config.global_state}: pass the env.state() shape (Cg, H, W) exactly when global_state is True."
+                f"{config.global_state}: pass the env.state() shape (Cg, H, W) exactly when the learner uses the "
+                f"global state ({name}.global_state_needed(config) is {self.global_state_needed(config)})."
             )
         seeds = (seed,) if seeds is None else tuple(seeds)
         if not seeds or not all(_is_int(s) and s >= 0 for s in seeds) or len(set(seeds)) != len(seeds):
@@ -174,34 +175,55 @@ class EnsembleLearner:
         self.members_per_run = 1 if self.centralised else num_agents
         self.n_nets = self.num_runs * self.members_per_run
         self.rows = num_envs * num_agents if self.centralised else num_envs
+        # the agents' networks see the global map only with config.global_state (a mixer or a centralised
+        # critic may use it where the agents act on their own views)
+        self.input_global_shape = self.global_shape if config.global_state else None
         self.layout = AgentLayout(self.num_runs, num_agents, self.centralised, self.view_shape, self.feature_size,
-                                  self.global_shape, self.device)
+                                  self.input_global_shape, self.device)
         # exploration / policy-sampling draws of each run: stream (seed, 2)
         self.act_draws = DrawStream(stream_keys(seeds, 2, device=self.device), salt=5)
         self.num_updates = 0
 
+    # ------------------------------------------------------------------ global state
+    @classmethod
+    def global_state_needed(cls, config: LearnerConfig) -> bool:
+        """Whether a learner of this class with ``config`` needs ``env.state()`` (to act or to learn):
+        by default exactly when its networks take it as input (``config.global_state``). A mixer or a
+        centralised critic needs it while the agents act on their own views."""
+        return bool(config.global_state)
+
+    @property
+    def uses_global_state(self) -> bool:
+        """Whether :meth:`observe` needs the global state (the training loop then records it)."""
+        return self.global_state_needed(self.config)
+
     # ------------------------------------------------------------------ building
-    def build_ensemble(self, make: Callable[[int, torch.Generator], nn.Module]) -> nn.Module:
-        """One network of ``n_nets`` members from ``make(members, generator)``, which builds a network of
-        that many members initialised from the generator. Run r's members are initialised from
-        ``make_generator(seeds[r], 0)`` exactly as a run alone initialises its network."""
-        nets = [make(self.members_per_run, make_generator(s, 0)) for s in self.seeds]
+    def build_ensemble(self, make: Callable[[int, torch.Generator], nn.Module], members_per_run: int | None = None,
+                       key: int = 0) -> nn.Module:
+        """One network of S x ``members_per_run`` members (default: the learner's, n_nets in all) from
+        ``make(members, generator)``, which builds a network of that many members initialised from the
+        generator. Run r's members are initialised from ``make_generator(seeds[r], key)`` exactly as a
+        run alone initialises its network (key 0: the agents' networks; other networks, such as a mixer
+        with one member per run, take keys of their own)."""
+        per_run = self.members_per_run if members_per_run is None else members_per_run
+        nets = [make(per_run, make_generator(s, key)) for s in self.seeds]
         if len(nets) == 1:
             return nets[0].to(self.device)
-        whole = make(self.n_nets, torch.Generator().manual_seed(0))  # shapes only: overwritten below
+        whole = make(self.num_runs * per_run, torch.Generator().manual_seed(0))  # shapes only: overwritten below
         with torch.no_grad():
             for name, p in whole.named_parameters():
                 parts = [dict(n.named_parameters())[name] for n in nets]
                 p.copy_(torch.cat(parts))
         return whole.to(self.device)
 
-    def make_optimizer(self, net: nn.Module) -> MemberAdam:
-        """One Adam over the ensemble (element-wise, so one independent Adam per member), stepping each
-        run's members as tensors of their own (:mod:`~pursuit_marl.learners.optim`)."""
-        self.params = list(net.parameters())
+    def make_optimizer(self, *nets: nn.Module) -> MemberAdam:
+        """One Adam over the ensembles ``nets`` (element-wise, so one independent Adam per member),
+        stepping each run's members as tensors of their own (:mod:`~pursuit_marl.learners.optim`).
+        Every parameter's leading axis holds S runs' members (n_nets, or S for one member per run)."""
+        self.params = [p for net in nets for p in net.parameters()]
         for p in self.params:
-            if p.shape[0] != self.n_nets:
-                raise AssertionError(f"parameter of shape {tuple(p.shape)} has no member axis of size {self.n_nets}")
+            if p.shape[0] % self.num_runs:
+                raise AssertionError(f"parameter of shape {tuple(p.shape)} has no member axis of {self.num_runs} runs")
         return MemberAdam(self.params, self.num_runs, lr=self.config.lr, eps=self.config.adam_eps, device=self.device)
 
     # ------------------------------------------------------------------ acting helpers
@@ -226,19 +248,22 @@ class EnsembleLearner:
         return torch.where(explore, random_actions, q_greedy())
 
     # ------------------------------------------------------------------ learning helpers
-    def gradient_step(self, per_network_loss: torch.Tensor) -> dict[str, torch.Tensor]:
-        """One optimizer step of every member from its own loss (``per_network_loss``, (n_nets,)).
+    def gradient_step(self, per_network_loss: torch.Tensor, clip_groups: int | None = None) -> dict[str, torch.Tensor]:
+        """One optimizer step of every member from its own loss (``per_network_loss``, (n_nets,), or (S,)
+        for losses of whole runs).
 
         The losses are summed before backward, so that each member gets exactly its own loss's
-        gradient; with ``config.grad_clip`` each member's gradient is clipped on its own. Counts the
-        update in ``num_updates``. Returns ``{"grad_norm": (n_nets,)}`` (before clipping) when
+        gradient; with ``config.grad_clip`` the gradient is clipped in ``clip_groups`` groups (default
+        n_nets: each member on its own; S: each run's parameters together, for a joint loss). Counts
+        the update in ``num_updates``. Returns ``{"grad_norm": (clip_groups,)}`` (before clipping) when
         clipping, else ``{}``.
         """
         self.optimizer.zero_grad(set_to_none=True)
         per_network_loss.sum().backward()
         out = {}
         if self.config.grad_clip is not None:
-            out["grad_norm"] = clip_grad_norm_per_member_(self.params, self.n_nets, self.config.grad_clip)
+            groups = self.n_nets if clip_groups is None else clip_groups
+            out["grad_norm"] = clip_grad_norm_per_member_(self.params, groups, self.config.grad_clip)
         self.optimizer.step()
         self.num_updates += 1
         return out
@@ -254,10 +279,15 @@ class EnsembleLearner:
             raise IndexError(f"run {run} out of range 0..{self.num_runs - 1}")
         return slice(run * self.members_per_run, (run + 1) * self.members_per_run)
 
+    def run_block(self, x: torch.Tensor, run: int) -> torch.Tensor:
+        """Run ``run``'s block of a tensor whose leading axis holds S runs' members (a view)."""
+        self.members(run)  # range check
+        per = x.shape[0] // self.num_runs
+        return x[run * per:(run + 1) * per]
+
     def network_tensors(self, prefix: str, net: nn.Module, run: int = 0) -> dict[str, torch.Tensor]:
         """Run ``run``'s members of ``net`` as ``{prefix.<name>: tensor}`` (what a run alone saves)."""
-        sl = self.members(run)
-        return {f"{prefix}.{k}": v.detach()[sl].clone() for k, v in net.state_dict().items()}
+        return {f"{prefix}.{k}": self.run_block(v.detach(), run).clone() for k, v in net.state_dict().items()}
 
     def load_network_tensors(self, prefix: str, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0) -> None:
         own = net.state_dict()
@@ -265,26 +295,26 @@ class EnsembleLearner:
         if set(sub) != set(own):
             raise ValueError(f"{prefix} parameters do not match: missing {sorted(set(own) - set(sub))}, "
                              f"unexpected {sorted(set(sub) - set(own))}")
-        sl = self.members(run)
         with torch.no_grad():
             for k, v in sub.items():
-                dst = own[k][sl]
+                dst = self.run_block(own[k], run)
                 if tuple(v.shape) != tuple(dst.shape):
                     raise ValueError(f"{prefix}.{k} has shape {tuple(v.shape)}, expected {tuple(dst.shape)}")
                 dst.copy_(v)
 
-    def optimizer_tensors(self, net: nn.Module, run: int = 0) -> dict[str, torch.Tensor]:
-        """Run ``run``'s Adam moments as ``optim.<param name>.<step|exp_avg|exp_avg_sq>`` (after a first step)."""
-        out, sl = {}, self.members(run)
+    def optimizer_tensors(self, net: nn.Module, run: int = 0, prefix: str = "optim") -> dict[str, torch.Tensor]:
+        """Run ``run``'s Adam moments of ``net``'s parameters as ``<prefix>.<param name>.<step|exp_avg|exp_avg_sq>``
+        (after a first step)."""
+        out = {}
         for name, p in net.named_parameters():
             for k, v in self.optimizer.state.get(p, {}).items():
-                out[f"optim.{name}.{k}"] = (v[run] if k == "step" else v[sl]).detach().clone()
+                out[f"{prefix}.{name}.{k}"] = (v[run] if k == "step" else self.run_block(v, run)).detach().clone()
         return out
 
-    def load_optimizer_tensors(self, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0) -> None:
-        sl = self.members(run)
+    def load_optimizer_tensors(self, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0,
+                               prefix: str = "optim") -> None:
         for name, p in net.named_parameters():
-            entry = {k: state[f"optim.{name}.{k}"] for k in ADAM_STATE if f"optim.{name}.{k}" in state}
+            entry = {k: state[f"{prefix}.{name}.{k}"] for k in ADAM_STATE if f"{prefix}.{name}.{k}" in state}
             if not entry:
                 continue
             own = self.optimizer._state(p)
@@ -292,7 +322,7 @@ class EnsembleLearner:
                 if k == "step":  # one count per run
                     own[k][run] = v.to(own[k])
                 else:
-                    own[k][sl] = v.to(p.device)
+                    self.run_block(own[k], run).copy_(v.to(p.device))
 
     def metadata(self, run: int = 0) -> dict[str, Any]:
         """JSON-able description of run ``run``'s learner (config, shapes, counters)."""
@@ -343,9 +373,9 @@ class ReplayQLearner(EnsembleLearner):
         for t, o in zip(self.target.parameters(), self.online.parameters()):
             t.copy_(o)
 
-    def q_update_step(self, per_network_loss: torch.Tensor) -> dict[str, torch.Tensor]:
+    def q_update_step(self, per_network_loss: torch.Tensor, clip_groups: int | None = None) -> dict[str, torch.Tensor]:
         """:meth:`gradient_step`, then the target sync every ``config.target_update`` updates."""
-        out = self.gradient_step(per_network_loss)
+        out = self.gradient_step(per_network_loss, clip_groups)
         if self.num_updates % self.config.target_update == 0:
             self.sync_target()
         return out

@@ -127,12 +127,26 @@ def td_targets(reward: torch.Tensor, terminated: torch.Tensor, next_q_target: to
     ``next_q_online`` None: DQN, y = r + gamma (1 - term) max_a Q_target(s', a).
     Given: double DQN, y = r + gamma (1 - term) Q_target(s', argmax_a Q_online(s', a)).
     """
-    if next_q_online is None:
-        best = next_q_target.amax(dim=-1)
-    else:
-        choice = next_q_online.argmax(dim=-1, keepdim=True)
-        best = next_q_target.gather(-1, choice).squeeze(-1)
+    best = next_state_values(next_q_target, next_q_online)
     return reward + gamma * (~terminated.bool()).to(best.dtype) * best
+
+
+def next_state_values(next_q_target: torch.Tensor, next_q_online: torch.Tensor | None = None) -> torch.Tensor:
+    """The bootstrap values (...,) of next states from their Q values (..., A): max_a Q_target(s', a), or
+    with ``next_q_online`` (double DQN) Q_target(s', argmax_a Q_online(s', a))."""
+    if next_q_online is None:
+        return next_q_target.amax(dim=-1)
+    choice = next_q_online.argmax(dim=-1, keepdim=True)
+    return next_q_target.gather(-1, choice).squeeze(-1)
+
+
+def check_capacity(config: Any, capacity: int, streams: int, scale: int = 1) -> None:
+    """A replay memory of ``capacity`` slots (``config.replay_capacity`` x ``scale``) needs 3 per stream."""
+    if capacity < 3 * streams:
+        raise ConfigError(
+            f"{type(config).__name__}.replay_capacity={config.replay_capacity} is invalid for {streams} replay "
+            f"streams: allowed is >= {3 * streams // scale} (3 slots per stream)."
+        )
 
 
 class DQNLearner(ReplayQLearner):
@@ -150,22 +164,23 @@ class DQNLearner(ReplayQLearner):
 
     def __init__(self, config: DQNConfig, **kwargs: Any) -> None:
         super().__init__(config, **kwargs)
-        streams = self.rows  # replay streams: one per world (and agent, centralised)
-        scale = self.num_agents if self.centralised else 1  # data-fair: per-agent batch and capacity
-        self.batch_per_member = config.batch_size * scale
-        capacity = config.replay_capacity * scale
-        if capacity < 3 * streams:
-            raise ConfigError(
-                f"DQNConfig.replay_capacity={config.replay_capacity} is invalid for {streams} replay streams: "
-                f"allowed is >= {3 * streams // scale} (3 slots per stream)."
-            )
         self.online = self.build_ensemble(lambda n, g: QNetwork(
             n, self.view_shape, self.feature_size, self.num_actions, torso=config.torso, hidden=config.hidden,
             conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
-            dueling=config.dueling, dueling_agg=config.dueling_agg, global_shape=self.global_shape,
+            dueling=config.dueling, dueling_agg=config.dueling_agg, global_shape=self.input_global_shape,
             global_dense=config.global_dense, generator=g))
         self._init_target_and_optimizer()
-        self.memory = ReplayMemory(
+        self.memory_layout = self.layout  # how observe() lays env tensors out for the memory
+        self.memory = self._build_memory()
+
+    def _build_memory(self) -> ReplayMemory:
+        """One memory per member, a stream per row (world, or (world, agent) pair centralised)."""
+        config, streams = self.config, self.rows
+        scale = self.num_agents if self.centralised else 1  # data-fair: per-agent batch and capacity
+        self.batch_per_member = config.batch_size * scale
+        capacity = config.replay_capacity * scale
+        check_capacity(config, capacity, streams, scale)
+        return ReplayMemory(
             self.n_nets, streams, capacity, view_shape=self.view_shape, feature_size=self.feature_size,
             global_shape=self.global_shape, device=self.device, groups=self.num_runs, seeds=self.seeds,
         )
@@ -213,7 +228,7 @@ class DQNLearner(ReplayQLearner):
         if e != self.num_envs * self.num_runs:
             raise ValueError(f"the learner was built for num_envs={self.num_envs} x {self.num_runs} run(s), "
                              f"got observations of {e} worlds")
-        lay = self.layout
+        lay = self.memory_layout
         opt = (lambda x: None if x is None else lay.to_nets(x))
         self.memory.add(
             lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(rewards),

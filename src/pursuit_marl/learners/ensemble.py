@@ -328,12 +328,16 @@ def copy_network_member_from_torch(ens: nn.Module, i: int, torch_net: nn.Module)
 
 # ---------------------------------------------------------------------- per-member gradient clipping
 def per_member_grad_norm(params: list[torch.Tensor], n: int) -> torch.Tensor:
-    """(N,) L2 norm of each member's gradient over all ``params`` (each with leading axis N)."""
+    """(N,) L2 norm of each member's gradient over all ``params`` (each with leading axis N).
+
+    A parameter whose leading axis is a multiple k * N counts as N consecutive blocks of k: "member"
+    i is then a group, e.g. a run's agents' networks and its one mixer together.
+    """
     sq = None
     for p in params:
         if p.grad is None:
             continue
-        if p.shape[0] != n:
+        if p.shape[0] % n:
             raise ValueError(f"parameter of shape {tuple(p.shape)} has no leading member axis of size {n}")
         s = torch.linalg.vector_norm(p.grad.reshape(n, -1), dim=1).square()
         sq = s if sq is None else sq + s
@@ -354,5 +358,6 @@ def clip_grad_norm_per_member_(params: list[torch.Tensor], n: int, max_norm: flo
     coef = torch.clamp(max_norm / (norms + 1e-6), max=1.0)
     for p in params:
         if p.grad is not None:
-            p.grad.mul_(coef.reshape(n, *([1] * (p.dim() - 1))))
+            per_row = coef if p.shape[0] == n else coef.repeat_interleave(p.shape[0] // n)
+            p.grad.mul_(per_row.reshape(p.shape[0], *([1] * (p.dim() - 1))))
     return norms

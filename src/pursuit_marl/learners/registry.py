@@ -17,6 +17,8 @@ from .base import EnsembleLearner
 from .config import LearnerConfig
 from .dqn import DQN_PRESETS, DQNConfig, DQNLearner
 from .drqn import DRQNConfig, DRQNLearner
+from .ppo import PPOConfig, PPOLearner
+from .value_decomposition import ValueDecompositionConfig, ValueDecompositionLearner
 
 __all__ = ["Algorithm", "ALGORITHMS", "ALGORITHM_NAMES", "learner_config", "config_fields", "field_defaults"]
 
@@ -52,6 +54,15 @@ ALGORITHMS: dict[str, Algorithm] = {
 }
 ALGORITHMS["drqn"] = Algorithm("drqn", DRQNLearner, DRQNConfig, {}, "DRQN (a GRU between torso and Q head)")
 ALGORITHMS["a2c"] = Algorithm("a2c", A2CLearner, A2CConfig, {}, "A2C (synchronous advantage actor-critic)")
+# centralised training, decentralised execution: every agent acts on its own view
+ALGORITHMS["vdn"] = Algorithm("vdn", ValueDecompositionLearner, ValueDecompositionConfig, {"mixer": "vdn"},
+                              "VDN (the agents' Q values summed, trained on the team reward)")
+ALGORITHMS["qmix"] = Algorithm("qmix", ValueDecompositionLearner, ValueDecompositionConfig, {"mixer": "qmix"},
+                               "QMIX (a monotonic mixing network on the global state, trained on the team reward)")
+ALGORITHMS["ippo"] = Algorithm("ippo", PPOLearner, PPOConfig, {"critic": "local"},
+                               "IPPO (PPO, each agent's critic on its own view)")
+ALGORITHMS["mappo"] = Algorithm("mappo", PPOLearner, PPOConfig, {"critic": "global"},
+                                "MAPPO (PPO with a centralised critic on the global state)")
 
 ALGORITHM_NAMES: tuple[str, ...] = tuple(ALGORITHMS)
 

@@ -96,7 +96,8 @@ class LearningTeam(Team):
         self.side, self.learner, self.config = side, learner, config
         self.train_episodes = train_episodes
         self.frozen = False
-        self.wants_state = bool(learner.config.global_state)
+        self.wants_state = bool(learner.uses_global_state)  # to learn (a mixer, a centralised critic) or to act
+        self.acts_on_state = bool(learner.config.global_state)  # the agents' networks take the map as input
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
         self._losses: list[torch.Tensor] = []  # (n_nets,) per update since the last take_losses
@@ -111,7 +112,7 @@ class LearningTeam(Team):
     def act(self, env, obs, epsilon, state):
         view, feat = team_obs(obs, self.side)
         eps = 0.0 if self.frozen else epsilon
-        kwargs = {"global_state": state} if self.wants_state else {}
+        kwargs = {"global_state": state} if self.acts_on_state else {}
         return self.learner.act(view, feat, eps, **kwargs)
 
     def observe(self, obs, actions, res, state, next_state):
@@ -179,11 +180,12 @@ def make_learner(algo: str, learner_cfg: LearnerConfig, world: PursuitConfig, si
     if for_play and hasattr(learner_cfg, "replay_capacity"):
         per_stream = learner_cfg.window + 1 if hasattr(learner_cfg, "window") else 3
         learner_cfg = dataclasses.replace(learner_cfg, replay_capacity=num_envs * per_stream)
-    return ALGORITHMS[algo].learner_cls(
+    learner_cls = ALGORITHMS[algo].learner_cls
+    return learner_cls(
         learner_cfg, num_agents=n, num_envs=num_envs, view_shape=(4, window, window),
         feature_size=world.feature_size(side),
         num_actions=NUM_PREDATOR_ACTIONS if side == "predator" else NUM_PREY_ACTIONS,
-        global_shape=(3, world.height, world.width) if learner_cfg.global_state else None,
+        global_shape=(3, world.height, world.width) if learner_cls.global_state_needed(learner_cfg) else None,
         device=device, seeds=tuple(seeds))
 
 

@@ -1,0 +1,341 @@
+"""PPO for N agents: IPPO (each agent's critic on its own view) and MAPPO (a centralised critic).
+
+Each agent acts by sampling its own policy pi(a | o_i) on its own partial view (as A2C does
+here: :meth:`PPOLearner.act` samples wherever epsilon > 0 and takes the most probable action
+where it is 0). The learner keeps the last ``n_steps`` env steps of all E worlds, as A2C
+does (:meth:`~pursuit_marl.learners.a2c.A2CLearner.observe`; :meth:`ready` when full), then
+:meth:`PPOLearner.update` computes, with the rollout's policy and critic,
+
+    log pi_old(a_t | o_t), V(s_t), V(s'_t)   (s'_t: the step's next observation, the final one where it ended)
+    A_t by GAE (gae_lambda; None: n-step returns), G_t = A_t + V(s_t)
+
+(:func:`~pursuit_marl.learners.a2c.advantages_and_returns`: terminated stops bootstrapping,
+truncated bootstraps from the final observation), and takes ``epochs`` passes over the
+rollout's T x E samples of each agent, each pass in ``minibatches`` minibatches of a fresh
+random permutation (drawn from the run's own counter-based stream, so a run permutes alike
+alone or in a group), one gradient step per minibatch on
+
+    L = -mean(min(rho_t A_t, clip(rho_t, 1 - clip_coef, 1 + clip_coef) A_t))
+        + value_coef * mean((G_t - V(s_t))^2) - entropy_coef * mean(H(pi(. | o_t))),
+    rho_t = pi(a_t | o_t) / pi_old(a_t | o_t)
+
+with A_t normalised over the minibatch (``norm_advantages``: zero mean, unit population
+std). A_t, G_t and pi_old carry no gradient.
+
+Actor and critic are separate networks (the DQN family's mlp/conv torso and a linear head
+each), as in EPyMARL's, JaxMARL's and CleanRL's PPO. The critic (``critic``, fixed by the
+algorithm's name):
+
+``"local"`` (IPPO, de Witt et al. 2020)
+    V(o_i) on the agent's own view and features.
+``"global"`` (MAPPO, Yu et al. 2022)
+    V(o_i, s): the agent's view and features plus the global map ``env.state()`` (MAPPO's
+    "agent-specific global state"), used in training only; the agents still act on their
+    own views.
+
+Rewards: each agent's own by default; ``team_reward`` trains every agent on the sum of its
+team's rewards (the cooperative setting of the original papers).
+
+Parameter sharing (``mode``): ``"centralised"`` (default, as in the IPPO and MAPPO papers
+and EPyMARL) shares one actor and one critic among a run's agents, over all its agents'
+rows, the one-hot agent index in the features telling them apart; ``"distributed"`` gives
+every agent its own actor, critic, Adam and gradient clipping.
+
+Shapes: E worlds, N agents, T rollout steps, R rows per member and step (E distributed,
+E x N shared), K = T x R samples per member, A actions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import torch
+from torch import nn
+
+from ..errors import ConfigError
+from .a2c import A2CConfig, A2CLearner, advantages_and_returns
+from .base import AgentLayout
+from .config import _is_int, _is_num
+from .ensemble import EnsembleLinear
+from .networks import build_torso
+from .precision import forward_precision
+from .seeding import DrawStream, stream_keys
+
+__all__ = ["CRITICS", "PPOConfig", "PPOLearner", "PPONetwork", "clipped_policy_loss", "normalise_advantages"]
+
+CRITICS = ("local", "global")
+
+
+@dataclass(frozen=True)
+class PPOConfig(A2CConfig):
+    """Hyper-parameters of IPPO and MAPPO: A2C's (rollout, GAE, loss weights) with the defaults below, and
+    PPO's own. Defaults follow JaxMARL's and CleanRL's PPO (clip 0.2, 4 epochs of 4 minibatches, grad
+    norm 0.5, lambda 0.95); frozen and validated at construction."""
+
+    critic: str = "local"
+    """Critic input: 'local' (IPPO: the agent's own view) or 'global' (MAPPO: its view and the global map); set by --algo."""
+    mode: str = "centralised"
+    """'centralised' (one actor and one critic shared by the agents, as IPPO and MAPPO) or 'distributed' (one each)."""
+    lr: float = 5e-4
+    """Adam learning rate, in (0, 1]."""
+    grad_clip: float | None = 0.5
+    """Max L2 gradient norm per network member (None: no clipping), > 0."""
+    n_steps: int = 100
+    """Rollout length: env steps of all worlds per update, >= 1 (a divisor of the game's length keeps rollouts within games)."""
+    epochs: int = 4
+    """PPO: passes over each rollout, >= 1."""
+    minibatches: int = 4
+    """PPO: minibatches per pass (one gradient step each), 1 .. n_steps x rows."""
+    clip_coef: float = 0.2
+    """PPO: probability-ratio clip range epsilon, in (0, 1]."""
+    norm_advantages: bool = True
+    """PPO: normalise advantages over each minibatch (zero mean, unit std)."""
+    team_reward: bool = False
+    """PPO: train every agent on its team's summed reward instead of its own."""
+
+    def _validate(self):
+        need = super()._validate()
+        need(self.critic in CRITICS, "critic", f"allowed is one of {CRITICS}")
+        for name in ("epochs", "minibatches"):
+            need(_is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "allowed is an integer >= 1")
+        need(_is_num(self.clip_coef) and 0 < self.clip_coef <= 1, "clip_coef", "allowed is 0 < clip_coef <= 1")
+        for name in ("norm_advantages", "team_reward"):
+            need(isinstance(getattr(self, name), bool), name, "allowed is True or False")
+        return need
+
+    @property
+    def algorithm(self) -> str:
+        return "mappo" if self.critic == "global" else "ippo"
+
+
+# ---------------------------------------------------------------------- the loss's pieces
+def normalise_advantages(adv: torch.Tensor) -> torch.Tensor:
+    """Advantages (n, m) shifted and scaled to zero mean and unit population std per row (a row of one
+    sample becomes 0)."""
+    mean = adv.mean(dim=1, keepdim=True)
+    std = adv.std(dim=1, keepdim=True, correction=0)
+    return (adv - mean) / (std + 1e-8)
+
+
+def clipped_policy_loss(logp: torch.Tensor, logp_old: torch.Tensor, adv: torch.Tensor, clip_coef: float) -> torch.Tensor:
+    """PPO's clipped surrogate loss per row (n,) of samples (n, m): -mean(min(rho A, clip(rho) A))."""
+    ratio = torch.exp(logp - logp_old)
+    clipped = ratio.clamp(1.0 - clip_coef, 1.0 + clip_coef)
+    return -torch.minimum(ratio * adv, clipped * adv).mean(dim=1)
+
+
+# ---------------------------------------------------------------------- network
+class PPONetwork(nn.Module):
+    """n independent (actor, critic) pairs: ``actor_torso`` -> ``policy`` (A logits) and ``critic_torso``
+    -> ``value`` (1). Torso options as :func:`~pursuit_marl.learners.networks.build_torso`;
+    ``actor_global_shape`` / ``critic_global_shape`` add a global-map branch to that torso."""
+
+    def __init__(self, n: int, view_shape: Sequence[int], feature_size: int, num_actions: int, *,
+                 torso: str = "mlp", hidden: Sequence[int] = (256, 256), conv_channels: Sequence[int] = (32, 32),
+                 conv_dense: int = 256, feature_dense: int = 256, actor_global_shape: Sequence[int] | None = None,
+                 critic_global_shape: Sequence[int] | None = None, global_dense: int = 256,
+                 generator: torch.Generator | None = None, device: torch.device | str | None = None) -> None:
+        super().__init__()
+        kw = dict(hidden=hidden, conv_channels=conv_channels, conv_dense=conv_dense, feature_dense=feature_dense,
+                  global_dense=global_dense, generator=generator, device=device)
+        self.actor_torso = build_torso(torso, n, view_shape, feature_size, global_shape=actor_global_shape, **kw)
+        self.policy = EnsembleLinear(n, self.actor_torso.output_size, num_actions, generator=generator, device=device)
+        self.critic_torso = build_torso(torso, n, view_shape, feature_size, global_shape=critic_global_shape, **kw)
+        self.value = EnsembleLinear(n, self.critic_torso.output_size, 1, generator=generator, device=device)
+
+    def logits(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
+        return self.policy(self.actor_torso(view, features, global_state))
+
+    def values(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
+        return self.value(self.critic_torso(view, features, global_state)).squeeze(-1)
+
+
+# ---------------------------------------------------------------------- learner
+class PPOLearner(A2CLearner):
+    """IPPO or MAPPO (module docstring): A2C's acting and rollout, PPO's update.
+
+    Args: as :class:`~pursuit_marl.learners.base.EnsembleLearner` (``config`` a :class:`PPOConfig`;
+    ``global_shape`` required for MAPPO).
+
+    Attributes: ``net`` (:class:`PPONetwork`, n_nets members), ``optimizer``, ``rollout_len``,
+    ``num_updates`` (gradient steps: epochs x minibatches per rollout); ``on_policy = True``.
+    """
+
+    config_cls = PPOConfig
+
+    @classmethod
+    def global_state_needed(cls, config: PPOConfig) -> bool:
+        return config.critic == "global" or bool(config.global_state)
+
+    def __init__(self, config: PPOConfig, **kwargs: Any) -> None:
+        super().__init__(config, **kwargs)
+        if config.n_steps * self.rows < config.minibatches:
+            raise ConfigError(f"PPOConfig.minibatches={config.minibatches} is invalid: a rollout holds "
+                              f"n_steps x rows = {config.n_steps * self.rows} samples per network, allowed is at most that.")
+        # the minibatch permutations of each run: stream (seed, 4)
+        self.minibatch_draws = DrawStream(stream_keys(self.seeds, 4, device=self.device), salt=13)
+
+    def _build_network(self) -> PPONetwork:
+        config = self.config
+        critic_global = self.global_shape if config.critic == "global" else None
+        self.critic_layout = AgentLayout(self.num_runs, self.num_agents, self.centralised, self.view_shape,
+                                         self.feature_size, critic_global, self.device)
+        return self.build_ensemble(lambda n, g: PPONetwork(
+            n, self.view_shape, self.feature_size, self.num_actions, torso=config.torso, hidden=config.hidden,
+            conv_channels=config.conv_channels, conv_dense=config.conv_dense, feature_dense=config.feature_dense,
+            actor_global_shape=self.input_global_shape, critic_global_shape=critic_global,
+            global_dense=config.global_dense, generator=g))
+
+    # ------------------------------------------------------------------ acting
+    def action_probs(self, view: torch.Tensor, features: torch.Tensor,
+                     global_state: torch.Tensor | None = None) -> torch.Tensor:
+        e = self.layout.check_obs(view, features)
+        with torch.no_grad():
+            logits = self.net.logits(self.layout.to_nets(view), self.layout.to_nets(features),
+                                     self.layout.global_to_nets(global_state, e))
+        return self.layout.from_nets(torch.softmax(logits, dim=-1), e // self.num_runs)
+
+    @torch.no_grad()
+    def policy(self, view: torch.Tensor, features: torch.Tensor,
+               global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Action probabilities (E, N, A) and the critic's values (E, N) (MAPPO: pass the global state)."""
+        e = self.layout.check_obs(view, features)
+        v, f = self.layout.to_nets(view), self.layout.to_nets(features)
+        actor_g = self.layout.global_to_nets(global_state if self.input_global_shape else None, e)
+        critic_g = self.critic_layout.global_to_nets(global_state if self.critic_layout.global_shape else None, e)
+        per_run = e // self.num_runs
+        probs = torch.softmax(self.net.logits(v, f, actor_g), dim=-1)
+        return self.layout.from_nets(probs, per_run), self.layout.from_nets(self.net.values(v, f, critic_g), per_run)
+
+    # ------------------------------------------------------------------ rollout
+    def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
+                *args: Any, **kwargs: Any) -> None:
+        """A2C's :meth:`~pursuit_marl.learners.a2c.A2CLearner.observe`; with ``team_reward`` each agent's
+        reward is its team's sum."""
+        if self.config.team_reward:
+            rewards = rewards.sum(dim=1, keepdim=True).expand_as(rewards)
+        super().observe(view, features, actions, rewards, *args, **kwargs)
+
+    # ------------------------------------------------------------------ learning
+    def _samples(self, x_TnR: torch.Tensor, T: int) -> torch.Tensor:
+        """A rollout tensor (n_steps, n_nets, R, ...) as each member's samples (n_nets, T * R, ...), time-major."""
+        x = x_TnR[:T].transpose(0, 1)
+        return x.reshape(x.shape[0], T * self.rows, *x.shape[3:])
+
+    def _global_of(self, g_TW: torch.Tensor, idx: torch.Tensor) -> torch.Tensor | None:
+        """The global states (n_nets, m, Cg, H, W) of samples ``idx`` (n_nets, m) in 0 .. T * R - 1."""
+        t, row = idx // self.rows, idx % self.rows
+        world = row // self.num_agents if self.centralised else row
+        run = (torch.arange(self.n_nets, device=self.device) // self.members_per_run).unsqueeze(1)
+        W = g_TW.shape[1]
+        flat = g_TW.reshape(-1, *g_TW.shape[2:])
+        return flat[t * W + run * self.num_envs + world]
+
+    def _take(self, x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+        """Samples ``idx`` (n, m) of each member's samples x (n, K, ...) -> (n, m, ...)."""
+        return x[torch.arange(x.shape[0], device=x.device).unsqueeze(1), idx]
+
+    def _permutations(self, K: int) -> torch.Tensor:
+        """(n_nets, K): one random permutation of the K samples per run (its members share it), from one draw
+        of each run's minibatch stream."""
+        keys = self.minibatch_draws.keys(K)  # (S, K) 32-bit
+        perm = torch.argsort(keys, dim=1, stable=True)
+        return perm.repeat_interleave(self.members_per_run, dim=0)
+
+    def _critic_inputs(self, T: int, idx: torch.Tensor, final: bool) -> torch.Tensor | None:
+        if self.critic_layout.global_shape is None:
+            return None
+        return self._global_of((self._final_global if final else self._global)[:T], idx)
+
+    def _actor_global(self, T: int, idx: torch.Tensor) -> torch.Tensor | None:
+        return None if self.input_global_shape is None else self._global_of(self._global[:T], idx)
+
+    def prepare(self) -> dict[str, torch.Tensor]:
+        """The rollout as each member's samples (n_nets, K, ...), with log pi_old, advantages and returns."""
+        cfg, T = self.config, self.rollout_len
+        if T == 0:
+            raise RuntimeError("the rollout is empty: observe steps before update()")
+        if T * self.rows < cfg.minibatches:
+            raise RuntimeError(f"the rollout holds {T * self.rows} samples per network, fewer than "
+                               f"minibatches={cfg.minibatches}: observe more steps before update()")
+        K = T * self.rows
+        every = torch.arange(K, device=self.device).expand(self.n_nets, K)
+        data = {"view": self._samples(self._view, T), "feat": self._samples(self._feat, T),
+                "action": self._samples(self._action, T), "index": every}
+        with torch.no_grad(), forward_precision(cfg.precision, self.device):
+            logits = self.net.logits(data["view"], data["feat"], self._actor_global(T, every)).float()
+            values = self.net.values(data["view"], data["feat"], self._critic_inputs(T, every, False)).float()
+            next_values = self.net.values(self._samples(self._final_view, T), self._samples(self._final_feat, T),
+                                          self._critic_inputs(T, every, True)).float()
+        data["logp_old"] = torch.log_softmax(logits, dim=-1).gather(-1, data["action"].unsqueeze(-1)).squeeze(-1)
+        time_major = lambda x: x.reshape(self.n_nets, T, self.rows).transpose(0, 1)  # (n, K) -> (T, n, R)
+        term, trunc = self._member_flags(self._term[:T]), self._member_flags(self._trunc[:T])
+        adv, ret = advantages_and_returns(self._reward[:T], time_major(values), time_major(next_values), term, trunc,
+                                          cfg.gamma, cfg.gae_lambda)
+        data["advantage"] = adv.transpose(0, 1).reshape(self.n_nets, K)
+        data["return"] = ret.transpose(0, 1).reshape(self.n_nets, K)
+        data["value"] = values
+        return data
+
+    def minibatch_loss(self, data: dict[str, torch.Tensor], idx: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Per-network PPO losses (n_nets,) on samples ``idx`` (n_nets, m) of :meth:`prepare`'s data, and
+        detached diagnostics."""
+        cfg, T = self.config, self.rollout_len
+        take = lambda name: self._take(data[name], idx)
+        view, feat, action = take("view"), take("feat"), take("action")
+        with forward_precision(cfg.precision, self.device):
+            logits = self.net.logits(view, feat, self._actor_global(T, idx)).float()
+            values = self.net.values(view, feat, self._critic_inputs(T, idx, False)).float()
+        logp_all = torch.log_softmax(logits, dim=-1)
+        logp = logp_all.gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        adv = take("advantage")
+        if cfg.norm_advantages:
+            adv = normalise_advantages(adv)
+        logp_old = take("logp_old")
+        policy_loss = clipped_policy_loss(logp, logp_old, adv, cfg.clip_coef)
+        value_loss = (take("return") - values).square().mean(dim=1)
+        entropy = -(logp_all.exp() * logp_all).sum(dim=-1).mean(dim=1)
+        per = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
+        with torch.no_grad():
+            log_ratio = logp - logp_old
+            info = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy,
+                    "approx_kl": (log_ratio.exp() - 1 - log_ratio).mean(dim=1),
+                    "clip_fraction": ((log_ratio.exp() - 1).abs() > cfg.clip_coef).float().mean(dim=1)}
+        return per, {k: v.detach() for k, v in info.items()}
+
+    def update(self) -> dict[str, torch.Tensor]:
+        """``epochs`` x ``minibatches`` gradient steps of every network on the collected rollout, which is then
+        cleared.
+
+        Returns detached (n_nets,) means over the gradient steps: ``loss``, ``policy_loss``, ``value_loss``,
+        ``entropy``, ``approx_kl``, ``clip_fraction``, and ``value_mean`` / ``return_mean`` of the rollout;
+        with ``grad_clip``, ``grad_norm`` (before clipping).
+        """
+        cfg = self.config
+        data = self.prepare()
+        K = data["action"].shape[1]
+        sums: dict[str, torch.Tensor] = {}
+        steps = 0
+        for _ in range(cfg.epochs):
+            for idx in self._permutations(K).tensor_split(cfg.minibatches, dim=1):
+                per, info = self.minibatch_loss(data, idx)
+                info = {"loss": per.detach(), **info, **self.gradient_step(per)}
+                for k, v in info.items():
+                    sums[k] = sums[k] + v if k in sums else v
+                steps += 1
+        self.rollout_len = 0
+        out = {k: v / steps for k, v in sums.items()}
+        out.update(value_mean=data["value"].mean(dim=1), return_mean=data["return"].mean(dim=1))
+        return out
+
+    # ------------------------------------------------------------------ state
+    def _counter_tensors(self, run: int) -> dict[str, torch.Tensor]:
+        return {**super()._counter_tensors(run),
+                "counters.minibatch_draws": torch.tensor(self.minibatch_draws.counter, dtype=torch.int64),
+                "counters.minibatch_key": self.minibatch_draws.key[run].clone()}
+
+    def _load_counters(self, state: dict[str, torch.Tensor], run: int) -> None:
+        super()._load_counters(state, run)
+        self.minibatch_draws.counter = int(state["counters.minibatch_draws"])
+        self.minibatch_draws.key[run] = state["counters.minibatch_key"].to(self.minibatch_draws.key.device)
