@@ -243,6 +243,8 @@ TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_thresh
 
 
 def tiny(algo, **kw) -> TrainConfig:
+    # as A2C's test: many worlds, short rollouts, a short horizon; epsilon > 0 only means "sample". Seeds 1, 2
+    # gave IPPO 7.9, 10.0 and MAPPO 10.3, 10.7 against 0.6 for random predators (12-18 s each, loaded machine)
     base = dict(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo=algo, progress=False, episodes=30,
                 num_envs=32, hidden=(64, 64), lr=3e-3, gamma=0.8, n_steps=10, epochs=2, minibatches=2,
                 eps_points=((0, 1.0),), checkpoint_every=30, seed=1)

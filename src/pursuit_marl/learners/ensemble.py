@@ -107,7 +107,14 @@ class EnsembleLinear(nn.Module):
         if x.dim() < 3 or x.shape[0] != n or x.shape[-1] != i:
             raise ValueError(f"EnsembleLinear expects input (N={n}, ..., {i}), got {tuple(x.shape)}")
         x3 = x.reshape(n, -1, i)
-        if self.bias is None:
+        if self.out_features == 1:
+            # One output column (a value head): a product and a row sum. A one-column batched matrix
+            # product takes a kernel whose rounding depends on how many members are batched, and a
+            # run of a run group must compute exactly what it computes alone.
+            y = (x3 * self.weight.transpose(1, 2)).sum(dim=-1, keepdim=True)
+            if self.bias is not None:
+                y = y + self.bias.unsqueeze(1)
+        elif self.bias is None:
             y = torch.bmm(x3, self.weight)
         else:
             y = torch.baddbmm(self.bias.unsqueeze(1), x3, self.weight)
