@@ -32,10 +32,12 @@ class Algorithm:
     config_cls: type[LearnerConfig]
     fixed: dict[str, Any] = field(default_factory=dict)
     summary: str = ""
+    unused: frozenset[str] = frozenset()  # config fields this algorithm ignores (VDN has no mixing network)
 
     def fields(self) -> tuple[str, ...]:
-        """The hyper-parameters a user may set for this algorithm (its config's fields but the fixed ones)."""
-        return tuple(f.name for f in dataclasses.fields(self.config_cls) if f.name not in self.fixed)
+        """The hyper-parameters a user may set for this algorithm (its config's fields but the fixed and unused ones)."""
+        return tuple(f.name for f in dataclasses.fields(self.config_cls)
+                     if f.name not in self.fixed and f.name not in self.unused)
 
     def defaults(self) -> dict[str, Any]:
         """Each settable field's default for this algorithm."""
@@ -56,7 +58,8 @@ ALGORITHMS["drqn"] = Algorithm("drqn", DRQNLearner, DRQNConfig, {}, "DRQN (a GRU
 ALGORITHMS["a2c"] = Algorithm("a2c", A2CLearner, A2CConfig, {}, "A2C (synchronous advantage actor-critic)")
 # centralised training, decentralised execution: every agent acts on its own view
 ALGORITHMS["vdn"] = Algorithm("vdn", ValueDecompositionLearner, ValueDecompositionConfig, {"mixer": "vdn"},
-                              "VDN (the agents' Q values summed, trained on the team reward)")
+                              "VDN (the agents' Q values summed, trained on the team reward)",
+                              unused=frozenset({"mixing_embed", "hypernet_embed"}))
 ALGORITHMS["qmix"] = Algorithm("qmix", ValueDecompositionLearner, ValueDecompositionConfig, {"mixer": "qmix"},
                                "QMIX (a monotonic mixing network on the global state, trained on the team reward)")
 ALGORITHMS["ippo"] = Algorithm("ippo", PPOLearner, PPOConfig, {"critic": "local"},
@@ -92,11 +95,14 @@ def learner_config(algo: str, **fields: Any) -> LearnerConfig:
 
 
 def config_fields() -> dict[str, dataclasses.Field]:
-    """Every learner config field of every algorithm, by name, in declaration order (first seen)."""
+    """Every learner config field that some algorithm lets users set, by name, in declaration order (first
+    seen); fields every algorithm fixes by its name (VDN/QMIX's mixer, IPPO/MAPPO's critic) are left out."""
+    settable = {name for alg in ALGORITHMS.values() for name in alg.fields()}
     out: dict[str, dataclasses.Field] = {}
     for alg in ALGORITHMS.values():
         for f in dataclasses.fields(alg.config_cls):
-            out.setdefault(f.name, f)
+            if f.name in settable:
+                out.setdefault(f.name, f)
     return out
 
 

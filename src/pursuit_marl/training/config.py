@@ -61,7 +61,8 @@ class RunFields:
     team: str = "predator"
     """Which team learns: 'predator', or 'prey' (against the scripted greedy predators)."""
     algo: str = "dueling_dqn"
-    """Learning algorithm: dueling_dqn (the paper's), dqn, double_dqn, dueling_double_dqn, drqn or a2c."""
+    """Learning algorithm: dueling_dqn (the paper's), dqn, double_dqn, dueling_double_dqn, drqn, a2c, or the
+    centralised-training baselines vdn, qmix, ippo, mappo."""
     # ---- schedule
     episodes: int = 500
     """Training episodes, >= 1; one episode is one game in each of the num_envs worlds."""
