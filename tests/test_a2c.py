@@ -54,6 +54,15 @@ def nstep_by_definition(r, nv, term, trunc, gamma):
     return out
 
 
+def advantages_by_definition(r, v, nv, term, trunc, gamma, lam):
+    """(advantages, returns) of one column: GAE with lambda ``lam``, or n-step returns when it is None."""
+    if lam is None:
+        ret = nstep_by_definition(r, nv, term, trunc, gamma)
+        return [g - vt for g, vt in zip(ret, v)], ret
+    adv = gae_by_definition(r, v, nv, term, trunc, gamma, lam)
+    return adv, [a + vt for a, vt in zip(adv, v)]
+
+
 def random_flags(g, shape, p=0.2):
     u = torch.rand(shape, generator=g)
     return u < p, (u >= p) & (u < 2 * p)  # terminated, truncated: never both
@@ -157,12 +166,7 @@ def ref_loss(net, steps, rows, cfg, cut_after=None):
         nvj = [float(nv[t][j]) for t in range(T)]
         tm = [bool(term[t][j]) for t in range(T)]
         tr = [bool(trunc[t][j]) for t in range(T)]
-        if cfg.gae_lambda is None:
-            ret = nstep_by_definition(r, nvj, tm, tr, cfg.gamma)
-            adv = [ret[t] - v[t] for t in range(T)]
-        else:
-            adv = gae_by_definition(r, v, nvj, tm, tr, cfg.gamma, cfg.gae_lambda)
-            ret = [adv[t] + v[t] for t in range(T)]
+        adv, ret = advantages_by_definition(r, v, nvj, tm, tr, cfg.gamma, cfg.gae_lambda)
         for t in range(T):
             logp = torch.log_softmax(logits[t][j], dim=-1)
             a = int(pick(steps[t]["action"])[j])
@@ -214,9 +218,14 @@ def test_ensemble_equals_separate_actor_critics(name, overrides, cut_after):
             clipped += norm > cfg.grad_clip
             opt.step()
     assert clipped > 0, "the clip must be active for the test to mean something"
-    for i, (net, _) in enumerate(refs):
+    assert_members_equal(learner.net, [net for net, _ in refs], name)
+
+
+def assert_members_equal(ensemble: nn.Module, refs: list[nn.Module], name: str) -> None:
+    """Member i of the ensemble holds the weights of ordinary network refs[i] (to float tolerance)."""
+    for i, net in enumerate(refs):
         mine = copy.deepcopy(net)
-        copy_network_member_to_torch(learner.net, i, mine)
+        copy_network_member_to_torch(ensemble, i, mine)
         for (k, a), (_, b) in zip(mine.named_parameters(), net.named_parameters()):
             torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4, msg=f"{name}: member {i} {k}")
 

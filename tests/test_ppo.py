@@ -16,7 +16,7 @@ from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.learners.ppo import PPOConfig, PPOLearner, clipped_policy_loss, normalise_advantages
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.run import train
-from test_a2c import feed, gae_by_definition, make_rollout, nstep_by_definition, random_flags
+from test_a2c import advantages_by_definition, assert_members_equal, feed, make_rollout
 
 N, E, A, FEAT = 3, 4, 5, 6
 VIEW = (4, 3, 3)
@@ -104,12 +104,7 @@ def ref_update(net, opt, steps, member, cfg, perms, team_reward):
         col = [samples[t * E + e] for t in range(T)]
         r, v, nv = [c["r"] for c in col], [c["v"] for c in col], [c["nv"] for c in col]
         term, trunc = [c["term"] for c in col], [c["trunc"] for c in col]
-        if cfg.gae_lambda is None:
-            ret = nstep_by_definition(r, nv, term, trunc, cfg.gamma)
-            adv = [ret[t] - v[t] for t in range(T)]
-        else:
-            adv = gae_by_definition(r, v, nv, term, trunc, cfg.gamma, cfg.gae_lambda)
-            ret = [adv[t] + v[t] for t in range(T)]
+        adv, ret = advantages_by_definition(r, v, nv, term, trunc, cfg.gamma, cfg.gae_lambda)
         for t in range(T):
             col[t]["adv"], col[t]["ret"] = adv[t], ret[t]
     losses = []
@@ -145,7 +140,7 @@ CASES = [("ippo-gae", dict(critic="local", gae_lambda=0.9), False),
 @pytest.mark.parametrize("name,overrides,glob", CASES, ids=[c[0] for c in CASES])
 def test_update_equals_loops_over_separate_networks(name, overrides, glob):
     cfg = PPOConfig(mode="distributed", hidden=(8,), lr=3e-3, gamma=0.9, n_steps=4, epochs=2, minibatches=3,
-                    clip_coef=0.1, entropy_coef=0.05, value_coef=0.7, grad_clip=0.3, **overrides)
+                    clip_coef=0.02, entropy_coef=0.05, value_coef=0.7, grad_clip=0.3, **overrides)
     learner = PPOLearner(cfg, num_agents=N, num_envs=E, view_shape=VIEW, feature_size=FEAT, num_actions=A, seed=5,
                          global_shape=GLOBAL if glob else None)
     refs = []
@@ -167,12 +162,10 @@ def test_update_equals_loops_over_separate_networks(name, overrides, glob):
         for i, (net, opt) in enumerate(refs):
             losses = ref_update(net, opt, steps, i, cfg, perms, cfg.team_reward)
             assert float(out["loss"][i]) == pytest.approx(sum(losses) / len(losses), rel=1e-4, abs=1e-5), (update, i)
+        assert float(out["clip_fraction"].max()) > 0 and float(out["grad_norm"].max()) > cfg.grad_clip, \
+            "the ratio clip and the gradient clip must be active for the test to mean something"
     assert learner.num_updates == 2 * cfg.epochs * cfg.minibatches
-    for i, (net, _) in enumerate(refs):
-        mine = copy.deepcopy(net)
-        copy_network_member_to_torch(learner.net, i, mine)
-        for (k, a), (_, b) in zip(mine.named_parameters(), net.named_parameters()):
-            torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4, msg=f"{name}: member {i} {k}")
+    assert_members_equal(learner.net, [net for net, _ in refs], name)
 
 
 def test_minibatches_cover_every_sample_once_per_epoch_and_truncation_bootstraps():
@@ -259,17 +252,8 @@ def test_beats_random_predators_on_a_tiny_world(tmp_path, algo):
     assert_beats_random_predators(train(tiny(algo), tmp_path / algo))
 
 
-def test_same_seed_same_run_and_resume_and_render(tmp_path):
-    from test_training import metrics_of_two_runs, rows
+def test_same_seed_same_run_resume_evaluate_render(tmp_path):
+    from test_value_decomposition import assert_repeatable_resumable_playable
 
-    from pursuit_marl.cli import main
-
-    cfg = tiny("mappo", episodes=2, num_envs=2, n_steps=5, hidden=(16,), checkpoint_every=1,
-               env=dict(TINY_WORLD, max_steps=20))
-    ra, rb = metrics_of_two_runs(cfg, tmp_path)
-    assert len(ra) == 2 and ra == rb and all(r["loss"] not in ("", "nan") for r in ra)
-    run = tmp_path / "a"
-    train(cfg.replace(episodes=3), run, resume=True)
-    assert [int(r["episode"]) for r in rows(run)] == [0, 1, 2]
-    assert main(["render", "--run", str(run), "--out", str(tmp_path / "ep.gif")]) == 0
-    assert (tmp_path / "ep.gif").stat().st_size > 0
+    assert_repeatable_resumable_playable(tiny("mappo", episodes=2, num_envs=2, n_steps=5, hidden=(16,),
+                                              checkpoint_every=1, env=dict(TINY_WORLD, max_steps=20)), tmp_path)

@@ -270,16 +270,23 @@ def test_beats_random_predators_on_a_tiny_world(tmp_path, algo):
     assert_beats_random_predators(train(tiny(algo), tmp_path / algo))
 
 
-def test_same_seed_same_run_and_resume_and_evaluate(tmp_path):
+def assert_repeatable_resumable_playable(cfg: TrainConfig, tmp_path) -> None:
+    """Two runs of ``cfg`` (2 episodes, a checkpoint each) log the same metrics; one resumes to a third
+    episode; ``evaluate`` and ``render --run`` play its result."""
     from test_training import metrics_of_two_runs, rows
 
     from pursuit_marl.cli import main
 
-    cfg = tiny("qmix", episodes=2, updates_per_episode=2, num_envs=2, hidden=(16,), checkpoint_every=1,
-               env=dict(TINY_WORLD, max_steps=20))
     ra, rb = metrics_of_two_runs(cfg, tmp_path)
     assert len(ra) == 2 and ra == rb and all(r["loss"] not in ("", "nan") for r in ra)
     run = tmp_path / "a"
     train(cfg.replace(episodes=3), run, resume=True)
     assert [int(r["episode"]) for r in rows(run)] == [0, 1, 2]
     assert main(["evaluate", "--run", str(run), "--episodes", "3"]) == 0
+    assert main(["render", "--run", str(run), "--out", str(tmp_path / "ep.gif")]) == 0
+    assert (tmp_path / "ep.gif").stat().st_size > 0
+
+
+def test_same_seed_same_run_resume_evaluate_render(tmp_path):
+    assert_repeatable_resumable_playable(tiny("qmix", episodes=2, updates_per_episode=2, num_envs=2, hidden=(16,),
+                                              checkpoint_every=1, env=dict(TINY_WORLD, max_steps=20)), tmp_path)

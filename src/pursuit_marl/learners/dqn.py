@@ -131,6 +131,13 @@ def td_targets(reward: torch.Tensor, terminated: torch.Tensor, next_q_target: to
     return reward + gamma * (~terminated.bool()).to(best.dtype) * best
 
 
+def td_errors_loss(q: torch.Tensor, y: torch.Tensor, loss: str) -> torch.Tensor:
+    """Element-wise TD loss of predictions ``q`` against targets ``y``: 'mse' (squared error) or 'huber' (delta 1)."""
+    if loss == "mse":
+        return F.mse_loss(q, y, reduction="none")
+    return F.huber_loss(q, y, reduction="none", delta=1.0)
+
+
 def next_state_values(next_q_target: torch.Tensor, next_q_online: torch.Tensor | None = None) -> torch.Tensor:
     """The bootstrap values (...,) of next states from their Q values (..., A): max_a Q_target(s', a), or
     with ``next_q_online`` (double DQN) Q_target(s', argmax_a Q_online(s', a))."""
@@ -251,11 +258,7 @@ class DQNLearner(ReplayQLearner):
         with torch.no_grad():
             y = td_targets(batch.reward, batch.terminated, q_next_t.float(), cfg.gamma,
                            None if q_next_o is None else q_next_o.float())
-        if cfg.loss == "mse":
-            per = F.mse_loss(q_sa, y, reduction="none")
-        else:
-            per = F.huber_loss(q_sa, y, reduction="none", delta=1.0)
-        return per.mean(dim=1), q_sa, y
+        return td_errors_loss(q_sa, y, cfg.loss).mean(dim=1), q_sa, y
 
     def update(self, batch: ReplayBatch | None = None) -> dict[str, torch.Tensor]:
         """One gradient step of every network on its own batch (sampled from replay if not given).

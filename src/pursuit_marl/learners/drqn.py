@@ -53,7 +53,7 @@ from torch import nn
 from ..errors import ConfigError
 from .base import ReplayQLearner
 from .config import LearnerConfig
-from .dqn import LOSSES, MODES, _is_int, td_targets, validate_q_learning_fields
+from .dqn import LOSSES, MODES, _is_int, td_errors_loss, td_targets, validate_q_learning_fields
 from .networks import DuelingHead, QHead, build_torso
 from .precision import forward_precision
 from .sequence_replay import SequenceBatch, SequenceReplay
@@ -417,10 +417,7 @@ class DRQNLearner(ReplayQLearner):
             y = td_targets(batch.reward[:, :, train], batch.terminated[:, :, train], q_target[:, :, b + 1:], cfg.gamma,
                            q_online[:, :, 1:].detach() if cfg.double else None)
         mask = batch.valid[:, :, train]
-        if cfg.loss == "mse":
-            per = F.mse_loss(q_sa, y, reduction="none")
-        else:
-            per = F.huber_loss(q_sa, y, reduction="none", delta=1.0)
+        per = td_errors_loss(q_sa, y, cfg.loss)
         per = torch.where(mask, per, torch.zeros((), dtype=per.dtype, device=per.device))
         count = mask.sum(dim=(1, 2)).clamp(min=1).to(per.dtype)
         return per.sum(dim=(1, 2)) / count, q_sa, y, mask

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -53,7 +53,8 @@ from torch import nn
 
 from .base import AgentLayout
 from .config import _is_int
-from .dqn import DQNConfig, DQNLearner, check_capacity, next_state_values, validate_q_learning_fields
+from .dqn import (DQNConfig, DQNLearner, check_capacity, next_state_values, td_errors_loss,
+                  validate_q_learning_fields)
 from .ensemble import EnsembleLinear
 from .precision import forward_precision
 from .replay import ReplayBatch, ReplayMemory
@@ -228,11 +229,7 @@ class ValueDecompositionLearner(DQNLearner):
                 next_tot = self._mix(self.target_mixer, per_run(best), batch.next_global_state)
         with torch.no_grad():
             y = team_td_targets(per_run(batch.reward), per_run(batch.terminated)[:, 0], next_tot, cfg.gamma)
-        if cfg.loss == "mse":
-            per = F.mse_loss(q_tot, y, reduction="none")
-        else:
-            per = F.huber_loss(q_tot, y, reduction="none", delta=1.0)
-        return per.mean(dim=1), q_tot, y
+        return td_errors_loss(q_tot, y, cfg.loss).mean(dim=1), q_tot, y
 
     def update(self, batch: ReplayBatch | None = None) -> dict[str, torch.Tensor]:
         """One gradient step of every run's agent networks and mixer on a joint batch (sampled if not given).
