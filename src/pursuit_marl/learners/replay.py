@@ -268,6 +268,11 @@ class ReplayMemory(StreamMemory):
         def glob(flat: torch.Tensor) -> torch.Tensor | None:
             if self.global_bits is None:
                 return None
+            if self.joint and self.per_group > 1:  # a group's memories sampled the same slots: unpack once
+                first = flat.reshape(self.num_groups, self.per_group, B)[:, 0]
+                bits = self.global_bits.index_select(0, first.reshape(-1))
+                g = unpack_bits(bits, self._global_len).reshape(self.num_groups, 1, B, *self.global_shape)
+                return g.expand(-1, self.per_group, -1, *self.global_shape).reshape(M, B, *self.global_shape)
             bits = self.global_bits.index_select(0, flat.reshape(-1))
             return unpack_bits(bits, self._global_len).reshape(M, B, *self.global_shape)
 

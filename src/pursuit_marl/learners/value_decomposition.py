@@ -125,11 +125,17 @@ class QMixer(nn.Module):
         if N != self.num_agents or tuple(state.shape) != (n, B, self.state_size):
             raise ValueError(f"QMixer expects q (n, B, {self.num_agents}) and state (n, B, {self.state_size}), "
                              f"got {tuple(q.shape)} and {tuple(state.shape)}")
-        state = state.to(self.w1.weight.dtype)
-        w1 = self.w1(torch.relu(self.w1_hidden(state))).abs().reshape(n * B, N, self.embed)
-        hidden = F.elu(torch.bmm(q.reshape(n * B, 1, N).to(w1.dtype), w1).reshape(n, B, self.embed) + self.b1(state))
-        w2 = self.w2(torch.relu(self.w2_hidden(state))).abs()
-        value = self.v(torch.relu(self.v_hidden(state))).squeeze(-1)
+        # the four layers on the state as one matrix product (the layers stay separate parameters): the
+        # state is the widest input here (3 x H x W), and one product reads it once
+        first = (self.w1_hidden, self.b1, self.w2_hidden, self.v_hidden)
+        weight = torch.cat([layer.weight for layer in first], dim=-1)
+        bias = torch.cat([layer.bias for layer in first], dim=-1)
+        out = torch.baddbmm(bias.unsqueeze(1), state.to(weight.dtype), weight)
+        h_w1, b1, h_w2, h_v = out.split([layer.out_features for layer in first], dim=-1)
+        w1 = self.w1(torch.relu(h_w1)).abs().reshape(n * B, N, self.embed)
+        hidden = F.elu(torch.bmm(q.reshape(n * B, 1, N).to(w1.dtype), w1).reshape(n, B, self.embed) + b1)
+        w2 = self.w2(torch.relu(h_w2)).abs()
+        value = self.v(torch.relu(h_v)).squeeze(-1)
         return (hidden * w2).sum(dim=-1) + value
 
 
