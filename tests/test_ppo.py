@@ -198,6 +198,22 @@ def test_minibatches_cover_every_sample_once_per_epoch_and_truncation_bootstraps
     torch.testing.assert_close(ret[0, 0], r0[0] + 0.5 * ret[1, 0], rtol=1e-5, atol=1e-5)  # lambda 1: within the game
 
 
+def test_shared_critic_reads_each_worlds_state_once_and_values_it_as_per_row():
+    cfg = PPOConfig(hidden=(8,), n_steps=3, critic="global", global_dense=8)
+    learner = PPOLearner(cfg, num_agents=N, num_envs=E, view_shape=VIEW, feature_size=FEAT, num_actions=A, seed=4,
+                         global_shape=GLOBAL)
+    g = torch.Generator().manual_seed(5)
+    feed_global(learner, with_global(make_rollout(g, 3), g))
+    K = 3 * E * N
+    idx = learner._permutations(K)[:, :20]
+    once = learner._critic_inputs(3, idx, final=False)
+    assert once["global_state"].shape[1] == 3 * E and "global_index" in once  # 20 samples, 12 states
+    data = learner.prepare()
+    view, feat = learner._take(data["view"], idx), learner._take(data["feat"], idx)
+    per_row = learner.net.values(view, feat, learner._global_of(learner._global[:3], idx))
+    torch.testing.assert_close(learner.net.values(view, feat, **once), per_row, rtol=1e-6, atol=1e-6)
+
+
 def test_config_and_construction_errors():
     assert PPOConfig(critic="global").algorithm == "mappo" and PPOConfig().algorithm == "ippo"
     for bad, match in ((dict(critic="joint"), "critic='joint' is invalid"), (dict(epochs=0), "epochs=0 is invalid"),

@@ -85,6 +85,7 @@ CASES = {
     "qmix": dict(REPLAY, algo="qmix"),
     "qmix-distributed": dict(REPLAY, algo="qmix", mode="distributed"),
     "ippo": dict(algo="ippo", n_steps=4, epochs=2, minibatches=3),
+    "mappo": dict(algo="mappo", n_steps=4, epochs=2, minibatches=2),
     "mappo-distributed-team": dict(algo="mappo", n_steps=4, epochs=2, minibatches=2, mode="distributed", team_reward=True),
     "learned-prey": dict(REPLAY, prey="learned", prey_train_episodes=2),
     "team-prey": dict(REPLAY, team="prey", prey="flee"),

@@ -86,7 +86,12 @@ class Torso(nn.Module):
     def _local(self, view: torch.Tensor, feat: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def forward(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None,
+                global_index: torch.Tensor | None = None) -> torch.Tensor:
+        """(N, *, output_size) of view (N, *, C, h, w), features (N, *, F) and, with a global branch,
+        global_state (N, *, Cg, H, W); or, with ``global_index`` (N, *) given, global_state (N, U, Cg, H, W)
+        holds U states and each row takes the one its index names (rows of one world share one state:
+        the branch then runs once per state, not once per row)."""
         view3, batch = _flatten_batch(view, self.n, 3)
         feat3, fbatch = _flatten_batch(features, self.n, 1)
         if tuple(view3.shape[2:]) != self.view_shape or feat3.shape[-1] != self.feature_size or fbatch != batch:
@@ -100,9 +105,14 @@ class Torso(nn.Module):
             if global_state is None:
                 raise ValueError("this torso was built with a global-state branch: pass global_state")
             g3, gbatch = _flatten_batch(global_state, self.n, 3)
-            if gbatch != batch or tuple(g3.shape[2:]) != self.global_shape:
+            if tuple(g3.shape[2:]) != self.global_shape or (global_index is None and gbatch != batch):
                 raise ValueError(f"expected global_state (N, *, {self.global_shape}), got {tuple(global_state.shape)}")
             hg = torch.relu_(self.global_branch(g3.to(dtype).reshape(self.n, g3.shape[1], -1)))
+            if global_index is not None:
+                index = global_index.reshape(self.n, -1, 1)
+                if index.shape[1] != h.shape[1]:
+                    raise ValueError(f"global_index must be (N, *) of the view's *, got {tuple(global_index.shape)}")
+                hg = hg.gather(1, index.expand(-1, -1, hg.shape[-1]))
             h = torch.cat([h, hg], dim=-1)
         elif global_state is not None:
             raise ValueError("this torso has no global-state branch (build it with global_shape) but global_state was given")

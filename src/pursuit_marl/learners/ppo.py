@@ -147,8 +147,9 @@ class PPONetwork(nn.Module):
     def logits(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
         return self.policy(self.actor_torso(view, features, global_state))
 
-    def values(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
-        return self.value(self.critic_torso(view, features, global_state)).squeeze(-1)
+    def values(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None,
+               global_index: torch.Tensor | None = None) -> torch.Tensor:
+        return self.value(self.critic_torso(view, features, global_state, global_index)).squeeze(-1)
 
 
 # ---------------------------------------------------------------------- learner
@@ -243,10 +244,21 @@ class PPOLearner(A2CLearner):
         perm = torch.argsort(keys, dim=1, stable=True)
         return perm.repeat_interleave(self.members_per_run, dim=0)
 
-    def _critic_inputs(self, T: int, idx: torch.Tensor, final: bool) -> torch.Tensor | None:
+    def _critic_inputs(self, T: int, idx: torch.Tensor, final: bool) -> dict[str, torch.Tensor]:
+        """The critic's global inputs for samples ``idx`` (n_nets, m): per sample, or, where the samples
+        outnumber the rollout's T x E (world, step) states (shared networks: N rows per world), every state
+        of the member's run once and each sample's index into them."""
         if self.critic_layout.global_shape is None:
-            return None
-        return self._global_of((self._final_global if final else self._global)[:T], idx)
+            return {}
+        g_TW = (self._final_global if final else self._global)[:T]
+        E = self.num_envs
+        if T * E >= idx.shape[1]:
+            return {"global_state": self._global_of(g_TW, idx)}
+        t, row = idx // self.rows, idx % self.rows
+        world = row // self.num_agents if self.centralised else row
+        per_run = g_TW.reshape(T, self.num_runs, E, *g_TW.shape[2:]).transpose(0, 1)  # (S, T, E, ...)
+        states = per_run.reshape(self.num_runs, T * E, *g_TW.shape[2:])
+        return {"global_state": states.repeat_interleave(self.members_per_run, dim=0), "global_index": t * E + world}
 
     def _actor_global(self, T: int, idx: torch.Tensor) -> torch.Tensor | None:
         return None if self.input_global_shape is None else self._global_of(self._global[:T], idx)
@@ -265,9 +277,9 @@ class PPOLearner(A2CLearner):
                 "action": self._samples(self._action, T), "index": every}
         with torch.no_grad(), forward_precision(cfg.precision, self.device):
             logits = self.net.logits(data["view"], data["feat"], self._actor_global(T, every)).float()
-            values = self.net.values(data["view"], data["feat"], self._critic_inputs(T, every, False)).float()
+            values = self.net.values(data["view"], data["feat"], **self._critic_inputs(T, every, False)).float()
             next_values = self.net.values(self._samples(self._final_view, T), self._samples(self._final_feat, T),
-                                          self._critic_inputs(T, every, True)).float()
+                                          **self._critic_inputs(T, every, True)).float()
         data["logp_old"] = torch.log_softmax(logits, dim=-1).gather(-1, data["action"].unsqueeze(-1)).squeeze(-1)
         time_major = lambda x: x.reshape(self.n_nets, T, self.rows).transpose(0, 1)  # (n, K) -> (T, n, R)
         term, trunc = self._member_flags(self._term[:T]), self._member_flags(self._trunc[:T])
@@ -286,7 +298,7 @@ class PPOLearner(A2CLearner):
         view, feat, action = take("view"), take("feat"), take("action")
         with forward_precision(cfg.precision, self.device):
             logits = self.net.logits(view, feat, self._actor_global(T, idx)).float()
-            values = self.net.values(view, feat, self._critic_inputs(T, idx, False)).float()
+            values = self.net.values(view, feat, **self._critic_inputs(T, idx, False)).float()
         logp_all = torch.log_softmax(logits, dim=-1)
         logp = logp_all.gather(-1, action.unsqueeze(-1)).squeeze(-1)
         adv = take("advantage")
