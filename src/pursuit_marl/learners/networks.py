@@ -109,10 +109,13 @@ class Torso(nn.Module):
                 raise ValueError(f"expected global_state (N, *, {self.global_shape}), got {tuple(global_state.shape)}")
             hg = torch.relu_(self.global_branch(g3.to(dtype).reshape(self.n, g3.shape[1], -1)))
             if global_index is not None:
-                index = global_index.reshape(self.n, -1, 1)
+                index = global_index.reshape(self.n, -1)
                 if index.shape[1] != h.shape[1]:
                     raise ValueError(f"global_index must be (N, *) of the view's *, got {tuple(global_index.shape)}")
-                hg = hg.gather(1, index.expand(-1, -1, hg.shape[-1]))
+                # whole rows by index_select (several times faster on CPU than gather)
+                units = hg.shape[1]
+                rows = (index + units * torch.arange(self.n, device=index.device).unsqueeze(1)).reshape(-1)
+                hg = hg.reshape(-1, hg.shape[-1]).index_select(0, rows).reshape(self.n, -1, hg.shape[-1])
             h = torch.cat([h, hg], dim=-1)
         elif global_state is not None:
             raise ValueError("this torso has no global-state branch (build it with global_shape) but global_state was given")
