@@ -224,10 +224,14 @@ class PPOLearner(A2CLearner):
         x = x_TnR[:T].transpose(0, 1)
         return x.reshape(x.shape[0], T * self.rows, *x.shape[3:])
 
-    def _global_of(self, g_TW: torch.Tensor, idx: torch.Tensor) -> torch.Tensor | None:
-        """The global states (n_nets, m, Cg, H, W) of samples ``idx`` (n_nets, m) in 0 .. T * R - 1."""
+    def _step_and_world(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The rollout step and the world (within the member's run) of samples ``idx`` (n_nets, m)."""
         t, row = idx // self.rows, idx % self.rows
-        world = row // self.num_agents if self.centralised else row
+        return t, (row // self.num_agents if self.centralised else row)  # shared rows: E x N, world-major
+
+    def _global_of(self, g_TW: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+        """The global states (n_nets, m, Cg, H, W) of samples ``idx`` (n_nets, m) in 0 .. T * R - 1."""
+        t, world = self._step_and_world(idx)
         run = (torch.arange(self.n_nets, device=self.device) // self.members_per_run).unsqueeze(1)
         W = g_TW.shape[1]
         flat = g_TW.reshape(-1, *g_TW.shape[2:])
@@ -254,8 +258,7 @@ class PPOLearner(A2CLearner):
         E = self.num_envs
         if T * E >= idx.shape[1]:
             return {"global_state": self._global_of(g_TW, idx)}
-        t, row = idx // self.rows, idx % self.rows
-        world = row // self.num_agents if self.centralised else row
+        t, world = self._step_and_world(idx)
         per_run = g_TW.reshape(T, self.num_runs, E, *g_TW.shape[2:]).transpose(0, 1)  # (S, T, E, ...)
         states = per_run.reshape(self.num_runs, T * E, *g_TW.shape[2:])
         return {"global_state": states.repeat_interleave(self.members_per_run, dim=0), "global_index": t * E + world}
