@@ -78,6 +78,8 @@ class ValueDecompositionConfig(DQNConfig):
     """Double Q target (the online agent networks pick the next actions), as PyMARL's VDN and QMIX."""
     batch_size: int = 512
     """Sampled steps per update (each holds all N agents' transitions of one step and world), 1..2**20."""
+    grad_clip: float | None = 10.0
+    """Max L2 norm of each run's whole gradient (agent networks and mixer together; PyMARL's 10), or None, > 0."""
     mixing_embed: int = 32
     """QMIX: width of the mixing network's hidden layer, 1..65536."""
     hypernet_embed: int = 64
