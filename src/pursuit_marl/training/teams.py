@@ -50,7 +50,7 @@ class Team:
     """Interface of a side of the game (scripted teams implement only ``act``)."""
 
     side: str
-    wants_state = False  # acts on the global map (env.state())
+    wants_state = False  # needs env.state() each step (to act on it, or to learn from it)
     learning = False  # stores steps and updates (the rollout loop calls observe and update)
 
     def start_episode(self) -> None:
@@ -96,7 +96,7 @@ class LearningTeam(Team):
         self.side, self.learner, self.config = side, learner, config
         self.train_episodes = train_episodes
         self.frozen = False
-        self.wants_state = bool(learner.uses_global_state)  # to learn (a mixer, a centralised critic) or to act
+        self.learns_on_state = bool(learner.uses_global_state)  # a mixer or a centralised critic needs it
         self.acts_on_state = bool(learner.config.global_state)  # the agents' networks take the map as input
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
@@ -105,6 +105,11 @@ class LearningTeam(Team):
     @property
     def learning(self) -> bool:
         return not self.frozen
+
+    @property
+    def wants_state(self) -> bool:
+        """Whether the rollout loop computes env.state() for this team: to act on it, or to learn from it."""
+        return self.acts_on_state or (self.learns_on_state and not self.frozen)
 
     def start_episode(self) -> None:
         self.learner.break_streams()
