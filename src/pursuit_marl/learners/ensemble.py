@@ -107,7 +107,14 @@ class EnsembleLinear(nn.Module):
         if x.dim() < 3 or x.shape[0] != n or x.shape[-1] != i:
             raise ValueError(f"EnsembleLinear expects input (N={n}, ..., {i}), got {tuple(x.shape)}")
         x3 = x.reshape(n, -1, i)
-        if self.bias is None:
+        if self.out_features == 1:
+            # One output column (a value head): a product and a row sum. A one-column batched matrix
+            # product takes a kernel whose rounding depends on how many members are batched, and a
+            # run of a run group must compute exactly what it computes alone.
+            y = (x3 * self.weight.transpose(1, 2)).sum(dim=-1, keepdim=True)
+            if self.bias is not None:
+                y = y + self.bias.unsqueeze(1)
+        elif self.bias is None:
             y = torch.bmm(x3, self.weight)
         else:
             y = torch.baddbmm(self.bias.unsqueeze(1), x3, self.weight)
@@ -328,12 +335,16 @@ def copy_network_member_from_torch(ens: nn.Module, i: int, torch_net: nn.Module)
 
 # ---------------------------------------------------------------------- per-member gradient clipping
 def per_member_grad_norm(params: list[torch.Tensor], n: int) -> torch.Tensor:
-    """(N,) L2 norm of each member's gradient over all ``params`` (each with leading axis N)."""
+    """(N,) L2 norm of each member's gradient over all ``params`` (each with leading axis N).
+
+    A parameter whose leading axis is a multiple k * N counts as N consecutive blocks of k: "member"
+    i is then a group, e.g. a run's agents' networks and its one mixer together.
+    """
     sq = None
     for p in params:
         if p.grad is None:
             continue
-        if p.shape[0] != n:
+        if p.shape[0] % n:
             raise ValueError(f"parameter of shape {tuple(p.shape)} has no leading member axis of size {n}")
         s = torch.linalg.vector_norm(p.grad.reshape(n, -1), dim=1).square()
         sq = s if sq is None else sq + s
@@ -354,5 +365,6 @@ def clip_grad_norm_per_member_(params: list[torch.Tensor], n: int, max_norm: flo
     coef = torch.clamp(max_norm / (norms + 1e-6), max=1.0)
     for p in params:
         if p.grad is not None:
-            p.grad.mul_(coef.reshape(n, *([1] * (p.dim() - 1))))
+            per_row = coef if p.shape[0] == n else coef.repeat_interleave(p.shape[0] // n)
+            p.grad.mul_(per_row.reshape(p.shape[0], *([1] * (p.dim() - 1))))
     return norms
