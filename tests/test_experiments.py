@@ -235,6 +235,10 @@ def test_smoke_all_figures(smoke_fig5, tmp_path):
     for name in names:
         spec = FIGURES[name]
         assert (out / name / "team_return.png").exists()
+        if spec.origin == "project":  # answered questions, not verdicts on claims
+            section = text.split(f"(`{name}`)")[1].split("\n## ")[0]
+            assert all(q.text in section for q in spec.questions) and "No runs found" not in section
+            continue
         n_tests = sum(len(c.tests) for c in spec.claims)
         n_robust = sum(len(rs) for _, rs in evaluate_robustness(spec, load_figure(out, name)))
         section = text.split(f"(`{name}`)")[1].split("\n## ")[0]
@@ -306,7 +310,8 @@ def test_cli_main_has_the_experiment_commands(tmp_path, monkeypatch, capsys):
 
 
 def test_specs_cover_the_papers_figures():
-    assert list(FIGURES) == ["fig4", "fig5", "fig6", "fig9", "fig10", "fig11"]
+    assert list(FIGURES) == ["fig4", "fig5", "fig6", "fig9", "fig10", "fig11", "ctde"]
+    assert [s.origin for s in FIGURES.values()] == ["paper"] * 6 + ["project"]
     assert FIGURES["fig6"].paper_episodes == 2100 and FIGURES["fig6"].stages == 3
     assert FIGURES["fig6"].preset == "paper-15x15-4v1" and FIGURES["fig11"].preset == "paper-30x30-8v2"
     assert [v.overrides["algo"] for v in FIGURES["fig11"].variants] == [
@@ -324,7 +329,7 @@ def test_specs_cover_the_papers_figures():
             r = cfg.resolved()
             assert (cfg.episodes, cfg.updates_per_episode, cfg.num_envs, r["torso"]) == (
                 fig.paper_episodes, 1000, 1, "conv")
-            if cfg.algo != "a2c":  # A2C learns from its rollouts (no batch); Table 2's lr is the DQN family's
+            if cfg.algo in ("dueling_dqn", "dqn", "double_dqn", "drqn"):  # Table 2 is the DQN family's
                 assert r["batch_size"] == batch and r["lr"] == 1e-4
     assert paper.seeds == 5 and BUDGETS["quick"].seeds == 5
     smoke = run_config(FIGURES["fig4"], FIGURES["fig4"].variant("sparse"), BUDGETS["smoke"], 0)

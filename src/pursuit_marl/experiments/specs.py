@@ -310,6 +310,31 @@ _fig(FigureSpec(
            "picked by a tuning sweep of the same size for each algorithm (docs/sweeps/fig11.md).",),
 ))
 
+_fig(FigureSpec(
+    name="ctde",
+    title="The paper's distributed duelling DQN against centralised training with decentralised execution",
+    paper_figures="beyond the paper",
+    preset="paper-20x20-8v2",
+    origin="project",
+    variants=(
+        Variant("dueling_dqn", "Distributed duelling DQN (the paper's)", {"algo": "dueling_dqn"}),
+        Variant("vdn", "VDN (shared agent network)", {"algo": "vdn"}),
+        Variant("qmix", "QMIX (shared agent network)", {"algo": "qmix"}),
+        Variant("ippo", "IPPO (shared actor and critic)", {"algo": "ippo"}),
+        Variant("mappo", "MAPPO (shared actor, centralised critic)", {"algo": "mappo"}),
+    ),
+    questions=METHOD_QUESTIONS,
+    paper_episodes=_DEFAULT_EPISODES,
+    episodes_note="not a figure of the paper: the question its reader asks next",
+    notes=("Is the paper's method competitive with centralised training and decentralised execution? In every "
+           "method each predator acts on its own partial view; VDN and QMIX learn from the team reward through "
+           "a mixing of the agents' Q values (QMIX's mixer sees the global map), IPPO and MAPPO are PPO with a "
+           "critic on the agent's view (IPPO) or on its view and the global map (MAPPO). The four share one "
+           "network among the agents, as their papers do; the paper's method gives each agent its own.",
+           "Every method runs with its own settings; at the quick budget its learning rate was picked by a "
+           "tuning sweep of the same size for each method (docs/sweeps/ctde.md).",),
+))
+
 # ---------------------------------------------------------------------------- budgets
 
 
@@ -374,6 +399,11 @@ TUNED_QUICK: dict[str, dict] = {
     **{algo: {"lr": 1e-3, "target_update": 200} for algo in DQN_FAMILY},
     "drqn": {"lr": 1e-3, "target_update": 200},
     "a2c": {"lr": 7e-4},  # A2C's own default (A2CConfig.lr)
+    # the ctde figure's baselines (SWEEPS["sweep_ctde"], docs/sweeps/ctde.md): the value-decomposition
+    # learners sync their target as often as the DQN family does at this budget (their default 1000 would
+    # be 3 syncs in a 3,200-update run)
+    "vdn": {"target_update": 200},
+    "qmix": {"target_update": 200},
 }
 
 # Table 2 (the paper's algorithm; applied to its DQN family and DRQN), Algorithm 1, and the conv layers.
@@ -404,7 +434,8 @@ BUDGETS: dict[str, Budget] = {
         # 256), so half the updates learn from as many transitions per episode, at its far higher cost
         # per update (a GRU unrolled over 24 steps).
         algo_overrides={algo: {**TUNED_QUICK.get(algo, {}), **extra} for algo, extra in
-                        _per_algo({}, drqn={"updates_per_episode": 32, "batch_size": 32}).items()},
+                        {**{a: {} for a in TUNED_QUICK},
+                         **_per_algo({}, drqn={"updates_per_episode": 32, "batch_size": 32})}.items()},
         # Calibrated in CPU seconds per run (docs/benchmarks.md): with scripted prey 183-207 s for 50 episodes
         # on 20x20, 445-450 s for fig6's 180 on 15x15 (three stages of 60; 30-episode stages made P per stage
         # noise), 101-121 s on 30x30 (DQN family, A2C), 214-233 s (DRQN); 25 episodes (12 for fig11) were too
@@ -581,6 +612,15 @@ SWEEPS: dict[str, Sweep] = {
                     "games), the two settings A2C users tune first"},
     ),
 }
+CTDE_METHODS = ("dueling_dqn", "vdn", "qmix", "ippo", "mappo")
+SWEEPS["sweep_ctde"] = Sweep(
+    name="sweep_ctde",
+    figure="ctde",
+    grids={m: {"lr": _LRS} for m in CTDE_METHODS},
+    why={m: "the learning rate, 3x either side of 1e-3: value-based methods and PPO prefer different rates "
+            "(a pilot run found the value-based ones best at 3e-4..1e-3 and PPO at 1e-3..3e-3), so each "
+            "method is given its own" for m in CTDE_METHODS},
+)
 for _sweep in SWEEPS.values():
     EXTRA[_sweep.name] = _sweep.spec()
 
