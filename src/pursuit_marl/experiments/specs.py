@@ -11,8 +11,8 @@ question (``Question``) ranks the variants or asks which of them learned.
 A *budget* (``Budget``) sets the scale: episodes, updates, worlds, seeds. ``paper``
 is the paper's scale; ``quick`` a scaled-down schedule for a 2-core CPU; ``smoke``
 runs everything end to end in seconds. Budget settings are plain ``TrainConfig``
-fields, so each run's ``config.json`` records them; ``BUDGETS`` below is the only
-place those numbers live.
+fields, so each run's ``config.json`` records them; ``BUDGETS`` (budgets.py) is the
+only place those numbers live.
 
 The protocol every budget shares:
 
@@ -41,6 +41,8 @@ from typing import Any
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS
 from ..training.config import LEARNER_FIELDS, TrainConfig
+from .budgets import (BUDGETS, COMMON_OVERRIDES, DQN_FAMILY, PREY_TRAIN_FRACTION, TUNED_QUICK,  # noqa: F401
+                      Budget)
 from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
 
 # ---------------------------------------------------------------------------- figures
@@ -334,129 +336,6 @@ _fig(FigureSpec(
            "Every method runs with its own settings; at the quick budget its learning rate was picked by a "
            "tuning sweep of the same size for each method (docs/sweeps/ctde.md).",),
 ))
-
-# ---------------------------------------------------------------------------- budgets
-
-
-@dataclass(frozen=True)
-class Budget:
-    """The scale of a reproduction: TrainConfig overrides for every run, episodes per figure, seeds.
-
-    ``episodes`` maps figure name -> episodes; a figure not listed uses its
-    ``paper_episodes`` (``episodes=None``) or ``episodes["default"]``.
-    ``env`` is merged under each variant's own env overrides. ``algo_overrides`` maps an
-    algorithm name -> its own settings at this budget (learning rate, DRQN's window
-    batches, a sweep's picks), applied over ``overrides`` and under the figure's and
-    the variant's own overrides.
-    """
-
-    name: str
-    description: str
-    seeds: int
-    overrides: dict
-    env: dict = field(default_factory=dict)
-    episodes: dict | None = None
-    algo_overrides: dict = field(default_factory=dict)
-
-    def episodes_for(self, figure: FigureSpec) -> int:
-        if self.episodes is None:
-            return figure.paper_episodes
-        return int(self.episodes.get(figure.budget_figure or figure.name, self.episodes["default"]))
-
-    def settings(self) -> dict[str, Any]:
-        """Everything this budget sets, for the report."""
-        d: dict[str, Any] = {"seeds": self.seeds}
-        d["episodes"] = "each figure's paper episode count" if self.episodes is None else dict(self.episodes)
-        d.update(self.overrides)
-        if self.env:
-            d["env"] = dict(self.env)
-        for algo, over in self.algo_overrides.items():
-            if over:
-                d[f"{algo} runs"] = dict(over)
-        return d
-
-
-PREY_TRAIN_FRACTION = 1 / 3
-"""Prey learn for the first third of a run's episodes, then stay fixed (module docstring)."""
-# Settings common to every experiment run whatever the budget: the protocol.
-COMMON_OVERRIDES: dict[str, Any] = {"progress": False, "device": "cpu", "prey": "learned"}
-DQN_FAMILY = ("dueling_dqn", "dqn", "double_dqn", "dueling_double_dqn")
-
-
-def _per_algo(dqn: dict, drqn: dict | None = None, a2c: dict | None = None) -> dict[str, dict]:
-    """algo_overrides giving every DQN-family algorithm ``dqn``, DRQN ``dqn`` + ``drqn``, A2C ``a2c``."""
-    out = {algo: dict(dqn) for algo in DQN_FAMILY}
-    out["drqn"] = {**dqn, **(drqn or {})}
-    out["a2c"] = dict(a2c or {})
-    return out
-
-
-# The quick budget's per-algorithm settings of Fig. 11's algorithms, from the tuning sweep
-# (SWEEPS["sweep_fig11"]; its summary, written by `pursuit-marl report`, is docs/sweeps/fig11.md and
-# prints this dict with the picks). Until the sweep has run: the DQN family's learning rate and target
-# period of the previous quick budget, A2C its own default learning rate.
-TUNED_QUICK: dict[str, dict] = {
-    **{algo: {"lr": 1e-3, "target_update": 200} for algo in DQN_FAMILY},
-    "drqn": {"lr": 1e-3, "target_update": 200},
-    "a2c": {"lr": 7e-4},  # A2C's own default (A2CConfig.lr)
-    # the ctde figure's baselines (SWEEPS["sweep_ctde"], docs/sweeps/ctde.md): the value-decomposition
-    # learners sync their target as often as the DQN family does at this budget (their default 1000 would
-    # be 3 syncs in a 3,200-update run)
-    "vdn": {"target_update": 200},
-    "qmix": {"target_update": 200},
-}
-
-# Table 2 (the paper's algorithm; applied to its DQN family and DRQN), Algorithm 1, and the conv layers.
-_PAPER_SCHEDULE = dict(num_envs=1, updates_per_episode=1000, batch_size=512, replay_capacity=2**20,
-                       target_update=1000, gamma=0.99)
-_QUICK_SCHEDULE = dict(num_envs=16, updates_per_episode=64, batch_size=256, replay_capacity=2**17)
-
-BUDGETS: dict[str, Budget] = {
-    "paper": Budget(
-        name="paper",
-        description="the paper's scale: Table 2's hyper-parameters, 1000 updates of 512 after each 400-step "
-                    "episode, one world, conv torso, 5 seeds",
-        seeds=5,
-        overrides=dict(**_PAPER_SCHEDULE, torso="conv", checkpoint_every=50),
-        episodes=None,
-        # DRQN batches are windows of burn_in + seq_len steps: 32 of them hold about as many steps as 512 transitions
-        algo_overrides=_per_algo({"lr": 1e-4}, drqn={"batch_size": 32}),
-    ),
-    # Calibrate here: each figure must finish within ~20 minutes on a 2-core CPU (i.e. seeds * variants
-    # runs on 2 workers) and still show learning.
-    "quick": Budget(
-        name="quick",
-        description="a scaled-down schedule: fewer episodes, several worlds per episode, fewer and smaller "
-                    "updates in bfloat16 mixed precision, the epsilon schedule stretched to the run, 5 seeds",
-        seeds=5,
-        overrides=dict(**_QUICK_SCHEDULE, eps_scale=True, checkpoint_every=10, precision="bfloat16"),
-        # DRQN's update replays 32 windows of 16 learned steps (512 transitions, twice a DQN batch of
-        # 256), so half the updates learn from as many transitions per episode, at its far higher cost
-        # per update (a GRU unrolled over 24 steps).
-        algo_overrides={algo: {**TUNED_QUICK.get(algo, {}), **extra} for algo, extra in
-                        {**{a: {} for a in TUNED_QUICK},
-                         **_per_algo({}, drqn={"updates_per_episode": 32, "batch_size": 32})}.items()},
-        # Calibrated in CPU seconds per run (docs/benchmarks.md): with scripted prey 183-207 s for 50 episodes
-        # on 20x20, 445-450 s for fig6's 180 on 15x15 (three stages of 60; 30-episode stages made P per stage
-        # noise), 101-121 s on 30x30 (DQN family, A2C), 214-233 s (DRQN); 25 episodes (12 for fig11) were too
-        # few to show learning. bfloat16 products (this CPU has AMX) buy 64 updates per episode instead of 32.
-        # The torso stays the MLP: MAgent's conv torso costs 2.1x its CPU time per episode here
-        # and learned less per episode (docs/benchmarks.md, fourth session); the report lists it as a deviation.
-        episodes={"default": 50, "fig6": 180, "fig11": 32},
-    ),
-    "smoke": Budget(
-        name="smoke",
-        description="a seconds-long end-to-end check of the whole pipeline (not a result): 20-step games, "
-                    "3 episodes, 2 updates of 16 per episode, 2 seeds",
-        seeds=2,
-        overrides=dict(num_envs=1, updates_per_episode=2, batch_size=16, replay_capacity=4096,
-                       target_update=10, eps_scale=True, checkpoint_every=1, hidden=(32,),
-                       seq_len=4, burn_in=2, rnn_hidden=16, n_steps=5),
-        env={"max_steps": 20},
-        episodes={"default": 3},
-    ),
-}
-
 
 def algo_of(*overrides: dict) -> str:
     """The algorithm a run of these overrides (later wins) trains."""
