@@ -296,8 +296,9 @@ class _Progress:
             return
         self.last = now
         parts = []
-        for g in running:
-            parts.append(f"{g.label} at episode {self._episodes(g) // len(g.runs)}/{g.runs[0].config.episodes}")
+        for g in running:  # the groups a worker has started (a queued one has not written metrics.csv yet)
+            if (g.runs[0].out / "metrics.csv").exists():
+                parts.append(f"{g.label} at episode {self._episodes(g) // len(g.runs)}/{g.runs[0].config.episodes}")
         if parts:
             self.log(f"  [{self._clock()}] training: " + "; ".join(parts))
 
