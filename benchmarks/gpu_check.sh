@@ -27,10 +27,10 @@ step() {  # step NAME SECONDS COMMAND...: run with a time limit, log to $OUT/NAM
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>/dev/null || echo "no nvidia-smi"
 $PY -c "import torch; print('torch', torch.__version__, 'cuda', torch.cuda.is_available(), torch.cuda.get_device_name() if torch.cuda.is_available() else '')"
 if [ "$DEVICE" = cuda ]; then
-    step tests 90 $PY -m pytest -q -p no:cacheprovider -m cuda tests/test_cuda.py
+    step tests 120 $PY -m pytest -q -p no:cacheprovider -m cuda tests/test_cuda.py tests/test_env_sync.py
     SIZES=1,64,1024,4096,16384,65536; GROUPS=1,2,5,10,20; ESTIMATE=(--figures all)
 else  # a dry run of the script's steps on this machine, small
-    step tests 60 $PY -m pytest -q -p no:cacheprovider -m cuda tests/test_cuda.py
+    step tests 60 $PY -m pytest -q -p no:cacheprovider -m cuda tests/test_cuda.py tests/test_env_sync.py
     SIZES=1,64; GROUPS=1,2; ESTIMATE=(--figures fig6 --seeds 2)
 fi
 step env 120 $PY benchmarks/env_throughput.py --device "$DEVICE" --sizes "$SIZES" --no-peers --seconds 1 --rounds 1
