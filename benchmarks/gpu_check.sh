@@ -28,13 +28,13 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>/dev/null
 $PY -c "import torch; print('torch', torch.__version__, 'cuda', torch.cuda.is_available(), torch.cuda.get_device_name() if torch.cuda.is_available() else '')"
 if [ "$DEVICE" = cuda ]; then
     step tests 120 $PY -m pytest -q -p no:cacheprovider -m cuda tests/test_cuda.py tests/test_env_sync.py
-    SIZES=1,64,1024,4096,16384,65536; GROUPS=1,2,5,10,20; ESTIMATE=(--figures all)
+    SIZES=1,64,1024,4096,16384,65536; RUN_GROUPS=1,2,5,10,20; ESTIMATE=(--figures all)
 else  # a dry run of the script's steps on this machine, small
     step tests 60 $PY -m pytest -q -p no:cacheprovider -m cuda tests/test_cuda.py tests/test_env_sync.py
-    SIZES=1,64; GROUPS=1,2; ESTIMATE=(--figures fig6 --seeds 2)
+    SIZES=1,64; RUN_GROUPS=1,2; ESTIMATE=(--figures fig6 --seeds 2)
 fi
 step env 120 $PY benchmarks/env_throughput.py --device "$DEVICE" --sizes "$SIZES" --no-peers --seconds 1 --rounds 1
-step group_update 150 $PY benchmarks/group_update.py --device "$DEVICE" --seeds "$GROUPS" --rounds 1
+step group_update 150 $PY benchmarks/group_update.py --device "$DEVICE" --seeds "$RUN_GROUPS" --rounds 1
 step paper_estimate 150 $PY benchmarks/paper_estimate.py --device "$DEVICE" --workers 1 --steps 10 --updates 3 "${ESTIMATE[@]}"
 grep -h '^{' "$OUT"/*.log > "$OUT/summary.jsonl" 2>/dev/null
 echo "logs and JSON lines in $OUT"
