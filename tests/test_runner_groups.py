@@ -6,6 +6,7 @@ import csv
 import subprocess
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 from pursuit_marl.experiments import runner
@@ -62,6 +63,28 @@ def test_progress_says_runs_done_elapsed_and_eta(tmp_path, monkeypatch):
     assert len(done) == n  # one line per finished group (one per variant)
     assert f"2/{2 * n} runs done" in done[0] and "elapsed" in done[0] and "ETA" in done[0]
     assert f"{2 * n}/{2 * n} runs done" in done[-1] and "seeds 0,1" in done[-1] and "ETA" not in done[-1]
+
+
+def test_one_worker_prints_progress_while_its_group_trains(tmp_path, monkeypatch):
+    # with one worker the group trains in the runner's own process; a long group must still say how far it got
+    lines = []
+
+    def slow(cfgs, outs, resume, trainer, threads):
+        for episode in range(3):
+            for cfg, out in zip(cfgs, outs):
+                Path(out).mkdir(parents=True, exist_ok=True)
+                Path(out, "metrics.csv").write_text("episode,team_return\n" + "".join(f"{e},0\n" for e in range(episode + 1)))
+            time.sleep(0.3)
+        return 0.9, None
+
+    monkeypatch.setattr(runner, "_execute_safely", slow)
+    monkeypatch.setattr(runner, "_ticking", partial(runner._ticking, poll=0.05))
+    runs = runner.expand([FIGURES["fig6"]], BUDGETS["smoke"], 2, tmp_path)
+    runner.run_all(runs, workers=1, log=lines.append, progress_every=0.1)
+    ticks = [line for line in lines if "training:" in line]
+    assert ticks and all("0/2 runs done" in t and "fig6/distributed/seeds 0,1 at episode" in t for t in ticks)
+    assert any("at episode 2/" in t or "at episode 3/" in t for t in ticks)  # later ticks read later progress
+    assert any("2/2 runs done" in line for line in lines)  # and the group's end is still reported
 
 
 def test_the_runner_log_is_flushed_when_piped():

@@ -34,9 +34,11 @@ import json
 import multiprocessing as mp
 import shutil
 import sys
+import threading
 import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
@@ -398,11 +400,30 @@ def _report(group: Group, outcome: tuple[float, str | None], progress: _Progress
         progress.log(error)
 
 
+@contextmanager
+def _ticking(progress: _Progress, group: Group, poll: float = 5.0):
+    """Tick ``progress`` for ``group`` every ``poll`` seconds while the body trains it in this thread."""
+    stop = threading.Event()
+
+    def tick() -> None:
+        while not stop.wait(poll):
+            progress.tick([group])
+
+    ticker = threading.Thread(target=tick, name="reproduce-progress", daemon=True)
+    ticker.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        ticker.join()
+
+
 def _run_local(groups: list[Group], workers: int, trainer: str, threads: int, progress: _Progress):
-    if workers == 1:
+    if workers == 1:  # in this process (Ctrl-C stops it at once); a thread prints the progress meanwhile
         out = []
         for g in groups:
-            outcome = _execute_safely(*_group_args(g, trainer, threads))
+            with _ticking(progress, g):
+                outcome = _execute_safely(*_group_args(g, trainer, threads))
             _report(g, outcome, progress)
             out.append((g, outcome))
         return out
