@@ -41,6 +41,14 @@ def test_verdict_rules(kind, d, margin, strong, expected):
     assert verdict(kind, d, margin, strong=strong)[0] == expected
 
 
+def test_a_strong_claim_that_fails_says_whether_the_difference_is_small_or_reversed():
+    small = verdict("greater", [0.05, 0.06, 0.07], 0.25, strong=True)
+    reversed_ = verdict("greater", [-1.0, -1.1, -0.9], 0.25, strong=True)
+    assert small[0] == reversed_[0] == FAILS
+    assert "not a large difference" in small[1] and "reverse" not in small[1]
+    assert "reverse of the claim" in reversed_[1]
+
+
 def _fig11(root, dueling: float, others: float, noise: float = 0.05, seeds: int = 5) -> dict:
     rng = np.random.default_rng(4)
     for seed in range(seeds):

@@ -68,6 +68,8 @@ def verdict(kind: str, d: list[float] | np.ndarray, margin: float, strong: bool 
     if kind == "greater" and strong:
         if lo > margin:
             return HOLDS, f"the CI of the difference lies above the strong margin {margin:.3g}"
+        if hi < 0:
+            return FAILS, "the CI of the difference lies on the other side of 0: the reverse of the claim"
         if hi < margin:
             return FAILS, f"the CI of the difference lies below the strong margin {margin:.3g}: not a large difference"
         return INCONCLUSIVE, f"the CI of the difference includes the strong margin {margin:.3g}"
