@@ -371,9 +371,13 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_varian
     picked = sweep.variant("dueling_dqn__lr=0.003__target_update=100")
     assert run_config(sweep, picked, default, 0).lr == 0.003
     assert budget.settings()["drqn runs"] == {"updates_per_episode": 3, "batch_size": 5}
-    # the quick budget: A2C gets its own learning rate, the DQN family and DRQN the tuned one
+    # the quick budget: every algorithm runs with its own pick of the sweep (TUNED_QUICK), not the DQN family's
+    from pursuit_marl.experiments.budgets import TUNED_QUICK
+
     quick = {v.name: run_config(fig, v, BUDGETS["quick"], 0) for v in fig.variants}
-    assert quick["a2c"].lr == 7e-4 and quick["dqn"].lr == quick["drqn"].lr == 1e-3
+    for v in fig.variants:
+        for key, value in TUNED_QUICK[quick[v.name].algo].items():
+            assert getattr(quick[v.name], key) == value, (v.name, key)
     assert (quick["drqn"].batch_size, quick["drqn"].updates_per_episode) == (32, 32)
 
 

@@ -13,7 +13,7 @@ from pursuit_marl.experiments.report import build_report, write_report
 from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, FigureSpec, Variant, run_config
 from pursuit_marl.experiments.sweeps import picks, sweep_rows
 from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, answer_question, evaluate_figure,
-                                               evaluate_robustness, learning_checks, verdict)
+                                               evaluate_robustness, learning_checks, seeds_to_decide, verdict)
 
 
 @pytest.mark.parametrize("kind,d,margin,strong,expected", [
@@ -47,6 +47,45 @@ def test_a_strong_claim_that_fails_says_whether_the_difference_is_small_or_rever
     assert small[0] == reversed_[0] == FAILS
     assert "not a large difference" in small[1] and "reverse" not in small[1]
     assert "reverse of the claim" in reversed_[1]
+
+
+def _result(kind, d, margin, strong=False):
+    from pursuit_marl.experiments.claims import Test
+    from pursuit_marl.experiments.verdicts import TestResult
+
+    v, reason = verdict(kind, d, margin, strong=strong)
+    nan3 = (float("nan"),) * 3
+    return TestResult(Test(kind, "a", "final", "b", "final", strong=strong), v, reason, nan3, nan3, nan3, margin,
+                      len(d), tuple(d))
+
+
+def test_seeds_to_decide_extrapolates_the_measured_mean_and_spread():
+    # mean 1, sd 2 over 3 seeds: inconclusive; the CI half-width t(n-1) * 2 / sqrt(n) first falls under the
+    # mean at n = 18 (t(17) = 2.110: 0.995; at n = 17, t(16) = 2.120: 1.028), where "greater" then holds
+    d = [-1.0, 1.0, 3.0]
+    r = _result("greater", d, 0.1)
+    assert r.verdict == INCONCLUSIVE
+    assert seeds_to_decide(r) == (18, HOLDS)
+    z17 = np.linspace(-1, 1, 17)
+    assert verdict("greater", 1 + 2 * (z17 - z17.mean()) / z17.std(ddof=1), 0.1)[0] == INCONCLUSIVE
+    # a "similar" claim whose mean difference is far outside its margin would be refuted with enough seeds
+    far = _result("similar", [-5.0, 2.0, 9.0], 0.5)
+    n, v = seeds_to_decide(far)
+    assert far.verdict == INCONCLUSIVE and v == FAILS and n > 3
+    # decided tests, and a mean on the boundary that never separates, give None
+    assert seeds_to_decide(_result("greater", [1.0, 1.1, 1.2], 0.1)) is None
+    assert seeds_to_decide(_result("greater", [-1.0, 0.0, 1.0], 0.0), most=50) is None
+
+
+def test_the_report_lists_what_would_decide_its_open_tests(tmp_path):
+    rng = np.random.default_rng(7)
+    for seed in range(3):  # piecewise and exponential descent end about level: fig10's one test stays open
+        for name in ("piecewise", "exponential"):
+            write_run(tmp_path / "fig10" / name / f"seed{seed}", curve(40, 1, 5 + rng.normal(0, 2), 0.3, rng), seed=seed)
+    text = build_report(tmp_path, tmp_path / "r.md")
+    assert "What would decide the inconclusive tests" in text
+    row = [line for line in text.splitlines() if line.startswith("| fig10 | Piecewise descent: overall >")]
+    assert len(row) == 1 and row[0].count("|") == 7  # figure, test, CI now, seeds now, seeds needed, verdict
 
 
 def _fig11(root, dueling: float, others: float, noise: float = 0.05, seeds: int = 5) -> dict:

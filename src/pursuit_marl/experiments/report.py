@@ -30,7 +30,8 @@ from .text import ci as _ci
 from .text import fmt as _fmt
 from .text import short as _short
 from .verdicts import (FAILS, HOLDS, INCONCLUSIVE, VERDICT_RULES, LearningCheck, TestResult,  # noqa: F401
-                       answer_question, evaluate_figure, evaluate_robustness, evaluate_test, learning_checks, verdict)
+                       answer_question, evaluate_figure, evaluate_robustness, evaluate_test, learning_checks,
+                       seeds_to_decide, verdict)
 
 PROJECT_FIGURES = ("schedule",)  # the project's questions reported beside the paper's figures (plus FIGURES of origin 'project')
 
@@ -223,7 +224,7 @@ def _question_markdown(spec: FigureSpec, runs) -> list[str]:
 
 def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path | None = None
                    ) -> tuple[list[str], list[tuple[str, str, str, str]], list[tuple[str, str, str, int, int]]]:
-    """The markdown of one figure, its (figure, claim, test, verdict) rows for the summary and
+    """The markdown of one figure, its (figure, claim, test, verdict, TestResult or None) rows for the summary and
     its (figure, variant, learning verdict, seeds rising, seeds) rows.
 
     With ``figures_dir`` the PNGs are copied there (as ``<figure>-<plot>.png``) and linked from
@@ -234,7 +235,7 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
     if not runs:
         lines += [f"No runs found under `{_rel(results / spec.name, out)}`: "
                   f"run `pursuit-marl reproduce {spec.name}`.", ""]
-        return (lines, [(spec.name, c.quote, _describe_test(t, spec), "not run") for c in spec.claims for t in c.tests],
+        return (lines, [(spec.name, c.quote, _describe_test(t, spec), "not run", None) for c in spec.claims for t in c.tests],
                 [(spec.name, v.label, "not run", 0, 0) for v in spec.variants])
     lines += _run_lines(results, spec, runs, out, figures_dir)
     checks = learning_checks(spec, runs)
@@ -245,7 +246,7 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
         lines += _claims_markdown(spec, evaluated)
     lines += _robustness_markdown(spec, runs)
     lines += _question_markdown(spec, runs)
-    summary = [(spec.name, claim.quote, _describe_test(r.test, spec), r.verdict) for claim, rs in evaluated for r in rs]
+    summary = [(spec.name, claim.quote, _describe_test(r.test, spec), r.verdict, r) for claim, rs in evaluated for r in rs]
     return lines, summary, learning
 
 
@@ -286,7 +287,8 @@ def _where(names: list[str]) -> str:
 
 
 def _head(results: Path, out: Path, summary, learning) -> list[str]:
-    decided = sum(v in (HOLDS, FAILS) for *_, v in summary)
+    verdicts_ = [v for _, _, _, v, _ in summary]
+    decided = sum(v in (HOLDS, FAILS) for v in verdicts_)
     shown = sum(v == HOLDS for _, _, v, _, _ in learning)
     rising_all = sum(n > 0 and r == n for _, _, _, r, n in learning)
     return [
@@ -301,17 +303,36 @@ def _head(results: Path, out: Path, summary, learning) -> list[str]:
         *statistics_legend(), "",
         VERDICT_RULES, "",
         "## Summary", "",
-        f"Claim tests decided: {decided} of {len(summary)} (holds: {sum(v == HOLDS for *_, v in summary)}, does not "
-        f"hold: {sum(v == FAILS for *_, v in summary)}, inconclusive: {sum(v == INCONCLUSIVE for *_, v in summary)}, "
-        f"not run: {sum(v == 'not run' for *_, v in summary)}).", "",
+        f"Claim tests decided: {decided} of {len(summary)} (holds: {verdicts_.count(HOLDS)}, does not "
+        f"hold: {verdicts_.count(FAILS)}, inconclusive: {verdicts_.count(INCONCLUSIVE)}, "
+        f"not run: {verdicts_.count('not run')}).", "",
         "| figure | claim | test | verdict |", "|---|---|---|---|",
-        *[f"| {f} | {_cell(_short(q))} | {_cell(t)} | **{v}** |" for f, q, t, v in summary], "",
+        *[f"| {f} | {_cell(_short(q))} | {_cell(t)} | **{v}** |" for f, q, t, v, _ in summary], "",
+        *_open_tests_markdown(summary),
         f"Learning shown (final return above initial, CI of the difference above 0) by {shown} of "
         f"{len(learning)} variants; final above initial in every seed in {rising_all} of them: "
         + ", ".join(f"{f} {_cell(label)}: {v if v == 'not run' else _learned_word(v)}"
                     f"{f' ({r} of {n} seeds rising)' if n else ''}" for f, label, v, r, n in learning) + ".", "",
         _figures_that_learned(learning), "",
     ]
+
+
+def _open_tests_markdown(summary) -> list[str]:
+    """The inconclusive tests, each with the seeds that would decide it at its measured mean and spread."""
+    rows = []
+    for fig, _, test, v, r in summary:
+        if v != INCONCLUSIVE or r is None:
+            continue
+        need = seeds_to_decide(r)
+        when = (f"{need[0]} | {need[1]}" if need else "more than 500 | -") if r.seeds >= 2 else "- | -"
+        rows.append(f"| {fig} | {_cell(test)} | {_ci(r.diff)} | {r.seeds} | {when} |")
+    if not rows:
+        return []
+    return ["What would decide the inconclusive tests: the seeds at which each test's 95% CI would clear its "
+            "boundary if its per-seed differences kept the mean and spread measured here (an extrapolation, "
+            "not a verdict; longer runs may change the spread as well as the mean):", "",
+            "| figure | test | difference now [95% CI] | seeds now | seeds that would decide it | verdict it would give |",
+            "|---|---|---|---|---|---|", *rows, ""]
 
 
 def build_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> str:

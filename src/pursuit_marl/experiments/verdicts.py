@@ -90,6 +90,27 @@ def verdict(kind: str, d: list[float] | np.ndarray, margin: float, strong: bool 
     raise ValueError(f"unknown test kind {kind!r}")
 
 
+def seeds_to_decide(result: TestResult, most: int = 500) -> tuple[int, str] | None:
+    """How many seeds would decide an undecided test if its per-seed values kept their measured
+    mean and spread: the smallest n (up to ``most``) at which :func:`verdict` on n values of that
+    mean and standard deviation is no longer inconclusive, and the verdict it would then give.
+    None when the test is decided, has fewer than 2 finite values, or needs more than ``most``.
+
+    An extrapolation (the 95% t-interval narrows as t(n-1)/sqrt(n)), to say what budget would
+    settle a claim; not a verdict."""
+    x = np.asarray(_finite(result.per_seed), dtype=np.float64)
+    if result.verdict != INCONCLUSIVE or len(x) < 2:
+        return None
+    mean, sd = float(x.mean()), float(x.std(ddof=1))
+    for n in range(len(x) + 1, most + 1):
+        z = np.linspace(-1.0, 1.0, n)
+        values = mean + sd * (z - z.mean()) / z.std(ddof=1)  # exactly this mean and standard deviation
+        v, _ = verdict(result.test.kind, values, result.margin, strong=result.test.strong)
+        if v != INCONCLUSIVE:
+            return n, v
+    return None
+
+
 def _finite(values) -> list[float]:
     return [v for v in values if v is not None and math.isfinite(v)]
 
