@@ -87,6 +87,22 @@ def test_one_worker_prints_progress_while_its_group_trains(tmp_path, monkeypatch
     assert any("2/2 runs done" in line for line in lines)  # and the group's end is still reported
 
 
+def test_the_eta_of_runs_stopped_by_cpu_minutes_counts_their_cpu_time(tmp_path):
+    # the schedule check's runs stop at 15 CPU minutes, usually before their planned episodes: the share of
+    # that CPU time spent is the share done, where it is further along than the episodes
+    runs = runner.expand([runner.figures_for("schedule")[0]], BUDGETS["smoke"], 1, tmp_path)
+    assert all(r.config.cpu_minutes == 15.0 for r in runs)
+    groups = runner.plan_groups([(r, False) for r in runs], workers=1)
+    progress = runner._Progress(groups, lambda _line: None)
+    for spec in runs:
+        spec.out.mkdir(parents=True)
+        (spec.out / "metrics.csv").write_text("episode,team_return,cpu_time\n0,0,100.0\n1,0,450.0\n")
+    assert all(runner._Progress._cpu_fraction(g) == 0.5 for g in groups)  # 450 of 900 CPU seconds
+    assert progress._fraction() >= 0.5
+    free = runner.expand([FIGURES["fig6"]], BUDGETS["smoke"], 1, tmp_path / "free")
+    assert runner._Progress._cpu_fraction(runner.plan_groups([(free[0], False)], 1)[0]) == 0.0
+
+
 def test_the_runner_log_is_flushed_when_piped():
     code = ("import time; from pursuit_marl.experiments.runner import say; say('started'); time.sleep(30)")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)

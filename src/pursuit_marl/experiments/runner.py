@@ -29,6 +29,7 @@ backends write the same metrics.
 
 from __future__ import annotations
 
+import csv
 import importlib
 import json
 import multiprocessing as mp
@@ -272,14 +273,36 @@ class _Progress:
                     n += max(0, sum(1 for _ in f) - 1)
         return n
 
+    @staticmethod
+    def _cpu_fraction(group: Group) -> float:
+        """For runs stopped by ``cpu_minutes`` (the schedule check): the share of that CPU time spent,
+        from each run's last logged ``cpu_time``; 0 for runs without a CPU budget."""
+        shares = []
+        for spec in group.runs:
+            budget, path = spec.config.cpu_minutes, spec.out / "metrics.csv"
+            if budget is None or not path.exists():
+                shares.append(0.0)
+                continue
+            with open(path, newline="") as f:
+                last = None
+                for last in csv.DictReader(f):
+                    pass
+            try:
+                shares.append(min(1.0, float(last["cpu_time"]) / (60.0 * budget)) if last else 0.0)
+            except (KeyError, TypeError, ValueError):
+                shares.append(0.0)
+        return sum(shares) / len(shares) if shares else 0.0
+
     def _fraction(self) -> float:
-        """The fraction of this call's work done, each group weighted by its cost."""
+        """The fraction of this call's work done, each group weighted by its cost: episodes played of
+        those planned, or the CPU time spent of a CPU budget where that is further along."""
         total = sum(g.cost for g in self.groups) or 1.0
         done = 0.0
         for g in self.groups:
             planned = sum(s.config.episodes for s in g.runs) - self.start_episodes[id(g)]
             played = self._episodes(g) - self.start_episodes[id(g)]
-            done += g.cost * (min(1.0, played / planned) if planned > 0 else 1.0)
+            by_episodes = min(1.0, played / planned) if planned > 0 else 1.0
+            done += g.cost * max(by_episodes, self._cpu_fraction(g))
         return done / total
 
     def _clock(self) -> str:
