@@ -371,13 +371,25 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_varian
     picked = sweep.variant("dueling_dqn__lr=0.003__target_update=100")
     assert run_config(sweep, picked, default, 0).lr == 0.003
     assert budget.settings()["drqn runs"] == {"updates_per_episode": 3, "batch_size": 5}
-    # the quick budget: every algorithm runs with its own pick of the sweep (TUNED_QUICK), not the DQN family's
-    from pursuit_marl.experiments.budgets import TUNED_QUICK
+    # the quick budget: every algorithm runs with its own settings (TUNED_QUICK) and fig11's sweep picks
+    # (SWEPT_QUICK["fig11"]), not the DQN family's
+    from pursuit_marl.experiments.budgets import SWEPT_QUICK, TUNED_QUICK
 
     quick = {v.name: run_config(fig, v, BUDGETS["quick"], 0) for v in fig.variants}
     for v in fig.variants:
-        for key, value in TUNED_QUICK[quick[v.name].algo].items():
+        algo = quick[v.name].algo
+        for key, value in {**TUNED_QUICK[algo], **SWEPT_QUICK.get("fig11", {}).get(algo, {})}.items():
             assert getattr(quick[v.name], key) == value, (v.name, key)
+    # a figure's sweep picks apply to that figure only: fig4 runs the same algorithm untouched
+    picked = Budget(name="b", description="d", seeds=1, overrides=base.overrides, env=base.env,
+                    episodes=base.episodes, algo_overrides={"dueling_dqn": {"lr": 0.25}},
+                    figure_algo_overrides={"fig11": {"dueling_dqn": {"lr": 0.5, "target_update": 7}}})
+    assert run_config(fig, fig.variant("dueling_dqn"), picked, 0).lr == 0.5
+    assert run_config(fig, fig.variant("dueling_dqn"), picked, 0).target_update == 7
+    assert run_config(fig, fig.variant("dqn"), picked, 0).lr != 0.5
+    assert run_config(FIGURES["fig4"], FIGURES["fig4"].variant("graded"), picked, 0).lr == 0.25
+    assert run_config(sweep, sweep.variant("dueling_dqn__lr=0.003__target_update=100"), picked, 0).lr == 0.003
+    assert picked.settings()["fig11 dueling_dqn runs"] == {"lr": 0.5, "target_update": 7}
     assert (quick["drqn"].batch_size, quick["drqn"].updates_per_episode) == (32, 32)
 
 

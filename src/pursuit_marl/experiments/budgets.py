@@ -2,7 +2,7 @@
 own settings at that scale. ``paper`` is the paper's scale; ``quick`` a figure in tens of minutes on
 a 2-core CPU; ``smoke`` everything end to end in seconds. Budget settings are plain TrainConfig
 fields, so each run's ``config.json`` records the budget it ran under; to recalibrate ``quick``, edit
-``BUDGETS`` and ``TUNED_QUICK`` here: the only place those numbers live.
+``BUDGETS``, ``TUNED_QUICK`` and ``SWEPT_QUICK`` here: the only place those numbers live.
 """
 
 from __future__ import annotations
@@ -15,7 +15,10 @@ class Budget:
     """The scale of a reproduction: TrainConfig overrides for every run, episodes per figure, seeds.
 
     ``episodes`` maps figure name -> episodes; a figure not listed uses its
-    ``paper_episodes`` (``episodes=None``) or ``episodes["default"]``.
+    ``paper_episodes`` (``episodes=None``) or ``episodes["default"]``. ``figure_algo_overrides``
+    maps figure name -> algorithm -> settings: a tuning sweep's picks for that figure's world,
+    applied over ``algo_overrides`` for that figure only (so that tuning Fig. 11's algorithms does
+    not change the runs of the figures that share an algorithm with it).
     ``env`` is merged under each variant's own env overrides. ``algo_overrides`` maps an
     algorithm name -> its own settings at this budget (learning rate, DRQN's window
     batches, a sweep's picks), applied over ``overrides`` and under the figure's and
@@ -29,6 +32,7 @@ class Budget:
     env: dict = field(default_factory=dict)
     episodes: dict | None = None
     algo_overrides: dict = field(default_factory=dict)
+    figure_algo_overrides: dict = field(default_factory=dict)
 
     def episodes_for(self, figure) -> int:
         """Episodes of a figure spec's runs (its ``budget_figure``'s where it tunes another figure)."""
@@ -46,6 +50,10 @@ class Budget:
         for algo, over in self.algo_overrides.items():
             if over:
                 d[f"{algo} runs"] = dict(over)
+        for figure, picks in self.figure_algo_overrides.items():
+            for algo, over in picks.items():
+                if over:
+                    d[f"{figure} {algo} runs"] = dict(over)
         return d
 
 
@@ -77,6 +85,13 @@ TUNED_QUICK: dict[str, dict] = {
     # be 3 syncs in a 3,200-update run)
     "vdn": {"target_update": 200},
     "qmix": {"target_update": 200},
+}
+
+# The tuning sweeps' picks at the quick budget, per figure and algorithm (applied to that figure's runs
+# only): SWEEPS["sweep_fig11"] for Fig. 11's algorithms on its 30x30 world, SWEEPS["sweep_ctde"] for the
+# ctde figure's methods. `pursuit-marl report` writes each sweep's summary (docs/sweeps/<figure>.md),
+# which prints the dict to put here. A figure missing here runs with TUNED_QUICK's settings.
+SWEPT_QUICK: dict[str, dict[str, dict]] = {
 }
 
 # Table 2 (the paper's algorithm; applied to its DQN family and DRQN), Algorithm 1, and the conv layers.
@@ -116,6 +131,7 @@ BUDGETS: dict[str, Budget] = {
         # The torso stays the MLP: MAgent's conv torso costs 2.1x its CPU time per episode here
         # and learned less per episode (docs/benchmarks.md, fourth session); the report lists it as a deviation.
         episodes={"default": 50, "fig6": 180, "fig11": 32},
+        figure_algo_overrides=SWEPT_QUICK,
     ),
     "smoke": Budget(
         name="smoke",

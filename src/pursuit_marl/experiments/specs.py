@@ -41,7 +41,7 @@ from typing import Any
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS
 from ..training.config import LEARNER_FIELDS, TrainConfig
-from .budgets import (BUDGETS, COMMON_OVERRIDES, DQN_FAMILY, PREY_TRAIN_FRACTION, TUNED_QUICK,  # noqa: F401
+from .budgets import (BUDGETS, COMMON_OVERRIDES, DQN_FAMILY, PREY_TRAIN_FRACTION, SWEPT_QUICK, TUNED_QUICK,  # noqa: F401
                       Budget)
 from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
 
@@ -347,7 +347,8 @@ def algo_of(*overrides: dict) -> str:
 
 def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int) -> TrainConfig:
     """The TrainConfig of one run. Later wins: the preset, the protocol (COMMON_OVERRIDES), the budget,
-    the budget's settings for the run's algorithm, the figure's overrides, the variant's; env merged.
+    the budget's settings for the run's algorithm, its sweep picks for this figure and algorithm, the
+    figure's overrides, the variant's; env merged.
     The budget's episodes unless the figure or variant sets them; learned prey learn for the first
     PREY_TRAIN_FRACTION of them unless prey_train_episodes is set; the seed is ``figure.seed_offset + seed``.
     """
@@ -356,7 +357,9 @@ def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int) 
     env.update(variant.overrides.get("env", {}))
     own = [{k: v for k, v in o.items() if k != "env"} for o in (figure.overrides, variant.overrides)]
     fields_: dict[str, Any] = {"preset": figure.preset, **COMMON_OVERRIDES, **budget.overrides}
-    fields_.update(budget.algo_overrides.get(algo_of(fields_, *own), {}))
+    algo = algo_of(fields_, *own)
+    fields_.update(budget.algo_overrides.get(algo, {}))
+    fields_.update(budget.figure_algo_overrides.get(figure.name, {}).get(algo, {}))  # a sweep's picks
     fields_["episodes"] = budget.episodes_for(figure)
     for o in own:
         fields_.update(o)

@@ -4,7 +4,8 @@
 figure; ``pursuit-marl report`` then writes ``<report folder>/sweeps/fig11.md``: every
 setting tried with its score, and the pick of each algorithm (the setting with the
 highest mean ``pick_by`` statistic over the sweep's seeds), printed as the dict to put
-in specs.py (``TUNED_<BUDGET>``), so that the budget's settings stay data in one place.
+in budgets.py (``SWEPT_<BUDGET>[figure]``, applied to that figure's runs only), so that the budget's
+settings stay data in one place.
 """
 
 from __future__ import annotations
@@ -109,10 +110,10 @@ def sweep_markdown(results: str | Path, sweep: Sweep) -> str | None:
         lines.append(f"| {row.base.label} | {_setting(row.setting)}{mark} | {_ci(row.score)} | {_ci(row.final)} | "
                      f"{_ci(row.captures)} | {row.seeds}{'' if row.finished else ' (unfinished)'} |")
     tuned = {name: dict(row.setting) for name, row in chosen.items()}
-    lines += ["", "## For specs.py", "",
-              f"The picks as the budget's per-algorithm settings (merge into `TUNED_{str(budget).upper()}` in "
-              f"src/pursuit_marl/experiments/specs.py; the DQN-family entry of `dueling_dqn` also sets the "
-              f"algorithm of the other figures):", "", "```python", f"{tuned!r}", "```", ""]
+    lines += ["", "## For budgets.py", "",
+              f"The picks as this figure's per-algorithm settings (put them in "
+              f"`SWEPT_{str(budget).upper()}[{sweep.figure!r}]` in src/pursuit_marl/experiments/budgets.py; "
+              f"they apply to the `{sweep.figure}` runs only):", "", "```python", f"{tuned!r}", "```", ""]
     return "\n".join(lines)
 
 
