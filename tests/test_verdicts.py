@@ -280,6 +280,10 @@ def test_schedule_check_is_plotted_against_cpu_minutes_and_answered(tmp_path):
     text = build_report(tmp_path, tmp_path / "r.md")
     section = text.split("(`schedule`)")[1]
     assert f"Answer: {spec.variant('quick_schedule').label} has the highest mean final; it is ahead of" in section
+    # 40 x 22.5 s and 360 x 2.5 s: each run stopped at its planned episodes after 15 CPU minutes
+    assert (f"CPU minutes each run used (a run stops at its CPU budget or at its planned episodes, whichever comes "
+            f"first): {spec.variant('paper_schedule').label}: 15.0-15.0; {spec.variant('quick_schedule').label}: "
+            f"15.0-15.0.") in section
 
 
 def test_deviations_list_each_difference_with_its_size(tmp_path):

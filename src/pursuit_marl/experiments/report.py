@@ -135,6 +135,8 @@ def _run_lines(results: Path, spec: FigureSpec, runs, out: Path, figures_dir: Pa
              f"{scale}.", ""]
     if unfinished:
         lines += [f"Unfinished runs (included as far as they got): {', '.join(unfinished)}.", ""]
+    if spec.x_axis == "cpu_minutes":  # a CPU budget is a cap: say how much each variant's runs used
+        lines += [_cpu_used(runs, order, labels), ""]
     lines += [f"Note: {n}" for n in spec.notes] + ([""] if spec.notes else [])
     lines += _settings_table(runs, spec)
     fig_dir = results / spec.name
@@ -151,6 +153,17 @@ def _run_lines(results: Path, spec: FigureSpec, runs, out: Path, figures_dir: Pa
             if v.name in runs:
                 lines += _cooperation_markdown(cooperation_table(runs[v.name], spec.stages), v.label)
     return lines
+
+
+def _cpu_used(runs, order: list[str], labels: dict[str, str]) -> str:
+    """The CPU minutes each variant's runs used (their last logged cpu_time), lowest to highest."""
+    parts = []
+    for v in order:
+        used = [r.cpu_minutes[-1] for r in runs.get(v, {}).values() if r.cpu_minutes is not None and len(r.cpu_minutes)]
+        if used:
+            parts.append(f"{labels.get(v, v)}: {min(used):.1f}-{max(used):.1f}")
+    return ("CPU minutes each run used (a run stops at its CPU budget or at its planned episodes, whichever "
+            "comes first): " + "; ".join(parts) + ".")
 
 
 def _learning_markdown(checks: list[LearningCheck]) -> list[str]:

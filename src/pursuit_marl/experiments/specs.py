@@ -41,8 +41,8 @@ from typing import Any
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS
 from ..training.config import LEARNER_FIELDS, TrainConfig
-from .budgets import (BUDGETS, COMMON_OVERRIDES, DQN_FAMILY, PREY_TRAIN_FRACTION, SWEPT_QUICK, TUNED_QUICK,  # noqa: F401
-                      Budget)
+from .budgets import (BUDGETS, COMMON_OVERRIDES, DQN_FAMILY, PREY_TRAIN_FRACTION, SWEPT_QUICK,  # noqa: F401
+                      TUNED_QUICK, Budget)
 from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
 
 # ---------------------------------------------------------------------------- figures
@@ -418,7 +418,8 @@ EXTRA["schedule"] = _check(FigureSpec(
         Question("Does each schedule learn?", "learns"),
     ),
     paper_episodes=_SCHEDULE_EPISODES["paper"],
-    episodes_note=f"each run stops after {SCHEDULE_CPU_MINUTES:g} CPU minutes",
+    episodes_note=(f"each run stops after {SCHEDULE_CPU_MINUTES:g} CPU minutes or its planned episodes, "
+                   "whichever comes first"),
     overrides={"cpu_minutes": SCHEDULE_CPU_MINUTES},
     notes=("Run it with `pursuit-marl reproduce schedule --budget quick --seeds 3`; both schedules use the "
            "quick budget's precision, network and stretched epsilon schedule, so only the update schedule "
