@@ -92,6 +92,10 @@ TUNED_QUICK: dict[str, dict] = {
 # ctde figure's methods. `pursuit-marl report` writes each sweep's summary (docs/sweeps/<figure>.md),
 # which prints the dict to put here. A figure missing here runs with TUNED_QUICK's settings.
 SWEPT_QUICK: dict[str, dict[str, dict]] = {
+    # docs/sweeps/fig11.md: 6 settings per algorithm, 1 seed each (seed 1000), picked by the area under the curve
+    "fig11": {"dueling_dqn": {"lr": 0.001, "target_update": 100}, "dqn": {"lr": 0.001, "target_update": 400},
+              "double_dqn": {"lr": 0.001, "target_update": 100}, "a2c": {"lr": 0.0003, "n_steps": 5},
+              "drqn": {"lr": 0.001, "target_update": 100}},
 }
 
 # Table 2 (the paper's algorithm; applied to its DQN family and DRQN), Algorithm 1, and the conv layers.
