@@ -292,6 +292,8 @@ def test_deviations_list_each_difference_with_its_size(tmp_path):
     runs = {}
     for v in (fig.variant("dueling_dqn"), fig.variant("a2c")):
         cfg = run_config(fig, v, quick, 0).to_dict()
+        # fixed learning rates, whatever the sweep picked: 7e-4 and 1e-3 against Table 2's 1e-4
+        cfg["lr"] = 7e-4 if v.name == "a2c" else 1e-3
         write_run(tmp_path / "q" / "fig11" / v.name / "seed0", np.ones(32), config=cfg)
     runs = load_figure(tmp_path / "q", "fig11")
     found, same = deviations([(fig, runs)])
