@@ -29,9 +29,9 @@ backends write the same metrics.
 
 from __future__ import annotations
 
-import csv
 import importlib
 import json
+import math
 import multiprocessing as mp
 import shutil
 import sys
@@ -47,6 +47,7 @@ from typing import Callable, Iterable
 from ..errors import ConfigError
 from ..training.checkpoint import write_atomic_text
 from ..training.config import TrainConfig
+from ..training.metrics import read_metrics
 from .specs import BUDGETS, Budget, FigureSpec, figures_for, run_config
 
 DEFAULT_TRAINER = "pursuit_marl.training.run:train_group"
@@ -280,17 +281,12 @@ class _Progress:
         shares = []
         for spec in group.runs:
             budget, path = spec.config.cpu_minutes, spec.out / "metrics.csv"
-            if budget is None or not path.exists():
-                shares.append(0.0)
-                continue
-            with open(path, newline="") as f:
-                last = None
-                for last in csv.DictReader(f):
-                    pass
-            try:
-                shares.append(min(1.0, float(last["cpu_time"]) / (60.0 * budget)) if last else 0.0)
-            except (KeyError, TypeError, ValueError):
-                shares.append(0.0)
+            try:  # the trainer may be writing the last line right now
+                cpu = read_metrics(path).get("cpu_time") if budget is not None and path.exists() else None
+            except (TypeError, ValueError):
+                cpu = None
+            done = cpu is not None and len(cpu) and math.isfinite(cpu[-1])
+            shares.append(min(1.0, float(cpu[-1]) / (60.0 * budget)) if done else 0.0)
         return sum(shares) / len(shares) if shares else 0.0
 
     def _fraction(self) -> float:
