@@ -159,7 +159,8 @@ def _cpu_used(runs, order: list[str], labels: dict[str, str]) -> str:
     """The CPU minutes each variant's runs used (their last logged cpu_time), lowest to highest."""
     parts = []
     for v in order:
-        used = [r.cpu_minutes[-1] for r in runs.get(v, {}).values() if r.cpu_minutes is not None and len(r.cpu_minutes)]
+        clocks = [r.cpu_minutes for r in runs.get(v, {}).values()]
+        used = [c[-1] for c in clocks if c is not None and len(c)]
         if used:
             parts.append(f"{labels.get(v, v)}: {min(used):.1f}-{max(used):.1f}")
     return ("CPU minutes each run used (a run stops at its CPU budget or at its planned episodes, whichever "
