@@ -96,6 +96,9 @@ SWEPT_QUICK: dict[str, dict[str, dict]] = {
     "fig11": {"dueling_dqn": {"lr": 0.001, "target_update": 100}, "dqn": {"lr": 0.001, "target_update": 400},
               "double_dqn": {"lr": 0.001, "target_update": 100}, "a2c": {"lr": 0.0003, "n_steps": 5},
               "drqn": {"lr": 0.001, "target_update": 100}},
+    # docs/sweeps/ctde.md: lr in {3e-4, 1e-3, 3e-3} for every method, 1 seed each (seed 1000), by the area under the curve
+    "ctde": {"dueling_dqn": {"lr": 0.001}, "vdn": {"lr": 0.001}, "qmix": {"lr": 0.001}, "ippo": {"lr": 0.003},
+             "mappo": {"lr": 0.003}},
 }
 
 # Table 2 (the paper's algorithm; applied to its DQN family and DRQN), Algorithm 1, and the conv layers.
