@@ -51,10 +51,16 @@ class NumpyArrays(Arrays):
         return np.zeros(shape, dtype=dtype)
 
     def full(self, shape, value, dtype):
-        return np.full(shape, value, dtype=dtype)
+        out = np.empty(shape, dtype=dtype)  # np.full is a Python function: 3x the cost of these two C calls
+        out.fill(value)
+        return out
 
     def arange(self, n):
         return np.arange(n, dtype=np.int64)
+
+    def any_host(self, x) -> bool:
+        """Host bool: some element of x is true (count_nonzero skips the Python wrapper of .any())."""
+        return np.count_nonzero(x) > 0
 
     def cat(self, parts, axis):
         return np.concatenate(parts, axis)
@@ -141,6 +147,10 @@ class TorchArrays(Arrays):
 
     def arange(self, n):
         return torch.arange(n, dtype=torch.int64, device=self.device)
+
+    def any_host(self, x) -> bool:
+        """Host bool (a read of the device): some element of x is true."""
+        return bool(x.any())
 
     def cat(self, parts, axis):
         return torch.cat(parts, axis)

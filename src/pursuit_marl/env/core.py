@@ -185,19 +185,20 @@ class PursuitEnv(StateEditor):
         key, priority, wanted = self._draws.values(self._world_key, self._step_count, self._host_steps)
 
         # 1. Attacks, on the positions at the start of the step: k = distinct predators hitting each prey
-        hit = attack_hits(xp, t, self._cell[:, :N], self._cell[:, N:], pa, alive)  # (E, N, M)
+        everyone = self._all_alive  # known on the host: every prey is in the game (less to mask)
+        hit = attack_hits(xp, t, self._cell[:, :N], self._cell[:, N:], pa, None if everyone else alive)  # (E, N, M)
         k = hit.sum(1)  # (E, M)
         # 2. Rewards, from the attack counts
-        captured = alive & (k >= cfg.capture_threshold)
+        captured = k >= cfg.capture_threshold if everyone else alive & (k >= cfg.capture_threshold)
         predator_rewards = self._predator_rewards(pa, hit, k, captured)
         prey_rewards = self._prey_rewards(k, captured)
         hits_by_k = (k[:, :, None] == self._k_range).sum(1)
         # 3. Captures: the captured prey leave the board before anyone moves
         self._prey_alive = alive & ~captured
-        any_captured = True if self.kernels.sync_free else bool(captured.any())
+        any_captured = True if self.kernels.sync_free else xp.any_host(captured)
         # 4. Moves, in one-cell sub-steps
         act = actions + t.action_base
-        everyone = self._all_alive and not any_captured
+        everyone = everyone and not any_captured
         present = None if everyone else xp.cat([xp.full((self.num_envs, N), True, xp.bool_), self._prey_alive], 1)
         self._cell = self._move(xp, t, self._cell, xp.take(t.move_step, act), xp.take(t.is_move, act) * wanted,
                                 priority, present, self._walls, self._substeps())
@@ -210,12 +211,13 @@ class PursuitEnv(StateEditor):
             self._host_steps, self._host_most = self._host_steps + 1, self._host_most + 1
         self._last_action = {"predator": pa, "prey": qa if self._all_alive else xp.where(alive, qa, -1)}
         self._last_reward = {"predator": predator_rewards, "prey": prey_rewards}
-        if cfg.respawn_prey:
+        truncated = self._step_count >= cfg.max_steps
+        if cfg.respawn_prey:  # the game never ends early
             terminated = xp.full((self.num_envs,), False, xp.bool_)
         else:
             terminated = ~self._prey_alive.any(1)
+            truncated = truncated & ~terminated
             self._all_alive = False
-        truncated = (self._step_count >= cfg.max_steps) & ~terminated
         final_obs = obs = self._observe_arrays()
         final_state = self._state_array() if self.record_final_state else None
         done, rows = self._finished(terminated | truncated)

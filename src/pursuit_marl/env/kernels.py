@@ -124,10 +124,11 @@ class KernelTables:
 
 
 def attack_hits(xp: Arrays, t: KernelTables, predator_cell, prey_cell, actions, prey_alive):
-    """(E, N, M) bool: predator i's attack (action 9..16) hits prey j, which is in the game."""
+    """(E, N, M) bool: predator i's attack (action 9..16) hits prey j, which is in the game
+    (prey_alive (E, M) bool, or None: every prey is)."""
     base = predator_cell - xp.take(t.attack_base, actions)  # (E, N)
     hit = xp.take(t.attack_hit, prey_cell[:, None, :] - base[:, :, None])
-    return hit & prey_alive[:, None, :]
+    return hit if prey_alive is None else hit & prey_alive[:, None, :]
 
 
 def moves_pairwise(xp: Arrays, t: KernelTables, cell, step, want, priority, present, walls, substeps):
