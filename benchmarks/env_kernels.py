@@ -2,10 +2,10 @@
 
 Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/env_kernels.py [--sizes 1,16,64,256,1024] [--rounds 3]
+    OMP_NUM_THREADS=1 python benchmarks/env_kernels.py [--sizes 1,2,16,64,256,1024] [--rounds 3]
 
-For each number of worlds E, the CPU variants (NumPy arrays with pairwise moves;
-torch with pairwise and with scatter moves) step preset
+For each number of worlds E, the CPU variants (NumPy arrays with pairwise moves, with
+views by team and joint; torch with pairwise and with scatter moves) step preset
 ``paper-20x20-8v2-obstacles40`` with the same random actions, alternately in one
 process; each figure is the best round's CPU time per step (process time, so
 that other jobs on a shared machine count less), in microseconds. The LAST line
@@ -23,13 +23,13 @@ import torch
 from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.kernels import KernelChoice, choose_kernels
 
-VARIANTS = {"numpy": KernelChoice("numpy"), "torch-pairwise": KernelChoice("torch", "pairwise"),
-            "torch-scatter": KernelChoice("torch", "scatter")}
+VARIANTS = {"numpy": KernelChoice("numpy"), "numpy-joint-views": KernelChoice("numpy", views="joint"),
+            "torch-pairwise": KernelChoice("torch", "pairwise"), "torch-scatter": KernelChoice("torch", "scatter")}
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", default="1,16,64,256,1024")
+    ap.add_argument("--sizes", default="1,2,16,64,256,1024")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--preset", default="paper-20x20-8v2-obstacles40")
     args = ap.parse_args(argv)

@@ -82,6 +82,10 @@ def test_set_state_before_reset_and_bad_kernels_are_clear():
         PursuitEnv(CFG, kernels=KernelChoice("numpy", "pairwise", sync_free=True))
     with pytest.raises(ConfigError, match="KernelChoice"):
         PursuitEnv(CFG, kernels="fast")
+    with pytest.raises(ConfigError, match="views='joint' needs arrays='numpy'"):
+        PursuitEnv(CFG, kernels=KernelChoice("torch", views="joint"))
+    with pytest.raises(ConfigError, match="views="):
+        PursuitEnv(CFG, kernels=KernelChoice("numpy", views="merged"))
 
 
 def test_prey_out_of_the_game_can_be_set_and_stay_out():

@@ -138,7 +138,7 @@ VARIANT_CASES = ["e3-forced-grid-2x2", "e3-grid-kernel-crowded", "e128-obstacles
                  "e128-30x30-2x2-sparse-norespawn", "e160-15x15-4v1-norespawn-fast"]
 
 
-@pytest.mark.parametrize("variant", ["numpy-pairwise", "torch-pairwise", "torch-scatter", "torch-pairwise-sync-free",
+@pytest.mark.parametrize("variant", ["numpy-pairwise", "numpy-pairwise-joint-views", "torch-pairwise", "torch-scatter", "torch-pairwise-sync-free",
                                      "torch-scatter-sync-free"])
 def test_every_kernel_variant_reproduces_the_recordings(variant):
     """Each kernel variant, forced, replays recordings of few and many worlds bit for bit."""

@@ -75,6 +75,7 @@ E = 6
 #: every kernel variant, by a readable name
 VARIANTS = {
     "numpy-pairwise": KernelChoice("numpy", "pairwise", False),
+    "numpy-pairwise-joint-views": KernelChoice("numpy", "pairwise", False, "joint"),
     "torch-pairwise": KernelChoice("torch", "pairwise", False),
     "torch-scatter": KernelChoice("torch", "scatter", False),
     "torch-pairwise-sync-free": KernelChoice("torch", "pairwise", True),
@@ -293,6 +294,18 @@ def test_each_kernel_variant_matches_reference_with_few_worlds(variant):
                             kernels=VARIANTS[variant])
         total = {k: total.get(k, 0) + v for k, v in counts.items()}
     assert_exercised(total, cfgs)
+
+
+def test_one_world_runs_its_own_default_and_matches_reference():
+    """One world on the CPU gets the joint views (its default, chosen for speed); it plays as the rules say."""
+    total: dict[str, int] = {}
+    cfgs = []
+    for name in sorted(CONFIGS):
+        cfgs.append(PursuitConfig(**CONFIGS[name]))
+        assert PursuitEnv(cfgs[-1], num_envs=1).kernels == VARIANTS["numpy-pairwise-joint-views"]
+        counts = run_parity(cfgs[-1], seed=11, episodes=2, num_envs=1)
+        total = {k: total.get(k, 0) + v for k, v in counts.items()}
+    assert total["steps"] > 0 and total["captures"] > 0, total
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))

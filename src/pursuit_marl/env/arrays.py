@@ -62,17 +62,13 @@ class NumpyArrays(Arrays):
         """Host bool: some element of x is true (count_nonzero skips the Python wrapper of .any())."""
         return np.count_nonzero(x) > 0
 
-    def cat(self, parts, axis):
-        return np.concatenate(parts, axis)
-
-    def stack(self, parts, axis):
-        return np.stack(parts, axis)
+    # bound to NumPy's own functions where the signatures agree: one Python call less each
+    cat = staticmethod(np.concatenate)  # (parts, axis)
+    stack = staticmethod(np.stack)  # (parts, axis)
+    copy = staticmethod(np.ndarray.copy)
 
     def astype(self, x, dtype):
         return x.astype(dtype, copy=False)
-
-    def copy(self, x):
-        return x.copy()
 
     def broadcast_to(self, x, shape):
         return np.broadcast_to(x, shape)

@@ -28,7 +28,8 @@ from ..rng import hash_uniform, step_key, world_key
 from . import draws, geometry
 from .arrays import arrays_for
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
-from .kernels import MOVES, KernelChoice, KernelTables, ViewTables, attack_hits, check_kernels, choose_kernels, views
+from .kernels import (MOVES, JointViewTables, KernelChoice, KernelTables, ViewTables, attack_hits, check_kernels,
+                      choose_kernels, views, views_joint)
 from .state import StateEditor
 
 
@@ -109,6 +110,7 @@ class PursuitEnv(StateEditor):
         self._tables = KernelTables(cfg, grid, xp, E)
         self._predator_views = ViewTables(grid, cfg.predator_view_radius, cfg.predator_size, 1, xp, E, N)
         self._prey_views = ViewTables(grid, cfg.prey_view_radius, 1, 2, xp, E, M)
+        self._joint_views = JointViewTables([self._predator_views, self._prey_views], xp, E) if kernels.views == "joint" else None
         self._move = MOVES[kernels.moves]
         self._streams = draws.Streams(xp)
         HW = cfg.height * cfg.width
@@ -163,19 +165,12 @@ class PursuitEnv(StateEditor):
 
     def step(self, predator_actions, prey_actions) -> StepResult:
         """Play one step in every world (see the class docstring for auto-reset)."""
-        res = self.step_arrays(predator_actions, prey_actions)
-        tensor, info = self._xp.torch, res.info
-        obs = Observations(*map(tensor, res.obs))
-        final_obs = obs if info.final_obs is res.obs else Observations(*map(tensor, info.final_obs))
-        info = StepInfo(tensor(info.hits_by_k), tensor(info.captures), final_obs,
-                        Draws(tensor(info.draws.priority), tensor(info.draws.respawn_pos)), tensor(info.captured),
-                        None if info.final_state is None else tensor(info.final_state))
-        return StepResult(obs, tensor(res.predator_rewards), tensor(res.prey_rewards), tensor(res.terminated),
-                          tensor(res.truncated), info)
+        return self.step_arrays(predator_actions, prey_actions, as_tensors=True)
 
-    def step_arrays(self, predator_actions, prey_actions) -> StepResult:
+    def step_arrays(self, predator_actions, prey_actions, *, as_tensors: bool = False) -> StepResult:
         """:meth:`step` with every output in the world's own arrays (NumPy arrays when
-        ``kernels.arrays == "numpy"``, else torch tensors): for adapters that want NumPy."""
+        ``kernels.arrays == "numpy"``, else torch tensors): for adapters that want NumPy.
+        ``as_tensors``: torch tensors (sharing the arrays' memory) instead, as :meth:`step` returns."""
         if self._needs_reset:
             raise RuntimeError("PursuitEnv.step was called before reset(); call env.reset() first.")
         xp, t, cfg, N = self._xp, self._tables, self.config, self.N
@@ -225,8 +220,13 @@ class PursuitEnv(StateEditor):
             self._start_episodes(done, rows)
             fresh = self._observe_arrays()
             obs = Observations(*(xp.where(done.reshape(-1, *[1] * (a.ndim - 1)), a, b) for a, b in zip(fresh, final_obs)))
-        info = StepInfo(hits_by_k, captured.sum(1), final_obs, Draws(priority, respawn_pos), captured, final_state)
-        return StepResult(obs, predator_rewards, prey_rewards, terminated, truncated, info)
+        out = self._xp.torch if as_tensors else _same  # the outputs are made once, in the type asked for
+        some_reset = final_obs is not obs
+        obs = Observations(*map(out, obs))
+        final_obs = Observations(*map(out, final_obs)) if some_reset else obs
+        info = StepInfo(out(hits_by_k), out(captured.sum(1)), final_obs, Draws(out(priority), out(respawn_pos)),
+                        out(captured), None if final_state is None else out(final_state))
+        return StepResult(obs, out(predator_rewards), out(prey_rewards), out(terminated), out(truncated), info)
 
     def observe(self) -> Observations:
         """Both teams' observations of the current state."""
@@ -237,11 +237,18 @@ class PursuitEnv(StateEditor):
         predators, prey = self._cell[:, :N], self._cell[:, N:]
         alive = self._prey_alive
         # every body cell as channel base + flat cell (kernels.ViewTables); prey out of the game go nowhere
-        prey_source = prey + 3 * L if self._all_alive else xp.where(alive, prey + 3 * L, 5 * L)
-        body_source = xp.cat([(predators[:, :, None] + self._tables.body_cells).reshape(E, -1) + L, prey_source], 1)
+        t = self._tables
+        body_source = self._cell[:, t.body_agent] + t.body_source_offset  # (E, J)
+        if not self._all_alive:
+            body_source[:, -self.M :] = xp.where(alive, body_source[:, -self.M :], 5 * L)
         pw, qw = self._predator_views.window, self._prey_views.window
-        pv = views(xp, self._predator_views, self._view_source, predators, body_source).reshape(E, N, 4, pw, pw)
-        qv = views(xp, self._prey_views, self._view_source, prey, body_source)
+        if self._joint_views is None:
+            pv = views(xp, self._predator_views, self._view_source, predators, body_source)
+            qv = views(xp, self._prey_views, self._view_source, prey, body_source)
+        else:
+            flat = views_joint(xp, self._joint_views, self._view_source, self._cell, body_source)
+            pv, qv = flat[: self._joint_views.split], flat[self._joint_views.split :]
+        pv, qv = pv.reshape(E, N, 4, pw, pw), qv.reshape(E, self.M, -1)
         pf = self._features("predator", predators)
         qf = self._features("prey", prey)
         if not self._all_alive:  # prey out of the game see nothing and have all-zero features
@@ -434,6 +441,10 @@ class PursuitEnv(StateEditor):
             wall = xp.cat([wall, w2], 1)
         self._walls = wall
         self._view_source = xp.cat([xp.astype(obstacle | self._outside, xp.uint8), xp.zeros((E, g.size), xp.uint8)], 1)
+
+
+def _same(x):
+    return x
 
 
 def _host(x) -> np.ndarray:

@@ -10,8 +10,9 @@ the same results (the parity and golden tests force each one):
   :func:`moves_pairwise` compares every claim with every other body and claim of
   its world (any body size; few agents), :func:`moves_scatter` marks bodies and
   claims on per-cell grids of all worlds (1x1 bodies; many worlds or agents);
-- :func:`views` - every observer's window gathered from the static grid, then
-  every body cell written into the windows that see it.
+- views: every observer's window gathered from the static grid, then every body
+  cell written into the windows that see it; :func:`views` does one team (torch
+  arrays), :func:`views_joint` both teams at once (NumPy arrays: fewer calls).
 
 The tables are built once per world config by :class:`KernelTables` (plain
 loops over the few offsets of a body, an attack or a window).
@@ -39,18 +40,21 @@ class KernelChoice:
         resets are then computed for every world and applied where they happen);
         the default on CUDA. Without it, the step reads a few flags to skip work,
         which costs nothing on the CPU.
+    views: "by_team" (a gather per team) or "joint" (both teams in one gather, NumPy arrays:
+        fewer calls, quicker for one world only, where calls cost more than cells).
     """
 
     arrays: str = "torch"
     moves: str = "pairwise"
     sync_free: bool = False
+    views: str = "by_team"
 
 
 def choose_kernels(config: PursuitConfig, num_envs: int, device_type: str) -> KernelChoice:
     """The quickest choice measured for this size (docs/benchmarks.md, "Kernel choice")."""
     agents = config.num_predators + config.num_prey
     if device_type == "cpu" and num_envs * agents <= 2560:
-        return KernelChoice("numpy", "pairwise", False)
+        return KernelChoice("numpy", "pairwise", False, "joint" if num_envs == 1 else "by_team")
     # pairwise moves compare A x 2A pairs per world: quicker for the paper's teams, not for large ones
     scatter = config.predator_size == 1 and agents > 16
     return KernelChoice("torch", "scatter" if scatter else "pairwise", device_type != "cpu")
@@ -58,9 +62,12 @@ def choose_kernels(config: PursuitConfig, num_envs: int, device_type: str) -> Ke
 
 def check_kernels(k: KernelChoice, cfg: PursuitConfig, device) -> None:
     """Raise ConfigError unless the choice is one the world can run."""
-    if not isinstance(k, KernelChoice) or k.arrays not in ("numpy", "torch") or k.moves not in MOVES:
+    if (not isinstance(k, KernelChoice) or k.arrays not in ("numpy", "torch") or k.moves not in MOVES
+            or k.views not in ("by_team", "joint")):
         raise ConfigError(f"PursuitEnv kernels={k!r} is invalid: give a KernelChoice(arrays='numpy'|'torch', "
-                          f"moves={'|'.join(repr(m) for m in MOVES)}, sync_free=bool) or None.")
+                          f"moves={'|'.join(repr(m) for m in MOVES)}, sync_free=bool, views='by_team'|'joint') or None.")
+    if k.views == "joint" and k.arrays != "numpy":
+        raise ConfigError(f"PursuitEnv kernels {k} cannot be: views='joint' needs arrays='numpy'; use views='by_team'.")
     if k.arrays == "numpy" and (device.type != "cpu" or k.moves != "pairwise" or k.sync_free):
         raise ConfigError(f"PursuitEnv kernels {k} cannot be: arrays='numpy' runs on the CPU, with "
                           f"moves='pairwise' and sync_free=False (the host's arrays need no sync).")
@@ -97,6 +104,11 @@ class KernelTables:
         # moves of 2x2 bodies: overlap[pair * span + L + (other cell - claimed cell)] for the four
         # pairs of sizes (claimer, other); the walls of a 2x2 anchor follow the 1x1 walls (offset L)
         self.body_cells = arr([grid.offset(dr, dc) for dr, dc in geometry.body_offsets(s).tolist()])
+        # every body cell of a step's views (each predator's s x s cells, then each prey's): whose
+        # body it is, and its offset from that agent's cell plus its channel base (ViewTables.slot)
+        body = [grid.offset(dr, dc) for dr, dc in geometry.body_offsets(s).tolist()]
+        self.body_agent = arr([i for i in range(N) for _ in body] + list(range(N, N + M)))
+        self.body_source_offset = arr([L + b for _ in range(N) for b in body] + [3 * L] * M)
         self.void_claim = 8 * L + 4  # a "cell" that overlaps nothing (claims of agents not moving)
         others = np.broadcast_to(~np.eye(N + M, dtype=bool), (num_envs, N + M, N + M))
         self.others = arr(others.copy(), xp.bool_)  # (E, A, A): body j counts against i if j != i
@@ -237,4 +249,52 @@ def views(xp: Arrays, t: ViewTables, source, observer_cell, body_source):
     out = xp.cat([channel0, t.constant], 2)
     slot = xp.take(t.slot, body_source[:, None, :] - observer_cell[:, :, None])  # (E, n, J)
     xp.set_at(out.reshape(-1), slot + t.row, 1)
+    return out
+
+
+class JointViewTables:
+    """The two teams' :class:`ViewTables` merged, so that :func:`views_joint` makes every view of a
+    step with one gather and one write (observer a = agent a: predators, then prey).
+
+    The views are one flat array: every world's predator windows, then every world's prey windows
+    (so each team's part reshapes to (E, n, 4, w, w) without a copy). ``observer`` and ``gather``
+    (K,) give each channel-0 cell's observer and offset, ``gather_at`` (E, K) its place; ``slot``
+    holds both teams' slot tables (``team_base`` (A,) where each agent's starts) and
+    ``window_at`` (E, A, 1) where each agent's window starts.
+    """
+
+    def __init__(self, teams: list[ViewTables], xp: Arrays, num_envs: int):
+        E = num_envs
+        observer, gather, gather_at, window_at, constant, team_base = [], [], [], [], [], []
+        first = first_agent = first_slot = 0  # where the team's windows, agents and slot table start
+        for t in teams:
+            n, ww = t.constant.shape[1], t.window * t.window
+            start = first + (np.arange(E)[:, None] * n + np.arange(n)) * 4 * ww  # (E, n)
+            observer.append(np.repeat(first_agent + np.arange(n), ww))
+            gather.append(np.tile(np.asarray(t.gather), n))
+            gather_at.append((start[:, :, None] + np.arange(ww)).reshape(E, n * ww))
+            window_at.append(start)
+            constant.append(np.concatenate([np.zeros((E, n, ww), np.uint8), np.asarray(t.constant)], 2).reshape(-1))
+            team_base += [first_slot] * n
+            first, first_agent, first_slot = first + E * n * 4 * ww, first_agent + n, first_slot + len(t.slot)
+        self.split = len(constant[0])  # the prey's views start here
+        self.observer = xp.asarray(np.concatenate(observer))
+        self.gather = xp.asarray(np.concatenate(gather))
+        self.gather_at = xp.asarray(np.concatenate(gather_at, 1))
+        self.constant = xp.asarray(np.concatenate(constant))
+        self.slot = xp.asarray(np.concatenate([np.asarray(t.slot) for t in teams]))
+        self.team_base = xp.asarray(np.array(team_base, np.int64))
+        self.window_at = xp.asarray(np.concatenate(window_at, 1)[:, :, None])
+        self.world = teams[0].world
+
+
+def views_joint(xp: Arrays, t: JointViewTables, source, cell, body_source):
+    """Flat uint8 views of all agents (see :class:`JointViewTables`), at flat cells cell (E, A);
+    arguments as :func:`views`. The same views as :func:`views` per team, in half the array calls:
+    the quicker for a few worlds on NumPy arrays (its only use), where the calls cost more than
+    the cells; on torch, the per-team gathers are (a column gather of torch is slow)."""
+    out = xp.copy(t.constant)
+    out[t.gather_at] = xp.take(source, (cell + t.world)[:, t.observer] + t.gather)  # channel 0
+    slot = xp.take(t.slot, body_source[:, None, :] - (cell - t.team_base)[:, :, None])  # (E, A, J)
+    xp.set_at(out, slot + t.window_at, 1)
     return out
