@@ -115,7 +115,7 @@ class NumpyArrays(Arrays):
 
     def out_of_range(self, actions, counts) -> bool:
         """Host bool: some action is < 0 or >= its count (negative ints are huge as unsigned)."""
-        return bool((actions.view(np.uint64) >= counts.view(np.uint64)).any())
+        return np.count_nonzero(actions.view(np.uint64) >= counts.view(np.uint64)) > 0  # quicker than .any()
 
 
 class TorchArrays(Arrays):

@@ -311,7 +311,7 @@ class PursuitEnv(StateEditor):
             _check_range(pa, NUM_PREDATOR_ACTIONS, "predator_actions")
             raise
         if self.kernels.arrays == "numpy":
-            actions = np.concatenate([pa.cpu().numpy(), qa.cpu().numpy()], 1)
+            actions = np.concatenate([_host(pa), _host(qa)], 1)
         else:
             actions = torch.cat([pa.to(self.device), qa.to(self.device)], 1)
         if self.kernels.sync_free:
@@ -448,7 +448,9 @@ def _same(x):
 
 
 def _host(x) -> np.ndarray:
-    return x.cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)
+    if isinstance(x, torch.Tensor):
+        return x.numpy() if x.is_cpu else x.cpu().numpy()
+    return np.asarray(x)
 
 
 def _action_array(actions, shape, name: str) -> torch.Tensor:
