@@ -274,12 +274,17 @@ def test_bad_actions_are_clear_errors_and_change_nothing():
         (ok_pred, torch.full((3, 1), 9), r"prey_actions must lie in 0\.\.8"),
         (ok_pred.float(), ok_prey, "predator_actions must be an integer tensor"),
         (ok_pred[:, :3], ok_prey, r"predator_actions must have shape \(3, 4\)"),
+        (ok_pred, ok_prey[:2], r"prey_actions must have shape \(3, 1\)"),
+        # both teams wrong: the predators' error is the one reported
+        (torch.full((3, 4), 17), ok_prey[:2], r"predator_actions must lie in 0\.\.16"),
     ):
         with pytest.raises(ValueError, match=match):
             env.step(pred, prey)
     assert torch.equal(env.state(), before) and int(env.step_count.max()) == 0
     env.step(ok_pred, ok_prey)  # valid actions still step
     assert int(env.step_count.max()) == 1
+    env.step([[0, 1, 2, 3]] * 3, np.array([[4]] * 3))  # nested lists and NumPy arrays are taken as well
+    assert int(env.step_count.max()) == 2
 
 
 @settings(**FEW)

@@ -26,6 +26,7 @@ import torch
 from ..errors import ConfigError
 from ..rng import hash_uniform, step_key, world_key
 from . import draws, geometry
+from .actions import checked_actions, host_array
 from .arrays import arrays_for
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from .kernels import (MOVES, JointViewTables, KernelChoice, KernelTables, ViewTables, attack_hits, check_kernels,
@@ -174,7 +175,8 @@ class PursuitEnv(StateEditor):
         if self._needs_reset:
             raise RuntimeError("PursuitEnv.step was called before reset(); call env.reset() first.")
         xp, t, cfg, N = self._xp, self._tables, self.config, self.N
-        actions = self._checked_actions(predator_actions, prey_actions)  # (E, A)
+        actions = checked_actions(predator_actions, prey_actions, (self.num_envs, N, self.M), self.kernels, self.device,
+                                  t.action_count, xp)  # (E, A)
         pa, qa = actions[:, :N], actions[:, N:]
         alive = self._prey_alive
         key, priority, wanted = self._draws.values(self._world_key, self._step_count, self._host_steps)
@@ -301,28 +303,6 @@ class PursuitEnv(StateEditor):
         return -xp.astype(k, xp.float32) + xp.astype(captured, xp.float32) * self.config.prey_capture_penalty
 
     # ------------------------------------------------------------------ parts of a step
-    def _checked_actions(self, predator_actions, prey_actions):
-        """Both teams' actions as one new (E, N+M) int64 array, checked (predators first)."""
-        E = self.num_envs
-        pa = _action_array(predator_actions, (E, self.N), "predator_actions")
-        try:
-            qa = _action_array(prey_actions, (E, self.M), "prey_actions")
-        except ValueError:
-            _check_range(pa, NUM_PREDATOR_ACTIONS, "predator_actions")
-            raise
-        if self.kernels.arrays == "numpy":
-            actions = np.concatenate([_host(pa), _host(qa)], 1)
-        else:
-            actions = torch.cat([pa.to(self.device), qa.to(self.device)], 1)
-        if self.kernels.sync_free:
-            # checked on the device without waiting for it: a bad action stops at the next synchronisation
-            bad = (actions < 0) | (actions >= self._tables.action_count)
-            torch._assert_async(~bad.any(), "PursuitEnv.step: an action is out of range (predators 0..16, prey 0..8)")
-        elif self._xp.out_of_range(actions, self._tables.action_count):
-            _check_range(pa, NUM_PREDATOR_ACTIONS, "predator_actions")
-            _check_range(qa, NUM_PREY_ACTIONS, "prey_actions")
-        return actions
-
     def _substeps(self) -> int:
         """Movement sub-steps this step: the most cells any prey may cover (1 for predators)."""
         if self._host_steps is None:
@@ -342,7 +322,7 @@ class PursuitEnv(StateEditor):
         (E, M, 2) the cells, -1 for the prey not respawned."""
         xp, E, N, cfg = self._xp, self.num_envs, self.N, self.config
         HW = cfg.height * cfg.width
-        rows = xp.arange(E) if self.kernels.sync_free else xp.asarray(np.nonzero(_host(captured.any(1)))[0])
+        rows = xp.arange(E) if self.kernels.sync_free else xp.asarray(np.nonzero(host_array(captured.any(1)))[0])
         cell, alive = self._cell[rows], self._prey_alive[rows]
         occupied = xp.cat([self._obstacles[rows].reshape(-1, HW), xp.zeros((len(rows), 1), xp.bool_)], 1)
         world = xp.arange(len(rows))[:, None]
@@ -374,7 +354,7 @@ class PursuitEnv(StateEditor):
         if self.kernels.sync_free:  # terminations are known on the device only
             self._set_host_steps(None)
             return done, None
-        return done, np.nonzero(_host(done))[0]
+        return done, np.nonzero(host_array(done))[0]
 
     def _features(self, team: str, cells):
         """(E, n, F) float32: [one-hot index in team | one-hot last action | last reward | position]."""
@@ -445,27 +425,3 @@ class PursuitEnv(StateEditor):
 
 def _same(x):
     return x
-
-
-def _host(x) -> np.ndarray:
-    if isinstance(x, torch.Tensor):
-        return x.numpy() if x.is_cpu else x.cpu().numpy()
-    return np.asarray(x)
-
-
-def _action_array(actions, shape, name: str) -> torch.Tensor:
-    if type(actions) is torch.Tensor and actions.dtype == torch.int64 and actions.shape == shape:
-        return actions  # the usual case, checked quickly
-    if not isinstance(actions, torch.Tensor):
-        actions = torch.as_tensor(np.asarray(actions))
-    if tuple(actions.shape) != shape:
-        raise ValueError(f"{name} must have shape {shape} (worlds, agents), got {tuple(actions.shape)}")
-    if actions.dtype.is_floating_point or actions.dtype.is_complex or actions.dtype == torch.bool:
-        raise ValueError(f"{name} must be an integer tensor, got {actions.dtype}")
-    return actions.to(torch.int64)
-
-
-def _check_range(actions: torch.Tensor, n_actions: int, name: str) -> None:
-    a = actions.cpu()
-    if bool(((a < 0) | (a >= n_actions)).any()):
-        raise ValueError(f"{name} must lie in 0..{n_actions - 1}, got values {int(a.min())}..{int(a.max())}")
