@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from .arrays import host_array
 from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS
 
 
@@ -37,13 +38,6 @@ def checked_actions(predator_actions, prey_actions, shape: tuple[int, int, int],
         _check_range(pa, NUM_PREDATOR_ACTIONS, "predator_actions")
         _check_range(qa, NUM_PREY_ACTIONS, "prey_actions")
     return actions
-
-
-def host_array(x) -> np.ndarray:
-    """x as a NumPy array on the host (a CPU tensor's without a copy)."""
-    if isinstance(x, torch.Tensor):
-        return x.numpy() if x.is_cpu else x.cpu().numpy()
-    return np.asarray(x)
 
 
 def _action_tensor(actions, shape, name: str) -> torch.Tensor:

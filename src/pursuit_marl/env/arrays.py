@@ -210,6 +210,13 @@ class TorchArrays(Arrays):
         return not torch.equal(torch.div(actions, counts, rounding_mode="floor"), torch.zeros_like(actions))
 
 
+def host_array(x) -> np.ndarray:
+    """x as a NumPy array on the host (a CPU tensor's without a copy)."""
+    if isinstance(x, torch.Tensor):
+        return x.numpy() if x.is_cpu else x.cpu().numpy()
+    return np.asarray(x)
+
+
 def arrays_for(name: str, device: torch.device) -> Arrays:
     """The :class:`Arrays` named ``name`` ("numpy" or "torch") on ``device``."""
     if name == "numpy":

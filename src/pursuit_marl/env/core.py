@@ -26,8 +26,8 @@ import torch
 from ..errors import ConfigError
 from ..rng import hash_uniform, step_key, world_key
 from . import draws, geometry
-from .actions import checked_actions, host_array
-from .arrays import arrays_for
+from .actions import checked_actions
+from .arrays import arrays_for, host_array
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from .kernels import (MOVES, JointViewTables, KernelChoice, KernelTables, ViewTables, attack_hits, check_kernels,
                       choose_kernels, views, views_joint)
@@ -182,11 +182,11 @@ class PursuitEnv(StateEditor):
         key, priority, wanted = self._draws.values(self._world_key, self._step_count, self._host_steps)
 
         # 1. Attacks, on the positions at the start of the step: k = distinct predators hitting each prey
-        everyone = self._all_alive  # known on the host: every prey is in the game (less to mask)
-        hit = attack_hits(xp, t, self._cell[:, :N], self._cell[:, N:], pa, None if everyone else alive)  # (E, N, M)
+        all_in = self._all_alive  # known on the host: every prey is in the game (less to mask)
+        hit = attack_hits(xp, t, self._cell[:, :N], self._cell[:, N:], pa, None if all_in else alive)  # (E, N, M)
         k = hit.sum(1)  # (E, M)
         # 2. Rewards, from the attack counts
-        captured = k >= cfg.capture_threshold if everyone else alive & (k >= cfg.capture_threshold)
+        captured = k >= cfg.capture_threshold if all_in else alive & (k >= cfg.capture_threshold)
         predator_rewards = self._predator_rewards(pa, hit, k, captured)
         prey_rewards = self._prey_rewards(k, captured)
         hits_by_k = (k[:, :, None] == self._k_range).sum(1)
@@ -195,7 +195,7 @@ class PursuitEnv(StateEditor):
         any_captured = True if self.kernels.sync_free else xp.any_host(captured)
         # 4. Moves, in one-cell sub-steps
         act = actions + t.action_base
-        everyone = everyone and not any_captured
+        everyone = all_in and not any_captured  # every prey still in the game for the moves
         present = None if everyone else xp.cat([xp.full((self.num_envs, N), True, xp.bool_), self._prey_alive], 1)
         self._cell = self._move(xp, t, self._cell, xp.take(t.move_step, act), xp.take(t.is_move, act) * wanted,
                                 priority, present, self._walls, self._substeps())

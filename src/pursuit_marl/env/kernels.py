@@ -103,10 +103,10 @@ class KernelTables:
 
         # moves of 2x2 bodies: overlap[pair * span + L + (other cell - claimed cell)] for the four
         # pairs of sizes (claimer, other); the walls of a 2x2 anchor follow the 1x1 walls (offset L)
-        self.body_cells = arr([grid.offset(dr, dc) for dr, dc in geometry.body_offsets(s).tolist()])
+        body = [grid.offset(dr, dc) for dr, dc in geometry.body_offsets(s).tolist()]
+        self.body_cells = arr(body)
         # every body cell of a step's views (each predator's s x s cells, then each prey's): whose
         # body it is, and its offset from that agent's cell plus its channel base (ViewTables.slot)
-        body = [grid.offset(dr, dc) for dr, dc in geometry.body_offsets(s).tolist()]
         self.body_agent = arr([i for i in range(N) for _ in body] + list(range(N, N + M)))
         self.body_source_offset = arr([L + b for _ in range(N) for b in body] + [3 * L] * M)
         self.void_claim = 8 * L + 4  # a "cell" that overlaps nothing (claims of agents not moving)
@@ -291,8 +291,8 @@ class JointViewTables:
 def views_joint(xp: Arrays, t: JointViewTables, source, cell, body_source):
     """Flat uint8 views of all agents (see :class:`JointViewTables`), at flat cells cell (E, A);
     arguments as :func:`views`. The same views as :func:`views` per team, in half the array calls:
-    the quicker for a few worlds on NumPy arrays (its only use), where the calls cost more than
-    the cells; on torch, the per-team gathers are (a column gather of torch is slow)."""
+    the quicker for one world on NumPy arrays (its only use), where the calls cost more than the
+    cells; from two worlds on, and on torch, the per-team gathers are quicker."""
     out = xp.copy(t.constant)
     out[t.gather_at] = xp.take(source, (cell + t.world)[:, t.observer] + t.gather)  # channel 0
     slot = xp.take(t.slot, body_source[:, None, :] - (cell - t.team_base)[:, :, None])  # (E, A, J)

@@ -30,6 +30,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ..errors import ConfigError
+from .arrays import host_array
 from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from .core import Observations, PursuitEnv
 from .policies import PREY_POLICIES, make_policy, random_team_actions
@@ -134,9 +135,9 @@ class PursuitParallelEnv(ParallelEnv):
         self._obs = res.obs
         obs = self._agent_obs(res.info.final_obs)
         term, trunc = bool(res.terminated[0]), bool(res.truncated[0])
-        rewards_all = np.concatenate([_host(res.predator_rewards)[0], _host(res.prey_rewards)[0]]).tolist()
-        left = _host(res.info.captured)[0].tolist() if not self.config.respawn_prey else None  # prey that left
-        team = {"captures": int(res.info.captures[0]), "hits_by_k": _host(res.info.hits_by_k)[0].tolist()}
+        rewards_all = np.concatenate([host_array(res.predator_rewards)[0], host_array(res.prey_rewards)[0]]).tolist()
+        left = host_array(res.info.captured)[0].tolist() if not self.config.respawn_prey else None  # prey that left
+        team = {"captures": int(res.info.captures[0]), "hits_by_k": host_array(res.info.hits_by_k)[0].tolist()}
         rewards, terms, truncs, infos = {}, {}, {}, {}
         for a in self.agents:
             i = self._index[a]
@@ -183,14 +184,14 @@ class PursuitParallelEnv(ParallelEnv):
     def _prey_actions(self):
         world, M = self.world, self.config.num_prey
         if self.prey_policy == "random":
-            return _host(random_team_actions("prey", world, M))
+            return host_array(random_team_actions("prey", world, M))
         view = torch.as_tensor(self._obs.prey_view)
         return self._scripted_prey(view, world.uniform(_PREY_STREAM, (M, NUM_PREY_ACTIONS))).cpu().numpy()
 
     def _agent_obs(self, obs: Observations) -> dict[str, Any]:
-        teams = [(self._predators, _host(obs.predator_view)[0], _host(obs.predator_features)[0])]
+        teams = [(self._predators, host_array(obs.predator_view)[0], host_array(obs.predator_features)[0])]
         if self.learning_prey:
-            teams.append((self._prey, _host(obs.prey_view)[0], _host(obs.prey_features)[0]))
+            teams.append((self._prey, host_array(obs.prey_view)[0], host_array(obs.prey_features)[0]))
         out = {}
         for agents, view, features in teams:
             if self.flat_obs:
@@ -199,10 +200,6 @@ class PursuitParallelEnv(ParallelEnv):
             else:
                 out.update({a: {"view": view[i], "features": features[i]} for i, a in enumerate(agents)})
         return out
-
-
-def _host(x) -> np.ndarray:
-    return x.cpu().numpy() if isinstance(x, torch.Tensor) else x
 
 
 def parallel_env(
