@@ -16,8 +16,8 @@ class Budget:
 
     ``episodes`` maps figure name -> episodes; a figure not listed uses its
     ``paper_episodes`` (``episodes=None``) or ``episodes["default"]``. ``figure_algo_overrides``
-    maps figure name -> algorithm -> settings: a tuning sweep's picks for that figure's world,
-    applied over ``algo_overrides`` for that figure only (so that tuning Fig. 11's algorithms does
+    maps figure name -> algorithm -> settings: a tuning sweep's picks for that figure's world, or
+    an update schedule measured for it, applied over ``algo_overrides`` for that figure only (so that tuning Fig. 11's algorithms does
     not change the runs of the figures that share an algorithm with it).
     ``env`` is merged under each variant's own env overrides. ``algo_overrides`` maps an
     algorithm name -> its own settings at this budget (learning rate, DRQN's window
@@ -101,6 +101,17 @@ SWEPT_QUICK: dict[str, dict[str, dict]] = {
              "mappo": {"lr": 0.003}},
 }
 
+# The quick budget's update schedule for fig6's world (paper-15x15-4v1: four predators, one prey), over
+# the quick schedule below: 64 worlds per episode, 32 updates of 512, lr 5e-4, target sync 400.
+# Measured (docs/benchmarks.md, seventh session): on that world it learns more per CPU-minute
+# (benchmarks/time_to_beat_greedy.py: the learned team beats the greedy one, CIs apart, in 3.6-5.4
+# CPU-minutes in 4 seeds, where the 16-world schedule had not in 5.3; benchmarks/budget_ab.py on fig6:
+# final 323 [107, 540] against 204 [-299, 708], 144 episodes against 180 at 10% less CPU per run; the
+# figure keeps its 180 episodes, 227 CPU s per run against 207), while on fig4's 20x20 8v2
+# world it learns less at the same cost (1065 [788, 1342] against 1552 [911, 2194]), so the figures on
+# 20x20 and 30x30 keep the quick schedule.
+_QUICK_SCHEDULE_15X15 = dict(num_envs=64, updates_per_episode=32, batch_size=512, lr=5e-4, target_update=400)
+
 # Table 2 (the paper's algorithm; applied to its DQN family and DRQN), Algorithm 1, and the conv layers.
 _PAPER_SCHEDULE = dict(num_envs=1, updates_per_episode=1000, batch_size=512, replay_capacity=2**20,
                        target_update=1000, gamma=0.99)
@@ -138,7 +149,7 @@ BUDGETS: dict[str, Budget] = {
         # The torso stays the MLP: MAgent's conv torso costs 2.1x its CPU time per episode here
         # and learned less per episode (docs/benchmarks.md, fourth session); the report lists it as a deviation.
         episodes={"default": 50, "fig6": 180, "fig11": 32},
-        figure_algo_overrides=SWEPT_QUICK,
+        figure_algo_overrides={**SWEPT_QUICK, "fig6": {"dueling_dqn": _QUICK_SCHEDULE_15X15}},
     ),
     "smoke": Budget(
         name="smoke",

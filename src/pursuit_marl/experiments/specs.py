@@ -235,7 +235,11 @@ _fig(FigureSpec(
     episodes_note="the paper states 2100 episodes in three stages of 700 (early, middle, later)",
     stages=3,
     notes=("The paper reports P = 2.7386 for its four predators over the whole run (Fig. 6); P here is computed "
-           "the same way, from each predator's mean return per game.",),
+           "the same way, from each predator's mean return per game.",
+           "At the quick budget this figure's runs play 64 worlds per episode with 32 updates of 512, lr 5e-4 and a "
+           "target sync every 400 updates (`budgets._QUICK_SCHEDULE_15X15`), the schedule that learned most per "
+           "CPU-minute on its world (docs/benchmarks.md, seventh session); the figures on 20x20 and 30x30 keep the "
+           "quick schedule, which learned more there."),
 ))
 
 _fig(FigureSpec(
@@ -359,7 +363,7 @@ def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int) 
     fields_: dict[str, Any] = {"preset": figure.preset, **COMMON_OVERRIDES, **budget.overrides}
     algo = algo_of(fields_, *own)
     fields_.update(budget.algo_overrides.get(algo, {}))
-    fields_.update(budget.figure_algo_overrides.get(figure.name, {}).get(algo, {}))  # a sweep's picks
+    fields_.update(budget.figure_algo_overrides.get(figure.name, {}).get(algo, {}))  # a sweep's picks, or a schedule for the world
     fields_["episodes"] = budget.episodes_for(figure)
     for o in own:
         fields_.update(o)
