@@ -10,8 +10,13 @@ CPU time) and wall minutes to that point, and a last JSON line.
 The runs of ``--seeds`` train as one run group (one process). Evaluation does not touch the
 runs' random streams, so a seed learns exactly as it does without it.
 
-    python benchmarks/time_to_beat_greedy.py [--seeds 0,1,2] [--num-envs 16] [--updates 64] [--batch 256]
-        [--episodes 400 | --plan-cpu-minutes 10] [--eval-every 10] [--max-cpu-minutes 16] [--threads 1]
+    python benchmarks/time_to_beat_greedy.py [--seeds 0,1] [--num-envs 64] [--updates 32] [--batch 512]
+        [--lr 5e-4] [--target-update 400] [--episodes 400 | --plan-cpu-minutes 5] [--eval-every 20]
+        [--games 1000] [--max-cpu-minutes 6] [--threads 1]
+
+The defaults are the schedule the quick budget uses on this world, sized to 5 CPU-minutes per seed;
+``--num-envs 16 --updates 64 --batch 256 --lr 1e-3 --target-update 200`` is the quick schedule of the
+figures on 20x20.
 
 ``--plan-cpu-minutes M`` sizes the run to M CPU-minutes per seed instead of a number of episodes: the
 first 4 episodes are timed, and the epsilon schedule is stretched to the episodes M minutes allow (so
@@ -27,6 +32,7 @@ import time
 import torch
 
 from pursuit_marl.env import PursuitEnv
+from pursuit_marl.experiments.budgets import _QUICK_SCHEDULE_15X15
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.metrics import mean_ci95
 from pursuit_marl.training.rollout import play_games, updates_after_game
@@ -55,22 +61,29 @@ def evaluate(team, prey, world, runs: int, games: int) -> list[tuple[float, floa
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="0,1,2")
-    ap.add_argument("--num-envs", type=int, default=16)
-    ap.add_argument("--updates", type=int, default=64, help="updates per episode")
-    ap.add_argument("--batch", type=int, default=256)
-    ap.add_argument("--lr", type=float, default=1e-3)
-    ap.add_argument("--target-update", type=int, default=200)
+    # defaults: the schedule the quick budget uses on this world (budgets._QUICK_SCHEDULE_15X15), which
+    # learned most per CPU-minute here (docs/benchmarks.md, seventh session), sized to 5 CPU-minutes
+    sched = _QUICK_SCHEDULE_15X15
+    ap.add_argument("--seeds", default="0,1")
+    ap.add_argument("--num-envs", type=int, default=sched["num_envs"])
+    ap.add_argument("--updates", type=int, default=sched["updates_per_episode"], help="updates per episode")
+    ap.add_argument("--batch", type=int, default=sched["batch_size"])
+    ap.add_argument("--lr", type=float, default=sched["lr"])
+    ap.add_argument("--target-update", type=int, default=sched["target_update"])
     ap.add_argument("--capacity", type=int, default=2**17)
     ap.add_argument("--precision", default="bfloat16")
-    ap.add_argument("--episodes", type=int, default=400, help="planned episodes (the epsilon schedule is stretched to them)")
+    ap.add_argument("--episodes", type=int, default=None,
+                    help="planned episodes (the epsilon schedule is stretched to them); instead of --plan-cpu-minutes")
     ap.add_argument("--plan-cpu-minutes", type=float, default=None,
-                    help="instead of --episodes: plan the episodes that this many CPU-minutes per seed allow")
-    ap.add_argument("--eval-every", type=int, default=10)
-    ap.add_argument("--games", type=int, default=200)
-    ap.add_argument("--max-cpu-minutes", type=float, default=16.0)
+                    help="plan the episodes that this many CPU-minutes per seed allow (default 5, unless --episodes)")
+    ap.add_argument("--eval-every", type=int, default=20)
+    ap.add_argument("--games", type=int, default=1000,
+                    help="evaluation games (1000: greedy's CI is half as wide as over 200; returns are heavy-tailed)")
+    ap.add_argument("--max-cpu-minutes", type=float, default=6.0)
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
+    if args.episodes is None:
+        args.episodes, args.plan_cpu_minutes = 400, args.plan_cpu_minutes or 5.0
     torch.set_num_threads(args.threads)
     seeds = [int(s) for s in args.seeds.split(",")]
     base = TrainConfig(preset="paper-15x15-4v1", prey="flee", episodes=args.episodes, num_envs=args.num_envs,
