@@ -416,7 +416,7 @@ def test_strong_words_need_strong_tests():
         Test("greater", "a", "no_such_statistic")
 
 
-def test_schedule_check_compares_the_two_budgets_schedules():
+def test_schedule_check_compares_the_budgets_schedules_and_fig6s_own():
     spec = EXTRA["schedule"]
     assert spec.origin == "project" and spec.x_axis == "cpu_minutes" and spec.seeds == 3
     assert spec.preset == FIGURES["fig6"].preset and "schedule" not in [f.name for f in runner.figures_for("all")]
@@ -424,6 +424,11 @@ def test_schedule_check_compares_the_two_budgets_schedules():
     assert {k: paper[k] for k in ("num_envs", "updates_per_episode", "batch_size", "target_update", "lr")} == {
         "num_envs": 1, "updates_per_episode": 1000, "batch_size": 512, "target_update": 1000, "lr": 1e-4}
     assert (quick["num_envs"], quick["updates_per_episode"], quick["batch_size"]) == (16, 64, 256)
+    # the third schedule is the one fig6's runs train with at the quick budget, whatever that is made of
+    fig6_run = run_config(FIGURES["fig6"], FIGURES["fig6"].variants[0], BUDGETS["quick"], 0)
+    own = spec.variant("fig6_schedule").overrides
+    assert {k: v for k, v in own.items() if k != "episodes"} == {k: getattr(fig6_run, k) for k in own if k != "episodes"}
+    assert own["num_envs"] != quick["num_envs"]  # fig6's world has a schedule of its own at this budget
     try:
         cfg = run_config(spec, spec.variant("paper_schedule"), BUDGETS["quick"], 0)
     except ConfigError as err:  # until TrainConfig gains cpu_minutes (runs that stop after a CPU time)

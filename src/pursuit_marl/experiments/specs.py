@@ -388,17 +388,22 @@ SCHEDULE_KEYS = ("num_envs", "updates_per_episode", "batch_size", "replay_capaci
 SCHEDULE_CPU_MINUTES = 15.0
 
 
-def schedule_of(budget: Budget, algo: str = TrainConfig.algo) -> dict[str, Any]:
-    """A budget's update schedule (worlds, updates, batch, memory, target period, lr) for one algorithm."""
-    merged = {**budget.overrides, **budget.algo_overrides.get(algo, {})}
+def schedule_of(budget: Budget, algo: str = TrainConfig.algo, figure: str | None = None) -> dict[str, Any]:
+    """A budget's update schedule (worlds, updates, batch, memory, target period, lr) for one algorithm,
+    and for one figure's runs where ``figure`` is given (its own settings at the budget over the rest)."""
+    merged = {**budget.overrides, **budget.algo_overrides.get(algo, {}),
+              **(budget.figure_algo_overrides.get(figure, {}).get(algo, {}) if figure else {})}
     return {k: merged[k] for k in SCHEDULE_KEYS if k in merged}
 
 
 # Episodes each schedule plays in SCHEDULE_CPU_MINUTES on fig6's world, so that each one's stretched
 # epsilon schedule spans its run; the run stops at the CPU time (cpu_minutes) if that comes first.
 # Measured with learned prey (docs/benchmarks.md, fourth session), one thread, bfloat16: the paper's
-# schedule 26.7 CPU s per episode (900 / 26.7 = 34), the quick one 2.47 (444.7 s for 180 episodes: 364).
-_SCHEDULE_EPISODES = {"paper": 34, "quick": 364}
+# schedule 26.7 CPU s per episode (900 / 26.7 = 34), the quick one 2.47 (444.7 s for 180 episodes: 364);
+# fig6's own quick schedule (64 worlds, seventh session) 1.3-1.6 in run groups (900 / 1.6 = 560).
+_SCHEDULE_EPISODES = {"paper": 34, "quick": 364, "fig6": 560}
+_SCHEDULES = (("paper", BUDGETS["paper"], None, "Paper's schedule"), ("quick", BUDGETS["quick"], None, "Quick schedule"),
+              ("fig6", BUDGETS["quick"], "fig6", "Fig. 6's quick schedule"))
 
 def _describe(schedule: dict[str, Any]) -> str:
     worlds = schedule["num_envs"]
@@ -407,14 +412,14 @@ def _describe(schedule: dict[str, Any]) -> str:
 
 EXTRA["schedule"] = _check(FigureSpec(
     name="schedule",
-    title="the paper's update schedule against the quick one at equal CPU time",
+    title="the paper's update schedule against the quick ones at equal CPU time",
     paper_figures="Schedule check",
     preset="paper-15x15-4v1",
     origin="project",
     variants=tuple(
-        Variant(f"{name}_schedule", f"{label} schedule ({_describe(schedule_of(BUDGETS[name]))})",
-                {**schedule_of(BUDGETS[name]), "episodes": _SCHEDULE_EPISODES[name]})
-        for name, label in (("paper", "Paper's"), ("quick", "Quick"))),
+        Variant(f"{name}_schedule", f"{label} ({_describe(schedule_of(budget, figure=figure))})",
+                {**schedule_of(budget, figure=figure), "episodes": _SCHEDULE_EPISODES[name]})
+        for name, budget, figure, label in _SCHEDULES),
     questions=(
         Question("Which schedule reaches the higher team return after the same CPU time?", "highest", "final"),
         Question("Which schedule learns more per CPU minute over the whole run (area under the curve)?",
@@ -427,7 +432,9 @@ EXTRA["schedule"] = _check(FigureSpec(
     overrides={"cpu_minutes": SCHEDULE_CPU_MINUTES},
     notes=("Run it with `pursuit-marl reproduce schedule --budget quick --seeds 3`; both schedules use the "
            "quick budget's precision, network and stretched epsilon schedule, so only the update schedule "
-           "differs. Curves are plotted against CPU minutes. This tells a user which budget to scale up.",),
+           "differs. Curves are plotted against CPU minutes. This tells a user which budget to scale up. "
+           "Fig. 6's quick schedule is the one its runs use at the quick budget (64 worlds; the figures on "
+           "20x20 and 30x30 use the quick schedule).",),
     x_axis="cpu_minutes",
     seeds=3,
 ))
