@@ -430,7 +430,7 @@ EXTRA["schedule"] = _check(FigureSpec(
     episodes_note=(f"each run stops after {SCHEDULE_CPU_MINUTES:g} CPU minutes or its planned episodes, "
                    "whichever comes first"),
     overrides={"cpu_minutes": SCHEDULE_CPU_MINUTES},
-    notes=("Run it with `pursuit-marl reproduce schedule --budget quick --seeds 3`; both schedules use the "
+    notes=("Run it with `pursuit-marl reproduce schedule --budget quick --seeds 3`; every schedule uses the "
            "quick budget's precision, network and stretched epsilon schedule, so only the update schedule "
            "differs. Curves are plotted against CPU minutes. This tells a user which budget to scale up. "
            "Fig. 6's quick schedule is the one its runs use at the quick budget (64 worlds; the figures on "
