@@ -17,7 +17,8 @@ An alternative that costs more per episode should be given fewer ``episodes`` so
 arms cost about the same CPU time per run (compare the ``cpu_s_per_run`` it prints). Where
 the variant's prey learn and ``--alt`` sets ``episodes`` without ``prey_train_episodes``, the
 prey learn for the same share of the run as under the budget (experiments.budgets).
-The runs are written under ``--out`` (default: a temporary directory, removed at the end).
+The runs are written under ``--out``/<figure>/{budget,alt}/seed<N> (default: a temporary directory,
+removed at the end), a results tree the report's loaders read.
 """
 
 from __future__ import annotations
@@ -30,36 +31,40 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
 
 from pursuit_marl.errors import ConfigError
-from pursuit_marl.experiments.budgets import BUDGETS, PREY_TRAIN_FRACTION
-from pursuit_marl.experiments.data import window
+from pursuit_marl.experiments.budgets import BUDGETS
+from pursuit_marl.experiments.data import load_figure, statistic
 from pursuit_marl.experiments.specs import FIGURES, run_config
 from pursuit_marl.training.config import TrainConfig
-from pursuit_marl.training.metrics import mean_ci95, read_metrics
+from pursuit_marl.training.metrics import mean_ci95
 
 
 def arm_configs(figure: str, variant: str, seeds: list[int], alt: dict) -> list[dict]:
-    """The runs' config dicts: the quick budget's, with ``alt`` over them."""
+    """The runs' config dicts: the quick budget's, with ``alt`` over them as the variant's own overrides
+    (so run_config applies its rules to them, e.g. the learned prey's share of ``episodes``)."""
     if figure not in FIGURES:
         raise ConfigError(f"unknown figure {figure!r}; choose one of {', '.join(FIGURES)}")
     fig = FIGURES[figure]
     names = [v.name for v in fig.variants]
     if variant not in names:
         raise ConfigError(f"{figure} has no variant {variant!r}; choose one of {', '.join(names)}")
+    unknown = sorted(set(alt) - {f.name for f in fields(TrainConfig)})
+    if unknown:
+        raise ConfigError(f"TrainConfig has no field(s) {', '.join(unknown)}; see `pursuit-marl train --help`")
     var = fig.variants[names.index(variant)]
-    out = []
-    for seed in seeds:
-        d = run_config(fig, var, BUDGETS["quick"], seed).to_dict()
-        if "episodes" in alt and "prey_train_episodes" not in alt and d.get("prey") == "learned":
-            d["prey_train_episodes"] = max(1, round(PREY_TRAIN_FRACTION * alt["episodes"]))
-        d.update(alt)
-        TrainConfig.from_dict(d).resolved()  # a bad field or value stops here, before anything trains
-        out.append(d)
-    return out
+    own = {**var.overrides, **alt}
+    if "env" in alt:
+        own["env"] = {**var.overrides.get("env", {}), **alt["env"]}
+    var = replace(var, overrides=own)
+    configs = [run_config(fig, var, BUDGETS["quick"], seed) for seed in seeds]
+    for c in configs:
+        c.resolved()  # a bad value stops here, before anything trains
+    return [c.to_dict() for c in configs]
 
 
 def train_arm(configs: list[dict], out: Path) -> subprocess.Popen:
@@ -70,17 +75,14 @@ def train_arm(configs: list[dict], out: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", code, json.dumps(configs), json.dumps(outs)])
 
 
-def summarise(out: Path, configs: list[dict]) -> dict:
-    finals, earlies, captures, cpu = [], [], [], []
-    for c in configs:
-        m = read_metrics(out / f"seed{c['seed']}" / "metrics.csv")
-        r, n = np.asarray(m["team_return"]), len(m["team_return"])
-        finals.append(float(r[window(n, "final")].mean()))
-        earlies.append(float(r[window(n, "early")].mean()))
-        captures.append(float(np.asarray(m["captures"])[window(n, "final")].mean()))
-        cpu.append(float(m["cpu_time"][-1]))
-    return {"episodes": configs[0]["episodes"], "cpu_s_per_run": float(np.mean(cpu)), "final": mean_ci95(finals),
-            "early": mean_ci95(earlies), "captures_final": float(np.mean(captures)), "finals": finals}
+def summarise(root: Path, figure: str, arm: str) -> dict:
+    """One arm's figures, by the report's own statistics (experiments.data.statistic)."""
+    by_seed = load_figure(root, figure)[arm]
+    runs = [by_seed[s] for s in sorted(by_seed)]
+    finals = [statistic(r, "final") for r in runs]
+    return {"episodes": runs[0].planned_episodes, "cpu_s_per_run": float(np.mean([r.metrics["cpu_time"][-1] for r in runs])),
+            "final": mean_ci95(finals), "early": mean_ci95([statistic(r, "early") for r in runs]),
+            "captures_final": float(np.mean([statistic(r, "captures_final") for r in runs])), "finals": finals}
 
 
 def main() -> None:
@@ -107,12 +109,12 @@ def main() -> None:
                  f"--seeds a comma-separated list of integers")
     tmp = None if args.out else tempfile.TemporaryDirectory()
     root = Path(args.out or tmp.name)
-    if args.out and any((root / arm).exists() for arm in arms):
-        sys.exit(f"budget_ab.py: {root} already holds an A/B run; remove {root}/budget and {root}/alt or choose another --out")
+    if args.out and (root / args.figure).exists():
+        sys.exit(f"budget_ab.py: {root / args.figure} already holds an A/B run; remove it or choose another --out")
     t0 = time.perf_counter()
     # a SIGTERM of this process ends both arms' processes too (none is left training unseen)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit("budget_ab.py: terminated; both arms stopped"))
-    procs = {arm: train_arm(c, root / arm) for arm, c in arms.items()}
+    procs = {arm: train_arm(c, root / args.figure / arm) for arm, c in arms.items()}
     try:
         failed = [arm for arm, p in procs.items() if p.wait() != 0]
     finally:
@@ -122,7 +124,7 @@ def main() -> None:
                 p.wait()
     if failed:
         sys.exit(f"budget_ab.py: the {', '.join(failed)} arm failed (its traceback is above)")
-    res = {arm: summarise(root / arm, c) for arm, c in arms.items()}
+    res = {arm: summarise(root, args.figure, arm) for arm in arms}
     diff = mean_ci95([a - b for a, b in zip(res["alt"]["finals"], res["budget"]["finals"])])
     print(f"{args.figure}/{args.variant}, {len(seeds)} seeds per arm, both arms side by side "
           f"({(time.perf_counter() - t0) / 60:.1f} min); alt = {json.dumps(alt)}")

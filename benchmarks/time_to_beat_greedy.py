@@ -32,7 +32,8 @@ import time
 import torch
 
 from pursuit_marl.env import PursuitEnv
-from pursuit_marl.experiments.budgets import _QUICK_SCHEDULE_15X15
+from pursuit_marl.experiments.budgets import BUDGETS
+from pursuit_marl.experiments.specs import schedule_of
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.metrics import mean_ci95
 from pursuit_marl.training.rollout import play_games, updates_after_game
@@ -61,16 +62,16 @@ def evaluate(team, prey, world, runs: int, games: int) -> list[tuple[float, floa
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    # defaults: the schedule the quick budget uses on this world (budgets._QUICK_SCHEDULE_15X15), which
-    # learned most per CPU-minute here (docs/benchmarks.md, seventh session), sized to 5 CPU-minutes
-    sched = _QUICK_SCHEDULE_15X15
+    # defaults: the schedule the quick budget's runs use on this world (fig6's), which learned most per
+    # CPU-minute here (docs/benchmarks.md, seventh session), sized to 5 CPU-minutes
+    sched = schedule_of(BUDGETS["quick"], figure="fig6")
     ap.add_argument("--seeds", default="0,1")
     ap.add_argument("--num-envs", type=int, default=sched["num_envs"])
     ap.add_argument("--updates", type=int, default=sched["updates_per_episode"], help="updates per episode")
     ap.add_argument("--batch", type=int, default=sched["batch_size"])
     ap.add_argument("--lr", type=float, default=sched["lr"])
     ap.add_argument("--target-update", type=int, default=sched["target_update"])
-    ap.add_argument("--capacity", type=int, default=2**17)
+    ap.add_argument("--capacity", type=int, default=sched["replay_capacity"])
     ap.add_argument("--precision", default="bfloat16")
     ap.add_argument("--episodes", type=int, default=None,
                     help="planned episodes (the epsilon schedule is stretched to them); instead of --plan-cpu-minutes")

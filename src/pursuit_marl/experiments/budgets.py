@@ -17,8 +17,9 @@ class Budget:
     ``episodes`` maps figure name -> episodes; a figure not listed uses its
     ``paper_episodes`` (``episodes=None``) or ``episodes["default"]``. ``figure_algo_overrides``
     maps figure name -> algorithm -> settings: a tuning sweep's picks for that figure's world, or
-    an update schedule measured for it, applied over ``algo_overrides`` for that figure only (so that tuning Fig. 11's algorithms does
-    not change the runs of the figures that share an algorithm with it).
+    an update schedule measured for it, applied over ``algo_overrides`` for that figure only (so
+    that tuning Fig. 11's algorithms does not change the runs of the figures that share an
+    algorithm with it).
     ``env`` is merged under each variant's own env overrides. ``algo_overrides`` maps an
     algorithm name -> its own settings at this budget (learning rate, DRQN's window
     batches, a sweep's picks), applied over ``overrides`` and under the figure's and

@@ -236,10 +236,10 @@ _fig(FigureSpec(
     stages=3,
     notes=("The paper reports P = 2.7386 for its four predators over the whole run (Fig. 6); P here is computed "
            "the same way, from each predator's mean return per game.",
-           "At the quick budget this figure's runs play 64 worlds per episode with 32 updates of 512, lr 5e-4 and a "
-           "target sync every 400 updates (`budgets._QUICK_SCHEDULE_15X15`), the schedule that learned most per "
-           "CPU-minute on its world (docs/benchmarks.md, seventh session); the figures on 20x20 and 30x30 keep the "
-           "quick schedule, which learned more there."),
+           "At the quick budget this figure's runs have an update schedule of their own "
+           "(`budgets._QUICK_SCHEDULE_15X15`, in the settings below), the one that learned most per CPU-minute on "
+           "its world (docs/benchmarks.md, seventh session); the figures on 20x20 and 30x30 keep the quick "
+           "schedule, which learned more there."),
 ))
 
 _fig(FigureSpec(
@@ -433,8 +433,8 @@ EXTRA["schedule"] = _check(FigureSpec(
     notes=("Run it with `pursuit-marl reproduce schedule --budget quick --seeds 3`; every schedule uses the "
            "quick budget's precision, network and stretched epsilon schedule, so only the update schedule "
            "differs. Curves are plotted against CPU minutes. This tells a user which budget to scale up. "
-           "Fig. 6's quick schedule is the one its runs use at the quick budget (64 worlds; the figures on "
-           "20x20 and 30x30 use the quick schedule).",),
+           "Fig. 6's quick schedule is the one its runs use at the quick budget; the figures on 20x20 and 30x30 "
+           "use the quick schedule.",),
     x_axis="cpu_minutes",
     seeds=3,
 ))
