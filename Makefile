@@ -11,7 +11,7 @@ TORCH   := torch==2.13.0
 CONSTRAINTS := constraints.txt
 PIP     := $(BIN)/pip install -q -c $(CONSTRAINTS)
 # Every extra of pyproject.toml: `make constraints` pins them all (add new extras here).
-EXTRAS  := dev,peers,tensorboard,ray
+EXTRAS  := dev,fast,peers,tensorboard,ray
 LOCK_VENV := .venv-constraints
 
 .PHONY: install demo test bench coverage reproduce clean constraints
@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml $(CONSTRAINTS)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(PIP) $(TORCH)
-	$(PIP) -e ".[dev]"
+	$(PIP) -e ".[dev,fast]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -31,12 +31,13 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
-# line coverage of the world (src/pursuit_marl/env) by its own tests; fails under 95%
+# line coverage of the world (src/pursuit_marl/env) by its own tests; fails under 95%. The compiled
+# kernels run as plain Python here (NUMBA_DISABLE_JIT), so that their lines are traced and checked too.
 ENV_TESTS := tests/test_golden.py tests/test_reference_parity.py tests/test_reference_rules.py \
 	tests/test_env_invariants.py tests/test_env_sync.py tests/test_env_state.py tests/test_pettingzoo.py \
 	tests/test_vector_env.py tests/test_config.py
 coverage: $(STAMP)
-	$(BIN)/python -m pytest -q --cov=pursuit_marl.env --cov-report=term-missing \
+	NUMBA_DISABLE_JIT=1 $(BIN)/python -m pytest -q --cov=pursuit_marl.env --cov-report=term-missing \
 		--cov-fail-under=95 $(ENV_TESTS)
 
 bench: $(STAMP)

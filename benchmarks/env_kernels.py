@@ -5,7 +5,8 @@ Usage::
     OMP_NUM_THREADS=1 python benchmarks/env_kernels.py [--sizes 1,2,16,64,256,1024] [--rounds 3]
 
 For each number of worlds E, the CPU variants (NumPy arrays with pairwise moves, with
-views by team and joint; torch with pairwise and with scatter moves) step preset
+views by team and joint, and with the compiled moves and observations (numba); torch
+with pairwise and with scatter moves) step preset
 ``paper-20x20-8v2-obstacles40`` with the same random actions, alternately in one
 process; each figure is the best round's CPU time per step (process time, so
 that other jobs on a shared machine count less), in microseconds. The LAST line
@@ -24,6 +25,7 @@ from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.kernels import KernelChoice, choose_kernels
 
 VARIANTS = {"numpy": KernelChoice("numpy"), "numpy-joint-views": KernelChoice("numpy", views="joint"),
+            "numpy-compiled": KernelChoice("numpy", "compiled", views="compiled"),
             "torch-pairwise": KernelChoice("torch", "pairwise"), "torch-scatter": KernelChoice("torch", "scatter")}
 
 

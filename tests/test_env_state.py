@@ -3,12 +3,16 @@ state is a copy, and a set state plays on exactly as the reference world does fr
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+
 import numpy as np
 import pytest
 import torch
 
 from pursuit_marl import ConfigError
 from pursuit_marl.env import PursuitConfig, PursuitEnv
+from pursuit_marl.env import kernels
 from pursuit_marl.env.kernels import KernelChoice
 from pursuit_marl.env.reference import ReferenceWorld
 
@@ -86,6 +90,33 @@ def test_set_state_before_reset_and_bad_kernels_are_clear():
         PursuitEnv(CFG, kernels=KernelChoice("torch", views="joint"))
     with pytest.raises(ConfigError, match="views="):
         PursuitEnv(CFG, kernels=KernelChoice("numpy", views="merged"))
+    with pytest.raises(ConfigError, match="moves='compiled' needs arrays='numpy'"):
+        PursuitEnv(CFG, kernels=KernelChoice("torch", "compiled"))
+    with pytest.raises(ConfigError, match="views='compiled' needs arrays='numpy'"):
+        PursuitEnv(CFG, kernels=KernelChoice("torch", views="compiled"))
+
+
+def test_compiled_available_says_whether_numba_imports(monkeypatch):
+    kernels.compiled_available.cache_clear()
+    try:
+        monkeypatch.setitem(sys.modules, "numba", None)  # an import of numba now raises ImportError
+        assert kernels.compiled_available() is False
+        monkeypatch.undo()
+        kernels.compiled_available.cache_clear()
+        assert kernels.compiled_available() is (importlib.util.find_spec("numba") is not None)
+    finally:
+        kernels.compiled_available.cache_clear()
+
+
+def test_without_numba_the_compiled_kernels_are_refused_and_not_chosen(monkeypatch):
+    """numba is optional (the [fast] extra): without it a forced compiled kernel is a one-line error
+    saying what to install, and the default falls back to the NumPy kernels (same results)."""
+    monkeypatch.setattr(kernels, "compiled_available", lambda: False)
+    for choice in (KernelChoice("numpy", "compiled", views="compiled"), KernelChoice("numpy", views="compiled")):
+        with pytest.raises(ConfigError, match=r"needs numba.*pip install 'pursuit-marl\[fast\]'"):
+            PursuitEnv(CFG, kernels=choice)
+    assert PursuitEnv(CFG, num_envs=1).kernels == KernelChoice("numpy", "pairwise", False, "joint")
+    assert PursuitEnv(CFG, num_envs=4).kernels == KernelChoice("numpy", "pairwise", False, "by_team")
 
 
 def test_prey_out_of_the_game_can_be_set_and_stay_out():

@@ -12,8 +12,9 @@ any prey it can hit and otherwise walks toward the nearest prey, so that
 captures and blocked moves really happen; the test counts both and fails if it
 did not see them, so it cannot pass vacuously.
 
-Every kernel variant (``kernels.KernelChoice``: NumPy or torch arrays, pairwise or
-scatter moves, with and without ``sync_free``) is forced in turn, with few worlds
+Every kernel variant (``kernels.KernelChoice``: NumPy or torch arrays, pairwise,
+scatter or compiled moves, views by team, joint or compiled, with and without
+``sync_free``) is forced in turn, with few worlds
 (E = 6) and with many (E = 128, short episodes so that every world auto-resets),
 across the configs below (2x2 bodies, obstacles, sparse and graded, respawn on
 and off); the test checks that the variant asked for is the one that ran.
@@ -29,7 +30,7 @@ import dataclasses
 
 from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.config import DIRECTIONS
-from pursuit_marl.env.kernels import KernelChoice
+from pursuit_marl.env.kernels import KernelChoice, choose_kernels, compiled_available
 from pursuit_marl.env.reference import ReferenceWorld, attack_cells
 
 CONFIGS = {
@@ -76,6 +77,9 @@ E = 6
 VARIANTS = {
     "numpy-pairwise": KernelChoice("numpy", "pairwise", False),
     "numpy-pairwise-joint-views": KernelChoice("numpy", "pairwise", False, "joint"),
+    "numpy-compiled": KernelChoice("numpy", "compiled", False, "compiled"),
+    "numpy-compiled-moves": KernelChoice("numpy", "compiled", False, "by_team"),
+    "numpy-compiled-views": KernelChoice("numpy", "pairwise", False, "compiled"),
     "torch-pairwise": KernelChoice("torch", "pairwise", False),
     "torch-scatter": KernelChoice("torch", "scatter", False),
     "torch-pairwise-sync-free": KernelChoice("torch", "pairwise", True),
@@ -283,7 +287,11 @@ def assert_exercised(counts: dict[str, int], cfgs: list[PursuitConfig]) -> None:
         assert counts["terminated"] > 0, counts
 
 
-@pytest.mark.parametrize("variant", [v for v in VARIANTS if v != "numpy-pairwise"])
+#: the variant that E worlds get by default (compiled moves and observations where numba is installed)
+DEFAULT_FEW = next(name for name, k in VARIANTS.items() if k == choose_kernels(PursuitConfig(**CONFIGS["12x9-8v2"]), E, "cpu"))
+
+
+@pytest.mark.parametrize("variant", [v for v in VARIANTS if v != DEFAULT_FEW])
 def test_each_kernel_variant_matches_reference_with_few_worlds(variant):
     """The default variant for few worlds runs test_batched_env_matches_reference; the others here."""
     total: dict[str, int] = {}
@@ -297,12 +305,14 @@ def test_each_kernel_variant_matches_reference_with_few_worlds(variant):
 
 
 def test_one_world_runs_its_own_default_and_matches_reference():
-    """One world on the CPU gets the joint views (its default, chosen for speed); it plays as the rules say."""
+    """One world on the CPU gets its own default, chosen for speed (the compiled kernels where numba is
+    installed, else the joint views); it plays as the rules say."""
+    default = VARIANTS["numpy-compiled" if compiled_available() else "numpy-pairwise-joint-views"]
     total: dict[str, int] = {}
     cfgs = []
     for name in sorted(CONFIGS):
         cfgs.append(PursuitConfig(**CONFIGS[name]))
-        assert PursuitEnv(cfgs[-1], num_envs=1).kernels == VARIANTS["numpy-pairwise-joint-views"]
+        assert PursuitEnv(cfgs[-1], num_envs=1).kernels == default
         counts = run_parity(cfgs[-1], seed=11, episodes=2, num_envs=1)
         total = {k: total.get(k, 0) + v for k, v in counts.items()}
     assert total["steps"] > 0 and total["captures"] > 0, total

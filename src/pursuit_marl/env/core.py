@@ -11,7 +11,9 @@ docs/env-api.md.
 Bodies are kept as flat indices into a padded grid (geometry.PaddedGrid), so the
 kernels (kernels.py) resolve attacks, moves and views with additions and table
 lookups. The arrays are NumPy arrays for few worlds on the CPU and torch tensors
-otherwise (arrays.py); the outputs are torch tensors either way. Random draws
+otherwise (arrays.py); the outputs are torch tensors either way. On NumPy arrays
+the moves and the observations run as compiled loops where numba is installed
+(compiled.py): the same results in fewer calls. Random draws
 are hashes of counters (draws.py, rng.py).
 """
 
@@ -30,7 +32,7 @@ from .actions import checked_actions
 from .arrays import arrays_for, host_array
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from .kernels import (MOVES, JointViewTables, KernelChoice, KernelTables, ViewTables, attack_hits, check_kernels,
-                      choose_kernels, views, views_joint)
+                      choose_kernels, compiled_observer, views, views_joint)
 from .state import StateEditor
 
 
@@ -130,6 +132,9 @@ class PursuitEnv(StateEditor):
                          for team, n in (("predator", NUM_PREDATOR_ACTIONS), ("prey", NUM_PREY_ACTIONS))}
         self._agent_index = {team: xp.asarray(np.broadcast_to(np.eye(n, dtype=np.float32), (E, n, n)).copy())
                              for team, n in (("predator", N), ("prey", M))}
+        self._observer = None if kernels.views != "compiled" else compiled_observer(
+            cfg, E, self._tables, (self._predator_views, self._prey_views),
+            {team: index[0] for team, index in self._agent_index.items()}, self._one_hot, self._position_feature)
         self._k_range = xp.asarray(np.arange(1, MAX_HITS_K + 1))
         self._no_respawn = xp.full((E, M, 2), -1, xp.int64)  # respawn_pos of a step without respawns
         t = np.arange(cfg.max_steps + 1, dtype=np.float64)  # sub-steps of a step by its counter (host)
@@ -236,6 +241,9 @@ class PursuitEnv(StateEditor):
 
     def _observe_arrays(self) -> Observations:
         xp, N, E, L = self._xp, self.N, self.num_envs, self._grid.size
+        if self._observer is not None:  # the same, in one compiled call (compiled.py)
+            return Observations(*self._observer.observe(self._cell, self._prey_alive, self._view_source,
+                                                        self._last_action, self._last_reward))
         predators, prey = self._cell[:, :N], self._cell[:, N:]
         alive = self._prey_alive
         # every body cell as channel base + flat cell (kernels.ViewTables); prey out of the game go nowhere

@@ -20,6 +20,7 @@ loops over the few offsets of a body, an attack or a window).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,15 +34,18 @@ from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 class KernelChoice:
     """Which implementation steps the worlds; every choice gives the same results.
 
-    arrays: "numpy" (host arrays: quickest for few worlds on the CPU; pairwise moves, no
-        sync_free) or "torch".
-    moves: "pairwise" (any body size) or "scatter" (1x1 predators, torch arrays).
+    arrays: "numpy" (host arrays: quickest for few worlds on the CPU; pairwise or compiled
+        moves, no sync_free) or "torch".
+    moves: "pairwise" (any body size), "scatter" (1x1 predators, torch arrays) or "compiled"
+        (pairwise as loops compiled by numba: NumPy arrays, needs numba).
     sync_free: never read device data on the host inside ``step`` (respawns and
         resets are then computed for every world and applied where they happen);
         the default on CUDA. Without it, the step reads a few flags to skip work,
         which costs nothing on the CPU.
-    views: "by_team" (a gather per team) or "joint" (both teams in one gather, NumPy arrays:
-        fewer calls, quicker for one world only, where calls cost more than cells).
+    views: "by_team" (a gather per team), "joint" (both teams in one gather, NumPy arrays:
+        fewer calls, quicker for one world only, where calls cost more than cells) or
+        "compiled" (both teams' views and features in one call compiled by numba: NumPy arrays,
+        needs numba).
     """
 
     arrays: str = "torch"
@@ -54,23 +58,42 @@ def choose_kernels(config: PursuitConfig, num_envs: int, device_type: str) -> Ke
     """The quickest choice measured for this size (docs/benchmarks.md, "Kernel choice")."""
     agents = config.num_predators + config.num_prey
     if device_type == "cpu" and num_envs * agents <= 2560:
+        if compiled_available():
+            return KernelChoice("numpy", "compiled", False, "compiled")
         return KernelChoice("numpy", "pairwise", False, "joint" if num_envs == 1 else "by_team")
     # pairwise moves compare A x 2A pairs per world: quicker for the paper's teams, not for large ones
     scatter = config.predator_size == 1 and agents > 16
     return KernelChoice("torch", "scatter" if scatter else "pairwise", device_type != "cpu")
 
 
+@functools.cache
+def compiled_available() -> bool:
+    """numba imports, so the compiled kernels (compiled.py) can run; asked once, at the first world."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def check_kernels(k: KernelChoice, cfg: PursuitConfig, device) -> None:
     """Raise ConfigError unless the choice is one the world can run."""
     if (not isinstance(k, KernelChoice) or k.arrays not in ("numpy", "torch") or k.moves not in MOVES
-            or k.views not in ("by_team", "joint")):
+            or k.views not in VIEWS):
         raise ConfigError(f"PursuitEnv kernels={k!r} is invalid: give a KernelChoice(arrays='numpy'|'torch', "
-                          f"moves={'|'.join(repr(m) for m in MOVES)}, sync_free=bool, views='by_team'|'joint') or None.")
-    if k.views == "joint" and k.arrays != "numpy":
-        raise ConfigError(f"PursuitEnv kernels {k} cannot be: views='joint' needs arrays='numpy'; use views='by_team'.")
-    if k.arrays == "numpy" and (device.type != "cpu" or k.moves != "pairwise" or k.sync_free):
+                          f"moves={'|'.join(repr(m) for m in MOVES)}, sync_free=bool, "
+                          f"views={'|'.join(repr(v) for v in VIEWS)}) or None.")
+    for part in ("moves", "views"):
+        if getattr(k, part) == "compiled" and not compiled_available():
+            raise ConfigError(f"PursuitEnv kernels {part}='compiled' needs numba, which is not installed: "
+                              "pip install 'pursuit-marl[fast]', or leave kernels=None.")
+    for part, name in (("views", "joint"), ("views", "compiled"), ("moves", "compiled")):
+        if getattr(k, part) == name and k.arrays != "numpy":
+            raise ConfigError(f"PursuitEnv kernels {k} cannot be: {part}={name!r} needs arrays='numpy'; "
+                              f"use {part}={'by_team' if part == 'views' else 'pairwise'!r}.")
+    if k.arrays == "numpy" and (device.type != "cpu" or k.moves not in ("pairwise", "compiled") or k.sync_free):
         raise ConfigError(f"PursuitEnv kernels {k} cannot be: arrays='numpy' runs on the CPU, with "
-                          f"moves='pairwise' and sync_free=False (the host's arrays need no sync).")
+                          f"moves='pairwise' or 'compiled' and sync_free=False (the host's arrays need no sync).")
     if k.moves == "scatter" and cfg.predator_size != 1:
         raise ConfigError("PursuitEnv kernels moves='scatter' needs 1x1 predators (predator_size=1); use 'pairwise'.")
 
@@ -125,6 +148,9 @@ class KernelTables:
             self.overlap_base = arr((2 * prey[None, :] + np.tile(prey, 2)[:, None]) * span + L)  # (2A, A)
         else:
             self.overlap = self.overlap_base = None
+        # for the compiled moves (NumPy arrays only), which take arrays where the others take None
+        self.everyone_present = np.ones((num_envs, N + M), dtype=bool)
+        self.no_overlap, self.no_overlap_base = np.zeros(0, dtype=bool), np.zeros((1, 1), dtype=np.int64)
         self.xp, self._grids = xp, None
 
     def scatter_grids(self, size: int):
@@ -200,7 +226,22 @@ def moves_scatter(xp: Arrays, t: KernelTables, cell, step, want, priority, prese
     return cell
 
 
-MOVES = {"pairwise": moves_pairwise, "scatter": moves_scatter}
+def moves_compiled(*args):
+    """:func:`moves_pairwise` compiled by numba (compiled.py, imported on first use)."""
+    from .compiled import moves_compiled as compiled_moves
+    return compiled_moves(*args)
+
+
+MOVES = {"pairwise": moves_pairwise, "scatter": moves_scatter, "compiled": moves_compiled}
+#: how the observations are made: :func:`views` per team, :func:`views_joint`, or views and
+#: features in one compiled call (:func:`compiled_observer`)
+VIEWS = ("by_team", "joint", "compiled")
+
+
+def compiled_observer(*args):
+    """compiled.CompiledObserver(*args): the observations compiled by numba (imported on first use)."""
+    from .compiled import CompiledObserver
+    return CompiledObserver(*args)
 
 
 class ViewTables:
