@@ -21,6 +21,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "dat
 
 import make_golden  # noqa: E402  (tests/data is not a package)
 from make_golden import GOLDEN_DIR, OBS_FIELDS, STATE_FIELDS, make_config, pack_views  # noqa: E402
+from test_reference_parity import VARIANTS, variant_params  # noqa: E402  (every kernel variant, by name)
 
 from pursuit_marl.env import PursuitEnv  # noqa: E402
 from pursuit_marl.env.policies import scripted_actions  # noqa: E402
@@ -138,12 +139,9 @@ VARIANT_CASES = ["e3-forced-grid-2x2", "e3-grid-kernel-crowded", "e128-obstacles
                  "e128-30x30-2x2-sparse-norespawn", "e160-15x15-4v1-norespawn-fast"]
 
 
-@pytest.mark.parametrize("variant", ["numpy-pairwise", "numpy-pairwise-joint-views", "torch-pairwise", "torch-scatter", "torch-pairwise-sync-free",
-                                     "torch-scatter-sync-free"])
+@pytest.mark.parametrize("variant", variant_params())
 def test_every_kernel_variant_reproduces_the_recordings(variant):
     """Each kernel variant, forced, replays recordings of few and many worlds bit for bit."""
-    from test_reference_parity import VARIANTS
-
     kernels = VARIANTS[variant]
     played = 0
     for name in VARIANT_CASES:

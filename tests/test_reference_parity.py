@@ -85,6 +85,16 @@ VARIANTS = {
     "torch-pairwise-sync-free": KernelChoice("torch", "pairwise", True),
     "torch-scatter-sync-free": KernelChoice("torch", "scatter", True),
 }
+
+
+def variant_params(names=None):
+    """The variants as pytest parameters; the compiled ones are skipped where numba is not installed
+    (it is the optional [fast] extra, which `make test` installs)."""
+    needs_numba = pytest.mark.skipif(not compiled_available(), reason="needs numba (pip install 'pursuit-marl[fast]')")
+    return [pytest.param(name, marks=needs_numba) if "compiled" in (VARIANTS[name].moves, VARIANTS[name].views)
+            else name for name in (VARIANTS if names is None else names)]
+
+
 #: Allowed difference of the position features, in float32 units in the last place. The rule book's
 #: value is row / (height - 1), correctly rounded, so 0 (exact) is required; raise it only to debug.
 POSITION_ULPS = 0
@@ -291,7 +301,7 @@ def assert_exercised(counts: dict[str, int], cfgs: list[PursuitConfig]) -> None:
 DEFAULT_FEW = next(name for name, k in VARIANTS.items() if k == choose_kernels(PursuitConfig(**CONFIGS["12x9-8v2"]), E, "cpu"))
 
 
-@pytest.mark.parametrize("variant", [v for v in VARIANTS if v != DEFAULT_FEW])
+@pytest.mark.parametrize("variant", variant_params([v for v in VARIANTS if v != DEFAULT_FEW]))
 def test_each_kernel_variant_matches_reference_with_few_worlds(variant):
     """The default variant for few worlds runs test_batched_env_matches_reference; the others here."""
     total: dict[str, int] = {}
@@ -318,7 +328,7 @@ def test_one_world_runs_its_own_default_and_matches_reference():
     assert total["steps"] > 0 and total["captures"] > 0, total
 
 
-@pytest.mark.parametrize("variant", list(VARIANTS))
+@pytest.mark.parametrize("variant", variant_params())
 def test_each_kernel_variant_matches_reference_with_many_worlds(variant):
     """E = 128 worlds of 8-step episodes: each world plays one episode and auto-resets."""
     total: dict[str, int] = {}

@@ -83,14 +83,14 @@ def check_kernels(k: KernelChoice, cfg: PursuitConfig, device) -> None:
         raise ConfigError(f"PursuitEnv kernels={k!r} is invalid: give a KernelChoice(arrays='numpy'|'torch', "
                           f"moves={'|'.join(repr(m) for m in MOVES)}, sync_free=bool, "
                           f"views={'|'.join(repr(v) for v in VIEWS)}) or None.")
-    for part in ("moves", "views"):
-        if getattr(k, part) == "compiled" and not compiled_available():
-            raise ConfigError(f"PursuitEnv kernels {part}='compiled' needs numba, which is not installed: "
-                              "pip install 'pursuit-marl[fast]', or leave kernels=None.")
     for part, name in (("views", "joint"), ("views", "compiled"), ("moves", "compiled")):
         if getattr(k, part) == name and k.arrays != "numpy":
             raise ConfigError(f"PursuitEnv kernels {k} cannot be: {part}={name!r} needs arrays='numpy'; "
                               f"use {part}={'by_team' if part == 'views' else 'pairwise'!r}.")
+    for part in ("moves", "views"):
+        if getattr(k, part) == "compiled" and not compiled_available():
+            raise ConfigError(f"PursuitEnv kernels {part}='compiled' needs numba, which is not installed: "
+                              "pip install 'pursuit-marl[fast]', or leave kernels=None.")
     if k.arrays == "numpy" and (device.type != "cpu" or k.moves not in ("pairwise", "compiled") or k.sync_free):
         raise ConfigError(f"PursuitEnv kernels {k} cannot be: arrays='numpy' runs on the CPU, with "
                           f"moves='pairwise' or 'compiled' and sync_free=False (the host's arrays need no sync).")
