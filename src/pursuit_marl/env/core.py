@@ -31,8 +31,8 @@ from . import draws, geometry
 from .actions import checked_actions
 from .arrays import arrays_for, host_array
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
-from .kernels import (MOVES, JointViewTables, KernelChoice, KernelTables, ViewTables, attack_hits, check_kernels,
-                      choose_kernels, compiled_observer, views, views_joint)
+from .kernels import (JointViewTables, KernelChoice, KernelTables, ViewTables, attack_hits, check_kernels,
+                      choose_kernels, compiled_observer, move_kernel, views, views_joint)
 from .state import StateEditor
 
 
@@ -114,7 +114,7 @@ class PursuitEnv(StateEditor):
         self._predator_views = ViewTables(grid, cfg.predator_view_radius, cfg.predator_size, 1, xp, E, N)
         self._prey_views = ViewTables(grid, cfg.prey_view_radius, 1, 2, xp, E, M)
         self._joint_views = JointViewTables([self._predator_views, self._prey_views], xp, E) if kernels.views == "joint" else None
-        self._move = MOVES[kernels.moves]
+        self._move = move_kernel(kernels.moves)
         self._streams = draws.Streams(xp)
         HW = cfg.height * cfg.width
         for stream, n in ((draws.PRIORITY, N + M), (draws.RESPAWN, HW), (draws.CELLS, HW), (draws.PREDATORS_2X2, N * HW)):

@@ -226,13 +226,18 @@ def moves_scatter(xp: Arrays, t: KernelTables, cell, step, want, priority, prese
     return cell
 
 
-def moves_compiled(*args):
-    """:func:`moves_pairwise` compiled by numba (compiled.py, imported on first use)."""
-    from .compiled import moves_compiled as compiled_moves
-    return compiled_moves(*args)
+#: the moves kernels by name ("compiled": :func:`moves_pairwise` compiled by numba, compiled.py,
+#: which :func:`move_kernel` imports when a world first asks for it)
+MOVES = {"pairwise": moves_pairwise, "scatter": moves_scatter, "compiled": None}
 
 
-MOVES = {"pairwise": moves_pairwise, "scatter": moves_scatter, "compiled": moves_compiled}
+def move_kernel(name: str):
+    """The moves kernel called ``name`` (one of MOVES)."""
+    if name == "compiled":
+        from .compiled import moves_compiled
+        return moves_compiled
+    return MOVES[name]
+
 #: how the observations are made: :func:`views` per team, :func:`views_joint`, or views and
 #: features in one compiled call (:func:`compiled_observer`)
 VIEWS = ("by_team", "joint", "compiled")
