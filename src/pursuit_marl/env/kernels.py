@@ -2,17 +2,20 @@
 
 Every body is the flat index of its top-left cell in the padded grid
 (:class:`geometry.PaddedGrid`), so a move is an addition and a neighbouring cell
-an offset. Each family has one signature; where there are two variants they give
-the same results (the parity and golden tests force each one):
+an offset. Each family has one signature; where there are several variants they
+give the same results (the parity and golden tests force each one):
 
 - :func:`attack_hits` - which prey each attack hits, by a table of relative offsets;
 - moves, one sub-step loop of the rule book's claims:
   :func:`moves_pairwise` compares every claim with every other body and claim of
   its world (any body size; few agents), :func:`moves_scatter` marks bodies and
-  claims on per-cell grids of all worlds (1x1 bodies; many worlds or agents);
+  claims on per-cell grids of all worlds (1x1 bodies; many worlds or agents), and
+  compiled.moves_compiled is moves_pairwise as numba loops (NumPy arrays; :func:`move_kernel`);
 - views: every observer's window gathered from the static grid, then every body
-  cell written into the windows that see it; :func:`views` does one team (torch
-  arrays), :func:`views_joint` both teams at once (NumPy arrays: fewer calls).
+  cell written into the windows that see it; :func:`views` does one team,
+  :func:`views_joint` both teams at once (NumPy arrays: fewer calls), and
+  compiled.CompiledObserver both teams' views and features as numba loops (NumPy
+  arrays; :func:`compiled_observer`).
 
 The tables are built once per world config by :class:`KernelTables` (plain
 loops over the few offsets of a body, an attack or a window).
