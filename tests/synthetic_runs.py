@@ -1,4 +1,9 @@
-"""Run directories in train()'s layout with metrics chosen by the test, for the report's statistics."""
+"""Run directories in train()'s layout with metrics chosen by the test, for the report's statistics.
+
+Each value given is written twice: as episode e of metrics.csv (the training returns) and as
+evaluation e of eval.csv against the shared trained prey (after e episodes), which the
+statistics read; an evaluation against fleeing prey of half that value is written beside it.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pursuit_marl.training.evaluation import eval_columns
 from pursuit_marl.training.metrics import metric_columns
 
 
@@ -36,10 +42,22 @@ def write_run(d: Path, team: np.ndarray, per_agent_share: np.ndarray | None = No
             if cpu_seconds_per_episode is not None:
                 row["cpu_time"] = (ep + 1) * cpu_seconds_per_episode
             w.writerow([row.get(c, 0.0) for c in cols])
+    ecols = eval_columns(n_predators)
+    with open(d / "eval.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(ecols)
+        for ep, t in enumerate(team):
+            s = share[ep] if share.ndim == 2 else share
+            for opponent, scale in (("trained", 1.0), ("flee", 0.5)):
+                row = {"episode": ep, "games_trained": ep * num_envs, "opponent": opponent, "team_return": scale * t,
+                       "captures": scale * captures[ep], "hits": scale * hits[ep], "games": 128, "cpu_time": 0.1,
+                       **{f"return_predator_{i}": scale * t * s[i] for i in range(n_predators)}}
+                w.writerow([row[c] for c in ecols])
     cfg = {"seed": seed, "episodes": n, "num_envs": num_envs, "env": {"max_steps": max_steps}, **(config or {})}
     (d / "config.json").write_text(json.dumps(cfg))
     if finished:
-        (d / "summary.json").write_text(json.dumps({"episodes": n, "wall_time": 1.0}))
+        (d / "summary.json").write_text(json.dumps({"episodes": n, "wall_time": 1.0, "cpu_time": 10.0,
+                                                     "eval_cpu_time": 1.0}))
 
 
 def curve(n: int, start: float, end: float, noise: float, rng: np.random.Generator) -> np.ndarray:

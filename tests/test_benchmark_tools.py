@@ -28,10 +28,10 @@ def test_budget_ab_arms_are_the_reproduction_runs_with_the_alternative_over_them
     alt = ab.arm_configs("fig4", "graded", [0, 3], {"num_envs": 64, "episodes": 41})
     for b, a in zip(budget, alt):
         assert a["num_envs"] == 64 and a["episodes"] == 41 and a["seed"] == b["seed"]
-        # learned prey keep the budget's share of the run (a third), not the budget's episode count
-        assert b["prey"] == "learned" and a["prey_train_episodes"] == 14 != b["prey_train_episodes"]
-        assert {k: v for k, v in a.items() if k not in ("num_envs", "episodes", "prey_train_episodes")} == \
-               {k: v for k, v in b.items() if k not in ("num_envs", "episodes", "prey_train_episodes")}
+        # both arms play the same shared trained prey
+        assert b["prey"] == "learned" and a["prey_checkpoint"] == b["prey_checkpoint"]
+        assert {k: v for k, v in a.items() if k not in ("num_envs", "episodes")} == \
+               {k: v for k, v in b.items() if k not in ("num_envs", "episodes")}
 
 
 @pytest.mark.parametrize("figure, variant, alt, match", [

@@ -69,17 +69,30 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
             assert cfg["seed"] == seed and cfg["episodes"] == 3
             assert cfg["batch_size"] == 16 and cfg["updates_per_episode"] == 2 and cfg["env"]["max_steps"] == 20
             assert cfg["mode"] == v.overrides["mode"]
-            # the protocol: prey learn for the first third of the run, except in the robustness twins
-            assert cfg["prey"] == "flee" if v.robustness_of else (cfg["prey"], cfg["prey_train_episodes"]) == ("learned", 1)
+            # the protocol: every run plays the tree's trained prey of its seed, or (the robustness twins)
+            # scripted fleeing prey, and is evaluated against those trained prey either way
+            shared = str(out / "prey" / "paper-20x20-8v2" / "seed{seed}")
+            if v.robustness_of:
+                assert cfg["prey"] == "flee" and cfg["eval_prey"] == shared
+            else:
+                assert (cfg["prey"], cfg["prey_checkpoint"]) == ("learned", shared)
             assert len(read_rows(d / "metrics.csv")) == 3
-    for name in ("team_return.png", "team_return.svg", "team_return.csv"):
+            evals = read_rows(d / "eval.csv", drop=("cpu_time",))
+            assert [(r["episode"], r["opponent"]) for r in evals] == [(str(e), o) for e in range(4)
+                                                                      for o in ("trained", "flee")]
+    for seed in range(budget.seeds):  # the shared prey: trained once per seed, exported and checked
+        prey = out / "prey" / "paper-20x20-8v2" / f"seed{seed}"
+        assert (prey / "prey.safetensors").stat().st_size > 0
+        check = json.loads((prey / "check.json").read_text())
+        assert {"greedy_vs_trained", "greedy_vs_random", "random_vs_flee"} <= set(check["worlds"][0]["table"])
+    for name in ("team_return.png", "team_return.svg", "team_return.csv", "training_return.png"):
         assert (out / "fig5" / name).stat().st_size > 0
-    with open(out / "fig5" / "team_return.csv", newline="") as f:
+    with open(out / "fig5" / "team_return.csv", newline="") as f:  # the evaluations' curves
         rows = list(csv.DictReader(f))
-    assert list(rows[0]) == ["episode", "games", "variant", "mean", "ci_low", "ci_high", "n_seeds"]
-    assert {r["variant"] for r in rows} == {v.name for v in spec.variants} and len(rows) == 3 * len(spec.variants)
+    assert list(rows[0]) == ["games", "variant", "mean", "ci_low", "ci_high", "n_seeds"]
+    assert {r["variant"] for r in rows} == {v.name for v in spec.variants} and len(rows) == 4 * len(spec.variants)
     assert all(r["n_seeds"] == "2" for r in rows)
-    assert [r["games"] for r in rows[:3]] == ["1", "2", "3"]  # smoke plays one world per episode
+    assert [r["games"] for r in rows[:4]] == ["0", "1", "2", "3"]  # smoke plays one world per episode
 
     report = (out / "docs" / "reproduction.md").read_text()
     assert "](../fig5/team_return.png)" in report
@@ -276,8 +289,10 @@ def test_ray_backend_matches_local(smoke_fig5, tmp_path):
     out = tmp_path / "ray_results"
     assert cli(["reproduce", "fig5", "--budget", "smoke", "--seeds", "1", "--workers", "2", "--backend", "ray",
                 "--out", str(out), "--no-plots"]) == 0
-    remote = all_metrics(out)
-    local = {k: v for k, v in all_metrics(smoke_fig5).items() if "/seed0/" in k}  # the same seed-0 runs
+    remote = {k: v for k, v in all_metrics(out).items() if k.startswith("fig5/")}
+    local = {k: v for k, v in all_metrics(smoke_fig5).items() if k.startswith("fig5/") and "/seed0/" in k}
+    assert all_metrics(out)["prey/paper-20x20-8v2/seed0/metrics.csv"] == \
+        all_metrics(smoke_fig5)["prey/paper-20x20-8v2/seed0/metrics.csv"]  # the shared prey too
     assert len(remote) == len(FIGURES["fig5"].variants) and set(remote) == set(local)
     assert remote == local  # identical except the wall-clock columns
 
@@ -337,17 +352,20 @@ def test_specs_cover_the_papers_figures():
     assert run_config(FIGURES["fig9"], FIGURES["fig9"].variant("obstacles40"), paper, 0).world().num_obstacles == 40
 
 
-def test_prey_learn_for_a_third_of_the_run_except_in_the_robustness_twins():
+def test_every_run_plays_or_is_evaluated_against_its_world_and_seed_shared_prey(tmp_path):
     quick = BUDGETS["quick"]
     for fig in FIGURES.values():
         for v in fig.variants:
-            cfg = run_config(fig, v, quick, 0)
+            cfg = run_config(fig, v, quick, 3, prey_root=tmp_path)
+            name = fig.preset + ("-obstacles40" if cfg.world().num_obstacles == 40 else "")
+            shared = str(tmp_path / name / "seed{seed}")
+            assert cfg.eval_prey_path() == str(tmp_path / name / "seed3") and cfg.eval_points == 10
             if v.robustness_of is None:
-                assert cfg.prey == "learned" and cfg.prey_train_episodes == round(cfg.episodes / 3)
-            else:  # the twin differs from its main variant in the prey only
-                assert cfg.prey == "flee"
-                main = run_config(fig, fig.variant(v.robustness_of), quick, 0)
-                assert main.replace(prey="flee", prey_train_episodes=cfg.prey_train_episodes) == cfg
+                assert (cfg.prey, cfg.prey_checkpoint) == ("learned", shared)
+            else:  # the twin differs from its main variant in the prey it trains against only
+                assert cfg.prey == "flee" and cfg.eval_prey == shared
+                main = run_config(fig, fig.variant(v.robustness_of), quick, 3, prey_root=tmp_path)
+                assert main.replace(prey="flee", prey_checkpoint=None, eval_prey=shared) == cfg
     assert FIGURES["fig4"].robustness == {"sparse": "sparse_flee", "graded": "graded_flee"}
     assert FIGURES["fig5"].robustness == {"distributed": "distributed_flee", "centralised": "centralised_flee"}
     fig5 = {v.name: run_config(FIGURES["fig5"], v, quick, 0) for v in FIGURES["fig5"].variants}

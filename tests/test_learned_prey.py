@@ -7,7 +7,7 @@ import pytest
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
 from pursuit_marl.play import scripted_team
-from pursuit_marl.training.evaluation import play_games, summarise
+from pursuit_marl.training.evaluation import play_fixed_games, summarise
 from pursuit_marl.training.policies import load_teams
 from pursuit_marl.training.run import train
 
@@ -20,8 +20,8 @@ def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_pa
     world = config.world()
     by = {t.side: t for t in teams}
     greedy = scripted_team("greedy", "predator")
-    learned = summarise(play_games(world, greedy, by["prey"], 64, seed=777))
-    rand = summarise(play_games(world, greedy, scripted_team("random", "prey"), 64, seed=777))
+    learned = summarise(play_fixed_games(world, greedy, by["prey"], 64, seed=777))
+    rand = summarise(play_fixed_games(world, greedy, scripted_team("random", "prey"), 64, seed=777))
     assert learned["captures_per_game"] < 0.7 * rand["captures_per_game"], (learned, rand)
     assert learned["prey_return_mean"] > rand["prey_return_mean"]
 

@@ -40,7 +40,8 @@ def test_a_group_run_by_the_runner_equals_the_seed_trained_alone(tmp_path):
     fig, budget = FIGURES["fig10"], BUDGETS["smoke"]
     results = runner.reproduce("fig10", "smoke", tmp_path / "r", seeds=3, workers=1, log=None)
     assert {r.status for r in results} == {"trained"}
-    alone = train(run_config(fig, fig.variant("exponential"), budget, 2), tmp_path / "alone")
+    alone = train(run_config(fig, fig.variant("exponential"), budget, 2, prey_root=tmp_path / "r" / "prey"),
+                  tmp_path / "alone")
     assert rows(tmp_path / "r" / "fig10" / "exponential" / "seed2" / "metrics.csv") == rows(alone / "metrics.csv")
 
 

@@ -9,7 +9,8 @@ import pytest
 from synthetic_runs import write_run
 
 from pursuit_marl.experiments.claims import STATISTICS
-from pursuit_marl.experiments.data import aggregate_curve, cooperation_table, load_figure, stage_slices, statistic, window
+from pursuit_marl.experiments.data import (cooperation_table, eval_curve, load_figure, stage_slices, statistic,
+                                           training_curve, window)
 
 
 def _one(tmp_path, **kw):
@@ -18,25 +19,37 @@ def _one(tmp_path, **kw):
 
 
 def test_windows_and_stages():
-    assert window(100, "initial") == slice(0, 10) and window(100, "final") == slice(90, 100)
-    assert window(100, "early") == slice(0, 34) and window(3, "final") == slice(2, 3)
+    """Over a run's evaluations: the one before training, the first third, the last two."""
+    assert window(11, "initial") == slice(0, 1) and window(11, "final") == slice(9, 11)
+    assert window(11, "early") == slice(0, 4) and window(1, "final") == slice(0, 1)
     assert stage_slices(2100) == [slice(0, 700), slice(700, 1400), slice(1400, 2100)]
     assert stage_slices(3) == [slice(0, 1), slice(1, 2), slice(2, 3)]
 
 
 def test_captures_and_hits_per_game(tmp_path):
-    """Captures per game from the captures column; hits per game = prey-steps hit by >= 1 predator = sum of hits_k."""
+    """Captures and hits per game from the evaluations against the shared prey, not from training."""
     n = 20
     captures = np.arange(n) * 0.1
     run = _one(tmp_path, team=np.ones(n), captures=captures, hits=np.arange(n, dtype=float), n_predators=4)
-    # add hits by 2 and by 4 predators at once, which count once each (one prey-step each)
-    run.metrics["hits_k2"] = np.full(n, 3.0)
-    run.metrics["hits_k4"] = np.full(n, 0.5)
+    run.metrics["captures"] = np.full(n, 99.0)  # training's captures are not what a statistic reads
     assert statistic(run, "captures_final") == pytest.approx(np.mean(captures[18:]))
-    assert statistic(run, "captures_initial") == pytest.approx(np.mean(captures[:2]))
-    by_hand = [sum(run.metrics[f"hits_k{k}"][e] for k in range(1, 9)) for e in range(n)]
-    assert statistic(run, "hits_overall") == pytest.approx(np.mean(by_hand))
-    assert statistic(run, "hits_early") == pytest.approx(np.mean(by_hand[:7]))
+    assert statistic(run, "captures_initial") == pytest.approx(captures[0])
+    hits = np.arange(n, dtype=float)
+    # the area under the evaluation curve over the games trained, over their span (evaluations 1 game apart)
+    assert statistic(run, "hits_overall") == pytest.approx(np.trapezoid(hits, np.arange(n)) / (n - 1))
+    assert statistic(run, "hits_early") == pytest.approx(np.mean(hits[:7]))
+
+
+def test_the_statistics_read_the_evaluations_against_the_trained_prey(tmp_path):
+    """Not the training returns, not the evaluations against fleeing prey: changing either changes nothing."""
+    run = _one(tmp_path, team=np.linspace(1, 10, 12), n_predators=4)
+    before = {k: statistic(run, k) for k in ("initial", "final", "early", "overall")}
+    run.metrics["team_return"] = run.metrics["team_return"] * 0 - 5
+    run.evals["flee"]["team_return"] = run.evals["flee"]["team_return"] * 0 + 1000
+    assert {k: statistic(run, k) for k in before} == before
+    assert before["initial"] == 1 and before["final"] == pytest.approx(np.mean(np.linspace(1, 10, 12)[-2:]))
+    run.evals["trained"]["team_return"] = run.evals["trained"]["team_return"] + 1
+    assert statistic(run, "final") == pytest.approx(before["final"] + 1)
 
 
 def test_cooperative_capability_is_per_game_and_the_cv_is_scale_free(tmp_path):
@@ -49,7 +62,7 @@ def test_cooperative_capability_is_per_game_and_the_cv_is_scale_free(tmp_path):
     team = rng.uniform(10, 50, n)
     run = _one(tmp_path / "a", team=team, per_agent_share=shares, n_predators=N, max_steps=400)
     per_agent = team[:, None] * shares  # (n, N) returns per game
-    for stage, sl in zip(("early", "middle", "later"), stage_slices(n)):
+    for stage, sl in zip(("early", "middle", "later"), stage_slices(n)):  # thirds of the evaluations
         R = per_agent[sl].mean(axis=0)
         mu = sum(R) / N
         p = math.sqrt(sum((r - mu) ** 2 for r in R) / N)  # eq. 12 with the square (NOTES.md item 1)
@@ -83,18 +96,25 @@ def test_curves_count_games_and_cpu_minutes(tmp_path):
         write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", np.arange(20, dtype=float) + seed,
                   n_predators=4, num_envs=16, cpu_seconds_per_episode=rate)
     runs = load_figure(tmp_path, "fig6")["distributed"]
-    c = aggregate_curve(runs, fraction=0.0)  # no smoothing
+    c = training_curve(runs, fraction=0.0)  # no smoothing
     assert list(c["x"][:3]) == [16, 32, 48] and c["x"][-1] == 20 * 16  # games = episodes x worlds
     assert c["mean"][0] == pytest.approx(0.5)
-    t = aggregate_curve(runs, fraction=0.0, x_axis="cpu_minutes")
+    e = eval_curve(runs)  # evaluation k follows k episodes: games trained before it
+    assert list(e["x"][:3]) == [0, 16, 32] and e["mean"][0] == pytest.approx(0.5)
+    t = training_curve(runs, fraction=0.0, x_axis="cpu_minutes")
     assert t["x"][-1] == pytest.approx(20 * 6.0 / 60)  # up to the shortest seed's CPU time
     i = 100
     by_hand = [np.interp(t["x"][i], (np.arange(20) + 1) * rate / 60, np.arange(20) + seed)
                for seed, rate in ((0, 6.0), (1, 12.0))]
     assert t["mean"][i] == pytest.approx(np.mean(by_hand))
+    te = eval_curve(runs, x_axis="cpu_minutes")  # evaluation k at the CPU time after k episodes
+    assert te["x"][-1] == pytest.approx(19 * 6.0 / 60)
+    by_hand = [np.interp(te["x"][10], np.arange(20) * rate / 60, np.arange(20) + seed)
+               for seed, rate in ((0, 6.0), (1, 12.0))]
+    assert te["mean"][10] == pytest.approx(np.mean(by_hand))
     del runs[0].metrics["cpu_time"]
     with pytest.raises(ValueError, match="cpu_time"):
-        aggregate_curve(runs, x_axis="cpu_minutes")
+        training_curve(runs, x_axis="cpu_minutes")
 
 
 def test_cooperation_table_has_p_and_cv_per_stage(tmp_path):

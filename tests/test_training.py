@@ -14,7 +14,7 @@ import pytest
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
 from pursuit_marl.training.config import TrainConfig
-from pursuit_marl.training.evaluation import play_games, summarise
+from pursuit_marl.training.evaluation import play_fixed_games, summarise
 from pursuit_marl.training.policies import load_team_policies
 from pursuit_marl.training.run import train
 from pursuit_marl.play import scripted_team
@@ -47,8 +47,8 @@ def metrics_of_two_runs(cfg: TrainConfig, tmp_path: Path) -> tuple[list[dict], l
 
 def evaluate_against_random(run: Path, games: int = 64, seed: int = 999) -> tuple[float, float]:
     world, learned, prey = load_team_policies(run, prey_override="random", num_envs=games)
-    ours = summarise(play_games(world, learned, prey, games, seed))["team_return_mean"]
-    rand = summarise(play_games(world, scripted_team("random", "predator"), prey, games, seed))["team_return_mean"]
+    ours = summarise(play_fixed_games(world, learned, prey, games, seed))["team_return_mean"]
+    rand = summarise(play_fixed_games(world, scripted_team("random", "predator"), prey, games, seed))["team_return_mean"]
     return ours, rand
 
 

@@ -167,7 +167,7 @@ def test_learning_check_per_variant(tmp_path):
     found = {c.variant: c for c in learning_checks(FIGURES["fig4"], load_figure(tmp_path, "fig4"))}
     assert found["sparse"].result.verdict == HOLDS and found["sparse"].rising == 3
     assert found["graded"].result.verdict in (FAILS, INCONCLUSIVE) and found["graded"].rising < 3
-    assert found["sparse"].captures_final[0] == pytest.approx(np.linspace(0, 0.6, 60)[54:].mean())
+    assert found["sparse"].captures_final[0] == pytest.approx(np.linspace(0, 0.6, 60)[58:].mean())  # the last two
     labels = {v.name: v.label for v in FIGURES["fig4"].variants}
     text = build_report(tmp_path, tmp_path / "report.md")
     assert "Learning shown (final return above initial, CI of the difference above 0) by 1 of" in text
@@ -192,7 +192,7 @@ def test_fig6_cooperation_claims_on_synthetic_metrics(tmp_path):
     assert [r.verdict for r in p_res] == [HOLDS, HOLDS]
     assert share_res[0].verdict == FAILS  # shares are far from equal over the whole run
     text = build_report(tmp_path, tmp_path / "report.md")
-    assert "later (episodes 61-90)" in text and "P = 2.7386" in text
+    assert "later (evaluations after 60-89 episodes)" in text and "P = 2.7386" in text
 
 
 def test_p_that_grows_with_the_reward_does_not_show_the_claim_but_the_cv_does(tmp_path):
@@ -249,7 +249,8 @@ def test_project_questions_rank_the_variants(tmp_path, monkeypatch):
     rng = np.random.default_rng(6)
     for seed in range(5):
         for name, start, end in (("a", 0, 50), ("b", 0, 50), ("c", 0, 0)):
-            write_run(tmp_path / "ctde" / name / f"seed{seed}", curve(60, start, end, 0.5, rng), seed=seed, n_predators=4)
+            write_run(tmp_path / "ctde" / name / f"seed{seed}", curve(60, start, end, 0.5, rng), seed=seed, n_predators=4,
+                      config={"lr": {"a": 1e-3, "b": 2e-3, "c": 3e-3}[name]})  # three methods: three settings
     runs = load_figure(tmp_path, "ctde")
     ranking = answer_question(METHOD_QUESTIONS[1], spec, runs)
     assert {r.variant for r in ranking[:2]} == {"a", "b"} and ranking[0].result is None
@@ -305,7 +306,9 @@ def test_deviations_list_each_difference_with_its_size(tmp_path):
                                                     ("0.001", "10x the paper's", ["fig11/dueling_dqn"])]
     assert [g[2] for g in rows["target update (updates between syncs)"].groups] == [["fig11/dueling_dqn"]]  # not A2C
     assert rows["games per run (episodes x worlds per episode)"].groups[0][:2] == ("512 of 2,000", "1/3.91 of the paper's")
-    assert rows["network torso"].groups[0][0] == "mlp" and "reward decay (gamma)" in same and "prey" in same
+    assert rows["network torso"].groups[0][0] == "mlp" and "reward decay (gamma)" in same
+    # the prey learned for a period, then fixed, as the paper's: in a run of their own, against greedy predators
+    assert rows["prey"].groups[0][0].startswith("learned for a period in a separate run")
     # a learner setting left to the algorithm (None in config.json) is reported as such
     write_run(tmp_path / "n" / "fig11" / "a2c" / "seed0", np.ones(4), config={"algo": "a2c", "lr": None})
     found, _ = deviations([(fig, load_figure(tmp_path / "n", "fig11"))])
@@ -314,7 +317,7 @@ def test_deviations_list_each_difference_with_its_size(tmp_path):
     cfg = run_config(fig, fig.variant("dueling_dqn"), paper, 0).to_dict()
     write_run(tmp_path / "p" / "fig11" / "dueling_dqn" / "seed0", np.ones(5), config=cfg)
     found, same = deviations([(fig, load_figure(tmp_path / "p", "fig11"))])
-    assert [d.setting.name for d in found] == []
+    assert [d.setting.name for d in found] == ["prey"]  # its prey are the shared ones, as at every budget
     assert {"learning rate", "transitions sampled per transition stored", "network torso", "memory size "
             "(transitions per agent)", "games per run (episodes x worlds per episode)"} <= set(same)
 

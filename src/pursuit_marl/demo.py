@@ -119,7 +119,8 @@ def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train:
     print(f"trained {config.episodes} episodes in {time.perf_counter() - t0:.0f} s "
           f"(the run's CPU time: {summary['cpu_time']:.0f} s) -> {run_dir}")
 
-    cmd_evaluate(SimpleNamespace(run=str(run_dir), episodes=EVAL_GAMES, seed=EVAL_SEED, prey=None, device="cpu",
+    cmd_evaluate(SimpleNamespace(run=str(run_dir), predators=None, episodes=EVAL_GAMES, seed=EVAL_SEED, prey=None,
+                                 prey_run=None, device="cpu",
                                  out=str(out / "evaluation.json"), preset=None, set=[], json=False))
     evaluation = json.loads((out / "evaluation.json").read_text())
     plot = plot_demo(run_dir, evaluation, out / "demo.png")

@@ -34,6 +34,10 @@ class Budget:
     episodes: dict | None = None
     algo_overrides: dict = field(default_factory=dict)
     figure_algo_overrides: dict = field(default_factory=dict)
+    prey_episodes: int = 40
+    """Episodes the shared prey of each world and seed train for (against scripted greedy predators)."""
+    prey_overrides: dict = field(default_factory=dict)
+    """Settings of the prey runs over the prey's own block (``training.prey.PREY_LEARNER``): smoke's tiny ones."""
 
     def episodes_for(self, figure) -> int:
         """Episodes of a figure spec's runs (its ``budget_figure``'s where it tunes another figure)."""
@@ -58,9 +62,8 @@ class Budget:
         return d
 
 
-PREY_TRAIN_FRACTION = 1 / 3
-"""Prey learn for the first third of a run's episodes, then stay fixed (module docstring)."""
-# Settings common to every experiment run whatever the budget: the protocol.
+# Settings common to every experiment run whatever the budget: the protocol (the runs' prey are the
+# results tree's shared trained prey: experiments/prey.py).
 COMMON_OVERRIDES: dict[str, Any] = {"progress": False, "device": "cpu", "prey": "learned"}
 DQN_FAMILY = ("dueling_dqn", "dqn", "double_dqn", "dueling_double_dqn")
 
@@ -126,6 +129,7 @@ BUDGETS: dict[str, Budget] = {
         seeds=5,
         overrides=dict(**_PAPER_SCHEDULE, torso="conv", checkpoint_every=50),
         episodes=None,
+        prey_episodes=200,
         # DRQN batches are windows of burn_in + seq_len steps: 32 of them hold about as many steps as 512 transitions
         algo_overrides=_per_algo({"lr": 1e-4}, drqn={"batch_size": 32}),
     ),
@@ -162,6 +166,8 @@ BUDGETS: dict[str, Budget] = {
                        seq_len=4, burn_in=2, rnn_hidden=16, n_steps=5),
         env={"max_steps": 20},
         episodes={"default": 3},
+        prey_episodes=2,
+        prey_overrides=dict(num_envs=1, updates_per_episode=2, batch_size=16, replay_capacity=4096, hidden=(16,)),
     ),
 }
 

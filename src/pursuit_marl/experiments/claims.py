@@ -16,15 +16,17 @@ from dataclasses import dataclass
 
 # Statistic name -> description. The functions are in data.py (they read metrics);
 # the names live here so that specs can be validated without importing the report.
-WINDOWS = {"initial": "the first 10% of episodes", "early": "the first third of episodes",
-           "final": "the last 10% of episodes", "overall": "all episodes (area under the learning curve)"}
+WINDOWS = {"initial": "the evaluation before training", "early": "the first third of the evaluations",
+           "final": "the last two evaluations",
+           "overall": "the whole run (area under the evaluation curve over the games trained, divided by their number)"}
 QUANTITIES = {
     "": "team return per game (the sum of the predators' returns)",
     "captures_": "captures per game (prey hit by at least capture_threshold predators at once)",
     "hits_": "hits per game (prey-steps in which at least one predator's attack hit the prey: the sum over k "
              "of hits_k)",
 }
-STAGES = {"early": "early stage", "middle": "middle stage", "later": "later stage", "overall": "whole run"}
+STAGES = {"early": "early stage (first third of the evaluations)", "middle": "middle stage (second third)",
+          "later": "later stage (last third)", "overall": "whole run (every evaluation)"}
 STATISTICS: dict[str, str] = {
     **{f"{q}{w}": f"mean {what} over {span}" for q, what in QUANTITIES.items() for w, span in WINDOWS.items()},
     **{f"p_{s}": f"cooperative capability P over the {span}: population std over the predators of each "
@@ -38,12 +40,12 @@ STATISTICS: dict[str, str] = {
 def statistics_legend() -> list[str]:
     """The statistics' names explained in a few lines (markdown list items), for the report."""
     return [
-        "- `<quantity><window>`: the mean of a per-game quantity over a window of the run's episodes; "
+        "- `<quantity><window>`: the mean of a per-game quantity over a window of the run's evaluations; "
         "quantities: " + "; ".join(f"`{q or '(none)'}` {what}" for q, what in QUANTITIES.items()) + "; windows: "
         + "; ".join(f"`{w}` {span}" for w, span in WINDOWS.items()) + ".",
         "- `p_<stage>`: the cooperative capability P (paper eq. 12 with the square): the population std over the "
         "predators of each predator's mean return per game; stages `early`, `middle`, `later` (thirds of the "
-        "run) and `overall`.",
+        "run's evaluations) and `overall`.",
         "- `cv_<stage>`: the coefficient of variation of the predators' contribution shares over the stage: P "
         "divided by the predators' mean return per game, so scale-free (P grows with the rewards themselves).",
     ]

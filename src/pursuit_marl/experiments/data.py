@@ -1,16 +1,22 @@
 """Reading a results tree back, and the statistics the report and plots are made of.
 
-Only logged files are read: ``<results>/<figure>/<variant>/seed<k>/metrics.csv``
-and ``config.json`` (and ``summary.json`` to tell finished runs from
+Only logged files are read: ``<results>/<figure>/<variant>/seed<k>/eval.csv``,
+``metrics.csv`` and ``config.json`` (and ``summary.json`` to tell finished runs from
 interrupted ones). Nothing here imports the trainer.
+
+Every statistic is read from the run's **evaluations** against the shared trained prey
+(``eval.csv``, opponent ``trained``): the predators playing greedily on the same fixed games
+before training and at evenly spaced points of it. The training returns (``metrics.csv``,
+played at the run's epsilon against whatever prey it trained with) draw the secondary curves.
 """
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +26,7 @@ from .claims import QUANTITIES, STAGES
 from .specs import FigureSpec
 
 STAGE_NAMES = ("early", "middle", "later")
+EVAL_OPPONENT = "trained"  # the statistics' opponent: the shared trained prey of the run's world and seed
 
 
 @dataclass
@@ -31,10 +38,20 @@ class RunData:
     metrics: dict[str, np.ndarray]
     config: dict
     finished: bool
+    evals: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # opponent -> eval.csv's columns
+    summary: dict = field(default_factory=dict)
 
     @property
     def episodes(self) -> int:
         return len(self.metrics.get("team_return", ()))
+
+    def evaluations(self, opponent: str = EVAL_OPPONENT) -> dict[str, np.ndarray]:
+        """The run's evaluations against ``opponent`` (columns of eval.csv, in order), empty if none."""
+        return self.evals.get(opponent, {})
+
+    @property
+    def num_evaluations(self) -> int:
+        return len(self.evaluations().get("team_return", ()))
 
     @property
     def planned_episodes(self) -> int:
@@ -42,6 +59,7 @@ class RunData:
 
     @property
     def team_return(self) -> np.ndarray:
+        """Training return per game, per episode (metrics.csv)."""
         return self.metrics["team_return"]
 
     @property
@@ -49,24 +67,25 @@ class RunData:
         return sum(1 for k in self.metrics if k.startswith("return_predator_"))
 
     def predator_returns(self) -> np.ndarray:
-        """(episodes, N) per-predator return per game (each episode's mean over the run's worlds)."""
-        return np.stack([self.metrics[f"return_predator_{i}"] for i in range(self.num_predators)], axis=1)
-
-    @property
-    def hits(self) -> np.ndarray:
-        """Hits per game: prey-steps in which at least one predator hit a prey (sum over k of hits_k)."""
-        cols = [self.metrics[k] for k in self.metrics if k.startswith("hits_k")]
-        return np.sum(cols, axis=0) if cols else np.full(self.episodes, np.nan)
+        """(evaluations, N) per-predator return per game of each evaluation against the shared prey."""
+        ev = self.evaluations()
+        if not ev:
+            return np.zeros((0, self.num_predators))
+        return np.stack([ev[f"return_predator_{i}"] for i in range(self.num_predators)], axis=1)
 
     def quantity(self, prefix: str) -> np.ndarray:
-        """Per-episode values of a statistic's quantity: '' team return, 'captures_', 'hits_' (per game)."""
-        if prefix == "":
-            return self.team_return
-        if prefix == "captures_":
-            return self.metrics.get("captures", np.full(self.episodes, np.nan))
-        if prefix == "hits_":
-            return self.hits
-        raise KeyError(prefix)
+        """Per-evaluation values of a statistic's quantity: '' team return, 'captures_', 'hits_' (per game)."""
+        column = {"": "team_return", "captures_": "captures", "hits_": "hits"}[prefix]
+        return self.evaluations().get(column, np.zeros(0))
+
+    @property
+    def eval_games_trained(self) -> np.ndarray:
+        """Games trained before each evaluation (episodes x worlds per episode)."""
+        return self.evaluations().get("games_trained", np.zeros(0))
+
+    @property
+    def eval_episodes(self) -> np.ndarray:
+        return self.evaluations().get("episode", np.zeros(0))
 
     @property
     def worlds_per_episode(self) -> int:
@@ -103,9 +122,26 @@ def load_figure(results: str | Path, figure: str) -> dict[str, dict[int, RunData
             if not metrics or len(metrics.get("team_return", ())) == 0:
                 continue
             config = json.loads((sdir / "config.json").read_text()) if (sdir / "config.json").exists() else {}
+            summary = json.loads((sdir / "summary.json").read_text()) if (sdir / "summary.json").exists() else {}
             out.setdefault(vdir.name, {})[int(m.group(1))] = RunData(
-                figure, vdir.name, int(m.group(1)), sdir, metrics, config, (sdir / "summary.json").exists())
+                figure, vdir.name, int(m.group(1)), sdir, metrics, config, bool(summary), read_evals(sdir / "eval.csv"),
+                summary)
     return out
+
+
+def read_evals(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """eval.csv as opponent -> columns of floats, rows in order (empty if the run has none)."""
+    if not path.exists():
+        return {}
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("opponent")]
+    out: dict[str, dict[str, list[float]]] = {}
+    for r in rows:
+        cols = out.setdefault(r["opponent"], {})
+        for k, v in r.items():
+            if k != "opponent":
+                cols.setdefault(k, []).append(float(v) if v not in ("", "nan") else np.nan)
+    return {opp: {k: np.array(v) for k, v in cols.items()} for opp, cols in out.items()}
 
 
 def load_manifest(results: str | Path, figure: str) -> dict:
@@ -117,17 +153,27 @@ def load_manifest(results: str | Path, figure: str) -> dict:
 
 
 def window(n: int, which: str) -> slice:
-    """The episodes a statistic averages over, for a run of n episodes."""
-    tenth = max(1, math.ceil(0.1 * n))
+    """The evaluations a statistic averages over, for a run of n evaluations (the first is before training):
+    ``initial`` the first, ``early`` the first third, ``final`` the last two; ``overall`` is the area under
+    the curve (:func:`statistic`)."""
     if which == "initial":
-        return slice(0, tenth)
+        return slice(0, 1)
     if which == "early":
         return slice(0, max(1, math.ceil(n / 3)))
     if which == "final":
-        return slice(n - tenth, n)
+        return slice(max(0, n - 2), n)
     if which == "overall":
         return slice(0, n)
     raise KeyError(which)
+
+
+def area_mean(x: np.ndarray, y: np.ndarray) -> float:
+    """The area under the curve y(x) (trapezoids) over its span, divided by the span: its mean height."""
+    if len(y) == 0:
+        return float("nan")
+    if len(y) == 1 or x[-1] == x[0]:
+        return float(np.mean(y))
+    return float(np.sum((y[1:] + y[:-1]) * np.diff(x)) / 2.0 / (x[-1] - x[0]))
 
 
 def stage_slices(n: int, stages: int = 3) -> list[slice]:
@@ -136,10 +182,13 @@ def stage_slices(n: int, stages: int = 3) -> list[slice]:
     return [slice(bounds[i], bounds[i + 1]) for i in range(stages)]
 
 
-def stage_label(n: int, i: int, stages: int = 3) -> str:
-    s = stage_slices(n, stages)[i]
+def stage_label(episodes: np.ndarray, i: int, stages: int = 3) -> str:
+    """A stage's name and the evaluations it holds (``episodes``: the episodes trained before each)."""
+    s = stage_slices(len(episodes), stages)[i]
     name = STAGE_NAMES[i] if stages == 3 else f"stage {i + 1}"
-    return f"{name} (episode {s.stop})" if s.stop - s.start == 1 else f"{name} (episodes {s.start + 1}-{s.stop})"
+    first, last = int(episodes[s.start]), int(episodes[s.stop - 1])
+    return (f"{name} (evaluation after {first} episodes)" if s.stop - s.start == 1
+            else f"{name} (evaluations after {first}-{last} episodes)")
 
 
 def _mean(x: np.ndarray) -> float:
@@ -177,11 +226,15 @@ def _stage_slice(n: int, stage: str) -> slice:
 
 
 def statistic(run: RunData, name: str) -> float:
-    """The named statistic (see specs.STATISTICS) of one run."""
-    n = run.episodes
+    """The named statistic (see specs.STATISTICS) of one run, from its evaluations against the shared prey
+    (nan for a run without any)."""
+    n = run.num_evaluations
     for prefix in sorted(QUANTITIES, key=len, reverse=True):
-        if name.startswith(prefix) and name[len(prefix):] in ("initial", "early", "final", "overall"):
-            return _mean(run.quantity(prefix)[window(n, name[len(prefix):])])
+        which = name[len(prefix):]
+        if name.startswith(prefix) and which in ("initial", "early", "final", "overall"):
+            if which == "overall":
+                return area_mean(run.eval_games_trained, run.quantity(prefix))
+            return _mean(run.quantity(prefix)[window(n, which)])
     for prefix, fn in (("p_", stage_p), ("cv_", stage_cv)):
         if name.startswith(prefix) and name[len(prefix):] in STAGES:
             return fn(run, _stage_slice(n, name[len(prefix):]))
@@ -206,9 +259,41 @@ def smoothing_width(n: int, fraction: float = 0.05) -> int:
     return max(1, int(round(fraction * n)))
 
 
-def aggregate_curve(runs: dict[int, RunData], fraction: float = 0.05, x_axis: str = "games"
-                    ) -> dict[str, np.ndarray]:
-    """Smoothed team return: mean over seeds and a 95% CI band.
+def eval_curve(runs: dict[int, RunData], x_axis: str = "games") -> dict[str, np.ndarray]:
+    """The evaluations' team return against the shared prey: mean over seeds and a 95% CI band, unsmoothed.
+
+    ``x_axis="games"``: at each evaluation every seed has, ``x`` the games trained before it.
+    ``"cpu_minutes"``: on a grid of CPU minutes up to the shortest seed's, each seed's evaluations
+    placed at the CPU time of the episode they followed and interpolated onto it.
+    """
+    seeds = [s for s in sorted(runs) if runs[s].num_evaluations]
+    if not seeds:
+        raise ValueError("these runs have no evaluations (eval.csv)")
+    n = min(runs[s].num_evaluations for s in seeds)
+    if x_axis == "games":
+        x = runs[seeds[0]].eval_games_trained[:n].astype(np.float64)
+        curves = np.stack([runs[s].quantity("")[:n] for s in seeds])
+    elif x_axis == "cpu_minutes":
+        at = {}
+        for s in seeds:
+            clock = runs[s].cpu_minutes
+            if clock is None:
+                raise ValueError("these runs log no cpu_time column: they cannot be plotted against CPU minutes")
+            at[s] = np.concatenate([[0.0], clock])[runs[s].eval_episodes.astype(int)]
+        x = np.linspace(0.0, min(float(a[-1]) for a in at.values()), 50)
+        curves = np.stack([np.interp(x, at[s], runs[s].quantity("")) for s in seeds])
+        n = len(x)
+    else:
+        raise ValueError(f"unknown x axis {x_axis!r}: choose games or cpu_minutes")
+    stats = [mean_ci95(curves[:, t]) for t in range(n)]
+    return {"x": x, "mean": np.array([s[0] for s in stats]), "ci_low": np.array([s[1] for s in stats]),
+            "ci_high": np.array([s[2] for s in stats]), "n_seeds": np.full(n, len(seeds))}
+
+
+def training_curve(runs: dict[int, RunData], fraction: float = 0.05, x_axis: str = "games"
+                   ) -> dict[str, np.ndarray]:
+    """Smoothed training return (metrics.csv: played at the run's epsilon, against its training prey):
+    mean over seeds and a 95% CI band.
 
     ``x_axis="games"``: per episode over the episodes every seed has, with ``x`` the games
     played by the end of each (episodes x worlds per episode). ``"cpu_minutes"``: on a grid
@@ -246,11 +331,13 @@ def aggregate_curve(runs: dict[int, RunData], fraction: float = 0.05, x_axis: st
 def cooperation_table(runs: dict[int, RunData], stages: int = 3) -> dict:
     """Per stage (and overall): each predator's share, P and the shares' coefficient of variation,
     mean and 95% CI over the seeds where each is defined."""
-    seeds = sorted(runs)
-    n = min(runs[s].episodes for s in seeds)
+    seeds = [s for s in sorted(runs) if runs[s].num_evaluations]
+    n = min(runs[s].num_evaluations for s in seeds)
     N = runs[seeds[0]].num_predators
-    periods = [("overall", f"overall (episodes 1-{n})", slice(0, n))]
-    periods += [(STAGE_NAMES[i] if stages == 3 else f"stage{i + 1}", stage_label(n, i, stages), sl)
+    episodes = runs[seeds[0]].eval_episodes[:n]
+    periods = [("overall", f"overall ({n} evaluations, after {int(episodes[0])}-{int(episodes[-1])} episodes)",
+                slice(0, n))]
+    periods += [(STAGE_NAMES[i] if stages == 3 else f"stage{i + 1}", stage_label(episodes, i, stages), sl)
                 for i, sl in enumerate(stage_slices(n, stages))]
     rows = []
     for key, label, sl in periods:
@@ -262,7 +349,7 @@ def cooperation_table(runs: dict[int, RunData], stages: int = 3) -> dict:
             "shares": [mean_ci95(shares[:, i]) for i in range(N)],
             "P": mean_ci95(_defined(ps)), "P_seeds": ps, "CV": mean_ci95(_defined(cvs)), "n_seeds": len(seeds),
         })
-    return {"num_predators": N, "episodes": n, "rows": rows}
+    return {"num_predators": N, "evaluations": n, "rows": rows}
 
 
 def _defined(values) -> list[float]:

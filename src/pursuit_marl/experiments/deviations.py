@@ -77,7 +77,7 @@ def _prey(c: dict) -> str:
     if c.get("prey") != "learned":
         return f"scripted ({c.get('prey')})"
     if c.get("prey_checkpoint"):
-        return "learned in a separate run, then fixed"
+        return "learned for a period in a separate run (against scripted greedy predators), then fixed"
     return PAPER_PREY if c.get("prey_train_episodes", 0) < c.get("episodes", 0) else "learned throughout"
 
 

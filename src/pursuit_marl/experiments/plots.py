@@ -1,10 +1,12 @@
 """The paper's figures redrawn from a results tree (PNG and SVG), with their data as CSV.
 
 For every figure: ``<results>/<figure>/team_return.{png,svg}``, the team return
-per game against the games played (episodes x worlds per episode; mean over
-seeds, lightly smoothed, with a 95% confidence band; the paper's scale in the
-caption), and ``team_return.csv`` (episode, games, variant, mean, ci_low,
-ci_high, n_seeds). A figure whose ``x_axis`` is ``cpu_minutes`` (the schedule
+per game of the greedy evaluations against the shared trained prey (eval.csv),
+against the games trained (episodes x worlds per episode; mean over seeds with a
+95% confidence band; the paper's scale in the caption), and ``team_return.csv``
+(games, variant, mean, ci_low, ci_high, n_seeds); ``training_return.{png,svg}``,
+the secondary plot of the training returns (metrics.csv: at the run's epsilon,
+lightly smoothed). A figure whose ``x_axis`` is ``cpu_minutes`` (the schedule
 check) is plotted against CPU minutes instead (``team_return.csv``: cpu_minutes,
 variant, ...). For
 figures with stages (fig6): ``contribution_shares.{png,svg}`` (each predator's
@@ -24,7 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from .data import aggregate_curve, cooperation_table, load_figure  # noqa: E402
+from .data import cooperation_table, eval_curve, load_figure, training_curve  # noqa: E402
 from .specs import FIGURE_NAMES, FigureSpec, spec_for  # noqa: E402
 
 Y_LABEL = "Total reward of predators per game"
@@ -42,6 +44,18 @@ def _save(fig, base: Path) -> list[Path]:
     return paths
 
 
+def plot_names(spec: FigureSpec, runs) -> list[str]:
+    """The plots :func:`plot_figure` draws for a figure's runs (file stems), known from the runs alone."""
+    if not runs or spec.origin == "sweep":
+        return []
+    names = ["training_return"]
+    if any(r.num_evaluations for seeds in runs.values() for r in seeds.values()):
+        names.insert(0, "team_return")
+        if spec.stages and any(v.name in runs for v in spec.main_variants):
+            names += ["contribution_shares", "cooperative_capability"]
+    return names
+
+
 def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
     """Draw one figure's plots from its logged runs; returns the files written (none if no runs)."""
     spec = spec_for(figure) if isinstance(figure, str) else figure
@@ -51,41 +65,16 @@ def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
     out_dir = Path(results) / spec.name
     written = []
 
-    # ---- learning curves
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    rows = []
-    width, worlds = 1, set()
-    for variant in spec.variants:
-        if variant.name not in runs:
+    # ---- learning curves: the evaluations (what the verdicts read), then the training returns
+    for name, curve_of, what in (("team_return", eval_curve, "greedy evaluations against the shared trained prey"),
+                                 ("training_return", training_curve, "training returns (at the run's epsilon)")):
+        try:
+            written += _plot_curves(out_dir / name, spec, runs, curve_of, what)
+        except ValueError:  # runs of an older version without evaluations: no evaluation curve
             continue
-        c = aggregate_curve(runs[variant.name], x_axis=spec.x_axis)
-        width = int(c["width"])
-        worlds.add(int(c["worlds"]))
-        line, = ax.plot(c["x"], c["mean"], label=f"{variant.label} (n={int(c['n_seeds'][0])})",
-                        linestyle=":" if variant.robustness_of else "-")
-        ax.fill_between(c["x"], c["ci_low"], c["ci_high"], color=line.get_color(), alpha=0.2, linewidth=0)
-        for i in range(len(c["x"])):
-            x = ([i, int(c["x"][i])] if spec.x_axis == "games" else [c["x"][i]])
-            rows.append([*x, variant.name, c["mean"][i], c["ci_low"][i], c["ci_high"][i], int(c["n_seeds"][i])])
-    ax.set_xlabel(X_LABELS[spec.x_axis])
-    if spec.x_axis == "games":
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_ylabel(Y_LABEL)
-    ax.set_title(f"{spec.paper_figures}: {spec.title}", fontsize=10 if len(spec.title) < 60 else 8)
-    ax.legend(loc="best", fontsize="x-small")
-    ax.grid(alpha=0.3)
-    fig.text(0.5, -0.01, _caption(spec, width, worlds), ha="center", va="top", fontsize=7, color="0.4")
-    written += _save(fig, out_dir / "team_return")
-    csv_path = out_dir / "team_return.csv"
-    with open(csv_path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow((["episode", "games"] if spec.x_axis == "games" else ["cpu_minutes"])
-                   + ["variant", "mean", "ci_low", "ci_high", "n_seeds"])
-        w.writerows(rows)
-    written.append(csv_path)
 
-    # ---- cooperation (Figs. 6-8)
-    if spec.stages:
+    # ---- cooperation (Figs. 6-8), from the evaluations
+    if "contribution_shares" in plot_names(spec, runs):
         for variant in spec.main_variants:
             if variant.name in runs:
                 written += _plot_cooperation(out_dir, spec, runs[variant.name], variant.label)
@@ -93,10 +82,44 @@ def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
     return written
 
 
-def _caption(spec: FigureSpec, width: int, worlds: set[int]) -> str:
+def _plot_curves(base: Path, spec: FigureSpec, runs, curve_of, what: str) -> list[Path]:
+    """One plot of every variant's curve (``curve_of``: eval_curve or training_curve) and its data as CSV."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    rows = []
+    for variant in spec.variants:
+        if variant.name not in runs:
+            continue
+        c = curve_of(runs[variant.name], x_axis=spec.x_axis)
+        line, = ax.plot(c["x"], c["mean"], label=f"{variant.label} (n={int(c['n_seeds'][0])})",
+                        linestyle=":" if variant.robustness_of else "-", marker="." if curve_of is eval_curve else None)
+        ax.fill_between(c["x"], c["ci_low"], c["ci_high"], color=line.get_color(), alpha=0.2, linewidth=0)
+        for i in range(len(c["x"])):
+            x = int(c["x"][i]) if spec.x_axis == "games" else c["x"][i]
+            rows.append([x, variant.name, c["mean"][i], c["ci_low"][i], c["ci_high"][i], int(c["n_seeds"][i])])
+    if not rows:
+        plt.close(fig)
+        return []
+    ax.set_xlabel(X_LABELS[spec.x_axis])
+    if spec.x_axis == "games":
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel(Y_LABEL)
+    ax.set_title(f"{spec.paper_figures}: {spec.title}", fontsize=10 if len(spec.title) < 60 else 8)
+    ax.legend(loc="best", fontsize="x-small")
+    ax.grid(alpha=0.3)
+    fig.text(0.5, -0.01, _caption(spec, what), ha="center", va="top", fontsize=7, color="0.4")
+    written = _save(fig, base)
+    csv_path = base.with_suffix(".csv")
+    with open(csv_path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([("games" if spec.x_axis == "games" else "cpu_minutes"), "variant", "mean", "ci_low", "ci_high",
+                    "n_seeds"])
+        w.writerows(rows)
+    return written + [csv_path]
+
+
+def _caption(spec: FigureSpec, what: str) -> str:
     """What the curves are, and the paper's scale (its x axis is games of one world)."""
-    per = "/".join(str(w) for w in sorted(worlds))
-    what = f"mean over seeds, moving average of {width} episode(s) of {per} game(s), 95% CI band"
+    what = f"{what}: mean over seeds, 95% CI band"
     if spec.x_axis == "cpu_minutes":
         return what
     return f"{what}; paper's scale: {spec.paper_episodes} games (1 world)"
@@ -137,7 +160,7 @@ def _plot_cooperation(out_dir: Path, spec: FigureSpec, runs, label: str) -> list
     csv_path = out_dir / "cooperation.csv"
     with open(csv_path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["period", "episodes", "quantity", "mean", "ci_low", "ci_high", "n_seeds"])
+        w.writerow(["period", "evaluations", "quantity", "mean", "ci_low", "ci_high", "n_seeds"])
         for r in rows:
             eps = f"{r['first']}-{r['last']}"
             for i, (m, lo, hi) in enumerate(r["shares"]):

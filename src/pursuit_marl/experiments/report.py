@@ -15,15 +15,18 @@ from __future__ import annotations
 import math
 import os
 import shutil
-from fractions import Fraction
 from pathlib import Path
 
 from ..errors import ConfigError
 from ..training.config import TrainConfig
+from ..training.metrics import mean_ci95
+from ..training.prey import read_check
 from .claims import STATISTICS, Test, statistics_legend
 from .data import RunData, cooperation_table, load_figure, load_manifest
+from .plots import plot_names
 from .deviations import deviations
-from .specs import BUDGETS, EXTRA, FIGURE_NAMES, FIGURES, PREY_TRAIN_FRACTION, FigureSpec
+from .prey import PREY_FIGURE
+from .specs import BUDGETS, EXTRA, FIGURE_NAMES, FIGURES, FigureSpec
 from .sweeps import write_sweep_summaries
 from .text import cell as _cell
 from .text import ci as _ci
@@ -35,14 +38,18 @@ from .verdicts import (FAILS, HOLDS, INCONCLUSIVE, VERDICT_RULES, LearningCheck,
 
 PROJECT_FIGURES = ("schedule",)  # the project's questions reported beside the paper's figures (plus FIGURES of origin 'project')
 
-PROTOCOL_TEXT = f"""\
-- **Prey learn, then stay fixed** (the paper trains its prey "with the same distributed
-  duelling-DQN algorithm ... for a period of time"; its reference code trains both teams in one
-  run): the prey learn alongside the predators for the first {Fraction(PREY_TRAIN_FRACTION).limit_denominator(10)} of each run's episodes,
-  then are frozen, and the predators learn against that fixed opponent for the rest. Against
-  scripted fleeing prey (faster than their hunters) four predators almost never hit one at once
-  (scripted greedy predators: 0.005 captures per game on paper-15x15-4v1), so Figs. 4 and 5
-  repeat their variants against them only as a robustness line.
+PROTOCOL_TEXT = """\
+- **One trained prey per world and seed, the same for every variant** (the paper trains its prey
+  "with the same distributed duelling-DQN algorithm ... for a period of time"): the prey of each
+  world and seed are trained once, against the scripted greedy predators, with settings of their
+  own that no predator algorithm shares, then frozen (greedy). Run seed s of every variant of
+  every figure on that world plays prey seed s, so paired comparisons meet the same opponent. The
+  table below shows that they are worth hunting.
+- **Verdicts on greedy evaluations, not training returns**: every run's predators play epsilon 0
+  on the same fixed games against its shared prey before training and at ten evenly spaced
+  points of it (`eval.csv`); every statistic is read from these evaluations. The training
+  returns (at the run's decaying epsilon) are drawn as secondary plots only. Variants trained
+  against scripted fleeing prey (a robustness line of Figs. 4 and 5) are evaluated the same way.
 - **Data-fair centralised learner**: in centralised mode `batch_size` and `replay_capacity` are
   per agent, so the shared learner samples N x batch_size transitions per update and keeps N x
   replay_capacity, as the N distributed learners do together.
@@ -137,22 +144,36 @@ def _run_lines(results: Path, spec: FigureSpec, runs, out: Path, figures_dir: Pa
         lines += [f"Unfinished runs (included as far as they got): {', '.join(unfinished)}.", ""]
     if spec.x_axis == "cpu_minutes":  # a CPU budget is a cap: say how much each variant's runs used
         lines += [_cpu_used(runs, order, labels), ""]
+    lines += [_eval_cost(runs), ""]
     lines += [f"Note: {n}" for n in spec.notes] + ([""] if spec.notes else [])
     lines += _settings_table(runs, spec)
-    fig_dir = results / spec.name
-    for name, caption in (("team_return", "Team return"), ("contribution_shares", "Contribution shares"),
+    for name, caption in (("team_return", "Team return of the greedy evaluations against the shared prey"),
+                          ("training_return", "Training return (secondary: at the run's epsilon)"),
+                          ("contribution_shares", "Contribution shares"),
                           ("cooperative_capability", "Cooperative capability by stage")):
-        png = fig_dir / f"{name}.png"
-        if png.exists():
-            if figures_dir is not None:
-                figures_dir.mkdir(parents=True, exist_ok=True)
-                png = Path(shutil.copyfile(png, figures_dir / f"{spec.name}-{name}.png"))
+        if name in plot_names(spec, runs):  # the plots write_report draws from the same runs
+            png = (figures_dir / f"{spec.name}-{name}.png") if figures_dir is not None else \
+                results / spec.name / f"{name}.png"
             lines += [f"![{spec.name}: {caption}]({_rel(png, out)})", ""]
-    if spec.stages:
+    if "contribution_shares" in plot_names(spec, runs):  # the stages' table, from the evaluations
         for v in spec.main_variants:
             if v.name in runs:
                 lines += _cooperation_markdown(cooperation_table(runs[v.name], spec.stages), v.label)
     return lines
+
+
+def _eval_cost(runs) -> str:
+    """What the evaluations cost: their share of each run's CPU time (summary.json), and how many there were."""
+    shares = [r.summary["eval_cpu_time"] / (r.summary["eval_cpu_time"] + r.summary["cpu_time"])
+              for seeds in runs.values() for r in seeds.values()
+              if r.summary.get("eval_cpu_time") is not None and r.summary.get("cpu_time")]
+    counts = sorted({r.num_evaluations for seeds in runs.values() for r in seeds.values()})
+    games = sorted({int(r.config.get("eval_games", 0)) for seeds in runs.values() for r in seeds.values()})
+    text = (f"Evaluations per run: {', '.join(map(str, counts))}, each of {', '.join(map(str, games))} fixed games "
+            f"per opponent")
+    if shares:
+        text += f"; their share of a run's CPU time: {100 * min(shares):.0f}-{100 * max(shares):.0f}%"
+    return text + "."
 
 
 def _cpu_used(runs, order: list[str], labels: dict[str, str]) -> str:
@@ -168,8 +189,9 @@ def _cpu_used(runs, order: list[str], labels: dict[str, str]) -> str:
 
 
 def _learning_markdown(checks: list[LearningCheck]) -> list[str]:
-    lines = ["Did this budget show learning? Each variant's final team return against its initial one (not a "
-             "claim of the paper; the same verdict rules), and its captures per game:", "",
+    lines = ["Did this budget show learning? Each variant's final team return against its initial one, both "
+             "greedy evaluations against the shared prey (not a claim of the paper; the same verdict rules), and "
+             "its captures per game:", "",
              "| variant | initial return | final return | difference [95% CI] | seeds rising | learned | "
              "captures per game: initial | final |", "|---|---|---|---|---|---|---|---|"]
     for c in checks:
@@ -300,20 +322,84 @@ def _where(names: list[str]) -> str:
     return ", ".join(names)
 
 
-def _head(results: Path, out: Path, summary, learning) -> list[str]:
+def _prey_markdown(results: Path) -> list[str]:
+    """The shared prey, validated: greedy and random predators against fleeing, random and trained prey."""
+    root = results / PREY_FIGURE
+    lines = ["## The shared prey", ""]
+    presets = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+    checks = {p.name: [c for c in (read_check(d) for d in sorted(p.glob("seed*"))) if c] for p in presets}
+    if not any(checks.values()):
+        return lines + [f"No checked prey under `{root.as_posix()}`.", ""]
+    lines += ["Each world's prey, checked on fixed games (the same for every pairing): scripted greedy and random "
+              "predators against scripted fleeing prey, scripted random prey and the trained prey (mean over the "
+              "prey seeds of each seed's mean per game, 95% CI over the seeds; scripted prey: 95% CI over the "
+              "games). The prey are worth hunting where greedy predators score no more per game against them "
+              "than against random prey.", ""]
+    for preset, seeds in checks.items():
+        if not seeds:
+            continue
+        for w, first in enumerate(seeds[0]["worlds"]):
+            world = first["world"]
+            worth = sum(s["worlds"][w]["worth_hunting"] for s in seeds)
+            lines += [f"`{preset}` ({world['num_obstacles']} obstacles, {world['reward_mode']} reward, "
+                      f"{first['games']} games; prey seeds {', '.join(str(s['prey_seed']) for s in seeds)}): "
+                      f"worth hunting for **{worth} of {len(seeds)}** prey seeds.", "",
+                      "| predators | prey | team return / game | hits / game | captures / game |",
+                      "|---|---|---|---|---|"]
+            for hunters in ("greedy", "random"):
+                for prey in ("flee", "random", "trained"):
+                    key = f"{hunters}_vs_{prey}"
+                    if prey == "trained":
+                        cells = [_ci(mean_ci95([s["worlds"][w]["table"][key][m] for s in seeds]))
+                                 for m in ("team_return_mean", "hits_per_game", "captures_per_game")]
+                    else:
+                        e = first["table"][key]
+                        cells = [_ci((e["team_return_mean"], *e["team_return_ci95"])),
+                                 _ci((e["hits_per_game"], *e["hits_ci95"])),
+                                 _ci((e["captures_per_game"], *e["captures_ci95"]))]
+                    lines.append(f"| {hunters} | {prey} | " + " | ".join(cells) + " |")
+            lines.append("")
+    return lines
+
+
+def _shared_runs_markdown(loaded) -> list[str]:
+    """Which figures' variants are the same runs (one training per seed, copied), so their tests share data."""
+    from .runner import settings_key
+
+    by_key: dict[str, list[str]] = {}
+    for spec, runs in loaded:
+        for variant, seeds in runs.items():
+            first = seeds[min(seeds)]
+            try:
+                key = settings_key(TrainConfig.from_dict(first.config))
+            except (ConfigError, TypeError):
+                continue
+            by_key.setdefault(key, []).append(f"{spec.name} {variant}")
+    shared = [names for names in by_key.values() if len(names) > 1]
+    if not shared:
+        return []
+    return ["Runs shared between figures (the same settings and seeds, trained once and copied): "
+            + "; ".join(" = ".join(names) for names in shared)
+            + ". Tests that read these variants read the same data: they are not independent evidence.", ""]
+
+
+def _head(results: Path, out: Path, summary, learning, figures_dir: Path | None = None) -> list[str]:
     verdicts_ = [v for _, _, _, v, _ in summary]
     decided = sum(v in (HOLDS, FAILS) for v in verdicts_)
     shown = sum(v == HOLDS for _, _, v, _, _ in learning)
     rising_all = sum(n > 0 and r == n for _, _, _, r, n in learning)
     return [
         "# Reproduction report", "",
-        f"Generated by `pursuit-marl report {results.as_posix()} --out {out.as_posix()}` from the logged "
-        f"`metrics.csv` and `config.json` of every run under `{results.as_posix()}`; do not edit by hand, "
+        f"Generated by `pursuit-marl report {results.as_posix()} --out {out.as_posix()}"
+        + (f" --figures-dir {figures_dir.as_posix()}" if figures_dir is not None else "")
+        + f"` from the logged `eval.csv`, `metrics.csv` and `config.json` of every run under "
+        f"`{results.as_posix()}` (committed with it); do not edit by hand, "
         f"regenerate. The claims are quoted from the paper (section 5); everything else is computed. Sections "
         f"marked \"this project's question\" ask questions of this project, not claims of the paper.", "",
         "## The protocol", "", PROTOCOL_TEXT, "",
         "## How the claims are tested", "",
-        "Statistics (per game: each episode's value is the mean over the run's parallel worlds of one game's):", "",
+        "Statistics (per game, from each run's greedy evaluations: the mean over the evaluation's fixed games "
+        "against the run's shared trained prey, eval.csv):", "",
         *statistics_legend(), "",
         VERDICT_RULES, "",
         "## Summary", "",
@@ -377,7 +463,21 @@ def build_report(results: str | Path, out: str | Path, figures_dir: str | Path |
         budgets += [f"- **{b.name}**: {b.description}. "
                     + ", ".join(f"`{k}={_short(v)}`" for k, v in b.settings().items()), ""]
     deviations_ = _deviations_markdown([(s, r) for s, r in loaded if s.origin == "paper" and r])
-    return "\n".join(_head(results, out, summary, learning) + deviations_ + sections + questions + budgets) + "\n"
+    shared = _shared_runs_markdown(loaded)
+    head = _head(results, out, summary, learning, figures_dir)
+    at = head.index("## Summary") + 2
+    head[at:at] = shared
+    return "\n".join(head + _prey_markdown(results) + deviations_ + sections + questions + budgets) + "\n"
+
+
+def _draw_plots(results: Path, figures_dir: Path | None) -> None:
+    from .plots import plot_figure
+
+    for spec in [s for s in FIGURES.values()] + [EXTRA[n] for n in PROJECT_FIGURES]:
+        for path in plot_figure(results, spec):
+            if figures_dir is not None and path.suffix == ".png":
+                figures_dir.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(path, figures_dir / f"{spec.name}-{path.stem}.png")
 
 
 def _figures_that_learned(learning: list) -> str:
@@ -390,13 +490,14 @@ def _figures_that_learned(learning: list) -> str:
 
 
 def write_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> Path:
-    """Write the report, and the summary of every sweep in ``results`` into ``<out's folder>/sweeps/``;
-    returns the report's path. A tree with sweep runs but no figure runs writes only the sweep
-    summaries (returning the first) and leaves ``out`` as it was. A tree with no runs at all raises
-    ConfigError and writes nothing."""
+    """Draw every figure's plots from its runs (copied to ``figures_dir`` if given), write the report, and
+    the summary of every sweep in ``results`` into ``<out's folder>/sweeps/``; returns the report's path.
+    A tree with sweep runs but no figure runs writes only the sweep summaries (returning the first) and
+    leaves ``out`` as it was. A tree with no runs at all raises ConfigError and writes nothing."""
     out = Path(out)
     try:
         text = build_report(results, out, figures_dir)
+        _draw_plots(Path(results), None if figures_dir is None else Path(figures_dir))
     except ConfigError:
         written = write_sweep_summaries(results, out.parent / "sweeps")
         if written:

@@ -48,13 +48,17 @@ from ..errors import ConfigError
 from ..training.checkpoint import write_atomic_text
 from ..training.config import TrainConfig
 from ..training.metrics import read_metrics
+from ..training.prey import read_check
+from .prey import PREY_FIGURE, PREY_TRAINER, artifact_complete, finish_artifact, prey_runs
 from .specs import BUDGETS, Budget, FigureSpec, figures_for, run_config
 
 DEFAULT_TRAINER = "pursuit_marl.training.run:train_group"
 RAY_INSTALL_HINT = "pip install 'pursuit-marl[ray]'"
 
-# Fields that do not change what a run computes: a differing value does not make it another run.
-_COSMETIC_FIELDS = ("progress", "tensorboard", "device", "checkpoint_every")
+# Fields that do not change what a run computes: a differing value does not make it another run. The
+# prey's paths are among them: in a results tree a run's prey are the tree's prey of its world and seed
+# (both in its settings), wherever the tree is (a tree moved or read from another folder is the same).
+_COSMETIC_FIELDS = ("progress", "tensorboard", "device", "checkpoint_every", "prey_checkpoint", "eval_prey")
 
 
 def say(message: str) -> None:
@@ -107,7 +111,7 @@ def expand(figures: Iterable[FigureSpec], budget: Budget, seeds: int | None, out
     for fig in figures:
         for variant in fig.variants:
             for seed in range(seeds_of(fig, budget, seeds)):
-                config = run_config(fig, variant, budget, seed)
+                config = run_config(fig, variant, budget, seed, prey_root=Path(out) / PREY_FIGURE)
                 if device != config.device:
                     config = config.replace(device=device)
                 runs.append(RunSpec(fig.name, variant.name, seed, config, run_dir(out, fig.name, variant.name, seed)))
@@ -508,11 +512,45 @@ def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = Non
         if not torch.cuda.is_available():
             raise ConfigError("--device cuda was asked for, but torch finds no CUDA device; use --device cpu")
     runs = expand(figs, b, seeds, out, device)
-    for spec in runs:
+    prey = prey_specs(runs, b, out, device)
+    for spec in prey + runs:
         run_state(spec)  # refuse a results tree of another budget before touching anything
     for fig in figs:
         _write_manifest(Path(out) / fig.name, fig, b, seeds_of(fig, b, seeds))
-    return run_all(runs, workers=workers, backend=backend, ray_address=ray_address, trainer=trainer, log=log)
+    results = train_prey(prey, workers=workers, backend=backend, ray_address=ray_address, log=log)
+    if any(r.status == "failed" for r in results):
+        return results  # the figures' runs need their prey
+    return results + run_all(runs, workers=workers, backend=backend, ray_address=ray_address, trainer=trainer,
+                             log=log)
+
+
+def prey_specs(runs: list[RunSpec], budget: Budget, out: str | Path, device: str = "cpu") -> list[RunSpec]:
+    """The prey runs (``<out>/prey/<preset>/seed<s>``) that the given runs play or are evaluated against."""
+    specs = []
+    for preset, seed, config, path in prey_runs([r.config for r in runs], budget, Path(out) / PREY_FIGURE):
+        config = config if device == config.device else config.replace(device=device)
+        specs.append(RunSpec(PREY_FIGURE, preset, seed, config, path))
+    return specs
+
+
+def train_prey(prey: list[RunSpec], workers: int = 1, backend: str = "local", ray_address: str | None = None,
+               log: Callable[[str], None] | None = say) -> list[RunResult]:
+    """Train the shared prey that are missing (each then exported and checked), before any figure run."""
+    log = log or (lambda _msg: None)
+    todo = [spec for spec in prey if not artifact_complete(spec.out)]
+    if not todo:
+        return []
+    log(f"shared prey: {len(todo)} of {len(prey)} to train (against scripted greedy predators) and check")
+    results = run_all(todo, workers=workers, backend=backend, ray_address=ray_address, trainer=PREY_TRAINER, log=log)
+    for r in results:
+        if r.status != "failed" and not artifact_complete(r.spec.out):  # trained earlier, then stopped before its check
+            finish_artifact(r.spec.out)
+    for spec in todo:
+        check = read_check(spec.out)
+        if check is not None and not check["worth_hunting"]:
+            log(f"  warning: {spec.label}: greedy predators score more against these prey than against random "
+                f"prey (see {spec.out / 'check.json'})")
+    return results
 
 
 def _write_manifest(fig_dir: Path, fig: FigureSpec, budget: Budget, seeds: int) -> None:

@@ -16,15 +16,16 @@ only place those numbers live.
 
 The protocol every budget shares:
 
-- **Prey learn, then stay fixed.** The paper trains its prey "with the same
-  distributed duelling-DQN algorithm ... for a period of time" (section 4.2), and
-  its reference code (MAgent's pursuit example) trains both teams in one run. So
-  the prey learn alongside the predators for the first ``PREY_TRAIN_FRACTION`` of
-  the run's episodes (``prey="learned"``, ``prey_train_episodes``), then are frozen
-  (greedy, no more updates). Against scripted fleeing prey nothing is captured
-  (scripted greedy predators: 0.005 captures per game on paper-15x15-4v1); against
-  the learned prey trained predators capture (docs/benchmarks.md, fourth session),
-  so scripted prey are kept only as a robustness line for Figs. 4 and 5.
+- **One trained prey per world and seed, the same for every variant.** The paper trains its
+  prey "with the same distributed duelling-DQN algorithm ... for a period of time". Here the
+  prey of each world and seed are trained once, against the scripted greedy predators, with
+  the prey's own settings (``training.prey.PREY_LEARNER``, no predator algorithm's), then
+  frozen (greedy); every run of seed s on that world plays them (experiments/prey.py). A
+  variant against scripted fleeing prey (a robustness line of Figs. 4 and 5) is still
+  evaluated against them.
+- **Verdicts on greedy evaluations.** Every run's predators play epsilon 0 on the same fixed
+  games against those prey before training and at ten evenly spaced points (eval.csv); the
+  report's statistics are read from these evaluations, not from training returns.
 - **Fair baselines.** Each algorithm runs with its own settings at each budget
   (``Budget.algo_overrides``); at the quick budget those of Fig. 11 are picked by a
   tuning sweep of the same size for every algorithm (``SWEEPS``).
@@ -36,14 +37,15 @@ The protocol every budget shares:
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS
 from ..training.config import LEARNER_FIELDS, TrainConfig
-from .budgets import (BUDGETS, COMMON_OVERRIDES, DQN_FAMILY, PREY_TRAIN_FRACTION, SWEPT_QUICK,  # noqa: F401
-                      TUNED_QUICK, Budget)
+from .budgets import BUDGETS, COMMON_OVERRIDES, DQN_FAMILY, SWEPT_QUICK, TUNED_QUICK, Budget  # noqa: F401
 from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
+from .prey import prey_template
 
 # ---------------------------------------------------------------------------- figures
 
@@ -349,12 +351,14 @@ def algo_of(*overrides: dict) -> str:
     return algo
 
 
-def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int) -> TrainConfig:
+def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int,
+               prey_root: str | Path = "results/prey") -> TrainConfig:
     """The TrainConfig of one run. Later wins: the preset, the protocol (COMMON_OVERRIDES), the budget,
     the budget's settings for the run's algorithm, its sweep picks for this figure and algorithm, the
     figure's overrides, the variant's; env merged.
-    The budget's episodes unless the figure or variant sets them; learned prey learn for the first
-    PREY_TRAIN_FRACTION of them unless prey_train_episodes is set; the seed is ``figure.seed_offset + seed``.
+    The budget's episodes unless the figure or variant sets them; the seed is ``figure.seed_offset + seed``;
+    the prey (played, or only evaluated against where the variant plays scripted prey) are the shared
+    trained prey of the run's world and seed under ``prey_root`` (``<results>/prey``).
     """
     env: dict[str, Any] = dict(budget.env)
     env.update(figure.overrides.get("env", {}))
@@ -369,8 +373,11 @@ def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int) 
         fields_.update(o)
     fields_["env"] = env
     fields_["seed"] = figure.seed_offset + seed
-    if fields_.get("prey") == "learned" and not any("prey_train_episodes" in o for o in own):
-        fields_["prey_train_episodes"] = max(1, round(PREY_TRAIN_FRACTION * fields_["episodes"]))
+    shared_prey = prey_template(prey_root, fields_["preset"], env)
+    if fields_.get("prey") == "learned" and not fields_.get("prey_checkpoint"):
+        fields_["prey_checkpoint"] = shared_prey
+    else:
+        fields_.setdefault("eval_prey", shared_prey)
     known = {f.name for f in fields(TrainConfig)}
     missing = sorted(set(fields_) - known)
     if missing:

@@ -142,49 +142,78 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    """Play predators (a run's, or scripted ones) beside scripted baselines against one prey team, on the same
+    fixed games; print the table (or the JSON) and write the JSON."""
     from ..options import world_from_args
-    from ..play import scripted_team
-    from .evaluation import play_games, summarise
+    from .evaluation import play_fixed_games, summarise
     from .metrics import mean_ci95
-    from .policies import load_run_config, load_trained
+    from .policies import check_device, load_run_config, load_trained
+    from .teams import ScriptedTeam, load_prey_team
 
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
-    world = world_from_args(args, base=load_run_config(args.run).world()) if (args.preset or args.set) else None
-    trained = load_trained(args.run, num_envs=args.episodes, device=args.device, world=world)
-    config, world, seed = trained.config, trained.world, args.seed
-    result = {"run": str(args.run), "checkpoint": trained.checkpoint.name, "episodes": args.episodes, "seed": seed,
-              "team": config.team, "world": world.to_dict(), "own_world": world == config.world()}
-    if config.team == "prey":
+    if args.run is None and args.predators is None:
+        raise ConfigError("give --run DIR (a training run's predators) or --predators greedy|random (scripted ones)")
+    if args.run is not None and args.predators is not None:
+        raise ConfigError("give --run DIR or --predators NAME, not both: with --run the scripted teams play beside "
+                          "the run's anyway")
+    if args.prey and args.prey_run:
+        raise ConfigError("give --prey NAME (scripted prey) or --prey-run DIR (trained prey), not both")
+    check_device(args.device)
+    trained = None
+    if args.run is not None:
+        world = world_from_args(args, base=load_run_config(args.run).world()) if (args.preset or args.set) else None
+        trained = load_trained(args.run, num_envs=args.episodes, device=args.device, world=world)
+        world = trained.world
+    else:
+        base = load_run_config(args.prey_run).world() if args.prey_run and not args.preset else None
+        world = world_from_args(args, base=base)
+    seed = args.seed
+    result = {"run": None if args.run is None else str(args.run), "episodes": args.episodes, "seed": seed,
+              "world": world.to_dict(),
+              "checkpoint": None if trained is None else trained.checkpoint.name,
+              "team": "predator" if trained is None else trained.config.team,
+              "own_world": trained is None or world == trained.config.world()}
+    if args.prey_run:
+        prey = load_prey_team(args.prey_run, world, [load_run_config(args.prey_run).seed], args.episodes, args.device)
+        prey_name = f"trained ({args.prey_run})"
+    elif args.prey or trained is None:
+        prey, prey_name = ScriptedTeam(args.prey or "flee", "prey", world), f"scripted {args.prey or 'flee'}"
+    else:
+        prey, prey_name = trained.side("prey"), trained.describe("prey", args.run)
+    greedy, random_ = ScriptedTeam("greedy", "predator", world), ScriptedTeam("random", "predator", world)
+    if result["team"] == "prey":
         # a prey run: the learned prey against scripted prey, all chased by the greedy predators
-        greedy = scripted_team("greedy", "predator")
-        contenders = {"learned": (greedy, trained.side("prey")), "flee": (greedy, scripted_team("flee", "prey")),
-                      "random": (greedy, scripted_team("random", "prey"))}
+        contenders = {"learned": (greedy, trained.side("prey")), "flee": (greedy, ScriptedTeam("flee", "prey", world)),
+                      "random": (greedy, ScriptedTeam("random", "prey", world))}
         result["predators"] = "greedy"
     else:
-        prey = scripted_team(args.prey, "prey") if args.prey else trained.side("prey")
-        contenders = {"learned": (trained.side("predator"), prey),
-                      "greedy": (scripted_team("greedy", "predator"), prey),
-                      "random": (scripted_team("random", "predator"), prey)}
-        result["prey"] = args.prey or trained.side("prey").describe()
-    own = "prey_returns" if config.team == "prey" else "team"  # what the learning side maximises, per game
+        scripted = {"greedy": greedy, "random": random_}
+        first = ("learned", trained.side("predator")) if trained is not None else (args.predators,
+                                                                                  scripted.pop(args.predators))
+        contenders = {first[0]: (first[1], prey), **{name: (team, prey) for name, team in scripted.items()}}
+        result["prey"] = prey_name
+    own = "prey_returns" if result["team"] == "prey" else "team"  # what the measured side maximises, per game
     per_game = {}
-    for name, (predators, prey) in contenders.items():
-        games = play_games(world, predators, prey, args.episodes, seed, device=args.device)
+    for name, (predators, prey_team) in contenders.items():
+        games = play_fixed_games(world, predators, prey_team, args.episodes, seed, device=args.device)
         result[name] = summarise(games)
         per_game[name] = games["returns"].sum(1) if own == "team" else games["prey_returns"]
-    baseline = list(contenders)[1]
-    diff = mean_ci95((per_game["learned"] - per_game[baseline]).tolist())
-    result[f"learned_minus_{baseline}"] = {"quantity": "prey return" if own != "team" else "team return",
-                                           "mean": diff[0], "ci95": [diff[1], diff[2]]}
-    out = Path(args.out) if args.out else Path(args.run) / "evaluation.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1) + "\n")
+    names = list(contenders)
+    diff = mean_ci95((per_game[names[0]] - per_game[names[1]]).tolist())
+    result["compared"] = [names[0], names[1]]
+    result[f"{names[0]}_minus_{names[1]}"] = {"quantity": "prey return" if own != "team" else "team return",
+                                              "mean": diff[0], "ci95": [diff[1], diff[2]]}
+    out = Path(args.out) if args.out else (Path(args.run) / "evaluation.json" if args.run else None)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result, indent=1) + "\n")
     if args.json:
         print(json.dumps(result, indent=1))
     else:
-        print(evaluation_table(result, list(contenders)))
-    print(f"wrote {out}")
+        print(evaluation_table(result, names))
+    if out is not None:
+        print(f"wrote {out}")
     return 0
 
 
@@ -197,13 +226,14 @@ def evaluation_table(result: dict, names: list[str]) -> str:
     head = (f"{n} games on seeds {s}..{s + n - 1}, {w['height']}x{w['width']} world, {w['num_predators']} predators, "
             f"{w['num_prey']} prey, {w['num_obstacles']} obstacles, {w['max_steps']} steps"
             + ("" if result["own_world"] else " (not the world it trained in)")
-            + f"; {result['checkpoint']}")
+            + (f"; {result['checkpoint']}" if result.get("checkpoint") else "")
+            + (f"; prey: {result['prey']}" if isinstance(result.get("prey"), str) else ""))
     ci = lambda m, lohi, f: f"{m:{f}} ({lohi[0]:{f}}..{lohi[1]:{f}})"
     ret = "predators' return / game" if prey_run else "team return / game"
-    rows = [(who, ret, "captures / game") + (("prey return / game",) if prey_run else ()) + ("P",)]
+    rows = [(who, ret, "hits / game", "captures / game") + (("prey return / game",) if prey_run else ()) + ("P",)]
     for name in names:
         e = result[name]
-        row = (name, ci(e["team_return_mean"], e["team_return_ci95"], ".1f"),
+        row = (name, ci(e["team_return_mean"], e["team_return_ci95"], ".1f"), ci(e["hits_per_game"], e["hits_ci95"], ".1f"),
                ci(e["captures_per_game"], e["captures_ci95"], ".2f"))
         if prey_run:
             row += (ci(e["prey_return_mean"], e["prey_return_ci95"], ".1f"),)
@@ -211,11 +241,11 @@ def evaluation_table(result: dict, names: list[str]) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [head] + ["  ".join(c.ljust(wd) if i == 0 else c.rjust(wd) for i, (c, wd) in enumerate(zip(r, widths)))
                       for r in rows]
-    key, d = next((k, v) for k, v in result.items() if k.startswith("learned_minus_"))
-    base = key[len("learned_minus_"):]
+    a, b = result["compared"]
+    d = result[f"{a}_minus_{b}"]
     lo, hi = d["ci95"]
     verdict = "better" if lo > 0 else "worse" if hi < 0 else "no clear difference"
-    lines.append(f"learned - {base}: {d['mean']:+.1f} {d['quantity']} per game (95% CI {lo:+.1f}..{hi:+.1f}, "
+    lines.append(f"{a} - {b}: {d['mean']:+.1f} {d['quantity']} per game (95% CI {lo:+.1f}..{hi:+.1f}, "
                  f"paired on the same seeds): {verdict}")
     lines.append("(means with 95% confidence intervals; P: cooperative capability, smaller = more equal shares)")
     return "\n".join(lines)
@@ -241,18 +271,27 @@ def register(sub) -> None:
     from ..options import HelpFormatter, add_world_args
 
     p = sub.add_parser("evaluate", formatter_class=HelpFormatter,
-                       help="play a trained team greedily beside scripted baselines on the same seeds",
-                       description="Play a trained team greedily in --episodes worlds, beside the scripted greedy and "
-                                   "random teams on the same seeds; print team return and captures per game with 95% "
-                                   "confidence intervals, and write everything as JSON. --preset and --set play the "
-                                   "team in another world where its networks fit (e.g. --set num_obstacles=20).")
-    p.add_argument("--run", required=True, help="a training run directory")
+                       help="play predators greedily beside scripted baselines against one prey team, on the same seeds",
+                       description="Play a run's trained predators (--run) or scripted ones (--predators) greedily in "
+                                   "--episodes worlds, beside the scripted greedy and random predators, all against the "
+                                   "same prey (scripted --prey, the trained prey of a run or prey artifact --prey-run, "
+                                   "or the run's own) on the same seeds; print team return, hits and captures per game "
+                                   "with 95% confidence intervals, and write everything as JSON. --preset and --set "
+                                   "play in another world where the networks fit (e.g. --set num_obstacles=20).")
+    p.add_argument("--run", default=None, help="a training run directory whose predators play (or, for a prey run, "
+                                               "whose prey are chased by greedy predators)")
+    p.add_argument("--predators", choices=["greedy", "random"], default=None,
+                   help="without --run: scripted predators to evaluate, beside the other scripted team")
     p.add_argument("--episodes", type=int, default=100, help="games to play (as parallel worlds)")
     p.add_argument("--seed", type=int, default=12345, help="world e plays seed + e (the same for every team)")
     p.add_argument("--prey", choices=["flee", "random"], default=None,
-                   help="scripted prey to play against (default: the run's own prey)")
+                   help="scripted prey to play against (default: the run's own prey; without --run: flee)")
+    p.add_argument("--prey-run", default=None, metavar="DIR",
+                   help="play against trained prey: a prey artifact (e.g. results/quick/prey/paper-20x20-8v2/seed0) "
+                        "or a run that trained prey; without --run its world is the default")
     add_world_args(p, with_run=True)
     p.add_argument("--device", default="cpu", help="torch device: cpu or cuda[:i]")
-    p.add_argument("--out", default=None, help="where to write the JSON (default: RUN/evaluation.json)")
+    p.add_argument("--out", default=None, help="where to write the JSON (default: RUN/evaluation.json; without --run "
+                                               "none is written)")
     p.add_argument("--json", action="store_true", help="print the whole JSON instead of the table")
     p.set_defaults(func=cmd_evaluate)

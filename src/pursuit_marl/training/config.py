@@ -55,7 +55,8 @@ class RunFields:
     prey: str = "flee"
     """Prey: 'flee' or 'random' (scripted), or 'learned' (distributed duelling DQN, trained alongside, then frozen)."""
     prey_checkpoint: str | None = None
-    """With prey 'learned': a run directory of a trained prey team to load instead of training one."""
+    """With prey 'learned': trained prey to play against, frozen, instead of training them: a prey artifact or
+    a run directory that trained prey ({seed} in the path is replaced by the run's seed)."""
     prey_train_episodes: int = 100
     """With prey 'learned': episodes the prey learn before they are frozen, >= 0."""
     team: str = "predator"
@@ -88,6 +89,15 @@ class RunFields:
     """Stretch the epsilon schedule to the run: its breakpoints and decay are given for 500 episodes."""
     cpu_minutes: float | None = None
     """Stop after the episode in which the run's CPU time passes this many minutes (> 0), or none."""
+    # ---- evaluation
+    eval_points: int = 10
+    """Predator runs: evaluate the predators greedily before the first episode and at this many evenly spaced
+    points (eval.csv; 0: never), >= 0."""
+    eval_games: int = 128
+    """Fixed games of each evaluation (the same seeds in every run), >= 1."""
+    eval_prey: str | None = None
+    """Trained prey the evaluations play against beside scripted fleeing prey ({seed}: the run's seed); default
+    the run's prey_checkpoint, if any."""
     # ---- run
     seed: int = 0
     """Root seed of the run, >= 0; every random draw of the run derives from it."""
@@ -159,13 +169,15 @@ class _TrainConfigMethods:
         need(isinstance(self.env, dict), "env", "it must be a mapping of PursuitConfig fields")
         self.world()  # validates the overrides
         need(self.prey in ("flee", "random", "learned"), "prey", "choose 'flee', 'random' or 'learned'")
-        need(self.prey_checkpoint is None or isinstance(self.prey_checkpoint, str), "prey_checkpoint",
-             "give a run directory")
+        for name in ("prey_checkpoint", "eval_prey"):
+            need(getattr(self, name) is None or (isinstance(getattr(self, name), str) and getattr(self, name)), name,
+                 "give a prey artifact or a run directory that trained prey")
         need(self.team in ("predator", "prey"), "team", "choose 'predator' or 'prey'")
         need(self.algo in ALGOS, "algo", f"choose one of {', '.join(ALGOS)}")
-        for name in ("episodes", "num_envs", "checkpoint_every"):
+        for name in ("episodes", "num_envs", "checkpoint_every", "eval_games"):
             need(_is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "it must be an integer >= 1")
-        for name in ("updates_per_episode", "learn_every", "learning_starts", "prey_train_episodes", "seed"):
+        for name in ("updates_per_episode", "learn_every", "learning_starts", "prey_train_episodes", "seed",
+                     "eval_points"):
             need(_is_int(getattr(self, name)) and getattr(self, name) >= 0, name, "it must be an integer >= 0")
         need(self.epsilon in ("piecewise", "exponential"), "epsilon", "choose 'piecewise' or 'exponential'")
         pts = self.eps_points
@@ -208,11 +220,22 @@ class _TrainConfigMethods:
         return learner_config(self.algo, **self.learner_fields())
 
     def prey_learner_config(self) -> LearnerConfig:
-        """With prey 'learned': distributed duelling DQN (the paper's), with the run's own settings where
-        it has them (e.g. lr, batch_size, hidden), never the predators' mode or global map."""
-        given = self.learner_fields()
-        usable = set(ALGORITHMS["dueling_dqn"].fields()) - {"mode", "global_state"}
-        return learner_config("dueling_dqn", **{k: v for k, v in given.items() if k in usable})
+        """With prey 'learned' (trained beside the predators): the prey's own settings
+        (:data:`~pursuit_marl.training.prey.PREY_LEARNER`, distributed duelling DQN), whatever the
+        predators' algorithm, mode or settings: every predator run meets prey trained alike."""
+        from .prey import PREY_LEARNER
+
+        usable = set(ALGORITHMS[PREY_LEARNER["algo"]].fields())
+        return learner_config(PREY_LEARNER["algo"], **{k: v for k, v in PREY_LEARNER.items() if k in usable})
+
+    def prey_path(self) -> str | None:
+        """This run's trained prey (prey_checkpoint with {seed} filled in), or None."""
+        return None if self.prey_checkpoint is None else self.prey_checkpoint.replace("{seed}", str(self.seed))
+
+    def eval_prey_path(self) -> str | None:
+        """The trained prey of this run's evaluations (eval_prey, else prey_checkpoint; {seed} filled in), or None."""
+        path = self.eval_prey if self.eval_prey is not None else self.prey_checkpoint
+        return None if path is None else path.replace("{seed}", str(self.seed))
 
     def resolved(self) -> dict[str, Any]:
         """``to_dict()`` with every learner field of the algorithm filled in (what the run computes with)."""

@@ -19,6 +19,7 @@ from ..env import PursuitConfig
 from ..errors import CheckpointError, ConfigError
 from .checkpoint import check_tensors_match, load_latest_checkpoint
 from .config import TrainConfig
+from .rundir import load_run_config  # noqa: F401 (re-exported: where the CLI reads a run's config)
 from .teams import LearningTeam, ScriptedTeam, build_teams
 
 #: World fields that shape a side's networks (its inputs and its number of agents).
@@ -27,17 +28,6 @@ _SHAPE_FIELDS = {
     "prey": ("num_prey", "prey_view_radius"),
 }
 _FEATURE_FIELDS = ("obs_agent_index", "obs_last_action", "obs_last_reward", "obs_position")
-
-
-def load_run_config(run_dir: str | Path) -> TrainConfig:
-    path = Path(run_dir) / "config.json"
-    if not path.exists():
-        raise CheckpointError(f"{run_dir} is not a training run directory (no config.json); train one with "
-                              "`pursuit-marl train --out DIR`")
-    try:
-        return TrainConfig.from_dict(json.loads(path.read_text()))
-    except (json.JSONDecodeError, ConfigError) as err:
-        raise CheckpointError(f"{path} is corrupt or from another version: {err}") from None
 
 
 def check_device(device: str) -> None:
@@ -109,7 +99,8 @@ def load_trained(run_dir: str | Path, num_envs: int, device: str = "cpu", world:
     if found is None:
         raise CheckpointError(f"{run_dir} has no checkpoint yet; wait for the first one or train longer")
     ckpt, tensors, _ = found
-    config = config.replace(num_envs=num_envs, device=device, prey_checkpoint=None)
+    # a run that played trained prey keeps them: its checkpoint holds their weights as it played them
+    config = config.replace(num_envs=num_envs, device=device)
     teams = build_teams(config, world, torch.device(device), num_envs=num_envs, for_play=True)
     teams = [ScriptedTeam(scripted[t.side], t.side, world) if t.side in scripted else t for t in teams]
     learned = [t for t in teams if isinstance(t, LearningTeam)]
@@ -138,26 +129,3 @@ def load_team_policies(run_dir: str | Path, prey_override: str | None = None, nu
     scripted = {side: name for side, name in (("predator", predator_override), ("prey", prey_override)) if name}
     trained = load_trained(run_dir, num_envs, device, world=world, scripted=scripted)
     return trained.world, trained.side("predator"), trained.side("prey")
-
-
-def load_prey_into(prey: LearningTeam, run_dir: str | Path, run: int = 0) -> None:
-    """Load a trained prey team (from a run that trained prey) into run ``run`` of a prey LearningTeam."""
-    if not Path(run_dir).is_dir():
-        raise CheckpointError(f"--prey-checkpoint {run_dir} does not exist; give the run directory of a run that "
-                              "trained prey (--team prey or --prey learned)")
-    found = load_latest_checkpoint(Path(run_dir))
-    if found is None:
-        raise CheckpointError(f"--prey-checkpoint {run_dir} has no checkpoint")
-    ckpt, tensors, _ = found
-    mine = {k: v for k, v in tensors.items() if k.startswith("prey.")}
-    if not mine:
-        raise CheckpointError(f"--prey-checkpoint {run_dir} holds no trained prey (train one with --team prey "
-                              "or --prey learned)")
-    expected = prey.state_tensors(run)
-    strip = lambda d: {k: v for k, v in d.items() if not k.startswith("prey.replay.") and "counters." not in k}
-    check_tensors_match(strip(expected), strip(mine), ckpt)
-    try:
-        prey.learner.load_state_dict({k[len("prey."):]: v for k, v in mine.items() if "counters.frozen" not in k
-                                      and "counters.team_steps" not in k}, run)
-    except (ValueError, KeyError) as err:
-        raise CheckpointError(f"--prey-checkpoint {run_dir} does not fit this world's prey: {err}") from None

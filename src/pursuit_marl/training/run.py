@@ -7,14 +7,20 @@ Read top to bottom, one episode is:
    acts, the world steps, learners store the step (and update during the game where their
    schedule says so);
 3. the per-episode schedule: ``updates_per_episode`` batches (paper: 1000);
-4. a row of ``metrics.csv``; a checkpoint every ``checkpoint_every`` episodes.
+4. a row of ``metrics.csv``; at the run's evaluation points (and before the first episode) the
+   predators play greedily on fixed games against fixed opponents (``eval.csv``,
+   :class:`~pursuit_marl.training.evaluation.Evaluator`); a checkpoint every
+   ``checkpoint_every`` episodes.
+
+:func:`_train_runs` is that loop; :class:`_RunGroup` builds what the runs share (world, teams,
+schedule, evaluator) and :class:`_Recorder` writes what each run keeps (rows, checkpoints, summary).
 
 A *run group* (:func:`train_group`) trains S runs that differ only in their seed in one
 process: one world of S x E worlds (run r's worlds seeded as run r alone seeds them) and
 one learner per side whose members are every run's (:mod:`pursuit_marl.learners.base`).
 Each run writes its own run directory, exactly what it writes when trained alone.
 
-A run directory holds ``config.json``, ``metrics.csv``, ``checkpoints/``,
+A run directory holds ``config.json``, ``metrics.csv``, ``eval.csv``, ``checkpoints/``,
 ``summary.json`` once finished, and ``tb/`` with ``--tensorboard``.
 """
 
@@ -36,10 +42,12 @@ from ..errors import ConfigError
 from ..learners.precision import cpu_has_native_bfloat16
 from .checkpoint import check_tensors_match, load_latest_checkpoint, save_checkpoint, write_atomic_text
 from .config import TrainConfig
+from .evaluation import Evaluator, eval_columns
 from .metrics import MetricsLog, metric_columns
-from .policies import load_prey_into
+from .policies import check_device
+from .prey import load_prey_into
 from .rollout import GameTotals, play_games, updates_after_game
-from .rundir import SUMMARY_FILE, is_finished, run_directory
+from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, is_finished, run_directory
 from .teams import LearningTeam, build_teams, epsilon_schedule, teams_by_side
 
 
@@ -108,6 +116,7 @@ class _Run:
     start: int = 0
     wall_offset: float = 0.0
     cpu_offset: float = 0.0
+    eval_cpu_offset: float = 0.0
     total_steps: int = 0
     tensors: dict = field(default_factory=dict, repr=False)
     ckpt: Path | None = None
@@ -120,108 +129,186 @@ class _Run:
         self.start, self.wall_offset = int(state["episode"]), float(state["wall_time"])
         self.total_steps = int(state["total_steps"])
         self.cpu_offset = float(state.get("cpu_time", 0.0))  # absent in checkpoints of older versions
+        self.eval_cpu_offset = float(state.get("eval_cpu_time", 0.0))
 
 
 def _train_runs(runs: list[_Run]) -> None:
-    """Train runs that all start at the same episode as one group, to the end."""
-    base = runs[0].config
-    S, E = len(runs), base.num_envs
-    world = base.world()
-    device = torch.device(base.device)
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("--device cuda was asked for, but torch finds no CUDA device; use --device cpu")
-    if getattr(base.learner_config(), "precision", "float32") == "bfloat16" and device.type == "cpu" \
-            and cpu_has_native_bfloat16() is False:
-        warnings.warn("precision='bfloat16' on a CPU without bfloat16 units (no amx_bf16 or avx512_bf16 flag): "
-                      "torch emulates it, and updates will be slower than --precision float32", stacklevel=2)
-    configs = [run.config for run in runs]
-    env = PursuitEnv(world, num_envs=S * E, device=device, seed=0)
-    teams = build_teams(base, world, device, seeds=[c.seed for c in configs])
-    predators, prey = teams_by_side(teams)
-    if base.prey_checkpoint:  # a trained prey team, frozen (the runs' own checkpoints, if any, follow)
-        for r in range(S):
-            load_prey_into(prey, base.prey_checkpoint, r)
-        prey.frozen = True
-    for r, run in enumerate(runs):
-        if run.ckpt is not None:
-            expected = {}
-            for team in teams:
-                expected.update(team.state_tensors(r))
-            check_tensors_match(expected, run.tensors, run.ckpt)
-            for team in teams:
-                team.load_state_tensors(run.tensors, r)
-            run.tensors = {}
-    learners = [t for t in teams if isinstance(t, LearningTeam)]
-    schedule = epsilon_schedule(base)
-    start = runs[0].start
-    logs = [MetricsLog(run.out / "metrics.csv", metric_columns(world.num_predators),
-                       resume_from_episode=start if run.ckpt is not None or start > 0 else None) for run in runs]
-    writers = [_tensorboard(run.out) if base.tensorboard else None for run in runs]
-    bar = _progress(base, start, S)
-    t_start = time.perf_counter()
-    # CPU seconds of this process (all its threads), shared equally by the group's runs: unlike wall
-    # time, not inflated when a shared machine runs other work, so it is what budgets are sized by.
-    cpu_start = time.process_time()
-
-    def cpu_of(run: _Run) -> float:
-        return run.cpu_offset + (time.process_time() - cpu_start) / S
-
-    done = start  # episodes played so far
-    try:
-        for episode in range(start, base.episodes):
-            done = episode + 1
+    """Train runs that all start at the same episode as one group, to the end (paper Algorithm 1)."""
+    group = _RunGroup(runs)
+    base, S = group.config, len(runs)
+    recorders = [_Recorder(run, r, group) for r, run in enumerate(runs)]
+    bar = _progress(base, group.start, S)
+    with contextlib.ExitStack() as stack:
+        for rec in recorders:
+            stack.callback(rec.close)
+        if bar is not None:
+            stack.callback(bar.close)
+        if group.start == 0 and group.evaluator is not None:
+            group.evaluate(recorders, 0)
+        done = group.start  # episodes played so far
+        for episode in range(group.start, base.episodes):
             t0 = time.perf_counter()
-            eps = schedule(episode)
-            totals = play_games(env, predators, prey, world_seeds(configs, episode), eps, config=base)
-            for team in learners:
+            eps = group.schedule(episode)
+            totals = play_games(group.env, group.predators, group.prey, world_seeds(group.configs, episode), eps,
+                                config=base)
+            for team in group.learners:
                 updates_after_game(team, base)
                 team.end_of_episode(episode)
-            losses = _run_losses(learners, S)
-            dt = time.perf_counter() - t0
-            last = done == base.episodes
-            over_budget = False
-            for r, run in enumerate(runs):
-                run.total_steps += world.max_steps * E
-                row = {"episode": episode, "step": run.total_steps, **episode_row(totals, r, E),
-                       "epsilon": eps, "loss": losses[r], "steps_per_second": world.max_steps * E / dt,
-                       "wall_time": run.wall_offset + time.perf_counter() - t_start, "cpu_time": cpu_of(run)}
-                logs[r].write(row)
-                if writers[r] is not None:
-                    for key in ("team_return", "captures", "epsilon", "loss", "steps_per_second"):
-                        if not (isinstance(row[key], float) and math.isnan(row[key])):
-                            writers[r].add_scalar(f"charts/{key}", row[key], episode)
-                over_budget |= base.cpu_minutes is not None and row["cpu_time"] >= 60 * base.cpu_minutes
+            losses = _run_losses(group.learners, S)
+            done, dt = episode + 1, time.perf_counter() - t0
+            over_budget = any([rec.record_episode(episode, totals, eps, losses[r], dt) for r, rec in enumerate(recorders)])
+            last = done == base.episodes or over_budget
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(eps=f"{eps:.2f}", ret=f"{row['team_return']:.1f}", cap=f"{row['captures']:.2f}",
-                                sps=f"{S * row['steps_per_second']:.0f}")
-            if (episode + 1) % base.checkpoint_every == 0 or last or over_budget:
-                for r, run in enumerate(runs):
-                    tensors = {}
-                    for team in teams:
-                        tensors.update(team.state_tensors(r))
-                    save_checkpoint(run.out, episode + 1, tensors, {
-                        "wall_time": run.wall_offset + time.perf_counter() - t_start, "cpu_time": cpu_of(run),
-                        "total_steps": run.total_steps, "config": run.config.to_dict(),
-                        "teams": [team.describe() for team in teams], "group_seeds": [c.seed for c in configs],
-                    })
+                bar.set_postfix(eps=f"{eps:.2f}", **recorders[0].postfix(S))
+            if group.evaluator is not None and (group.evaluator.due(done) or over_budget):
+                group.evaluate(recorders, done)  # a run stopped by its CPU budget is evaluated where it stops
+            if done % base.checkpoint_every == 0 or last:
+                for rec in recorders:
+                    rec.checkpoint(done)
             if over_budget:
                 break
-    finally:
-        for log in logs:
-            log.close()
-        if bar is not None:
-            bar.close()
-        for w in writers:
-            if w is not None:
-                w.close()
-    for run in runs:
-        summary = {"episodes": done, "wall_time": run.wall_offset + time.perf_counter() - t_start,
-                   "cpu_time": cpu_of(run), "env_steps": run.total_steps,
-                   "group": {"seeds": [c.seed for c in configs], "cpu_time_shared_equally": True}}
-        if done < base.episodes:
-            summary["stopped"] = f"cpu_minutes={base.cpu_minutes} reached"
-        write_atomic_text(run.out / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
+    for rec in recorders:
+        rec.write_summary(done)
+
+
+class _RunGroup:
+    """What the runs of a group share while they train: one world of S x E worlds, one team per side
+    (holding every run's members), the epsilon schedule, the clocks and the evaluator."""
+
+    def __init__(self, runs: list[_Run]):
+        base = runs[0].config
+        self.config, self.configs, self.start = base, [run.config for run in runs], runs[0].start
+        world = self.world = base.world()
+        device = torch.device(base.device)
+        check_device(base.device)
+        if getattr(base.learner_config(), "precision", "float32") == "bfloat16" and device.type == "cpu" \
+                and cpu_has_native_bfloat16() is False:
+            warnings.warn("precision='bfloat16' on a CPU without bfloat16 units (no amx_bf16 or avx512_bf16 flag): "
+                          "torch emulates it, and updates will be slower than --precision float32", stacklevel=3)
+        S, E = len(runs), base.num_envs
+        self.env = PursuitEnv(world, num_envs=S * E, device=device, seed=0)
+        self.teams = build_teams(base, world, device, seeds=[c.seed for c in self.configs])
+        self.predators, self.prey = teams_by_side(self.teams)
+        if base.prey_checkpoint:  # trained prey, frozen (the runs' own checkpoints, if any, follow)
+            for r, c in enumerate(self.configs):
+                load_prey_into(self.prey, c.prey_path(), r)
+        self._restore(runs)
+        self.learners = [t for t in self.teams if isinstance(t, LearningTeam)]
+        self.schedule = epsilon_schedule(base)
+        self.evaluator = None
+        if base.team == "predator" and base.eval_points > 0:
+            self.evaluator = Evaluator(base, world, [c.seed for c in self.configs],
+                                       [c.eval_prey_path() for c in self.configs], device)
+        # CPU seconds of this process (all its threads), shared equally by the group's runs: unlike wall
+        # time, not inflated when a shared machine runs other work, so it is what budgets are sized by.
+        self.t_start, self.cpu_start = time.perf_counter(), time.process_time()
+
+    def _restore(self, runs: list[_Run]) -> None:
+        """Load each resumed run's checkpoint into its members of every team."""
+        for r, run in enumerate(runs):
+            if run.ckpt is None:
+                continue
+            expected = {}
+            for team in self.teams:
+                expected.update(team.state_tensors(r))
+            check_tensors_match(expected, run.tensors, run.ckpt)
+            for team in self.teams:
+                team.load_state_tensors(run.tensors, r)
+            run.tensors = {}
+
+    def train_cpu(self) -> float:
+        """CPU seconds per run spent training since this group started (evaluations not counted)."""
+        spent = time.process_time() - self.cpu_start
+        return (spent - (self.evaluator.cpu if self.evaluator else 0.0)) / len(self.configs)
+
+    def eval_cpu(self) -> float:
+        return (self.evaluator.cpu if self.evaluator else 0.0) / len(self.configs)
+
+    def evaluate(self, recorders: list["_Recorder"], episodes_done: int) -> None:
+        """Evaluate every run's predators as they are after ``episodes_done`` episodes; each run writes its rows."""
+        for rec, rows in zip(recorders, self.evaluator.evaluate(self.predators, episodes_done)):
+            rec.record_evaluation(rows)
+
+
+class _Recorder:
+    """What one run of a group writes: its metrics.csv rows, eval.csv rows, TensorBoard scalars,
+    checkpoints and summary.json."""
+
+    def __init__(self, run: _Run, index: int, group: _RunGroup):
+        self.run, self.r, self.group = run, index, group
+        resumed = run.ckpt is not None or run.start > 0
+        n = group.world.num_predators
+        self.metrics = MetricsLog(run.out / METRICS_FILE, metric_columns(n),
+                                  resume_from_episode=run.start if resumed else None)
+        self.evals = None
+        if group.evaluator is not None:  # evaluations up to and including the checkpoint's episode are kept
+            self.evals = MetricsLog(run.out / EVAL_FILE, eval_columns(n),
+                                    resume_from_episode=run.start + 1 if resumed else None)
+        self.writer = _tensorboard(run.out) if run.config.tensorboard else None
+        self.last_row: dict = {}
+
+    def wall(self) -> float:
+        return self.run.wall_offset + time.perf_counter() - self.group.t_start
+
+    def cpu(self) -> float:
+        return self.run.cpu_offset + self.group.train_cpu()
+
+    def record_episode(self, episode: int, totals: GameTotals, eps: float, loss: float, dt: float) -> bool:
+        """Write the episode's row; returns whether the run's CPU budget is spent."""
+        config, world = self.run.config, self.group.world
+        self.run.total_steps += world.max_steps * config.num_envs
+        row = {"episode": episode, "step": self.run.total_steps, **episode_row(totals, self.r, config.num_envs),
+               "epsilon": eps, "loss": loss, "steps_per_second": world.max_steps * config.num_envs / dt,
+               "wall_time": self.wall(), "cpu_time": self.cpu()}
+        self.metrics.write(row)
+        if self.writer is not None:
+            for key in ("team_return", "captures", "epsilon", "loss", "steps_per_second"):
+                if not (isinstance(row[key], float) and math.isnan(row[key])):
+                    self.writer.add_scalar(f"charts/{key}", row[key], episode)
+        self.last_row = row
+        return config.cpu_minutes is not None and row["cpu_time"] >= 60 * config.cpu_minutes
+
+    def record_evaluation(self, rows: list[dict]) -> None:
+        for row in rows:
+            self.evals.write(row)
+            if self.writer is not None:
+                self.writer.add_scalar(f"eval/{row['opponent']}/team_return", row["team_return"], row["episode"])
+
+    def postfix(self, runs: int) -> dict[str, str]:
+        row = self.last_row
+        return dict(ret=f"{row['team_return']:.1f}", cap=f"{row['captures']:.2f}",
+                    sps=f"{runs * row['steps_per_second']:.0f}")
+
+    def checkpoint(self, episodes_done: int) -> None:
+        tensors = {}
+        for team in self.group.teams:
+            tensors.update(team.state_tensors(self.r))
+        save_checkpoint(self.run.out, episodes_done, tensors, {
+            "wall_time": self.wall(), "cpu_time": self.cpu(), "eval_cpu_time": self.eval_cpu(),
+            "total_steps": self.run.total_steps, "config": self.run.config.to_dict(),
+            "teams": [team.describe() for team in self.group.teams],
+            "group_seeds": [c.seed for c in self.group.configs],
+        })
+
+    def eval_cpu(self) -> float:
+        return self.run.eval_cpu_offset + self.group.eval_cpu()
+
+    def write_summary(self, episodes_done: int) -> None:
+        config = self.run.config
+        summary = {"episodes": episodes_done, "wall_time": self.wall(), "cpu_time": self.cpu(),
+                   "eval_cpu_time": self.eval_cpu(), "env_steps": self.run.total_steps,
+                   "group": {"seeds": [c.seed for c in self.group.configs], "cpu_time_shared_equally": True}}
+        if episodes_done < config.episodes:
+            summary["stopped"] = f"cpu_minutes={config.cpu_minutes} reached"
+        write_atomic_text(self.run.out / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
+
+    def close(self) -> None:
+        self.metrics.close()
+        if self.evals is not None:
+            self.evals.close()
+        if self.writer is not None:
+            self.writer.close()
 
 
 def episode_row(totals: GameTotals, run: int, worlds: int) -> dict[str, float]:

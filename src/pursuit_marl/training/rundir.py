@@ -50,14 +50,29 @@ except ImportError:  # not POSIX: run directories are not locked there
 CONFIG_FILE = "config.json"
 SUMMARY_FILE = "summary.json"
 METRICS_FILE = "metrics.csv"
+EVAL_FILE = "eval.csv"
 LOCK_FILE = ".lock"
 #: Every name a run writes into its directory (the undo removes only these).
-RUN_FILES = (CONFIG_FILE, METRICS_FILE, SUMMARY_FILE, CHECKPOINTS_DIR, "tb", LOCK_FILE)
+RUN_FILES = (CONFIG_FILE, METRICS_FILE, EVAL_FILE, SUMMARY_FILE, CHECKPOINTS_DIR, "tb", LOCK_FILE)
 
 #: Fields that may change when a run is resumed: how long to train, how to show it, where to compute it.
 RESUME_FREE_FIELDS = frozenset({"episodes", "cpu_minutes", "progress", "tensorboard", "checkpoint_every", "device"})
 
+#: Where a run's trained prey are: a results tree moved elsewhere names the same prey by another path.
+PREY_PATH_FIELDS = ("prey_checkpoint", "eval_prey")
+
 _HELD: set[Path] = set()  # run directories this process holds open
+
+
+def load_run_config(run_dir: str | Path) -> TrainConfig:
+    path = Path(run_dir) / "config.json"
+    if not path.exists():
+        raise CheckpointError(f"{run_dir} is not a training run directory (no config.json); train one with "
+                              "`pursuit-marl train --out DIR`")
+    try:
+        return TrainConfig.from_dict(json.loads(path.read_text()))
+    except (json.JSONDecodeError, ConfigError) as err:
+        raise CheckpointError(f"{path} is corrupt or from another version: {err}") from None
 
 
 def holds_run(out: Path) -> bool:
@@ -87,12 +102,30 @@ def check_resumable(config: TrainConfig, out: Path) -> None:
         raise CheckpointError(f"{path} is corrupt or from another version: {err}") from None
     mine, theirs = config.resolved(), saved.resolved()  # the algorithms' defaults filled in on both sides
     differ = sorted(k for k in set(mine) | set(theirs)
-                    if k not in RESUME_FREE_FIELDS and mine.get(k) != theirs.get(k))
+                    if k not in RESUME_FREE_FIELDS and mine.get(k) != theirs.get(k)
+                    and not (k in PREY_PATH_FIELDS and _same_prey(config, saved, k)))
     if differ:
         raise ConfigError(
             f"cannot resume {out} with different settings: "
             f"{', '.join(f'{k} ({theirs.get(k)!r} -> {mine.get(k)!r})' for k in differ)}"
         )
+
+
+def _same_prey(a: TrainConfig, b: TrainConfig, field: str) -> bool:
+    """Whether two configs' ``field`` (a prey path) name trained prey with the same network weights."""
+    from .prey import prey_tensors
+
+    paths = []
+    for c in (a, b):
+        p = c.prey_path() if field == "prey_checkpoint" else c.eval_prey_path()
+        if p is None:
+            return False
+        paths.append(p)
+    try:
+        ta, tb = (prey_tensors(p)[0] for p in paths)
+    except CheckpointError:
+        return False
+    return set(ta) == set(tb) and all(ta[k].shape == tb[k].shape and bool((ta[k] == tb[k]).all()) for k in ta)
 
 
 def is_finished(out: Path, config: TrainConfig) -> bool:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import Any, Sequence
 
 import torch
@@ -21,6 +22,8 @@ from ..learners.config import LearnerConfig
 from ..learners.registry import ALGORITHMS
 from ..learners.schedules import make_epsilon_schedule
 from .config import TrainConfig
+from .prey import load_prey_into
+from .rundir import load_run_config
 
 _EPS_REFERENCE_EPISODES = 500  # eps_scale: schedules are written for a 500-episode run and stretched to the run
 PREY_SEED_OFFSET = 7919  # learned prey of run seed s use seed s + 7919 (apart from the predators' streams)
@@ -208,15 +211,50 @@ def build_teams(config: TrainConfig, world: PursuitConfig, device, seeds: Sequen
         return [ScriptedTeam("greedy", "predator", world), LearningTeam("prey", prey_learner, config)]
     teams: list[Team] = [LearningTeam("predator", make_learner(config.algo, config.learner_config(), world,
                                                               "predator", device, seeds, E, for_play), config)]
-    if config.prey == "learned":
+    if config.prey == "learned" and config.prey_checkpoint:
+        # trained prey, frozen, built as the run that trained them built them (the trainer loads them)
+        teams.append(_trained_prey_team(config, world, device, seeds, E))
+    elif config.prey == "learned":
         # the paper trains its prey with the same distributed duelling DQN "for a period of time"
         prey_learner = make_learner("dueling_dqn", config.prey_learner_config(), world, "prey", device,
                                     [s + PREY_SEED_OFFSET for s in seeds], E, for_play)
-        # (with prey_checkpoint, the trainer loads the trained prey into this team and freezes it)
         teams.append(LearningTeam("prey", prey_learner, config, train_episodes=config.prey_train_episodes))
     else:
         teams.append(ScriptedTeam(config.prey, "prey", world))
     return teams
+
+
+def _trained_prey_team(config: TrainConfig, world: PursuitConfig, device, seeds: Sequence[int], E: int) -> Team:
+    """The frozen prey team of runs that play trained prey (``prey_checkpoint``), built as the run that
+    trained them built them (with the prey's own block where that run's config is gone)."""
+    path = Path(config.replace(seed=seeds[0]).prey_path())
+    prey_run = load_run_config(path) if (path / "config.json").is_file() else None
+    team = build_prey_team(prey_run, world, [s + PREY_SEED_OFFSET for s in seeds], E, device, fallback=config)
+    team.frozen = True
+    return team
+
+
+def build_prey_team(prey_run: TrainConfig | None, world: PursuitConfig, seeds: Sequence[int], num_envs: int,
+                    device="cpu", fallback: TrainConfig | None = None) -> LearningTeam:
+    """An (untrained) prey team for ``len(seeds)`` runs, built as the prey run ``prey_run`` built its prey
+    (None: with the prey's own block, :meth:`TrainConfig.prey_learner_config` of ``fallback``)."""
+    if prey_run is not None:
+        algo, learner_cfg, owner = prey_run.algo, prey_run.learner_config(), prey_run
+    else:
+        algo, learner_cfg, owner = "dueling_dqn", fallback.prey_learner_config(), fallback
+    learner = make_learner(algo, learner_cfg, world, "prey", torch.device(device), seeds, num_envs, for_play=True)
+    return LearningTeam("prey", learner, owner)
+
+
+def load_prey_team(path: str | Path, world: PursuitConfig, seeds: Sequence[int], num_envs: int,
+                   device="cpu") -> LearningTeam:
+    """A frozen prey team for ``len(seeds)`` runs of ``num_envs`` worlds, every run's members the trained prey
+    of ``path`` (a prey artifact or a run that trained prey), acting greedily."""
+    team = build_prey_team(load_run_config(path), world, seeds, num_envs, device)
+    for r in range(len(seeds)):
+        load_prey_into(team, path, r)
+    team.frozen = True
+    return team
 
 
 def teams_by_side(teams: list[Team]) -> tuple[Team, Team]:
