@@ -3,6 +3,7 @@
 import json
 
 import pytest
+import torch
 
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
@@ -15,7 +16,16 @@ from test_training import tiny, rows
 
 
 def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_path):
-    run = train(tiny(team="prey", prey="flee", episodes=40, seed=3), tmp_path / "prey")
+    """Prey trained against greedy predators are worth hunting: greedy predators score no more per game
+    against them than against random prey (the rule every world's shared prey are checked by)."""
+    from pursuit_marl.experiments.prey import finish_artifact
+
+    run = train(tiny(team="prey", prey="flee", episodes=40, seed=3, eval_points=0), tmp_path / "prey")
+    check = finish_artifact(run, games=128)
+    table = check["worlds"][0]["table"]
+    assert check["worth_hunting"] and (run / "prey.safetensors").is_file() and (run / "check.json").is_file()
+    assert table["greedy_vs_trained"]["team_return_mean"] <= table["greedy_vs_random"]["team_return_mean"]
+    assert table["greedy_vs_random"]["games"] == 128 and "hits_per_game" in table["random_vs_flee"]
     config, teams = load_teams(run, num_envs=64)
     world = config.world()
     by = {t.side: t for t in teams}
@@ -66,3 +76,55 @@ def test_prey_options_are_validated():
         tiny(prey="flee", prey_checkpoint="somewhere")
     with pytest.raises(ConfigError, match="team"):
         tiny(team="prey", prey="learned")
+
+
+def test_an_artifact_is_the_prey_network_alone_and_plays_as_the_run(tmp_path):
+    """A prey artifact keeps only the prey's online network; loaded into a run it plays exactly as the
+    prey run's own checkpoint does; a damaged or missing one is a one-line error."""
+    from pursuit_marl.training.prey import PREY_WEIGHTS, export_artifact, load_prey_into, prey_tensors
+    from pursuit_marl.training.rundir import load_run_config
+    from pursuit_marl.training.teams import build_prey_team
+
+    prey_run = train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0), tmp_path / "p")
+    export_artifact(prey_run)
+    weights, _ = prey_tensors(prey_run)
+    assert weights and all(k.startswith("prey.online.") for k in weights)
+    config = load_run_config(prey_run)
+    world = config.world()
+    a, b = (build_prey_team(config, world, [0], 4) for _ in range(2))
+    load_prey_into(a, prey_run)
+    load_prey_into(b, prey_run)
+    for key, value in a.learner.state_dict().items():
+        if key.startswith(("online.", "target.")):
+            assert torch.equal(value, b.learner.state_dict()[key])
+    (prey_run / PREY_WEIGHTS).write_bytes(b"not safetensors")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        prey_tensors(prey_run)
+    with pytest.raises(CheckpointError, match="does not exist"):
+        prey_tensors(tmp_path / "nowhere")
+
+
+def test_evaluate_plays_any_predators_against_any_prey(tmp_path, capsys):
+    """`evaluate --predators greedy --prey-run DIR` without a run; --json prints the JSON; bad pairs are refused."""
+    prey_run = train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0), tmp_path / "p")
+    world = ["--preset", "paper-15x15-4v1"] + [f"--set={k}={v}" for k, v in
+                                                {"height": 7, "width": 7, "num_predators": 2, "num_prey": 1,
+                                                 "capture_threshold": 2, "max_steps": 50}.items()]
+    assert main(["evaluate", "--predators", "greedy", "--prey-run", str(prey_run), "--episodes", "8", "--json",
+                 *world]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["compared"] == ["greedy", "random"] and result["prey"].startswith("trained (")
+    assert result["greedy"]["games"] == 8 and result["run"] is None
+    assert main(["evaluate", "--predators", "random", "--prey", "random", "--episodes", "4", *world]) == 0
+    table = capsys.readouterr().out
+    assert "random - greedy" in table and "hits / game" in table and "prey: scripted random" in table
+    predators = train(tiny(episodes=2, updates_per_episode=2, eval_points=0), tmp_path / "run")
+    assert main(["evaluate", "--run", str(predators), "--prey-run", str(prey_run), "--episodes", "4"]) == 0
+    assert "learned - greedy" in capsys.readouterr().out
+    for argv, message in ((["evaluate"], "give --run DIR"),
+                          (["evaluate", "--run", str(predators), "--predators", "greedy"], "not both"),
+                          (["evaluate", "--predators", "greedy", "--prey", "flee", "--prey-run", str(prey_run)],
+                           "not both")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err

@@ -120,16 +120,37 @@ def test_step_before_reset_and_after_the_end_say_what_to_do():
 
 
 def test_actions_of_agents_that_have_left_are_ignored():
-    env = pursuit_marl.parallel_env("paper-15x15-4v1", learning_prey=True, respawn_prey=False, capture_threshold=1,
-                                    max_steps=50, height=5, width=5)
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    for _ in range(50):
-        if "prey_0" not in env.agents:
-            break
-        env.step({a: int(rng.integers(9, 17)) if a.startswith("predator") else 0 for a in env.agents})
-    if env.agents:  # the prey left; the predators' episode is over too (terminated)
-        env.step({**{a: 0 for a in env.agents}, "prey_0": 3})
+    """Two prey, no respawn: once one is captured it leaves the agents while the game goes on; an action
+    still given for it changes nothing (two worlds stepped alike, one told the departed prey's action)."""
+    kw = dict(learning_prey=True, respawn_prey=False, capture_threshold=1, num_prey=2, max_steps=60, height=5,
+              width=5)
+    told, plain = (pursuit_marl.parallel_env("paper-15x15-4v1", **kw) for _ in range(2))
+    for seed in range(20):
+        told.reset(seed=seed)
+        plain.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        left = None
+        for _ in range(60):
+            gone = [p for p in ("prey_0", "prey_1") if p not in told.agents]
+            if len(gone) == 1 and told.agents:
+                left = gone[0]
+                break
+            if not told.agents:
+                break
+            actions = {a: int(rng.integers(9, 17)) if a.startswith("predator") else 0 for a in told.agents}
+            told.step(actions)
+            plain.step(actions)
+        if left is None:
+            continue
+        actions = {a: 0 for a in plain.agents}
+        a = told.step({**actions, left: 3})
+        b = plain.step(actions)
+        for x, y in zip(a, b):  # observations, rewards, terminations, truncations, infos
+            assert set(x) == set(y) and left not in x
+        for agent in a[0]:
+            assert np.array_equal(a[0][agent]["view"], b[0][agent]["view"]) and a[1][agent] == b[1][agent]
+        return
+    pytest.fail("no seed left one of two prey captured while the game went on")
 
 
 # ---------------------------------------------------------------------- flat observations

@@ -288,7 +288,8 @@ def register(sub) -> None:
                    help="scripted prey to play against (default: the run's own prey; without --run: flee)")
     p.add_argument("--prey-run", default=None, metavar="DIR",
                    help="play against trained prey: a prey artifact (e.g. results/quick/prey/paper-20x20-8v2/seed0) "
-                        "or a run that trained prey; without --run its world is the default")
+                        "or a run that trained prey; without --run the games are played in its world (--set changes it, "
+                        "--preset replaces it)")
     add_world_args(p, with_run=True)
     p.add_argument("--device", default="cpu", help="torch device: cpu or cuda[:i]")
     p.add_argument("--out", default=None, help="where to write the JSON (default: RUN/evaluation.json; without --run "
