@@ -85,11 +85,11 @@ def test_evaluate_on_a_missing_cuda_device_is_one_line(tiny_run, capsys, monkeyp
     assert len(err.splitlines()) == 1 and "no CUDA device" in err and "--device cpu" in err
 
 
-def test_evaluate_in_another_world(tiny_run, capsys):
+def test_evaluate_in_another_world(tiny_run, capsys, tmp_path):
     assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--set", "height=9", "--set",
-                 "num_obstacles=6"]) == 0
+                 "num_obstacles=6", "--out", str(tmp_path / "far.json")]) == 0
     assert "not the world it trained in" in capsys.readouterr().out
-    world = json.loads((tiny_run / "evaluation.json").read_text())["world"]
+    world = json.loads((tmp_path / "far.json").read_text())["world"]
     assert (world["height"], world["width"], world["num_obstacles"]) == (9, 7, 6)
 
 
@@ -207,3 +207,45 @@ def _frames(im):
     for i in range(im.n_frames):
         im.seek(i)
         yield i
+
+
+def test_version_and_report_default_out(tmp_path, capsys, monkeypatch):
+    """`--version` prints the version; `report RESULTS` without --out writes RESULTS/reproduction.md, never
+    the committed docs/reproduction.md of the folder it is run from."""
+    import pursuit_marl
+    from synthetic_runs import write_run
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0 and capsys.readouterr().out.strip() == f"pursuit-marl {pursuit_marl.__version__}"
+    results = tmp_path / "results"
+    for seed in range(2):
+        write_run(results / "fig10" / "piecewise" / f"seed{seed}", np.linspace(0, 5, 12), seed=seed)
+    monkeypatch.chdir(tmp_path)
+    assert main(["report", str(results)]) == 0
+    assert (results / "reproduction.md").is_file() and not (tmp_path / "docs").exists()
+
+
+def test_what_a_newcomer_mistypes_is_refused_in_one_line(tiny_run, tmp_path, capsys):
+    """An empty item in a list, one evaluation game, no worker: each a one-line error, and nothing left behind."""
+    for argv, message in ((["train", "--out", str(tmp_path / "x"), "--seeds", "0,,1"], "empty items"),
+                          (["train", "--out", str(tmp_path / "x"), "--hidden", "64,,64"], "empty items"),
+                          (["evaluate", "--run", str(tiny_run), "--episodes", "1"], "two games"),
+                          (["reproduce", "fig10", "--budget", "smoke", "--workers", "0", "--out",
+                            str(tmp_path / "r")], "--workers must be >= 1")):
+        try:
+            rc = main(argv)
+        except SystemExit as err:  # argparse's own errors
+            rc = err.code
+        err = capsys.readouterr().err
+        assert rc == 2 and message in err and "Traceback" not in err, (argv, err)
+    assert not (tmp_path / "x").exists() and not (tmp_path / "r").exists()
+
+
+def test_evaluate_in_another_world_keeps_the_runs_own_evaluation(tiny_run, capsys):
+    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4"]) == 0
+    own = (tiny_run / "evaluation.json").read_text()
+    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--set", "height=9"]) == 0
+    assert (tiny_run / "evaluation.json").read_text() == own and "left as it was" in capsys.readouterr().out
+    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--prey", "flee"]) == 0
+    assert (tiny_run / "evaluation.json").read_text() == own

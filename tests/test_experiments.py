@@ -95,7 +95,12 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
     assert [r["games"] for r in rows[:4]] == ["0", "1", "2", "3"]  # smoke plays one world per episode
 
     report = (out / "docs" / "reproduction.md").read_text()
-    assert "](../fig5/team_return.png)" in report
+    assert "](../fig5/team_return.png)" in report and "](../fig5/training_return.png)" in report
+    # the shared prey's check, as a table per world: greedy and random predators against three kinds of prey
+    prey = report.split("## The shared prey")[1].split("## Deviations")[0]
+    assert "`paper-20x20-8v2` (0 obstacles" in prey and "prey seeds 0, 1)" in prey and "of 2** prey seeds" in prey
+    assert all(f"| {h} | {p} |" in prey for h in ("greedy", "random") for p in ("flee", "random", "trained"))
+    assert "Evaluations per run: 4, each of 128 fixed games per opponent" in report
     runs = load_figure(out, "fig5")
     for claim, results in evaluate_figure(spec, runs):
         assert claim.quote in report

@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="pursuit-marl", description=textwrap.fill(DESCRIPTION, 79), epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"pursuit-marl {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", title="commands")
 
     p = sub.add_parser("render", formatter_class=HelpFormatter, help="play one episode and save it as a GIF or PNG",

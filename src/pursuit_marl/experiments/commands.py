@@ -72,7 +72,8 @@ def cmd_plot(args) -> int:
 def cmd_report(args) -> int:
     from .report import write_report
 
-    print(f"wrote {write_report(args.results, args.out, args.figures_dir)}")
+    out = args.out if args.out is not None else Path(args.results) / "reproduction.md"
+    print(f"wrote {write_report(args.results, out, args.figures_dir)}")
     return 0
 
 
@@ -103,10 +104,16 @@ def register(sub) -> None:
     p.add_argument("--figure", default=None, choices=list(FIGURE_NAMES) + ["all"], help="only this figure")
     p.set_defaults(func=cmd_plot)
 
-    p = sub.add_parser("report", help="write the reproduction report from existing results")
+    p = sub.add_parser("report", help="write the reproduction report from existing results",
+                       description="Write the reproduction report of a results tree: every figure's claims tested "
+                                   "on its runs' greedy evaluations, the shared prey's check, the deviations from the "
+                                   "paper; its plots are drawn from the same data. It reads only the logged files, so "
+                                   "the committed report is regenerated from the committed data with "
+                                   "`pursuit-marl report results/quick --out docs/reproduction.md --figures-dir "
+                                   "docs/figures`.")
     p.add_argument("results", nargs="?", default="results", help="results directory (default results/)")
-    p.add_argument("--out", default="docs/reproduction.md", help="where to write it (default docs/reproduction.md)")
+    p.add_argument("--out", default=None, help="where to write it (default RESULTS/reproduction.md)")
     p.add_argument("--figures-dir", default=None, metavar="DIR",
-                   help="copy the PNG plots into DIR and link them from there (e.g. docs/figures, so that the "
-                        "report can be committed while results/ is not); default: link into the results")
+                   help="copy the PNG plots into DIR and link them from there (e.g. docs/figures, beside a report "
+                        "in docs/); default: link into the results")
     p.set_defaults(func=cmd_report)

@@ -504,6 +504,8 @@ def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = Non
     except KeyError as err:
         raise ConfigError(str(err.args[0])) from None
     b = BUDGETS[budget]
+    if workers < 1:  # before anything is written
+        raise ConfigError(f"--workers must be >= 1, got {workers}")
     if device != "cpu" and not (device.startswith("cuda")):
         raise ConfigError(f"--device {device!r} is invalid: use 'cpu' or 'cuda[:i]'")
     if device.startswith("cuda"):

@@ -23,8 +23,11 @@ def _parse_none(text: str, cast):
 
 
 def _parse_ints(text: str) -> tuple:
+    items = text.split(",")
+    if any(not x.strip() for x in items):  # "64,,64" or a trailing comma: a value left out
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers without empty items, got {text!r}")
     try:
-        return tuple(int(x) for x in text.split(",") if x.strip())
+        return tuple(int(x) for x in items)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
@@ -150,8 +153,8 @@ def cmd_evaluate(args) -> int:
     from .policies import check_device, load_run_config, load_trained
     from .teams import ScriptedTeam, load_prey_team
 
-    if args.episodes < 1:
-        raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.episodes < 2:
+        raise ConfigError(f"--episodes must be >= 2 (a confidence interval needs two games), got {args.episodes}")
     if args.run is None and args.predators is None:
         raise ConfigError("give --run DIR (a training run's predators) or --predators greedy|random (scripted ones)")
     if args.run is not None and args.predators is not None:
@@ -204,7 +207,9 @@ def cmd_evaluate(args) -> int:
     result["compared"] = [names[0], names[1]]
     result[f"{names[0]}_minus_{names[1]}"] = {"quantity": "prey return" if own != "team" else "team return",
                                               "mean": diff[0], "ci95": [diff[1], diff[2]]}
-    out = Path(args.out) if args.out else (Path(args.run) / "evaluation.json" if args.run else None)
+    # the run's own evaluation.json holds its own world and prey only; anything else is written where --out says
+    own = args.run is not None and result["own_world"] and not (args.prey or args.prey_run)
+    out = Path(args.out) if args.out else (Path(args.run) / "evaluation.json" if own else None)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(result, indent=1) + "\n")
@@ -214,6 +219,9 @@ def cmd_evaluate(args) -> int:
         print(evaluation_table(result, names))
     if out is not None:
         print(f"wrote {out}")
+    elif args.run is not None:
+        print(f"(not the run's own world and prey: {Path(args.run) / 'evaluation.json'} left as it was; "
+              f"--out FILE writes this one)")
     return 0
 
 

@@ -49,7 +49,7 @@ class RunFields:
 
     # ---- world and opponents
     preset: str = "paper-20x20-8v2"
-    """World preset (see PRESETS); its fields can be overridden with ``env``."""
+    """World preset (see PRESETS); --set FIELD=VALUE changes any of its fields."""
     env: dict = field(default_factory=dict)
     """PursuitConfig fields overriding the preset, e.g. {"num_obstacles": 40} (command line: --set FIELD=VALUE)."""
     prey: str = "flee"
