@@ -1,0 +1,118 @@
+"""What a user gets when the run ends: the final checkpoint of the paper's method against the greedy team.
+
+Trains distributed duelling DQN on one world for a fixed CPU budget per seed (``--cpu-minutes``; the
+seeds of ``--seeds`` as one run group, each run's CPU time its share of the group's), then judges
+**only the final checkpoint**: its predators play greedily on ``--games`` fixed games against the
+opponent (scripted fleeing prey, or the world's shared trained prey: ``--prey trained``), and the
+scripted greedy predators play the same games against the same opponent. Per seed it prints the CPU
+minutes and episodes the run had, the learned team's and greedy's mean team return per game, the
+paired difference with its 95% CI, both median games and the captures per game; then a verdict line
+("K of S seeds beat greedy at the final checkpoint": the paired CI above 0 and the learned median
+game above greedy's) and a last JSON line.
+
+    python benchmarks/final_vs_greedy.py --world paper-15x15-4v1 --cpu-minutes 5 --seeds 0,1,2,3,4
+    python benchmarks/final_vs_greedy.py --world paper-20x20-8v2 --cpu-minutes 15 --prey trained \\
+        --prey-dir results/quick/prey/paper-20x20-8v2
+
+The schedule is the quick budget's for that world (``schedule_of``: fig6's on paper-15x15-4v1, the
+figures' on 20x20 and 30x30), its epsilon schedule stretched to ``--episodes`` (the run stops at its
+CPU budget if that comes first); ``--set FIELD=VALUE`` changes any training setting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+from pursuit_marl.errors import CheckpointError, ConfigError
+from pursuit_marl.experiments.budgets import BUDGETS
+from pursuit_marl.experiments.specs import schedule_of
+from pursuit_marl.options import parse_overrides
+from pursuit_marl.training.config import TrainConfig
+from pursuit_marl.training.evaluation import play_fixed_games
+from pursuit_marl.training.metrics import mean_ci95
+from pursuit_marl.training.policies import load_trained
+from pursuit_marl.training.run import train_group
+from pursuit_marl.training.teams import ScriptedTeam, load_prey_team
+
+GAMES_SEED = 5 * 10**8  # the judged games: apart from training's, the evaluations' and the prey check's
+
+
+def run_configs(world: str, seeds: list[int], cpu_minutes: float, episodes: int, overrides: dict) -> list[TrainConfig]:
+    figure = "fig6" if world == "paper-15x15-4v1" else None
+    quick = BUDGETS["quick"]
+    base = dict(preset=world, algo="dueling_dqn", mode="distributed", prey="flee", episodes=episodes,
+                cpu_minutes=cpu_minutes, eps_scale=True, precision=quick.overrides["precision"], progress=False,
+                checkpoint_every=max(1, episodes), eval_points=0, **schedule_of(quick, figure=figure))
+    base.update(overrides)
+    return [TrainConfig.from_dict({**base, "seed": s}) for s in seeds]
+
+
+def judge(run_dir: Path, opponent: str, prey_dir: Path | None, games: int) -> dict:
+    """The run's final checkpoint and the greedy team on the same ``games`` games against one opponent."""
+    trained = load_trained(run_dir, num_envs=games)
+    world = trained.world
+    if opponent == "trained":
+        prey = load_prey_team(prey_dir / f"seed{trained.config.seed}", world, [trained.config.seed], games)
+    else:
+        prey = ScriptedTeam(opponent, "prey", world)
+    learned = play_fixed_games(world, trained.side("predator"), prey, games, GAMES_SEED)
+    greedy = play_fixed_games(world, ScriptedTeam("greedy", "predator", world), prey, games, GAMES_SEED)
+    ours, theirs = learned["returns"].sum(1).double(), greedy["returns"].sum(1).double()
+    diff = mean_ci95((ours - theirs).tolist())
+    summary = json.loads((run_dir / "summary.json").read_text())
+    return {"seed": trained.config.seed, "cpu_minutes": summary["cpu_time"] / 60, "episodes": summary["episodes"],
+            "learned": float(ours.mean()), "greedy": float(theirs.mean()), "difference": diff[0],
+            "difference_ci95": [diff[1], diff[2]], "learned_median": float(ours.median()),
+            "greedy_median": float(theirs.median()), "learned_captures": float(learned["captures"].double().mean()),
+            "greedy_captures": float(greedy["captures"].double().mean()),
+            "beats_greedy": bool(diff[1] > 0 and ours.median() > theirs.median())}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--world", default="paper-15x15-4v1", help="world preset (default paper-15x15-4v1)")
+    p.add_argument("--cpu-minutes", type=float, default=5.0, help="CPU budget per seed (default 5)")
+    p.add_argument("--episodes", type=int, default=400, help="episodes planned (the epsilon schedule's length)")
+    p.add_argument("--seeds", default="0,1,2,3,4", help="seeds, trained as one run group (default 0-4)")
+    p.add_argument("--prey", default="flee", choices=["flee", "random", "trained"], help="the opponent judged against")
+    p.add_argument("--prey-dir", default=None, help="with --prey trained: the world's prey (seed<s> inside)")
+    p.add_argument("--games", type=int, default=1000, help="judged games (default 1000)")
+    p.add_argument("--out", default="runs/final_vs_greedy", help="where the runs are written (resumed if there)")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="a training setting")
+    args = p.parse_args(argv)
+    try:
+        seeds = [int(s) for s in args.seeds.split(",")]
+        if args.prey == "trained" and not args.prey_dir:
+            raise ConfigError("--prey trained needs --prey-dir (e.g. results/quick/prey/paper-20x20-8v2)")
+        if args.games < 2:
+            raise ConfigError(f"--games must be >= 2, got {args.games}")
+        configs = run_configs(args.world, seeds, args.cpu_minutes, args.episodes, parse_overrides(args.set))
+        out = Path(args.out)
+        runs = train_group(configs, [out / f"seed{s}" for s in seeds], resume=(out / f"seed{seeds[0]}").exists())
+        rows = [judge(r, args.prey, Path(args.prey_dir) if args.prey_dir else None, args.games) for r in runs]
+    except (ConfigError, CheckpointError, ValueError) as err:
+        print(f"final_vs_greedy: error: {err}", file=sys.stderr)
+        return 2
+    print(f"{args.world}, {args.cpu_minutes:g} CPU-minutes per seed, final checkpoint against {args.prey} prey, "
+          f"{args.games} games (seeds {GAMES_SEED}..)")
+    print("seed  cpu-min  episodes  learned  greedy  difference [95% CI]      median (learned/greedy)  captures")
+    for r in rows:
+        lo, hi = r["difference_ci95"]
+        print(f"{r['seed']:>4}  {r['cpu_minutes']:7.2f}  {r['episodes']:8d}  {r['learned']:7.1f}  {r['greedy']:6.1f}  "
+              f"{r['difference']:+8.1f} [{lo:+.1f}, {hi:+.1f}]  {r['learned_median']:8.1f} / {r['greedy_median']:<8.1f}  "
+              f"{r['learned_captures']:.2f} / {r['greedy_captures']:.2f}")
+    wins = sum(r["beats_greedy"] for r in rows)
+    print(f"{args.world}: {wins} of {len(rows)} seeds beat greedy at the final checkpoint")
+    print(json.dumps({"world": args.world, "cpu_minutes": args.cpu_minutes, "prey": args.prey, "games": args.games,
+                      "beat_greedy": wins, "seeds": rows}))
+    return 0
+
+
+if __name__ == "__main__":
+    torch.set_num_threads(1)
+    sys.exit(main())
