@@ -472,3 +472,19 @@ def test_sweep_gives_every_algorithm_a_grid_of_the_same_size():
     uneven = type(sweep)(name="s", figure="fig11", grids={**sweep.grids, "a2c": {"lr": (1e-3,)}}, why={})
     with pytest.raises(ValueError, match="same size"):
         uneven.spec()
+
+
+def test_shared_prey_are_trained_once_and_an_unchecked_one_is_finished(smoke_fig5, tmp_path):
+    """A rerun trains no prey again; prey whose run finished but whose export and check were lost (a kill
+    between them) are exported and checked without training, and the figure's runs are skipped."""
+    out = tmp_path / "results"
+    shutil.copytree(smoke_fig5, out)
+    prey = out / "prey" / "paper-20x20-8v2" / "seed0"
+    weights = (prey / "prey.safetensors").read_bytes()
+    (prey / "check.json").unlink()
+    (prey / "prey.safetensors").unlink()
+    lines = []
+    results = runner.reproduce("fig5", "smoke", out, workers=1, log=lines.append)
+    assert {r.status for r in results} == {"skipped"}
+    assert (prey / "prey.safetensors").read_bytes() == weights and (prey / "check.json").is_file()
+    assert any("shared prey: 1 of 2 to train" in line for line in lines)

@@ -542,7 +542,8 @@ def train_prey(prey: list[RunSpec], workers: int = 1, backend: str = "local", ra
     todo = [spec for spec in prey if not artifact_complete(spec.out)]
     if not todo:
         return []
-    log(f"shared prey: {len(todo)} of {len(prey)} to train (against scripted greedy predators) and check")
+    log(f"shared prey: {len(todo)} of {len(prey)} to train (against scripted greedy predators) and check "
+        f"(a prey run that finished is only checked)")
     results = run_all(todo, workers=workers, backend=backend, ray_address=ray_address, trainer=PREY_TRAINER, log=log)
     for r in results:
         if r.status != "failed" and not artifact_complete(r.spec.out):  # trained earlier, then stopped before its check
