@@ -65,3 +65,13 @@ def test_the_tours_quick_train_command_is_the_demos_run():
     parser = build_parser()
     quick = [config_from_args(parser.parse_args(a)) for a in readme_commands() if a[0] == "train"][0]
     assert quick.replace(progress=DEMO_CONFIG.progress) == DEMO_CONFIG
+
+
+def test_every_python_file_design_md_names_exists_and_every_module_is_named():
+    """docs/design.md's layout names files that exist, and every module of the package is named there."""
+    text = (ROOT / "docs" / "design.md").read_text()
+    named = set(re.findall(r"(?<![\w/.-])([a-z_]\w*\.py)\b", text))
+    everywhere = {p.name for p in ROOT.rglob("*.py") if ".venv" not in p.parts}
+    assert not named - everywhere, f"design.md names {sorted(named - everywhere)}, which do not exist"
+    modules = {p.name for p in (ROOT / "src" / "pursuit_marl").rglob("*.py") if p.name != "__init__.py"}
+    assert not modules - named, f"design.md does not name {sorted(modules - named)}"
