@@ -111,3 +111,17 @@ def test_sb3_ppo_trains_through_the_vector_face():
     assert model.num_timesteps >= 512
     assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters()))
     assert len(model.ep_info_buffer) > 0  # VecMonitor saw whole episodes end (done at the time limit)
+
+
+def test_seed_none_leaves_numpys_global_generator_alone():
+    """SB3 calls seed(None) for a fresh seed: it is drawn from the OS, not from the user's np.random state."""
+    import numpy as np
+
+    from pursuit_marl.env.vector_env import PursuitVecEnv
+
+    venv = PursuitVecEnv("paper-15x15-4v1", num_worlds=2)
+    np.random.seed(123)
+    before = np.random.get_state()[1].copy()
+    first = venv.seed(None)
+    assert (np.random.get_state()[1] == before).all()
+    assert len(set(first)) == 2 and venv.seed(None) != first  # a fresh seed each time (collisions: 1 in 2**31)

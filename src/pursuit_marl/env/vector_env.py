@@ -120,8 +120,8 @@ class PursuitVecEnv(VecEnv):
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Worlds seeded seed + e at the next reset() (SB3 passes its ``seed`` here)."""
-        if seed is None:
-            seed = int(np.random.randint(0, 2**31 - 1))
+        if seed is None:  # a fresh seed from the OS's entropy: NumPy's global generator is the user's, not ours
+            seed = int(np.random.SeedSequence().entropy % (2**31 - 1))
         self._seeds = [seed] * self.num_envs
         return [seed + k // self.N for k in range(self.num_envs)]
 
