@@ -249,3 +249,15 @@ def test_evaluate_in_another_world_keeps_the_runs_own_evaluation(tiny_run, capsy
     assert (tiny_run / "evaluation.json").read_text() == own and "left as it was" in capsys.readouterr().out
     assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--prey", "flee"]) == 0
     assert (tiny_run / "evaluation.json").read_text() == own
+
+
+def test_help_pages_say_every_default_in_the_users_words(capsys):
+    train = help_of(["train"], capsys)
+    flat = " ".join(train.split())
+    for algo in ("dqn", "dueling_dqn", "double_dqn", "dueling_double_dqn"):  # set by the name, and said so
+        assert algo in flat.split("--double, --no-double")[1].split("--dueling,")[0]
+    assert "3 * streams" not in flat and "``" not in flat
+    reproduce = " ".join(help_of(["reproduce"], capsys).split())
+    assert "(default: quick)" in reproduce
+    report = " ".join(help_of(["report"], capsys).split())
+    assert "regenerated from the committed data" in report and "default RESULTS/reproduction.md" in report

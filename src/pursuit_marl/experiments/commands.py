@@ -84,7 +84,8 @@ def register(sub) -> None:
                                    "interrupted ones; then draw the plots.")
     p.add_argument("figure", choices=list(FIGURE_NAMES) + ["all"], help="which figure (fig6 covers Figs. 6-8)")
     p.add_argument("--budget", default="quick", choices=list(BUDGETS),
-                   help="scale: paper (the paper's), quick (~20 min per figure on 2 CPUs), smoke (seconds)")
+                   help="scale: paper (the paper's), quick (the shared prey, then 10-60 minutes per figure on 2 CPUs), "
+                        "smoke (seconds) (default: quick)")
     p.add_argument("--seeds", type=int, default=None,
                    help="seeds per variant (default: the figure's own where it has one, else the budget's)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1,

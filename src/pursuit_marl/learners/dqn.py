@@ -96,7 +96,8 @@ class DQNConfig(LearnerConfig):
     loss: str = "mse"
     """TD loss: 'mse' (squared error, the paper's) or 'huber' (delta 1)."""
     replay_capacity: int = 2**20
-    """Slots per agent's replay memory (centralised: the shared memory has N x replay_capacity), >= 3 * streams."""
+    """Slots per agent's replay memory (centralised: the shared memory has N x replay_capacity); at least 3 per
+    world played (num_envs), and per agent too when centralised."""
 
     def _validate(self) -> None:
         need = validate_q_learning_fields(self, "DQNConfig", dense=("conv_dense", "feature_dense", "global_dense"))

@@ -9,7 +9,7 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..learners.registry import field_defaults
+from ..learners.registry import ALGORITHMS, field_defaults
 from ..options import parse_overrides
 from .config import ALGOS, LEARNER_FIELDS, TrainConfig, field_help
 
@@ -65,7 +65,14 @@ def _default_text(name: str) -> str:
         only = "" if len(algos) == len(ALGOS) else f"; used by {', '.join(algos)}"
         return f"(default: {value}{only})"
     parts = sorted(by_value.items(), key=lambda kv: -len(kv[1]))
-    return "(default: " + "; ".join(f"{v} for {', '.join(a)}" for v, a in parts) + ")"
+    text = "(default: " + "; ".join(f"{v} for {', '.join(a)}" for v, a in parts) + ")"
+    fixed: dict[str, list[str]] = {}  # algorithms whose name sets the field (dqn: no double, dueling_dqn: duelling)
+    for algo, spec in ALGORITHMS.items():
+        if name in spec.fixed:
+            fixed.setdefault(_show(spec.fixed[name]), []).append(algo)
+    if fixed:
+        text += " (set by the algorithm's name: " + "; ".join(f"{v} for {', '.join(a)}" for v, a in fixed.items()) + ")"
+    return text
 
 
 def add_train_options(p: argparse.ArgumentParser) -> None:
