@@ -261,3 +261,13 @@ def test_help_pages_say_every_default_in_the_users_words(capsys):
     assert "(default: quick)" in reproduce
     report = " ".join(help_of(["report"], capsys).split())
     assert "regenerated from the committed data" in report and "default RESULTS/reproduction.md" in report
+
+
+def test_a_runs_files_are_all_readable_alike(tiny_run):
+    """The checkpoint's tensors are written with the mode of the run's other files (safetensors makes 0600)."""
+    import stat
+
+    mode = lambda p: stat.S_IMODE(p.stat().st_mode)
+    tensors = sorted(tiny_run.glob("checkpoints/ep-*/tensors.safetensors"))
+    assert tensors and all(mode(t) == 0o644 for t in tensors)
+    assert mode(tiny_run / "metrics.csv") & 0o044 == 0o044  # the others are group- and world-readable too

@@ -59,6 +59,12 @@ def write_atomic_text(path: Path, text: str) -> None:
         raise
 
 
+def save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
+    """safetensors' save_file, readable as every other file of a run (it creates its file 0600)."""
+    save_file(tensors, str(path))
+    os.chmod(path, 0o644)
+
+
 def _fsync(path: Path) -> None:
     with open(path, "rb") as f:
         os.fsync(f.fileno())
@@ -78,7 +84,7 @@ def save_checkpoint(run_dir: Path, episode: int, tensors: dict[str, torch.Tensor
         if tmp.exists():
             shutil.rmtree(tmp)
         tmp.mkdir()
-        save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp / _TENSORS))
+        save_tensors({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, tmp / _TENSORS)
         _fsync(tmp / _TENSORS)
         with open(tmp / _STATE, "w") as f:
             json.dump({**state, "episode": episode}, f, indent=1)

@@ -26,10 +26,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file
 
 from ..errors import CheckpointError
-from .checkpoint import load_latest_checkpoint, write_atomic_text
+from .checkpoint import load_latest_checkpoint, save_tensors, write_atomic_text
 
 PREY_WEIGHTS = "prey.safetensors"
 PREY_CHECK = "check.json"
@@ -83,7 +83,7 @@ def export_artifact(run_dir: str | Path) -> Path:
     if not online:
         raise CheckpointError(f"{run_dir} holds no trained prey network")
     tmp = run_dir / f".{PREY_WEIGHTS}.tmp"
-    save_file(online, str(tmp))
+    save_tensors(online, tmp)
     tmp.replace(run_dir / PREY_WEIGHTS)
     return run_dir / PREY_WEIGHTS
 
