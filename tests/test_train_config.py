@@ -64,3 +64,21 @@ def test_train_help_shows_every_option_with_its_real_default_once():
             assert action.help.count("(default:") == 1, action.dest
     assert re.search(r"--lr LR\s+Adam learning rate.*0\.0001 for dueling_dqn.*0\.0007 for a2c", " ".join(text.split()))
     assert all(name in text for name in ALGORITHMS)
+
+
+@pytest.mark.parametrize("algo, extra", [("vdn", {}), ("qmix", {}), ("ippo", {}), ("mappo", {}),
+                                         ("dueling_dqn", {"mode": "centralised"})])
+def test_a_shared_network_without_the_agent_index_is_refused_in_one_line(algo, extra, capsys):
+    """One network for every agent cannot tell them apart without the agent index in its input."""
+    with pytest.raises(ConfigError, match="needs the agent index"):
+        TrainConfig(algo=algo, env={"obs_agent_index": False}, **extra)
+    TrainConfig(algo=algo, **extra)  # with the index: fine
+    if algo in ("ippo", "mappo", "dueling_dqn"):
+        TrainConfig(algo=algo, env={"obs_agent_index": False}, mode="distributed")  # own networks: fine
+    from pursuit_marl.cli import main
+
+    argv = ["train", "--algo", algo, "--set", "obs_agent_index=false", "--out", "/nonexistent/never"]
+    argv += [f"--{k.replace('_', '-')}={v}" for k, v in extra.items()]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "obs_agent_index" in err
