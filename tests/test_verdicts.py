@@ -345,3 +345,17 @@ def test_sweep_summary_picks_each_algorithms_best_setting(tmp_path):
     assert "**Incomplete:** 18 of 30 settings" in summary
     assert "{'dueling_dqn': {'lr': 0.001, 'target_update': 400}, 'a2c': {'lr': 0.003, 'n_steps': 20}}" in summary
     assert "| A2C | `lr=0.003`, `n_steps=20` | 50 [50, 50] |" in summary
+
+
+def test_a_test_whose_variant_has_no_runs_is_not_run_not_inconclusive(tmp_path):
+    """A figure half run: the tests reading the missing variant are counted as not run in the summary."""
+    rng = np.random.default_rng(4)
+    for seed in range(3):
+        write_run(tmp_path / "fig10" / "piecewise" / f"seed{seed}", curve(20, 0, 10, 0.5, rng), seed=seed)
+        write_run(tmp_path / "fig9" / "obstacles40" / f"seed{seed}", curve(20, 0, 10, 0.5, rng), seed=seed)
+    text = build_report(tmp_path, tmp_path / "r.md")
+    summary = text.split("## Summary")[1].split("## The shared prey")[0]
+    assert "| fig10 |" in summary and "Piecewise descent: overall > Exponential descent: overall | **not run** |" in summary
+    assert "40 random obstacles: final > 40 random obstacles: initial by 25% (strong) | **holds** |" in summary
+    assert "40 random obstacles: early > No obstacles: early | **not run** |" in summary
+    assert "inconclusive: 0, not run: 23, where a variant the test reads has no runs yet" in summary

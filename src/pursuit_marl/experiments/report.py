@@ -32,7 +32,7 @@ from .text import cell as _cell
 from .text import ci as _ci
 from .text import fmt as _fmt
 from .text import short as _short
-from .verdicts import (FAILS, HOLDS, INCONCLUSIVE, VERDICT_RULES, LearningCheck, TestResult,  # noqa: F401
+from .verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_RUN, VERDICT_RULES, LearningCheck, TestResult,  # noqa: F401
                        answer_question, evaluate_figure, evaluate_robustness, evaluate_test, learning_checks,
                        seeds_to_decide, verdict)
 
@@ -271,8 +271,8 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
     if not runs:
         lines += [f"No runs found under `{_rel(results / spec.name, out)}`: "
                   f"run `pursuit-marl reproduce {spec.name}`.", ""]
-        return (lines, [(spec.name, c.quote, _describe_test(t, spec), "not run", None) for c in spec.claims for t in c.tests],
-                [(spec.name, v.label, "not run", 0, 0) for v in spec.variants])
+        return (lines, [(spec.name, c.quote, _describe_test(t, spec), NOT_RUN, None) for c in spec.claims for t in c.tests],
+                [(spec.name, v.label, NOT_RUN, 0, 0) for v in spec.variants])
     lines += _run_lines(results, spec, runs, out, figures_dir)
     checks = learning_checks(spec, runs)
     lines += _learning_markdown(checks)
@@ -405,13 +405,13 @@ def _head(results: Path, out: Path, summary, learning, figures_dir: Path | None 
         "## Summary", "",
         f"Claim tests decided: {decided} of {len(summary)} (holds: {verdicts_.count(HOLDS)}, does not "
         f"hold: {verdicts_.count(FAILS)}, inconclusive: {verdicts_.count(INCONCLUSIVE)}, "
-        f"not run: {verdicts_.count('not run')}).", "",
+        f"not run: {verdicts_.count(NOT_RUN)}, where a variant the test reads has no runs yet).", "",
         "| figure | claim | test | verdict |", "|---|---|---|---|",
         *[f"| {f} | {_cell(_short(q))} | {_cell(t)} | **{v}** |" for f, q, t, v, _ in summary], "",
         *_open_tests_markdown(summary),
         f"Learning shown (final return above initial, CI of the difference above 0) by {shown} of "
         f"{len(learning)} variants; final above initial in every seed in {rising_all} of them: "
-        + ", ".join(f"{f} {_cell(label)}: {v if v == 'not run' else _learned_word(v)}"
+        + ", ".join(f"{f} {_cell(label)}: {v if v == NOT_RUN else _learned_word(v)}"
                     f"{f' ({r} of {n} seeds rising)' if n else ''}" for f, label, v, r, n in learning) + ".", "",
         _figures_that_learned(learning), "",
     ]

@@ -17,6 +17,7 @@ from .data import RunData, statistic
 from .specs import FigureSpec
 
 HOLDS, FAILS, INCONCLUSIVE = "holds", "does not hold", "inconclusive"
+NOT_RUN = "not run"  # a variant the test reads has no runs yet
 
 VERDICT_RULES = f"""\
 Each statistic is computed per seed (one training run), then averaged over seeds with a
@@ -124,7 +125,7 @@ def evaluate_test(test: Test, runs: dict[str, dict[int, RunData]]) -> TestResult
     nan3 = (float("nan"),) * 3
     if test.a not in runs or test.var_b not in runs:
         missing = [v for v in (test.a, test.var_b) if v not in runs]
-        return TestResult(test, INCONCLUSIVE, f"no runs of {', '.join(missing)}", nan3, None, nan3, float("nan"), 0)
+        return TestResult(test, NOT_RUN, f"no runs of {', '.join(missing)}", nan3, None, nan3, float("nan"), 0)
     sa = _stat_by_seed(runs[test.a], test.stat_a)
     sb = _stat_by_seed(runs[test.var_b], test.st_b)
     ma = mean_ci95(_finite(sa.values()))
