@@ -2,9 +2,10 @@
 
 ``<out>/prey/<world>/seed<s>/`` is a prey artifact (:mod:`pursuit_marl.training.prey`): the prey
 trained against the scripted greedy predators with the prey's own settings, frozen, and checked, in
-the world the figures' runs play them in (:func:`prey_world`: the preset, and its obstacle count). Every figure run of seed s on that preset plays those
-prey (``prey_checkpoint``) or is evaluated against them (``eval_prey``), whatever its algorithm, so
-paired comparisons are against the same opponent. ``reproduce`` trains the prey it lacks first, as
+the world the figures' runs play them in (:func:`prey_world`: the preset, and its obstacle count).
+Every figure run of seed s in that world plays those prey (``prey_checkpoint``) or is evaluated
+against them (``eval_prey``), whatever its algorithm, so paired comparisons are against the same
+opponent. ``reproduce`` trains the prey it lacks first, as
 run groups on the same workers; a prey run interrupted is resumed, a finished one is not trained again.
 """
 
@@ -15,11 +16,12 @@ from pathlib import Path
 from ..env import PursuitConfig
 from ..training.config import TrainConfig
 from ..training.evaluation import check_prey
-from ..training.prey import CHECK_GAMES, PREY_CHECK, PREY_LEARNER, PREY_WEIGHTS, export_artifact, read_check, write_check
+from ..training.prey import (CHECK_GAMES, PREY_CHECK, PREY_LEARNER, export_artifact, is_artifact, read_check,
+                             write_check)
 from ..training.rundir import load_run_config
 from .budgets import Budget
 
-PREY_FIGURE = "prey"  # <out>/prey/<preset>/seed<s>: laid out as a figure's runs, so the runner runs them
+PREY_FIGURE = "prey"  # <out>/prey/<world>/seed<s>: laid out as a figure's runs, so the runner runs them
 PREY_TRAINER = "pursuit_marl.experiments.prey:train_prey_group"
 
 
@@ -49,11 +51,12 @@ def prey_template(root: str | Path, preset: str, env: dict | None = None) -> str
 
 
 def artifact_complete(path: Path) -> bool:
-    return (path / PREY_WEIGHTS).is_file() and read_check(path) is not None
+    """Whether a prey run has been exported and checked (it needs neither again)."""
+    return is_artifact(path) and read_check(path) is not None
 
 
 def finish_artifact(path: str | Path, games: int = CHECK_GAMES) -> dict:
-    """Export a finished prey run's network and check it on every world of its preset (check.json)."""
+    """Export a finished prey run's network and check it in the world it trained in (check.json)."""
     path = Path(path)
     export_artifact(path)
     prey_run = load_run_config(path)
@@ -76,7 +79,7 @@ def train_prey_group(configs, outs: list[Path], resume: bool = False) -> list[Pa
     return written
 
 
-def prey_runs(configs, budget: Budget, root: Path) -> list[tuple[str, int, object, Path]]:
+def prey_runs(configs, budget: Budget, root: Path) -> list[tuple[str, int, TrainConfig, Path]]:
     """(world name, seed, prey TrainConfig, directory) of every prey the given run configs need."""
     needed: dict[tuple[str, int], tuple[str, dict]] = {}
     for c in configs:
