@@ -29,16 +29,18 @@ start here:
   pursuit-marl COMMAND --help            the options of any command
 """
 def cmd_render(args) -> int:
+    from .devices import check_device
     from .env.render import check_render_options
     from .play import play_episode, scripted_team
 
     check_render_options(args.out, args.fps, args.cell)  # before the episode is played
+    check_device(args.device)
     if args.run:
         from .training.policies import load_run_config, load_trained
 
         world = world_from_args(args, base=load_run_config(args.run).world()) if (args.preset or args.set) else None
         scripted = {side: name for side, name in (("predator", args.predators), ("prey", args.prey)) if name}
-        trained = load_trained(args.run, num_envs=1, world=world, scripted=scripted)
+        trained = load_trained(args.run, num_envs=1, device=args.device, world=world, scripted=scripted)
         world = trained.world
         predators, prey = trained.side("predator"), trained.side("prey")
         print(f"predators: {trained.describe('predator', args.run)}; prey: {trained.describe('prey', args.run)}"
@@ -47,7 +49,8 @@ def cmd_render(args) -> int:
         world = world_from_args(args)
         predators = scripted_team(args.predators or "greedy", "predator")
         prey = scripted_team(args.prey or "flee", "prey")
-    summary = play_episode(world, predators, prey, seed=args.seed, render=True, show_views=args.views, cell=args.cell)
+    summary = play_episode(world, predators, prey, seed=args.seed, render=True, show_views=args.views, cell=args.cell,
+                           device=args.device)
     path = summary.save(args.out, fps=args.fps)
     print(summary.describe())
     print(f"wrote {path} ({len(summary.frames)} frames)")
@@ -92,6 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--views", action="store_true", help="shade each predator's visible cells")
     p.add_argument("--cell", type=int_in(4, 100), default=20, help="pixels per grid cell, 4..100")
     p.add_argument("--fps", type=int_in(1, 50), default=8, help="frames per second, 1..50")
+    p.add_argument("--device", default="cpu", help="torch device the episode (and a --run's networks) plays on: "
+                                                   "cpu or cuda[:i]")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("demo", formatter_class=HelpFormatter,
@@ -131,10 +136,18 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    with warnings.catch_warnings():
+    from .stopping import stop_on_signals
+
+    # Ctrl-C or SIGTERM stops at once and cleanly, a second one forces (also while the first is reported)
+    with warnings.catch_warnings(), stop_on_signals():
         warnings.showwarning = _one_line_warning  # restored on exit (main is also called from tests)
         try:
             return args.func(args)
+        except KeyboardInterrupt as stop:
+            name = getattr(stop, "name", "Ctrl-C")
+            detail = getattr(stop, "detail", "") or "nothing was left half-written"
+            print(f"pursuit-marl {args.command}: stopped ({name}): {detail}", file=sys.stderr)
+            return getattr(stop, "exit_code", 130)
         except (ConfigError, CheckpointError) as err:
             print(f"pursuit-marl {args.command}: error: {err}", file=sys.stderr)
         except OSError as err:  # a missing file, a full disk, no permission: the system's reason and the path

@@ -51,16 +51,17 @@ def play_episode(
     render: bool = False,
     show_views: bool = False,
     cell: int = 20,
+    device: str = "cpu",
 ) -> EpisodeSummary:
-    """Play one episode in a single world (the rollout loop of training and evaluation); optionally
-    collect a frame per step.
+    """Play one episode in a single world (the rollout loop of training and evaluation) on the torch
+    ``device`` (where the teams' networks are); optionally collect a frame per step.
 
     Each step's frame shows the positions the step starts from (where its attacks are
     resolved), its attacks as lines, and a ring around each prey those attacks capture.
     """
     if render:
         check_render_options(cell=cell)
-    env = PursuitEnv(config, num_envs=1, seed=seed)
+    env = PursuitEnv(config, num_envs=1, device=device, seed=seed)
     frames, capture_frames = [], []
 
     def draw(before, pa, qa, res, t, returns, captures) -> None:

@@ -12,9 +12,32 @@ overflows (each 32-bit product is computed in two 16-bit halves).
 
 from __future__ import annotations
 
+import operator
+
 import torch
 
+from .errors import ConfigError
+
 _MASK32 = 0xFFFFFFFF
+
+#: World seeds are integers in [0, SEED_LIMIT): a world's draws hash only the low 32 bits of its seed
+#: (:func:`world_key`), so seeds s and s + 2**32 would play the very same games.
+SEED_LIMIT = 2**32
+
+
+def check_seed(seed, what: str, worlds: int = 1, none: bool = False) -> int:
+    """``seed`` as an int (a Python or NumPy integer, not a bool), or a one-line ConfigError naming ``what``, the
+    value and what is allowed: worlds seed, seed + 1, ... seed + worlds - 1 must all be below SEED_LIMIT.
+    ``none``: the caller also takes None (say so in the message)."""
+    try:
+        value = None if isinstance(seed, bool) else operator.index(seed)
+    except TypeError:
+        value = None
+    if value is None or not 0 <= value <= SEED_LIMIT - worlds:
+        top = "2**32 - 1" if worlds == 1 else f"2**32 - {worlds} (world e of {worlds} is seeded seed + e)"
+        raise ConfigError(f"{what}={seed!r} is invalid: it must be {'None or ' if none else ''}an integer in "
+                          f"0..{top}; a world's seed is 32 bits")
+    return value
 
 
 def _mul32(x: torch.Tensor, c: int) -> torch.Tensor:

@@ -25,8 +25,9 @@ from typing import NamedTuple, Sequence
 import numpy as np
 import torch
 
+from ..devices import check_device
 from ..errors import ConfigError
-from ..rng import hash_uniform, step_key, world_key
+from ..rng import check_seed, hash_uniform, step_key, world_key
 from . import draws, geometry
 from .actions import checked_actions
 from .arrays import arrays_for, host_array
@@ -76,8 +77,9 @@ class PursuitEnv(StateEditor):
     Args:
         config: the rule book's settings (a validated :class:`PursuitConfig`).
         num_envs: E, the number of worlds, >= 1.
-        device: torch device of all outputs ("cpu", "cuda", ...).
-        seed: world e uses seed ``seed + e``; ``reset(seed=...)`` re-seeds.
+        device: torch device of all outputs: "cpu" or "cuda[:i]".
+        seed: world e uses seed ``seed + e`` (each below 2**32, :data:`pursuit_marl.rng.SEED_LIMIT`);
+            ``reset(seed=...)`` re-seeds.
         kernels: which implementation steps the worlds (:class:`kernels.KernelChoice`);
             None picks the quickest for the size and device. Every choice gives the same results.
 
@@ -95,11 +97,8 @@ class PursuitEnv(StateEditor):
             raise ConfigError(f"PursuitEnv needs a PursuitConfig, got {type(config).__name__}")
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
             raise ConfigError(f"PursuitEnv num_envs={num_envs!r} is invalid: it must be an integer >= 1.")
-        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            raise ConfigError(f"PursuitEnv seed={seed!r} is invalid: it must be an integer >= 0.")
-        self.device = torch.device(device)
-        if self.device.type == "cuda" and not torch.cuda.is_available():
-            raise ConfigError("PursuitEnv device='cuda' was asked for, but torch finds no CUDA device; use device='cpu'.")
+        seed = check_seed(seed, "PursuitEnv seed", num_envs)
+        self.device = check_device(device, "PursuitEnv device")
         self.config = cfg = config
         self.num_envs = E = num_envs
         self.kernels = kernels = kernels or choose_kernels(cfg, E, self.device.type)

@@ -24,12 +24,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium
 import numpy as np
 import torch
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ..errors import ConfigError
+from ..rng import check_seed
 from .arrays import host_array
 from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from .core import Observations, PursuitEnv
@@ -101,16 +103,25 @@ class PursuitParallelEnv(ParallelEnv):
                            features=spaces.Box(-np.inf, np.inf, (features,), np.float32))
 
     def observation_space(self, agent: str) -> spaces.Space:
-        return self.observation_spaces[agent]
+        return self._space_of(self.observation_spaces, agent, "observation_space")
 
     def action_space(self, agent: str) -> spaces.Space:
-        return self.action_spaces[agent]
+        return self._space_of(self.action_spaces, agent, "action_space")
+
+    def _space_of(self, spaces_by_agent: dict, agent: str, method: str) -> spaces.Space:
+        try:
+            return spaces_by_agent[agent]
+        except (KeyError, TypeError):  # TypeError: an unhashable name
+            teams = [f"{names[0]} .. {names[-1]}" if len(names) > 1 else names[0]
+                     for names in (self._predators, self._prey) if names]
+            raise ValueError(f"{method}(agent={agent!r}): no such agent; valid names are "
+                             f"{' and '.join(teams)}") from None
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
-            self._seed_rng = np.random.default_rng(seed)
-            world_seed = int(seed)
+            world_seed = check_seed(seed, "reset seed", none=True)
+            self._seed_rng = np.random.default_rng(world_seed)
         else:
             world_seed = int(self._seed_rng.integers(0, 2**31 - 1))
         self.world.reset(seed=world_seed)
@@ -150,7 +161,9 @@ class PursuitParallelEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     def render(self):
-        if self.render_mode is None:
+        if self.render_mode is None:  # PettingZoo's (and Gymnasium's) convention: warn, draw nothing
+            gymnasium.logger.warn("render() was called, but this env was made with render_mode=None, so it draws "
+                                  "nothing; make it with render_mode='rgb_array' to get frames", stacklevel=2)
             return None
         return render_frame(self.world, 0, predator_actions=self._last_predator_actions)
 

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from ..errors import ConfigError
+from ..rng import SEED_LIMIT, check_seed
 
 
 class StateEditor:
@@ -95,17 +96,18 @@ class StateEditor:
         self._refresh_static()
 
     def _world_seeds(self, seed):
-        """(E,) int64 seeds of the worlds from an int s (s + e) or E ints; each must be in 0..2**62."""
+        """(E,) int64 seeds of the worlds from an int s (s + e) or E ints; each must be in 0..SEED_LIMIT - 1."""
         E = self.num_envs
-        if isinstance(seed, int) and not isinstance(seed, bool):
-            if seed < 0:
-                raise ConfigError(f"reset seed={seed!r} is invalid: it must be an integer >= 0.")
-            return self._xp.asarray(seed + np.arange(E))
-        values = seed.tolist() if isinstance(seed, torch.Tensor) else list(seed)
-        if len(values) != E or not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**62
-                                       for v in values):
-            raise ConfigError(f"reset seed={seed!r} is invalid: give an integer >= 0, or {E} integers "
-                              ">= 0 (one per world).")
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            return self._xp.asarray(check_seed(seed, "reset seed", E) + np.arange(E))
+        try:
+            values = seed.tolist() if isinstance(seed, torch.Tensor) else list(seed)
+        except TypeError:  # neither an integer nor a sequence (a float, a bool)
+            values = None
+        if values is None or len(values) != E or not all(isinstance(v, int) and not isinstance(v, bool)
+                                                         and 0 <= v < SEED_LIMIT for v in values):
+            raise ConfigError(f"reset seed={seed!r} is invalid: give an integer in 0..2**32 - {E}, or {E} integers "
+                              "in 0..2**32 - 1 (one per world).")
         return self._xp.asarray(np.array(values, dtype=np.int64))
 
 

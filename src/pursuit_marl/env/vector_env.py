@@ -61,6 +61,9 @@ class PursuitVecEnv(VecEnv):
         if not callable(prey_policy) and prey_policy not in PREY_POLICIES:
             raise ConfigError(f"prey_policy={prey_policy!r} is invalid: choose one of {', '.join(PREY_POLICIES)} "
                               "or give a callable (world, obs) -> (E, M) prey actions")
+        if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
+            raise ConfigError(f"PursuitVecEnv num_worlds={num_worlds!r} is invalid: it must be an integer >= 1 "
+                              "(the worlds stepped together; each gives num_predators sub-environments)")
         cfg = resolve_config(preset_or_config, **overrides)
         self.config, self.prey_policy, self.render_mode = cfg, prey_policy, None
         self.world = PursuitEnv(cfg, num_envs=num_worlds, device=device, seed=seed)

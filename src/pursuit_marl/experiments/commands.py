@@ -26,6 +26,10 @@ def cmd_reproduce(args) -> int:
     except BackendUnavailable as err:
         print(f"pursuit-marl reproduce: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: every worker has stopped and released its runs
+        stop.detail = (f"every worker stopped; finished runs are kept in {args.out} and stopped ones go on from "
+                       f"their last checkpoint: run the same command again ({command_line()})")
+        raise
     failed = [r for r in results if r.status == "failed"]
     if not args.no_plots:
         names = [f.name for f in figures_for(args.figure)]
@@ -39,6 +43,13 @@ def cmd_reproduce(args) -> int:
               file=sys.stderr)
         return 1
     return 0
+
+
+def command_line() -> str:
+    """The command this process was started with, as a user would type it again."""
+    import shlex
+
+    return "pursuit-marl " + shlex.join(sys.argv[1:])
 
 
 def cmd_plot(args) -> int:

@@ -33,18 +33,21 @@ import importlib
 import json
 import math
 import multiprocessing as mp
+import os
 import shutil
+import signal
 import sys
 import threading
 import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
 from ..errors import ConfigError
+from ..stopping import in_task, on_force, stop_requested, worker_signals
 from ..training.checkpoint import write_atomic_text
 from ..training.config import TrainConfig
 from ..training.metrics import read_metrics
@@ -198,13 +201,35 @@ def execute_group(config_dicts: list[dict], outs: list[str], resume: bool, train
     return time.perf_counter() - t0
 
 
+#: The outcome's message of a group stopped by Ctrl-C or SIGTERM: not failed, it resumes from its checkpoints.
+INTERRUPTED = "interrupted"
+
+
 def _execute_safely(config_dicts: list[dict], outs: list[str], resume: bool, trainer: str,
                     threads: int = 1) -> tuple[float, str | None]:
+    """Train a group in this process; a failure is reported, not raised (the other groups go on).
+    Ctrl-C and SIGTERM (:class:`~pursuit_marl.stopping.Interrupted`) are raised: they stop everything."""
     t0 = time.perf_counter()
     try:
         return execute_group(config_dicts, outs, resume, trainer, threads), None
+    except KeyboardInterrupt:
+        raise
     except BaseException as err:  # report, do not kill the other groups
         return time.perf_counter() - t0, f"{type(err).__name__}: {err}\n{traceback.format_exc()}"
+
+
+def _execute_in_worker(config_dicts: list[dict], outs: list[str], resume: bool, trainer: str,
+                       threads: int = 1) -> tuple[float, str | None]:
+    """:func:`_execute_safely` in a pool worker or a Ray task: a stop asked for by the parent (SIGTERM,
+    see :mod:`~pursuit_marl.stopping`) ends the group as INTERRUPTED, and every group after it at once."""
+    if stop_requested():
+        return 0.0, INTERRUPTED
+    t0 = time.perf_counter()
+    try:
+        with in_task():
+            return _execute_safely(config_dicts, outs, resume, trainer, threads)
+    except KeyboardInterrupt:
+        return time.perf_counter() - t0, INTERRUPTED
 
 
 def import_ray():
@@ -382,7 +407,7 @@ def run_all(runs: list[RunSpec], workers: int = 1, backend: str = "local", ray_a
         done = _run_ray(ray, groups, workers, ray_address, trainer, threads, progress)
     for group, (seconds, error) in done:
         for spec in group.runs:
-            status = "failed" if error else ("resumed" if group.resume else "trained")
+            status = _status(group, error)
             results.append(RunResult(spec, status, seconds, error))
             if not error:
                 finished.setdefault(settings_key(spec.config), spec.out)
@@ -415,11 +440,17 @@ def _group_args(group: Group, trainer: str, threads: int, resolve: bool = False)
     return [s.config.to_dict() for s in group.runs], outs, group.resume, trainer, threads
 
 
+def _status(group: Group, error: str | None) -> str:
+    if error == INTERRUPTED:
+        return INTERRUPTED
+    return "failed" if error else ("resumed" if group.resume else "trained")
+
+
 def _report(group: Group, outcome: tuple[float, str | None], progress: _Progress) -> None:
     seconds, error = outcome
-    status = "failed" if error else ("resumed" if group.resume else "trained")
+    status = _status(group, error)
     progress.finished(group, status, seconds)
-    if error:
+    if error and status != INTERRUPTED:
         progress.log(error)
 
 
@@ -452,17 +483,37 @@ def _run_local(groups: list[Group], workers: int, trainer: str, threads: int, pr
         return out
     ctx = mp.get_context("spawn")
     out = []
-    with ProcessPoolExecutor(max_workers=min(workers, len(groups)), mp_context=ctx) as pool:
-        futures = {pool.submit(_execute_safely, *_group_args(g, trainer, threads)): g for g in groups}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=5.0, return_when=FIRST_COMPLETED)
-            for fut in done:
-                _report(futures[fut], fut.result(), progress)
-                out.append((futures[fut], fut.result()))
-            progress.tick(futures[f] for f in pending if f.running())
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(groups)), mp_context=ctx, initializer=worker_signals)
+    processes = []  # the pool's workers, once started: what a stop must see ended
+    with on_force(lambda: _signal_all(processes, signal.SIGKILL)):
+        try:
+            futures = {pool.submit(_execute_in_worker, *_group_args(g, trainer, threads)): g for g in groups}
+            processes += list((getattr(pool, "_processes", None) or {}).values())
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, timeout=5.0, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    _report(futures[fut], fut.result(), progress)
+                    out.append((futures[fut], fut.result()))
+                progress.tick(futures[f] for f in pending if f.running())
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the workers stop their groups (checkpoints kept), then end
+            processes += [p for p in (getattr(pool, "_processes", None) or {}).values() if p not in processes]
+            pool.shutdown(wait=False, cancel_futures=True)
+            _signal_all(processes, signal.SIGTERM)
+            for p in processes:
+                p.join()  # a second Ctrl-C forces: the workers are killed (on_force above)
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
     order = {id(g): i for i, g in enumerate(groups)}
     return sorted(out, key=lambda r: order[id(r[0])])
+
+
+def _signal_all(processes: list, signum: int) -> None:
+    for p in processes:
+        if p.is_alive():
+            with suppress(OSError):  # it ended meanwhile
+                os.kill(p.pid, signum)
 
 
 def _run_ray(ray, groups: list[Group], workers: int, ray_address: str | None, trainer: str, threads: int,
@@ -474,8 +525,9 @@ def _run_ray(ray, groups: list[Group], workers: int, ray_address: str | None, tr
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
         started_here = True
+    refs: dict = {}
     try:
-        task = ray.remote(num_cpus=threads)(_execute_safely)
+        task = ray.remote(num_cpus=threads)(_execute_in_worker)
         refs = {task.remote(*_group_args(g, trainer, threads, resolve=True)): g for g in groups}
         out, pending = [], list(refs)
         while pending:
@@ -485,6 +537,12 @@ def _run_ray(ray, groups: list[Group], workers: int, ray_address: str | None, tr
                 _report(refs[ref], outcome, progress)
                 out.append((refs[ref], outcome))
             progress.tick(refs[r] for r in pending)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: stop every task (ray.shutdown below ends a local Ray)
+        for ref in refs:
+            with suppress(Exception):
+                ray.cancel(ref, force=True)
+        raise
+    else:
         order = {id(g): i for i, g in enumerate(groups)}
         return sorted(out, key=lambda r: order[id(r[0])])
     finally:

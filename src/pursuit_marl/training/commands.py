@@ -146,7 +146,13 @@ def cmd_train(args) -> int:
             base = load_run_config(saved).to_dict()
     config = config_from_args(args, base)
     configs = [config.replace(seed=s) for s in seeds] if seeds is not None else [config]
-    written = train_group(configs, outs, resume=args.resume)
+    try:
+        written = train_group(configs, outs, resume=args.resume)
+    except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: the run directories are closed and unlocked
+        from .rundir import what_was_saved
+
+        stop.detail = what_was_saved(outs, configs, f"pursuit-marl train --out {out} --resume")
+        raise
     print(f"run{'s' if len(written) > 1 else ''} written to {', '.join(map(str, written))}")
     return 0
 

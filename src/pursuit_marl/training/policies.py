@@ -15,6 +15,7 @@ from pathlib import Path
 
 import torch
 
+from ..devices import check_device  # noqa: F401 (re-exported: where training and the CLI check --device)
 from ..env import PursuitConfig
 from ..errors import CheckpointError, ConfigError
 from .checkpoint import check_tensors_match, load_latest_checkpoint
@@ -28,22 +29,6 @@ _SHAPE_FIELDS = {
     "prey": ("num_prey", "prey_view_radius"),
 }
 _FEATURE_FIELDS = ("obs_agent_index", "obs_last_action", "obs_last_reward", "obs_position")
-
-
-def check_device(device: str) -> None:
-    """A clear error for a device torch cannot use here (instead of an assertion deep inside torch)."""
-    try:
-        dev = torch.device(device)
-    except RuntimeError:
-        raise ConfigError(f"--device {device!r} is not a torch device; use 'cpu' or 'cuda[:i]'") from None
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise ConfigError(f"--device {device} was asked for, but torch finds no CUDA device; use --device cpu")
-        if dev.index is not None and dev.index >= torch.cuda.device_count():
-            raise ConfigError(f"--device {device}: torch sees {torch.cuda.device_count()} CUDA device(s), "
-                              f"numbered from 0")
-    elif dev.type != "cpu":
-        raise ConfigError(f"--device {device!r} is not supported; use 'cpu' or 'cuda[:i]'")
 
 
 def check_world_fits(config: TrainConfig, world: PursuitConfig, learned_sides: tuple[str, ...]) -> None:

@@ -47,7 +47,7 @@ from .metrics import MetricsLog, metric_columns
 from .policies import check_device
 from .prey import load_prey_into
 from .rollout import GameTotals, play_games, updates_after_game
-from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, is_finished, run_directory
+from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, holds_run, is_finished, run_directory
 from .teams import LearningTeam, build_teams, epsilon_schedule, teams_by_side
 
 
@@ -124,6 +124,9 @@ class _Run:
     def load_checkpoint(self) -> None:
         found = load_latest_checkpoint(self.out)  # skips a corrupt latest, with a warning
         if found is None:
+            if holds_run(self.out):  # episodes logged, none checkpointed
+                warnings.warn(f"{self.out} has no checkpoint yet: the run starts again from episode 0 (a checkpoint "
+                              f"is written every {self.config.checkpoint_every} episodes, --checkpoint-every)", stacklevel=2)
             return
         self.ckpt, self.tensors, state = found
         self.start, self.wall_offset = int(state["episode"]), float(state["wall_time"])

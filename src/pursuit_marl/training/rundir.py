@@ -141,6 +141,32 @@ def is_finished(out: Path, config: TrainConfig) -> bool:
     return "stopped" in summary and budget is not None and (config.cpu_minutes is None or budget >= config.cpu_minutes)
 
 
+def what_was_saved(outs: list[Path], configs: list[TrainConfig], resume_command: str) -> str:
+    """One line on a stopped training command: each run's last checkpoint, and how to go on."""
+    from .checkpoint import latest_checkpoint
+
+    parts, resumable = [], False
+    for out, config in zip(outs, configs):
+        if not out.is_dir() or not (out / CONFIG_FILE).exists():
+            parts.append(f"{out}: nothing (stopped before its first episode ended)")
+            continue
+        if is_finished(out, config):
+            parts.append(f"{out}: finished")
+            continue
+        ckpt = latest_checkpoint(out)
+        played = _metrics_rows(out / METRICS_FILE)
+        resumable |= holds_run(out)
+        if ckpt is None:
+            parts.append(f"{out}: no checkpoint yet ({played} episodes logged, which a resume plays again)")
+        else:
+            episode = int(ckpt.name.split("-")[1])
+            again = f"episode {episode} is" if played == episode + 1 else f"episodes {episode}-{played - 1} are"
+            lost = f"; {again} played again" if played > episode else ""
+            parts.append(f"{out}: the checkpoint of episode {episode} of {config.episodes}{lost}")
+    go_on = f"resume with: {resume_command}" if resumable else "start it again with the same command"
+    return "saved " + "; ".join(parts) + f". To go on, {go_on}"
+
+
 # ---------------------------------------------------------------------------------------------- the lock
 class RunDirLock:
     """An exclusive, non-blocking lock on ``out/.lock``; the file names its holder for the refusal message."""
