@@ -50,8 +50,8 @@ def main(argv=None) -> dict:
         for _ in range(args.rounds):
             for name, env in envs.items():
                 t0 = time.process_time()
-                for pa, qa in actions:
-                    env.step(pa, qa)
+                for predator_actions, prey_actions in actions:
+                    env.step(predator_actions, prey_actions)
                 best[name] = min(best[name], (time.process_time() - t0) / steps * 1e6)
         out[E] = {name: round(us) for name, us in best.items()}
         chosen = choose_kernels(cfg, E, "cpu")

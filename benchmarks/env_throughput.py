@@ -82,9 +82,9 @@ def _ours_stepper(cfg, E: int, device: str, seed: int = 0):
 
     def step() -> int:
         for _ in range(chunk):
-            pa = torch.randint(0, NUM_PREDATOR_ACTIONS, (E, N), device=dev, generator=gen)
-            qa = torch.randint(0, NUM_PREY_ACTIONS, (E, M), device=dev, generator=gen)
-            env.step(pa, qa)
+            predator_actions = torch.randint(0, NUM_PREDATOR_ACTIONS, (E, N), device=dev, generator=gen)
+            prey_actions = torch.randint(0, NUM_PREY_ACTIONS, (E, M), device=dev, generator=gen)
+            env.step(predator_actions, prey_actions)
         if cuda:
             torch.cuda.synchronize(dev)
         return chunk * E * (N + M)

@@ -51,11 +51,11 @@ def measure(configs, device: str, steps: int, updates: int) -> tuple[float, floa
     t_step = 0.0
     for t in range(max(steps, window) + 2):
         t0 = time.perf_counter()
-        state = env.state() if predators.wants_state else None
-        pa, qa = predators.act(env, obs, 0.5, state), prey.act(env, obs, 0.5, state)
-        res = env.step(pa, qa)
-        nxt = env.state() if predators.wants_state else None
-        for team, a in ((predators, pa), (prey, qa)):
+        state = env.state() if predators.needs_state else None
+        predator_actions, prey_actions = predators.act(env, obs, 0.5, state), prey.act(env, obs, 0.5, state)
+        res = env.step(predator_actions, prey_actions)
+        nxt = env.state() if predators.needs_state else None
+        for team, a in ((predators, predator_actions), (prey, prey_actions)):
             team.observe(obs, a, res, state, nxt)
         obs = res.obs
         _sync(device)
@@ -66,10 +66,10 @@ def measure(configs, device: str, steps: int, updates: int) -> tuple[float, floa
     t_step /= max(steps, window)
     if learner.on_policy:  # a full rollout, then its update
         while not learner.ready():
-            state = env.state() if predators.wants_state else None
-            pa, qa = predators.act(env, obs, 0.5, state), prey.act(env, obs, 0.5, state)
-            res = env.step(pa, qa)
-            predators.observe(obs, pa, res, state, env.state() if predators.wants_state else None)
+            state = env.state() if predators.needs_state else None
+            predator_actions, prey_actions = predators.act(env, obs, 0.5, state), prey.act(env, obs, 0.5, state)
+            res = env.step(predator_actions, prey_actions)
+            predators.observe(obs, predator_actions, res, state, env.state() if predators.needs_state else None)
             obs = res.obs
     learner.update()  # warm-up
     _sync(device)

@@ -284,7 +284,10 @@ def test_state_dict_round_trip_continues_identically():
         assert torch.equal(pa, pb)
     obs = steps[0]["view"], steps[0]["feat"]
     assert torch.equal(a.act(*obs, 0.5), b.act(*obs, 0.5))
-    assert not any(k.startswith("rollout.") for k in a.state_dict())  # checkpoints do not depend on num_envs
+    # a learner built to play in another number of worlds (evaluation) loads the weights, without the rollout
+    other = A2CLearner(cfg, num_agents=N, num_envs=E + 1, view_shape=VIEW, feature_size=FEAT, num_actions=A, seed=4)
+    other.load_state_dict(a.state_dict())
+    assert other.rollout_len == 0 and all(torch.equal(p, q) for p, q in zip(a.net.parameters(), other.net.parameters()))
 
 
 def test_train_config_builds_an_a2c_learner_with_its_own_defaults():

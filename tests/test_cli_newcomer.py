@@ -16,10 +16,12 @@ from pursuit_marl.cli import build_parser, main
 from pursuit_marl.demo import DEMO_CONFIG, run_demo
 from pursuit_marl.env import PursuitConfig
 from pursuit_marl.env.render import render_frame, save_animation
-from pursuit_marl.play import play_episode, scripted_team
+from pursuit_marl.learners.registry import DQN_FAMILY
+from pursuit_marl.play import play_episode
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.metrics import metric_columns
 from pursuit_marl.training.run import train
+from pursuit_marl.training.teams import scripted_team
 
 TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=20)
 GOLD = np.array([255, 190, 0])  # the ring drawn around a captured prey
@@ -200,7 +202,8 @@ def test_demo_end_to_end_writes_its_table_plot_and_gifs(tmp_path, capsys):
         rings = sum(bool((np.asarray(gif.convert("RGB")) == GOLD).all(-1).any()) for _ in _frames(gif))
     assert rings > 0
     run_demo(tmp_path / "demo", episodes=2)  # a rerun reuses the finished run instead of refusing
-    assert "trained 2 episodes" in capsys.readouterr().out
+    again = capsys.readouterr().out
+    assert "trained already: 2 episodes" in again and "trained 2 episodes in" not in again  # not "in 0 s"
 
 
 def _frames(im):
@@ -254,7 +257,7 @@ def test_evaluate_in_another_world_keeps_the_runs_own_evaluation(tiny_run, capsy
 def test_help_pages_say_every_default_in_the_users_words(capsys):
     train = help_of(["train"], capsys)
     flat = " ".join(train.split())
-    for algo in ("dqn", "dueling_dqn", "double_dqn", "dueling_double_dqn"):  # set by the name, and said so
+    for algo in DQN_FAMILY:  # set by the name, and said so
         assert algo in flat.split("--double, --no-double")[1].split("--dueling,")[0]
     assert "3 * streams" not in flat and "``" not in flat
     reproduce = " ".join(help_of(["reproduce"], capsys).split())

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pursuit_marl.cli import build_parser
+from pursuit_marl.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -43,7 +43,8 @@ def readme_commands() -> list[list[str]]:
     """Every `pursuit-marl ...` command of the README's code blocks, continuation lines joined."""
     text = (ROOT / "README.md").read_text().replace("\\\n", " ")
     blocks = re.findall(r"```bash\n(.*?)```", text, re.S)
-    lines = [line.split("#")[0].strip() for block in blocks for line in block.splitlines()]
+    lines = [re.sub(r"^([A-Z_]+=\S+ )+", "", line.split("#")[0].strip())  # environment settings before it
+             for block in blocks for line in block.splitlines()]
     return [shlex.split(line)[1:] for line in lines if line.startswith(".venv/bin/pursuit-marl ")]
 
 
@@ -75,3 +76,13 @@ def test_every_python_file_design_md_names_exists_and_every_module_is_named():
     assert not named - everywhere, f"design.md names {sorted(named - everywhere)}, which do not exist"
     modules = {p.name for p in (ROOT / "src" / "pursuit_marl").rglob("*.py") if p.name != "__init__.py"}
     assert not modules - named, f"design.md does not name {sorted(modules - named)}"
+
+
+def test_the_output_the_guide_quotes_is_what_the_command_prints(capsys):
+    """A doc's quoted output (a block marked ``docs-test``) is the command's output now, not an older version's."""
+    text = (ROOT / "docs" / "guide.md").read_text()
+    block = text.split("<!-- docs-test: evaluate-example -->", 1)[1].split("```", 2)[1].strip("\n")
+    command, *expected = block.splitlines()
+    assert command.startswith("$ pursuit-marl ")
+    assert main(shlex.split(command)[2:]) == 0
+    assert capsys.readouterr().out.splitlines() == expected

@@ -292,7 +292,7 @@ def test_plot_and_report_commands_redraw_without_training(smoke_fig5, tmp_path, 
 def test_ray_backend_matches_local(smoke_fig5, tmp_path):
     pytest.importorskip("ray", reason="Ray is not installed (pip install 'pursuit-marl[ray]')")
     out = tmp_path / "ray_results"
-    assert cli(["reproduce", "fig5", "--budget", "smoke", "--seeds", "1", "--workers", "2", "--backend", "ray",
+    assert cli(["reproduce", "fig5", "--budget", "smoke", "--num-seeds", "1", "--workers", "2", "--backend", "ray",
                 "--out", str(out), "--no-plots"]) == 0
     remote = {k: v for k, v in all_metrics(out).items() if k.startswith("fig5/")}
     local = {k: v for k, v in all_metrics(smoke_fig5).items() if k.startswith("fig5/") and "/seed0/" in k}

@@ -7,10 +7,10 @@ import torch
 
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
-from pursuit_marl.play import scripted_team
 from pursuit_marl.training.evaluation import play_fixed_games, summarise
 from pursuit_marl.training.policies import load_teams
 from pursuit_marl.training.run import train
+from pursuit_marl.training.teams import scripted_team
 
 from test_training import tiny, rows
 

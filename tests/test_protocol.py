@@ -18,7 +18,7 @@ from pursuit_marl.experiments.claims import MARGIN_REL, STRONG_MARGIN_REL
 from pursuit_marl.experiments.data import load_figure
 from pursuit_marl.experiments.specs import FIGURES
 from pursuit_marl.experiments.verdicts import FAILS, HOLDS, evaluate_figure
-from pursuit_marl.learners.registry import ALGORITHM_NAMES
+from pursuit_marl.learners.registry import ALGORITHM_NAMES, DQN_FAMILY
 from pursuit_marl.training.prey import PREY_LEARNER
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import LearningTeam, build_teams, make_learner
@@ -73,7 +73,7 @@ def test_prey_settings_are_the_prey_own_whatever_the_predators_run(algo):
     from pursuit_marl.training.config import TrainConfig
     from test_training import TINY_WORLD
 
-    extra = {"mode": "centralised"} if algo in ("dueling_dqn", "dqn", "double_dqn", "dueling_double_dqn") else {}
+    extra = {"mode": "centralised"} if algo in DQN_FAMILY else {}
     cfg = TrainConfig(preset="paper-15x15-4v1", env=TINY_WORLD, algo=algo, prey="learned", lr=0.0123, **extra)
     prey = cfg.prey_learner_config()
     assert prey.mode == "distributed" and prey.lr == PREY_LEARNER["lr"] and prey.batch_size == PREY_LEARNER["batch_size"]

@@ -3,7 +3,8 @@
 Compared bit for bit at the smoke scale in float32 on the CPU: every column of metrics.csv
 but the timing ones, and every tensor of the final checkpoint (weights, target weights, Adam
 moments, counters, draw streams). A kill -9 of a group resumes every run from its own last
-checkpoint.
+checkpoint, to exactly the run never interrupted (tests/test_exact_resume.py stops every
+algorithm at three points).
 """
 
 from __future__ import annotations
@@ -165,11 +166,10 @@ def test_killed_group_resumes_every_run_from_its_own_checkpoint(tmp_path):
     for r in runs:
         assert [int(x["episode"]) for x in rows(r)] == list(range(24)), r
         assert (r / "summary.json").exists()
-    # up to its checkpoint, every run holds what a run never interrupted holds (after it, the replay
-    # memory, which checkpoints leave out, is refilled): each continued from its own checkpoint
+    # each run continued from its own checkpoint (run 2 from an older one) to exactly what a run never
+    # interrupted holds: every metric and every final tensor (the replay memories are in the checkpoints)
     alone = tmp_path / "alone"
     single = [a for a in args if a not in ("--seeds", "0,1,2")]
     single[single.index("--out") + 1] = str(alone)
     assert main([*single, "--seed", "2"]) == 0
-    kept = int(older[0][3:]) if len(older) == 2 else 3
-    assert rows(alone)[:kept] == rows(runs[2])[:kept]
+    assert_same_run(alone, runs[2])

@@ -174,12 +174,13 @@ def _disk_full_after(monkeypatch, good: int):
 
 
 def test_disk_full_during_a_checkpoint_keeps_the_previous_one_and_leaves_nothing_behind(tmp_path, monkeypatch):
-    _disk_full_after(monkeypatch, good=2)
+    _disk_full_after(monkeypatch, good=4)  # a checkpoint is two files: its replay part, then its tensors
     out = tmp_path / "D"
     with pytest.raises(CheckpointError, match="No space left on device.*still ep-000002.*--resume"):
         train(tiny(episodes=4), out)
     names = sorted(p.name for p in (out / "checkpoints").iterdir())
-    assert names == ["ep-000001", "ep-000002", "latest"]  # no .ep-*.tmp-* folder
+    assert names == ["ep-000001", "ep-000002", "latest", "replay"]  # no .ep-*.tmp-* folder
+    assert not [p for p in (out / "checkpoints" / "replay").iterdir() if p.name.startswith(".")]  # nor a tmp file
     assert load_latest_checkpoint(out)[0].name == "ep-000002"
     monkeypatch.undo()
     train(tiny(episodes=4), out, resume=True)  # space freed: the run goes on from the intact checkpoint

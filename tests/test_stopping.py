@@ -173,7 +173,7 @@ def test_reproduce_stops_every_worker_and_resumes(tmp_path, signum, whole_group,
     again = _reproduce(tmp_path, episodes)
     out, err = again.communicate(timeout=600)
     assert again.returncode == 0, err
-    assert f"({len(checkpoints)} to resume)" in out, out
+    assert f"({len(runs)} to resume)" in out, out  # every run the stop left behind goes on
     for r in _fig4_runs(tmp_path):
         with open(r / "metrics.csv", newline="") as f:
             assert [int(row["episode"]) for row in csv.DictReader(f)] == list(range(episodes)), r

@@ -17,7 +17,7 @@ from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.evaluation import play_fixed_games, summarise
 from pursuit_marl.training.policies import load_team_policies
 from pursuit_marl.training.run import train
-from pursuit_marl.play import scripted_team
+from pursuit_marl.training.teams import scripted_team
 
 TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=50)
 from pursuit_marl.training.metrics import TIMING_COLUMNS

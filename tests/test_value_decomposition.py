@@ -26,7 +26,7 @@ def make_learner(mixer="qmix", seeds=(1,), num_envs=E, **kw):
     base = dict(mixer=mixer, hidden=(16,), batch_size=8, replay_capacity=num_envs * 40, gamma=0.9, mixing_embed=4,
                 hypernet_embed=8)
     cfg = ValueDecompositionConfig(**{**base, **kw})
-    needs = ValueDecompositionLearner.global_state_needed(cfg)
+    needs = ValueDecompositionLearner.needs_global_state(cfg)
     return ValueDecompositionLearner(cfg, num_agents=N, num_envs=num_envs, view_shape=VIEW, feature_size=FEAT,
                                      num_actions=A, global_shape=GLOBAL if needs else None, seeds=seeds)
 

@@ -31,7 +31,8 @@ start here:
 def cmd_render(args) -> int:
     from .devices import check_device
     from .env.render import check_render_options
-    from .play import play_episode, scripted_team
+    from .play import play_episode
+    from .training.teams import scripted_team
 
     check_render_options(args.out, args.fps, args.cell)  # before the episode is played
     check_device(args.device)
@@ -47,8 +48,8 @@ def cmd_render(args) -> int:
               + ("" if world == trained.config.world() else "; in a world it did not train in"))
     else:
         world = world_from_args(args)
-        predators = scripted_team(args.predators or "greedy", "predator")
-        prey = scripted_team(args.prey or "flee", "prey")
+        predators = scripted_team(args.predators or "greedy", "predator", world)
+        prey = scripted_team(args.prey or "flee", "prey", world)
     summary = play_episode(world, predators, prey, seed=args.seed, render=True, show_views=args.views, cell=args.cell,
                            device=args.device)
     path = summary.save(args.out, fps=args.fps)
@@ -69,15 +70,24 @@ def cmd_demo(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are the one line that matters, not the whole usage before it (train's
+    usage alone is 40 lines); subcommands' parsers are of this class too (argparse makes them alike)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (all options: {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .demo import DEMO_CONFIG, describe_demo
 
-    parser = argparse.ArgumentParser(prog="pursuit-marl", description=textwrap.fill(DESCRIPTION, 79), epilog=EPILOG,
+    parser = _Parser(prog="pursuit-marl", description=textwrap.fill(DESCRIPTION, 79), epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     from . import __version__
 
     parser.add_argument("--version", action="version", version=f"pursuit-marl {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", title="commands")
+    parser.commands = sub.choices  # name -> the subcommand's parser (its errors name it)
 
     p = sub.add_parser("render", formatter_class=HelpFormatter, help="play one episode and save it as a GIF or PNG",
                        description="Play one episode and save it as an animated GIF or PNG: scripted teams in any "
@@ -135,7 +145,9 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # reported by the subcommand's parser, which names the command and its --help
+        parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     from .stopping import stop_on_signals
 
     # Ctrl-C or SIGTERM stops at once and cleanly, a second one forces (also while the first is reported)

@@ -16,9 +16,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .play import play_episode, scripted_team
+from .play import play_episode
 from .training.config import TrainConfig
 from .training.metrics import read_metrics
+from .training.teams import scripted_team
 
 #: The demo's world and schedule. An 8x8 world, 3 predators, one prey moving at random, 100-step games;
 #: two predators hitting the prey at once capture it (it reappears elsewhere). Greedy predators score
@@ -100,8 +101,8 @@ def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train:
     print(f"demo world: {world.height}x{world.width}, {world.num_predators} predators, {world.num_prey} random prey, "
           f"{world.max_steps}-step games, {world.capture_threshold} attackers capture")
     for name in ("greedy", "random"):
-        episode = play_episode(world, scripted_team(name, "predator"), scripted_team(config.prey, "prey"), seed=seed,
-                               render=name == "greedy", show_views=True)
+        episode = play_episode(world, scripted_team(name, "predator", world), scripted_team(config.prey, "prey", world),
+                               seed=seed, render=name == "greedy", show_views=True)
         print(f"  scripted {name} predators, one game: {episode.describe()}")
         if episode.frames:
             print(f"  wrote {episode.save(out / 'greedy_team.gif')}")
@@ -110,14 +111,20 @@ def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train:
 
     from .training.commands import cmd_evaluate
     from .training.policies import load_team_policies
+    from .training.rundir import is_finished
     from .training.run import train as train_run
 
     run_dir = out / "run"
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0 = time.perf_counter()
+    already = is_finished(run_dir, config)
     train_run(config, run_dir, resume=(run_dir / "config.json").exists())
     summary = json.loads((run_dir / "summary.json").read_text())
-    print(f"trained {config.episodes} episodes in {time.perf_counter() - t0:.0f} s "
-          f"(the run's CPU time: {summary['cpu_time']:.0f} s) -> {run_dir}")
+    if already:  # a rerun: nothing was trained now
+        print(f"trained already: {summary['episodes']} episodes in {run_dir} (the run's CPU time when it was "
+              f"trained: {summary['cpu_time']:.0f} s; delete it to train again)")
+    else:
+        print(f"trained {config.episodes} episodes in {time.perf_counter() - t0:.0f} s "
+              f"(the run's CPU time: {summary['cpu_time']:.0f} s) -> {run_dir}")
 
     cmd_evaluate(SimpleNamespace(run=str(run_dir), predators=None, episodes=EVAL_GAMES, seed=EVAL_SEED, prey=None,
                                  prey_run=None, device="cpu",

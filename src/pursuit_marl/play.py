@@ -1,7 +1,8 @@
 """Playing whole episodes with any pair of team policies, for rendering and quick summaries.
 
 A team is a :class:`~pursuit_marl.training.teams.Team`: scripted ones come from
-:func:`scripted_team`, learned ones from :func:`pursuit_marl.training.policies.load_team_policies`.
+:func:`pursuit_marl.training.teams.scripted_team`, learned ones from
+:func:`pursuit_marl.training.policies.load_team_policies`.
 """
 
 from __future__ import annotations
@@ -13,12 +14,7 @@ import torch
 from .env import PursuitConfig, PursuitEnv
 from .env.render import check_render_options, render_frame, save_animation
 from .training.rollout import play_games
-from .training.teams import ScriptedTeam, Team
-
-
-def scripted_team(name: str, team: str) -> ScriptedTeam:
-    """A scripted team ('random'/'greedy' predators, 'random'/'flee' prey); an unknown name is a clear error now."""
-    return ScriptedTeam(name, team, PursuitConfig())
+from .training.teams import Team
 
 
 @dataclass
@@ -64,13 +60,14 @@ def play_episode(
     env = PursuitEnv(config, num_envs=1, device=device, seed=seed)
     frames, capture_frames = [], []
 
-    def draw(before, pa, qa, res, t, returns, captures) -> None:
+    def draw(before, predator_actions, prey_actions, res, t, returns, captures) -> None:
         if t == 0:
             frames.append(render_frame(before, 0, cell=cell, show_views=show_views, caption="step 0"))
         step_captures = int(res.info.captures[0])
         caption = f"step {t + 1}  return {float(returns[0].sum()):.0f}  captures {int(captures[0])}"
-        frames.append(render_frame(before, 0, cell=cell, show_views=show_views, predator_actions=pa,
-                                   captured=res.info.captured, caption=caption + ("  capture!" if step_captures else "")))
+        frames.append(render_frame(before, 0, cell=cell, show_views=show_views, predator_actions=predator_actions,
+                                   captured=res.info.captured,
+                                   caption=caption + ("  capture!" if step_captures else "")))
         if step_captures:
             capture_frames.append(len(frames) - 1)
 

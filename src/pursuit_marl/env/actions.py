@@ -20,23 +20,23 @@ def checked_actions(predator_actions, prey_actions, shape: tuple[int, int, int],
     shape: (E, N, M); counts: (N+M,) the actions each agent has (17 for a predator, 9 for a prey).
     """
     E, N, M = shape
-    pa = _action_tensor(predator_actions, (E, N), "predator_actions")
+    predator_actions = _action_tensor(predator_actions, (E, N), "predator_actions")
     try:
-        qa = _action_tensor(prey_actions, (E, M), "prey_actions")
+        prey_actions = _action_tensor(prey_actions, (E, M), "prey_actions")
     except ValueError:
-        _check_range(pa, NUM_PREDATOR_ACTIONS, "predator_actions")
+        _check_range(predator_actions, NUM_PREDATOR_ACTIONS, "predator_actions")
         raise
     if kernels.arrays == "numpy":
-        actions = np.concatenate([host_array(pa), host_array(qa)], 1)
+        actions = np.concatenate([host_array(predator_actions), host_array(prey_actions)], 1)
     else:
-        actions = torch.cat([pa.to(device), qa.to(device)], 1)
+        actions = torch.cat([predator_actions.to(device), prey_actions.to(device)], 1)
     if kernels.sync_free:
         # checked on the device without waiting for it: a bad action stops at the next synchronisation
         bad = (actions < 0) | (actions >= counts)
         torch._assert_async(~bad.any(), "PursuitEnv.step: an action is out of range (predators 0..16, prey 0..8)")
     elif xp.out_of_range(actions, counts):
-        _check_range(pa, NUM_PREDATOR_ACTIONS, "predator_actions")
-        _check_range(qa, NUM_PREY_ACTIONS, "prey_actions")
+        _check_range(predator_actions, NUM_PREDATOR_ACTIONS, "predator_actions")
+        _check_range(prey_actions, NUM_PREY_ACTIONS, "prey_actions")
     return actions
 
 

@@ -67,14 +67,14 @@ def _moves(cell, step, want, priority, present, walls, wall_row, overlap, overla
                     cell[e, i] = target[i]
 
 
-def moves_compiled(xp, t, cell, step, want, priority, present, walls, substeps):
+def moves_compiled(xp, tables, cell, step, want, priority, present, walls, substeps):
     """:func:`kernels.moves_pairwise`, compiled (same arguments and result)."""
     new = np.array(cell, np.int64)  # a new array: the caller keeps the old cells
     if present is None:
-        present = t.everyone_present
-    overlap = t.no_overlap if t.overlap is None else t.overlap
-    base = t.no_overlap_base if t.overlap_base is None else t.overlap_base
-    _moves(new, step, want, priority, present, walls.reshape(-1), t.wall_row, overlap, base, substeps)
+        present = tables.everyone_present
+    overlap = tables.no_overlap if tables.overlap is None else tables.overlap
+    base = tables.no_overlap_base if tables.overlap_base is None else tables.overlap_base
+    _moves(new, step, want, priority, present, walls.reshape(-1), tables.wall_row, overlap, base, substeps)
     return new
 
 
@@ -116,10 +116,11 @@ def _features(out, agent, agent_index, one_hot, last_action, with_reward, last_r
 def _observe(cell, alive, source, world, body_agent, body_source_offset, sink,
              p_gather, p_constant, p_slot, q_gather, q_constant, q_slot,
              p_index, p_one_hot, p_action, p_reward, q_index, q_one_hot, q_action, q_reward,
-             with_reward, position, pv, pf, qv, qf):
-    """Every agent's window and features, world by world, into pv, pf, qv, qf (see CompiledObserver)."""
+             with_reward, position, predator_view, predator_features, prey_view, prey_features):
+    """Every agent's window and features, world by world, into predator_view, predator_features, prey_view,
+    prey_features (see CompiledObserver)."""
     E, A = cell.shape
-    N = pv.shape[1]
+    N = predator_view.shape[1]
     J = body_agent.shape[0]
     body_source = np.empty(J, np.int64)
     for e in range(E):
@@ -128,24 +129,25 @@ def _observe(cell, alive, source, world, body_agent, body_source_offset, sink,
             body_source[j] = sink if a >= N and not alive[e, a - N] else cell[e, a] + body_source_offset[j]
         start = world[e, 0]
         for i in range(N):
-            _window(pv[e, i], source, start, cell[e, i], p_gather, p_constant[e, i], p_slot, body_source)
-            _features(pf[e, i], i, p_index, p_one_hot, p_action[e, i], with_reward, p_reward[e, i], position, cell[e, i])
+            _window(predator_view[e, i], source, start, cell[e, i], p_gather, p_constant[e, i], p_slot, body_source)
+            _features(predator_features[e, i], i, p_index, p_one_hot, p_action[e, i], with_reward, p_reward[e, i],
+                      position, cell[e, i])
         for j in range(A - N):
-            _features(qf[e, j], j, q_index, q_one_hot, q_action[e, j], with_reward, q_reward[e, j], position,
-                      cell[e, N + j])
+            _features(prey_features[e, j], j, q_index, q_one_hot, q_action[e, j], with_reward, q_reward[e, j],
+                      position, cell[e, N + j])
             if alive[e, j]:
-                _window(qv[e, j], source, start, cell[e, N + j], q_gather, q_constant[e, j], q_slot, body_source)
+                _window(prey_view[e, j], source, start, cell[e, N + j], q_gather, q_constant[e, j], q_slot, body_source)
             else:  # a prey out of the game sees nothing and has all-zero features (features x 0, as the
-                qv[e, j] = 0  # NumPy kernels compute them: a negative last reward gives -0.0)
-                for k in range(qf.shape[2]):
-                    qf[e, j, k] *= 0
+                prey_view[e, j] = 0  # NumPy kernels compute them: a negative last reward gives -0.0)
+                for k in range(prey_features.shape[2]):
+                    prey_features[e, j, k] *= 0
 
 
 class CompiledObserver:
     """Both teams' observations of PursuitEnv._observe_arrays in one compiled call.
 
     Built once per world (the tables and shapes of a step's observations are fixed);
-    ``observe(cell, prey_alive, source, last_action, last_reward)`` returns (pv, pf, qv, qf) as
+    ``observe(cell, prey_alive, source, last_action, last_reward)`` returns the Observations fields as
     the NumPy kernels do. tables: the world's KernelTables; views: the two teams' ViewTables;
     agent_index (n, n) and one_hot: per team ("predator", "prey"); position: flat cell ->
     (row, col) features.
@@ -154,23 +156,28 @@ class CompiledObserver:
     def __init__(self, cfg, num_envs, tables, views, agent_index, one_hot, position):
         E, N, M = num_envs, cfg.num_predators, cfg.num_prey
         none = np.zeros((0, 0), np.float32)  # a feature part switched off
-        p, q = views
-        self._shapes = [((E, n, 4 * t.window * t.window), (E, n, 4, t.window, t.window), (E, n, cfg.feature_size(team)))
-                        for n, t, team in ((N, p, "predator"), (M, q, "prey"))]
+        predator_views, prey_views = views
+        self._shapes = [((E, n, 4 * w * w), (E, n, 4, w, w), (E, n, cfg.feature_size(team)))
+                        for n, w, team in ((N, predator_views.window, "predator"), (M, prey_views.window, "prey"))]
         self._tables = (tables.body_agent, tables.body_source_offset, 5 * tables.grid.size,
-                        p.gather, p.constant, p.slot, q.gather, q.constant, q.slot)
+                        predator_views.gather, predator_views.constant, predator_views.slot,
+                        prey_views.gather, prey_views.constant, prey_views.slot)
         self._index = [agent_index[team] if cfg.obs_agent_index else none for team in ("predator", "prey")]
         self._one_hot = [one_hot[team] if cfg.obs_last_action else none for team in ("predator", "prey")]
         self._with_reward = bool(cfg.obs_last_reward)
         self._position = position if cfg.obs_position else none
-        self._world = p.world
+        self._world = predator_views.world
 
     def observe(self, cell, prey_alive, source, last_action, last_reward):
-        (pw, pv_shape, pf_shape), (qw, qv_shape, qf_shape) = self._shapes
-        pv, pf = np.empty(pw, np.uint8), np.empty(pf_shape, np.float32)
-        qv, qf = np.empty(qw, np.uint8), np.empty(qf_shape, np.float32)
+        # per team: the views' flat shape (E, n, 4 w w), their shape (E, n, 4, w, w), the features' shape
+        predator_flat, predator_view_shape, predator_features_shape = self._shapes[0]
+        prey_flat, prey_view_shape, prey_features_shape = self._shapes[1]
+        predator_view = np.empty(predator_flat, np.uint8)
+        predator_features = np.empty(predator_features_shape, np.float32)
+        prey_view, prey_features = np.empty(prey_flat, np.uint8), np.empty(prey_features_shape, np.float32)
         _observe(cell, prey_alive, source.reshape(-1), self._world, *self._tables,
                  self._index[0], self._one_hot[0], last_action["predator"], last_reward["predator"],
                  self._index[1], self._one_hot[1], last_action["prey"], last_reward["prey"],
-                 self._with_reward, self._position, pv, pf, qv, qf)
-        return pv.reshape(pv_shape), pf, qv.reshape(qv_shape), qf
+                 self._with_reward, self._position, predator_view, predator_features, prey_view, prey_features)
+        return (predator_view.reshape(predator_view_shape), predator_features, prey_view.reshape(prey_view_shape),
+                prey_features)

@@ -8,10 +8,10 @@ the value and what is allowed.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+from ..checks import is_int, is_number
 from ..errors import ConfigError
 
 #: Action indices shared by both teams: 0 stay, 1-8 moves N, NE, E, SE, S, SW, W, NW.
@@ -103,15 +103,11 @@ class PursuitConfig:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.type in ("int", int):
-                need(isinstance(value, int) and not isinstance(value, bool), f.name, "it must be an integer")
+                need(is_int(value), f.name, "it must be an integer")
             elif f.type in ("bool", bool):
                 need(isinstance(value, bool), f.name, "it must be true or false")
             elif f.type in ("float", float):
-                need(
-                    isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value),
-                    f.name,
-                    "it must be a finite number",
-                )
+                need(is_number(value), f.name, "it must be a finite number")
         need(5 <= self.height <= _GRID_MAX, "height", f"allowed is 5..{_GRID_MAX}")
         need(5 <= self.width <= _GRID_MAX, "width", f"allowed is 5..{_GRID_MAX}")
         need(self.num_obstacles >= 0, "num_obstacles", "allowed is >= 0")

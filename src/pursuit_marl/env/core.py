@@ -25,6 +25,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 import torch
 
+from ..checks import is_int
 from ..devices import check_device
 from ..errors import ConfigError
 from ..rng import check_seed, hash_uniform, step_key, world_key
@@ -95,7 +96,7 @@ class PursuitEnv(StateEditor):
                  *, kernels: KernelChoice | None = None):
         if not isinstance(config, PursuitConfig):
             raise ConfigError(f"PursuitEnv needs a PursuitConfig, got {type(config).__name__}")
-        if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
+        if not is_int(num_envs) or num_envs < 1:
             raise ConfigError(f"PursuitEnv num_envs={num_envs!r} is invalid: it must be an integer >= 1.")
         seed = check_seed(seed, "PursuitEnv seed", num_envs)
         self.device = check_device(device, "PursuitEnv device")
@@ -178,31 +179,32 @@ class PursuitEnv(StateEditor):
         ``as_tensors``: torch tensors (sharing the arrays' memory) instead, as :meth:`step` returns."""
         if self._needs_reset:
             raise RuntimeError("PursuitEnv.step was called before reset(); call env.reset() first.")
-        xp, t, cfg, N = self._xp, self._tables, self.config, self.N
+        xp, tables, cfg, N = self._xp, self._tables, self.config, self.N
         actions = checked_actions(predator_actions, prey_actions, (self.num_envs, N, self.M), self.kernels, self.device,
-                                  t.action_count, xp)  # (E, A)
-        pa, qa = actions[:, :N], actions[:, N:]
+                                  tables.action_count, xp)  # (E, A)
+        predator_actions, prey_actions = actions[:, :N], actions[:, N:]
         alive = self._prey_alive
         key, priority, wanted = self._draws.values(self._world_key, self._step_count, self._host_steps)
 
         # 1. Attacks, on the positions at the start of the step: k = distinct predators hitting each prey
         all_in = self._all_alive  # known on the host: every prey is in the game (less to mask)
-        hit = attack_hits(xp, t, self._cell[:, :N], self._cell[:, N:], pa, None if all_in else alive)  # (E, N, M)
+        hit = attack_hits(xp, tables, self._cell[:, :N], self._cell[:, N:], predator_actions,
+                          None if all_in else alive)  # (E, N, M)
         k = hit.sum(1)  # (E, M)
         # 2. Rewards, from the attack counts
         captured = k >= cfg.capture_threshold if all_in else alive & (k >= cfg.capture_threshold)
-        predator_rewards = self._predator_rewards(pa, hit, k, captured)
+        predator_rewards = self._predator_rewards(predator_actions, hit, k, captured)
         prey_rewards = self._prey_rewards(k, captured)
         hits_by_k = (k[:, :, None] == self._k_range).sum(1)
         # 3. Captures: the captured prey leave the board before anyone moves
         self._prey_alive = alive & ~captured
         any_captured = True if self.kernels.sync_free else xp.any_host(captured)
         # 4. Moves, in one-cell sub-steps
-        act = actions + t.action_base
+        act = actions + tables.action_base
         everyone = all_in and not any_captured  # every prey still in the game for the moves
         present = None if everyone else xp.cat([xp.full((self.num_envs, N), True, xp.bool_), self._prey_alive], 1)
-        self._cell = self._move(xp, t, self._cell, xp.take(t.move_step, act), xp.take(t.is_move, act) * wanted,
-                                priority, present, self._walls, self._substeps())
+        self._cell = self._move(xp, tables, self._cell, xp.take(tables.move_step, act),
+                                xp.take(tables.is_move, act) * wanted, priority, present, self._walls, self._substeps())
         respawn_pos = self._respawn(key, captured) if cfg.respawn_prey and any_captured else xp.copy(self._no_respawn)
 
         # 5. The counter advances; observations; worlds that finished start a new episode
@@ -210,7 +212,8 @@ class PursuitEnv(StateEditor):
         self._draws.advance()
         if self._host_steps is not None:
             self._host_steps, self._host_most = self._host_steps + 1, self._host_most + 1
-        self._last_action = {"predator": pa, "prey": qa if self._all_alive else xp.where(alive, qa, -1)}
+        self._last_action = {"predator": predator_actions,
+                             "prey": prey_actions if self._all_alive else xp.where(alive, prey_actions, -1)}
         self._last_reward = {"predator": predator_rewards, "prey": prey_rewards}
         truncated = self._step_count >= cfg.max_steps
         if cfg.respawn_prey:  # the game never ends early
@@ -246,24 +249,26 @@ class PursuitEnv(StateEditor):
         predators, prey = self._cell[:, :N], self._cell[:, N:]
         alive = self._prey_alive
         # every body cell as channel base + flat cell (kernels.ViewTables); prey out of the game go nowhere
-        t = self._tables
-        body_source = self._cell[:, t.body_agent] + t.body_source_offset  # (E, J)
+        tables = self._tables
+        body_source = self._cell[:, tables.body_agent] + tables.body_source_offset  # (E, J)
         if not self._all_alive:
             body_source[:, -self.M :] = xp.where(alive, body_source[:, -self.M :], 5 * L)
-        pw, qw = self._predator_views.window, self._prey_views.window
+        predator_window, prey_window = self._predator_views.window, self._prey_views.window
         if self._joint_views is None:
-            pv = views(xp, self._predator_views, self._view_source, predators, body_source)
-            qv = views(xp, self._prey_views, self._view_source, prey, body_source)
+            predator_view = views(xp, self._predator_views, self._view_source, predators, body_source)
+            prey_view = views(xp, self._prey_views, self._view_source, prey, body_source)
         else:
             flat = views_joint(xp, self._joint_views, self._view_source, self._cell, body_source)
-            pv, qv = flat[: self._joint_views.split], flat[self._joint_views.split :]
-        pv, qv = pv.reshape(E, N, 4, pw, pw), qv.reshape(E, self.M, -1)
-        pf = self._features("predator", predators)
-        qf = self._features("prey", prey)
+            predator_view, prey_view = flat[: self._joint_views.split], flat[self._joint_views.split :]
+        predator_view = predator_view.reshape(E, N, 4, predator_window, predator_window)
+        prey_view = prey_view.reshape(E, self.M, -1)
+        predator_features = self._features("predator", predators)
+        prey_features = self._features("prey", prey)
         if not self._all_alive:  # prey out of the game see nothing and have all-zero features
-            qv = qv * alive[:, :, None]
-            qf = qf * alive[:, :, None]
-        return Observations(pv, pf, qv.reshape(E, self.M, 4, qw, qw), qf)
+            prey_view = prey_view * alive[:, :, None]
+            prey_features = prey_features * alive[:, :, None]
+        prey_view = prey_view.reshape(E, self.M, 4, prey_window, prey_window)
+        return Observations(predator_view, predator_features, prey_view, prey_features)
 
     def state(self) -> torch.Tensor:
         """Global state (E, 3, H, W) uint8: channels obstacle, predator body cells, prey."""

@@ -164,15 +164,15 @@ class KernelTables:
         return self._grids
 
 
-def attack_hits(xp: Arrays, t: KernelTables, predator_cell, prey_cell, actions, prey_alive):
+def attack_hits(xp: Arrays, tables: KernelTables, predator_cell, prey_cell, actions, prey_alive):
     """(E, N, M) bool: predator i's attack (action 9..16) hits prey j, which is in the game
     (prey_alive (E, M) bool, or None: every prey is)."""
-    base = predator_cell - xp.take(t.attack_base, actions)  # (E, N)
-    hit = xp.take(t.attack_hit, prey_cell[:, None, :] - base[:, :, None])
+    base = predator_cell - xp.take(tables.attack_base, actions)  # (E, N)
+    hit = xp.take(tables.attack_hit, prey_cell[:, None, :] - base[:, :, None])
     return hit if prey_alive is None else hit & prey_alive[:, None, :]
 
 
-def moves_pairwise(xp: Arrays, t: KernelTables, cell, step, want, priority, present, walls, substeps):
+def moves_pairwise(xp: Arrays, tables: KernelTables, cell, step, want, priority, present, walls, substeps):
     """Resolve the moves (rule book, order of a step, item 4), each claim against every body and claim.
 
     cell, step, want, priority: (E, A) flat cell, flat step of the move, cells it wants to
@@ -181,7 +181,7 @@ def moves_pairwise(xp: Arrays, t: KernelTables, cell, step, want, priority, pres
     Returns the new (E, A) cells.
     """
     counts = priority[:, :, None] > priority[:, None, :]  # (E, A, A): claim j counts against claimer i
-    others = t.others
+    others = tables.others
     if present is not None:
         others = others & present[:, :, None]
         want = xp.where(present, want, 0)
@@ -190,18 +190,18 @@ def moves_pairwise(xp: Arrays, t: KernelTables, cell, step, want, priority, pres
     for sub in range(substeps):
         moving = want > 0 if sub == 0 else ok & (want > sub)
         target = cell + step
-        blocked = xp.take(walls, target + t.wall_row)
-        bodies_and_claims = xp.cat([cell, xp.where(moving, target, t.void_claim)], 1)[:, :, None]
-        if t.overlap is None:
+        blocked = xp.take(walls, target + tables.wall_row)
+        bodies_and_claims = xp.cat([cell, xp.where(moving, target, tables.void_claim)], 1)[:, :, None]
+        if tables.overlap is None:
             meets = bodies_and_claims == target[:, None, :]
         else:
-            meets = xp.take(t.overlap, bodies_and_claims - target[:, None, :] + t.overlap_base)
+            meets = xp.take(tables.overlap, bodies_and_claims - target[:, None, :] + tables.overlap_base)
         ok = moving > ((meets & mask).any(1) | blocked)  # moving and not blocked
         cell = xp.where(ok, target, cell)
     return cell
 
 
-def moves_scatter(xp: Arrays, t: KernelTables, cell, step, want, priority, present, walls, substeps):
+def moves_scatter(xp: Arrays, tables: KernelTables, cell, step, want, priority, present, walls, substeps):
     """:func:`moves_pairwise` for 1x1 bodies on flat per-cell grids of all worlds (same arguments).
 
     A moving 1x1 body never claims its own cell, so "covered by another agent" is
@@ -210,8 +210,8 @@ def moves_scatter(xp: Arrays, t: KernelTables, cell, step, want, priority, prese
     E, A = cell.shape
     L = walls.shape[1]
     spare = E * L  # one extra cell: absent bodies and void claims go there
-    covered, best = t.scatter_grids(E * L + 1)
-    world = t.wall_row
+    covered, best = tables.scatter_grids(E * L + 1)
+    world = tables.wall_row
     if present is not None:
         want = xp.where(present, want, 0)
     ok = None
@@ -288,16 +288,17 @@ class ViewTables:
         self.row = xp.asarray((np.arange(num_envs * n) * 4 * ww).reshape(num_envs, n, 1))  # (E, n, 1)
 
 
-def views(xp: Arrays, t: ViewTables, source, observer_cell, body_source):
+def views(xp: Arrays, tables: ViewTables, source, observer_cell, body_source):
     """(E, n, 4 w w) uint8 views of the observers at flat cells observer_cell (E, n).
 
     source: (E, 2L) uint8 [static | zeros] of each world; body_source: (E, J) every body
     cell as channel base + flat cell (see :class:`ViewTables`).
     """
-    channel0 = xp.take(source, (xp.astype(observer_cell, xp.index) + t.world)[:, :, None] + t.gather)  # (E, n, ww)
-    out = xp.cat([channel0, t.constant], 2)
-    slot = xp.take(t.slot, body_source[:, None, :] - observer_cell[:, :, None])  # (E, n, J)
-    xp.set_at(out.reshape(-1), slot + t.row, 1)
+    observer_world = xp.astype(observer_cell, xp.index) + tables.world
+    channel0 = xp.take(source, observer_world[:, :, None] + tables.gather)  # (E, n, ww)
+    out = xp.cat([channel0, tables.constant], 2)
+    slot = xp.take(tables.slot, body_source[:, None, :] - observer_cell[:, :, None])  # (E, n, J)
+    xp.set_at(out.reshape(-1), slot + tables.row, 1)
     return out
 
 
@@ -316,34 +317,34 @@ class JointViewTables:
         E = num_envs
         observer, gather, gather_at, window_at, constant, team_base = [], [], [], [], [], []
         first = first_agent = first_slot = 0  # where the team's windows, agents and slot table start
-        for t in teams:
-            n, ww = t.constant.shape[1], t.window * t.window
+        for team in teams:
+            n, ww = team.constant.shape[1], team.window * team.window
             start = first + (np.arange(E)[:, None] * n + np.arange(n)) * 4 * ww  # (E, n)
             observer.append(np.repeat(first_agent + np.arange(n), ww))
-            gather.append(np.tile(np.asarray(t.gather), n))
+            gather.append(np.tile(np.asarray(team.gather), n))
             gather_at.append((start[:, :, None] + np.arange(ww)).reshape(E, n * ww))
             window_at.append(start)
-            constant.append(np.concatenate([np.zeros((E, n, ww), np.uint8), np.asarray(t.constant)], 2).reshape(-1))
+            constant.append(np.concatenate([np.zeros((E, n, ww), np.uint8), np.asarray(team.constant)], 2).reshape(-1))
             team_base += [first_slot] * n
-            first, first_agent, first_slot = first + E * n * 4 * ww, first_agent + n, first_slot + len(t.slot)
+            first, first_agent, first_slot = first + E * n * 4 * ww, first_agent + n, first_slot + len(team.slot)
         self.split = len(constant[0])  # the prey's views start here
         self.observer = xp.asarray(np.concatenate(observer))
         self.gather = xp.asarray(np.concatenate(gather))
         self.gather_at = xp.asarray(np.concatenate(gather_at, 1))
         self.constant = xp.asarray(np.concatenate(constant))
-        self.slot = xp.asarray(np.concatenate([np.asarray(t.slot) for t in teams]))
+        self.slot = xp.asarray(np.concatenate([np.asarray(team.slot) for team in teams]))
         self.team_base = xp.asarray(np.array(team_base, np.int64))
         self.window_at = xp.asarray(np.concatenate(window_at, 1)[:, :, None])
         self.world = teams[0].world
 
 
-def views_joint(xp: Arrays, t: JointViewTables, source, cell, body_source):
+def views_joint(xp: Arrays, tables: JointViewTables, source, cell, body_source):
     """Flat uint8 views of all agents (see :class:`JointViewTables`), at flat cells cell (E, A);
     arguments as :func:`views`. The same views as :func:`views` per team, in half the array calls:
     the quicker for one world on NumPy arrays (its only use), where the calls cost more than the
     cells; from two worlds on, and on torch, the per-team gathers are quicker."""
-    out = xp.copy(t.constant)
-    out[t.gather_at] = xp.take(source, (cell + t.world)[:, t.observer] + t.gather)  # channel 0
-    slot = xp.take(t.slot, body_source[:, None, :] - (cell - t.team_base)[:, :, None])  # (E, A, J)
-    xp.set_at(out, slot + t.window_at, 1)
+    out = xp.copy(tables.constant)
+    out[tables.gather_at] = xp.take(source, (cell + tables.world)[:, tables.observer] + tables.gather)  # channel 0
+    slot = xp.take(tables.slot, body_source[:, None, :] - (cell - tables.team_base)[:, :, None])  # (E, A, J)
+    xp.set_at(out, slot + tables.window_at, 1)
     return out

@@ -508,10 +508,10 @@ class ReferenceWorld:
 
     def observe(self) -> ReferenceObs:
         cfg = self.cfg
-        pw, qw = cfg.predator_window, cfg.prey_window
-        predator_view = np.zeros((self.N, NUM_CHANNELS, pw, pw), dtype=np.uint8)
+        predator_window, prey_window = cfg.predator_window, cfg.prey_window
+        predator_view = np.zeros((self.N, NUM_CHANNELS, predator_window, predator_window), dtype=np.uint8)
         predator_features = np.zeros((self.N, cfg.feature_size("predator")), dtype=np.float32)
-        prey_view = np.zeros((self.M, NUM_CHANNELS, qw, qw), dtype=np.uint8)
+        prey_view = np.zeros((self.M, NUM_CHANNELS, prey_window, prey_window), dtype=np.uint8)
         prey_features = np.zeros((self.M, cfg.feature_size("prey")), dtype=np.float32)
         owner = self.occupancy()
         for i in range(self.N):

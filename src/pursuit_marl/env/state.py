@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..checks import is_int
 from ..errors import ConfigError
 from ..rng import SEED_LIMIT, check_seed
 
@@ -104,8 +105,7 @@ class StateEditor:
             values = seed.tolist() if isinstance(seed, torch.Tensor) else list(seed)
         except TypeError:  # neither an integer nor a sequence (a float, a bool)
             values = None
-        if values is None or len(values) != E or not all(isinstance(v, int) and not isinstance(v, bool)
-                                                         and 0 <= v < SEED_LIMIT for v in values):
+        if values is None or len(values) != E or not all(is_int(v) and 0 <= v < SEED_LIMIT for v in values):
             raise ConfigError(f"reset seed={seed!r} is invalid: give an integer in 0..2**32 - {E}, or {E} integers "
                               "in 0..2**32 - 1 (one per world).")
         return self._xp.asarray(np.array(values, dtype=np.int64))

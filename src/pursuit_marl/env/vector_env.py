@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from ..checks import is_int
 from ..errors import ConfigError
 from .config import NUM_PREDATOR_ACTIONS, PursuitConfig
 from .core import Observations, PursuitEnv
@@ -61,7 +62,7 @@ class PursuitVecEnv(VecEnv):
         if not callable(prey_policy) and prey_policy not in PREY_POLICIES:
             raise ConfigError(f"prey_policy={prey_policy!r} is invalid: choose one of {', '.join(PREY_POLICIES)} "
                               "or give a callable (world, obs) -> (E, M) prey actions")
-        if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
+        if not is_int(num_worlds) or num_worlds < 1:
             raise ConfigError(f"PursuitVecEnv num_worlds={num_worlds!r} is invalid: it must be an integer >= 1 "
                               "(the worlds stepped together; each gives num_predators sub-environments)")
         cfg = resolve_config(preset_or_config, **overrides)

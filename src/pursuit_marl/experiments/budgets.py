@@ -10,6 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..learners.registry import DQN_FAMILY
+
+
 @dataclass(frozen=True)
 class Budget:
     """The scale of a reproduction: TrainConfig overrides for every run, episodes per figure, seeds.
@@ -65,7 +68,6 @@ class Budget:
 # Settings common to every experiment run whatever the budget: the protocol (the runs' prey are the
 # results tree's shared trained prey: experiments/prey.py).
 COMMON_OVERRIDES: dict[str, Any] = {"progress": False, "device": "cpu", "prey": "learned"}
-DQN_FAMILY = ("dueling_dqn", "dqn", "double_dqn", "dueling_double_dqn")
 
 
 def _per_algo(dqn: dict, drqn: dict | None = None, a2c: dict | None = None) -> dict[str, dict]:
@@ -109,8 +111,8 @@ SWEPT_QUICK: dict[str, dict[str, dict]] = {
 # the quick schedule below: 64 worlds per episode, 32 updates of 512, lr 5e-4, target sync 400.
 # Measured (docs/benchmarks.md, seventh session): on that world it learns more per CPU-minute
 # (benchmarks/time_to_beat_greedy.py: the learned team beats the greedy one, CIs apart, in 3.6-5.4
-# CPU-minutes in 4 seeds, where the 16-world schedule had not in 5.3; benchmarks/budget_ab.py on fig6:
-# final 323 [107, 540] against 204 [-299, 708], 144 episodes against 180 at 10% less CPU per run; the
+# CPU-minutes in 4 seeds, where the 16-world schedule had not in 5.3; budget_ab.py, a benchmark removed after
+# 85c2a1e, on fig6: final 323 [107, 540] against 204 [-299, 708], 144 episodes against 180 at 10% less CPU per run; the
 # figure keeps its 180 episodes, 227 CPU s per run against 207), while on fig4's 20x20 8v2
 # world it learns less at the same cost (1065 [788, 1342] against 1552 [911, 2194]), so the figures on
 # 20x20 and 30x30 keep the quick schedule.

@@ -1,6 +1,6 @@
 """`pursuit-marl reproduce | plot | report`: the paper's experiments from the command line.
 
-    pursuit-marl reproduce fig5 --budget quick --seeds 3 --workers 2 --out results/
+    pursuit-marl reproduce fig5 --budget quick --num-seeds 3 --workers 2 --out results/
     pursuit-marl reproduce all --budget smoke --backend ray
     pursuit-marl plot results/
     pursuit-marl report results/ --out docs/reproduction.md [--figures-dir docs/figures]
@@ -8,10 +8,13 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from pathlib import Path
 
+from ..errors import ConfigError
+from ..options import int_in
 from .specs import BUDGETS, FIGURE_NAMES
 
 
@@ -20,6 +23,9 @@ def cmd_reproduce(args) -> int:
     from .report import write_report
     from .runner import BackendUnavailable, figures_for, reproduce
 
+    if args.seed_list is not None:
+        raise ConfigError(f"reproduce takes --num-seeds N (it runs seeds 0..N-1 of every variant), not --seeds "
+                          f"{args.seed_list} (train's list of seeds)")
     try:
         results = reproduce(args.figure, args.budget, args.out, seeds=args.seeds, workers=args.workers,
                             backend=args.backend, ray_address=args.ray_address, device=args.device)
@@ -97,8 +103,10 @@ def register(sub) -> None:
     p.add_argument("--budget", default="quick", choices=list(BUDGETS),
                    help="scale: paper (the paper's), quick (the shared prey, then 10-60 minutes per figure on 2 CPUs), "
                         "smoke (seconds) (default: quick)")
-    p.add_argument("--seeds", type=int, default=None,
-                   help="seeds per variant (default: the figure's own where it has one, else the budget's)")
+    p.add_argument("--num-seeds", dest="seeds", type=int_in(1, 1000), default=None, metavar="N",
+                   help="seeds per variant: seeds 0..N-1 (default: the figure's own where it has one, else the "
+                        "budget's)")
+    p.add_argument("--seeds", dest="seed_list", default=None, help=argparse.SUPPRESS)  # train's option, not this
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="run groups trained at once, one process each (default: CPU count)")
     p.add_argument("--device", default="cpu", help="torch device of every run: cpu or cuda[:i] (default: cpu)")

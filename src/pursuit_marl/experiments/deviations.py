@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from ..checks import is_int
 from ..env import PursuitConfig
 from ..errors import ConfigError
 from ..training.config import TrainConfig
@@ -128,7 +129,7 @@ class Deviation:
 def _text(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.3g}" if abs(v) < 1000 else f"{v:,.0f}"
-    if isinstance(v, int) and not isinstance(v, bool):
+    if is_int(v):
         return f"2^{int(math.log2(v))}" if v >= 2**16 and v & (v - 1) == 0 else f"{v:,}"
     return str(v)
 

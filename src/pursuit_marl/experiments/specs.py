@@ -43,7 +43,7 @@ from typing import Any
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS
 from ..training.config import LEARNER_FIELDS, TrainConfig
-from .budgets import BUDGETS, COMMON_OVERRIDES, DQN_FAMILY, SWEPT_QUICK, TUNED_QUICK, Budget  # noqa: F401
+from .budgets import BUDGETS, COMMON_OVERRIDES, SWEPT_QUICK, TUNED_QUICK, Budget  # noqa: F401
 from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
 from .prey import prey_template
 
@@ -437,7 +437,7 @@ EXTRA["schedule"] = _check(FigureSpec(
     episodes_note=(f"each run stops after {SCHEDULE_CPU_MINUTES:g} CPU minutes or its planned episodes, "
                    "whichever comes first"),
     overrides={"cpu_minutes": SCHEDULE_CPU_MINUTES},
-    notes=("Run it with `pursuit-marl reproduce schedule --budget quick --seeds 3`; every schedule uses the "
+    notes=("Run it with `pursuit-marl reproduce schedule --budget quick --num-seeds 3`; every schedule uses the "
            "quick budget's precision, network and stretched epsilon schedule, so only the update schedule "
            "differs. Curves are plotted against CPU minutes. This tells a user which budget to scale up. "
            "Fig. 6's quick schedule is the one its runs use at the quick budget; the figures on 20x20 and 30x30 "

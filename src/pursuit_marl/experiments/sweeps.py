@@ -39,7 +39,7 @@ def _over_seeds(runs: dict[int, RunData], name: str) -> tuple[float, float, floa
 
 
 def seeds_asked(results: str | Path, sweep: Sweep) -> int:
-    """The seeds per setting the sweep was run with (``reproduce --seeds``, in its manifest), else its own."""
+    """The seeds per setting the sweep was run with (``reproduce --num-seeds``, in its manifest), else its own."""
     return int(load_manifest(results, sweep.name).get("seeds", sweep.seeds))
 
 

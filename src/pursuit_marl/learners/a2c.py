@@ -51,8 +51,9 @@ from typing import Any, Sequence
 import torch
 from torch import nn
 
+from ..checks import is_int, is_number
 from .base import EnsembleLearner
-from .config import LearnerConfig, _is_int, _is_num, validate_learner_fields
+from .config import LearnerConfig, validate_learner_fields
 from .ensemble import EnsembleLinear
 from .networks import build_torso
 from .precision import forward_precision
@@ -168,12 +169,12 @@ class A2CConfig(LearnerConfig):
 
     def _validate(self):
         need = validate_learner_fields(self, type(self).__name__, dense=("conv_dense", "feature_dense", "global_dense"))
-        need(_is_int(self.n_steps) and self.n_steps >= 1, "n_steps", "allowed is an integer >= 1")
-        need(self.gae_lambda is None or (_is_num(self.gae_lambda) and 0 <= self.gae_lambda <= 1), "gae_lambda",
+        need(is_int(self.n_steps) and self.n_steps >= 1, "n_steps", "allowed is an integer >= 1")
+        need(self.gae_lambda is None or (is_number(self.gae_lambda) and 0 <= self.gae_lambda <= 1), "gae_lambda",
              "allowed is None or a number in [0, 1]")
         for name in ("entropy_coef", "value_coef"):
             v = getattr(self, name)
-            need(_is_num(v) and v >= 0, name, "allowed is a number >= 0")
+            need(is_number(v) and v >= 0, name, "allowed is a number >= 0")
         return need  # for subclasses' own checks
 
     @property
@@ -366,36 +367,40 @@ class A2CLearner(EnsembleLearner):
     # ------------------------------------------------------------------ state
     def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:
         """Run ``run``'s state as a flat dict of plain tensors: ``online.*`` (the network), ``optim.*``,
-        ``counters.*``; with ``include_replay`` also the rollout (``rollout.*``, shapes fixed by num_envs;
-        one run only). Without it a resumed learner starts an empty rollout (a partly filled one, at
-        most n_steps - 1 steps, is dropped; none is when max_steps is a multiple of n_steps)."""
+        ``counters.*`` and the run's part of the rollout collected so far (``rollout.*``: its ``rollout.len``
+        steps; a rollout that spans two games, when ``n_steps`` does not divide the game's length, goes
+        on after a resume as it would have). ``include_replay`` changes nothing: the rollout is always in."""
         out = {**self.network_tensors("online", self.net, run), **self.optimizer_tensors(self.net, run),
                **self._counter_tensors(run)}
-        if include_replay:
-            if self.num_runs > 1:
-                raise ValueError("include_replay saves a whole rollout: it is supported for a learner of one run")
-            for name, t in self._rollout_tensors().items():
-                out[f"rollout.{name}"] = t.clone()
-            out["rollout.len"] = torch.tensor(self.rollout_len, dtype=torch.int64)
+        for name, t in self._run_rollout(run).items():
+            out[f"rollout.{name}"] = t.clone()
+        out["rollout.len"] = torch.tensor(self.rollout_len, dtype=torch.int64)
         return out
 
-    def _rollout_tensors(self) -> dict[str, torch.Tensor]:
-        names = ["view", "feat", "final_view", "final_feat", "action", "reward", "term", "trunc"]
+    def _run_rollout(self, run: int) -> dict[str, torch.Tensor]:
+        """Run ``run``'s block of each rollout tensor, over the steps collected (views)."""
+        self.members(run)  # range check
+        T, E = self.rollout_len, self.num_envs
+        names = ["view", "feat", "final_view", "final_feat", "action", "reward"]
+        out = {n: getattr(self, "_" + n)[:T, run * self.members_per_run:(run + 1) * self.members_per_run]
+               for n in names}
+        out.update({n: getattr(self, "_" + n)[:T, run:run + 1] for n in ("term", "trunc")})  # one row per run
         if self.global_shape is not None:
-            names += ["global", "final_global"]
-        return {n: getattr(self, "_" + n) for n in names}
+            out.update({n: getattr(self, "_" + n)[:T, run * E:(run + 1) * E] for n in ("global", "final_global")})
+        return out
 
     def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
         """Restore what :meth:`state_dict` returned (same config and shapes) into run ``run``."""
         self.load_network_tensors("online", self.net, state, run)
         self.load_optimizer_tensors(self.net, state, run)
         self._load_counters(state, run)
-        if "rollout.len" in state:
-            for name, t in self._rollout_tensors().items():
-                src = state[f"rollout.{name}"]
-                if tuple(src.shape) != tuple(t.shape):
-                    raise ValueError(f"rollout.{name} has shape {tuple(src.shape)}, expected {tuple(t.shape)}")
-                t.copy_(src)
-            self.rollout_len = int(state["rollout.len"])
-        else:
+        self.rollout_len = int(state["rollout.len"]) if "rollout.len" in state else 0
+        slots = self._run_rollout(run)
+        saved = {name: state.get(f"rollout.{name}") for name in slots}
+        if any(src is None or tuple(src.shape) != tuple(t.shape) for src, t in zip(saved.values(), slots.values())):
+            # a learner built to play (other worlds, as evaluation builds it), or a checkpoint of a version
+            # without rollouts: no rollout to go on with. A resume has the run's own shapes, so it never is here.
             self.rollout_len = 0
+            return
+        for name, t in slots.items():
+            t.copy_(saved[name])

@@ -27,8 +27,9 @@ from typing import Any, Callable, ClassVar, Sequence
 import torch
 from torch import nn
 
+from ..checks import is_int
 from ..errors import ConfigError
-from .config import LearnerConfig, _is_int
+from .config import LearnerConfig
 from .ensemble import clip_grad_norm_per_member_
 from .optim import MemberAdam
 from .seeding import DrawStream, make_generator, stream_keys
@@ -149,19 +150,19 @@ class EnsembleLearner:
             article = "an" if cls.__name__[0] in "AEIOU" else "a"
             raise TypeError(f"config must be {article} {cls.__name__}, got {type(config).__name__}")
         for arg, v, lo in (("num_agents", num_agents, 1), ("num_envs", num_envs, 1), ("num_actions", num_actions, 2)):
-            if not _is_int(v) or v < lo:
+            if not is_int(v) or v < lo:
                 raise ConfigError(f"{name}.{arg}={v!r} is invalid: allowed is an integer >= {lo}.")
         if self.max_actions is not None and num_actions > self.max_actions:
             raise ConfigError(f"{name}.num_actions={num_actions} is invalid: replay stores actions as uint8, "
                               f"allowed is <= {self.max_actions}.")
-        if self.global_state_needed(config) != (global_shape is not None):
+        if self.needs_global_state(config) != (global_shape is not None):
             raise ConfigError(
                 f"{name}.global_shape={global_shape!r} is invalid with {cls.__name__}.global_state="
                 f"{config.global_state}: pass the env.state() shape (Cg, H, W) exactly when the learner uses the "
-                f"global state ({name}.global_state_needed(config) is {self.global_state_needed(config)})."
+                f"global state ({name}.needs_global_state(config) is {self.needs_global_state(config)})."
             )
         seeds = (seed,) if seeds is None else tuple(seeds)
-        if not seeds or not all(_is_int(s) and s >= 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        if not seeds or not all(is_int(s) and s >= 0 for s in seeds) or len(set(seeds)) != len(seeds):
             raise ConfigError(f"{name}.seeds={seeds!r} is invalid: give one or more distinct integers >= 0.")
         self.config = config
         self.num_agents, self.num_envs, self.num_actions = num_agents, num_envs, num_actions
@@ -186,16 +187,11 @@ class EnsembleLearner:
 
     # ------------------------------------------------------------------ global state
     @classmethod
-    def global_state_needed(cls, config: LearnerConfig) -> bool:
+    def needs_global_state(cls, config: LearnerConfig) -> bool:
         """Whether a learner of this class with ``config`` needs ``env.state()`` (to act or to learn):
         by default exactly when its networks take it as input (``config.global_state``). A mixer or a
-        centralised critic needs it while the agents act on their own views."""
+        centralised critic needs it (in :meth:`observe`, to learn) while the agents act on their own views."""
         return bool(config.global_state)
-
-    @property
-    def uses_global_state(self) -> bool:
-        """Whether :meth:`observe` needs the global state (the training loop then records it)."""
-        return self.global_state_needed(self.config)
 
     # ------------------------------------------------------------------ building
     def build_ensemble(self, make: Callable[[int, torch.Generator], nn.Module], members_per_run: int | None = None,
@@ -344,6 +340,18 @@ class EnsembleLearner:
         self.act_draws.counter = int(state["counters.act_draws"])
         self.act_draws.key[run] = state["counters.act_key"].to(self.act_draws.key.device)
 
+    # what a checkpoint writes incrementally: the replay memory (learners without one have nothing)
+    def replay_positions(self, run: int = 0) -> torch.Tensor | None:
+        """Where run ``run``'s replay streams are (the mark of :meth:`replay_changes`); None without a memory."""
+        return None
+
+    def replay_changes(self, run: int = 0, since: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Run ``run``'s replay contents written since its streams were at ``since`` (None: all)."""
+        return {}
+
+    def load_replay_changes(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+        """Apply :meth:`replay_changes` (oldest first) to run ``run``'s memory."""
+
     # the subclasses' checkpoint round trip
     def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:  # pragma: no cover
         raise NotImplementedError
@@ -383,6 +391,19 @@ class ReplayQLearner(EnsembleLearner):
     def break_streams(self) -> None:
         """Call after resetting the worlds outside the step loop (see the memories' ``break_streams``)."""
         self.memory.break_streams()
+
+    def replay_positions(self, run: int = 0) -> torch.Tensor:
+        return self.memory.positions(run)
+
+    def replay_slots(self) -> int:
+        """Slots of one run's replay streams together (what a full copy of its memory holds per memory)."""
+        return self.memory.num_streams * self.memory.slots_per_stream
+
+    def replay_changes(self, run: int = 0, since: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        return self.memory.changes(run, since)
+
+    def load_replay_changes(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+        self.memory.apply_changes(state, run)
 
     def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:
         """Run ``run``'s state as a flat dict of plain tensors (safetensors-ready): ``online.*``,

@@ -39,9 +39,10 @@ from typing import Any, Sequence
 import torch
 import torch.nn.functional as F
 
+from ..checks import is_int
 from ..errors import ConfigError
 from .base import ReplayQLearner
-from .config import MODES, LearnerConfig, _is_int, validate_learner_fields
+from .config import MODES, LearnerConfig, validate_learner_fields
 from .networks import DUELING_AGGS, QNetwork
 from .precision import forward_precision
 from .replay import ReplayBatch, ReplayMemory
@@ -69,8 +70,8 @@ def validate_q_learning_fields(cfg: Any, cls: str, dense: Sequence[str]):
         need(isinstance(getattr(cfg, name), bool), name, "allowed is True or False")
     need(cfg.dueling_agg in DUELING_AGGS, "dueling_agg", f"allowed is one of {DUELING_AGGS}")
     need(cfg.loss in LOSSES, "loss", f"allowed is one of {LOSSES}")
-    need(_is_int(cfg.batch_size) and 1 <= cfg.batch_size <= 2**20, "batch_size", "allowed is an integer in 1..2**20")
-    need(_is_int(cfg.target_update) and cfg.target_update >= 1, "target_update", "allowed is an integer >= 1")
+    need(is_int(cfg.batch_size) and 1 <= cfg.batch_size <= 2**20, "batch_size", "allowed is an integer in 1..2**20")
+    need(is_int(cfg.target_update) and cfg.target_update >= 1, "target_update", "allowed is an integer >= 1")
     return need
 
 
@@ -101,12 +102,12 @@ class DQNConfig(LearnerConfig):
 
     def _validate(self) -> None:
         need = validate_q_learning_fields(self, "DQNConfig", dense=("conv_dense", "feature_dense", "global_dense"))
-        need(_is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
+        need(is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
              "allowed is an integer >= 3 (and >= 3 slots per stream)")
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> "DQNConfig":
-        """One of ``DQN_PRESETS`` ('dueling_dqn', 'dqn', 'double_dqn', 'dueling_double_dqn'), with overrides."""
+        """The DQN_PRESETS algorithm ``name`` (its dueling and double flags), with overrides."""
         if name not in DQN_PRESETS:
             raise ConfigError(f"unknown DQN preset {name!r}; choose one of: {', '.join(DQN_PRESETS)}")
         return cls.from_dict({**DQN_PRESETS[name], **overrides})

@@ -50,10 +50,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..checks import is_int
 from ..errors import ConfigError
 from .base import ReplayQLearner
 from .config import LearnerConfig
-from .dqn import LOSSES, MODES, _is_int, td_errors_loss, td_targets, validate_q_learning_fields
+from .dqn import LOSSES, MODES, td_errors_loss, td_targets, validate_q_learning_fields
 from .networks import DuelingHead, QHead, build_torso
 from .precision import forward_precision
 from .sequence_replay import SequenceBatch, SequenceReplay
@@ -89,7 +90,7 @@ class EnsembleGRUCell(nn.Module):
                  device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> None:
         super().__init__()
         for name, v in (("n", n), ("input_size", input_size), ("hidden_size", hidden_size)):
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            if not is_int(v) or v < 1:
                 raise ValueError(f"{name}={v!r} is invalid: it must be an integer >= 1")
         self.n, self.input_size, self.hidden_size = n, input_size, hidden_size
         kw = {"device": device, "dtype": dtype}
@@ -262,9 +263,9 @@ class DRQNConfig(LearnerConfig):
     def _validate(self) -> None:
         need = validate_q_learning_fields(
             self, "DRQNConfig", dense=("conv_dense", "feature_dense", "global_dense", "rnn_hidden"))
-        need(_is_int(self.seq_len) and self.seq_len >= 1, "seq_len", "allowed is an integer >= 1")
-        need(_is_int(self.burn_in) and self.burn_in >= 0, "burn_in", "allowed is an integer >= 0")
-        need(_is_int(self.replay_capacity) and self.replay_capacity >= self.window + 1, "replay_capacity",
+        need(is_int(self.seq_len) and self.seq_len >= 1, "seq_len", "allowed is an integer >= 1")
+        need(is_int(self.burn_in) and self.burn_in >= 0, "burn_in", "allowed is an integer >= 0")
+        need(is_int(self.replay_capacity) and self.replay_capacity >= self.window + 1, "replay_capacity",
              f"allowed is an integer >= burn_in + seq_len + 2 = {self.window + 1} (per stream)")
 
     @property

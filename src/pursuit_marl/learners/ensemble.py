@@ -36,6 +36,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..checks import is_int
+
 __all__ = [
     "EnsembleLinear",
     "EnsembleConv2d",
@@ -52,7 +54,7 @@ __all__ = [
 
 
 def _check_positive(name: str, value: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+    if not is_int(value) or value < 1:
         raise ValueError(f"{name}={value!r} is invalid: it must be an integer >= 1")
 
 

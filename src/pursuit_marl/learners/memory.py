@@ -25,15 +25,12 @@ from typing import Sequence
 
 import torch
 
+from ..checks import is_int
 from ..errors import ConfigError
 from .bits import pack_bits
 from .seeding import DrawStream, stream_keys
 
 __all__ = ["StreamMemory"]
-
-
-def _is_int(v: object) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
 
 
 class StreamMemory:
@@ -55,14 +52,14 @@ class StreamMemory:
 
         for field, v in (("num_memories", num_memories), ("num_streams", num_streams), ("capacity", capacity),
                          ("groups", groups)):
-            need(_is_int(v) and v >= 1, field, v, "it must be an integer >= 1")
+            need(is_int(v) and v >= 1, field, v, "it must be an integer >= 1")
         need(num_memories % groups == 0, "num_memories", num_memories, f"it must be a multiple of groups={groups}")
         need(capacity // num_streams >= min_slots, "capacity", capacity,
              f"each of the {num_streams} streams needs at least {min_slots} slots, so allowed is "
              f">= {num_streams * min_slots}")
         need(len(view_shape) == 3 and all(int(v) >= 1 for v in view_shape), "view_shape", tuple(view_shape),
              "it must be (C, h, w) with positive sizes")
-        need(_is_int(feature_size) and feature_size >= 0, "feature_size", feature_size, "allowed is >= 0")
+        need(is_int(feature_size) and feature_size >= 0, "feature_size", feature_size, "allowed is >= 0")
         if global_shape is not None:
             need(len(global_shape) == 3 and all(int(v) >= 1 for v in global_shape), "global_shape",
                  tuple(global_shape), "it must be (Cg, H, W) with positive sizes, or None")
@@ -242,3 +239,54 @@ class StreamMemory:
 
     def _after_load(self) -> None:
         """Derived counters to recompute after loading (none by default)."""
+
+    # ------------------------------------------------------------------ what changed, per group
+    def positions(self, group: int = 0) -> torch.Tensor:
+        """(S,) int64 absolute position of each stream of ``group`` (slots advanced since the memory was
+        made): the marks of :meth:`changes`."""
+        raise NotImplementedError
+
+    def changes(self, group: int = 0, since: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """The slots of ``group`` written since its streams were at positions ``since`` ((S,), from
+        :meth:`positions`; None: since the memory was made), with the group's pointers: what
+        :meth:`apply_changes` needs to bring a memory at ``since`` to this one's state.
+
+        After a step, a stream at position P has changed slots P (its step's action, reward and
+        flags) up to its current position (the observations written after it), at most all T of
+        them; earlier slots are as they were. So a checkpoint writes only what its episodes added
+        (``rows``: the slots as ``stream * T + t``), and the changes since position 0 hold every
+        slot ever written (a memory that has wrapped: all of them).
+        """
+        S, T, m = self.num_streams, self.slots_per_stream, self.per_group
+        cur = self.positions(group).to(torch.int64)
+        since = torch.zeros_like(cur) if since is None else since.to(cur)
+        count = torch.clamp(cur - since + 1, min=0, max=T)  # (S,)
+        back = torch.arange(int(count.max()) if count.numel() else 0, device=cur.device)
+        slots = (cur[:, None] - back[None, :]) % T  # (S, C): newest first
+        streams = torch.arange(S, device=cur.device)[:, None] * T
+        rows = (streams + slots)[back[None, :] < count[:, None]]
+        out = {"rows": rows.clone()}
+        for name, view in self._group_views(group).items():
+            if name in self._STORAGE_PER_MEMORY:
+                out[name] = view.reshape(m, S * T, *view.shape[1:])[:, rows].clone()
+            elif view.shape[0] == S * T:  # per slot, shared by the group's memories
+                out[name] = view[rows].clone()
+            else:  # the group's pointers
+                out[name] = view.clone()
+        out["need_current"] = torch.tensor(self._need_current)
+        return out
+
+    def apply_changes(self, state: dict[str, torch.Tensor], group: int = 0) -> None:
+        """Write :meth:`changes` into ``group`` (which must be where those changes started from)."""
+        S, T, m = self.num_streams, self.slots_per_stream, self.per_group
+        rows = state["rows"].to(device=self.device, dtype=torch.int64)
+        for name, view in self._group_views(group).items():
+            src = state[name].to(view.device)
+            if name in self._STORAGE_PER_MEMORY:
+                view.reshape(m, S * T, *view.shape[1:])[:, rows] = src
+            elif view.shape[0] == S * T:
+                view[rows] = src
+            else:
+                view.copy_(src)
+        self._need_current = bool(state["need_current"])
+        self._after_load()

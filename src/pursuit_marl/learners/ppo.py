@@ -53,10 +53,10 @@ from typing import Any, Sequence
 import torch
 from torch import nn
 
+from ..checks import is_int, is_number
 from ..errors import ConfigError
 from .a2c import A2CConfig, A2CLearner, advantages_and_returns
 from .base import AgentLayout
-from .config import _is_int, _is_num
 from .ensemble import EnsembleLinear
 from .networks import build_torso
 from .precision import forward_precision
@@ -98,8 +98,8 @@ class PPOConfig(A2CConfig):
         need = super()._validate()
         need(self.critic in CRITICS, "critic", f"allowed is one of {CRITICS}")
         for name in ("epochs", "minibatches"):
-            need(_is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "allowed is an integer >= 1")
-        need(_is_num(self.clip_coef) and 0 < self.clip_coef <= 1, "clip_coef", "allowed is 0 < clip_coef <= 1")
+            need(is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "allowed is an integer >= 1")
+        need(is_number(self.clip_coef) and 0 < self.clip_coef <= 1, "clip_coef", "allowed is 0 < clip_coef <= 1")
         for name in ("norm_advantages", "team_reward"):
             need(isinstance(getattr(self, name), bool), name, "allowed is True or False")
         return need
@@ -166,7 +166,7 @@ class PPOLearner(A2CLearner):
     config_cls = PPOConfig
 
     @classmethod
-    def global_state_needed(cls, config: PPOConfig) -> bool:
+    def needs_global_state(cls, config: PPOConfig) -> bool:
         return config.critic == "global" or bool(config.global_state)
 
     def __init__(self, config: PPOConfig, **kwargs: Any) -> None:

@@ -20,7 +20,8 @@ from .drqn import DRQNConfig, DRQNLearner
 from .ppo import PPOConfig, PPOLearner
 from .value_decomposition import ValueDecompositionConfig, ValueDecompositionLearner
 
-__all__ = ["Algorithm", "ALGORITHMS", "ALGORITHM_NAMES", "learner_config", "config_fields", "field_defaults"]
+__all__ = ["Algorithm", "ALGORITHMS", "ALGORITHM_NAMES", "DQN_FAMILY", "learner_config", "config_fields",
+           "field_defaults"]
 
 
 @dataclass(frozen=True)
@@ -45,14 +46,17 @@ class Algorithm:
         return {name: getattr(base, name) for name in self.fields()}
 
 
+#: The DQN family's names, in DQN_PRESETS' order (the one list of the family: learners/dqn.py).
+DQN_FAMILY: tuple[str, ...] = tuple(DQN_PRESETS)
+_DQN_SUMMARIES = {  # train --help's line for each of DQN_PRESETS
+    "dueling_dqn": "the paper's method: duelling DQN, one per agent by default",
+    "dqn": "DQN (plain Q head, max target)",
+    "double_dqn": "double DQN (online network picks, target network scores)",
+    "dueling_double_dqn": "duelling double DQN (MAgent's default)",
+}
 ALGORITHMS: dict[str, Algorithm] = {
-    name: Algorithm(name, DQNLearner, DQNConfig, dict(flags), summary)
-    for name, flags, summary in (
-        ("dueling_dqn", DQN_PRESETS["dueling_dqn"], "the paper's method: duelling DQN, one per agent by default"),
-        ("dqn", DQN_PRESETS["dqn"], "DQN (plain Q head, max target)"),
-        ("double_dqn", DQN_PRESETS["double_dqn"], "double DQN (online network picks, target network scores)"),
-        ("dueling_double_dqn", DQN_PRESETS["dueling_double_dqn"], "duelling double DQN (MAgent's default)"),
-    )
+    name: Algorithm(name, DQNLearner, DQNConfig, dict(flags), _DQN_SUMMARIES[name])
+    for name, flags in DQN_PRESETS.items()
 }
 ALGORITHMS["drqn"] = Algorithm("drqn", DRQNLearner, DRQNConfig, {}, "DRQN (a GRU between torso and Q head)")
 ALGORITHMS["a2c"] = Algorithm("a2c", A2CLearner, A2CConfig, {}, "A2C (synchronous advantage actor-critic)")
@@ -83,14 +87,19 @@ def learner_config(algo: str, **fields: Any) -> LearnerConfig:
     """
     alg = _algorithm(algo)
     settable = set(alg.fields())
+    fixed, unknown = [], []  # every one at once, not one per try
     for name in fields:
         if name in alg.fixed:
-            raise ConfigError(f"{name} is set by the algorithm's name ({algo}: {name}={alg.fixed[name]}); "
-                              f"choose another --algo instead of setting it")
-        if name not in settable:
+            fixed.append(f"{name} is set by the algorithm's name ({algo}: {name}={alg.fixed[name]}); choose "
+                         "another --algo instead of setting it")
+        elif name not in settable:
             users = [a for a, spec in ALGORITHMS.items() if name in spec.fields()]
             used = f"it is a setting of {', '.join(users)}" if users else "no algorithm has it"
-            raise ConfigError(f"{name} is not a setting of {algo} ({used}); leave it unset")
+            unknown.append(f"{name} is not a setting of {algo} ({used})")
+    if unknown:
+        fixed.append("; ".join(unknown) + ("; leave them unset" if len(unknown) > 1 else "; leave it unset"))
+    if fixed:
+        raise ConfigError("; ".join(fixed))
     return alg.config_cls(**{**alg.fixed, **fields})
 
 

@@ -39,6 +39,7 @@ from typing import NamedTuple, Sequence
 
 import torch
 
+from ..checks import is_int
 from .bits import pack_bits, unpack_bits
 from .memory import StreamMemory
 
@@ -249,7 +250,7 @@ class ReplayMemory(StreamMemory):
     def sample(self, batch_size: int) -> ReplayBatch:
         """B transitions per memory, each memory sampling independently (with replacement), or each
         group's memories the same transitions with ``joint``."""
-        if not isinstance(batch_size, int) or isinstance(batch_size, bool) or batch_size < 1:
+        if not is_int(batch_size) or batch_size < 1:
             raise ValueError(f"batch_size={batch_size!r} is invalid: it must be an integer >= 1")
         T = self.slots_per_stream
         idx = self._sample_indices(batch_size)  # (M, B)
@@ -282,6 +283,9 @@ class ReplayMemory(StreamMemory):
             terminated=self.terminated[frows], truncated=self.truncated[frows],
             global_state=glob(frows), next_global_state=glob(fnrows), index=idx,
         )
+
+    def positions(self, group: int = 0) -> torch.Tensor:
+        return self.written[group].clone()  # head == written % T: one advance per slot
 
     def _after_load(self) -> None:
         T = self.slots_per_stream

@@ -23,26 +23,22 @@ field, the value and what is allowed), callable as ``schedule(episode) -> float`
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any, Union
 
+from ..checks import is_int, is_number
 from ..errors import ConfigError
 
 __all__ = ["PiecewiseLinearEpsilon", "ExponentialEpsilon", "EpsilonSchedule", "make_epsilon_schedule", "schedule_from_dict"]
 
 
-def _is_num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def _check_total(cls: str, total: Any) -> None:
-    if total is not None and (not isinstance(total, int) or isinstance(total, bool) or total < 1):
+    if total is not None and (not is_int(total) or total < 1):
         raise ConfigError(f"{cls}.total_episodes={total!r} is invalid: allowed is None or an integer >= 1.")
 
 
 def _check_episode(episode: Any) -> float:
-    if not _is_num(episode) or episode < 0:
+    if not is_number(episode) or episode < 0:
         raise ValueError(f"episode={episode!r} is invalid: it must be a number >= 0")
     return float(episode)
 
@@ -65,7 +61,7 @@ class PiecewiseLinearEpsilon:
         def bad(allowed: str) -> ConfigError:
             return ConfigError(f"PiecewiseLinearEpsilon.points={self.points!r} is invalid: {allowed}.")
 
-        if not isinstance(pts, tuple) or len(pts) < 1 or not all(len(p) == 2 and _is_num(p[0]) and _is_num(p[1]) for p in pts):
+        if not isinstance(pts, tuple) or len(pts) < 1 or not all(len(p) == 2 and is_number(p[0]) and is_number(p[1]) for p in pts):
             raise bad("it must be a non-empty sequence of (episode, epsilon) number pairs")
         xs = [p[0] for p in pts]
         if xs[0] < 0 or any(b <= a for a, b in zip(xs, xs[1:])):
@@ -109,9 +105,9 @@ class ExponentialEpsilon:
             if not ok:
                 raise ConfigError(f"ExponentialEpsilon.{name}={getattr(self, name)!r} is invalid: {allowed}.")
 
-        need(_is_num(self.eps0) and 0 <= self.eps0 <= 1, "eps0", "allowed is 0 <= eps0 <= 1")
-        need(_is_num(self.decay) and 0 < self.decay <= 1, "decay", "allowed is 0 < decay <= 1")
-        need(_is_num(self.eps_min) and 0 <= self.eps_min <= self.eps0, "eps_min",
+        need(is_number(self.eps0) and 0 <= self.eps0 <= 1, "eps0", "allowed is 0 <= eps0 <= 1")
+        need(is_number(self.decay) and 0 < self.decay <= 1, "decay", "allowed is 0 < decay <= 1")
+        need(is_number(self.eps_min) and 0 <= self.eps_min <= self.eps0, "eps_min",
              f"allowed is 0 <= eps_min <= eps0 ({self.eps0!r})")
         _check_total("ExponentialEpsilon", self.total_episodes)
 

@@ -43,6 +43,7 @@ from typing import NamedTuple, Sequence
 
 import torch
 
+from ..checks import is_int
 from ..errors import ConfigError
 from .bits import unpack_bits
 from .memory import StreamMemory
@@ -99,7 +100,7 @@ class SequenceReplay(StreamMemory):
                  view_shape: Sequence[int], feature_size: int, global_shape: Sequence[int] | None = None,
                  device: torch.device | str = "cpu", seed: int = 0, groups: int = 1,
                  seeds: Sequence[int] | None = None) -> None:
-        if not (isinstance(window, int) and not isinstance(window, bool) and window >= 2):
+        if not (is_int(window) and window >= 2):
             raise ConfigError(f"SequenceReplay.window={window!r} is invalid: it must be an integer >= 2.")
         self.window = window
         super().__init__(num_memories, num_streams, capacity, view_shape=view_shape, feature_size=feature_size,
@@ -187,6 +188,9 @@ class SequenceReplay(StreamMemory):
         self.head = self.head + 1
         self._need_current = True
 
+    def positions(self, group: int = 0) -> torch.Tensor:
+        return self.head[group].clone()  # absolute positions already
+
     # ------------------------------------------------------------------ sampling
     def _sample_starts(self, batch_size: int) -> tuple[torch.Tensor, torch.Tensor]:
         """(M, B) streams and (M, B) absolute first positions, uniform over its group's windows, per memory."""
@@ -229,7 +233,7 @@ class SequenceReplay(StreamMemory):
 
     def sample(self, batch_size: int) -> SequenceBatch:
         """B windows per memory, each memory sampling independently (uniform, with replacement)."""
-        if not isinstance(batch_size, int) or isinstance(batch_size, bool) or batch_size < 1:
+        if not is_int(batch_size) or batch_size < 1:
             raise ValueError(f"batch_size={batch_size!r} is invalid: it must be an integer >= 1")
         stream, position = self._sample_starts(batch_size)
         return self.gather(stream, position)

@@ -51,8 +51,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..checks import is_int
 from .base import AgentLayout
-from .config import _is_int
 from .dqn import (DQNConfig, DQNLearner, check_capacity, next_state_values, td_errors_loss,
                   validate_q_learning_fields)
 from .ensemble import EnsembleLinear
@@ -88,12 +88,12 @@ class ValueDecompositionConfig(DQNConfig):
     def _validate(self) -> None:
         need = validate_q_learning_fields(self, "ValueDecompositionConfig",
                                           dense=("conv_dense", "feature_dense", "global_dense"))
-        need(_is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
+        need(is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
              "allowed is an integer >= 3 (and >= 3 slots per stream)")
         need(self.mixer in MIXERS, "mixer", f"allowed is one of {MIXERS}")
         for name in ("mixing_embed", "hypernet_embed"):
             v = getattr(self, name)
-            need(_is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
+            need(is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
 
     @property
     def algorithm(self) -> str:
@@ -163,7 +163,7 @@ class ValueDecompositionLearner(DQNLearner):
     config_cls = ValueDecompositionConfig
 
     @classmethod
-    def global_state_needed(cls, config: ValueDecompositionConfig) -> bool:
+    def needs_global_state(cls, config: ValueDecompositionConfig) -> bool:
         return config.mixer == "qmix" or bool(config.global_state)
 
     def _init_target_and_optimizer(self) -> None:

@@ -10,6 +10,14 @@ fails (a full disk) removes what it wrote. Loading never unpickles: safetensors 
 JSON hold only tensors, numbers and strings. The newest two checkpoints are kept,
 so when the latest turns out corrupt, :func:`load_latest_checkpoint` goes on from
 the one before it, with a warning naming the bad file.
+
+The replay memories are written incrementally beside them, in ``checkpoints/replay/``: each
+checkpoint adds one file per learning side holding the slots written since the previous one
+(or, once those files add up to twice the memory, one holding all of it, which starts a new
+chain); a checkpoint's ``state.json`` lists the chain it needs under ``"replay"``, and a file
+no kept checkpoint lists is removed (:func:`prune_replay`). A finished run's replay files are
+removed (:func:`drop_replay`): they are large, and a finished run resumed to train longer is the
+only one that would read them.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from ..errors import CheckpointError
 
 CHECKPOINTS_DIR = "checkpoints"
 LATEST_FILE = "latest"
+REPLAY_DIR = "replay"  # under CHECKPOINTS_DIR
 _TENSORS = "tensors.safetensors"
 _STATE = "state.json"
 _KEEP = 2
@@ -97,17 +106,86 @@ def save_checkpoint(run_dir: Path, episode: int, tensors: dict[str, torch.Tensor
         write_atomic_text(root / LATEST_FILE, name + "\n")
     except (OSError, SafetensorError) as err:
         shutil.rmtree(tmp, ignore_errors=True)
-        previous = _pointer_name(root)
-        kept = f"the latest checkpoint is still {previous}" if previous else "no earlier checkpoint exists"
         raise CheckpointError(
-            f"could not write checkpoint {name} in {root}: {_reason(err)}; nothing of it was kept and {kept}. "
+            f"could not write checkpoint {name} in {root}: {_reason(err)}; nothing of it was kept and {_still(root)}. "
             "Free some space, then continue with --resume"
         ) from None
     done = sorted(p for p in root.glob("ep-*") if p.is_dir() and p.name <= name)
     later = [p for p in root.glob("ep-*") if p.is_dir() and p.name > name]  # corrupt ones a resume skipped
     for old in done[:-_KEEP] + later:
         shutil.rmtree(old, ignore_errors=True)
+    prune_replay(run_dir)
     return final
+
+
+def save_replay_part(run_dir: Path, name: str, tensors: dict[str, torch.Tensor]) -> str:
+    """Write ``checkpoints/replay/<name>.safetensors`` atomically (synced); returns its path under
+    ``checkpoints/`` (what a checkpoint's ``state.json`` lists). A failure leaves nothing of it."""
+    root = Path(run_dir) / CHECKPOINTS_DIR / REPLAY_DIR
+    root.mkdir(parents=True, exist_ok=True)
+    final = root / f"{name}.safetensors"
+    tmp = root / f".{name}.tmp-{os.getpid()}"
+    try:
+        save_tensors({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, tmp)
+        _fsync(tmp)
+        os.replace(tmp, final)
+    except (OSError, SafetensorError) as err:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise CheckpointError(f"could not write the replay file {final} of the next checkpoint: {_reason(err)}; "
+                              f"nothing of it was kept and {_still(Path(run_dir) / CHECKPOINTS_DIR)}. Free some space, "
+                              "then continue with --resume") from None
+    return f"{REPLAY_DIR}/{final.name}"
+
+
+def _still(root: Path) -> str:
+    previous = _pointer_name(root)
+    return f"the latest checkpoint is still {previous}" if previous else "no earlier checkpoint exists"
+
+
+def load_replay_part(run_dir: Path, rel: str) -> dict[str, torch.Tensor]:
+    path = Path(run_dir) / CHECKPOINTS_DIR / rel
+    try:
+        return load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as err:
+        raise CheckpointError(f"replay file {path} of the checkpoint is missing or corrupt ({err}); continue "
+                              "from an earlier checkpoint by removing the later ones, or start the run again") from None
+
+
+def prune_replay(run_dir: Path) -> None:
+    """Remove the replay files that no kept checkpoint lists (kept when a checkpoint cannot be read)."""
+    root = Path(run_dir) / CHECKPOINTS_DIR
+    if not (root / REPLAY_DIR).is_dir():
+        return
+    listed = set()
+    for ckpt in root.glob("ep-*"):
+        try:
+            state = json.loads((ckpt / _STATE).read_text())
+        except (OSError, json.JSONDecodeError):
+            return  # a checkpoint we cannot read may need any of them
+        for chain in state.get("replay", {}).values():
+            listed.update(rel for rel, _rows in chain)
+    for path in (root / REPLAY_DIR).glob("*.safetensors"):
+        if f"{REPLAY_DIR}/{path.name}" not in listed:
+            with contextlib.suppress(OSError):
+                path.unlink()
+
+
+def drop_replay(run_dir: Path) -> None:
+    """For a finished run: remove its replay files (up to twice its memories: hundreds of MB at the quick
+    budget, tens of GB for a whole reproduction) and record in its checkpoints that they are gone; a run
+    trained further from them starts with empty memories. State first, then files: a crash between them
+    leaves files that no checkpoint lists, removed by the next :func:`prune_replay`."""
+    root = Path(run_dir) / CHECKPOINTS_DIR
+    for ckpt in root.glob("ep-*"):
+        try:
+            state = json.loads((ckpt / _STATE).read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        if state.get("replay"):
+            state.update(replay={}, replay_dropped=True)
+            write_atomic_text(ckpt / _STATE, json.dumps(state, indent=1))
+    shutil.rmtree(root / REPLAY_DIR, ignore_errors=True)
 
 
 def _reason(err: Exception) -> str:
@@ -202,15 +280,18 @@ def load_checkpoint(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]
 
 def check_tensors_match(expected: dict[str, torch.Tensor], found: dict[str, torch.Tensor], where: Path) -> None:
     """Raise a clear CheckpointError if a checkpoint's tensors do not fit the model being restored."""
-    missing = sorted(set(expected) - set(found))
+    # a rollout's length is that of the steps collected when the checkpoint was written (checked on loading)
+    missing = sorted(k for k in set(expected) - set(found) if "rollout." not in k)
     # optimizer moments exist only after a first update, so a fresh model lacks them: never a mismatch
-    extra = sorted(k for k in set(found) - set(expected) if "optim." not in k)
+    extra = sorted(k for k in set(found) - set(expected) if "optim." not in k and "rollout." not in k)
     if missing or extra:
         raise CheckpointError(
             f"checkpoint {where} does not match this run's model: missing {missing[:5]}, unexpected {extra[:5]}. "
             "Was it written with another --algo, --mode or world?"
         )
     for key, tensor in expected.items():
+        if "rollout." in key or key not in found:
+            continue
         if tuple(found[key].shape) != tuple(tensor.shape):
             raise CheckpointError(
                 f"checkpoint {where} does not match this run's model: {key} has shape {tuple(found[key].shape)}, "

@@ -115,10 +115,30 @@ def config_from_args(args, base: dict | None = None) -> TrainConfig:
     data = dict(base or {})
     if args.config:
         data.update(TrainConfig.from_file(args.config).to_dict())
-    data.update(_given(args))
+    given = _given(args)
+    data.update(given)
     if args.set:
         data["env"] = {**data.get("env", {}), **parse_overrides(args.set)}
-    return TrainConfig.from_dict(data)
+    config = TrainConfig.from_dict(data)
+    _refuse_unused_schedule(config, given)
+    return config
+
+
+#: Run fields that only the replay learners' update schedule reads.
+REPLAY_SCHEDULE = ("updates_per_episode", "learn_every", "learning_starts")
+
+
+def _refuse_unused_schedule(config: TrainConfig, given: dict) -> None:
+    """An on-policy algorithm updates when its rollout is full: a replay schedule given for it would be ignored,
+    so it is refused as a learner setting it lacks is (one line, every such option at once)."""
+    if not ALGORITHMS[config.algo].learner_cls.on_policy:
+        return
+    unused = [name for name in REPLAY_SCHEDULE if name in given]
+    if unused:
+        flags = ", ".join("--" + n.replace("_", "-") for n in unused)
+        raise ConfigError(f"{flags} {'is' if len(unused) == 1 else 'are'} not used by {config.algo}: it updates "
+                          f"whenever its rollout of n_steps steps is full (--n-steps); leave "
+                          f"{'it' if len(unused) == 1 else 'them'} unset")
 
 
 def _parse_seeds(text: str) -> tuple[int, ...]:
@@ -146,14 +166,20 @@ def cmd_train(args) -> int:
             base = load_run_config(saved).to_dict()
     config = config_from_args(args, base)
     configs = [config.replace(seed=s) for s in seeds] if seeds is not None else [config]
+    from .rundir import finished_episodes, is_finished, what_was_saved
+
+    done = {o: finished_episodes(o) for o, c in zip(outs, configs) if args.resume and is_finished(o, c)}
     try:
         written = train_group(configs, outs, resume=args.resume)
     except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: the run directories are closed and unlocked
-        from .rundir import what_was_saved
-
         stop.detail = what_was_saved(outs, configs, f"pursuit-marl train --out {out} --resume")
         raise
-    print(f"run{'s' if len(written) > 1 else ''} written to {', '.join(map(str, written))}")
+    trained = [o for o in written if o not in done]
+    if trained:
+        print(f"run{'s' if len(trained) > 1 else ''} written to {', '.join(map(str, trained))}")
+    for o, episodes in done.items():
+        print(f"{o}: finished already ({episodes} episodes), nothing to do; to train it for longer, resume with "
+              f"--episodes N, N above {episodes}")
     return 0
 
 

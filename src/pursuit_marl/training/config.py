@@ -19,28 +19,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import typing
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from ..checks import is_int, is_number
 from ..env import PRESETS, PursuitConfig
 from ..errors import ConfigError
 from ..learners.config import LearnerConfig, field_docs
 from ..learners.registry import ALGORITHM_NAMES, ALGORITHMS, config_fields, learner_config
 
-DQN_ALGOS = ("dueling_dqn", "dqn", "double_dqn", "dueling_double_dqn")
 ALGOS = ALGORITHM_NAMES
-REPLAY_ALGOS = tuple(a for a, spec in ALGORITHMS.items() if "replay_capacity" in spec.fields())
-
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 @dataclass(frozen=True)
@@ -175,21 +165,21 @@ class _TrainConfigMethods:
         need(self.team in ("predator", "prey"), "team", "choose 'predator' or 'prey'")
         need(self.algo in ALGOS, "algo", f"choose one of {', '.join(ALGOS)}")
         for name in ("episodes", "num_envs", "checkpoint_every", "eval_games"):
-            need(_is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "it must be an integer >= 1")
+            need(is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "it must be an integer >= 1")
         for name in ("updates_per_episode", "learn_every", "learning_starts", "prey_train_episodes", "seed",
                      "eval_points"):
-            need(_is_int(getattr(self, name)) and getattr(self, name) >= 0, name, "it must be an integer >= 0")
+            need(is_int(getattr(self, name)) and getattr(self, name) >= 0, name, "it must be an integer >= 0")
         need(self.epsilon in ("piecewise", "exponential"), "epsilon", "choose 'piecewise' or 'exponential'")
         pts = self.eps_points
         need(isinstance(pts, tuple) and len(pts) >= 1
-             and all(isinstance(p, tuple) and len(p) == 2 and _is_num(p[0]) and _is_num(p[1]) and 0 <= p[1] <= 1
+             and all(isinstance(p, tuple) and len(p) == 2 and is_number(p[0]) and is_number(p[1]) and 0 <= p[1] <= 1
                      for p in pts)
              and all(pts[i][0] < pts[i + 1][0] for i in range(len(pts) - 1)), "eps_points",
              "give (episode, epsilon) pairs with increasing episodes and epsilons in [0, 1]")
-        need(_is_num(self.eps_start) and 0 <= self.eps_start <= 1, "eps_start", "allowed is 0..1")
-        need(_is_num(self.eps_decay) and 0 < self.eps_decay <= 1, "eps_decay", "allowed is 0 < decay <= 1")
-        need(_is_num(self.eps_min) and 0 <= self.eps_min <= 1, "eps_min", "allowed is 0..1")
-        need(self.cpu_minutes is None or (_is_num(self.cpu_minutes) and self.cpu_minutes > 0), "cpu_minutes",
+        need(is_number(self.eps_start) and 0 <= self.eps_start <= 1, "eps_start", "allowed is 0..1")
+        need(is_number(self.eps_decay) and 0 < self.eps_decay <= 1, "eps_decay", "allowed is 0 < decay <= 1")
+        need(is_number(self.eps_min) and 0 <= self.eps_min <= 1, "eps_min", "allowed is 0..1")
+        need(self.cpu_minutes is None or (is_number(self.cpu_minutes) and self.cpu_minutes > 0), "cpu_minutes",
              "it must be > 0 or none")
         for name in ("eps_scale", "tensorboard", "progress"):
             need(isinstance(getattr(self, name), bool), name, "allowed is true or false")

@@ -93,7 +93,8 @@ class MetricsLog:
             from ..errors import CheckpointError
 
             raise CheckpointError(f"{self.path} does not have the columns of this run; it cannot be resumed")
-        kept = [r for r in rows[1:] if r and int(r[0]) < episode]
+        # a row cut short by a kill while it was written has fewer fields: dropped like the rows after the checkpoint
+        kept = [r for r in rows[1:] if len(r) == len(self.columns) and int(r[0]) < episode]
         lines = [",".join(self.columns)] + [",".join(r) for r in kept]
         write_atomic_text(self.path, "\n".join(lines) + "\n")
 

@@ -66,10 +66,10 @@ def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int
     teams = (predators, prey)
     for team in teams:
         team.start_episode()
-    learners = [t for t in teams if isinstance(t, LearningTeam) and t.learning]
-    wants_state = any(t.wants_state for t in teams)
-    record_state = any(t.wants_state for t in learners)
-    env.record_final_state = record_state
+    learners = [team for team in teams if isinstance(team, LearningTeam) and team.learning]
+    needs_state = any(team.needs_state for team in teams)  # to act on it, or to learn from it
+    learners_need_state = any(team.needs_state for team in learners)  # the next and final states, to learn
+    env.record_final_state = learners_need_state
     W, N, dev = env.num_envs, env.config.num_predators, env.device
     returns = torch.zeros(W, N, dtype=torch.float64, device=dev)
     prey_returns = torch.zeros(W, dtype=torch.float64, device=dev)
@@ -78,14 +78,14 @@ def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int
     steps = torch.zeros(W, dtype=torch.int64, device=dev)
     playing = torch.ones(W, dtype=torch.bool, device=dev)
     for t in range(env.config.max_steps):
-        state = env.state() if wants_state else None
-        pa = predators.act(env, obs, epsilon, state)
-        qa = prey.act(env, obs, epsilon, state)
+        state = env.state() if needs_state else None
+        predator_actions = predators.act(env, obs, epsilon, state)
+        prey_actions = prey.act(env, obs, epsilon, state)
         before = None if on_step is None else Snapshot(env.config, env.obstacles, env.predator_pos, env.prey_pos,
                                                         env.prey_alive)  # copies: the env's readers copy
-        res = env.step(pa, qa)
-        next_state = env.state() if record_state else None
-        for team, actions in ((predators, pa), (prey, qa)):
+        res = env.step(predator_actions, prey_actions)
+        next_state = env.state() if learners_need_state else None
+        for team, actions in ((predators, predator_actions), (prey, prey_actions)):
             team.observe(obs, actions, res, state, next_state)
         for team in learners:
             if config is not None and _update_due(team, config):
@@ -96,7 +96,7 @@ def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int
         hits += res.info.hits_by_k * playing[:, None]
         steps += playing
         if on_step is not None:
-            on_step(before, pa, qa, res, t, returns, captures)
+            on_step(before, predator_actions, prey_actions, res, t, returns, captures)
         playing &= ~(res.terminated | res.truncated)
         obs = res.obs
         if stop_when_done and not bool(playing.any()):

@@ -40,14 +40,15 @@ import torch
 from ..env import PursuitEnv
 from ..errors import ConfigError
 from ..learners.precision import cpu_has_native_bfloat16
-from .checkpoint import check_tensors_match, load_latest_checkpoint, save_checkpoint, write_atomic_text
+from .checkpoint import (check_tensors_match, drop_replay, load_latest_checkpoint, load_replay_part,
+                         save_checkpoint, save_replay_part, write_atomic_text)
 from .config import TrainConfig
 from .evaluation import Evaluator, eval_columns
 from .metrics import MetricsLog, metric_columns
 from .policies import check_device
 from .prey import load_prey_into
 from .rollout import GameTotals, play_games, updates_after_game
-from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, holds_run, is_finished, run_directory
+from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, check_resumable, holds_run, is_finished, run_directory
 from .teams import LearningTeam, build_teams, epsilon_schedule, teams_by_side
 
 
@@ -93,7 +94,12 @@ def train_group(configs: Sequence[TrainConfig], outs: Sequence[str | Path], resu
     if len(outs) != len(configs):
         raise ConfigError(f"give one run directory per run: {len(configs)} runs, {len(outs)} directories")
     outs = [Path(o) for o in outs]
-    todo = [_Run(c, o) for c, o in zip(configs, outs) if not (resume and is_finished(o, c))]
+    todo = []
+    for c, o in zip(configs, outs):
+        if resume and is_finished(o, c):
+            check_resumable(c, o)  # finished: nothing to train, but a change of its settings is refused, not ignored
+        else:
+            todo.append(_Run(c, o))
     if not todo:
         return outs
     with contextlib.ExitStack() as stack:
@@ -120,6 +126,7 @@ class _Run:
     total_steps: int = 0
     tensors: dict = field(default_factory=dict, repr=False)
     ckpt: Path | None = None
+    replay: dict = field(default_factory=dict)  # side -> [[file, rows], ...]: the checkpoint's replay chain
 
     def load_checkpoint(self) -> None:
         found = load_latest_checkpoint(self.out)  # skips a corrupt latest, with a warning
@@ -133,6 +140,11 @@ class _Run:
         self.total_steps = int(state["total_steps"])
         self.cpu_offset = float(state.get("cpu_time", 0.0))  # absent in checkpoints of older versions
         self.eval_cpu_offset = float(state.get("eval_cpu_time", 0.0))
+        self.replay = state.get("replay", {})  # absent in checkpoints of older versions: memories start empty
+        if state.get("replay_dropped"):
+            warnings.warn(f"{self.out} finished before and its replay memory was not kept (checkpoint.drop_replay): "
+                          "it goes on training with empty memories, so it is not the run one longer run would be",
+                          stacklevel=2)
 
 
 def _train_runs(runs: list[_Run]) -> None:
@@ -173,6 +185,7 @@ def _train_runs(runs: list[_Run]) -> None:
                 break
     for rec in recorders:
         rec.write_summary(done)
+        drop_replay(rec.run.out)  # finished: nothing reads its replay files but a run trained further
 
 
 class _RunGroup:
@@ -218,6 +231,8 @@ class _RunGroup:
             check_tensors_match(expected, run.tensors, run.ckpt)
             for team in self.teams:
                 team.load_state_tensors(run.tensors, r)
+                for rel, _rows in run.replay.get(team.side, []):  # oldest first
+                    team.learner.load_replay_changes(load_replay_part(run.out, rel), r)
             run.tensors = {}
 
     def train_cpu(self) -> float:
@@ -250,6 +265,7 @@ class _Recorder:
                                     resume_from_episode=run.start + 1 if resumed else None)
         self.writer = _tensorboard(run.out) if run.config.tensorboard else None
         self.last_row: dict = {}
+        self.replay = _ReplayChains(run, index, group.learners)
 
     def wall(self) -> float:
         return self.run.wall_offset + time.perf_counter() - self.group.t_start
@@ -287,7 +303,9 @@ class _Recorder:
         tensors = {}
         for team in self.group.teams:
             tensors.update(team.state_tensors(self.r))
+        replay = self.replay.write(episodes_done)  # before the checkpoint that lists it
         save_checkpoint(self.run.out, episodes_done, tensors, {
+            "replay": replay,
             "wall_time": self.wall(), "cpu_time": self.cpu(), "eval_cpu_time": self.eval_cpu(),
             "total_steps": self.run.total_steps, "config": self.run.config.to_dict(),
             "teams": [team.describe() for team in self.group.teams],
@@ -312,6 +330,33 @@ class _Recorder:
             self.evals.close()
         if self.writer is not None:
             self.writer.close()
+
+
+class _ReplayChains:
+    """One run's replay memories on disk, written incrementally (see :mod:`~pursuit_marl.training.checkpoint`):
+    each checkpoint adds, per learning side, the slots written since the last one; once a chain's files
+    add up to twice the memory, the whole memory starts a new chain. So a checkpoint costs about what
+    its episodes added, and a resume rebuilds each memory exactly (``tests/test_exact_resume.py``)."""
+
+    def __init__(self, run: _Run, index: int, learners: list[LearningTeam]):
+        self.run, self.r = run, index
+        self.teams = [t for t in learners if t.learner.replay_positions(index) is not None]
+        # a resumed run goes on with its checkpoint's chains, from where its memories now are
+        self.chains = {t.side: [list(part) for part in run.replay.get(t.side, [])] for t in self.teams}
+        self.marks = {t.side: t.learner.replay_positions(index) if self.chains[t.side] else None for t in self.teams}
+
+    def write(self, episodes_done: int) -> dict[str, list]:
+        for team in self.teams:
+            side, learner = team.side, team.learner
+            chain, mark = self.chains[side], self.marks[side]
+            changes = learner.replay_changes(self.r, mark) if chain else None
+            if changes is None or sum(rows for _, rows in chain) + len(changes["rows"]) > 2 * learner.replay_slots():
+                changes, chain = learner.replay_changes(self.r, None), []  # a new chain: the whole memory
+            kind = "delta" if chain else "base"
+            rel = save_replay_part(self.run.out, f"{side}-ep-{episodes_done:06d}-{kind}", changes)
+            self.chains[side] = chain + [[rel, len(changes["rows"])]]
+            self.marks[side] = learner.replay_positions(self.r)
+        return {side: [list(part) for part in chain] for side, chain in self.chains.items()}
 
 
 def episode_row(totals: GameTotals, run: int, worlds: int) -> dict[str, float]:

@@ -64,9 +64,19 @@ PREY_PATH_FIELDS = ("prey_checkpoint", "eval_prey")
 _HELD: set[Path] = set()  # run directories this process holds open
 
 
+def group_runs(out: Path) -> list[str]:
+    """The ``seed<k>`` run directories of a run group's folder (``train --seeds``), by seed; [] if none."""
+    runs = [p for p in Path(out).glob("seed*") if p.name[4:].isdigit() and (p / CONFIG_FILE).exists()]
+    return [p.name for p in sorted(runs, key=lambda p: int(p.name[4:]))]
+
+
 def load_run_config(run_dir: str | Path) -> TrainConfig:
     path = Path(run_dir) / "config.json"
     if not path.exists():
+        runs = group_runs(Path(run_dir))
+        if runs:
+            raise CheckpointError(f"{run_dir} holds a run group ({', '.join(runs)}), not one run: give one of its "
+                                  f"runs, e.g. {Path(run_dir) / runs[0]}")
         raise CheckpointError(f"{run_dir} is not a training run directory (no config.json); train one with "
                               "`pursuit-marl train --out DIR`")
     try:
@@ -94,21 +104,45 @@ def _metrics_rows(path: Path) -> int:
 
 
 def check_resumable(config: TrainConfig, out: Path) -> None:
-    """Raise a clear error unless the run in ``out`` may be continued with ``config``."""
+    """Raise a clear error unless the run in ``out`` may be continued with ``config``: the same settings
+    as its ``config.json`` and as its last checkpoint was trained with (a config.json edited by hand
+    would otherwise go on with mixed settings), but for :data:`RESUME_FREE_FIELDS`."""
     path = out / CONFIG_FILE
     try:
         saved = TrainConfig.from_dict(json.loads(path.read_text()))
     except (json.JSONDecodeError, ConfigError) as err:
         raise CheckpointError(f"{path} is corrupt or from another version: {err}") from None
+    trained = _checkpoint_config(out)
+    if trained is not None:
+        changed = _differences(saved, trained, ignore=PREY_PATH_FIELDS)  # a moved tree renames the prey
+        if changed:
+            raise ConfigError(f"{path} was changed since the run's last checkpoint was written ({changed}): the run "
+                              "cannot go on with other settings. Put config.json back, or train a new run in "
+                              "another --out")
+    differ = _differences(config, saved)
+    if differ:
+        raise ConfigError(f"cannot resume {out} with different settings: {differ} (only "
+                          f"{', '.join(sorted(RESUME_FREE_FIELDS))} may change); train a new run in another --out")
+
+
+def _differences(config: TrainConfig, saved: TrainConfig, ignore: tuple[str, ...] = ()) -> str:
+    """The fields (but the resume-free ones) in which two configs differ, as 'name (saved -> new)'."""
     mine, theirs = config.resolved(), saved.resolved()  # the algorithms' defaults filled in on both sides
     differ = sorted(k for k in set(mine) | set(theirs)
-                    if k not in RESUME_FREE_FIELDS and mine.get(k) != theirs.get(k)
+                    if k not in RESUME_FREE_FIELDS and k not in ignore and mine.get(k) != theirs.get(k)
                     and not (k in PREY_PATH_FIELDS and _same_prey(config, saved, k)))
-    if differ:
-        raise ConfigError(
-            f"cannot resume {out} with different settings: "
-            f"{', '.join(f'{k} ({theirs.get(k)!r} -> {mine.get(k)!r})' for k in differ)}"
-        )
+    return ", ".join(f"{k} ({theirs.get(k)!r} -> {mine.get(k)!r})" for k in differ)
+
+
+def _checkpoint_config(out: Path) -> TrainConfig | None:
+    """The config the run's latest checkpoint was written with (None: no readable checkpoint)."""
+    from .checkpoint import latest_checkpoint
+
+    ckpt = latest_checkpoint(out)
+    try:
+        return TrainConfig.from_dict(json.loads((ckpt / "state.json").read_text())["config"]) if ckpt else None
+    except (OSError, KeyError, json.JSONDecodeError, ConfigError):
+        return None  # unreadable: loading it says so
 
 
 def _same_prey(a: TrainConfig, b: TrainConfig, field: str) -> bool:
@@ -126,6 +160,14 @@ def _same_prey(a: TrainConfig, b: TrainConfig, field: str) -> bool:
     except CheckpointError:
         return False
     return set(ta) == set(tb) and all(ta[k].shape == tb[k].shape and bool((ta[k] == tb[k]).all()) for k in ta)
+
+
+def finished_episodes(out: Path) -> int | None:
+    """Episodes a finished run trained (its summary.json), None if it is not finished."""
+    try:
+        return int(json.loads((out / SUMMARY_FILE).read_text())["episodes"])
+    except (OSError, KeyError, ValueError, TypeError):
+        return None
 
 
 def is_finished(out: Path, config: TrainConfig) -> bool:
@@ -294,6 +336,12 @@ def run_directory(config: TrainConfig, out: str | Path, resume: bool) -> Iterato
     if key in _HELD:
         raise ConfigError(f"{out} is already open for training in this process; give each run its own directory")
     if resume and not (out / CONFIG_FILE).exists():
+        runs = group_runs(out)
+        if runs:
+            seeds = ",".join(r[4:] for r in runs)
+            raise ConfigError(f"{out} holds a run group ({', '.join(runs)}), not one run: resume the group with "
+                              f"--out {out} --seeds {seeds} --resume, or one of its runs with --out {out / runs[0]} "
+                              "--resume")
         why = "does not exist" if not out.exists() else "holds no run (no config.json)"
         raise ConfigError(f"there is nothing to resume in {out}: it {why}. Start the run without --resume: "
                           f"pursuit-marl train --out {out} ...")

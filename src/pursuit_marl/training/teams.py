@@ -53,7 +53,7 @@ class Team:
     """Interface of a side of the game (scripted teams implement only ``act``)."""
 
     side: str
-    wants_state = False  # needs env.state() each step (to act on it, or to learn from it)
+    needs_state = False  # needs env.state() each step (to act on it, or to learn from it)
     learning = False  # stores steps and updates (the rollout loop calls observe and update)
 
     def start_episode(self) -> None:
@@ -87,6 +87,14 @@ class ScriptedTeam(Team):
         return {"side": self.side, "scripted": self.name}
 
 
+def scripted_team(name: str, side: str, world: PursuitConfig | None = None) -> ScriptedTeam:
+    """A scripted team ('random'/'greedy' predators, 'random'/'flee' prey); an unknown name is a clear error now.
+
+    It acts on the world it plays in (``env.config``); ``world`` (default: the default world) only checks the name.
+    """
+    return ScriptedTeam(name, side, PursuitConfig() if world is None else world)
+
+
 class LearningTeam(Team):
     """A learner playing one side for the runs of a group; frozen after ``train_episodes`` if given.
 
@@ -99,7 +107,6 @@ class LearningTeam(Team):
         self.side, self.learner, self.config = side, learner, config
         self.train_episodes = train_episodes
         self.frozen = False
-        self.learns_on_state = bool(learner.uses_global_state)  # a mixer or a centralised critic needs it
         self.acts_on_state = bool(learner.config.global_state)  # the agents' networks take the map as input
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
@@ -110,9 +117,10 @@ class LearningTeam(Team):
         return not self.frozen
 
     @property
-    def wants_state(self) -> bool:
-        """Whether the rollout loop computes env.state() for this team: to act on it, or to learn from it."""
-        return self.acts_on_state or (self.learns_on_state and not self.frozen)
+    def needs_state(self) -> bool:
+        """Whether the rollout loop computes env.state() for this team: to act on it, or to learn from it
+        (a mixer or a centralised critic learns on it while the agents act on their own views)."""
+        return self.acts_on_state or (not self.frozen and self.learner.needs_global_state(self.learner.config))
 
     def start_episode(self) -> None:
         self.learner.break_streams()
@@ -133,7 +141,7 @@ class LearningTeam(Team):
         fview, ffeat = team_obs(res.info.final_obs, self.side)
         rewards = res.predator_rewards if self.side == "predator" else res.prey_rewards
         kwargs = {}
-        if self.wants_state:
+        if self.needs_state:
             # next_state follows an auto-reset; a finished world bootstraps from its state before the reset
             kwargs = dict(global_state=state, next_global_state=next_state, final_global_state=res.info.final_state)
         self.learner.observe(view, feat, actions, rewards, res.terminated, res.truncated, nview, nfeat, fview, ffeat,
@@ -193,7 +201,7 @@ def make_learner(algo: str, learner_cfg: LearnerConfig, world: PursuitConfig, si
         learner_cfg, num_agents=n, num_envs=num_envs, view_shape=(4, window, window),
         feature_size=world.feature_size(side),
         num_actions=NUM_PREDATOR_ACTIONS if side == "predator" else NUM_PREY_ACTIONS,
-        global_shape=(3, world.height, world.width) if learner_cls.global_state_needed(learner_cfg) else None,
+        global_shape=(3, world.height, world.width) if learner_cls.needs_global_state(learner_cfg) else None,
         device=device, seeds=tuple(seeds))
 
 
