@@ -35,7 +35,7 @@ from pursuit_marl.options import parse_overrides
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.evaluation import play_fixed_games
 from pursuit_marl.training.metrics import mean_ci95
-from pursuit_marl.training.policies import load_trained
+from pursuit_marl.training.trained import load_trained
 from pursuit_marl.training.run import train_group
 from pursuit_marl.training.teams import ScriptedTeam, load_prey_team
 

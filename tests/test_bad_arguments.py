@@ -88,12 +88,14 @@ def test_world_on_a_device_torch_cannot_use_here_is_one_line(device, no_cuda):
 
 def test_env_and_training_share_one_device_check():
     from pursuit_marl.devices import check_device
-    from pursuit_marl.training import policies
+    from pursuit_marl.env import core
+    from pursuit_marl.experiments import runner
+    from pursuit_marl.training import run
 
-    assert policies.check_device is check_device
+    assert core.check_device is check_device and run.check_device is check_device and runner.check_device is check_device
     assert check_device("cpu") == torch.device("cpu")
     with pytest.raises(ConfigError, match="^--device 'bogus' is not a torch device"):
-        policies.check_device("bogus")
+        check_device("bogus")
 
 
 # ------------------------------------------------------------------------------------ the SB3 face
@@ -131,7 +133,7 @@ def test_render_on_a_bad_device_is_one_line(device, says, tmp_path, capsys, no_c
 
 
 def test_render_of_a_run_passes_the_device_to_its_teams(tmp_path, capsys, monkeypatch):
-    from pursuit_marl.training import policies
+    from pursuit_marl.training import trained as policies
     from pursuit_marl.training.config import TrainConfig
     from pursuit_marl.training.run import train
 

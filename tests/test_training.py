@@ -15,7 +15,7 @@ from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.evaluation import play_fixed_games, summarise
-from pursuit_marl.training.policies import load_team_policies
+from pursuit_marl.training.trained import load_team_policies
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import scripted_team
 

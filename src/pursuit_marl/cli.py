@@ -37,7 +37,7 @@ def cmd_render(args) -> int:
     check_render_options(args.out, args.fps, args.cell)  # before the episode is played
     check_device(args.device)
     if args.run:
-        from .training.policies import load_run_config, load_trained
+        from .training.trained import load_run_config, load_trained
 
         world = world_from_args(args, base=load_run_config(args.run).world()) if (args.preset or args.set) else None
         scripted = {side: name for side, name in (("predator", args.predators), ("prey", args.prey)) if name}

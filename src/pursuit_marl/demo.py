@@ -110,7 +110,7 @@ def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train:
         return None
 
     from .training.commands import cmd_evaluate
-    from .training.policies import load_team_policies
+    from .training.trained import load_team_policies
     from .training.rundir import is_finished
     from .training.run import train as train_run
 

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
+from ..devices import check_device
 from ..errors import ConfigError
 from ..stopping import in_task, on_force, stop_requested, worker_signals
 from ..training.checkpoint import write_atomic_text
@@ -564,13 +565,7 @@ def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = Non
     b = BUDGETS[budget]
     if workers < 1:  # before anything is written
         raise ConfigError(f"--workers must be >= 1, got {workers}")
-    if device != "cpu" and not (device.startswith("cuda")):
-        raise ConfigError(f"--device {device!r} is invalid: use 'cpu' or 'cuda[:i]'")
-    if device.startswith("cuda"):
-        import torch
-
-        if not torch.cuda.is_available():
-            raise ConfigError("--device cuda was asked for, but torch finds no CUDA device; use --device cpu")
+    check_device(device)  # the one device check (devices.py)
     runs = expand(figs, b, seeds, out, device)
     prey = prey_specs(runs, b, out, device)
     for spec in prey + runs:

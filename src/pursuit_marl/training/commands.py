@@ -159,7 +159,7 @@ def cmd_train(args) -> int:
     base = None
     if args.resume and not args.config:
         # resuming: the run's own config, with only what was given on this command line changed
-        from .policies import load_run_config
+        from .trained import load_run_config
 
         saved = next((d for d in outs if (d / "config.json").exists()), None)
         if saved is not None:
@@ -189,7 +189,8 @@ def cmd_evaluate(args) -> int:
     from ..options import world_from_args
     from .evaluation import play_fixed_games, summarise
     from .metrics import mean_ci95
-    from .policies import check_device, load_run_config, load_trained
+    from ..devices import check_device
+    from .trained import load_run_config, load_trained
     from .teams import ScriptedTeam, load_prey_team
 
     if args.episodes < 2:

@@ -45,7 +45,7 @@ from .checkpoint import (check_tensors_match, drop_replay, load_latest_checkpoin
 from .config import TrainConfig
 from .evaluation import Evaluator, eval_columns
 from .metrics import MetricsLog, metric_columns
-from .policies import check_device
+from ..devices import check_device
 from .prey import load_prey_into
 from .rollout import GameTotals, play_games, updates_after_game
 from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, check_resumable, holds_run, is_finished, run_directory

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import torch
 
-from ..devices import check_device  # noqa: F401 (re-exported: where training and the CLI check --device)
+from ..devices import check_device
 from ..env import PursuitConfig
 from ..errors import CheckpointError, ConfigError
 from .checkpoint import check_tensors_match, load_latest_checkpoint
