@@ -70,7 +70,7 @@ class Bench:
         fields = {**QUICK, "precision": precision, **overrides}
         usable = set(ALGORITHMS[fields["algo"]].fields())
         fields = {k: v for k, v in fields.items() if k not in LEARNER_FIELDS or k in usable}
-        self.config = TrainConfig(preset="paper-20x20-8v2", env={"max_steps": GAME_STEPS}, prey="flee",
+        self.config = TrainConfig.of(preset="paper-20x20-8v2", env={"max_steps": GAME_STEPS}, prey="flee",
                                   progress=False, **fields)
         world = self.config.world()
         self.env = PursuitEnv(world, num_envs=self.config.num_envs, seed=0)

@@ -79,7 +79,7 @@ def identical_check(root: Path) -> bool:
     from pursuit_marl.training.metrics import TIMING_COLUMNS
     from pursuit_marl.training.run import train, train_group
 
-    base = TrainConfig(preset="paper-15x15-4v1", episodes=3, num_envs=3, updates_per_episode=4, batch_size=32,
+    base = TrainConfig.of(preset="paper-15x15-4v1", episodes=3, num_envs=3, updates_per_episode=4, batch_size=32,
                        replay_capacity=4000, hidden=(32, 32), target_update=5, lr=1e-3, eps_scale=True,
                        env={"max_steps": 30}, progress=False, checkpoint_every=3)
     configs = [base.replace(seed=s) for s in (0, 5, 9)]

@@ -87,7 +87,7 @@ def main() -> None:
         args.episodes, args.plan_cpu_minutes = 400, args.plan_cpu_minutes or 5.0
     torch.set_num_threads(args.threads)
     seeds = [int(s) for s in args.seeds.split(",")]
-    base = TrainConfig(preset="paper-15x15-4v1", prey="flee", episodes=args.episodes, num_envs=args.num_envs,
+    base = TrainConfig.of(preset="paper-15x15-4v1", prey="flee", episodes=args.episodes, num_envs=args.num_envs,
                        updates_per_episode=args.updates, batch_size=args.batch, lr=args.lr,
                        target_update=args.target_update, replay_capacity=args.capacity, precision=args.precision,
                        eps_scale=True, progress=False)

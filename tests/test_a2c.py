@@ -293,14 +293,14 @@ def test_state_dict_round_trip_continues_identically():
 def test_train_config_builds_an_a2c_learner_with_its_own_defaults():
     from pursuit_marl.training.teams import make_learner
 
-    tc = TrainConfig(algo="a2c", hidden=(8,), n_steps=7, gae_lambda=None, entropy_coef=0.2, value_coef=0.3, lr=0.01,
+    tc = TrainConfig.of(algo="a2c", hidden=(8,), n_steps=7, gae_lambda=None, entropy_coef=0.2, value_coef=0.3, lr=0.01,
                      mode="centralised", preset="paper-15x15-4v1")
     learner = make_learner("a2c", tc.learner_config(), tc.world(), "predator", "cpu", seeds=(0,), num_envs=3)
     c = learner.config
     assert (c.n_steps, c.gae_lambda, c.entropy_coef, c.value_coef, c.lr, c.mode) == (7, None, 0.2, 0.3, 0.01, "centralised")
     assert learner.n_nets == 1 and learner.on_policy
     # unset hyper-parameters are A2C's own defaults, not the DQN family's
-    default = TrainConfig(algo="a2c").learner_config()
+    default = TrainConfig.of(algo="a2c").learner_config()
     assert default.lr == A2CConfig().lr != DQNConfig().lr and default.adam_eps == A2CConfig().adam_eps
 
 
@@ -314,7 +314,7 @@ def test_a2c_beats_random_predators_on_a_tiny_world(tmp_path):
     # 64 worlds and 2-step rollouts: 25 updates of 256 samples per episode; a short horizon (gamma 0.8)
     # suits the immediate hit rewards. Epsilon > 0 only means "sample" for A2C (0 would be greedy).
     # Seeds 1, 2, 3 gave 13.4, 17.0, 12.6 against 0.6 for random predators (about 20 s of CPU each).
-    cfg = TrainConfig(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo="a2c", progress=False,
+    cfg = TrainConfig.of(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo="a2c", progress=False,
                       episodes=40, num_envs=64, hidden=(64, 64), lr=3e-3, gamma=0.8, n_steps=2, gae_lambda=0.9,
                       entropy_coef=0.01, value_coef=0.5, eps_points=((0, 1.0),), checkpoint_every=40, seed=1)
     assert_beats_random_predators(train(cfg, tmp_path / "a2c"))
@@ -323,7 +323,7 @@ def test_a2c_beats_random_predators_on_a_tiny_world(tmp_path):
 def test_same_seed_same_run(tmp_path):
     from test_training import metrics_of_two_runs
 
-    cfg = TrainConfig(preset="paper-15x15-4v1", env=dict(TINY_WORLD, max_steps=20), prey="random", algo="a2c",
+    cfg = TrainConfig.of(preset="paper-15x15-4v1", env=dict(TINY_WORLD, max_steps=20), prey="random", algo="a2c",
                       progress=False, episodes=3, num_envs=2, n_steps=3, hidden=(16,), checkpoint_every=3, seed=3)
     ra, rb = metrics_of_two_runs(cfg, tmp_path)
     assert len(ra) == 3 and ra == rb

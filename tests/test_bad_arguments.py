@@ -137,7 +137,7 @@ def test_render_of_a_run_passes_the_device_to_its_teams(tmp_path, capsys, monkey
     from pursuit_marl.training.config import TrainConfig
     from pursuit_marl.training.run import train
 
-    run = train(TrainConfig(preset="paper-15x15-4v1", env=TINY_WORLD, episodes=1, num_envs=1, updates_per_episode=1,
+    run = train(TrainConfig.of(preset="paper-15x15-4v1", env=TINY_WORLD, episodes=1, num_envs=1, updates_per_episode=1,
                             batch_size=8, hidden=(8,), replay_capacity=1000, prey="random", progress=False),
                 tmp_path / "run")
     seen = []

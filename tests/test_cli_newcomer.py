@@ -35,7 +35,7 @@ def help_of(argv: list[str], capsys) -> str:
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory) -> Path:
-    cfg = TrainConfig(preset="paper-15x15-4v1", env=TINY_WORLD, episodes=2, num_envs=2, updates_per_episode=2,
+    cfg = TrainConfig.of(preset="paper-15x15-4v1", env=TINY_WORLD, episodes=2, num_envs=2, updates_per_episode=2,
                       batch_size=8, hidden=(8,), replay_capacity=1000, prey="random", progress=False)
     return train(cfg, tmp_path_factory.mktemp("runs") / "tiny")
 
@@ -178,7 +178,7 @@ def _fake_run(results: Path, figure: str) -> None:
         w = csv.writer(f)
         w.writerow(cols)
         w.writerow([0 if c == "episode" else 1.0 for c in cols])
-    (d / "config.json").write_text(json.dumps(TrainConfig(episodes=1).to_dict()))
+    (d / "config.json").write_text(json.dumps(TrainConfig.of(episodes=1).to_dict()))
 
 
 def test_plot_of_a_figure_not_in_the_results_names_the_ones_there(tmp_path, capsys):

@@ -463,7 +463,7 @@ def test_state_dict_round_trip_continues_identically():
 def test_train_config_builds_a_drqn_learner():
     from pursuit_marl.training.teams import make_learner
 
-    tc = TrainConfig(algo="drqn", hidden=(8,), seq_len=5, burn_in=3, rnn_hidden=9, batch_size=16, lr=0.01,
+    tc = TrainConfig.of(algo="drqn", hidden=(8,), seq_len=5, burn_in=3, rnn_hidden=9, batch_size=16, lr=0.01,
                      mode="centralised", preset="paper-15x15-4v1")
     learner = make_learner("drqn", tc.learner_config(), tc.world(), "predator", "cpu", seeds=(0,), num_envs=3,
                            for_play=True)
@@ -473,7 +473,7 @@ def test_train_config_builds_a_drqn_learner():
     assert learner.n_nets == 1 and learner.memory.slots_per_stream >= c.window + 1 and not learner.on_policy
     # data-fair: the shared learner samples N x batch_size windows per update
     assert learner.batch_per_member == 4 * 16
-    assert TrainConfig(algo="drqn", dueling=True, double=True).learner_config().dueling
+    assert TrainConfig.of(algo="drqn", dueling=True, double=True).learner_config().dueling
 
 
 # ---------------------------------------------------------------------- learning through the training loop
@@ -485,7 +485,7 @@ def test_drqn_beats_random_predators_on_a_tiny_world(tmp_path):
 
     # 20 episodes of 8 worlds, 25 updates of 32 windows (4 burn-in + 8 trained slots) after each.
     # Seeds 1, 2, 3 gave 13.9, 11.2, 12.7 against 0.6 for random predators (about 17 s of CPU each).
-    cfg = TrainConfig(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo="drqn", progress=False,
+    cfg = TrainConfig.of(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo="drqn", progress=False,
                       episodes=20, num_envs=8, updates_per_episode=25, batch_size=32, seq_len=8, burn_in=4,
                       rnn_hidden=64, hidden=(64,), lr=1e-3, target_update=100, replay_capacity=50_000,
                       eps_points=((0, 1.0), (10, 0.1), (20, 0.05)), checkpoint_every=20, seed=1)
@@ -495,7 +495,7 @@ def test_drqn_beats_random_predators_on_a_tiny_world(tmp_path):
 def test_same_seed_same_run(tmp_path):
     from test_training import metrics_of_two_runs
 
-    cfg = TrainConfig(preset="paper-15x15-4v1", env=dict(TINY_WORLD, max_steps=20), prey="random", algo="drqn",
+    cfg = TrainConfig.of(preset="paper-15x15-4v1", env=dict(TINY_WORLD, max_steps=20), prey="random", algo="drqn",
                       progress=False, episodes=3, num_envs=2, updates_per_episode=3, batch_size=4, seq_len=4,
                       burn_in=2, rnn_hidden=8, hidden=(16,), replay_capacity=2000, checkpoint_every=3, seed=3)
     ra, rb = metrics_of_two_runs(cfg, tmp_path)

@@ -374,7 +374,8 @@ def test_every_run_plays_or_is_evaluated_against_its_world_and_seed_shared_prey(
     assert FIGURES["fig4"].robustness == {"sparse": "sparse_flee", "graded": "graded_flee"}
     assert FIGURES["fig5"].robustness == {"distributed": "distributed_flee", "centralised": "centralised_flee"}
     fig5 = {v.name: run_config(FIGURES["fig5"], v, quick, 0) for v in FIGURES["fig5"].variants}
-    assert fig5["centralised_global"].mode == "centralised" and fig5["centralised_global"].global_state
+    assert fig5["centralised_global"].learner_config().mode == "centralised"
+    assert fig5["centralised_global"].learner_config().global_state
 
 
 def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_variant():
@@ -385,14 +386,14 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_varian
     fig = FIGURES["fig11"]
     ups = {v.name: run_config(fig, v, budget, 0).updates_per_episode for v in fig.variants}
     assert ups == {"dueling_dqn": 6, "dqn": 6, "double_dqn": 6, "a2c": 6, "drqn": 3}
-    assert run_config(fig, fig.variant("drqn"), budget, 0).batch_size == 5
+    assert run_config(fig, fig.variant("drqn"), budget, 0).learner["batch_size"] == 5
     # the default algorithm (a variant that names none) is matched too; a variant's own value wins
     default = Budget(name="b", description="d", seeds=1, overrides=base.overrides, env=base.env,
                      episodes=base.episodes, algo_overrides={"dueling_dqn": {"lr": 0.5}})
-    assert run_config(FIGURES["fig4"], FIGURES["fig4"].variant("graded"), default, 0).lr == 0.5
+    assert run_config(FIGURES["fig4"], FIGURES["fig4"].variant("graded"), default, 0).learner["lr"] == 0.5
     sweep = EXTRA["sweep_fig11"]
     picked = sweep.variant("dueling_dqn__lr=0.003__target_update=100")
-    assert run_config(sweep, picked, default, 0).lr == 0.003
+    assert run_config(sweep, picked, default, 0).learner["lr"] == 0.003
     assert budget.settings()["drqn runs"] == {"updates_per_episode": 3, "batch_size": 5}
     # the quick budget: every algorithm runs with its own settings (TUNED_QUICK) and fig11's sweep picks
     # (SWEPT_QUICK["fig11"]), not the DQN family's
@@ -402,18 +403,18 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_varian
     for v in fig.variants:
         algo = quick[v.name].algo
         for key, value in {**TUNED_QUICK[algo], **SWEPT_QUICK.get("fig11", {}).get(algo, {})}.items():
-            assert getattr(quick[v.name], key) == value, (v.name, key)
+            assert quick[v.name].resolved()[key] == value, (v.name, key)
     # a figure's sweep picks apply to that figure only: fig4 runs the same algorithm untouched
     picked = Budget(name="b", description="d", seeds=1, overrides=base.overrides, env=base.env,
                     episodes=base.episodes, algo_overrides={"dueling_dqn": {"lr": 0.25}},
                     figure_algo_overrides={"fig11": {"dueling_dqn": {"lr": 0.5, "target_update": 7}}})
-    assert run_config(fig, fig.variant("dueling_dqn"), picked, 0).lr == 0.5
-    assert run_config(fig, fig.variant("dueling_dqn"), picked, 0).target_update == 7
-    assert run_config(fig, fig.variant("dqn"), picked, 0).lr != 0.5
-    assert run_config(FIGURES["fig4"], FIGURES["fig4"].variant("graded"), picked, 0).lr == 0.25
-    assert run_config(sweep, sweep.variant("dueling_dqn__lr=0.003__target_update=100"), picked, 0).lr == 0.003
+    assert run_config(fig, fig.variant("dueling_dqn"), picked, 0).learner["lr"] == 0.5
+    assert run_config(fig, fig.variant("dueling_dqn"), picked, 0).learner["target_update"] == 7
+    assert run_config(fig, fig.variant("dqn"), picked, 0).learner_config().lr != 0.5
+    assert run_config(FIGURES["fig4"], FIGURES["fig4"].variant("graded"), picked, 0).learner["lr"] == 0.25
+    assert run_config(sweep, sweep.variant("dueling_dqn__lr=0.003__target_update=100"), picked, 0).learner["lr"] == 0.003
     assert picked.settings()["fig11 dueling_dqn runs"] == {"lr": 0.5, "target_update": 7}
-    assert (quick["drqn"].batch_size, quick["drqn"].updates_per_episode) == (32, 32)
+    assert (quick["drqn"].learner["batch_size"], quick["drqn"].updates_per_episode) == (32, 32)
 
 
 def test_strong_words_need_strong_tests():
@@ -450,14 +451,15 @@ def test_schedule_check_compares_the_budgets_schedules_and_fig6s_own():
     # the third schedule is the one fig6's runs train with at the quick budget, whatever that is made of
     fig6_run = run_config(FIGURES["fig6"], FIGURES["fig6"].variants[0], BUDGETS["quick"], 0)
     own = spec.variant("fig6_schedule").overrides
-    assert {k: v for k, v in own.items() if k != "episodes"} == {k: getattr(fig6_run, k) for k in own if k != "episodes"}
+    fig6_fields = fig6_run.resolved()
+    assert {k: v for k, v in own.items() if k != "episodes"} == {k: fig6_fields[k] for k in own if k != "episodes"}
     assert own["num_envs"] != quick["num_envs"]  # fig6's world has a schedule of its own at this budget
     try:
         cfg = run_config(spec, spec.variant("paper_schedule"), BUDGETS["quick"], 0)
     except ConfigError as err:  # until TrainConfig gains cpu_minutes (runs that stop after a CPU time)
         assert "cpu_minutes" in str(err)
     else:
-        assert cfg.cpu_minutes == 15 and cfg.num_envs == 1 and cfg.precision == "bfloat16"
+        assert cfg.cpu_minutes == 15 and cfg.num_envs == 1 and cfg.learner["precision"] == "bfloat16"
 
 
 def test_sweep_gives_every_algorithm_a_grid_of_the_same_size():
@@ -467,7 +469,7 @@ def test_sweep_gives_every_algorithm_a_grid_of_the_same_size():
     assert set(sizes) == {v.name for v in FIGURES["fig11"].variants} and set(sizes.values()) == {6}
     assert len(spec.variants) == 30 and spec.origin == "sweep" and spec.seeds == 2
     cfg = run_config(spec, spec.variant("a2c__lr=0.0003__n_steps=20"), BUDGETS["quick"], 1)
-    assert (cfg.algo, cfg.lr, cfg.n_steps, cfg.seed) == ("a2c", 3e-4, 20, 1001)  # sweep seeds apart from the figures'
+    assert (cfg.algo, cfg.learner["lr"], cfg.learner["n_steps"], cfg.seed) == ("a2c", 3e-4, 20, 1001)  # sweep seeds apart from the figures'
     assert cfg.episodes == run_config(FIGURES["fig11"], FIGURES["fig11"].variant("a2c"), BUDGETS["quick"], 0).episodes == 32
     uneven = type(sweep)(name="s", figure="fig11", grids={**sweep.grids, "a2c": {"lr": (1e-3,)}}, why={})
     with pytest.raises(ValueError, match="same size"):

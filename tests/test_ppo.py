@@ -258,7 +258,7 @@ def tiny(algo, **kw) -> TrainConfig:
                 num_envs=32, hidden=(64, 64), lr=3e-3, gamma=0.8, n_steps=10, epochs=2, minibatches=2,
                 eps_points=((0, 1.0),), checkpoint_every=30, seed=1)
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.of(**base)
 
 
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])

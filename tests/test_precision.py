@@ -90,7 +90,7 @@ def test_unknown_precision_is_a_clear_error(cls):
 
 def test_train_config_rejects_unknown_precision():
     with pytest.raises(ConfigError, match="precision"):
-        TrainConfig(precision="fp8")
+        TrainConfig.of(precision="fp8")
 
 
 def test_bfloat16_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path):

@@ -74,7 +74,7 @@ def test_prey_settings_are_the_prey_own_whatever_the_predators_run(algo):
     from test_training import TINY_WORLD
 
     extra = {"mode": "centralised"} if algo in DQN_FAMILY else {}
-    cfg = TrainConfig(preset="paper-15x15-4v1", env=TINY_WORLD, algo=algo, prey="learned", lr=0.0123, **extra)
+    cfg = TrainConfig.of(preset="paper-15x15-4v1", env=TINY_WORLD, algo=algo, prey="learned", lr=0.0123, **extra)
     prey = cfg.prey_learner_config()
     assert prey.mode == "distributed" and prey.lr == PREY_LEARNER["lr"] and prey.batch_size == PREY_LEARNER["batch_size"]
     assert tuple(prey.hidden) == PREY_LEARNER["hidden"] and prey.target_update == PREY_LEARNER["target_update"]

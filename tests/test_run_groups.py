@@ -40,7 +40,7 @@ def tiny(**kw) -> TrainConfig:
                 hidden=(16, 16), grad_clip=1.0, eps_points=((0, 1.0), (3, 0.2)), prey="random", progress=False,
                 checkpoint_every=2)
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.of(**base)
 
 
 def rows(run: Path) -> list[dict]:
@@ -116,7 +116,7 @@ def test_runs_of_a_group_must_differ_in_their_seed_only(tmp_path):
     with pytest.raises(ConfigError, match="one run directory per run"):
         train_group([tiny(seed=0), tiny(seed=1)], [tmp_path / "a"])
     # the learners' own defaults count: lr left unset is the algorithm's 1e-4, not a difference
-    train_group([tiny(seed=0, lr=1e-4, episodes=1), TrainConfig(**{**tiny(seed=1, episodes=1).to_dict(), "lr": 1e-4})],
+    train_group([tiny(seed=0, lr=1e-4, episodes=1), TrainConfig.of(**{**tiny(seed=1, episodes=1).to_dict(), "lr": 1e-4})],
                 [tmp_path / "c", tmp_path / "d"])
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 

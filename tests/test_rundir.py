@@ -30,7 +30,7 @@ TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_thresh
 def tiny(**kw) -> TrainConfig:
     base = dict(preset="paper-15x15-4v1", env=TINY_WORLD, episodes=2, num_envs=2, updates_per_episode=1,
                 batch_size=8, hidden=(8,), replay_capacity=1000, prey="random", progress=False, checkpoint_every=1)
-    return TrainConfig(**{**base, **kw})
+    return TrainConfig.of(**{**base, **kw})
 
 
 def episodes_logged(run: Path) -> list[int]:

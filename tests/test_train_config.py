@@ -13,7 +13,7 @@ from pursuit_marl.cli import build_parser, main
 from pursuit_marl.learners.a2c import A2CConfig
 from pursuit_marl.learners.dqn import DQNConfig
 from pursuit_marl.learners.registry import ALGORITHMS, config_fields
-from pursuit_marl.training.config import LEARNER_FIELDS, UNSET, TrainConfig
+from pursuit_marl.training.config import LEARNER_FIELDS, TrainConfig
 
 
 def test_learner_fields_are_the_learner_configs_own():
@@ -23,18 +23,22 @@ def test_learner_fields_are_the_learner_configs_own():
         with pytest.raises(ConfigError) as direct:
             DQNConfig(**{field: value})
         with pytest.raises(ConfigError) as via_run:
-            TrainConfig(**{field: value})
+            TrainConfig.of(**{field: value})
         assert str(direct.value) in str(via_run.value)
 
 
 def test_unset_learner_fields_take_each_algorithms_own_default():
-    assert TrainConfig().lr is UNSET
-    assert TrainConfig(algo="a2c").learner_config().lr == A2CConfig().lr
-    assert TrainConfig(algo="dqn").learner_config().lr == DQNConfig().lr != A2CConfig().lr
-    assert TrainConfig(algo="a2c", gae_lambda=None).learner_config().gae_lambda is None  # None is a value
-    assert "lr" not in TrainConfig().to_dict() and TrainConfig(lr=1e-3).to_dict()["lr"] == 1e-3
-    assert TrainConfig.from_dict(TrainConfig(lr=1e-3).to_dict()) == TrainConfig(lr=1e-3)
-    assert TrainConfig().resolved()["batch_size"] == DQNConfig().batch_size
+    assert "lr" not in TrainConfig().learner and TrainConfig.of(lr=1e-3).learner == {"lr": 1e-3}
+    assert TrainConfig.of(algo="a2c").learner_config().lr == A2CConfig().lr
+    assert TrainConfig.of(algo="dqn").learner_config().lr == DQNConfig().lr != A2CConfig().lr
+    assert TrainConfig.of(algo="a2c", gae_lambda=None).learner_config().gae_lambda is None  # None is a value
+    assert "lr" not in TrainConfig.of().to_dict() and TrainConfig.of(lr=1e-3).to_dict()["lr"] == 1e-3
+    assert TrainConfig.from_dict(TrainConfig.of(lr=1e-3).to_dict()) == TrainConfig.of(lr=1e-3)
+    # nested or flat, the same config; fields visible in the source (no field is made at run time)
+    assert TrainConfig.from_dict({"learner": {"lr": 1e-3}}) == TrainConfig.of(lr=1e-3) == TrainConfig(learner={"lr": 1e-3})
+    assert "learner" in TrainConfig.__dataclass_fields__ and "lr" not in TrainConfig.__dataclass_fields__
+    assert TrainConfig.of(lr=1e-3).replace(batch_size=64).learner == {"lr": 1e-3, "batch_size": 64}
+    assert TrainConfig.of().resolved()["batch_size"] == DQNConfig().batch_size
 
 
 @pytest.mark.parametrize("fields, words", [
@@ -71,10 +75,10 @@ def test_train_help_shows_every_option_with_its_real_default_once():
 def test_a_shared_network_without_the_agent_index_is_refused_in_one_line(algo, extra, capsys):
     """One network for every agent cannot tell them apart without the agent index in its input."""
     with pytest.raises(ConfigError, match="needs the agent index"):
-        TrainConfig(algo=algo, env={"obs_agent_index": False}, **extra)
-    TrainConfig(algo=algo, **extra)  # with the index: fine
+        TrainConfig.of(algo=algo, env={"obs_agent_index": False}, **extra)
+    TrainConfig.of(algo=algo, **extra)  # with the index: fine
     if algo in ("ippo", "mappo", "dueling_dqn"):
-        TrainConfig(algo=algo, env={"obs_agent_index": False}, mode="distributed")  # own networks: fine
+        TrainConfig.of(algo=algo, env={"obs_agent_index": False}, mode="distributed")  # own networks: fine
     from pursuit_marl.cli import main
 
     argv = ["train", "--algo", algo, "--set", "obs_agent_index=false", "--out", "/nonexistent/never"]

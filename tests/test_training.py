@@ -30,7 +30,7 @@ def tiny(**kw) -> TrainConfig:
                 batch_size=128, lr=1e-3, hidden=(64, 64), target_update=100, replay_capacity=50_000,
                 eps_points=((0, 1.0), (20, 0.1), (40, 0.05)), prey="random", progress=False, checkpoint_every=40)
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.of(**base)
 
 
 def rows(path: Path) -> list[dict]:

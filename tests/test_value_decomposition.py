@@ -260,7 +260,7 @@ def tiny(algo, **kw) -> TrainConfig:
                 num_envs=8, updates_per_episode=30, batch_size=64, lr=1e-3, gamma=0.8, hidden=(64, 64), target_update=100,
                 replay_capacity=20_000, eps_points=((0, 1.0), (15, 0.1), (30, 0.05)), checkpoint_every=30, seed=1)
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.of(**base)
 
 
 @pytest.mark.parametrize("algo", ["vdn", "qmix"])

@@ -29,9 +29,9 @@ from .training.teams import scripted_team
 DEMO_CONFIG = TrainConfig(
     preset="paper-15x15-4v1",
     env={"height": 8, "width": 8, "num_predators": 3, "max_steps": 100, "capture_threshold": 2},
-    prey="random", episodes=300, num_envs=8, updates_per_episode=40, batch_size=128, lr=1e-3, hidden=(128, 128),
-    target_update=100, replay_capacity=100_000, eps_points=((0, 1.0), (100, 0.1), (250, 0.02)), eps_scale=False,
-    checkpoint_every=50,
+    prey="random", episodes=300, num_envs=8, updates_per_episode=40, eps_points=((0, 1.0), (100, 0.1), (250, 0.02)),
+    eps_scale=False, checkpoint_every=50,
+    learner=dict(batch_size=128, lr=1e-3, hidden=(128, 128), target_update=100, replay_capacity=100_000),
 )
 EVAL_GAMES = 100
 EVAL_SEED = 12345

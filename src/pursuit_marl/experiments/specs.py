@@ -36,7 +36,7 @@ The protocol every budget shares:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -378,7 +378,7 @@ def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int,
         fields_["prey_checkpoint"] = shared_prey
     else:
         fields_.setdefault("eval_prey", shared_prey)
-    known = {f.name for f in fields(TrainConfig)}
+    known = TrainConfig.field_names()
     missing = sorted(set(fields_) - known)
     if missing:
         raise ConfigError(f"{figure.name}/{variant.name} sets {', '.join(missing)}, which this version's "

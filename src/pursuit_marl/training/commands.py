@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import types
 import typing
 from dataclasses import MISSING, fields
 from pathlib import Path
@@ -11,9 +12,9 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS, field_defaults
 from ..options import parse_overrides
-from .config import ALGOS, LEARNER_FIELDS, TrainConfig, field_help
+from .config import ALGOS, LEARNER_FIELDS, TrainConfig, field_help, learner_field_types
 
-_UNSET = object()
+_NOT_GIVEN = object()  # argparse default of an option left out (so only what was typed overrides)
 _CHOICES = {"algo": ALGOS, "prey": ("flee", "random", "learned"), "team": ("predator", "prey"),
             "epsilon": ("piecewise", "exponential")}
 
@@ -54,7 +55,7 @@ def _show(value) -> str:
 def _default_text(name: str) -> str:
     """'(default: X)' for a run field; for a learner field each algorithm's own default, once per value."""
     if name not in LEARNER_FIELDS:
-        f = {f.name: f for f in fields(TrainConfig)}[name]
+        f = {f.name: f for f in _run_fields()}[name]
         default = f.default if f.default is not MISSING else f.default_factory()
         return f"(default: {_show(default)})"
     by_value: dict[str, list[str]] = {}
@@ -78,36 +79,44 @@ def _default_text(name: str) -> str:
 def add_train_options(p: argparse.ArgumentParser) -> None:
     """One option per TrainConfig field, its help the field's docstring and its real default (for a
     learner hyper-parameter, each algorithm's own); values left unset to detect what was given."""
-    hints = typing.get_type_hints(TrainConfig)
+    hints = {**typing.get_type_hints(TrainConfig), **learner_field_types()}
     docs = field_help()
     run_group = p.add_argument_group("run options")
     learner_group = p.add_argument_group("learner hyper-parameters (each algorithm has its own defaults)")
-    for f in fields(TrainConfig):
-        if f.name == "env":
-            continue  # given as --set FIELD=VALUE
-        group = learner_group if f.name in LEARNER_FIELDS else run_group
-        flag = "--" + f.name.replace("_", "-")
-        help_text = f"{docs.get(f.name, '')} {_default_text(f.name)}".replace("%", "%%")
-        hint = hints[f.name]
-        args = typing.get_args(hint)
+    for name in _option_names():
+        group = learner_group if name in LEARNER_FIELDS else run_group
+        flag = "--" + name.replace("_", "-")
+        help_text = f"{docs.get(name, '')} {_default_text(name)}".replace("%", "%%")
+        hint = hints[name]
+        union = typing.get_origin(hint) in (typing.Union, types.UnionType)  # X | None: the option takes "none"
+        args = typing.get_args(hint) if union else ()
         base = next((a for a in args if a is not type(None)), hint) if args else hint
         if base is bool:
-            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=_UNSET, help=help_text)
-        elif f.name == "eps_points":
-            group.add_argument(flag, type=_parse_points, default=_UNSET, metavar="EP:EPS,...", help=help_text)
+            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=_NOT_GIVEN, help=help_text)
+        elif name == "eps_points":
+            group.add_argument(flag, type=_parse_points, default=_NOT_GIVEN, metavar="EP:EPS,...", help=help_text)
         elif typing.get_origin(base) is tuple:
-            group.add_argument(flag, type=_parse_ints, default=_UNSET, metavar="N,N", help=help_text)
+            group.add_argument(flag, type=_parse_ints, default=_NOT_GIVEN, metavar="N,N", help=help_text)
         else:
             cast = {int: int, float: float, str: str}.get(base, str)
             typ = (lambda t, c=cast: _parse_none(t, c)) if type(None) in args else cast
-            group.add_argument(flag, type=typ, default=_UNSET, metavar=f.name.upper(), help=help_text,
-                               choices=_CHOICES.get(f.name))
+            group.add_argument(flag, type=typ, default=_NOT_GIVEN, metavar=name.upper(), help=help_text,
+                               choices=_CHOICES.get(name))
+
+
+def _run_fields():
+    """TrainConfig's own fields but ``learner`` (whose keys are options of their own)."""
+    return [f for f in fields(TrainConfig) if f.name != "learner"]
+
+
+def _option_names() -> list[str]:
+    """One ``train`` option per field: the run's (but env, given as --set FIELD=VALUE), then the learner's."""
+    return [f.name for f in _run_fields() if f.name != "env"] + list(LEARNER_FIELDS)
 
 
 def _given(args) -> dict:
-    """The TrainConfig fields given on the command line."""
-    return {f.name: getattr(args, f.name) for f in fields(TrainConfig)
-            if getattr(args, f.name, _UNSET) is not _UNSET and f.name != "env"}
+    """The TrainConfig fields given on the command line (flat)."""
+    return {name: getattr(args, name) for name in _option_names() if getattr(args, name, _NOT_GIVEN) is not _NOT_GIVEN}
 
 
 def config_from_args(args, base: dict | None = None) -> TrainConfig:
@@ -153,7 +162,7 @@ def cmd_train(args) -> int:
 
     out = Path(args.out)
     seeds = args.seeds
-    if seeds is not None and getattr(args, "seed", _UNSET) is not _UNSET:
+    if seeds is not None and getattr(args, "seed", _NOT_GIVEN) is not _NOT_GIVEN:
         raise ConfigError("give --seed N (one run in --out) or --seeds A,B,... (one run per seed in --out/seed<k>), not both")
     outs = [out / f"seed{s}" for s in seeds] if seeds is not None else [out]
     base = None

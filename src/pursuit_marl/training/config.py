@@ -1,18 +1,18 @@
 """The configuration of one training run: the world, the algorithm, the schedule.
 
-One flat, frozen dataclass that maps one-to-one onto the ``train`` command line (every
-field is an option, its docstring the help text), onto a config file (``--config
-run.json``) and onto ``config.json`` in the run directory.
+:class:`TrainConfig` is a frozen dataclass written out below: the run's own fields (world,
+opponents, schedule, evaluation, run), each with its docstring, and ``learner``, the
+learner's hyper-parameters that were given (``{"lr": 1e-3, "batch_size": 256}``). Those are
+declared once, in the learner config classes (``learners/dqn.py``, ``drqn.py``, ``a2c.py``,
+``ppo.py``, ``value_decomposition.py``), with their ranges and docstrings; a field left out
+takes the chosen algorithm's own default (A2C's learning rate is not the DQN family's), and
+None stays a value (``gae_lambda=None``: n-step returns). :meth:`TrainConfig.learner_config`
+resolves them and validates them with the learner config's own checks.
 
-Two kinds of fields:
-
-- the run's own (world, opponents, schedule, run), declared below with their docstrings;
-- the learner's hyper-parameters (``lr``, ``batch_size``, ``hidden``, ...), declared once, in
-  the learner config classes (``learners/dqn.py``, ``drqn.py``, ``a2c.py``), and added here
-  by name. Each defaults to :data:`UNSET`, meaning the chosen algorithm's own default (A2C's
-  learning rate is not the DQN family's); None stays a value (``gae_lambda=None``: n-step
-  returns). :meth:`TrainConfig.learner_config` resolves them and validates them with the
-  learner config's own checks. ``to_dict`` (and so ``config.json``) leaves unset ones out.
+On the command line, in a config file (``--config run.json``) and in ``config.json`` the
+fields are flat: ``--lr``, ``{"lr": 1e-3}``, one option per field, its help the field's
+docstring (:meth:`TrainConfig.from_dict` takes flat or nested ``{"learner": {...}}``;
+:meth:`TrainConfig.to_dict` writes flat, so the config files of every version stay valid).
 """
 
 from __future__ import annotations
@@ -32,10 +32,16 @@ from ..learners.registry import ALGORITHM_NAMES, ALGORITHMS, config_fields, lear
 
 ALGOS = ALGORITHM_NAMES
 
+#: The learner hyper-parameters a run may set (``TrainConfig.learner``'s keys; one ``train`` option each): every
+#: field of every algorithm's config class that some algorithm lets users set.
+LEARNER_FIELDS: dict[str, dataclasses.Field] = config_fields()
+#: Names that earlier versions used for a field, and the field's name now.
+RENAMED = {"drqn_dueling": "dueling", "drqn_double": "double"}
+
 
 @dataclass(frozen=True)
-class RunFields:
-    """The fields of a run that are not the learner's hyper-parameters (see the module docstring)."""
+class TrainConfig:
+    """Everything a training run needs; validated at construction (see the module docstring)."""
 
     # ---- world and opponents
     preset: str = "paper-20x20-8v2"
@@ -99,53 +105,20 @@ class RunFields:
     """Also write TensorBoard event files to the run directory."""
     progress: bool = True
     """Show a progress bar."""
-
-
-#: The learner hyper-parameters TrainConfig carries: every field of every algorithm's config.
-LEARNER_FIELDS: dict[str, dataclasses.Field] = config_fields()
-
-
-class _Unset:
-    """The value of a learner field that was not given: the algorithm's own default applies."""
-
-    _instance: "_Unset | None" = None
-
-    def __new__(cls) -> "_Unset":
-        if cls._instance is None:
-            cls._instance = super().__new__(cls)
-        return cls._instance
-
-    def __repr__(self) -> str:
-        return "<the algorithm's default>"
-
-    def __reduce__(self):
-        return (_Unset, ())
-
-    def __copy__(self) -> "_Unset":
-        return self
-
-    def __deepcopy__(self, memo) -> "_Unset":
-        return self
-
-
-UNSET = _Unset()
-
-
-def _learner_field_specs() -> list[tuple[str, Any, dataclasses.Field]]:
-    hints: dict[str, Any] = {}
-    for spec in ALGORITHMS.values():
-        hints.update({k: v for k, v in typing.get_type_hints(spec.config_cls).items() if k not in hints})
-    return [(name, hints[name] | _Unset, field(default=UNSET, metadata={"learner": True})) for name in LEARNER_FIELDS]
-
-
-class _TrainConfigMethods:
-    """TrainConfig's behaviour (the dataclass itself is assembled below from its two kinds of fields)."""
+    # ---- the learner
+    learner: dict = field(default_factory=dict)
+    """The learner's hyper-parameters given, by name (lr, batch_size, hidden, ...; each declared in its
+    algorithm's config class); the others take the algorithm's own defaults (learner_config())."""
 
     def __post_init__(self) -> None:
-        for name in ("hidden", "conv_channels"):  # JSON gives lists: store tuples (hashable, comparable)
-            value = getattr(self, name)
-            if isinstance(value, list):
-                object.__setattr__(self, name, tuple(value))
+        if not isinstance(self.learner, dict):
+            raise ConfigError(f"TrainConfig.learner={self.learner!r} is invalid: it must be a mapping of learner "
+                              "hyper-parameters by name")
+        unknown = sorted(set(self.learner) - set(LEARNER_FIELDS))
+        if unknown:
+            raise ConfigError(_no_such_fields(unknown))
+        # JSON gives lists: store tuples (hashable, comparable)
+        object.__setattr__(self, "learner", {k: tuple(v) if isinstance(v, list) else v for k, v in self.learner.items()})
         if isinstance(self.eps_points, list):
             object.__setattr__(self, "eps_points", tuple(tuple(p) if isinstance(p, list) else p for p in self.eps_points))
         self._validate()
@@ -208,8 +181,8 @@ class _TrainConfigMethods:
         return PursuitConfig.preset(self.preset, **self.env)
 
     def learner_fields(self) -> dict[str, Any]:
-        """The learner hyper-parameters given (not UNSET)."""
-        return {name: getattr(self, name) for name in LEARNER_FIELDS if getattr(self, name) is not UNSET}
+        """The learner hyper-parameters given (the others are the algorithm's defaults)."""
+        return dict(self.learner)
 
     def learner_config(self) -> LearnerConfig:
         """The config of the learning team's learner: the algorithm's defaults, then the fields given."""
@@ -241,22 +214,38 @@ class _TrainConfigMethods:
 
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict[str, Any]:
-        """The fields as JSON-able values; learner fields left unset are left out."""
-        d = {k: v for k, v in dataclasses.asdict(self).items() if v is not UNSET}
+        """The fields as JSON-able values, flat (the learner's given ones beside the run's; see the module
+        docstring)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "learner"}
+        d["env"] = dict(self.env)
+        d.update(self.learner)
         for k, v in d.items():
             if isinstance(v, tuple):
                 d[k] = [list(p) if isinstance(p, tuple) else p for p in v]
         return d
 
     @classmethod
+    def field_names(cls) -> set[str]:
+        """Every flat field name: the run's own and the learner hyper-parameters."""
+        return {f.name for f in fields(cls) if f.name != "learner"} | set(LEARNER_FIELDS)
+
+    @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+        """A TrainConfig from flat fields (as ``to_dict`` writes them), or with the learner's nested under
+        ``"learner"``."""
+        data = dict(data)
+        learner = dict(data.pop("learner", None) or {})
+        unknown = sorted(set(data) - cls.field_names())
         if unknown:
-            renamed = {"drqn_dueling": "dueling", "drqn_double": "double"}
-            hint = "".join(f" ({k} is now {renamed[k]})" for k in unknown if k in renamed)
-            raise ConfigError(f"TrainConfig has no field(s) {', '.join(unknown)}{hint}; known: {', '.join(sorted(known))}")
-        return cls(**data)
+            raise ConfigError(_no_such_fields(unknown))
+        learner.update({k: data.pop(k) for k in list(data) if k in LEARNER_FIELDS})
+        return cls(**data, learner=learner)
+
+    @classmethod
+    def of(cls, **fields_: Any) -> "TrainConfig":
+        """A TrainConfig from flat keyword fields, as the command line gives them: ``TrainConfig.of(algo="a2c",
+        lr=1e-3)`` is ``TrainConfig(algo="a2c", learner={"lr": 1e-3})``."""
+        return cls.from_dict(fields_)
 
     @classmethod
     def from_file(cls, path: str | Path) -> "TrainConfig":
@@ -273,19 +262,30 @@ class _TrainConfigMethods:
         return cls.from_dict(data)
 
     def replace(self, **changes: Any) -> "TrainConfig":
+        """A copy with ``changes``: run fields, or learner hyper-parameters by their own names (``lr=1e-3``)."""
+        learner = {k: changes.pop(k) for k in list(changes) if k in LEARNER_FIELDS}
+        if learner:
+            changes["learner"] = {**self.learner, **changes.get("learner", {}), **learner}
         return dataclasses.replace(self, **changes)
 
 
-TrainConfig = dataclasses.make_dataclass(
-    "TrainConfig", _learner_field_specs(), bases=(_TrainConfigMethods, RunFields), frozen=True,
-    namespace={"__doc__": "Everything a training run needs; validated at construction (see the module docstring).",
-               "__module__": __name__},
-)
+def _no_such_fields(unknown: list[str]) -> str:
+    hint = "".join(f" ({k} is now {RENAMED[k]})" for k in unknown if k in RENAMED)
+    return (f"TrainConfig has no field(s) {', '.join(unknown)}{hint}; known: "
+            f"{', '.join(sorted(TrainConfig.field_names()))}")
+
+
+def learner_field_types() -> dict[str, Any]:
+    """The type of each learner hyper-parameter (from the config class that declares it)."""
+    hints: dict[str, Any] = {}
+    for spec in ALGORITHMS.values():
+        hints.update({k: v for k, v in typing.get_type_hints(spec.config_cls).items() if k not in hints})
+    return {name: hints[name] for name in LEARNER_FIELDS}
 
 
 def field_help() -> dict[str, str]:
     """Help text of every TrainConfig field: its docstring, where the learner fields' are their configs'."""
-    docs = field_docs(RunFields)
+    docs = {k: v for k, v in field_docs(TrainConfig).items() if k != "learner"}
     for spec in ALGORITHMS.values():
         for name, doc in field_docs(spec.config_cls).items():
             docs.setdefault(name, doc)
