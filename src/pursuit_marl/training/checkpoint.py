@@ -29,7 +29,7 @@ import re
 import shutil
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterator
 
 import torch
 from safetensors import SafetensorError
@@ -50,22 +50,25 @@ class CheckpointWarning(UserWarning):
     """A checkpoint was skipped (corrupt, incomplete or wrongly named by ``latest``) for an older intact one."""
 
 
-def write_atomic_text(path: Path, text: str) -> None:
-    """Write a text file by writing a temporary sibling, syncing it, and renaming it over the target.
+def replace_atomically(path: Path, write: Callable[[Path], None]) -> None:
+    """Make ``path`` by ``write``-ing a temporary sibling, syncing it, and renaming it over the target.
 
     A failure (disk full, say) leaves the target as it was and removes the temporary file.
     """
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
-        with open(tmp, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
+        write(tmp)
+        _fsync(tmp)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+
+
+def write_atomic_text(path: Path, text: str) -> None:
+    """Write a text file atomically (:func:`replace_atomically`)."""
+    replace_atomically(path, lambda tmp: tmp.write_text(text))
 
 
 def save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
@@ -124,14 +127,10 @@ def save_replay_part(run_dir: Path, name: str, tensors: dict[str, torch.Tensor])
     root = Path(run_dir) / CHECKPOINTS_DIR / REPLAY_DIR
     root.mkdir(parents=True, exist_ok=True)
     final = root / f"{name}.safetensors"
-    tmp = root / f".{name}.tmp-{os.getpid()}"
     try:
-        save_tensors({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, tmp)
-        _fsync(tmp)
-        os.replace(tmp, final)
+        replace_atomically(final, lambda tmp: save_tensors(
+            {k: v.detach().contiguous().cpu() for k, v in tensors.items()}, tmp))
     except (OSError, SafetensorError) as err:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
         raise CheckpointError(f"could not write the replay file {final} of the next checkpoint: {_reason(err)}; "
                               f"nothing of it was kept and {_still(Path(run_dir) / CHECKPOINTS_DIR)}. Free some space, "
                               "then continue with --resume") from None
@@ -158,10 +157,8 @@ def prune_replay(run_dir: Path) -> None:
     if not (root / REPLAY_DIR).is_dir():
         return
     listed = set()
-    for ckpt in root.glob("ep-*"):
-        try:
-            state = json.loads((ckpt / _STATE).read_text())
-        except (OSError, json.JSONDecodeError):
+    for _ckpt, state in _states(root):
+        if state is None:
             return  # a checkpoint we cannot read may need any of them
         for chain in state.get("replay", {}).values():
             listed.update(rel for rel, _rows in chain)
@@ -177,15 +174,20 @@ def drop_replay(run_dir: Path) -> None:
     trained further from them starts with empty memories. State first, then files: a crash between them
     leaves files that no checkpoint lists, removed by the next :func:`prune_replay`."""
     root = Path(run_dir) / CHECKPOINTS_DIR
-    for ckpt in root.glob("ep-*"):
-        try:
-            state = json.loads((ckpt / _STATE).read_text())
-        except (OSError, json.JSONDecodeError):
-            continue
-        if state.get("replay"):
+    for ckpt, state in _states(root):
+        if state is not None and state.get("replay"):
             state.update(replay={}, replay_dropped=True)
             write_atomic_text(ckpt / _STATE, json.dumps(state, indent=1))
     shutil.rmtree(root / REPLAY_DIR, ignore_errors=True)
+
+
+def _states(root: Path) -> Iterator[tuple[Path, dict | None]]:
+    """Each checkpoint folder under ``root`` and its state.json (None where it cannot be read)."""
+    for ckpt in root.glob("ep-*"):
+        try:
+            yield ckpt, json.loads((ckpt / _STATE).read_text())
+        except (OSError, json.JSONDecodeError):
+            yield ckpt, None
 
 
 def _reason(err: Exception) -> str:
