@@ -485,11 +485,10 @@ def _run_local(groups: list[Group], workers: int, trainer: str, threads: int, pr
     ctx = mp.get_context("spawn")
     out = []
     pool = ProcessPoolExecutor(max_workers=min(workers, len(groups)), mp_context=ctx, initializer=worker_signals)
-    processes = []  # the pool's workers, once started: what a stop must see ended
+    processes = []  # the pool's workers, gathered when a stop begins: what it must see ended
     with on_force(lambda: _signal_all(processes, signal.SIGKILL)):
         try:
             futures = {pool.submit(_execute_in_worker, *_group_args(g, trainer, threads)): g for g in groups}
-            processes += list((getattr(pool, "_processes", None) or {}).values())
             pending = set(futures)
             while pending:
                 done, pending = wait(pending, timeout=5.0, return_when=FIRST_COMPLETED)
@@ -498,7 +497,7 @@ def _run_local(groups: list[Group], workers: int, trainer: str, threads: int, pr
                     out.append((futures[fut], fut.result()))
                 progress.tick(futures[f] for f in pending if f.running())
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the workers stop their groups (checkpoints kept), then end
-            processes += [p for p in (getattr(pool, "_processes", None) or {}).values() if p not in processes]
+            processes += list((getattr(pool, "_processes", None) or {}).values())  # before shutdown forgets them
             pool.shutdown(wait=False, cancel_futures=True)
             _signal_all(processes, signal.SIGTERM)
             for p in processes:
