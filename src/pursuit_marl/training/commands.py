@@ -85,7 +85,7 @@ def add_train_options(p: argparse.ArgumentParser) -> None:
     learner_group = p.add_argument_group("learner hyper-parameters (each algorithm has its own defaults)")
     for name in _option_names():
         group = learner_group if name in LEARNER_FIELDS else run_group
-        flag = "--" + name.replace("_", "-")
+        flag = _flag(name)
         help_text = f"{docs.get(name, '')} {_default_text(name)}".replace("%", "%%")
         hint = hints[name]
         union = typing.get_origin(hint) in (typing.Union, types.UnionType)  # X | None: the option takes "none"
@@ -102,6 +102,11 @@ def add_train_options(p: argparse.ArgumentParser) -> None:
             typ = (lambda t, c=cast: _parse_none(t, c)) if type(None) in args else cast
             group.add_argument(flag, type=typ, default=_NOT_GIVEN, metavar=name.upper(), help=help_text,
                                choices=_CHOICES.get(name))
+
+
+def _flag(name: str) -> str:
+    """The option of a TrainConfig field: ``batch_size`` -> ``--batch-size``."""
+    return "--" + name.replace("_", "-")
 
 
 def _run_fields():
@@ -144,7 +149,7 @@ def _refuse_unused_schedule(config: TrainConfig, given: dict) -> None:
         return
     unused = [name for name in REPLAY_SCHEDULE if name in given]
     if unused:
-        flags = ", ".join("--" + n.replace("_", "-") for n in unused)
+        flags = ", ".join(_flag(n) for n in unused)
         raise ConfigError(f"{flags} {'is' if len(unused) == 1 else 'are'} not used by {config.algo}: it updates "
                           f"whenever its rollout of n_steps steps is full (--n-steps); leave "
                           f"{'it' if len(unused) == 1 else 'them'} unset")
