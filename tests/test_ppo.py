@@ -85,12 +85,31 @@ def feed_global(learner, steps):
                         next_global_state=s["glob"], final_global_state=s["final_glob"])
 
 
-def ref_update(net, opt, steps, member, cfg, perms, team_reward):
+class RefValueNorm:
+    """MAPPO's ValueNorm (valuenorm.py, per_element_update=False) for one network, in Python floats."""
+
+    def __init__(self, beta=0.99999, eps=1e-5):
+        self.beta, self.eps, self.m, self.s, self.d = beta, eps, 0.0, 0.0, 0.0
+
+    def update(self, xs):
+        self.m = self.m * self.beta + sum(xs) / len(xs) * (1 - self.beta)
+        self.s = self.s * self.beta + sum(x * x for x in xs) / len(xs) * (1 - self.beta)
+        self.d = self.d * self.beta + (1 - self.beta)
+
+    def stats(self):
+        mu = self.m / max(self.d, self.eps)
+        return mu, math.sqrt(max(self.s / max(self.d, self.eps) - mu * mu, 1e-2))
+
+
+def ref_update(net, opt, steps, member, cfg, perms, norm):
     """PPO on one agent's samples, written with loops over samples: old log-probs and values, GAE or n-step
-    returns from their definition, then the learner's permutations cut into minibatches."""
+    returns from their definition, then the learner's permutations cut into minibatches (with MAPPO's value
+    normalisation, value clipping and separate gradient clipping where the config asks for them).
+    Returns the minibatch losses and how many samples' value loss took the clipped branch."""
     T = len(steps)
     rows = lambda x: x[:, member]
-    reward = lambda s: s["reward"].sum(1) if team_reward else rows(s["reward"])
+    reward = lambda s: s["reward"].sum(1) if cfg.team_reward else rows(s["reward"])
+    denorm = (lambda v: v * norm.stats()[1] + norm.stats()[0]) if cfg.value_norm else (lambda v: v)
     samples = []  # time-major, world within step, as the learner's K = T * E samples
     with torch.no_grad():
         for t, s in enumerate(steps):
@@ -98,8 +117,8 @@ def ref_update(net, opt, steps, member, cfg, perms, team_reward):
             _, nv = net(rows(s["final_view"]), rows(s["final_feat"]), s.get("final_glob"))
             for e in range(E):
                 samples.append(dict(t=t, e=e, logp_old=float(torch.log_softmax(logits[e], -1)[int(rows(s["action"])[e])]),
-                                    v=float(v[e]), nv=float(nv[e]), r=float(reward(s)[e]),
-                                    term=bool(s["term"][e]), trunc=bool(s["trunc"][e])))
+                                    v_old=float(v[e]), v=denorm(float(v[e])), nv=denorm(float(nv[e])),
+                                    r=float(reward(s)[e]), term=bool(s["term"][e]), trunc=bool(s["trunc"][e])))
     for e in range(E):
         col = [samples[t * E + e] for t in range(T)]
         r, v, nv = [c["r"] for c in col], [c["v"] for c in col], [c["nv"] for c in col]
@@ -107,10 +126,13 @@ def ref_update(net, opt, steps, member, cfg, perms, team_reward):
         adv, ret = advantages_by_definition(r, v, nv, term, trunc, cfg.gamma, cfg.gae_lambda)
         for t in range(T):
             col[t]["adv"], col[t]["ret"] = adv[t], ret[t]
-    losses = []
+    losses, clipped_branch = [], 0
     for perm in perms:
         for mb in perm.tensor_split(cfg.minibatches):
             chosen = [samples[int(k)] for k in mb]
+            if cfg.value_norm:
+                norm.update([c["ret"] for c in chosen])
+            mu, sigma = norm.stats() if cfg.value_norm else (0.0, 1.0)
             advs = torch.tensor([c["adv"] for c in chosen])
             if cfg.norm_advantages:
                 advs = (advs - advs.mean()) / (advs.std(correction=0) + 1e-8)
@@ -123,18 +145,37 @@ def ref_update(net, opt, steps, member, cfg, perms, team_reward):
                 ratio = torch.exp(logp[int(rows(s["action"])[c["e"]])] - c["logp_old"])
                 pg = -torch.minimum(ratio * a, ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef) * a)
                 ent = -(logp.exp() * logp).sum()
-                total = total + pg + cfg.value_coef * (c["ret"] - value[0]) ** 2 - cfg.entropy_coef * ent
+                target = (c["ret"] - mu) / sigma
+                v_loss = (target - value[0]) ** 2
+                if cfg.value_clip is not None:
+                    v_clip = c["v_old"] + (value[0] - c["v_old"]).clamp(-cfg.value_clip, cfg.value_clip)
+                    if float((target - v_clip).detach()) ** 2 > float(v_loss.detach()):
+                        v_loss, clipped_branch = (target - v_clip) ** 2, clipped_branch + 1
+                total = total + pg + cfg.value_coef * v_loss - cfg.entropy_coef * ent
             loss = total / len(chosen)
             opt.zero_grad()
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+            if cfg.clip_separately:
+                torch.nn.utils.clip_grad_norm_([*net.actor.parameters(), *net.policy.parameters()], cfg.grad_clip)
+                critic = [*net.critic.parameters(), *net.value.parameters()]
+                if net.critic_global is not None:
+                    critic += list(net.critic_global.parameters())
+                torch.nn.utils.clip_grad_norm_(critic, cfg.grad_clip)
+            else:
+                torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
             opt.step()
             losses.append(float(loss.detach()))
-    return losses
+    return losses, clipped_branch
 
 
-CASES = [("ippo-gae", dict(critic="local", gae_lambda=0.9), False),
-         ("mappo-nstep-team", dict(critic="global", gae_lambda=None, team_reward=True, global_dense=8), True)]
+# the first two with MAPPO's value normalisation, value clipping (a small range, so that it acts) and separate
+# gradient clips (the defaults),
+# the last with none of them (one clip over actor and critic, the plain squared error)
+PLAIN = dict(value_norm=False, value_clip=None, clip_separately=False)
+CASES = [("ippo-gae", dict(critic="local", gae_lambda=0.9, value_clip=0.005), False),
+         ("mappo-nstep-team", dict(critic="global", gae_lambda=None, team_reward=True, global_dense=8, value_clip=0.005),
+          True),
+         ("ippo-plain", dict(critic="local", gae_lambda=0.9, **PLAIN), False)]
 
 
 @pytest.mark.parametrize("name,overrides,glob", CASES, ids=[c[0] for c in CASES])
@@ -147,7 +188,8 @@ def test_update_equals_loops_over_separate_networks(name, overrides, glob):
     for i in range(N):
         net = RefPPO((8,), math.prod(GLOBAL) if glob else 0)
         copy_network_member_to_torch(learner.net, i, net)
-        refs.append((net, torch.optim.Adam(net.parameters(), lr=cfg.lr, eps=cfg.adam_eps)))
+        refs.append((net, torch.optim.Adam(net.parameters(), lr=cfg.lr, eps=cfg.adam_eps), RefValueNorm()))
+    clipped_branch = 0
     g = torch.Generator().manual_seed(0)
     for update in range(2):
         steps = make_rollout(g, cfg.n_steps)
@@ -159,13 +201,20 @@ def test_update_equals_loops_over_separate_networks(name, overrides, glob):
         perms = [torch.argsort(draws.keys(cfg.n_steps * E)[0], stable=True) for _ in range(cfg.epochs)]
         assert not torch.equal(perms[0], perms[1])
         out = learner.update()
-        for i, (net, opt) in enumerate(refs):
-            losses = ref_update(net, opt, steps, i, cfg, perms, cfg.team_reward)
+        for i, (net, opt, norm) in enumerate(refs):
+            losses, clipped = ref_update(net, opt, steps, i, cfg, perms, norm)
+            clipped_branch += clipped
             assert float(out["loss"][i]) == pytest.approx(sum(losses) / len(losses), rel=1e-4, abs=1e-5), (update, i)
-        assert float(out["clip_fraction"].max()) > 0 and float(out["grad_norm"].max()) > cfg.grad_clip, \
-            "the ratio clip and the gradient clip must be active for the test to mean something"
+        norms = ("actor_grad_norm", "critic_grad_norm") if cfg.clip_separately else ("grad_norm",)
+        assert float(out["clip_fraction"].max()) > 0 and all(float(out[k].max()) > cfg.grad_clip for k in norms), \
+            "the ratio clip and the gradient clips must be active for the test to mean something"
+    assert (clipped_branch > 0) == (cfg.value_clip is not None), "value clipping must be exercised where it is on"
     assert learner.num_updates == 2 * cfg.epochs * cfg.minibatches
-    assert_members_equal(learner.net, [net for net, _ in refs], name)
+    assert_members_equal(learner.net, [net for net, *_ in refs], name)
+    if cfg.value_norm:  # the statistics the learner kept are the loops' own
+        mu, sigma = learner.value_norm.stats()
+        for i, (_, _, norm) in enumerate(refs):
+            assert (float(mu[i, 0]), float(sigma[i, 0])) == pytest.approx(norm.stats(), rel=1e-6, abs=1e-9)
 
 
 def test_minibatches_cover_every_sample_once_per_epoch_and_truncation_bootstraps():
@@ -217,7 +266,9 @@ def test_shared_critic_reads_each_worlds_state_once_and_values_it_as_per_row():
 def test_config_and_construction_errors():
     assert PPOConfig(critic="global").algorithm == "mappo" and PPOConfig().algorithm == "ippo"
     for bad, match in ((dict(critic="joint"), "critic='joint' is invalid"), (dict(epochs=0), "epochs=0 is invalid"),
-                       (dict(clip_coef=0.0), "clip_coef=0.0 is invalid"), (dict(team_reward=1), "team_reward=1")):
+                       (dict(clip_coef=0.0), "clip_coef=0.0 is invalid"), (dict(team_reward=1), "team_reward=1"),
+                       (dict(value_clip=0), "value_clip=0 is invalid"), (dict(value_norm=None), "value_norm=None"),
+                       (dict(clip_separately="yes"), "clip_separately='yes'")):
         with pytest.raises(ConfigError, match=match):
             PPOConfig(**bad)
     with pytest.raises(ConfigError, match="minibatches=100 is invalid"):

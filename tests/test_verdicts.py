@@ -10,8 +10,9 @@ from pursuit_marl.errors import ConfigError
 from pursuit_marl.experiments.data import load_figure, statistic
 from pursuit_marl.experiments.deviations import deviations
 from pursuit_marl.experiments.report import build_report, write_report
+from pursuit_marl.experiments.plots import plot_names
 from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, FigureSpec, Variant, run_config
-from pursuit_marl.experiments.sweeps import picks, sweep_rows
+from pursuit_marl.experiments.sweeps import grid_position, picks, sweep_rows
 from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, answer_question, evaluate_figure,
                                                evaluate_robustness, learning_checks, seeds_to_decide, verdict)
 
@@ -345,6 +346,10 @@ def test_sweep_summary_picks_each_algorithms_best_setting(tmp_path):
     assert "**Incomplete:** 18 of 30 settings" in summary
     assert "{'dueling_dqn': {'lr': 0.001, 'target_update': 400}, 'a2c': {'lr': 0.003, 'n_steps': 20}}" in summary
     assert "| A2C | `lr=0.003`, `n_steps=20` | 50 [50, 50] |" in summary
+    # where each pick lies in its grid: a best value at the grid's end asks for a wider grid
+    assert grid_position(sweep, chosen["dueling_dqn"]) == "`lr`: inside; `target_update`: 2 values, no inside"
+    assert grid_position(sweep, chosen["a2c"]).startswith("`lr`: **on the edge** (highest tried: widen the grid)")
+    assert "| `lr`: **on the edge** (highest tried: widen the grid); `n_steps`: 2 values, no inside |" in summary
 
 
 def test_a_test_whose_variant_has_no_runs_is_not_run_not_inconclusive(tmp_path):
@@ -359,3 +364,31 @@ def test_a_test_whose_variant_has_no_runs_is_not_run_not_inconclusive(tmp_path):
     assert "40 random obstacles: final > 40 random obstacles: initial by 25% (strong) | **holds** |" in summary
     assert "40 random obstacles: early > No obstacles: early | **not run** |" in summary
     assert "inconclusive: 0, not run: 23, where a variant the test reads has no runs yet" in summary
+
+
+def test_a_comparison_of_methods_reports_each_ones_reward_and_cost(tmp_path):
+    """ctde: the reward each method learns from (config.json, else the algorithm's default), its CPU minutes
+    beside its final evaluation, and the evaluations plotted against CPU minutes; a figure of one algorithm
+    has neither."""
+    rng = np.random.default_rng(3)
+    configs = {"dueling_dqn": {"algo": "dueling_dqn", "team_reward": True}, "vdn": {"algo": "vdn"},
+               "ippo": {"algo": "ippo"}}
+    for variant, cfg in configs.items():
+        for seed in range(3):
+            write_run(tmp_path / "ctde" / variant / f"seed{seed}", curve(12, 0, 20, 0.5, rng), seed=seed,
+                      cpu_seconds_per_episode=6.0, config=cfg)
+    for seed in range(3):
+        write_run(tmp_path / "fig10" / "piecewise" / f"seed{seed}", curve(12, 0, 20, 0.5, rng), seed=seed,
+                  cpu_seconds_per_episode=6.0)
+    text = build_report(tmp_path, tmp_path / "r.md")
+    ctde = text.split("(`ctde`)")[1]
+    cost = ctde.split("What each method learns from")[1].split("Did this budget show learning")[0]
+    rows = {line.split(" | ")[0]: line for line in cost.splitlines() if line.startswith("| ")}
+    assert "| team (the sum of the predators' rewards) | 0.167 [0.167, 0.167] | 0.0167" in rows["| Distributed duelling DQN (the paper's)"]
+    assert "| team (the sum of the predators' rewards) |" in rows["| VDN (shared agent network)"]  # its only reward
+    assert "| own (each predator's reward) |" in rows["| IPPO (shared actor and critic)"]  # PPO's default
+    assert "ctde-team_return_cpu" not in text  # no figures_dir: linked from the results tree
+    assert "ctde/team_return_cpu.png" in text and "fig10/team_return_cpu.png" not in text
+    assert "What each method learns from" not in text.split("(`fig10`)")[1].split("## ")[0]
+    assert "team_return_cpu" in plot_names(FIGURES["ctde"], load_figure(tmp_path, "ctde"))
+    assert "team_return_cpu" not in plot_names(FIGURES["fig10"], load_figure(tmp_path, "fig10"))

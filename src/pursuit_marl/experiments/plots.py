@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .data import cooperation_table, eval_curve, load_figure, training_curve  # noqa: E402
-from .specs import FIGURE_NAMES, FigureSpec, spec_for  # noqa: E402
+from .specs import FIGURE_NAMES, FigureSpec, algo_of, spec_for  # noqa: E402
 
 Y_LABEL = "Total reward of predators per game"
 X_LABELS = {"games": "Games played (episodes x worlds per episode)", "cpu_minutes": "CPU minutes"}
@@ -44,6 +44,11 @@ def _save(fig, base: Path) -> list[Path]:
     return paths
 
 
+def compares_methods(spec: FigureSpec) -> bool:
+    """Whether the figure's variants train different algorithms (Fig. 11, ctde): then cost matters beside result."""
+    return len({algo_of(spec.overrides, v.overrides) for v in spec.main_variants}) > 1
+
+
 def plot_names(spec: FigureSpec, runs) -> list[str]:
     """The plots :func:`plot_figure` draws for a figure's runs (file stems), known from the runs alone."""
     if not runs or spec.origin == "sweep":
@@ -51,6 +56,8 @@ def plot_names(spec: FigureSpec, runs) -> list[str]:
     names = ["training_return"]
     if any(r.num_evaluations for seeds in runs.values() for r in seeds.values()):
         names.insert(0, "team_return")
+        if compares_methods(spec) and spec.x_axis == "games":
+            names.insert(1, "team_return_cpu")
         if spec.stages and any(v.name in runs for v in spec.main_variants):
             names += ["contribution_shares", "cooperative_capability"]
     return names
@@ -72,6 +79,10 @@ def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
             written += _plot_curves(out_dir / name, spec, runs, curve_of, what)
         except ValueError:  # runs of an older version without evaluations: no evaluation curve
             continue
+    if "team_return_cpu" in plot_names(spec, runs):  # methods of different cost: the same evaluations by CPU time
+        written += _plot_curves(out_dir / "team_return_cpu", spec, runs, eval_curve,
+                                "greedy evaluations against the shared trained prey, by each run's training CPU "
+                                "minutes (evaluations not counted)", x_axis="cpu_minutes")
 
     # ---- cooperation (Figs. 6-8), from the evaluations
     if "contribution_shares" in plot_names(spec, runs):
@@ -82,45 +93,48 @@ def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
     return written
 
 
-def _plot_curves(base: Path, spec: FigureSpec, runs, curve_of, what: str) -> list[Path]:
-    """One plot of every variant's curve (``curve_of``: eval_curve or training_curve) and its data as CSV."""
+def _plot_curves(base: Path, spec: FigureSpec, runs, curve_of, what: str, x_axis: str | None = None) -> list[Path]:
+    """One plot of every variant's curve (``curve_of``: eval_curve or training_curve) and its data as CSV; the
+    x axis the figure's own unless ``x_axis`` says (each variant's curve then spans its own CPU minutes)."""
+    x_axis = x_axis or spec.x_axis
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     rows = []
     for variant in spec.variants:
         if variant.name not in runs:
             continue
-        c = curve_of(runs[variant.name], x_axis=spec.x_axis)
+        c = curve_of(runs[variant.name], x_axis=x_axis)
         line, = ax.plot(c["x"], c["mean"], label=f"{variant.label} (n={int(c['n_seeds'][0])})",
-                        linestyle=":" if variant.robustness_of else "-", marker="." if curve_of is eval_curve else None)
+                        linestyle=":" if variant.robustness_of else "-",
+                        marker="." if curve_of is eval_curve and x_axis == "games" else None)
         ax.fill_between(c["x"], c["ci_low"], c["ci_high"], color=line.get_color(), alpha=0.2, linewidth=0)
         for i in range(len(c["x"])):
-            x = int(c["x"][i]) if spec.x_axis == "games" else c["x"][i]
+            x = int(c["x"][i]) if x_axis == "games" else c["x"][i]
             rows.append([x, variant.name, c["mean"][i], c["ci_low"][i], c["ci_high"][i], int(c["n_seeds"][i])])
     if not rows:
         plt.close(fig)
         return []
-    ax.set_xlabel(X_LABELS[spec.x_axis])
-    if spec.x_axis == "games":
+    ax.set_xlabel(X_LABELS[x_axis])
+    if x_axis == "games":
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel(Y_LABEL)
     ax.set_title(f"{spec.paper_figures}: {spec.title}", fontsize=10 if len(spec.title) < 60 else 8)
     ax.legend(loc="best", fontsize="x-small")
     ax.grid(alpha=0.3)
-    fig.text(0.5, -0.01, _caption(spec, what), ha="center", va="top", fontsize=7, color="0.4")
+    fig.text(0.5, -0.01, _caption(spec, what, x_axis), ha="center", va="top", fontsize=7, color="0.4")
     written = _save(fig, base)
     csv_path = base.with_suffix(".csv")
     with open(csv_path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow([("games" if spec.x_axis == "games" else "cpu_minutes"), "variant", "mean", "ci_low", "ci_high",
+        w.writerow([("games" if x_axis == "games" else "cpu_minutes"), "variant", "mean", "ci_low", "ci_high",
                     "n_seeds"])
         w.writerows(rows)
     return written + [csv_path]
 
 
-def _caption(spec: FigureSpec, what: str) -> str:
+def _caption(spec: FigureSpec, what: str, x_axis: str) -> str:
     """What the curves are, and the paper's scale (its x axis is games of one world)."""
     what = f"{what}: mean over seeds, 95% CI band"
-    if spec.x_axis == "cpu_minutes":
+    if x_axis == "cpu_minutes":
         return what
     return f"{what}; paper's scale: {spec.paper_episodes} games (1 world)"
 

@@ -22,8 +22,9 @@ from ..training.config import TrainConfig
 from ..training.metrics import mean_ci95
 from ..training.prey import read_check
 from .claims import STATISTICS, Test, statistics_legend
-from .data import RunData, cooperation_table, load_figure, load_manifest
-from .plots import plot_names
+from ..learners.registry import field_defaults
+from .data import RunData, cooperation_table, load_figure, load_manifest, statistic
+from .plots import compares_methods, plot_names
 from .deviations import deviations
 from .prey import PREY_FIGURE
 from .specs import BUDGETS, EXTRA, FIGURE_NAMES, FIGURES, FigureSpec
@@ -148,6 +149,7 @@ def _run_lines(results: Path, spec: FigureSpec, runs, out: Path, figures_dir: Pa
     lines += [f"Note: {n}" for n in spec.notes] + ([""] if spec.notes else [])
     lines += _settings_table(runs, spec)
     for name, caption in (("team_return", "Team return of the greedy evaluations against the shared prey"),
+                          ("team_return_cpu", "The same evaluations against each run's training CPU minutes"),
                           ("training_return", "Training return (secondary: at the run's epsilon)"),
                           ("contribution_shares", "Contribution shares"),
                           ("cooperative_capability", "Cooperative capability by stage")):
@@ -186,6 +188,34 @@ def _cpu_used(runs, order: list[str], labels: dict[str, str]) -> str:
             parts.append(f"{labels.get(v, v)}: {min(used):.1f}-{max(used):.1f}")
     return ("CPU minutes each run used (a run stops at its CPU budget or at its planned episodes, whichever "
             "comes first): " + "; ".join(parts) + ".")
+
+
+def _reward_learned(config: dict) -> str:
+    """What a run's predators learn from (its config.json's ``team_reward``, else its algorithm's default)."""
+    algo = config.get("algo", TrainConfig.algo)
+    team = config.get("team_reward", field_defaults("team_reward").get(algo, False))
+    return "team (the sum of the predators' rewards)" if team else "own (each predator's reward)"
+
+
+def _cost_markdown(spec: FigureSpec, runs) -> list[str]:
+    """For a comparison of methods: each method's reward, CPU minutes per run and final evaluation."""
+    lines = ["What each method learns from, what a run cost (CPU minutes per run from summary.json: training, "
+             "then the evaluations; in a run group each run's share) and its final greedy evaluation against the "
+             "shared prey (the curve against CPU minutes is plotted below):", "",
+             "| variant | reward it learns from | training CPU minutes [95% CI] | evaluation CPU minutes | "
+             "final return [95% CI] | final return per training CPU minute |", "|---|---|---|---|---|---|"]
+    for v in spec.variants:
+        if v.name not in runs:
+            continue
+        seeds = runs[v.name].values()
+        rewards = sorted({_reward_learned(r.config) for r in seeds})
+        train = mean_ci95([r.summary["cpu_time"] / 60 for r in seeds if r.summary.get("cpu_time") is not None])
+        ev = mean_ci95([r.summary["eval_cpu_time"] / 60 for r in seeds if r.summary.get("eval_cpu_time") is not None])
+        final = mean_ci95([statistic(r, "final") for r in seeds])
+        per_minute = final[0] / train[0] if train[0] and math.isfinite(train[0]) else math.nan
+        lines.append(f"| {_cell(v.label)} | {'; '.join(rewards)} | {_ci(train)} | {_ci(ev)} | {_ci(final)} | "
+                     f"{_fmt(per_minute)} |")
+    return lines + [""]
 
 
 def _learning_markdown(checks: list[LearningCheck]) -> list[str]:
@@ -274,6 +304,8 @@ def figure_section(results: Path, spec: FigureSpec, out: Path, figures_dir: Path
         return (lines, [(spec.name, c.quote, _describe_test(t, spec), NOT_RUN, None) for c in spec.claims for t in c.tests],
                 [(spec.name, v.label, NOT_RUN, 0, 0) for v in spec.variants])
     lines += _run_lines(results, spec, runs, out, figures_dir)
+    if compares_methods(spec):
+        lines += _cost_markdown(spec, runs)
     checks = learning_checks(spec, runs)
     lines += _learning_markdown(checks)
     learning = [(spec.name, c.label, c.result.verdict, c.rising, c.result.seeds) for c in checks]

@@ -332,6 +332,7 @@ _fig(FigureSpec(
         Variant("mappo", "MAPPO (shared actor, centralised critic)", {"algo": "mappo"}),
     ),
     questions=METHOD_QUESTIONS,
+    overrides={"team_reward": True},
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note="not a figure of the paper: the question its reader asks next",
     notes=("Is the paper's method competitive with centralised training and decentralised execution? In every "
@@ -339,6 +340,12 @@ _fig(FigureSpec(
            "a mixing of the agents' Q values (QMIX's mixer sees the global map), IPPO and MAPPO are PPO with a "
            "critic on the agent's view (IPPO) or on its view and the global map (MAPPO). The four share one "
            "network among the agents, as their papers do; the paper's method gives each agent its own.",
+           "Every method learns from the same reward: the team's (the sum of the predators' rewards, given to "
+           "each). VDN and QMIX are defined on it (their mixed value has one target), and the task is "
+           "cooperative, as in the IPPO and MAPPO papers; so the paper's method and PPO learn from it here "
+           "too, and this figure shares no runs with the paper's figures, whose predators learn from their own.",
+           "IPPO and MAPPO run as MAPPO's code does: values normalised by running statistics (ValueNorm), value "
+           "updates clipped at 0.2, and the actor's and the critic's gradients clipped each on its own.",
            "Every method runs with its own settings; at the quick budget its learning rate was picked by a "
            "tuning sweep of the same size for each method (docs/sweeps/ctde.md).",),
 ))
@@ -514,13 +521,16 @@ SWEEPS: dict[str, Sweep] = {
     ),
 }
 CTDE_METHODS = ("dueling_dqn", "vdn", "qmix", "ippo", "mappo")
+_PPO_LRS = (1e-3, 3e-3, 1e-2)  # PPO's pick of the 1-seed sweep was 3e-3, the top of _LRS: the grid moved up
 SWEEPS["sweep_ctde"] = Sweep(
     name="sweep_ctde",
     figure="ctde",
-    grids={m: {"lr": _LRS} for m in CTDE_METHODS},
-    why={m: "the learning rate, 3x either side of 1e-3: value-based methods and PPO prefer different rates "
-            "(a pilot run found the value-based ones best at 3e-4..1e-3 and PPO at 1e-3..3e-3), so each "
-            "method is given its own" for m in CTDE_METHODS},
+    grids={m: {"lr": _PPO_LRS if m in ("ippo", "mappo") else _LRS} for m in CTDE_METHODS},
+    why={**{m: "the learning rate, 3x either side of 1e-3 (a 1-seed sweep found the value-based methods best at "
+               "1e-3, with 3e-3 diverging)" for m in CTDE_METHODS[:3]},
+         **{m: "the learning rate, 3x either side of 3e-3 (a 1-seed sweep on 3e-4..3e-3 picked 3e-3, its edge, so "
+               "the grid moved up to bracket it)" for m in CTDE_METHODS[3:]}},
+    seeds=3,
 )
 for _sweep in SWEEPS.values():
     EXTRA[_sweep.name] = _sweep.spec()

@@ -67,6 +67,22 @@ def picks(rows: list[SweepRow]) -> dict[str, SweepRow]:
     return best
 
 
+def grid_position(sweep: Sweep, row: SweepRow) -> str:
+    """Where a pick lies in its grid, per field: "inside", or "on the edge" (a better value may lie beyond: widen
+    the grid) where it is the lowest or highest of three or more numbers tried; a field of two values has no inside."""
+    parts = []
+    for key, values in sweep.grids[row.base.name].items():
+        v = row.setting[key]
+        numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in values)
+        if not numeric or len(values) < 3:
+            parts.append(f"`{key}`: {len(values)} values, no inside")
+        elif v in (min(values), max(values)):
+            parts.append(f"`{key}`: **on the edge** ({'lowest' if v == min(values) else 'highest'} tried: widen the grid)")
+        else:
+            parts.append(f"`{key}`: inside")
+    return "; ".join(parts)
+
+
 def _setting(s: dict[str, Any]) -> str:
     return ", ".join(f"`{k}={v:g}`" if isinstance(v, float) else f"`{k}={v}`" for k, v in s.items())
 
@@ -99,10 +115,10 @@ def sweep_markdown(results: str | Path, sweep: Sweep) -> str | None:
                           for k, vals in grid.items())
         lines.append(f"| {name} | {tried} | {sweep.why.get(name, '')} |")
     lines += ["", "## Picks", "", f"| algorithm | picked setting | {sweep.pick_by} [95% CI] | final return | "
-              "captures per game (final) |", "|---|---|---|---|---|"]
+              "captures per game (final) | the pick in its grid |", "|---|---|---|---|---|---|"]
     for name, row in chosen.items():
         lines.append(f"| {row.base.label} | {_setting(row.setting)} | {_ci(row.score)} | {_ci(row.final)} | "
-                     f"{_ci(row.captures)} |")
+                     f"{_ci(row.captures)} | {grid_position(sweep, row)} |")
     lines += ["", "## Every setting", "", f"| algorithm | setting | {sweep.pick_by} [95% CI] | final return | "
               "captures per game (final) | seeds |", "|---|---|---|---|---|---|"]
     for row in rows:

@@ -288,7 +288,7 @@ class A2CLearner(EnsembleLearner):
         self._final_view[t] = lay.to_nets(final_view)
         self._final_feat[t] = lay.to_nets(final_features)
         self._action[t] = lay.to_nets(actions).long()
-        self._reward[t] = lay.to_nets(rewards).float()
+        self._reward[t] = lay.to_nets(self.learned_rewards(rewards)).float()
         self._term[t] = lay.run_rows(terminated.bool())
         self._trunc[t] = lay.run_rows(truncated.bool()) & ~self._term[t]
         if self.global_shape is not None:

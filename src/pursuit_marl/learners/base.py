@@ -244,6 +244,13 @@ class EnsembleLearner:
         return torch.where(explore, random_actions, q_greedy())
 
     # ------------------------------------------------------------------ learning helpers
+    def learned_rewards(self, rewards: torch.Tensor) -> torch.Tensor:
+        """The rewards (E, N) the agents learn from, given the env's (E, N): each agent's own, or with
+        ``config.team_reward`` its team's sum for every agent (the one place the choice is applied)."""
+        if self.config.team_reward:
+            return rewards.sum(dim=1, keepdim=True).expand_as(rewards)
+        return rewards
+
     def gradient_step(self, per_network_loss: torch.Tensor, clip_groups: int | None = None) -> dict[str, torch.Tensor]:
         """One optimizer step of every member from its own loss (``per_network_loss``, (n_nets,), or (S,)
         for losses of whole runs).
@@ -258,11 +265,15 @@ class EnsembleLearner:
         per_network_loss.sum().backward()
         out = {}
         if self.config.grad_clip is not None:
-            groups = self.n_nets if clip_groups is None else clip_groups
-            out["grad_norm"] = clip_grad_norm_per_member_(self.params, groups, self.config.grad_clip)
+            out = self.clip_gradients(self.n_nets if clip_groups is None else clip_groups)
         self.optimizer.step()
         self.num_updates += 1
         return out
+
+    def clip_gradients(self, groups: int) -> dict[str, torch.Tensor]:
+        """Clip the gradient of all ``params`` to ``config.grad_clip`` in ``groups`` groups (as one network
+        per group); ``{"grad_norm": (groups,)}``, the norms before clipping."""
+        return {"grad_norm": clip_grad_norm_per_member_(self.params, groups, self.config.grad_clip)}
 
     def per_run(self, x: torch.Tensor) -> torch.Tensor:
         """A per-member tensor (n_nets, ...) as (S, members_per_run, ...)."""

@@ -35,7 +35,7 @@ def validate_learner_fields(cfg: Any, cls: str, dense: Sequence[str]) -> Callabl
     """Check the fields every learner config has (DQN, DRQN, A2C); returns the ``need`` checker.
 
     Those fields: mode, global_state, torso, hidden, conv_channels, the dense widths named in
-    ``dense``, lr, adam_eps, gamma, grad_clip, precision. Each failure raises
+    ``dense``, lr, adam_eps, gamma, grad_clip, precision, team_reward. Each failure raises
     ``ConfigError("<cls>.<field>=<value> is invalid: <allowed>.")``.
     """
 
@@ -61,6 +61,7 @@ def validate_learner_fields(cfg: Any, cls: str, dense: Sequence[str]) -> Callabl
     need(cfg.grad_clip is None or (is_number(cfg.grad_clip) and cfg.grad_clip > 0), "grad_clip",
          "allowed is None or a number > 0")
     need(cfg.precision in PRECISIONS, "precision", f"allowed is one of {PRECISIONS}")
+    need(isinstance(cfg.team_reward, bool), "team_reward", "allowed is True or False")
     return need
 
 
@@ -98,6 +99,8 @@ class LearnerConfig(JsonConfig):
     """Max L2 gradient norm per agent network (None: no clipping; MAgent uses 5.0), > 0."""
     precision: str = "float32"
     """Updates' matrix products: 'float32' or 'bfloat16' (mixed precision, see learners/precision.py)."""
+    team_reward: bool = False
+    """Learn every agent from its team's summed reward instead of its own (VDN and QMIX always do: one team value)."""
 
     def __post_init__(self) -> None:
         # JSON gives lists: store tuples so that the config stays hashable and comparable.

@@ -240,7 +240,7 @@ class DQNLearner(ReplayQLearner):
         lay = self.memory_layout
         opt = (lambda x: None if x is None else lay.to_nets(x))
         self.memory.add(
-            lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(rewards),
+            lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(self.learned_rewards(rewards)),
             lay.run_rows(terminated.bool()), lay.run_rows(truncated.bool()),
             lay.to_nets(next_view), lay.to_nets(next_features), opt(final_view), opt(final_features),
             global_state=lay.global_to_memory(global_state), next_global_state=lay.global_to_memory(next_global_state),

@@ -16,11 +16,23 @@ random permutation (drawn from the run's own counter-based stream, so a run perm
 alone or in a group), one gradient step per minibatch on
 
     L = -mean(min(rho_t A_t, clip(rho_t, 1 - clip_coef, 1 + clip_coef) A_t))
-        + value_coef * mean((G_t - V(s_t))^2) - entropy_coef * mean(H(pi(. | o_t))),
+        + value_coef * L_V - entropy_coef * mean(H(pi(. | o_t))),
     rho_t = pi(a_t | o_t) / pi_old(a_t | o_t)
 
 with A_t normalised over the minibatch (``norm_advantages``: zero mean, unit population
-std). A_t, G_t and pi_old carry no gradient.
+std). A_t, G_t and pi_old carry no gradient. The critic's part follows MAPPO's code (Yu et al.
+2022, ``r_mappo.py``), each piece a setting:
+
+- ``value_norm`` (MAPPO's ValueNorm, :class:`ValueNorm`): the critic predicts returns in
+  normalised units; running statistics of the returns (updated with each minibatch's G_t
+  before its loss) normalise the target, G~_t = (G_t - mu) / sigma, and de-normalise the
+  critic's outputs where advantages and returns are computed. Without it G~_t = G_t.
+- ``value_clip`` (c): L_V = mean(max((G~_t - v)^2, (G~_t - v_clip)^2)), v_clip = v_old +
+  clip(v - v_old, -c, c), v_old the critic's output when the rollout was collected; without
+  it L_V = mean((G~_t - v)^2).
+- ``clip_separately``: ``grad_clip`` bounds the actor's and the critic's gradient norms each on
+  its own (one clip over both lets the critic's gradient, hundreds of times the actor's at
+  this game's reward scale, shrink the actor's step to nothing).
 
 Actor and critic are separate networks (the DQN family's mlp/conv torso and a linear head
 each), as in EPyMARL's, JaxMARL's and CleanRL's PPO. The critic (``critic``, fixed by the
@@ -33,8 +45,8 @@ algorithm's name):
     "agent-specific global state"), used in training only; the agents still act on their
     own views.
 
-Rewards: each agent's own by default; ``team_reward`` trains every agent on the sum of its
-team's rewards (the cooperative setting of the original papers).
+Rewards: each agent's own by default; ``team_reward`` (a setting of every learner) trains every
+agent on the sum of its team's rewards (the cooperative setting of the original papers).
 
 Parameter sharing (``mode``): ``"centralised"`` (default, as in the IPPO and MAPPO papers
 and EPyMARL) shares one actor and one critic among a run's agents, over all its agents'
@@ -57,12 +69,13 @@ from ..checks import is_int, is_number
 from ..errors import ConfigError
 from .a2c import A2CConfig, A2CLearner, advantages_and_returns
 from .base import AgentLayout
-from .ensemble import EnsembleLinear
+from .ensemble import EnsembleLinear, clip_grad_norm_per_member_
 from .networks import build_torso
 from .precision import forward_precision
 from .seeding import DrawStream, stream_keys
 
-__all__ = ["CRITICS", "PPOConfig", "PPOLearner", "PPONetwork", "clipped_policy_loss", "normalise_advantages"]
+__all__ = ["CRITICS", "PPOConfig", "PPOLearner", "PPONetwork", "ValueNorm", "clipped_policy_loss", "clipped_value_loss",
+           "normalise_advantages"]
 
 CRITICS = ("local", "global")
 
@@ -91,8 +104,12 @@ class PPOConfig(A2CConfig):
     """PPO: probability-ratio clip range epsilon, in (0, 1]."""
     norm_advantages: bool = True
     """PPO: normalise advantages over each minibatch (zero mean, unit std)."""
-    team_reward: bool = False
-    """PPO: train every agent on its team's summed reward instead of its own."""
+    value_norm: bool = True
+    """PPO: the critic learns returns normalised by their running mean and std (MAPPO's ValueNorm, beta 0.99999)."""
+    value_clip: float | None = 0.2
+    """PPO: clip each value update to this distance from the rollout's value, taking the larger loss (MAPPO's), or None; > 0."""
+    clip_separately: bool = True
+    """PPO: grad_clip bounds the actor's and the critic's gradients each on its own (MAPPO's code), not as one."""
 
     def _validate(self):
         need = super()._validate()
@@ -100,8 +117,10 @@ class PPOConfig(A2CConfig):
         for name in ("epochs", "minibatches"):
             need(is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "allowed is an integer >= 1")
         need(is_number(self.clip_coef) and 0 < self.clip_coef <= 1, "clip_coef", "allowed is 0 < clip_coef <= 1")
-        for name in ("norm_advantages", "team_reward"):
+        for name in ("norm_advantages", "value_norm", "clip_separately"):
             need(isinstance(getattr(self, name), bool), name, "allowed is True or False")
+        need(self.value_clip is None or (is_number(self.value_clip) and self.value_clip > 0), "value_clip",
+             "allowed is None or a number > 0")
         return need
 
     @property
@@ -125,6 +144,63 @@ def clipped_policy_loss(logp: torch.Tensor, logp_old: torch.Tensor, adv: torch.T
     return -torch.minimum(ratio * adv, clipped * adv).mean(dim=1)
 
 
+def clipped_value_loss(values: torch.Tensor, values_old: torch.Tensor, targets: torch.Tensor,
+                       value_clip: float | None) -> torch.Tensor:
+    """The critic's loss per row (n,) of samples (n, m): mean((G - v)^2), or with ``value_clip`` c
+    mean(max((G - v)^2, (G - v_old - clip(v - v_old, -c, c))^2)) (MAPPO's clipped value loss)."""
+    loss = (targets - values).square()
+    if value_clip is not None:
+        clipped = values_old + (values - values_old).clamp(-value_clip, value_clip)
+        loss = torch.maximum(loss, (targets - clipped).square())
+    return loss.mean(dim=1)
+
+
+class ValueNorm:
+    """Running mean and std of each network member's returns (MAPPO's ValueNorm, ``valuenorm.py``).
+
+    Per member (n,): exponential moving averages of the mean and the mean square of the returns, with
+    weight ``beta`` per update (one update per minibatch), debiased as Adam's moments are: mu = m / d,
+    sigma^2 = max(s / d - mu^2, 1e-2), d the moving average of 1 (0 before any update, read as at
+    least ``eps``). Kept in float64; a member's statistics depend on its own returns only.
+    """
+
+    def __init__(self, n: int, device: torch.device, beta: float = 0.99999, eps: float = 1e-5) -> None:
+        self.beta, self.eps = beta, eps
+        self.mean = torch.zeros(n, dtype=torch.float64, device=device)
+        self.mean_sq = torch.zeros(n, dtype=torch.float64, device=device)
+        self.debias = torch.zeros(n, dtype=torch.float64, device=device)
+
+    def update(self, returns: torch.Tensor) -> None:
+        """Fold each member's returns (n, m) into its statistics."""
+        x = returns.detach().double()
+        w = self.beta
+        self.mean.mul_(w).add_(x.mean(dim=1) * (1.0 - w))
+        self.mean_sq.mul_(w).add_(x.square().mean(dim=1) * (1.0 - w))
+        self.debias.mul_(w).add_(1.0 - w)
+
+    def stats(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """(mu, sigma) per member, (n, 1) float64."""
+        d = self.debias.clamp(min=self.eps)
+        mu = self.mean / d
+        var = (self.mean_sq / d - mu.square()).clamp(min=1e-2)
+        return mu.unsqueeze(1), var.sqrt().unsqueeze(1)
+
+    def normalise(self, x: torch.Tensor) -> torch.Tensor:
+        mu, sigma = self.stats()
+        return ((x.double() - mu) / sigma).to(x.dtype)
+
+    def denormalise(self, x: torch.Tensor) -> torch.Tensor:
+        mu, sigma = self.stats()
+        return (x.double() * sigma + mu).to(x.dtype)
+
+    def tensors(self, members: slice) -> dict[str, torch.Tensor]:
+        return {f"value_norm.{k}": getattr(self, k)[members].clone() for k in ("mean", "mean_sq", "debias")}
+
+    def load(self, state: dict[str, torch.Tensor], members: slice) -> None:
+        for k in ("mean", "mean_sq", "debias"):
+            getattr(self, k)[members] = state[f"value_norm.{k}"].to(self.mean.device, torch.float64)
+
+
 # ---------------------------------------------------------------------- network
 class PPONetwork(nn.Module):
     """n independent (actor, critic) pairs: ``actor_torso`` -> ``policy`` (A logits) and ``critic_torso``
@@ -143,6 +219,12 @@ class PPONetwork(nn.Module):
         self.policy = EnsembleLinear(n, self.actor_torso.output_size, num_actions, generator=generator, device=device)
         self.critic_torso = build_torso(torso, n, view_shape, feature_size, global_shape=critic_global_shape, **kw)
         self.value = EnsembleLinear(n, self.critic_torso.output_size, 1, generator=generator, device=device)
+
+    def actor_parameters(self) -> list[nn.Parameter]:
+        return [*self.actor_torso.parameters(), *self.policy.parameters()]
+
+    def critic_parameters(self) -> list[nn.Parameter]:
+        return [*self.critic_torso.parameters(), *self.value.parameters()]
 
     def logits(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
         return self.policy(self.actor_torso(view, features, global_state))
@@ -176,6 +258,7 @@ class PPOLearner(A2CLearner):
                               f"n_steps x rows = {config.n_steps * self.rows} samples per network, allowed is at most that.")
         # the minibatch permutations of each run: stream (seed, 4)
         self.minibatch_draws = DrawStream(stream_keys(self.seeds, 4, device=self.device), salt=13)
+        self.value_norm = ValueNorm(self.n_nets, self.device) if config.value_norm else None
 
     def _build_network(self) -> PPONetwork:
         config = self.config
@@ -207,16 +290,14 @@ class PPOLearner(A2CLearner):
         critic_g = self.critic_layout.global_to_nets(global_state if self.critic_layout.global_shape else None, e)
         per_run = e // self.num_runs
         probs = torch.softmax(self.net.logits(v, f, actor_g), dim=-1)
-        return self.layout.from_nets(probs, per_run), self.layout.from_nets(self.net.values(v, f, critic_g), per_run)
+        values = self._in_return_units(self.net.values(v, f, critic_g))
+        return self.layout.from_nets(probs, per_run), self.layout.from_nets(values, per_run)
 
-    # ------------------------------------------------------------------ rollout
-    def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
-                *args: Any, **kwargs: Any) -> None:
-        """A2C's :meth:`~pursuit_marl.learners.a2c.A2CLearner.observe`; with ``team_reward`` each agent's
-        reward is its team's sum."""
-        if self.config.team_reward:
-            rewards = rewards.sum(dim=1, keepdim=True).expand_as(rewards)
-        super().observe(view, features, actions, rewards, *args, **kwargs)
+    def _in_return_units(self, critic_out: torch.Tensor) -> torch.Tensor:
+        """The critic's outputs (n_nets, ...) as values in return units (de-normalised with ``value_norm``)."""
+        if self.value_norm is None:
+            return critic_out
+        return self.value_norm.denormalise(critic_out.reshape(critic_out.shape[0], -1)).reshape(critic_out.shape)
 
     # ------------------------------------------------------------------ learning
     def _samples(self, x_TnR: torch.Tensor, T: int) -> torch.Tensor:
@@ -284,6 +365,8 @@ class PPOLearner(A2CLearner):
             next_values = self.net.values(self._samples(self._final_view, T), self._samples(self._final_feat, T),
                                           **self._critic_inputs(T, every, True)).float()
         data["logp_old"] = torch.log_softmax(logits, dim=-1).gather(-1, data["action"].unsqueeze(-1)).squeeze(-1)
+        data["value_old"] = values  # the critic's own units: what value clipping measures from
+        values, next_values = self._in_return_units(values), self._in_return_units(next_values)
         time_major = lambda x: x.reshape(self.n_nets, T, self.rows).transpose(0, 1)  # (n, K) -> (T, n, R)
         term, trunc = self._member_flags(self._term[:T]), self._member_flags(self._trunc[:T])
         adv, ret = advantages_and_returns(self._reward[:T], time_major(values), time_major(next_values), term, trunc,
@@ -309,7 +392,8 @@ class PPOLearner(A2CLearner):
             adv = normalise_advantages(adv)
         logp_old = take("logp_old")
         policy_loss = clipped_policy_loss(logp, logp_old, adv, cfg.clip_coef)
-        value_loss = (take("return") - values).square().mean(dim=1)
+        target = take("return") if self.value_norm is None else self.value_norm.normalise(take("return"))
+        value_loss = clipped_value_loss(values, take("value_old"), target, cfg.value_clip)
         entropy = -(logp_all.exp() * logp_all).sum(dim=-1).mean(dim=1)
         per = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
         with torch.no_grad():
@@ -323,9 +407,10 @@ class PPOLearner(A2CLearner):
         """``epochs`` x ``minibatches`` gradient steps of every network on the collected rollout, which is then
         cleared.
 
-        Returns detached (n_nets,) means over the gradient steps: ``loss``, ``policy_loss``, ``value_loss``,
-        ``entropy``, ``approx_kl``, ``clip_fraction``, and ``value_mean`` / ``return_mean`` of the rollout;
-        with ``grad_clip``, ``grad_norm`` (before clipping).
+        Returns detached (n_nets,) means over the gradient steps: ``loss``, ``policy_loss``, ``value_loss``
+        (in the critic's units), ``entropy``, ``approx_kl``, ``clip_fraction``, and ``value_mean`` /
+        ``return_mean`` of the rollout (return units); with ``grad_clip``, ``grad_norm`` (before clipping; with
+        ``clip_separately`` also ``actor_grad_norm`` and ``critic_grad_norm``).
         """
         cfg = self.config
         data = self.prepare()
@@ -334,6 +419,8 @@ class PPOLearner(A2CLearner):
         steps = 0
         for _ in range(cfg.epochs):
             for idx in self._permutations(K).tensor_split(cfg.minibatches, dim=1):
+                if self.value_norm is not None:  # MAPPO's order: the statistics take the minibatch's returns first
+                    self.value_norm.update(self._take(data["return"], idx))
                 per, info = self.minibatch_loss(data, idx)
                 info = {"loss": per.detach(), **info, **self.gradient_step(per)}
                 for k, v in info.items():
@@ -344,7 +431,28 @@ class PPOLearner(A2CLearner):
         out.update(value_mean=data["value"].mean(dim=1), return_mean=data["return"].mean(dim=1))
         return out
 
+    def clip_gradients(self, groups: int) -> dict[str, torch.Tensor]:
+        """With ``clip_separately``, the actor's and the critic's gradients each clipped to ``grad_clip`` on
+        their own (per member); else as one (the base class's)."""
+        if not self.config.clip_separately:
+            return super().clip_gradients(groups)
+        actor = clip_grad_norm_per_member_(self.net.actor_parameters(), groups, self.config.grad_clip)
+        critic = clip_grad_norm_per_member_(self.net.critic_parameters(), groups, self.config.grad_clip)
+        return {"grad_norm": torch.hypot(actor, critic), "actor_grad_norm": actor, "critic_grad_norm": critic}
+
     # ------------------------------------------------------------------ state
+    def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:
+        """A2C's, and the value normaliser's statistics of the run's members (``value_norm.*``)."""
+        out = super().state_dict(run, include_replay)
+        if self.value_norm is not None:
+            out.update(self.value_norm.tensors(self.members(run)))
+        return out
+
+    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+        super().load_state_dict(state, run)
+        if self.value_norm is not None and "value_norm.mean" in state:  # a run saved without it: fresh statistics
+            self.value_norm.load(state, self.members(run))
+
     def _counter_tensors(self, run: int) -> dict[str, torch.Tensor]:
         return {**super()._counter_tensors(run),
                 "counters.minibatch_draws": torch.tensor(self.minibatch_draws.counter, dtype=torch.int64),

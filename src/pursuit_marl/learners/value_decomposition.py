@@ -84,6 +84,8 @@ class ValueDecompositionConfig(DQNConfig):
     """QMIX: width of the mixing network's hidden layer, 1..65536."""
     hypernet_embed: int = 64
     """QMIX: width of the hypernetworks' hidden layer, 1..65536."""
+    team_reward: bool = True
+    """Always True: the mixed value Q_tot has one target, on the team's summed reward (False is refused)."""
 
     def _validate(self) -> None:
         need = validate_q_learning_fields(self, "ValueDecompositionConfig",
@@ -91,6 +93,8 @@ class ValueDecompositionConfig(DQNConfig):
         need(is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
              "allowed is an integer >= 3 (and >= 3 slots per stream)")
         need(self.mixer in MIXERS, "mixer", f"allowed is one of {MIXERS}")
+        need(self.team_reward is True, "team_reward", "VDN and QMIX learn one team value Q_tot from the team's "
+             "summed reward, so allowed is only True (for each agent on its own reward, use --algo dqn or dueling_dqn)")
         for name in ("mixing_embed", "hypernet_embed"):
             v = getattr(self, name)
             need(is_int(v) and 1 <= v <= 65536, name, "allowed is an integer in 1..65536")
@@ -165,6 +169,10 @@ class ValueDecompositionLearner(DQNLearner):
     @classmethod
     def needs_global_state(cls, config: ValueDecompositionConfig) -> bool:
         return config.mixer == "qmix" or bool(config.global_state)
+
+    def learned_rewards(self, rewards: torch.Tensor) -> torch.Tensor:
+        """Each agent's own reward goes to replay: the team's target sums them (:func:`team_td_targets`)."""
+        return rewards
 
     def _init_target_and_optimizer(self) -> None:
         cfg = self.config
