@@ -1,6 +1,6 @@
 """The few array operations the world needs, for NumPy and for torch.
 
-The world's rules are written once (core.py, kernels.py, draws.py) against an
+The world's rules are written once (rules.py, kernels.py, draws.py) against an
 :class:`Arrays` object: a small namespace of the operations whose spelling
 differs between NumPy and torch. Everything else (arithmetic, comparisons,
 indexing, ``sum``/``any`` over an axis, ``reshape``) is written with operators

@@ -2,7 +2,7 @@
 
 One world stepped on the CPU is a hundred-odd tiny NumPy calls, each of which costs
 more than the handful of cells it touches. These kernels do the work of
-:func:`kernels.moves_pairwise` (same signature) and of PursuitEnv._observe_arrays
+:func:`kernels.moves_pairwise` (same signature) and of rules.observe
 (kernels.views for both teams, and the features) in one compiled call each, looping
 over the worlds, agents and window cells, with the same results: the parity and
 golden tests force them. They are the default for NumPy arrays when numba is
@@ -144,7 +144,7 @@ def _observe(cell, alive, source, world, body_agent, body_source_offset, sink,
 
 
 class CompiledObserver:
-    """Both teams' observations of PursuitEnv._observe_arrays in one compiled call.
+    """Both teams' observations of rules.observe in one compiled call.
 
     Built once per world (the tables and shapes of a step's observations are fixed);
     ``observe(cell, prey_alive, source, last_action, last_reward)`` returns the Observations fields as

@@ -125,7 +125,7 @@ class PursuitParallelEnv(ParallelEnv):
         else:
             world_seed = int(self._seed_rng.integers(0, 2**31 - 1))
         self.world.reset(seed=world_seed)
-        self._obs = self.world._observe_arrays()
+        self._obs = self.world.observe_arrays()
         self.agents = list(self.possible_agents)
         self._last_predator_actions = None
         return self._agent_obs(self._obs), {a: {} for a in self.agents}

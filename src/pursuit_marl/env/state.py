@@ -1,12 +1,22 @@
-"""Reading and setting the batched world's state from outside (a part of PursuitEnv).
+"""The world's state as one value, and what the host may know about it.
 
-The readable state is returned as new torch tensors (changing them changes
-nothing in the world); ``set_state`` is the one way in, and it checks what it is
-given against the rule book (bodies inside the grid, off obstacles, not
-overlapping) before anything changes.
+:class:`WorldState` is everything that changes in E worlds: the rules (rules.py) take one
+and return the next, and nothing else about the worlds changes between steps. Its arrays
+are of the world's own kind (NumPy arrays or torch tensors, arrays.py); ``PursuitEnv``
+holds the current one. :func:`positioned` builds one from positions given in (row, col),
+checked against the rule book (bodies inside the grid, off obstacles, not overlapping):
+``PursuitEnv.set_state`` is that and nothing more.
+
+:class:`StepHints` is what the host knows without reading device data (every prey in the
+game, the step counters). The rules give the same results without it; with it they skip
+work that cannot matter (a mask where every prey is alive, a respawn where nobody was
+captured). It is an optimisation of the shell (core.py), not part of the state.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -16,99 +26,119 @@ from ..errors import ConfigError
 from ..rng import SEED_LIMIT, check_seed
 
 
-class StateEditor:
-    """The state's readable attributes and ``set_state`` (mixed into :class:`PursuitEnv`)."""
+class WorldState(NamedTuple):
+    """The state of E worlds (N predators, M prey); arrays of the world's kind.
 
-    @property
-    def obstacles(self) -> torch.Tensor:
-        """(E, H, W) bool obstacle cells."""
-        return self._xp.torch(self._xp.copy(self._obstacles))
+    Cells are flat indices into the padded grid (geometry.PaddedGrid; a predator's is its
+    top-left body cell). ``walls`` and ``view_source`` follow from ``obstacles`` (the padded
+    grids the kernels read, ``Rules.static_grids``); they are kept so that a step need not
+    rebuild them, and every function that changes ``obstacles`` rebuilds them.
+    """
 
-    @property
-    def predator_pos(self) -> torch.Tensor:
-        """(E, N, 2) int64 (row, col) of each predator's top-left body cell."""
-        return self._xp.torch(self._rows_cols[self._cell[:, : self.N]])
+    seeds: Any  # (E,) int64: world e's seed
+    episode: Any  # (E,) int64: episodes begun since reset, from 0
+    world_key: Any  # (E,) the random streams' key of the world's current episode (rng.world_key)
+    step_count: Any  # (E,) int64: steps taken in the current episode
+    obstacles: Any  # (E, H, W) bool
+    cell: Any  # (E, N + M) int64: every body's flat padded cell, predators first
+    prey_alive: Any  # (E, M) bool: the prey is in the game
+    predator_last_action: Any  # (E, N) int64, -1: none yet this episode (features)
+    prey_last_action: Any  # (E, M) int64, -1: none yet, or out of the game
+    predator_last_reward: Any  # (E, N) float32 (features)
+    prey_last_reward: Any  # (E, M) float32
+    walls: Any  # (E, L) bool, or (E, 2L) with 2x2 anchors appended: derived from obstacles
+    view_source: Any  # (E, 2L) uint8 [static | zeros]: derived from obstacles
 
-    @property
-    def prey_pos(self) -> torch.Tensor:
-        """(E, M, 2) int64 (row, col) of each prey (unspecified for prey not in the game)."""
-        return self._xp.torch(self._rows_cols[self._cell[:, self.N :]])
 
-    @property
-    def prey_alive(self) -> torch.Tensor:
-        """(E, M) bool: the prey is in the game."""
-        return self._xp.torch(self._xp.copy(self._prey_alive))
+@dataclass
+class StepHints:
+    """What the host knows about the worlds without reading device data (see the module docstring).
 
-    @property
-    def step_count(self) -> torch.Tensor:
-        """(E,) int64 steps taken in each world's current episode."""
-        return self._xp.torch(self._xp.copy(self._step_count))
+    ``all_alive``: every prey is in the game. ``steps``: the worlds' step counters as a host
+    array, or None where the host does not know them; ``most`` and ``uniform`` their largest
+    value and whether all are equal. ``sync_free``: never read device data on the host (then
+    respawns and resets are computed for every world and taken where they happen).
+    """
 
-    @property
-    def episode_index(self) -> torch.Tensor:
-        """(E,) int64 episodes each world has begun since reset, counting from 0."""
-        return self._xp.torch(self._xp.copy(self._episode))
+    all_alive: bool = False
+    steps: np.ndarray | None = None
+    most: int = 0
+    uniform: bool = False
+    sync_free: bool = True
 
-    def set_state(self, *, obstacles=None, predator_pos=None, prey_pos=None, prey_alive=None, step_count=None) -> None:
-        """Set parts of the state of every world (for tests, scenarios and adapters).
+    def set_steps(self, steps: np.ndarray | None) -> None:
+        self.steps = steps
+        if steps is not None:
+            self.most, self.uniform = int(steps.max()), bool((steps == steps[0]).all())
 
-        Each argument is optional and batched like the attribute of the same name:
-        ``obstacles`` (E, H, W) bool, ``predator_pos`` (E, N, 2) and ``prey_pos`` (E, M, 2)
-        int (row, col; a predator's top-left cell), ``prey_alive`` (E, M) bool, ``step_count``
-        (E,) int in 0..max_steps-1. The result must be a legal state (every body inside the
-        grid, none on an obstacle, no two overlapping); otherwise a ValueError names the
-        world and the agent, and nothing changes. The feature memory (last actions and
-        rewards) and the random streams' episode and step are kept as they are.
-        """
-        if self._needs_reset:
-            raise RuntimeError("PursuitEnv.set_state was called before reset(); call env.reset() first.")
-        cfg, E, N, M = self.config, self.num_envs, self.N, self.M
-        H, W = cfg.height, cfg.width
+    def advance(self) -> None:
+        """One step played in every world."""
+        if self.steps is not None:
+            self.steps, self.most = self.steps + 1, self.most + 1
 
-        def value(given, current, shape, kind, name):
-            if given is None:
-                return current.cpu().numpy()
-            a = given.detach().cpu().numpy() if isinstance(given, torch.Tensor) else np.asarray(given)
-            if a.shape != shape:
-                raise ValueError(f"set_state {name} must have shape {shape}, got {a.shape}")
-            if kind == "bool" and a.dtype != np.bool_ or kind == "int" and a.dtype.kind not in "iu":
-                raise ValueError(f"set_state {name} must be {'a bool' if kind == 'bool' else 'an integer'} array, "
-                                 f"got dtype {a.dtype}")
-            return a.astype(np.bool_ if kind == "bool" else np.int64)
 
-        obst = value(obstacles, self.obstacles, (E, H, W), "bool", "obstacles")
-        pred = value(predator_pos, self.predator_pos, (E, N, 2), "int", "predator_pos")
-        prey = value(prey_pos, self.prey_pos, (E, M, 2), "int", "prey_pos")
-        alive = value(prey_alive, self.prey_alive, (E, M), "bool", "prey_alive")
-        steps = value(step_count, self.step_count, (E,), "int", "step_count")
-        if ((steps < 0) | (steps >= cfg.max_steps)).any():
-            raise ValueError(f"set_state step_count must lie in 0..{cfg.max_steps - 1}, got {steps.tolist()}")
-        _check_bodies(cfg, obst, pred, prey, alive)
+def positioned(rules, state: WorldState, *, obstacles=None, predator_pos=None, prey_pos=None, prey_alive=None,
+               step_count=None) -> WorldState:
+    """``state`` with the parts given replaced (each batched over the E worlds: ``obstacles`` (E, H, W) bool,
+    ``predator_pos`` (E, N, 2) and ``prey_pos`` (E, M, 2) int (row, col), ``prey_alive`` (E, M) bool,
+    ``step_count`` (E,) int in 0..max_steps-1); the feature memory, seeds and episodes are kept. The result
+    must be a legal state, else a ValueError names the world and the agent (and nothing is built)."""
+    cfg, xp, N, M = rules.config, rules.xp, rules.N, rules.M
+    E, H, W = rules.num_envs, cfg.height, cfg.width
+    current = readable(rules, state)
 
-        xp = self._xp
-        self._obstacles = xp.asarray(obst)
-        cells = np.concatenate([pred, np.where(alive[..., None], prey, 0)], 1)
-        self._cell = xp.asarray((cells[..., 0] + self._grid.pad) * self._grid.width + cells[..., 1] + self._grid.pad)
-        self._prey_alive = xp.asarray(alive)
-        self._all_alive = bool(alive.all()) and cfg.respawn_prey
-        self._step_count = xp.asarray(steps)
-        self._set_host_steps(steps.copy())
-        self._draws.forget()
-        self._refresh_static()
+    def value(given, name, shape, kind):
+        if given is None:
+            return current[name].cpu().numpy()
+        a = given.detach().cpu().numpy() if isinstance(given, torch.Tensor) else np.asarray(given)
+        if a.shape != shape:
+            raise ValueError(f"set_state {name} must have shape {shape}, got {a.shape}")
+        if kind == "bool" and a.dtype != np.bool_ or kind == "int" and a.dtype.kind not in "iu":
+            raise ValueError(f"set_state {name} must be {'a bool' if kind == 'bool' else 'an integer'} array, "
+                             f"got dtype {a.dtype}")
+        return a.astype(np.bool_ if kind == "bool" else np.int64)
 
-    def _world_seeds(self, seed):
-        """(E,) int64 seeds of the worlds from an int s (s + e) or E ints; each must be in 0..SEED_LIMIT - 1."""
-        E = self.num_envs
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            return self._xp.asarray(check_seed(seed, "reset seed", E) + np.arange(E))
-        try:
-            values = seed.tolist() if isinstance(seed, torch.Tensor) else list(seed)
-        except TypeError:  # neither an integer nor a sequence (a float, a bool)
-            values = None
-        if values is None or len(values) != E or not all(is_int(v) and 0 <= v < SEED_LIMIT for v in values):
-            raise ConfigError(f"reset seed={seed!r} is invalid: give an integer in 0..2**32 - {E}, or {E} integers "
-                              "in 0..2**32 - 1 (one per world).")
-        return self._xp.asarray(np.array(values, dtype=np.int64))
+    obst = value(obstacles, "obstacles", (E, H, W), "bool")
+    pred = value(predator_pos, "predator_pos", (E, N, 2), "int")
+    prey = value(prey_pos, "prey_pos", (E, M, 2), "int")
+    alive = value(prey_alive, "prey_alive", (E, M), "bool")
+    steps = value(step_count, "step_count", (E,), "int")
+    if ((steps < 0) | (steps >= cfg.max_steps)).any():
+        raise ValueError(f"set_state step_count must lie in 0..{cfg.max_steps - 1}, got {steps.tolist()}")
+    _check_bodies(cfg, obst, pred, prey, alive)
+    cells = np.concatenate([pred, np.where(alive[..., None], prey, 0)], 1)
+    grid = rules.grid
+    obstacles_ = xp.asarray(obst)
+    walls, view_source = rules.static_grids(obstacles_)
+    return state._replace(obstacles=obstacles_, prey_alive=xp.asarray(alive), step_count=xp.asarray(steps),
+                          cell=xp.asarray((cells[..., 0] + grid.pad) * grid.width + cells[..., 1] + grid.pad),
+                          walls=walls, view_source=view_source)
+
+
+def readable(rules, state: WorldState) -> dict[str, torch.Tensor]:
+    """The state in the rule book's terms, as new torch tensors (changing them changes nothing):
+    ``obstacles`` (E, H, W) bool, ``predator_pos`` (E, N, 2) and ``prey_pos`` (E, M, 2) int64 (row, col;
+    unspecified for prey out of the game), ``prey_alive`` (E, M), ``step_count`` (E,), ``episode_index`` (E,)."""
+    xp, N = rules.xp, rules.N
+    copy = lambda x: xp.torch(xp.copy(x))  # noqa: E731
+    return {"obstacles": copy(state.obstacles), "predator_pos": xp.torch(rules.rows_cols[state.cell[:, :N]]),
+            "prey_pos": xp.torch(rules.rows_cols[state.cell[:, N:]]), "prey_alive": copy(state.prey_alive),
+            "step_count": copy(state.step_count), "episode_index": copy(state.episode)}
+
+
+def world_seeds(seed, num_envs: int) -> np.ndarray:
+    """(E,) int64 seeds of the worlds from an int s (s + e) or E ints; each must be in 0..SEED_LIMIT - 1."""
+    E = num_envs
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return check_seed(seed, "reset seed", E) + np.arange(E)
+    try:
+        values = seed.tolist() if isinstance(seed, torch.Tensor) else list(seed)
+    except TypeError:  # neither an integer nor a sequence (a float, a bool)
+        values = None
+    if values is None or len(values) != E or not all(is_int(v) and 0 <= v < SEED_LIMIT for v in values):
+        raise ConfigError(f"reset seed={seed!r} is invalid: give an integer in 0..2**32 - {E}, or {E} integers "
+                          "in 0..2**32 - 1 (one per world).")
+    return np.array(values, dtype=np.int64)
 
 
 def _check_bodies(cfg, obstacles, predators, prey, alive) -> None:
