@@ -324,3 +324,20 @@ def test_same_seed_same_run_resume_evaluate_render(tmp_path):
 
     assert_repeatable_resumable_playable(tiny("mappo", episodes=2, num_envs=2, n_steps=5, hidden=(16,),
                                               checkpoint_every=1, env=dict(TINY_WORLD, max_steps=20)), tmp_path)
+
+
+def test_value_normalisation_brings_the_critics_gradient_to_the_actors_scale():
+    """At this game's reward scale (team returns of hundreds) the critic's gradient on raw returns is hundreds
+    of times the actor's, so one clip over both would shrink the actor's step to nothing; on normalised
+    returns the two are of one scale, and clip_separately bounds each by its own norm."""
+    ratios = {}
+    for name, kw in (("plain", dict(value_norm=False, value_clip=None)), ("mappo", {})):
+        cfg = PPOConfig(hidden=(64, 64), n_steps=16, epochs=1, minibatches=1, clip_separately=True, **kw)
+        learner = PPOLearner(cfg, num_agents=N, num_envs=E, view_shape=VIEW, feature_size=FEAT, num_actions=A, seed=0)
+        steps = make_rollout(torch.Generator().manual_seed(0), 16)
+        for s in steps:
+            s["reward"] = s["reward"].abs() * 30
+        feed(learner, steps)
+        out = learner.update()
+        ratios[name] = float(out["critic_grad_norm"][0] / out["actor_grad_norm"][0])
+    assert ratios["plain"] > 100 and ratios["mappo"] < 10, ratios
