@@ -190,32 +190,32 @@ class PursuitEnv:
     @property
     def obstacles(self) -> torch.Tensor:
         """(E, H, W) bool obstacle cells."""
-        return readable(self.rules, self._state)["obstacles"]
+        return readable(self.rules, self._state, "obstacles")
 
     @property
     def predator_pos(self) -> torch.Tensor:
         """(E, N, 2) int64 (row, col) of each predator's top-left body cell."""
-        return self._xp.torch(self.rules.rows_cols[self._state.cell[:, : self.N]])
+        return readable(self.rules, self._state, "predator_pos")
 
     @property
     def prey_pos(self) -> torch.Tensor:
         """(E, M, 2) int64 (row, col) of each prey (unspecified for prey not in the game)."""
-        return self._xp.torch(self.rules.rows_cols[self._state.cell[:, self.N :]])
+        return readable(self.rules, self._state, "prey_pos")
 
     @property
     def prey_alive(self) -> torch.Tensor:
         """(E, M) bool: the prey is in the game."""
-        return self._xp.torch(self._xp.copy(self._state.prey_alive))
+        return readable(self.rules, self._state, "prey_alive")
 
     @property
     def step_count(self) -> torch.Tensor:
         """(E,) int64 steps taken in each world's current episode."""
-        return self._xp.torch(self._xp.copy(self._state.step_count))
+        return readable(self.rules, self._state, "step_count")
 
     @property
     def episode_index(self) -> torch.Tensor:
         """(E,) int64 episodes each world has begun since reset, counting from 0."""
-        return self._xp.torch(self._xp.copy(self._state.episode))
+        return readable(self.rules, self._state, "episode_index")
 
     def set_state(self, *, obstacles=None, predator_pos=None, prey_pos=None, prey_alive=None, step_count=None) -> None:
         """Set parts of the state of every world (for tests, scenarios and adapters).

@@ -85,11 +85,9 @@ def positioned(rules, state: WorldState, *, obstacles=None, predator_pos=None, p
     must be a legal state, else a ValueError names the world and the agent (and nothing is built)."""
     cfg, xp, N, M = rules.config, rules.xp, rules.N, rules.M
     E, H, W = rules.num_envs, cfg.height, cfg.width
-    current = readable(rules, state)
-
     def value(given, name, shape, kind):
         if given is None:
-            return current[name].cpu().numpy()
+            return readable(rules, state, name).cpu().numpy()
         a = given.detach().cpu().numpy() if isinstance(given, torch.Tensor) else np.asarray(given)
         if a.shape != shape:
             raise ValueError(f"set_state {name} must have shape {shape}, got {a.shape}")
@@ -115,15 +113,21 @@ def positioned(rules, state: WorldState, *, obstacles=None, predator_pos=None, p
                           walls=walls, view_source=view_source)
 
 
-def readable(rules, state: WorldState) -> dict[str, torch.Tensor]:
-    """The state in the rule book's terms, as new torch tensors (changing them changes nothing):
+_READERS = {
+    "obstacles": lambda rules, state: rules.xp.copy(state.obstacles),
+    "predator_pos": lambda rules, state: rules.rows_cols[state.cell[:, :rules.N]],
+    "prey_pos": lambda rules, state: rules.rows_cols[state.cell[:, rules.N:]],
+    "prey_alive": lambda rules, state: rules.xp.copy(state.prey_alive),
+    "step_count": lambda rules, state: rules.xp.copy(state.step_count),
+    "episode_index": lambda rules, state: rules.xp.copy(state.episode),
+}
+
+
+def readable(rules, state: WorldState, name: str) -> torch.Tensor:
+    """One part of the state in the rule book's terms, as a new torch tensor (changing it changes nothing):
     ``obstacles`` (E, H, W) bool, ``predator_pos`` (E, N, 2) and ``prey_pos`` (E, M, 2) int64 (row, col;
     unspecified for prey out of the game), ``prey_alive`` (E, M), ``step_count`` (E,), ``episode_index`` (E,)."""
-    xp, N = rules.xp, rules.N
-    copy = lambda x: xp.torch(xp.copy(x))  # noqa: E731
-    return {"obstacles": copy(state.obstacles), "predator_pos": xp.torch(rules.rows_cols[state.cell[:, :N]]),
-            "prey_pos": xp.torch(rules.rows_cols[state.cell[:, N:]]), "prey_alive": copy(state.prey_alive),
-            "step_count": copy(state.step_count), "episode_index": copy(state.episode)}
+    return rules.xp.torch(_READERS[name](rules, state))
 
 
 def world_seeds(seed, num_envs: int) -> np.ndarray:
