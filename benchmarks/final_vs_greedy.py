@@ -16,7 +16,8 @@ game above greedy's) and a last JSON line.
 
 The schedule is the quick budget's for that world (``schedule_of``: fig6's on paper-15x15-4v1, the
 figures' on 20x20 and 30x30), its epsilon schedule stretched to ``--episodes`` (the run stops at its
-CPU budget if that comes first); ``--set FIELD=VALUE`` changes any training setting.
+CPU budget if that comes first); ``--set FIELD=VALUE`` changes any training setting (read as ``train``'s option for it reads its value:
+``--set hidden=64,64 --set eps_points=0:1.0,100:0.05``) or world field (``--set max_steps=100``).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import torch
 from pursuit_marl.errors import CheckpointError, ConfigError
 from pursuit_marl.experiments.budgets import BUDGETS
 from pursuit_marl.experiments.specs import schedule_of
-from pursuit_marl.options import parse_overrides
+from pursuit_marl.training.commands import train_settings
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.evaluation import play_fixed_games
 from pursuit_marl.training.metrics import mean_ci95
@@ -40,6 +41,11 @@ from pursuit_marl.training.run import train_group
 from pursuit_marl.training.teams import ScriptedTeam, load_prey_team
 
 GAMES_SEED = 5 * 10**8  # the judged games: apart from training's, the evaluations' and the prey check's
+
+# Episodes the quick schedule of each world plays per CPU-minute on this project's 2-core machine with both
+# cores busy (measured 2026-12-21: 18 on 15x15 in 64 worlds, 15 on 20x20 in 16), so that the epsilon schedule,
+# stretched to the planned episodes, spans the CPU budget (the run stops at its budget if that comes first).
+EPISODES_PER_CPU_MINUTE = {"paper-15x15-4v1": 18, "paper-20x20-8v2": 15}
 
 
 def run_configs(world: str, seeds: list[int], cpu_minutes: float, episodes: int, overrides: dict) -> list[TrainConfig]:
@@ -77,7 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--world", default="paper-15x15-4v1", help="world preset (default paper-15x15-4v1)")
     p.add_argument("--cpu-minutes", type=float, default=5.0, help="CPU budget per seed (default 5)")
-    p.add_argument("--episodes", type=int, default=400, help="episodes planned (the epsilon schedule's length)")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="episodes planned (the epsilon schedule's length); default: what the world's schedule plays in "
+                        "the CPU budget here (EPISODES_PER_CPU_MINUTE)")
     p.add_argument("--seeds", default="0,1,2,3,4", help="seeds, trained as one run group (default 0-4)")
     p.add_argument("--prey", default="flee", choices=["flee", "random", "trained"], help="the opponent judged against")
     p.add_argument("--prey-dir", default=None, help="with --prey trained: the world's prey (seed<s> inside)")
@@ -91,7 +99,13 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError("--prey trained needs --prey-dir (e.g. results/quick/prey/paper-20x20-8v2)")
         if args.games < 2:
             raise ConfigError(f"--games must be >= 2, got {args.games}")
-        configs = run_configs(args.world, seeds, args.cpu_minutes, args.episodes, parse_overrides(args.set))
+        episodes = args.episodes
+        if episodes is None:
+            if args.world not in EPISODES_PER_CPU_MINUTE:
+                raise ConfigError(f"--episodes is needed for {args.world} (known rates: "
+                                  f"{', '.join(EPISODES_PER_CPU_MINUTE)})")
+            episodes = max(1, round(EPISODES_PER_CPU_MINUTE[args.world] * args.cpu_minutes))
+        configs = run_configs(args.world, seeds, args.cpu_minutes, episodes, train_settings(args.set))
         out = Path(args.out)
         runs = train_group(configs, [out / f"seed{s}" for s in seeds], resume=(out / f"seed{seeds[0]}").exists())
         rows = [judge(r, args.prey, Path(args.prey_dir) if args.prey_dir else None, args.games) for r in runs]

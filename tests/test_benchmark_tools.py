@@ -20,7 +20,7 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
     """Its verdict reads the final checkpoint only: paired with greedy on the same games, median above greedy's."""
     fvg = _load("final_vs_greedy")
     argv = ["--cpu-minutes", "5", "--episodes", "2", "--seeds", "0,1", "--games", "8", "--out", str(tmp_path / "r"),
-            "--set", 'env={"height":7,"width":7,"max_steps":20}', "--set", "num_envs=2",
+            "--set", "height=7", "--set", "width=7", "--set", "max_steps=20", "--set", "num_envs=2",
             "--set", "updates_per_episode=2"]
     assert fvg.main(argv) == 0
     lines = capsys.readouterr().out.strip().splitlines()
@@ -30,5 +30,5 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
         assert row["episodes"] == 2 and row["beats_greedy"] == (row["difference_ci95"][0] > 0
                                                                 and row["learned_median"] > row["greedy_median"])
         assert row["difference"] == pytest.approx(row["learned"] - row["greedy"])
-    assert fvg.main(argv[:-6] + ["--prey", "trained"]) == 2
+    assert fvg.main(argv[:-10] + ["--prey", "trained"]) == 2
     assert "--prey-dir" in capsys.readouterr().err

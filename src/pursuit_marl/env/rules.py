@@ -80,6 +80,8 @@ class Rules:
         self.joint_views = (JointViewTables([self.predator_views, self.prey_views], xp, E)
                             if kernels.views == "joint" else None)
         self.move = move_kernel(kernels.moves)
+        # the view kernel, picked once here so that observe() calls one function whatever the choice
+        self.team_views = self._views_joint if self.joint_views is not None else self._views_by_team
         self.streams = draws.Streams(xp)
         HW = cfg.height * cfg.width
         for stream, n in ((draws.PRIORITY, N + M), (draws.RESPAWN, HW), (draws.CELLS, HW),
@@ -105,6 +107,17 @@ class Rules:
         t = np.arange(cfg.max_steps + 1, dtype=np.float64)  # sub-steps of a step by its counter (host)
         self.substeps_at = np.maximum(1, np.floor((t + 1) * cfg.prey_speed)
                                       - np.floor(t * cfg.prey_speed)).astype(np.int64)
+
+    def _views_by_team(self, view_source, cell, body_source):
+        """(predator views, prey views) flat, one gather per team (kernels.views)."""
+        xp, N = self.xp, self.N
+        return (views(xp, self.predator_views, view_source, cell[:, :N], body_source),
+                views(xp, self.prey_views, view_source, cell[:, N:], body_source))
+
+    def _views_joint(self, view_source, cell, body_source):
+        """The same in one gather for both teams (kernels.views_joint)."""
+        flat = views_joint(self.xp, self.joint_views, view_source, cell, body_source)
+        return flat[: self.joint_views.split], flat[self.joint_views.split :]
 
     def static_grids(self, obstacles):
         """(walls, view_source) of obstacles (E, H, W): the padded grids of what does not move, the walls
@@ -281,12 +294,7 @@ def observe(rules: Rules, state: WorldState, hints: StepHints = NO_HINTS) -> Obs
     if not hints.all_alive:
         body_source[:, -M:] = xp.where(alive, body_source[:, -M:], 5 * L)
     predator_window, prey_window = rules.predator_views.window, rules.prey_views.window
-    if rules.joint_views is None:
-        predator_view = views(xp, rules.predator_views, state.view_source, predators, body_source)
-        prey_view = views(xp, rules.prey_views, state.view_source, prey, body_source)
-    else:
-        flat = views_joint(xp, rules.joint_views, state.view_source, state.cell, body_source)
-        predator_view, prey_view = flat[: rules.joint_views.split], flat[rules.joint_views.split :]
+    predator_view, prey_view = rules.team_views(state.view_source, state.cell, body_source)
     predator_view = predator_view.reshape(E, N, 4, predator_window, predator_window)
     prey_view = prey_view.reshape(E, M, -1)
     predator_features = _features(rules, "predator", predators, last_action, last_reward)

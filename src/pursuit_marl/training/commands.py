@@ -9,6 +9,7 @@ import typing
 from dataclasses import MISSING, fields
 from pathlib import Path
 
+from ..env import PursuitConfig
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS, field_defaults
 from ..options import parse_overrides
@@ -136,6 +137,39 @@ def config_from_args(args, base: dict | None = None) -> TrainConfig:
     config = TrainConfig.from_dict(data)
     _refuse_unused_schedule(config, given)
     return config
+
+
+def train_settings(pairs: list[str]) -> dict:
+    """'FIELD=VALUE' settings of a run, for scripts that take them as strings: a training setting (TrainConfig's
+    fields and the learner's) read exactly as ``train``'s own option for it reads its value (``hidden=64,64``,
+    ``eps_points=0:1.0,100:0.05``, ``double=false``); a world field (``max_steps=20``, as ``train --set``
+    takes it) goes into the result's ``env``."""
+    parser = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+    add_train_options(parser)
+    world_fields = {f.name for f in fields(PursuitConfig)}
+    argv: list[str] = []
+    env: dict = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        name = name.strip().replace("-", "_")
+        if sep and name in world_fields:
+            env.update(parse_overrides([f"{name}={value}"]))
+            continue
+        if not sep or name not in _option_names():
+            raise ConfigError(f"expected FIELD=VALUE with FIELD a training setting (see `pursuit-marl train --help`) "
+                              f"or a world field, got {pair!r}")
+        action = next(a for a in parser._actions if a.dest == name)
+        if isinstance(action, argparse.BooleanOptionalAction):
+            if value.strip().lower() not in ("true", "false", "1", "0"):
+                raise ConfigError(f"{name} is true or false, got {value!r}")
+            argv.append(_flag(name) if value.strip().lower() in ("true", "1") else "--no-" + _flag(name)[2:])
+        else:
+            argv.append(f"{_flag(name)}={value}")
+    try:
+        args = parser.parse_args(argv)
+    except argparse.ArgumentError as err:
+        raise ConfigError(f"bad training setting: {err}") from None
+    return {**_given(args), **({"env": env} if env else {})}
 
 
 #: Run fields that only the replay learners' update schedule reads.
