@@ -3,15 +3,16 @@
 Trains distributed duelling DQN on one world for a fixed CPU budget per seed (``--cpu-minutes``; the
 seeds of ``--seeds`` as one run group, each run's CPU time its share of the group's), then judges
 **only the final checkpoint**: its predators play greedily on ``--games`` fixed games against the
-opponent (scripted fleeing prey, or the world's shared trained prey: ``--prey trained``), and the
+opponents (``--prey``: scripted fleeing prey and the world's shared trained prey by default), and the
 scripted greedy predators play the same games against the same opponent. Per seed it prints the CPU
 minutes and episodes the run had, the learned team's and greedy's mean team return per game, the
 paired difference with its 95% CI, both median games and the captures per game; then a verdict line
 ("K of S seeds beat greedy at the final checkpoint": the paired CI above 0 and the learned median
-game above greedy's) and a last JSON line.
+game above greedy's), for each opponent, and a last JSON line. Run again on the same ``--out``, it
+resumes unfinished runs and judges finished ones again (another ``--prey``, more ``--games``).
 
     python benchmarks/final_vs_greedy.py --world paper-15x15-4v1 --cpu-minutes 5 --seeds 0,1,2,3,4
-    python benchmarks/final_vs_greedy.py --world paper-20x20-8v2 --cpu-minutes 15 --prey trained \\
+    python benchmarks/final_vs_greedy.py --world paper-20x20-8v2 --cpu-minutes 15 --prey flee,trained \\
         --prey-dir results/quick/prey/paper-20x20-8v2
 
 The schedule is the quick budget's for that world (``schedule_of``: fig6's on paper-15x15-4v1, the
@@ -43,9 +44,9 @@ from pursuit_marl.training.teams import ScriptedTeam, load_prey_team
 GAMES_SEED = 5 * 10**8  # the judged games: apart from training's, the evaluations' and the prey check's
 
 # Episodes the quick schedule of each world plays per CPU-minute on this project's 2-core machine with both
-# cores busy (measured 2026-12-21: 18 on 15x15 in 64 worlds, 15 on 20x20 in 16), so that the epsilon schedule,
+# cores busy (measured 2026-12-21: 22 on 15x15 in 64 worlds, 15 on 20x20 in 16), so that the epsilon schedule,
 # stretched to the planned episodes, spans the CPU budget (the run stops at its budget if that comes first).
-EPISODES_PER_CPU_MINUTE = {"paper-15x15-4v1": 18, "paper-20x20-8v2": 15}
+EPISODES_PER_CPU_MINUTE = {"paper-15x15-4v1": 22, "paper-20x20-8v2": 15}
 
 
 def run_configs(world: str, seeds: list[int], cpu_minutes: float, episodes: int, overrides: dict) -> list[TrainConfig]:
@@ -58,25 +59,32 @@ def run_configs(world: str, seeds: list[int], cpu_minutes: float, episodes: int,
     return [TrainConfig.from_dict({**base, "seed": s}) for s in seeds]
 
 
-def judge(run_dir: Path, opponent: str, prey_dir: Path | None, games: int) -> dict:
-    """The run's final checkpoint and the greedy team on the same ``games`` games against one opponent."""
+def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int) -> dict[str, dict]:
+    """The run's final checkpoint and the greedy team on the same ``games`` games against each opponent."""
     trained = load_trained(run_dir, num_envs=games)
-    world = trained.world
-    if opponent == "trained":
-        prey = load_prey_team(prey_dir / f"seed{trained.config.seed}", world, [trained.config.seed], games)
-    else:
-        prey = ScriptedTeam(opponent, "prey", world)
-    learned = play_fixed_games(world, trained.side("predator"), prey, games, GAMES_SEED)
-    greedy = play_fixed_games(world, ScriptedTeam("greedy", "predator", world), prey, games, GAMES_SEED)
-    ours, theirs = learned["returns"].sum(1).double(), greedy["returns"].sum(1).double()
-    diff = mean_ci95((ours - theirs).tolist())
+    world, seed = trained.world, trained.config.seed
     summary = json.loads((run_dir / "summary.json").read_text())
-    return {"seed": trained.config.seed, "cpu_minutes": summary["cpu_time"] / 60, "episodes": summary["episodes"],
+    out = {}
+    for opponent in opponents:
+        if opponent == "trained":
+            prey = load_prey_team(prey_dir / f"seed{seed}", world, [seed], games)
+        else:
+            prey = ScriptedTeam(opponent, "prey", world)
+        learned = play_fixed_games(world, trained.side("predator"), prey, games, GAMES_SEED)
+        greedy = play_fixed_games(world, ScriptedTeam("greedy", "predator", world), prey, games, GAMES_SEED)
+        ours, theirs = learned["returns"].sum(1).double(), greedy["returns"].sum(1).double()
+        diff = mean_ci95((ours - theirs).tolist())
+        out[opponent] = {
+            "seed": seed, "cpu_minutes": summary["cpu_time"] / 60, "episodes": summary["episodes"],
             "learned": float(ours.mean()), "greedy": float(theirs.mean()), "difference": diff[0],
             "difference_ci95": [diff[1], diff[2]], "learned_median": float(ours.median()),
             "greedy_median": float(theirs.median()), "learned_captures": float(learned["captures"].double().mean()),
             "greedy_captures": float(greedy["captures"].double().mean()),
             "beats_greedy": bool(diff[1] > 0 and ours.median() > theirs.median())}
+    return out
+
+
+PREY_NAMES = {"flee": "fleeing prey", "random": "random prey", "trained": "the world's trained prey"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,16 +95,23 @@ def main(argv: list[str] | None = None) -> int:
                    help="episodes planned (the epsilon schedule's length); default: what the world's schedule plays in "
                         "the CPU budget here (EPISODES_PER_CPU_MINUTE)")
     p.add_argument("--seeds", default="0,1,2,3,4", help="seeds, trained as one run group (default 0-4)")
-    p.add_argument("--prey", default="flee", choices=["flee", "random", "trained"], help="the opponent judged against")
-    p.add_argument("--prey-dir", default=None, help="with --prey trained: the world's prey (seed<s> inside)")
+    p.add_argument("--prey", default="flee,trained",
+                   help="the opponents judged against, comma-separated among flee, random, trained (default flee,trained)")
+    p.add_argument("--prey-dir", default=None,
+                   help="with trained: the world's prey, seed<s> inside (default results/quick/prey/<world>)")
     p.add_argument("--games", type=int, default=1000, help="judged games (default 1000)")
     p.add_argument("--out", default="runs/final_vs_greedy", help="where the runs are written (resumed if there)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="a training setting")
     args = p.parse_args(argv)
     try:
         seeds = [int(s) for s in args.seeds.split(",")]
-        if args.prey == "trained" and not args.prey_dir:
-            raise ConfigError("--prey trained needs --prey-dir (e.g. results/quick/prey/paper-20x20-8v2)")
+        opponents = [o.strip() for o in args.prey.split(",") if o.strip()]
+        if not opponents or any(o not in PREY_NAMES for o in opponents):
+            raise ConfigError(f"--prey takes opponents among {', '.join(PREY_NAMES)}, comma-separated; got {args.prey!r}")
+        prey_dir = Path(args.prey_dir or f"results/quick/prey/{args.world}")
+        if "trained" in opponents and not (prey_dir / f"seed{seeds[0]}").is_dir():
+            raise ConfigError(f"no trained prey in {prey_dir}/seed{seeds[0]}: give --prey-dir (the world's prey, as "
+                              f"`pursuit-marl reproduce` writes them) or leave trained out of --prey")
         if args.games < 2:
             raise ConfigError(f"--games must be >= 2, got {args.games}")
         episodes = args.episodes
@@ -108,22 +123,26 @@ def main(argv: list[str] | None = None) -> int:
         configs = run_configs(args.world, seeds, args.cpu_minutes, episodes, train_settings(args.set))
         out = Path(args.out)
         runs = train_group(configs, [out / f"seed{s}" for s in seeds], resume=(out / f"seed{seeds[0]}").exists())
-        rows = [judge(r, args.prey, Path(args.prey_dir) if args.prey_dir else None, args.games) for r in runs]
+        judged = [judge(r, opponents, prey_dir, args.games) for r in runs]
     except (ConfigError, CheckpointError, ValueError) as err:
         print(f"final_vs_greedy: error: {err}", file=sys.stderr)
         return 2
-    print(f"{args.world}, {args.cpu_minutes:g} CPU-minutes per seed, final checkpoint against {args.prey} prey, "
-          f"{args.games} games (seeds {GAMES_SEED}..)")
-    print("seed  cpu-min  episodes  learned  greedy  difference [95% CI]      median (learned/greedy)  captures")
-    for r in rows:
-        lo, hi = r["difference_ci95"]
-        print(f"{r['seed']:>4}  {r['cpu_minutes']:7.2f}  {r['episodes']:8d}  {r['learned']:7.1f}  {r['greedy']:6.1f}  "
-              f"{r['difference']:+8.1f} [{lo:+.1f}, {hi:+.1f}]  {r['learned_median']:8.1f} / {r['greedy_median']:<8.1f}  "
-              f"{r['learned_captures']:.2f} / {r['greedy_captures']:.2f}")
-    wins = sum(r["beats_greedy"] for r in rows)
-    print(f"{args.world}: {wins} of {len(rows)} seeds beat greedy at the final checkpoint")
-    print(json.dumps({"world": args.world, "cpu_minutes": args.cpu_minutes, "prey": args.prey, "games": args.games,
-                      "beat_greedy": wins, "seeds": rows}))
+    result = {"world": args.world, "cpu_minutes": args.cpu_minutes, "games": args.games, "opponents": {}}
+    for opponent in opponents:
+        rows = [j[opponent] for j in judged]
+        print(f"{args.world}, {args.cpu_minutes:g} CPU-minutes per seed, final checkpoint against "
+              f"{PREY_NAMES[opponent]}, {args.games} games (seeds {GAMES_SEED}..)")
+        print("seed  cpu-min  episodes  learned  greedy  difference [95% CI]      median (learned/greedy)  captures")
+        for r in rows:
+            lo, hi = r["difference_ci95"]
+            print(f"{r['seed']:>4}  {r['cpu_minutes']:7.2f}  {r['episodes']:8d}  {r['learned']:7.1f}  {r['greedy']:6.1f}  "
+                  f"{r['difference']:+8.1f} [{lo:+.1f}, {hi:+.1f}]  {r['learned_median']:8.1f} / "
+                  f"{r['greedy_median']:<8.1f}  {r['learned_captures']:.2f} / {r['greedy_captures']:.2f}")
+        wins = sum(r["beats_greedy"] for r in rows)
+        print(f"{args.world} (against {PREY_NAMES[opponent]}): {wins} of {len(rows)} seeds beat greedy at the final "
+              f"checkpoint")
+        result["opponents"][opponent] = {"beat_greedy": wins, "seeds": rows}
+    print(json.dumps(result))
     return 0
 
 

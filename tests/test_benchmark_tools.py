@@ -17,18 +17,57 @@ def _load(name: str):
 
 
 def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, capsys):
-    """Its verdict reads the final checkpoint only: paired with greedy on the same games, median above greedy's."""
+    """Its verdict reads the final checkpoint only, against each opponent asked for (the trained prey of the
+    world among them): paired with greedy on the same games, median above greedy's."""
+    from pursuit_marl.training.run import train
+    from test_training import TINY_WORLD, tiny
+
     fvg = _load("final_vs_greedy")
+    prey_dir = tmp_path / "prey"
+    train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0), prey_dir / "seed0")
+    train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0, seed=1), prey_dir / "seed1")
+    world = [x for k, v in TINY_WORLD.items() for x in ("--set", f"{k}={v}")]
     argv = ["--cpu-minutes", "5", "--episodes", "2", "--seeds", "0,1", "--games", "8", "--out", str(tmp_path / "r"),
-            "--set", "height=7", "--set", "width=7", "--set", "max_steps=20", "--set", "num_envs=2",
+            "--prey", "flee,trained", "--prey-dir", str(prey_dir), *world, "--set", "num_envs=2",
             "--set", "updates_per_episode=2"]
     assert fvg.main(argv) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     result = json.loads(lines[-1])
-    assert lines[-2] == f"paper-15x15-4v1: {result['beat_greedy']} of 2 seeds beat greedy at the final checkpoint"
-    for row in result["seeds"]:
-        assert row["episodes"] == 2 and row["beats_greedy"] == (row["difference_ci95"][0] > 0
-                                                                and row["learned_median"] > row["greedy_median"])
-        assert row["difference"] == pytest.approx(row["learned"] - row["greedy"])
-    assert fvg.main(argv[:-10] + ["--prey", "trained"]) == 2
-    assert "--prey-dir" in capsys.readouterr().err
+    assert set(result["opponents"]) == {"flee", "trained"}
+    for opponent, words in (("flee", "fleeing prey"), ("trained", "the world's trained prey")):
+        judged = result["opponents"][opponent]
+        assert (f"paper-15x15-4v1 (against {words}): {judged['beat_greedy']} of 2 seeds beat greedy at the final "
+                "checkpoint") in lines
+        for row in judged["seeds"]:
+            assert row["episodes"] == 2 and row["beats_greedy"] == (row["difference_ci95"][0] > 0
+                                                                    and row["learned_median"] > row["greedy_median"])
+            assert row["difference"] == pytest.approx(row["learned"] - row["greedy"])
+    assert fvg.main(argv[:10] + ["--prey-dir", str(tmp_path / "none")]) == 2
+    assert "no trained prey" in capsys.readouterr().err
+    assert fvg.main(argv[:10] + ["--prey", "flee,wolves"]) == 2
+    assert "wolves" in capsys.readouterr().err
+
+
+
+
+def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp_path, capsys):
+    """Every arm's runs are trained with its own settings and judged at the end; the comparison pairs seeds."""
+    from test_training import TINY_WORLD
+
+    ab = _load("schedule_ab")
+    world = " ".join(f"{k}={v}" for k, v in TINY_WORLD.items())
+    common = f"{world} num_envs=2 updates_per_episode=2 episodes=2"
+    argv = ["--world", "paper-15x15-4v1", "--seeds", "0,1", "--games", "8", "--prey", "flee,random",
+            "--out", str(tmp_path / "ab"), "--arm", f"base:{common}", "--arm", f"small:{common} hidden=16"]
+    assert ab.main(argv) == 0
+    table = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(table) == {"flee", "random"} and list(table["flee"]) == ["base", "small"]
+    for opponent in table.values():
+        assert opponent["base"]["against_first"] == 0.0
+        small, base = opponent["small"], opponent["base"]
+        assert small["against_first"] == pytest.approx(small["learned"] - base["learned"])
+        assert small["episodes"] == [2, 2]
+    small_config = json.loads((tmp_path / "ab" / "small" / "seed0" / "config.json").read_text())
+    assert small_config["hidden"] == [16]
+    with pytest.raises(SystemExit, match="NAME:FIELD=VALUE"):
+        ab.main(argv[:8] + ["--arm", "no-colon"])

@@ -1,0 +1,113 @@
+"""Training settings against each other at the same CPU budget, judged as a user judges a run: its end.
+
+Each ``--arm NAME:SETTINGS`` (SETTINGS: space-separated FIELD=VALUE, read as ``train``'s options read
+them; an arm without settings is the world's quick schedule) trains the seeds of ``--seeds`` as one run
+group for ``--cpu-minutes`` each (benchmarks/final_vs_greedy.py), one arm after the other in this
+process, and judges every final checkpoint greedily on the same fixed games against each opponent,
+beside the scripted greedy predators. Then, per opponent, one row per arm: the episodes its runs played,
+the learned team's mean return per game over seeds with the 95% CI *across seeds* (seeds differ far more
+than games do), greedy's, the seeds whose final checkpoint beats greedy, and the arm's mean against the
+first arm's with its CI across seeds (paired by seed: the same games and prey seeds).
+
+    OMP_NUM_THREADS=1 python benchmarks/schedule_ab.py --world paper-20x20-8v2 --cpu-minutes 5 --seeds 0,1 \\
+        --arm "quick:" --arm "small:hidden=64,64 episodes=150"
+
+Runs are written to ``--out/<arm>`` and resumed or judged again when there. The LAST line is JSON:
+{opponent: {arm: {"settings", "episodes", "learned", "learned_ci95", "greedy", "beat_greedy",
+"against_first", "against_first_ci95"}}}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import io
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+from pursuit_marl.training.metrics import mean_ci95
+
+
+def _final_vs_greedy():
+    spec = importlib.util.spec_from_file_location("final_vs_greedy", Path(__file__).with_name("final_vs_greedy.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def parse_arm(text: str) -> tuple[str, list[str]]:
+    name, sep, settings = text.partition(":")
+    if not sep or not name.strip() or "/" in name:
+        raise SystemExit(f"schedule_ab: error: --arm takes NAME:FIELD=VALUE ..., got {text!r}")
+    return name.strip(), settings.split()
+
+
+def compare(arms: dict[str, dict]) -> dict[str, dict]:
+    """Per opponent and arm: the across-seed summary, and the arm against the first one, paired by seed."""
+    first = next(iter(arms.values()))
+    out: dict[str, dict] = {}
+    for opponent in first["result"]["opponents"]:
+        out[opponent] = {}
+        base = {r["seed"]: r["learned"] for r in first["result"]["opponents"][opponent]["seeds"]}
+        for name, arm in arms.items():
+            rows = arm["result"]["opponents"][opponent]["seeds"]
+            learned = mean_ci95([r["learned"] for r in rows])
+            paired = mean_ci95([r["learned"] - base[r["seed"]] for r in rows])
+            out[opponent][name] = {
+                "settings": arm["settings"], "episodes": [r["episodes"] for r in rows], "learned": learned[0],
+                "learned_ci95": [learned[1], learned[2]], "greedy": sum(r["greedy"] for r in rows) / len(rows),
+                "beat_greedy": f"{sum(r['beats_greedy'] for r in rows)} of {len(rows)}",
+                "against_first": paired[0], "against_first_ci95": [paired[1], paired[2]]}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--world", default="paper-20x20-8v2")
+    p.add_argument("--cpu-minutes", type=float, default=5.0)
+    p.add_argument("--seeds", default="0,1")
+    p.add_argument("--games", type=int, default=500)
+    p.add_argument("--prey", default="flee,trained")
+    p.add_argument("--prey-dir", default=None)
+    p.add_argument("--out", default="runs/schedule_ab")
+    p.add_argument("--arm", action="append", required=True, help="NAME:FIELD=VALUE ... (repeat; the first is the base)")
+    args = p.parse_args(argv)
+    fvg = _final_vs_greedy()
+    arms: dict[str, dict] = {}
+    for text in args.arm:
+        name, settings = parse_arm(text)
+        argv_arm = ["--world", args.world, "--cpu-minutes", str(args.cpu_minutes), "--seeds", args.seeds,
+                    "--games", str(args.games), "--prey", args.prey, "--out", str(Path(args.out) / name),
+                    *(["--prey-dir", args.prey_dir] if args.prey_dir else []),
+                    *[x for s in settings for x in ("--set", s)]]
+        printed = io.StringIO()
+        with contextlib.redirect_stdout(printed):
+            code = fvg.main(argv_arm)
+        print(printed.getvalue(), end="", flush=True)
+        if code:
+            return code
+        arms[name] = {"settings": " ".join(settings), "result": json.loads(printed.getvalue().strip().splitlines()[-1])}
+    table = compare(arms)
+    first = next(iter(arms))
+    for opponent, rows in table.items():
+        print(f"\n{args.world}, {args.cpu_minutes:g} CPU-minutes per seed, seeds {args.seeds}, {args.games} games "
+              f"against {fvg.PREY_NAMES[opponent]}; CIs across seeds")
+        print(f"{'arm':<14} {'episodes':<14} {'learned [95% CI]':<24} {'greedy':>7}  beat greedy  "
+              f"against {first} [95% CI]")
+        for name, r in rows.items():
+            lo, hi = r["learned_ci95"]
+            dlo, dhi = r["against_first_ci95"]
+            print(f"{name:<14} {','.join(map(str, r['episodes'])):<14} {r['learned']:7.1f} [{lo:7.1f}, {hi:7.1f}] "
+                  f"{r['greedy']:7.1f}  {r['beat_greedy']:<11}  {r['against_first']:+7.1f} [{dlo:+.1f}, {dhi:+.1f}]")
+        print("settings: " + "; ".join(f"{n}: {r['settings'] or 'the quick schedule'}" for n, r in rows.items()))
+    print(json.dumps(table))
+    return 0
+
+
+if __name__ == "__main__":
+    torch.set_num_threads(1)
+    sys.exit(main())
