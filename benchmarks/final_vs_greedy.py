@@ -6,7 +6,8 @@ seeds of ``--seeds`` as one run group, each run's CPU time its share of the grou
 opponents (``--prey``: scripted fleeing prey and the world's shared trained prey by default), and the
 scripted greedy predators play the same games against the same opponent. Per seed it prints the CPU
 minutes and episodes the run had, the learned team's and greedy's mean team return per game, the
-paired difference with its 95% CI, both median games and the captures per game; then a verdict line
+paired difference with its 95% CI, both median games, the captures per game, and how often a predator
+that sees no prey does not move (stays or attacks an empty cell: how the team searches); then a verdict line
 ("K of S seeds beat greedy at the final checkpoint": the paired CI above 0 and the learned median
 game above greedy's), for each opponent, and a last JSON line. Run again on the same ``--out``, it
 resumes unfinished runs and judges finished ones again (another ``--prey``, more ``--games``).
@@ -59,6 +60,29 @@ def run_configs(world: str, seeds: list[int], cpu_minutes: float, episodes: int,
     return [TrainConfig.from_dict({**base, "seed": s}) for s in seeds]
 
 
+class IdleWhenBlind:
+    """Counts, as ``team`` plays, the predator steps with no prey in view and those among them where the
+    predator does not move (stays, or attacks an empty cell): how a team searches when it sees nothing."""
+
+    def __init__(self, team):
+        self.blind = self.idle = 0
+        act = team.act
+
+        def counted(env, obs, epsilon, state):
+            actions = act(env, obs, epsilon, state)
+            view = obs.predator_view  # (E, N, channels, w, w); channel 2: prey
+            blind = ~view[:, :, 2].flatten(2).bool().any(-1)  # (a uint8 any() is uint8: ~ would flip bits)
+            self.blind += int(blind.sum())
+            self.idle += int((blind & ((actions == 0) | (actions >= 9))).sum())
+            return actions
+
+        team.act = counted
+
+    @property
+    def share(self) -> float:
+        return self.idle / max(1, self.blind)
+
+
 def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int) -> dict[str, dict]:
     """The run's final checkpoint and the greedy team on the same ``games`` games against each opponent."""
     trained = load_trained(run_dir, num_envs=games)
@@ -70,8 +94,10 @@ def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int
             prey = load_prey_team(prey_dir / f"seed{seed}", world, [seed], games)
         else:
             prey = ScriptedTeam(opponent, "prey", world)
-        learned = play_fixed_games(world, trained.side("predator"), prey, games, GAMES_SEED)
-        greedy = play_fixed_games(world, ScriptedTeam("greedy", "predator", world), prey, games, GAMES_SEED)
+        ours_team, greedy_team = trained.side("predator"), ScriptedTeam("greedy", "predator", world)
+        ours_idle, greedy_idle = IdleWhenBlind(ours_team), IdleWhenBlind(greedy_team)
+        learned = play_fixed_games(world, ours_team, prey, games, GAMES_SEED)
+        greedy = play_fixed_games(world, greedy_team, prey, games, GAMES_SEED)
         ours, theirs = learned["returns"].sum(1).double(), greedy["returns"].sum(1).double()
         diff = mean_ci95((ours - theirs).tolist())
         out[opponent] = {
@@ -80,6 +106,7 @@ def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int
             "difference_ci95": [diff[1], diff[2]], "learned_median": float(ours.median()),
             "greedy_median": float(theirs.median()), "learned_captures": float(learned["captures"].double().mean()),
             "greedy_captures": float(greedy["captures"].double().mean()),
+            "learned_idle_when_blind": ours_idle.share, "greedy_idle_when_blind": greedy_idle.share,
             "beats_greedy": bool(diff[1] > 0 and ours.median() > theirs.median())}
     return out
 
@@ -132,12 +159,14 @@ def main(argv: list[str] | None = None) -> int:
         rows = [j[opponent] for j in judged]
         print(f"{args.world}, {args.cpu_minutes:g} CPU-minutes per seed, final checkpoint against "
               f"{PREY_NAMES[opponent]}, {args.games} games (seeds {GAMES_SEED}..)")
-        print("seed  cpu-min  episodes  learned  greedy  difference [95% CI]      median (learned/greedy)  captures")
+        print("seed  cpu-min  episodes  learned  greedy  difference [95% CI]      median (learned/greedy)  captures"
+              "     idle when blind")
         for r in rows:
             lo, hi = r["difference_ci95"]
             print(f"{r['seed']:>4}  {r['cpu_minutes']:7.2f}  {r['episodes']:8d}  {r['learned']:7.1f}  {r['greedy']:6.1f}  "
                   f"{r['difference']:+8.1f} [{lo:+.1f}, {hi:+.1f}]  {r['learned_median']:8.1f} / "
-                  f"{r['greedy_median']:<8.1f}  {r['learned_captures']:.2f} / {r['greedy_captures']:.2f}")
+                  f"{r['greedy_median']:<8.1f}  {r['learned_captures']:.2f} / {r['greedy_captures']:.2f}  "
+                  f"{r['learned_idle_when_blind']:.0%} / {r['greedy_idle_when_blind']:.0%}")
         wins = sum(r["beats_greedy"] for r in rows)
         print(f"{args.world} (against {PREY_NAMES[opponent]}): {wins} of {len(rows)} seeds beat greedy at the final "
               f"checkpoint")

@@ -42,6 +42,8 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
             assert row["episodes"] == 2 and row["beats_greedy"] == (row["difference_ci95"][0] > 0
                                                                     and row["learned_median"] > row["greedy_median"])
             assert row["difference"] == pytest.approx(row["learned"] - row["greedy"])
+            # greedy predators that see no prey wander: they stay only when the wander draw says stay (1 in 9)
+            assert 0.0 <= row["learned_idle_when_blind"] <= 1.0 and row["greedy_idle_when_blind"] < 0.3
     assert fvg.main(argv[:10] + ["--prey-dir", str(tmp_path / "none")]) == 2
     assert "no trained prey" in capsys.readouterr().err
     assert fvg.main(argv[:10] + ["--prey", "flee,wolves"]) == 2
@@ -71,3 +73,22 @@ def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp
     assert small_config["hidden"] == [16]
     with pytest.raises(SystemExit, match="NAME:FIELD=VALUE"):
         ab.main(argv[:8] + ["--arm", "no-colon"])
+
+
+def test_idle_when_blind_counts_the_steps_a_predator_that_sees_no_prey_does_not_move():
+    """Random predators do not move in 9 of their 17 actions; greedy ones wander with a move draw (1 in 9 stays)."""
+    from pursuit_marl.env import PursuitConfig
+    from pursuit_marl.training.evaluation import play_fixed_games
+    from pursuit_marl.training.teams import ScriptedTeam
+
+    fvg = _load("final_vs_greedy")
+    world = PursuitConfig.preset("paper-20x20-8v2", max_steps=100)
+    shares = {}
+    for name in ("random", "greedy"):
+        team = ScriptedTeam(name, "predator", world)
+        idle = fvg.IdleWhenBlind(team)
+        play_fixed_games(world, team, ScriptedTeam("flee", "prey", world), 16, 0)
+        assert 5000 < idle.blind <= 16 * 100 * 8
+        shares[name] = idle.share
+    assert shares["random"] == pytest.approx(9 / 17, abs=0.03)
+    assert shares["greedy"] == pytest.approx(1 / 9, abs=0.03)
