@@ -45,9 +45,10 @@ from pursuit_marl.training.teams import ScriptedTeam, load_prey_team
 GAMES_SEED = 5 * 10**8  # the judged games: apart from training's, the evaluations' and the prey check's
 
 # Episodes the quick schedule of each world plays per CPU-minute on this project's 2-core machine with both
-# cores busy (measured 2026-12-21: 22 on 15x15 in 64 worlds, 15 on 20x20 in 16), so that the epsilon schedule,
-# stretched to the planned episodes, spans the CPU budget (the run stops at its budget if that comes first).
-EPISODES_PER_CPU_MINUTE = {"paper-15x15-4v1": 22, "paper-20x20-8v2": 15}
+# cores busy (measured 2026-12-21: 32 on 15x15 in 64 worlds, 25 on 20x20 in 16; 23 and 15 with a third job
+# sharing them), so that the epsilon schedule, stretched to the planned episodes, spans the CPU budget (the
+# run stops at its budget if that comes first; on a quieter machine it ends its episodes first).
+EPISODES_PER_CPU_MINUTE = {"paper-15x15-4v1": 32, "paper-20x20-8v2": 25}
 
 
 def run_configs(world: str, seeds: list[int], cpu_minutes: float, episodes: int, overrides: dict) -> list[TrainConfig]:
