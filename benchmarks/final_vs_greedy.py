@@ -79,9 +79,11 @@ class IdleWhenBlind:
 
         team.act = counted
 
-    @property
-    def share(self) -> float:
-        return self.idle / max(1, self.blind)
+    def take_share(self) -> float:
+        """The idle share of the steps counted since the last call (one share per set of games)."""
+        share = self.idle / max(1, self.blind)
+        self.blind = self.idle = 0
+        return share
 
 
 def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int) -> dict[str, dict]:
@@ -89,14 +91,15 @@ def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int
     trained = load_trained(run_dir, num_envs=games)
     world, seed = trained.world, trained.config.seed
     summary = json.loads((run_dir / "summary.json").read_text())
+    # the two teams and their counters once: every opponent plays the same team objects
+    ours_team, greedy_team = trained.side("predator"), ScriptedTeam("greedy", "predator", world)
+    ours_idle, greedy_idle = IdleWhenBlind(ours_team), IdleWhenBlind(greedy_team)
     out = {}
     for opponent in opponents:
         if opponent == "trained":
             prey = load_prey_team(prey_dir / f"seed{seed}", world, [seed], games)
         else:
             prey = ScriptedTeam(opponent, "prey", world)
-        ours_team, greedy_team = trained.side("predator"), ScriptedTeam("greedy", "predator", world)
-        ours_idle, greedy_idle = IdleWhenBlind(ours_team), IdleWhenBlind(greedy_team)
         learned = play_fixed_games(world, ours_team, prey, games, GAMES_SEED)
         greedy = play_fixed_games(world, greedy_team, prey, games, GAMES_SEED)
         ours, theirs = learned["returns"].sum(1).double(), greedy["returns"].sum(1).double()
@@ -107,7 +110,7 @@ def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int
             "difference_ci95": [diff[1], diff[2]], "learned_median": float(ours.median()),
             "greedy_median": float(theirs.median()), "learned_captures": float(learned["captures"].double().mean()),
             "greedy_captures": float(greedy["captures"].double().mean()),
-            "learned_idle_when_blind": ours_idle.share, "greedy_idle_when_blind": greedy_idle.share,
+            "learned_idle_when_blind": ours_idle.take_share(), "greedy_idle_when_blind": greedy_idle.take_share(),
             "beats_greedy": bool(diff[1] > 0 and ours.median() > theirs.median())}
     return out
 

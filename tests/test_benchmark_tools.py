@@ -50,8 +50,6 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
     assert "wolves" in capsys.readouterr().err
 
 
-
-
 def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp_path, capsys):
     """Every arm's runs are trained with its own settings and judged at the end; the comparison pairs seeds."""
     from test_training import TINY_WORLD
@@ -89,6 +87,6 @@ def test_idle_when_blind_counts_the_steps_a_predator_that_sees_no_prey_does_not_
         idle = fvg.IdleWhenBlind(team)
         play_fixed_games(world, team, ScriptedTeam("flee", "prey", world), 16, 0)
         assert 5000 < idle.blind <= 16 * 100 * 8
-        shares[name] = idle.share
+        shares[name] = idle.take_share()
     assert shares["random"] == pytest.approx(9 / 17, abs=0.03)
     assert shares["greedy"] == pytest.approx(1 / 9, abs=0.03)
