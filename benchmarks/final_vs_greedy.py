@@ -119,6 +119,11 @@ PREY_NAMES = {"flee": "fleeing prey", "random": "random prey", "trained": "the w
 
 
 def main(argv: list[str] | None = None) -> int:
+    return 0 if run(argv) is not None else 2
+
+
+def run(argv: list[str] | None = None) -> dict | None:
+    """Train, judge and print; the result (what the last JSON line holds), or None after a one-line error."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--world", default="paper-15x15-4v1", help="world preset (default paper-15x15-4v1)")
     p.add_argument("--cpu-minutes", type=float, default=5.0, help="CPU budget per seed (default 5)")
@@ -157,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         judged = [judge(r, opponents, prey_dir, args.games) for r in runs]
     except (ConfigError, CheckpointError, ValueError) as err:
         print(f"final_vs_greedy: error: {err}", file=sys.stderr)
-        return 2
+        return None
     result = {"world": args.world, "cpu_minutes": args.cpu_minutes, "games": args.games, "opponents": {}}
     for opponent in opponents:
         rows = [j[opponent] for j in judged]
@@ -176,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
               f"checkpoint")
         result["opponents"][opponent] = {"beat_greedy": wins, "seeds": rows}
     print(json.dumps(result))
-    return 0
+    return result
 
 
 if __name__ == "__main__":

@@ -20,9 +20,7 @@ Runs are written to ``--out/<arm>`` and resumed or judged again when there. The 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib.util
-import io
 import json
 import sys
 from pathlib import Path
@@ -84,13 +82,10 @@ def main(argv: list[str] | None = None) -> int:
                     "--games", str(args.games), "--prey", args.prey, "--out", str(Path(args.out) / name),
                     *(["--prey-dir", args.prey_dir] if args.prey_dir else []),
                     *[x for s in settings for x in ("--set", s)]]
-        printed = io.StringIO()
-        with contextlib.redirect_stdout(printed):
-            code = fvg.main(argv_arm)
-        print(printed.getvalue(), end="", flush=True)
-        if code:
-            return code
-        arms[name] = {"settings": " ".join(settings), "result": json.loads(printed.getvalue().strip().splitlines()[-1])}
+        result = fvg.run(argv_arm)
+        if result is None:
+            return 2
+        arms[name] = {"settings": " ".join(settings), "result": result}
     table = compare(arms)
     first = next(iter(arms))
     for opponent, rows in table.items():
