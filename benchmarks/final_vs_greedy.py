@@ -7,7 +7,8 @@ opponents (``--prey``: scripted fleeing prey and the world's shared trained prey
 scripted greedy predators play the same games against the same opponent. Per seed it prints the CPU
 minutes and episodes the run had, the learned team's and greedy's mean team return per game, the
 paired difference with its 95% CI, both median games, the captures per game, and how often a predator
-that sees no prey does not move (stays or attacks an empty cell: how the team searches); then a verdict line
+that sees no prey does not move (stays or attacks an empty cell: how the team searches; the attacks
+among them in brackets); then a verdict line
 ("K of S seeds beat greedy at the final checkpoint": the paired CI above 0 and the learned median
 game above greedy's), for each opponent, and a last JSON line. Run again on the same ``--out``, it
 resumes unfinished runs and judges finished ones again (another ``--prey``, more ``--games``).
@@ -62,28 +63,32 @@ def run_configs(world: str, seeds: list[int], cpu_minutes: float, episodes: int,
 
 
 class IdleWhenBlind:
-    """Counts, as ``team`` plays, the predator steps with no prey in view and those among them where the
-    predator does not move (stays, or attacks an empty cell): how a team searches when it sees nothing."""
+    """Counts, as ``team`` plays, the predator steps with no prey in view, those among them where the
+    predator does not move (stays, or attacks an empty cell), and those where it attacks: how a team
+    searches when it sees nothing."""
 
     def __init__(self, team):
-        self.blind = self.idle = 0
+        self.blind = self.idle = self.attack = 0
         act = team.act
 
         def counted(env, obs, epsilon, state):
             actions = act(env, obs, epsilon, state)
             view = obs.predator_view  # (E, N, channels, w, w); channel 2: prey
             blind = ~view[:, :, 2].flatten(2).bool().any(-1)  # (a uint8 any() is uint8: ~ would flip bits)
+            attacks = blind & (actions >= 9)
             self.blind += int(blind.sum())
-            self.idle += int((blind & ((actions == 0) | (actions >= 9))).sum())
+            self.attack += int(attacks.sum())
+            self.idle += int((attacks | (blind & (actions == 0))).sum())
             return actions
 
         team.act = counted
 
-    def take_share(self) -> float:
-        """The idle share of the steps counted since the last call (one share per set of games)."""
-        share = self.idle / max(1, self.blind)
-        self.blind = self.idle = 0
-        return share
+    def take_shares(self) -> tuple[float, float]:
+        """The idle and the attacking shares of the blind steps counted since the last call (one pair per
+        set of games)."""
+        shares = self.idle / max(1, self.blind), self.attack / max(1, self.blind)
+        self.blind = self.idle = self.attack = 0
+        return shares
 
 
 def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int) -> dict[str, dict]:
@@ -110,9 +115,14 @@ def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int
             "difference_ci95": [diff[1], diff[2]], "learned_median": float(ours.median()),
             "greedy_median": float(theirs.median()), "learned_captures": float(learned["captures"].double().mean()),
             "greedy_captures": float(greedy["captures"].double().mean()),
-            "learned_idle_when_blind": ours_idle.take_share(), "greedy_idle_when_blind": greedy_idle.take_share(),
+            **idle_columns("learned", ours_idle), **idle_columns("greedy", greedy_idle),
             "beats_greedy": bool(diff[1] > 0 and ours.median() > theirs.median())}
     return out
+
+
+def idle_columns(side: str, counter: IdleWhenBlind) -> dict[str, float]:
+    idle, attack = counter.take_shares()
+    return {f"{side}_idle_when_blind": idle, f"{side}_attacks_when_blind": attack}
 
 
 PREY_NAMES = {"flee": "fleeing prey", "random": "random prey", "trained": "the world's trained prey"}
@@ -169,13 +179,14 @@ def run(argv: list[str] | None = None) -> dict | None:
         print(f"{args.world}, {args.cpu_minutes:g} CPU-minutes per seed, final checkpoint against "
               f"{PREY_NAMES[opponent]}, {args.games} games (seeds {GAMES_SEED}..)")
         print("seed  cpu-min  episodes  learned  greedy  difference [95% CI]      median (learned/greedy)  captures"
-              "     idle when blind")
+              "     idle when blind (of which attacks)")
         for r in rows:
             lo, hi = r["difference_ci95"]
             print(f"{r['seed']:>4}  {r['cpu_minutes']:7.2f}  {r['episodes']:8d}  {r['learned']:7.1f}  {r['greedy']:6.1f}  "
                   f"{r['difference']:+8.1f} [{lo:+.1f}, {hi:+.1f}]  {r['learned_median']:8.1f} / "
                   f"{r['greedy_median']:<8.1f}  {r['learned_captures']:.2f} / {r['greedy_captures']:.2f}  "
-                  f"{r['learned_idle_when_blind']:.0%} / {r['greedy_idle_when_blind']:.0%}")
+                  f"{r['learned_idle_when_blind']:.0%} ({r['learned_attacks_when_blind']:.0%}) / "
+                  f"{r['greedy_idle_when_blind']:.0%} ({r['greedy_attacks_when_blind']:.0%})")
         wins = sum(r["beats_greedy"] for r in rows)
         print(f"{args.world} (against {PREY_NAMES[opponent]}): {wins} of {len(rows)} seeds beat greedy at the final "
               f"checkpoint")

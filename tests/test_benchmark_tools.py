@@ -44,6 +44,8 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
             assert row["difference"] == pytest.approx(row["learned"] - row["greedy"])
             # greedy predators that see no prey wander: they stay only when the wander draw says stay (1 in 9)
             assert 0.0 <= row["learned_idle_when_blind"] <= 1.0 and row["greedy_idle_when_blind"] < 0.3
+            assert row["learned_attacks_when_blind"] <= row["learned_idle_when_blind"]
+            assert row["greedy_attacks_when_blind"] == 0.0  # greedy attacks only a prey next to it
     assert fvg.main(argv[:10] + ["--prey-dir", str(tmp_path / "none")]) == 2
     assert "no trained prey" in capsys.readouterr().err
     assert fvg.main(argv[:10] + ["--prey", "flee,wolves"]) == 2
@@ -74,7 +76,8 @@ def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp
 
 
 def test_idle_when_blind_counts_the_steps_a_predator_that_sees_no_prey_does_not_move():
-    """Random predators do not move in 9 of their 17 actions; greedy ones wander with a move draw (1 in 9 stays)."""
+    """Random predators do not move in 9 of their 17 actions (8 of them attacks); greedy ones wander with a
+    move draw (1 in 9 stays) and never attack an empty cell."""
     from pursuit_marl.env import PursuitConfig
     from pursuit_marl.training.evaluation import play_fixed_games
     from pursuit_marl.training.teams import ScriptedTeam
@@ -87,6 +90,7 @@ def test_idle_when_blind_counts_the_steps_a_predator_that_sees_no_prey_does_not_
         idle = fvg.IdleWhenBlind(team)
         play_fixed_games(world, team, ScriptedTeam("flee", "prey", world), 16, 0)
         assert 5000 < idle.blind <= 16 * 100 * 8
-        shares[name] = idle.take_share()
-    assert shares["random"] == pytest.approx(9 / 17, abs=0.03)
-    assert shares["greedy"] == pytest.approx(1 / 9, abs=0.03)
+        shares[name] = idle.take_shares()
+        assert idle.blind == idle.idle == idle.attack == 0  # taking the shares starts the next count
+    assert shares["random"] == pytest.approx((9 / 17, 8 / 17), abs=0.03)
+    assert shares["greedy"] == pytest.approx((1 / 9, 0), abs=0.03)
