@@ -521,15 +521,33 @@ SWEEPS: dict[str, Sweep] = {
     ),
 }
 CTDE_METHODS = ("dueling_dqn", "vdn", "qmix", "ippo", "mappo")
-_PPO_LRS = (1e-3, 3e-3, 1e-2)  # PPO's pick of the 1-seed sweep was 3e-3, the top of _LRS: the grid moved up
+# Each method's learning-rate grid: three values a factor 3 apart, moved (never widened, so every method
+# gets as many tries) until the 3-seed sweep's pick is inside it. The moves, with what caused them:
+# - every method started on _LRS (3e-4..3e-3); a 1-seed sweep scored on training returns picked 3e-3 for
+#   IPPO and MAPPO, its top, so theirs moved up to 1e-3..1e-2;
+# - the 3-seed sweep scored on the evaluations against the shared prey picked 3e-4 for VDN and QMIX, the
+#   bottom (3e-3 scored 0.1 against 1.8 and 2.8), so theirs moved down to 1e-4..1e-3: QMIX's pick, 3e-4,
+#   is inside; VDN's, 1e-4, was the bottom again, so VDN's moved down once more to 3e-5..3e-4;
+# - the same sweep picked 1e-3 for IPPO, the bottom of 1e-3..1e-2, so IPPO's moved back down to _LRS;
+# - it picked 1e-2 for MAPPO, the top of 1e-3..1e-2, on scores within each other's CIs (0.75, 0.66, 1.5):
+#   on the edge still; the next move is up, to 3e-3..3e-2 (docs/sweeps/ctde.md says so beside the pick).
+_CTDE_LRS = {"dueling_dqn": _LRS, "vdn": (3e-5, 1e-4, 3e-4), "qmix": (1e-4, 3e-4, 1e-3), "ippo": _LRS,
+             "mappo": (1e-3, 3e-3, 1e-2)}
 SWEEPS["sweep_ctde"] = Sweep(
     name="sweep_ctde",
     figure="ctde",
-    grids={m: {"lr": _PPO_LRS if m in ("ippo", "mappo") else _LRS} for m in CTDE_METHODS},
-    why={**{m: "the learning rate, 3x either side of 1e-3 (a 1-seed sweep found the value-based methods best at "
-               "1e-3, with 3e-3 diverging)" for m in CTDE_METHODS[:3]},
-         **{m: "the learning rate, 3x either side of 3e-3 (a 1-seed sweep on 3e-4..3e-3 picked 3e-3, its edge, so "
-               "the grid moved up to bracket it)" for m in CTDE_METHODS[3:]}},
+    grids={m: {"lr": _CTDE_LRS[m]} for m in CTDE_METHODS},
+    why={"dueling_dqn": "the learning rate, 3x either side of 1e-3 (a 1-seed sweep found the value-based methods "
+                        "best at 1e-3, with 3e-3 diverging)",
+         "vdn": "the learning rate, 3x either side of 1e-4 (the 3-seed sweep picked the bottom of 3e-4..3e-3, then "
+                "of 1e-4..1e-3, so the grid moved down twice)",
+         "qmix": "the learning rate, 3x either side of 3e-4 (the 3-seed sweep picked 3e-4, the bottom of 3e-4..3e-3, "
+                 "so the grid moved down to bracket it)",
+         "ippo": "the learning rate, 3x either side of 1e-3 (a 1-seed sweep on training returns picked 3e-3, the top "
+                 "of 3e-4..3e-3; the 3-seed sweep on 1e-3..1e-2 then picked 1e-3, its bottom, so the grid is back)",
+         "mappo": "the learning rate, 3x either side of 3e-3 (a 1-seed sweep on 3e-4..3e-3 picked 3e-3, its edge, so "
+                  "the grid moved up; the 3-seed sweep then picked 1e-2, its top, on scores within each other's "
+                  "CIs)"},
     seeds=3,
 )
 for _sweep in SWEEPS.values():
