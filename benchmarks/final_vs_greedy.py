@@ -32,6 +32,7 @@ from pathlib import Path
 
 import torch
 
+from pursuit_marl.env.config import NUM_MOVE_ACTIONS
 from pursuit_marl.errors import CheckpointError, ConfigError
 from pursuit_marl.experiments.budgets import BUDGETS
 from pursuit_marl.experiments.specs import schedule_of
@@ -68,26 +69,26 @@ class IdleWhenBlind:
     searches when it sees nothing."""
 
     def __init__(self, team):
-        self.blind = self.idle = self.attack = 0
+        self.blind = self.stay = self.attack = 0
         act = team.act
 
         def counted(env, obs, epsilon, state):
             actions = act(env, obs, epsilon, state)
             view = obs.predator_view  # (E, N, channels, w, w); channel 2: prey
             blind = ~view[:, :, 2].flatten(2).bool().any(-1)  # (a uint8 any() is uint8: ~ would flip bits)
-            attacks = blind & (actions >= 9)
             self.blind += int(blind.sum())
-            self.attack += int(attacks.sum())
-            self.idle += int((attacks | (blind & (actions == 0))).sum())
+            self.stay += int((blind & (actions == 0)).sum())  # action 0: stay
+            self.attack += int((blind & (actions >= NUM_MOVE_ACTIONS)).sum())  # the actions after the moves
             return actions
 
         team.act = counted
 
     def take_shares(self) -> tuple[float, float]:
-        """The idle and the attacking shares of the blind steps counted since the last call (one pair per
-        set of games)."""
-        shares = self.idle / max(1, self.blind), self.attack / max(1, self.blind)
-        self.blind = self.idle = self.attack = 0
+        """The idle (staying or attacking) and the attacking shares of the blind steps counted since the
+        last call (one pair per set of games)."""
+        blind = max(1, self.blind)
+        shares = (self.stay + self.attack) / blind, self.attack / blind
+        self.blind = self.stay = self.attack = 0
         return shares
 
 

@@ -91,6 +91,6 @@ def test_idle_when_blind_counts_the_steps_a_predator_that_sees_no_prey_does_not_
         play_fixed_games(world, team, ScriptedTeam("flee", "prey", world), 16, 0)
         assert 5000 < idle.blind <= 16 * 100 * 8
         shares[name] = idle.take_shares()
-        assert idle.blind == idle.idle == idle.attack == 0  # taking the shares starts the next count
+        assert idle.blind == idle.stay == idle.attack == 0  # taking the shares starts the next count
     assert shares["random"] == pytest.approx((9 / 17, 8 / 17), abs=0.03)
     assert shares["greedy"] == pytest.approx((1 / 9, 0), abs=0.03)
