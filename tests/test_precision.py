@@ -1,12 +1,14 @@
 """Mixed precision (``precision="bfloat16"``): the same losses and gradients as float32, to
 bfloat16's tolerance, for every learner, with float32 weights and outputs; and it still learns."""
 
+import contextlib
 import warnings
 
 import pytest
 import torch
 
 from pursuit_marl import ConfigError
+from pursuit_marl.learners import precision
 from pursuit_marl.learners.precision import cpu_has_native_bfloat16
 from pursuit_marl.learners.a2c import A2CConfig, A2CLearner
 from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
@@ -109,14 +111,98 @@ def test_cpu_bfloat16_units_are_read_from_cpuinfo(tmp_path, flags, expected):
     assert cpu_has_native_bfloat16(str(tmp_path / "absent")) is None
 
 
-def test_bfloat16_on_a_cpu_without_bfloat16_units_warns(tmp_path, monkeypatch):
+@pytest.fixture(params=["autocast", "emulated"])
+def arithmetic(request, monkeypatch):
+    """Both ways precision='bfloat16' can multiply on the CPU, whatever this CPU has."""
+    monkeypatch.setattr(precision, "_cpu_bfloat16_units", lambda: request.param == "autocast")
+    return request.param
+
+
+def test_bfloat16_arithmetic_follows_the_cpus_units(arithmetic):
+    cpu = torch.device("cpu")
+    assert precision.bfloat16_arithmetic(cpu) == arithmetic
+    context = precision.forward_precision("bfloat16", cpu)
+    assert isinstance(context, precision.Bfloat16Products if arithmetic == "emulated" else torch.autocast)
+    assert precision.bfloat16_arithmetic(torch.device("cuda")) == "autocast"  # GPUs keep torch's kernels
+
+
+PRODUCTS = {
+    "baddbmm": (lambda x, w, b: torch.baddbmm(b.unsqueeze(1), x, w), (3, 64, 40), (3, 40, 24), (3, 24)),
+    "bmm": (lambda x, w, b: torch.bmm(x, w) + b.unsqueeze(1), (3, 64, 40), (3, 40, 24), (3, 24)),
+    "linear": (lambda x, w, b: torch.nn.functional.linear(x, w, b), (64, 40), (24, 40), (24,)),
+    "conv2d": (lambda x, w, b: torch.nn.functional.conv2d(x, w, b, padding=1, groups=2), (8, 4, 7, 7), (6, 2, 3, 3),
+               (6,)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PRODUCTS))
+def test_emulated_bfloat16_products_compute_what_autocast_computes(name):
+    """Forward and backward, the emulation rounds to bfloat16 where autocast does (its values are bfloat16
+    values, unlike float32's) and is as close to float32 as autocast is; for matrix products its values are
+    autocast's own, up to a rare last-bit difference from the order of summation. (oneDNN's bfloat16
+    convolution backward on a CPU without bfloat16 units sums partly in bfloat16, so there only the
+    first two hold.)"""
+    f, *shapes = PRODUCTS[name]
+    g = torch.Generator().manual_seed(7)
+    x, w, b = (torch.randn(s, generator=g) for s in shapes)
+
+    def run(context):
+        leaves = [t.clone().requires_grad_() for t in (x, w, b)]
+        with context:
+            y = f(*leaves)
+        loss = (y.float().relu() ** 2).mean()  # the learners cast outputs to float32 before their losses
+        return [y.detach().float(), *torch.autograd.grad(loss, leaves)], y.dtype
+
+    (auto, auto_dtype), (emu, emu_dtype) = (run(torch.autocast("cpu", dtype=torch.bfloat16)),
+                                            run(precision.Bfloat16Products()))
+    full, _ = run(contextlib.nullcontext())
+    assert emu_dtype == auto_dtype  # bfloat16, or float32 where a float32 bias is added after the product
+    for what, a, e, f32 in zip(("output", "grad x", "grad w", "grad b"), auto, emu, full):
+        assert e.dtype == torch.float32  # gradients reach float32 leaves as float32
+        if torch.equal(a, a.to(torch.bfloat16).float()):  # autocast rounded this one to bfloat16
+            assert torch.equal(e, e.to(torch.bfloat16).float()), (name, what)
+            assert not torch.equal(e, f32), (name, what)
+        assert float((e - f32).abs().max()) <= 1.25 * float((a - f32).abs().max()), (name, what)
+        if name != "conv2d":
+            assert (a == e).float().mean() > 0.99, (name, what)
+
+
+@pytest.mark.parametrize("kind", ["dqn", "drqn", "a2c"])
+def test_emulated_bfloat16_learners_match_autocast(kind, monkeypatch):
+    losses, grads = {}, {}
+    for arith in ("autocast", "emulated"):
+        monkeypatch.setattr(precision, "_cpu_bfloat16_units", lambda arith=arith: arith == "autocast")
+        learner = make(kind, "bfloat16")
+        fill(learner, 6 if kind == "a2c" else 40)
+        batch = None if kind == "a2c" else learner.memory.sample(learner.config.batch_size)
+        losses[arith], grads[arith] = loss_and_grads(learner, batch)
+    assert torch.allclose(losses["emulated"], losses["autocast"], rtol=0.02, atol=1e-4)
+    for a, e in zip(grads["autocast"], grads["emulated"]):
+        cos = torch.nn.functional.cosine_similarity(a.flatten(), e.flatten(), dim=0)
+        assert cos > 0.999, (kind, float(cos))
+
+
+def test_a_run_records_its_machine_and_how_it_multiplied(tmp_path, monkeypatch):
+    import json
     from test_training import tiny
     from pursuit_marl.training import run
 
-    monkeypatch.setattr(run, "cpu_has_native_bfloat16", lambda: False)
-    with pytest.warns(UserWarning, match="without bfloat16 units"):
-        run.train(tiny(precision="bfloat16", episodes=1), tmp_path / "slow")
-    monkeypatch.setattr(run, "cpu_has_native_bfloat16", lambda: True)
+    monkeypatch.setattr(precision, "_cpu_bfloat16_units", lambda: False)
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        run.train(tiny(precision="bfloat16", episodes=1), tmp_path / "fast")
+        warnings.simplefilter("error")  # emulated bfloat16 is not slower than float32: nothing to warn about
+        run.train(tiny(precision="bfloat16", episodes=2, checkpoint_every=1), tmp_path / "a")
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    machine = summary["machine"]
+    assert machine["bfloat16"] == "emulated" and machine["device"] == "cpu" and machine["torch"] == torch.__version__
+    assert machine["cores"] >= 1 and machine["cpu"] and "machines" not in summary
+    # the same run, stopped after one episode and resumed on another machine, lists both
+    run.train(tiny(precision="bfloat16", episodes=1, checkpoint_every=1), tmp_path / "b")
+    monkeypatch.setattr(precision, "_cpu_bfloat16_units", lambda: True)
+    with pytest.warns(UserWarning, match="replay memory was not kept"):  # a finished run extended
+        run.train(tiny(precision="bfloat16", episodes=2, checkpoint_every=1), tmp_path / "b", resume=True)
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert [m["bfloat16"] for m in summary["machines"]] == ["emulated", "autocast"]
+    assert summary["machine"]["bfloat16"] == "autocast"
+    run.train(tiny(episodes=1), tmp_path / "c")
+    machine = json.loads((tmp_path / "c" / "summary.json").read_text())["machine"]
+    assert "bfloat16" not in machine  # a float32 run multiplies in float32 everywhere

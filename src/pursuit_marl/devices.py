@@ -1,6 +1,10 @@
-"""The one check of a torch device argument, shared by the world, training and the command line."""
+"""The one check of a torch device argument, shared by the world, training and the command line; and the
+record of the machine a run ran on."""
 
 from __future__ import annotations
+
+import os
+import platform
 
 import torch
 
@@ -32,3 +36,31 @@ def check_device(device, what: str = "--device") -> torch.device:
     elif dev.type != "cpu":
         raise ConfigError(f"{given(device)} is not supported; use 'cpu' or 'cuda[:i]'")
     return dev
+
+
+def _cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
+    try:
+        with open(cpuinfo) as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def describe_machine(device: torch.device, precision: str = "float32") -> dict:
+    """What a run's CPU seconds were spent on (summary.json's ``machine``): the CPU model, the cores this
+    process may use, torch's version and threads, the device, and how bfloat16 products were computed.
+    Two runs' costs compare only when these agree: a bfloat16 run costs about twice as much on a CPU
+    without bfloat16 units (emulated, at float32's speed) as on one with them."""
+    from .learners.precision import bfloat16_arithmetic  # the learners import this module's check_device
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    record = {"cpu": _cpu_model(), "cores": cores, "torch": torch.__version__, "threads": torch.get_num_threads(),
+              "device": str(device)}
+    if device.type == "cuda":
+        record["gpu"] = torch.cuda.get_device_name(device)
+    if precision == "bfloat16":
+        record["bfloat16"] = bfloat16_arithmetic(device)
+    return record

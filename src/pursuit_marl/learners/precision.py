@@ -11,15 +11,29 @@ forward's casts, so gradients reach the float32 weights.
 Acting stays float32: its batches are small (one row per world and agent), so autocast's
 casts of every weight on every call cost more than the bfloat16 products save (measured:
 an E=16 action selection takes about twice as long under autocast).
+
+On a CPU without bfloat16 units (no AMX, no AVX512-BF16: most laptops, many AMD servers)
+oneDNN emulates autocast's bfloat16 products about 9x slower than float32 ones (measured:
+docs/benchmarks.md, fourteenth session), which would make the quick budget's runs 9x
+dearer there. On such a CPU ``forward_precision`` emulates the same arithmetic itself:
+:class:`Bfloat16Products` rounds a product's operands to bfloat16, multiplies them in float32
+(a product of two bfloat16 values is exact in float32, and the sum is accumulated in float32,
+as the bfloat16 kernels do) and rounds the result to bfloat16. Autograd replays the casts, so
+the gradients are rounded where autocast's are. Only the summation order can differ from the
+hardware kernels, as it differs between any two kernels.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 
 import torch
+import torch.nn.functional as F
+from torch.overrides import TorchFunctionMode
 
-__all__ = ["PRECISIONS", "cpu_has_native_bfloat16", "forward_precision", "input_dtype"]
+__all__ = ["PRECISIONS", "Bfloat16Products", "bfloat16_arithmetic", "cpu_has_native_bfloat16", "forward_precision",
+           "input_dtype"]
 
 PRECISIONS = ("float32", "bfloat16")
 
@@ -41,11 +55,60 @@ def cpu_has_native_bfloat16(cpuinfo: str = "/proc/cpuinfo") -> bool | None:
     return None
 
 
+@functools.lru_cache(maxsize=None)
+def _cpu_bfloat16_units() -> bool | None:
+    return cpu_has_native_bfloat16()
+
+
+def bfloat16_arithmetic(device: torch.device) -> str:
+    """How ``precision="bfloat16"`` multiplies on ``device``: 'autocast' (torch's kernels: GPUs, and CPUs
+    with bfloat16 units or unknown flags) or 'emulated' (:class:`Bfloat16Products`, on CPUs known to
+    lack them). Runs record it (summary.json's ``machine``), since it sets what a run costs."""
+    return "emulated" if device.type == "cpu" and _cpu_bfloat16_units() is False else "autocast"
+
+
+# The products autocast runs in bfloat16 on the CPU (torch's autocast_mode.cpp, lower_precision_fp)
+# that the learners' networks call; anything else runs as it would under autocast (on the dtypes it
+# is given), which is why every other op sees the same dtypes in both.
+_PRODUCTS = frozenset({torch.mm, torch.bmm, torch.addmm, torch.baddbmm, torch.addbmm, torch.matmul, F.linear,
+                       F.conv1d, F.conv2d, F.conv3d, torch.Tensor.mm, torch.Tensor.bmm, torch.Tensor.matmul,
+                       torch.Tensor.__matmul__, torch.Tensor.addmm, torch.Tensor.baddbmm})
+_ROUNDED = (torch.float32, torch.bfloat16, torch.float16)
+
+
+def _rounded(x):
+    """A floating tensor's values rounded to bfloat16, held in float32 (others as they are)."""
+    if isinstance(x, torch.Tensor) and x.dtype in _ROUNDED:
+        return x.to(torch.bfloat16).to(torch.float32)
+    if isinstance(x, (list, tuple)):
+        return type(x)(_rounded(v) for v in x)
+    return x
+
+
+class Bfloat16Products(TorchFunctionMode):
+    """Autocast's bfloat16 arithmetic for matrix products and convolutions, computed with float32 kernels.
+
+    Each product in ``_PRODUCTS`` gets its floating operands rounded to bfloat16 and returns its
+    float32 result rounded to bfloat16, which is what a bfloat16 kernel with float32 accumulation
+    computes. In backward, autograd's casts round the incoming gradient and the operands' gradients
+    to bfloat16 as well, as autocast's bfloat16 backward kernels do.
+    """
+
+    def __torch_function__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        if func not in _PRODUCTS:
+            return func(*args, **kwargs)
+        out = func(*_rounded(args), **{k: _rounded(v) for k, v in kwargs.items()})
+        return out.to(torch.bfloat16) if isinstance(out, torch.Tensor) and out.dtype == torch.float32 else out
+
+
 def forward_precision(precision: str, device: torch.device) -> contextlib.AbstractContextManager:
     """The context to run a learner's network forward passes in."""
     if precision == "float32":
         return contextlib.nullcontext()
     if precision == "bfloat16":
+        if bfloat16_arithmetic(device) == "emulated":
+            return Bfloat16Products()
         return torch.autocast(device_type=device.type, dtype=torch.bfloat16)
     raise ValueError(f"precision={precision!r} is invalid: allowed is one of {PRECISIONS}")
 

@@ -39,13 +39,12 @@ import torch
 
 from ..env import PursuitEnv
 from ..errors import ConfigError
-from ..learners.precision import cpu_has_native_bfloat16
 from .checkpoint import (check_tensors_match, drop_replay, load_latest_checkpoint, load_replay_part,
                          save_checkpoint, save_replay_part, write_atomic_text)
 from .config import TrainConfig
 from .evaluation import Evaluator, eval_columns
 from .metrics import MetricsLog, metric_columns
-from ..devices import check_device
+from ..devices import check_device, describe_machine
 from .prey import load_prey_into
 from .rollout import GameTotals, play_games, updates_after_game
 from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, check_resumable, holds_run, is_finished, run_directory
@@ -127,6 +126,7 @@ class _Run:
     tensors: dict = field(default_factory=dict, repr=False)
     ckpt: Path | None = None
     replay: dict = field(default_factory=dict)  # side -> [[file, rows], ...]: the checkpoint's replay chain
+    machines: list = field(default_factory=list)  # the machines it trained on before (describe_machine)
 
     def load_checkpoint(self) -> None:
         found = load_latest_checkpoint(self.out)  # skips a corrupt latest, with a warning
@@ -141,6 +141,7 @@ class _Run:
         self.cpu_offset = float(state.get("cpu_time", 0.0))  # absent in checkpoints of older versions
         self.eval_cpu_offset = float(state.get("eval_cpu_time", 0.0))
         self.replay = state.get("replay", {})  # absent in checkpoints of older versions: memories start empty
+        self.machines = list(state.get("machines", []))  # absent in checkpoints of older versions
         if state.get("replay_dropped"):
             warnings.warn(f"{self.out} finished before and its replay memory was not kept (checkpoint.drop_replay): "
                           "it goes on training with empty memories, so it is not the run one longer run would be",
@@ -198,10 +199,7 @@ class _RunGroup:
         world = self.world = base.world()
         device = torch.device(base.device)
         check_device(base.device)
-        if getattr(base.learner_config(), "precision", "float32") == "bfloat16" and device.type == "cpu" \
-                and cpu_has_native_bfloat16() is False:
-            warnings.warn("precision='bfloat16' on a CPU without bfloat16 units (no amx_bf16 or avx512_bf16 flag): "
-                          "torch emulates it, and updates will be slower than --precision float32", stacklevel=3)
+        self.machine = describe_machine(device, getattr(base.learner_config(), "precision", "float32"))
         S, E = len(runs), base.num_envs
         self.env = PursuitEnv(world, num_envs=S * E, device=device, seed=0)
         self.teams = build_teams(base, world, device, seeds=[c.seed for c in self.configs])
@@ -309,8 +307,13 @@ class _Recorder:
             "wall_time": self.wall(), "cpu_time": self.cpu(), "eval_cpu_time": self.eval_cpu(),
             "total_steps": self.run.total_steps, "config": self.run.config.to_dict(),
             "teams": [team.describe() for team in self.group.teams],
-            "group_seeds": [c.seed for c in self.group.configs],
+            "group_seeds": [c.seed for c in self.group.configs], "machines": self.machines(),
         })
+
+    def machines(self) -> list[dict]:
+        """Every machine the run has trained on, in order (one unless it was resumed elsewhere)."""
+        before = self.run.machines
+        return before if before and before[-1] == self.group.machine else [*before, self.group.machine]
 
     def eval_cpu(self) -> float:
         return self.run.eval_cpu_offset + self.group.eval_cpu()
@@ -319,7 +322,10 @@ class _Recorder:
         config = self.run.config
         summary = {"episodes": episodes_done, "wall_time": self.wall(), "cpu_time": self.cpu(),
                    "eval_cpu_time": self.eval_cpu(), "env_steps": self.run.total_steps,
-                   "group": {"seeds": [c.seed for c in self.group.configs], "cpu_time_shared_equally": True}}
+                   "group": {"seeds": [c.seed for c in self.group.configs], "cpu_time_shared_equally": True},
+                   "machine": self.group.machine}
+        if len(self.machines()) > 1:  # its CPU seconds were spent on several machines: they do not add up to one
+            summary["machines"] = self.machines()
         if episodes_done < config.episodes:
             summary["stopped"] = f"cpu_minutes={config.cpu_minutes} reached"
         write_atomic_text(self.run.out / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
