@@ -19,11 +19,12 @@ from pursuit_marl.training.metrics import metric_columns
 
 def write_run(d: Path, team: np.ndarray, per_agent_share: np.ndarray | None = None, seed: int = 0,
               n_predators: int = 8, max_steps: int = 400, finished: bool = True, captures=None, hits=None,
-              num_envs: int = 1, cpu_seconds_per_episode: float | None = None, config: dict | None = None) -> None:
+              num_envs: int = 1, cpu_seconds_per_episode: float | None = None, config: dict | None = None,
+              machine: dict | None = None) -> None:
     """A run whose episode e has team return ``team[e]``, split between the predators by
     ``per_agent_share`` (one share vector, or one per episode), ``captures[e]`` captures and
     ``hits[e]`` hits by one predator (hits_k1; zero when not given); with
-    ``cpu_seconds_per_episode`` a ``cpu_time`` column is written."""
+    ``cpu_seconds_per_episode`` a ``cpu_time`` column is written; ``machine`` goes into summary.json."""
     d.mkdir(parents=True)
     n = len(team)
     share = np.full(n_predators, 1 / n_predators) if per_agent_share is None else np.asarray(per_agent_share)
@@ -57,7 +58,7 @@ def write_run(d: Path, team: np.ndarray, per_agent_share: np.ndarray | None = No
     (d / "config.json").write_text(json.dumps(cfg))
     if finished:
         (d / "summary.json").write_text(json.dumps({"episodes": n, "wall_time": 1.0, "cpu_time": 10.0,
-                                                     "eval_cpu_time": 1.0}))
+                                                     "eval_cpu_time": 1.0, **({"machine": machine} if machine else {})}))
 
 
 def curve(n: int, start: float, end: float, noise: float, rng: np.random.Generator) -> np.ndarray:

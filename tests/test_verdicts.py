@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import shutil
+
 import numpy as np
 import pytest
 from synthetic_runs import curve, write_run
@@ -392,3 +395,34 @@ def test_a_comparison_of_methods_reports_each_ones_reward_and_cost(tmp_path):
     assert "What each method learns from" not in text.split("(`fig10`)")[1].split("## ")[0]
     assert "team_return_cpu" in plot_names(FIGURES["ctde"], load_figure(tmp_path, "ctde"))
     assert "team_return_cpu" not in plot_names(FIGURES["fig10"], load_figure(tmp_path, "fig10"))
+
+
+def test_a_table_of_costs_says_which_machine_each_method_ran_on(tmp_path):
+    """CPU minutes compare only between runs of one machine: the cost table says so when every run shares
+    one, and names which method ran where when they do not (a run resumed elsewhere lists both)."""
+    rng = np.random.default_rng(5)
+    amx = {"cpu": "Intel Xeon", "threads": 1, "torch": "2.13.0", "device": "cpu", "bfloat16": "autocast"}
+    emulated = {**amx, "cpu": "AMD EPYC", "bfloat16": "emulated"}
+
+    def write(machines: dict) -> str:
+        for variant, machine in machines.items():
+            for seed in range(2):
+                write_run(tmp_path / "ctde" / variant / f"seed{seed}", curve(8, 0, 20, 0.5, rng), seed=seed,
+                          cpu_seconds_per_episode=6.0, config={"algo": variant}, machine=machine)
+        ctde = build_report(tmp_path, tmp_path / "r.md").split("(`ctde`)")[1]
+        return ctde.split("What each method learns from")[1].split("Did this budget show learning")[0]
+
+    cost = write({"dueling_dqn": None, "vdn": None})
+    assert "The runs do not record the machine they trained on" in cost and "compare." not in cost
+    shutil.rmtree(tmp_path / "ctde")
+    cost = write({"dueling_dqn": amx, "vdn": amx})
+    assert "Every run trained on one machine (Intel Xeon, 1 thread(s), torch 2.13.0, bfloat16 by autocast)" in cost
+    shutil.rmtree(tmp_path / "ctde")
+    cost = write({"dueling_dqn": amx, "vdn": emulated})
+    assert "**The runs trained on different machines, so CPU minutes compare only within one:**" in cost
+    assert "Intel Xeon, 1 thread(s), torch 2.13.0, bfloat16 by autocast: Distributed duelling DQN" in cost
+    assert "AMD EPYC, 1 thread(s), torch 2.13.0, bfloat16 emulated (no bfloat16 units): VDN" in cost
+    summary = tmp_path / "ctde" / "vdn" / "seed1" / "summary.json"
+    summary.write_text(json.dumps({**json.loads(summary.read_text()), "machines": [amx, emulated]}))
+    cost = build_report(tmp_path, tmp_path / "r.md").split("(`ctde`)")[1]
+    assert "bfloat16 by autocast then AMD EPYC" in cost

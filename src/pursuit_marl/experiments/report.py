@@ -144,7 +144,7 @@ def _run_lines(results: Path, spec: FigureSpec, runs, out: Path, figures_dir: Pa
     if unfinished:
         lines += [f"Unfinished runs (included as far as they got): {', '.join(unfinished)}.", ""]
     if spec.x_axis == "cpu_minutes":  # a CPU budget is a cap: say how much each variant's runs used
-        lines += [_cpu_used(runs, order, labels), ""]
+        lines += [_cpu_used(runs, order, labels), "", _machines_line(runs, labels), ""]
     lines += [_eval_cost(runs), ""]
     lines += [f"Note: {n}" for n in spec.notes] + ([""] if spec.notes else [])
     lines += _settings_table(runs, spec)
@@ -190,6 +190,37 @@ def _cpu_used(runs, order: list[str], labels: dict[str, str]) -> str:
             "comes first): " + "; ".join(parts) + ".")
 
 
+def _machine_name(machine: dict | None) -> str:
+    """A run's machine (summary.json's ``machine``, written by ``devices.describe_machine``) in words."""
+    if not machine:
+        return "not recorded"
+    text = f"{machine.get('cpu', '?')}, {machine.get('threads', '?')} thread(s), torch {machine.get('torch', '?')}"
+    if machine.get("device", "cpu") != "cpu":
+        text += f", {machine.get('gpu', machine['device'])}"
+    if "bfloat16" in machine:
+        text += f", bfloat16 {'emulated (no bfloat16 units)' if machine['bfloat16'] == 'emulated' else 'by autocast'}"
+    return text
+
+
+def _machines_line(runs, labels: dict[str, str]) -> str:
+    """Which machine the runs trained on: CPU minutes compare only between runs of one machine, so a
+    table of costs over several says which variant ran where."""
+    where: dict[str, list[str]] = {}
+    for v, seeds in runs.items():
+        for r in seeds.values():
+            summary = r.summary or {}
+            names = [_machine_name(m) for m in summary.get("machines") or [summary.get("machine")]]
+            name = " then ".join(dict.fromkeys(names))
+            if labels.get(v, v) not in where.setdefault(name, []):
+                where[name].append(labels.get(v, v))
+    if set(where) == {"not recorded"}:
+        return "The runs do not record the machine they trained on (they were written before summary.json had a `machine`)."
+    if len(where) == 1:
+        return f"Every run trained on one machine ({next(iter(where))}), so their CPU minutes compare."
+    return ("**The runs trained on different machines, so CPU minutes compare only within one:** "
+            + "; ".join(f"{name}: {', '.join(vs)}" for name, vs in where.items()) + ".")
+
+
 def _reward_learned(config: dict) -> str:
     """What a run's predators learn from (its config.json's ``team_reward``, else its algorithm's default)."""
     algo = config.get("algo", TrainConfig.algo)
@@ -215,7 +246,7 @@ def _cost_markdown(spec: FigureSpec, runs) -> list[str]:
         per_minute = final[0] / train[0] if train[0] and math.isfinite(train[0]) else math.nan
         lines.append(f"| {_cell(v.label)} | {'; '.join(rewards)} | {_ci(train)} | {_ci(ev)} | {_ci(final)} | "
                      f"{_fmt(per_minute)} |")
-    return lines + [""]
+    return lines + ["", _machines_line(runs, {v.name: v.label for v in spec.variants}), ""]
 
 
 def _learning_markdown(checks: list[LearningCheck]) -> list[str]:
