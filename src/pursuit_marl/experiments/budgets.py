@@ -102,9 +102,11 @@ SWEPT_QUICK: dict[str, dict[str, dict]] = {
     "fig11": {"dueling_dqn": {"lr": 0.001, "target_update": 100}, "dqn": {"lr": 0.001, "target_update": 400},
               "double_dqn": {"lr": 0.001, "target_update": 100}, "a2c": {"lr": 0.0003, "n_steps": 5},
               "drqn": {"lr": 0.001, "target_update": 100}},
-    # docs/sweeps/ctde.md: lr in {3e-4, 1e-3, 3e-3} for every method, 1 seed each (seed 1000), by the area under the curve
-    "ctde": {"dueling_dqn": {"lr": 0.001}, "vdn": {"lr": 0.001}, "qmix": {"lr": 0.001}, "ippo": {"lr": 0.003},
-             "mappo": {"lr": 0.003}},
+    # docs/sweeps/ctde.md: three learning rates a factor 3 apart per method (specs._CTDE_LRS, each pick inside
+    # its grid), 3 seeds each (seeds 1000-1002, against their own shared prey), by the area under the
+    # evaluation curve against the shared prey
+    "ctde": {"dueling_dqn": {"lr": 0.001}, "vdn": {"lr": 0.0001}, "qmix": {"lr": 0.0003}, "ippo": {"lr": 0.001},
+             "mappo": {"lr": 0.01}},
 }
 
 # The quick budget's update schedule for fig6's world (paper-15x15-4v1: four predators, one prey), over

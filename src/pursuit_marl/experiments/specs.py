@@ -529,10 +529,10 @@ CTDE_METHODS = ("dueling_dqn", "vdn", "qmix", "ippo", "mappo")
 #   bottom (3e-3 scored 0.1 against 1.8 and 2.8), so theirs moved down to 1e-4..1e-3: QMIX's pick, 3e-4,
 #   is inside; VDN's, 1e-4, was the bottom again, so VDN's moved down once more to 3e-5..3e-4;
 # - the same sweep picked 1e-3 for IPPO, the bottom of 1e-3..1e-2, so IPPO's moved back down to _LRS;
-# - it picked 1e-2 for MAPPO, the top of 1e-3..1e-2, on scores within each other's CIs (0.75, 0.66, 1.5):
-#   on the edge still; the next move is up, to 3e-3..3e-2 (docs/sweeps/ctde.md says so beside the pick).
+# - it picked 1e-2 for MAPPO, the top of 1e-3..1e-2, on scores within each other's CIs (0.75, 0.66, 1.5),
+#   so MAPPO's moved up to 3e-3..3e-2: 3e-2 scored 0.21 [-0.38, 0.79], and 1e-2 is inside.
 _CTDE_LRS = {"dueling_dqn": _LRS, "vdn": (3e-5, 1e-4, 3e-4), "qmix": (1e-4, 3e-4, 1e-3), "ippo": _LRS,
-             "mappo": (1e-3, 3e-3, 1e-2)}
+             "mappo": (3e-3, 1e-2, 3e-2)}
 SWEEPS["sweep_ctde"] = Sweep(
     name="sweep_ctde",
     figure="ctde",
@@ -545,9 +545,9 @@ SWEEPS["sweep_ctde"] = Sweep(
                  "so the grid moved down to bracket it)",
          "ippo": "the learning rate, 3x either side of 1e-3 (a 1-seed sweep on training returns picked 3e-3, the top "
                  "of 3e-4..3e-3; the 3-seed sweep on 1e-3..1e-2 then picked 1e-3, its bottom, so the grid is back)",
-         "mappo": "the learning rate, 3x either side of 3e-3 (a 1-seed sweep on 3e-4..3e-3 picked 3e-3, its edge, so "
-                  "the grid moved up; the 3-seed sweep then picked 1e-2, its top, on scores within each other's "
-                  "CIs)"},
+         "mappo": "the learning rate, 3x either side of 1e-2 (a 1-seed sweep on 3e-4..3e-3 picked 3e-3, its edge, so "
+                  "the grid moved up; the 3-seed sweep on 1e-3..1e-2 then picked 1e-2, its top, so it moved up "
+                  "again)"},
     seeds=3,
 )
 for _sweep in SWEEPS.values():
