@@ -303,10 +303,12 @@ TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_thresh
 
 
 def tiny(algo, **kw) -> TrainConfig:
-    # as A2C's test: many worlds, short rollouts, a short horizon; epsilon > 0 only means "sample". Seeds 1, 2
-    # gave IPPO 7.9, 10.0 and MAPPO 10.3, 10.7 against 0.6 for random predators (12-18 s each, loaded machine)
+    # as A2C's test: many worlds, short rollouts, a short horizon; epsilon > 0 only means "sample". With 2 epochs
+    # MAPPO's seed 1 scored 4.5 on an AMD EPYC (10.3 on an Intel VM: the arithmetic differs) against the bar
+    # of 5.6; with 4, seeds 1-8 scored 9.5-29.9 (MAPPO) and seeds 1-6 8.1-23.2 (IPPO) there, against 0.6
+    # for random predators (about 11 CPU-s each)
     base = dict(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo=algo, progress=False, episodes=30,
-                num_envs=32, hidden=(64, 64), lr=3e-3, gamma=0.8, n_steps=10, epochs=2, minibatches=2,
+                num_envs=32, hidden=(64, 64), lr=3e-3, gamma=0.8, n_steps=10, epochs=4, minibatches=2,
                 eps_points=((0, 1.0),), checkpoint_every=30, seed=1)
     base.update(kw)
     return TrainConfig.of(**base)
