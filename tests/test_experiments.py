@@ -137,6 +137,34 @@ def test_rerun_with_another_budget_is_refused(smoke_fig5):
     assert (smoke_fig5 / "fig5" / "experiment.json").read_text() == manifest
 
 
+def test_more_seeds_of_some_variants(smoke_fig5, tmp_path):
+    """--variants runs only the named variants' seeds; the manifest keeps what the others were asked for."""
+    out = tmp_path / "results"
+    shutil.copytree(smoke_fig5, out)
+    others = {p: p.stat().st_mtime_ns for p in out.rglob("metrics.csv")}
+    results = runner.reproduce("fig5", "smoke", out, seeds=3, variants=["distributed"], log=None)
+    status = {r.spec.label: r.status for r in results if r.spec.figure == "fig5"}
+    assert status == {"fig5/distributed/seed0": "skipped", "fig5/distributed/seed1": "skipped",
+                      "fig5/distributed/seed2": "trained"}
+    assert (out / "fig5" / "distributed" / "seed2" / "summary.json").exists()
+    assert not (out / "fig5" / "centralised" / "seed2").exists()
+    assert all(p.stat().st_mtime_ns == t for p, t in others.items())
+    names = [v.name for v in FIGURES["fig5"].variants]
+    manifest = json.loads((out / "fig5" / "experiment.json").read_text())
+    assert manifest["seeds"] == {n: 3 if n == "distributed" else 2 for n in names}
+    assert manifest["variants"] == names
+    # the report reads every seed there is: the paired tests pair the seeds both variants have
+    assert sorted(load_figure(out, "fig5")["distributed"]) == [0, 1, 2]
+
+    runner.reproduce("fig5", "smoke", out, seeds=2, log=None)  # every variant asked for 2 again: one count
+    assert json.loads((out / "fig5" / "experiment.json").read_text())["seeds"] == 2
+    for bad, message in ((dict(figure="fig5", variants=["distributd"]), "fig5 has no variant 'distributd'"),
+                         (dict(figure="fig5", variants=[]), "no variant given"),
+                         (dict(figure="all", variants=["distributed"]), "one figure")):
+        with pytest.raises(ConfigError, match=message):
+            runner.reproduce(bad["figure"], "smoke", out, variants=bad["variants"], log=None)
+
+
 def test_rerun_resumes_interrupted_run(smoke_fig5, tmp_path):
     out = tmp_path / "results"
     shutil.copytree(smoke_fig5, out)

@@ -338,6 +338,11 @@ def test_sweep_summary_picks_each_algorithms_best_setting(tmp_path):
             write_run(tmp_path / "results" / sweep.name / v.name / f"seed{seed}", np.full(32, level), seed=1000 + seed)
     rows = sweep_rows(tmp_path / "results", sweep)
     assert len(rows) == 12 and all(r.finished for r in rows)
+    # a manifest that asked one setting for more seeds (reproduce --variants): only that one is unfinished
+    manifest = tmp_path / "results" / sweep.name / "experiment.json"
+    manifest.write_text(json.dumps({"budget": "quick", "seeds": {best["a2c"]: sweep.seeds + 1}}))
+    assert [r.variant for r in sweep_rows(tmp_path / "results", sweep) if not r.finished] == [best["a2c"]]
+    manifest.unlink()
     chosen = picks(rows)
     assert {k: r.variant for k, r in chosen.items()} == best
     # a tree of sweep runs only: the summary is written, the report is left alone

@@ -1,6 +1,7 @@
 """`pursuit-marl reproduce | plot | report`: the paper's experiments from the command line.
 
     pursuit-marl reproduce fig5 --budget quick --num-seeds 3 --workers 2 --out results/
+    pursuit-marl reproduce fig11 --num-seeds 20 --variants dueling_dqn,dqn,double_dqn --out results/
     pursuit-marl reproduce all --budget smoke --backend ray
     pursuit-marl plot results/
     pursuit-marl report results/ --out docs/reproduction.md [--figures-dir docs/figures]
@@ -28,7 +29,8 @@ def cmd_reproduce(args) -> int:
                           f"{args.seed_list} (train's list of seeds)")
     try:
         results = reproduce(args.figure, args.budget, args.out, seeds=args.seeds, workers=args.workers,
-                            backend=args.backend, ray_address=args.ray_address, device=args.device)
+                            backend=args.backend, ray_address=args.ray_address, device=args.device,
+                            variants=args.variants)
     except BackendUnavailable as err:
         print(f"pursuit-marl reproduce: error: {err}", file=sys.stderr)
         return 2
@@ -107,6 +109,10 @@ def register(sub) -> None:
                    help="seeds per variant: seeds 0..N-1 (default: the figure's own where it has one, else the "
                         "budget's)")
     p.add_argument("--seeds", dest="seed_list", default=None, help=argparse.SUPPRESS)  # train's option, not this
+    p.add_argument("--variants", default=None, type=lambda s: [x.strip() for x in s.split(",") if x.strip()],
+                   metavar="NAME[,NAME...]",
+                   help="run only these variants of the figure (e.g. more seeds where a test needs them; the "
+                        "report reads every seed there is) (default: all)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="run groups trained at once, one process each (default: CPU count)")
     p.add_argument("--device", default="cpu", help="torch device of every run: cpu or cuda[:i] (default: cpu)")

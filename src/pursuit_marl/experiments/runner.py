@@ -54,7 +54,7 @@ from ..training.config import TrainConfig
 from ..training.metrics import read_metrics
 from ..training.prey import read_check
 from .prey import PREY_FIGURE, PREY_TRAINER, artifact_complete, finish_artifact, prey_runs
-from .specs import BUDGETS, Budget, FigureSpec, figures_for, run_config
+from .specs import BUDGETS, Budget, FigureSpec, Variant, figures_for, run_config
 
 DEFAULT_TRAINER = "pursuit_marl.training.run:train_group"
 RAY_INSTALL_HINT = "pip install 'pursuit-marl[ray]'"
@@ -108,12 +108,27 @@ def seeds_of(fig: FigureSpec, budget: Budget, seeds: int | None) -> int:
     return k
 
 
+def chosen_variants(fig: FigureSpec, names: Iterable[str] | None) -> list[Variant]:
+    """The figure's variants named in ``names`` (in the figure's order), or all of them when ``names`` is
+    None; an unknown name is a ConfigError that lists the figure's variants."""
+    if names is None:
+        return list(fig.variants)
+    names = list(dict.fromkeys(names))
+    known = {v.name for v in fig.variants}
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        what = f"{fig.name} has no variant {', '.join(map(repr, unknown))}" if unknown else "no variant given"
+        raise ConfigError(f"--variants: {what}; {fig.name}'s variants are {', '.join(v.name for v in fig.variants)}")
+    return [v for v in fig.variants if v.name in names]
+
+
 def expand(figures: Iterable[FigureSpec], budget: Budget, seeds: int | None, out: str | Path,
-           device: str = "cpu") -> list[RunSpec]:
-    """Every (figure, variant, seed) run of the given figures under a budget (seeds: see :func:`seeds_of`)."""
+           device: str = "cpu", variants: Iterable[str] | None = None) -> list[RunSpec]:
+    """Every (figure, variant, seed) run of the given figures under a budget (seeds: see :func:`seeds_of`),
+    of the variants named in ``variants`` only when given (:func:`chosen_variants`)."""
     runs = []
     for fig in figures:
-        for variant in fig.variants:
+        for variant in chosen_variants(fig, variants):
             for seed in range(seeds_of(fig, budget, seeds)):
                 config = run_config(fig, variant, budget, seed, prey_root=Path(out) / PREY_FIGURE)
                 if device != config.device:
@@ -552,9 +567,11 @@ def _run_ray(ray, groups: list[Group], workers: int, ray_address: str | None, tr
 
 def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = None, workers: int = 1,
               backend: str = "local", ray_address: str | None = None, trainer: str = DEFAULT_TRAINER,
-              log: Callable[[str], None] | None = say, device: str = "cpu") -> list[RunResult]:
+              log: Callable[[str], None] | None = say, device: str = "cpu",
+              variants: Iterable[str] | None = None) -> list[RunResult]:
     """Run (or finish) a figure's experiments, or every figure's with ``figure='all'``; ``device`` is where
-    every run trains (not part of what a run computes: a run may resume on another device)."""
+    every run trains (not part of what a run computes: a run may resume on another device). ``variants``
+    names some of one figure's variants, to run only theirs (e.g. more seeds where a test needs them)."""
     if budget not in BUDGETS:
         raise ConfigError(f"unknown budget {budget!r}; choose one of: {', '.join(BUDGETS)}")
     try:
@@ -564,13 +581,16 @@ def reproduce(figure: str, budget: str, out: str | Path, seeds: int | None = Non
     b = BUDGETS[budget]
     if workers < 1:  # before anything is written
         raise ConfigError(f"--workers must be >= 1, got {workers}")
+    if variants is not None and len(figs) != 1:
+        raise ConfigError(f"--variants names the variants of one figure; run `reproduce FIGURE --variants ...` "
+                          f"for each figure instead of {figure!r}")
     check_device(device)  # the one device check (devices.py)
-    runs = expand(figs, b, seeds, out, device)
+    runs = expand(figs, b, seeds, out, device, variants)
     prey = prey_specs(runs, b, out, device)
     for spec in prey + runs:
         run_state(spec)  # refuse a results tree of another budget before touching anything
     for fig in figs:
-        _write_manifest(Path(out) / fig.name, fig, b, seeds_of(fig, b, seeds))
+        _write_manifest(Path(out) / fig.name, fig, b, seeds_of(fig, b, seeds), chosen_variants(fig, variants))
     results = train_prey(prey, workers=workers, backend=backend, ray_address=ray_address, log=log)
     if any(r.status == "failed" for r in results):
         return results  # the figures' runs need their prey
@@ -608,12 +628,24 @@ def train_prey(prey: list[RunSpec], workers: int = 1, backend: str = "local", ra
     return results
 
 
-def _write_manifest(fig_dir: Path, fig: FigureSpec, budget: Budget, seeds: int) -> None:
-    """``<out>/<figure>/experiment.json``: which budget the figure was (last) asked for, for the report."""
+def _write_manifest(fig_dir: Path, fig: FigureSpec, budget: Budget, seeds: int, variants: list[Variant]) -> None:
+    """``<out>/<figure>/experiment.json``: which budget the figure was (last) asked for, for the report, and
+    the seeds: one count when every variant was last asked for the same, else the count per variant (a run
+    of some variants, ``--variants``, keeps what the others were asked for before)."""
     fig_dir.mkdir(parents=True, exist_ok=True)
-    data = {"figure": fig.name, "budget": budget.name, "seeds": seeds,
+    path = fig_dir / "experiment.json"
+    names = [v.name for v in fig.variants]
+    asked = {v.name: seeds for v in variants}
+    if len(variants) < len(fig.variants):
+        before = json.loads(path.read_text()).get("seeds") if path.exists() else None
+        if isinstance(before, int):
+            before = dict.fromkeys(names, before)
+        asked = {**(before if isinstance(before, dict) else {}), **asked}
+    asked = {n: asked[n] for n in names if n in asked}
+    data = {"figure": fig.name, "budget": budget.name,
+            "seeds": seeds if len(asked) == len(names) and set(asked.values()) == {seeds} else asked,
             "variants": [v.name for v in fig.variants]}
-    (fig_dir / "experiment.json").write_text(json.dumps(data, indent=2) + "\n")
+    write_atomic_text(path, json.dumps(data, indent=2) + "\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -38,22 +38,27 @@ def _over_seeds(runs: dict[int, RunData], name: str) -> tuple[float, float, floa
     return mean_ci95([v for v in (statistic(r, name) for r in runs.values()) if math.isfinite(v)])
 
 
-def seeds_asked(results: str | Path, sweep: Sweep) -> int:
-    """The seeds per setting the sweep was run with (``reproduce --num-seeds``, in its manifest), else its own."""
-    return int(load_manifest(results, sweep.name).get("seeds", sweep.seeds))
+def seeds_asked(results: str | Path, sweep: Sweep, setting: str | None = None) -> int:
+    """The seeds per setting the sweep was run with (``reproduce --num-seeds``, in its manifest), else its own.
+    Where the manifest counts them per setting (``--variants``): those of ``setting`` (the sweep's own for a
+    setting it does not name), or without one the most any setting was asked for."""
+    asked = load_manifest(results, sweep.name).get("seeds", sweep.seeds)
+    if isinstance(asked, dict):
+        return int(asked.get(setting, sweep.seeds)) if setting else int(max(asked.values(), default=sweep.seeds))
+    return int(asked)
 
 
 def sweep_rows(results: str | Path, sweep: Sweep) -> list[SweepRow]:
     """One row per setting of the sweep that has runs under ``results``."""
     runs = load_figure(results, sweep.name)
-    asked = seeds_asked(results, sweep)
     rows = []
     for base, setting, v in sweep.entries():
         if v.name in runs:
             r = runs[v.name]
             rows.append(SweepRow(base, setting, v.name, _over_seeds(r, sweep.pick_by), _over_seeds(r, "final"),
                                  _over_seeds(r, "captures_final"), len(r),
-                                 len(r) >= asked and all(x.finished for x in r.values())))
+                                 len(r) >= seeds_asked(results, sweep, v.name)
+                                 and all(x.finished for x in r.values())))
     return rows
 
 
