@@ -154,7 +154,8 @@ BUDGETS: dict[str, Budget] = {
         # Calibrated in CPU seconds per run (docs/benchmarks.md): with scripted prey 183-207 s for 50 episodes
         # on 20x20, 445-450 s for fig6's 180 on 15x15 (three stages of 60; 30-episode stages made P per stage
         # noise), 101-121 s on 30x30 (DQN family, A2C), 214-233 s (DRQN); 25 episodes (12 for fig11) were too
-        # few to show learning. bfloat16 products (this CPU has AMX) buy 64 updates per episode instead of 32.
+        # few to show learning. bfloat16 products (measured on a CPU with AMX; on one without bfloat16 units
+        # learners/precision.py emulates them at about float32's cost) buy 64 updates per episode instead of 32.
         # The torso stays the MLP: MAgent's conv torso costs 2.1x its CPU time per episode here
         # and learned less per episode (docs/benchmarks.md, fourth session); the report lists it as a deviation.
         episodes={"default": 50, "fig6": 180, "fig11": 32},
