@@ -18,6 +18,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
@@ -147,6 +148,15 @@ def read_evals(path: Path) -> dict[str, dict[str, np.ndarray]]:
 def load_manifest(results: str | Path, figure: str) -> dict:
     p = Path(results) / figure / "experiment.json"
     return json.loads(p.read_text()) if p.exists() else {}
+
+
+def seeds_asked(manifest: dict, names: Iterable[str]) -> dict[str, int]:
+    """The seeds each of ``names`` was last asked for, from a manifest's ``seeds``: one count for every
+    variant, or a count per variant (``reproduce --variants``); names it does not count are left out."""
+    seeds = manifest.get("seeds")
+    if isinstance(seeds, dict):
+        return {n: int(seeds[n]) for n in names if n in seeds}
+    return dict.fromkeys(names, int(seeds)) if seeds is not None else {}
 
 
 # ---------------------------------------------------------------------------- windows and stages

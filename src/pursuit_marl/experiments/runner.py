@@ -53,6 +53,7 @@ from ..training.checkpoint import write_atomic_text
 from ..training.config import TrainConfig
 from ..training.metrics import read_metrics
 from ..training.prey import read_check
+from .data import seeds_asked
 from .prey import PREY_FIGURE, PREY_TRAINER, artifact_complete, finish_artifact, prey_runs
 from .specs import BUDGETS, Budget, FigureSpec, Variant, figures_for, run_config
 
@@ -637,14 +638,11 @@ def _write_manifest(fig_dir: Path, fig: FigureSpec, budget: Budget, seeds: int, 
     names = [v.name for v in fig.variants]
     asked = {v.name: seeds for v in variants}
     if len(variants) < len(fig.variants):
-        before = json.loads(path.read_text()).get("seeds") if path.exists() else None
-        if isinstance(before, int):
-            before = dict.fromkeys(names, before)
-        asked = {**(before if isinstance(before, dict) else {}), **asked}
-    asked = {n: asked[n] for n in names if n in asked}
+        before = seeds_asked(json.loads(path.read_text()) if path.exists() else {}, names)
+        asked = {n: asked.get(n, before.get(n)) for n in names if n in asked or n in before}
     data = {"figure": fig.name, "budget": budget.name,
             "seeds": seeds if len(asked) == len(names) and set(asked.values()) == {seeds} else asked,
-            "variants": [v.name for v in fig.variants]}
+            "variants": names}
     write_atomic_text(path, json.dumps(data, indent=2) + "\n")
 
 

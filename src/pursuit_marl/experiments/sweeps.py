@@ -17,7 +17,7 @@ from typing import Any
 
 from ..training.metrics import mean_ci95
 from .claims import STATISTICS
-from .data import RunData, load_figure, load_manifest, statistic
+from .data import RunData, load_figure, load_manifest, seeds_asked, statistic
 from .specs import SWEEPS, Sweep, Variant
 from .text import ci as _ci
 
@@ -38,27 +38,24 @@ def _over_seeds(runs: dict[int, RunData], name: str) -> tuple[float, float, floa
     return mean_ci95([v for v in (statistic(r, name) for r in runs.values()) if math.isfinite(v)])
 
 
-def seeds_asked(results: str | Path, sweep: Sweep, setting: str | None = None) -> int:
-    """The seeds per setting the sweep was run with (``reproduce --num-seeds``, in its manifest), else its own.
-    Where the manifest counts them per setting (``--variants``): those of ``setting`` (the sweep's own for a
-    setting it does not name), or without one the most any setting was asked for."""
-    asked = load_manifest(results, sweep.name).get("seeds", sweep.seeds)
-    if isinstance(asked, dict):
-        return int(asked.get(setting, sweep.seeds)) if setting else int(max(asked.values(), default=sweep.seeds))
-    return int(asked)
+def sweep_seeds(results: str | Path, sweep: Sweep) -> dict[str, int]:
+    """The seeds each setting was run with (``reproduce --num-seeds``, in the sweep's manifest), else the
+    sweep's own."""
+    names = [v.name for *_, v in sweep.entries()]
+    return {**dict.fromkeys(names, sweep.seeds), **seeds_asked(load_manifest(results, sweep.name), names)}
 
 
 def sweep_rows(results: str | Path, sweep: Sweep) -> list[SweepRow]:
     """One row per setting of the sweep that has runs under ``results``."""
     runs = load_figure(results, sweep.name)
+    asked = sweep_seeds(results, sweep)
     rows = []
     for base, setting, v in sweep.entries():
         if v.name in runs:
             r = runs[v.name]
             rows.append(SweepRow(base, setting, v.name, _over_seeds(r, sweep.pick_by), _over_seeds(r, "final"),
                                  _over_seeds(r, "captures_final"), len(r),
-                                 len(r) >= seeds_asked(results, sweep, v.name)
-                                 and all(x.finished for x in r.values())))
+                                 len(r) >= asked[v.name] and all(x.finished for x in r.values())))
     return rows
 
 
@@ -98,7 +95,7 @@ def sweep_markdown(results: str | Path, sweep: Sweep) -> str | None:
     if not rows:
         return None
     budget = load_manifest(results, sweep.name).get("budget", "unknown")
-    seeds = seeds_asked(results, sweep)
+    seeds = max(sweep_seeds(results, sweep).values())  # the most any setting was asked for
     chosen = picks(rows)
     planned = len(sweep.entries())
     missing = planned - sum(r.finished for r in rows)
