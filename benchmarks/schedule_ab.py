@@ -12,6 +12,8 @@ first arm's with its CI across seeds (paired by seed: the same games and prey se
     OMP_NUM_THREADS=1 python benchmarks/schedule_ab.py --world paper-20x20-8v2 --cpu-minutes 5 --seeds 0,1 \\
         --arm "quick:" --arm "small:hidden=64,64 episodes=150"
 
+With ``--workers N`` up to N arms train at once, one process each (both sides of the comparison timed
+in the same run on a 2-core machine); each arm's printout is held and printed in the arms' order.
 Runs are written to ``--out/<arm>`` and resumed or judged again when there. The LAST line is JSON:
 {opponent: {arm: {"settings", "episodes", "learned", "learned_ci95", "greedy", "beat_greedy",
 "against_first", "against_first_ci95"}}}.
@@ -20,8 +22,11 @@ Runs are written to ``--out/<arm>`` and resumed or judged again when there. The 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
+import io
 import json
+import multiprocessing
 import sys
 from pathlib import Path
 
@@ -42,6 +47,40 @@ def parse_arm(text: str) -> tuple[str, list[str]]:
     if not sep or not name.strip() or "/" in name:
         raise SystemExit(f"schedule_ab: error: --arm takes NAME:FIELD=VALUE ..., got {text!r}")
     return name.strip(), settings.split()
+
+
+def run_arms(fvg, argvs: dict[str, list[str]], workers: int) -> dict[str, dict | None]:
+    """``fvg.run`` on every arm's argv, up to ``workers`` at once (forked processes: this file is loaded by path,
+    not imported, so nothing of it can be pickled); each arm's printout is printed whole, in the arms' order."""
+    def one(argv: list[str], conn) -> None:
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            result = fvg.run(argv)
+        conn.send((result, out.getvalue()))
+        conn.close()
+
+    names, results, running = list(argvs), {}, {}
+    pending = list(names)
+    context = multiprocessing.get_context("fork")
+    while pending or running:
+        while pending and len(running) < max(1, workers):
+            name = pending.pop(0)
+            receive, send = context.Pipe(duplex=False)
+            process = context.Process(target=one, args=(argvs[name], send))
+            process.start()
+            send.close()
+            running[name] = (process, receive)
+        name = next(n for n in names if n in running)  # the first unfinished arm, so printouts keep their order
+        process, receive = running.pop(name)
+        try:
+            results[name], text = receive.recv()
+        except EOFError:  # the process died before it could answer (killed, out of memory)
+            results[name], text = None, ""
+            print(f"schedule_ab: error: arm {name!r} ended without a result (exit code {process.exitcode})",
+                  file=sys.stderr)
+        process.join()
+        print(text, end="")
+    return {name: results[name] for name in names}
 
 
 def compare(arms: dict[str, dict]) -> dict[str, dict]:
@@ -73,19 +112,30 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--prey-dir", default=None)
     p.add_argument("--out", default="runs/schedule_ab")
     p.add_argument("--arm", action="append", required=True, help="NAME:FIELD=VALUE ... (repeat; the first is the base)")
+    p.add_argument("--workers", type=int, default=1, help="arms trained at once, one process each (default 1)")
     args = p.parse_args(argv)
+    if args.workers < 1:
+        raise SystemExit(f"schedule_ab: error: --workers must be >= 1, got {args.workers}")
     fvg = _final_vs_greedy()
-    arms: dict[str, dict] = {}
-    for text in args.arm:
-        name, settings = parse_arm(text)
-        argv_arm = ["--world", args.world, "--cpu-minutes", str(args.cpu_minutes), "--seeds", args.seeds,
+    settings_of = dict(parse_arm(text) for text in args.arm)
+    if len(settings_of) < len(args.arm):
+        raise SystemExit("schedule_ab: error: two arms have the same NAME; give each --arm its own")
+    argvs = {name: ["--world", args.world, "--cpu-minutes", str(args.cpu_minutes), "--seeds", args.seeds,
                     "--games", str(args.games), "--prey", args.prey, "--out", str(Path(args.out) / name),
                     *(["--prey-dir", args.prey_dir] if args.prey_dir else []),
                     *[x for s in settings for x in ("--set", s)]]
-        result = fvg.run(argv_arm)
-        if result is None:
-            return 2
-        arms[name] = {"settings": " ".join(settings), "result": result}
+             for name, settings in settings_of.items()}
+    if args.workers == 1:
+        results = {}
+        for name, argv_arm in argvs.items():
+            results[name] = fvg.run(argv_arm)
+            if results[name] is None:
+                return 2
+    else:
+        results = run_arms(fvg, argvs, args.workers)
+    if any(r is None for r in results.values()):
+        return 2
+    arms = {name: {"settings": " ".join(settings_of[name]), "result": results[name]} for name in argvs}
     table = compare(arms)
     first = next(iter(arms))
     for opponent, rows in table.items():

@@ -73,6 +73,35 @@ def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp
     assert small_config["hidden"] == [16]
     with pytest.raises(SystemExit, match="NAME:FIELD=VALUE"):
         ab.main(argv[:8] + ["--arm", "no-colon"])
+    with pytest.raises(SystemExit, match="same NAME"):
+        ab.main(argv[:8] + ["--arm", f"base:{common}", "--arm", "base:"])
+
+
+def test_schedule_ab_arms_trained_at_once_give_the_table_of_arms_trained_in_turn(tmp_path, capsys):
+    """--workers 2 trains the arms in two processes: the same runs, the same table, each arm's printout whole."""
+    from test_training import TINY_WORLD
+
+    ab = _load("schedule_ab")
+    world = " ".join(f"{k}={v}" for k, v in TINY_WORLD.items())
+    common = f"{world} num_envs=2 updates_per_episode=2 episodes=2"
+    tables, outs = {}, {}
+    for workers in (1, 2):
+        argv = ["--world", "paper-15x15-4v1", "--seeds", "0", "--games", "4", "--prey", "flee",
+                "--out", str(tmp_path / f"w{workers}"), "--arm", f"base:{common}", "--arm", f"small:{common} hidden=16",
+                "--workers", str(workers)]
+        assert ab.main(argv) == 0
+        outs[workers] = capsys.readouterr().out
+        tables[workers] = json.loads(outs[workers].strip().splitlines()[-1])
+    assert tables[2] == tables[1]
+    # each arm's own table whole (header, its seed's row, its verdict), then the comparison
+    lines = outs[2].splitlines()
+    headers = [i for i, line in enumerate(lines) if line.startswith("seed  cpu-min")]
+    assert len(headers) == 2
+    for i in headers:
+        assert lines[i + 1].split()[0] == "0" and "seeds beat greedy at the final checkpoint" in lines[i + 2]
+    assert headers[1] < next(i for i, line in enumerate(lines) if line.startswith("arm "))
+    with pytest.raises(SystemExit, match="--workers must be >= 1"):
+        ab.main(argv[:-1] + ["0"])
 
 
 def test_idle_when_blind_counts_the_steps_a_predator_that_sees_no_prey_does_not_move():
