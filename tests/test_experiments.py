@@ -21,7 +21,7 @@ import pytest
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.experiments import commands, runner
 from pursuit_marl.experiments.data import load_figure, statistic
-from pursuit_marl.experiments.report import FAILS, HOLDS, INCONCLUSIVE, evaluate_figure, evaluate_robustness, verdict
+from pursuit_marl.experiments.report import FAILS, HOLDS, INCONCLUSIVE, _seed_ranges, evaluate_figure, evaluate_robustness, verdict
 from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, run_config
 
 from pursuit_marl.training.metrics import TIMING_COLUMNS as TIME_COLUMNS
@@ -518,3 +518,10 @@ def test_shared_prey_are_trained_once_and_an_unchecked_one_is_finished(smoke_fig
     assert {r.status for r in results} == {"skipped"}
     assert (prey / "prey.safetensors").read_bytes() == weights and (prey / "check.json").is_file()
     assert any("shared prey: 1 of 2 to train" in line for line in lines)
+
+
+def test_the_prey_seeds_are_listed_in_numeric_order_with_ranges():
+    # read from directory names, "10" sorts before "2"; the report lists them as numbers
+    assert _seed_ranges([10, 2, 0, 1, 11, 12, 1000, 1001, 7]) == "0-2, 7, 10-12, 1000, 1001"
+    assert _seed_ranges([3]) == "3" and _seed_ranges([4, 5]) == "4, 5"
+

@@ -385,12 +385,24 @@ def _where(names: list[str]) -> str:
     return ", ".join(names)
 
 
+def _seed_ranges(seeds: list[int]) -> str:
+    """Sorted seeds, three or more consecutive ones as a range: [0, 1, 2, 3, 7, 1000, 1001] -> "0-3, 7, 1000, 1001"."""
+    runs: list[list[int]] = []
+    for s in sorted(seeds):
+        if runs and s == runs[-1][-1] + 1:
+            runs[-1].append(s)
+        else:
+            runs.append([s])
+    return ", ".join(f"{r[0]}-{r[-1]}" if len(r) >= 3 else ", ".join(map(str, r)) for r in runs)
+
+
 def _prey_markdown(results: Path) -> list[str]:
     """The shared prey, validated: greedy and random predators against fleeing, random and trained prey."""
     root = results / PREY_FIGURE
     lines = ["## The shared prey", ""]
     presets = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
-    checks = {p.name: [c for c in (read_check(d) for d in sorted(p.glob("seed*"))) if c] for p in presets}
+    checks = {p.name: sorted((c for c in (read_check(d) for d in p.glob("seed*")) if c), key=lambda c: c["prey_seed"])
+              for p in presets}
     if not any(checks.values()):
         return lines + [f"No checked prey under `{root.as_posix()}`.", ""]
     lines += ["Each world's prey, checked on fixed games (the same for every pairing): scripted greedy and random "
@@ -405,7 +417,7 @@ def _prey_markdown(results: Path) -> list[str]:
             world = first["world"]
             worth = sum(s["worlds"][w]["worth_hunting"] for s in seeds)
             lines += [f"`{preset}` ({world['num_obstacles']} obstacles, {world['reward_mode']} reward, "
-                      f"{first['games']} games; prey seeds {', '.join(str(s['prey_seed']) for s in seeds)}): "
+                      f"{first['games']} games; prey seeds {_seed_ranges([s['prey_seed'] for s in seeds])}): "
                       f"worth hunting for **{worth} of {len(seeds)}** prey seeds.", "",
                       "| predators | prey | team return / game | hits / game | captures / game |",
                       "|---|---|---|---|---|"]
