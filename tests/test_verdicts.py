@@ -18,6 +18,7 @@ from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Figu
 from pursuit_marl.experiments.sweeps import grid_position, picks, sweep_rows
 from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, answer_question, evaluate_figure,
                                                evaluate_robustness, learning_checks, seeds_to_decide, verdict)
+from pursuit_marl.training.metrics import mean_ci95
 
 
 @pytest.mark.parametrize("kind,d,margin,strong,expected", [
@@ -51,6 +52,17 @@ def test_a_strong_claim_that_fails_says_whether_the_difference_is_small_or_rever
     assert small[0] == reversed_[0] == FAILS
     assert "not a large difference" in small[1] and "reverse" not in small[1]
     assert "reverse of the claim" in reversed_[1]
+
+
+def test_a_less_claim_names_the_interval_it_reads_the_other_way_round():
+    # the report prints A - B; "A < B" is judged on B - A, so its reason prints that interval (the case
+    # of fig6's cv test: A - B = 0.131 [-0.067, 0.33] printed beside "lies below the strong margin 0.206")
+    d = [0.05, 0.10, 0.15, 0.20]
+    m, lo, hi = mean_ci95(np.asarray(d))
+    less = verdict("less", d, 0.206, strong=True)
+    assert less[0] == FAILS and f"B - A ([{-hi:.3g}, {-lo:.3g}])" in less[1]
+    assert "B - A" not in verdict("greater", [-x for x in d], 0.206, strong=True)[1]  # the same verdict, read as printed
+    assert verdict("greater", [-x for x in d], 0.206, strong=True)[0] == less[0]
 
 
 def _result(kind, d, margin, strong=False):

@@ -53,6 +53,10 @@ class TestResult:
     per_seed: tuple[float, ...] = ()  # the values the verdict is computed from (differences, or stat_a for near_zero)
 
 
+def _interval(lo: float, hi: float) -> str:
+    return f"[{lo:.3g}, {hi:.3g}]"
+
+
 def verdict(kind: str, d: list[float] | np.ndarray, margin: float, strong: bool = False) -> tuple[str, str]:
     """The verdict of one test from its per-seed values ``d`` and its margin (see VERDICT_RULES).
 
@@ -61,27 +65,31 @@ def verdict(kind: str, d: list[float] | np.ndarray, margin: float, strong: bool 
     x = np.asarray([v for v in d if v is not None and math.isfinite(v)], dtype=np.float64)
     if len(x) < 2:
         return INCONCLUSIVE, f"only {len(x)} seed(s) with a defined value"
-    if kind == "less":
+    flipped = kind == "less"
+    if flipped:
         x = -x
         kind = "greater"
     m, lo, hi = mean_ci95(x)
     margin = abs(margin)
+    # the report prints the difference A - B; for "A < B" the verdict reads B - A, so the reason names it
+    # (else a reader sees a printed CI that contains the margin beside a reason saying it lies below it)
+    ci = f"the CI of B - A ({_interval(lo, hi)})" if flipped else "the CI of the difference"
     if kind == "greater" and strong:
         if lo > margin:
-            return HOLDS, f"the CI of the difference lies above the strong margin {margin:.3g}"
+            return HOLDS, f"{ci} lies above the strong margin {margin:.3g}"
         if hi < 0:
-            return FAILS, "the CI of the difference lies on the other side of 0: the reverse of the claim"
+            return FAILS, f"{ci} lies on the other side of 0: the reverse of the claim"
         if hi < margin:
-            return FAILS, f"the CI of the difference lies below the strong margin {margin:.3g}: not a large difference"
-        return INCONCLUSIVE, f"the CI of the difference includes the strong margin {margin:.3g}"
+            return FAILS, f"{ci} lies below the strong margin {margin:.3g}: not a large difference"
+        return INCONCLUSIVE, f"{ci} includes the strong margin {margin:.3g}"
     if kind == "greater":
         if lo > 0:
-            return HOLDS, "the CI of the difference lies above 0"
+            return HOLDS, f"{ci} lies above 0"
         if hi < 0:
-            return FAILS, "the CI of the difference lies on the other side of 0"
+            return FAILS, f"{ci} lies on the other side of 0"
         if -margin <= lo and hi <= margin:
-            return FAILS, f"the CI of the difference lies within +-{margin:.3g}: no difference"
-        return INCONCLUSIVE, "the CI of the difference includes 0"
+            return FAILS, f"{ci} lies within +-{margin:.3g}: no difference"
+        return INCONCLUSIVE, f"{ci} includes 0"
     if kind in ("similar", "near_zero"):
         if -margin <= lo and hi <= margin:
             return HOLDS, f"the CI lies within the margin +-{margin:.3g}"
