@@ -524,4 +524,3 @@ def test_the_prey_seeds_are_listed_in_numeric_order_with_ranges():
     # read from directory names, "10" sorts before "2"; the report lists them as numbers
     assert _seed_ranges([10, 2, 0, 1, 11, 12, 1000, 1001, 7]) == "0-2, 7, 10-12, 1000, 1001"
     assert _seed_ranges([3]) == "3" and _seed_ranges([4, 5]) == "4, 5"
-

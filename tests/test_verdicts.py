@@ -58,11 +58,11 @@ def test_a_less_claim_names_the_interval_it_reads_the_other_way_round():
     # the report prints A - B; "A < B" is judged on B - A, so its reason prints that interval (the case
     # of fig6's cv test: A - B = 0.131 [-0.067, 0.33] printed beside "lies below the strong margin 0.206")
     d = [0.05, 0.10, 0.15, 0.20]
-    m, lo, hi = mean_ci95(np.asarray(d))
+    _, lo, hi = mean_ci95(np.asarray(d))
     less = verdict("less", d, 0.206, strong=True)
     assert less[0] == FAILS and f"B - A ([{-hi:.3g}, {-lo:.3g}])" in less[1]
-    assert "B - A" not in verdict("greater", [-x for x in d], 0.206, strong=True)[1]  # the same verdict, read as printed
-    assert verdict("greater", [-x for x in d], 0.206, strong=True)[0] == less[0]
+    greater = verdict("greater", [-x for x in d], 0.206, strong=True)  # the same verdict, read as printed
+    assert greater[0] == less[0] and "B - A" not in greater[1]
 
 
 def _result(kind, d, margin, strong=False):

@@ -53,10 +53,6 @@ class TestResult:
     per_seed: tuple[float, ...] = ()  # the values the verdict is computed from (differences, or stat_a for near_zero)
 
 
-def _interval(lo: float, hi: float) -> str:
-    return f"[{lo:.3g}, {hi:.3g}]"
-
-
 def verdict(kind: str, d: list[float] | np.ndarray, margin: float, strong: bool = False) -> tuple[str, str]:
     """The verdict of one test from its per-seed values ``d`` and its margin (see VERDICT_RULES).
 
@@ -73,7 +69,7 @@ def verdict(kind: str, d: list[float] | np.ndarray, margin: float, strong: bool 
     margin = abs(margin)
     # the report prints the difference A - B; for "A < B" the verdict reads B - A, so the reason names it
     # (else a reader sees a printed CI that contains the margin beside a reason saying it lies below it)
-    ci = f"the CI of B - A ({_interval(lo, hi)})" if flipped else "the CI of the difference"
+    ci = f"the CI of B - A ([{lo:.3g}, {hi:.3g}])" if flipped else "the CI of the difference"
     if kind == "greater" and strong:
         if lo > margin:
             return HOLDS, f"{ci} lies above the strong margin {margin:.3g}"
