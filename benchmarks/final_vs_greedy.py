@@ -8,7 +8,9 @@ scripted greedy predators play the same games against the same opponent. Per see
 minutes and episodes the run had, the learned team's and greedy's mean team return per game, the
 paired difference with its 95% CI, both median games, the captures per game, and how often a predator
 that sees no prey does not move (stays or attacks an empty cell: how the team searches; the attacks
-among them in brackets); then a verdict line
+among them in brackets), and the learned team again with greedy's random walk in place of its own
+actions wherever a predator sees no prey (``WalkWhenBlind``: its return, its paired difference with
+greedy's, its median game: how much of the gap is the search); then a verdict line
 ("K of S seeds beat greedy at the final checkpoint": the paired CI above 0 and the learned median
 game above greedy's), for each opponent, and a last JSON line. Run again on the same ``--out``, it
 resumes unfinished runs and judges finished ones again (another ``--prey``, more ``--games``).
@@ -42,7 +44,7 @@ from pursuit_marl.training.evaluation import play_fixed_games
 from pursuit_marl.training.metrics import mean_ci95
 from pursuit_marl.training.trained import load_trained
 from pursuit_marl.training.run import train_group
-from pursuit_marl.training.teams import ScriptedTeam, load_prey_team
+from pursuit_marl.training.teams import ScriptedTeam, Team, load_prey_team
 
 GAMES_SEED = 5 * 10**8  # the judged games: apart from training's, the evaluations' and the prey check's
 
@@ -74,8 +76,7 @@ class IdleWhenBlind:
 
         def counted(env, obs, epsilon, state):
             actions = act(env, obs, epsilon, state)
-            view = obs.predator_view  # (E, N, channels, w, w); channel 2: prey
-            blind = ~view[:, :, 2].flatten(2).bool().any(-1)  # (a uint8 any() is uint8: ~ would flip bits)
+            blind = blind_predators(obs)
             self.blind += int(blind.sum())
             self.stay += int((blind & (actions == 0)).sum())  # action 0: stay
             self.attack += int((blind & (actions >= NUM_MOVE_ACTIONS)).sum())  # the actions after the moves
@@ -92,6 +93,31 @@ class IdleWhenBlind:
         return shares
 
 
+def blind_predators(obs) -> torch.Tensor:
+    """(E, N) bool: the predators with no prey in their view."""
+    view = obs.predator_view  # (E, N, channels, w, w); channel 2: prey
+    return ~view[:, :, 2].flatten(2).bool().any(-1)  # (a uint8 any() is uint8: ~ would flip bits)
+
+
+class WalkWhenBlind(Team):
+    """The learned team with greedy's search: a predator that sees a prey acts as the learned team does, one that
+    sees none takes greedy's random move. Judged beside both, it splits the gap to greedy into what the learned
+    team's search costs (this team against the learned one) and what its pursuit is worth (this team against
+    greedy, whose pursuit is the only other difference)."""
+
+    def __init__(self, learned: Team, world):
+        self.learned, self.walk = learned, ScriptedTeam("greedy", "predator", world)
+        self.learned_act = learned.act  # bound now: a counter that wraps learned.act later does not count this team
+        self.side, self.needs_state = learned.side, learned.needs_state
+
+    def start_episode(self) -> None:
+        self.learned.start_episode()
+
+    def act(self, env, obs, epsilon, state):
+        actions = self.learned_act(env, obs, epsilon, state)
+        return torch.where(blind_predators(obs), self.walk.act(env, obs, epsilon, state), actions)
+
+
 def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int) -> dict[str, dict]:
     """The run's final checkpoint and the greedy team on the same ``games`` games against each opponent."""
     trained = load_trained(run_dir, num_envs=games)
@@ -99,6 +125,7 @@ def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int
     summary = json.loads((run_dir / "summary.json").read_text())
     # the two teams and their counters once: every opponent plays the same team objects
     ours_team, greedy_team = trained.side("predator"), ScriptedTeam("greedy", "predator", world)
+    walk_team = WalkWhenBlind(ours_team, world)  # before the counters wrap the teams' act: it is not counted
     ours_idle, greedy_idle = IdleWhenBlind(ours_team), IdleWhenBlind(greedy_team)
     out = {}
     for opponent in opponents:
@@ -108,13 +135,16 @@ def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int
             prey = ScriptedTeam(opponent, "prey", world)
         learned = play_fixed_games(world, ours_team, prey, games, GAMES_SEED)
         greedy = play_fixed_games(world, greedy_team, prey, games, GAMES_SEED)
+        walked = play_fixed_games(world, walk_team, prey, games, GAMES_SEED)["returns"].sum(1).double()
         ours, theirs = learned["returns"].sum(1).double(), greedy["returns"].sum(1).double()
-        diff = mean_ci95((ours - theirs).tolist())
+        diff, walk_diff = mean_ci95((ours - theirs).tolist()), mean_ci95((walked - theirs).tolist())
         out[opponent] = {
             "seed": seed, "cpu_minutes": summary["cpu_time"] / 60, "episodes": summary["episodes"],
             "learned": float(ours.mean()), "greedy": float(theirs.mean()), "difference": diff[0],
             "difference_ci95": [diff[1], diff[2]], "learned_median": float(ours.median()),
-            "greedy_median": float(theirs.median()), "learned_captures": float(learned["captures"].double().mean()),
+            "greedy_median": float(theirs.median()), "walk_when_blind": float(walked.mean()),
+            "walk_difference": walk_diff[0], "walk_difference_ci95": [walk_diff[1], walk_diff[2]],
+            "walk_median": float(walked.median()), "learned_captures": float(learned["captures"].double().mean()),
             "greedy_captures": float(greedy["captures"].double().mean()),
             **idle_columns("learned", ours_idle), **idle_columns("greedy", greedy_idle),
             "beats_greedy": bool(diff[1] > 0 and ours.median() > theirs.median())}
@@ -180,14 +210,16 @@ def run(argv: list[str] | None = None) -> dict | None:
         print(f"{args.world}, {args.cpu_minutes:g} CPU-minutes per seed, final checkpoint against "
               f"{PREY_NAMES[opponent]}, {args.games} games (seeds {GAMES_SEED}..)")
         print("seed  cpu-min  episodes  learned  greedy  difference [95% CI]      median (learned/greedy)  captures"
-              "     idle when blind (of which attacks)")
+              "     idle when blind (of which attacks)  with greedy's walk when blind: return, difference, median")
         for r in rows:
             lo, hi = r["difference_ci95"]
             print(f"{r['seed']:>4}  {r['cpu_minutes']:7.2f}  {r['episodes']:8d}  {r['learned']:7.1f}  {r['greedy']:6.1f}  "
                   f"{r['difference']:+8.1f} [{lo:+.1f}, {hi:+.1f}]  {r['learned_median']:8.1f} / "
                   f"{r['greedy_median']:<8.1f}  {r['learned_captures']:.2f} / {r['greedy_captures']:.2f}  "
                   f"{r['learned_idle_when_blind']:.0%} ({r['learned_attacks_when_blind']:.0%}) / "
-                  f"{r['greedy_idle_when_blind']:.0%} ({r['greedy_attacks_when_blind']:.0%})")
+                  f"{r['greedy_idle_when_blind']:.0%} ({r['greedy_attacks_when_blind']:.0%})  "
+                  f"{r['walk_when_blind']:.1f}, {r['walk_difference']:+.1f} [{r['walk_difference_ci95'][0]:+.1f}, "
+                  f"{r['walk_difference_ci95'][1]:+.1f}], {r['walk_median']:.1f}")
         wins = sum(r["beats_greedy"] for r in rows)
         print(f"{args.world} (against {PREY_NAMES[opponent]}): {wins} of {len(rows)} seeds beat greedy at the final "
               f"checkpoint")

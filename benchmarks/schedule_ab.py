@@ -7,7 +7,8 @@ process, and judges every final checkpoint greedily on the same fixed games agai
 beside the scripted greedy predators. Then, per opponent, one row per arm: the episodes its runs played,
 the learned team's mean return per game over seeds with the 95% CI *across seeds* (seeds differ far more
 than games do), greedy's, the seeds whose final checkpoint beats greedy, and the arm's mean against the
-first arm's with its CI across seeds (paired by seed: the same games and prey seeds).
+first arm's with its CI across seeds (paired by seed: the same games and prey seeds), and the arm's
+teams again with greedy's random walk wherever a predator sees no prey (final_vs_greedy's WalkWhenBlind).
 
     OMP_NUM_THREADS=1 python benchmarks/schedule_ab.py --world paper-20x20-8v2 --cpu-minutes 5 --seeds 0,1 \\
         --arm "quick:" --arm "small:hidden=64,64 episodes=150"
@@ -16,7 +17,7 @@ With ``--workers N`` up to N arms train at once, one process each (both sides of
 in the same run on a 2-core machine); each arm's printout is held and printed in the arms' order.
 Runs are written to ``--out/<arm>`` and resumed or judged again when there. The LAST line is JSON:
 {opponent: {arm: {"settings", "episodes", "learned", "learned_ci95", "greedy", "beat_greedy",
-"against_first", "against_first_ci95"}}}.
+"against_first", "against_first_ci95", "walk_when_blind", "walk_when_blind_ci95"}}}.
 """
 
 from __future__ import annotations
@@ -94,11 +95,13 @@ def compare(arms: dict[str, dict]) -> dict[str, dict]:
             rows = arm["result"]["opponents"][opponent]["seeds"]
             learned = mean_ci95([r["learned"] for r in rows])
             paired = mean_ci95([r["learned"] - base[r["seed"]] for r in rows])
+            walk = mean_ci95([r["walk_when_blind"] for r in rows])
             out[opponent][name] = {
                 "settings": arm["settings"], "episodes": [r["episodes"] for r in rows], "learned": learned[0],
                 "learned_ci95": [learned[1], learned[2]], "greedy": sum(r["greedy"] for r in rows) / len(rows),
                 "beat_greedy": f"{sum(r['beats_greedy'] for r in rows)} of {len(rows)}",
-                "against_first": paired[0], "against_first_ci95": [paired[1], paired[2]]}
+                "against_first": paired[0], "against_first_ci95": [paired[1], paired[2]],
+                "walk_when_blind": walk[0], "walk_when_blind_ci95": [walk[1], walk[2]]}
     return out
 
 
@@ -142,12 +145,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n{args.world}, {args.cpu_minutes:g} CPU-minutes per seed, seeds {args.seeds}, {args.games} games "
               f"against {fvg.PREY_NAMES[opponent]}; CIs across seeds")
         print(f"{'arm':<14} {'episodes':<14} {'learned [95% CI]':<24} {'greedy':>7}  beat greedy  "
-              f"against {first} [95% CI]")
+              f"against {first} [95% CI]   with greedy's walk when blind [95% CI]")
         for name, r in rows.items():
             lo, hi = r["learned_ci95"]
             dlo, dhi = r["against_first_ci95"]
             print(f"{name:<14} {','.join(map(str, r['episodes'])):<14} {r['learned']:7.1f} [{lo:7.1f}, {hi:7.1f}] "
-                  f"{r['greedy']:7.1f}  {r['beat_greedy']:<11}  {r['against_first']:+7.1f} [{dlo:+.1f}, {dhi:+.1f}]")
+                  f"{r['greedy']:7.1f}  {r['beat_greedy']:<11}  {r['against_first']:+7.1f} [{dlo:+.1f}, {dhi:+.1f}]   "
+                  f"{r['walk_when_blind']:7.1f} [{r['walk_when_blind_ci95'][0]:.1f}, {r['walk_when_blind_ci95'][1]:.1f}]")
         print("settings: " + "; ".join(f"{n}: {r['settings'] or 'the quick schedule'}" for n, r in rows.items()))
     print(json.dumps(table))
     return 0

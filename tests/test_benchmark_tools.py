@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
@@ -46,10 +47,37 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
             assert 0.0 <= row["learned_idle_when_blind"] <= 1.0 and row["greedy_idle_when_blind"] < 0.3
             assert row["learned_attacks_when_blind"] <= row["learned_idle_when_blind"]
             assert row["greedy_attacks_when_blind"] == 0.0  # greedy attacks only a prey next to it
+            assert row["walk_difference"] == pytest.approx(row["walk_when_blind"] - row["greedy"])
     assert fvg.main(argv[:10] + ["--prey-dir", str(tmp_path / "none")]) == 2
     assert "no trained prey" in capsys.readouterr().err
     assert fvg.main(argv[:10] + ["--prey", "flee,wolves"]) == 2
     assert "wolves" in capsys.readouterr().err
+
+
+def test_walk_when_blind_keeps_the_learned_action_where_a_prey_is_seen_and_wanders_elsewhere():
+    """The team that splits the gap to greedy: a predator that sees a prey takes the learned team's action, one
+    that sees none greedy's random move (any of the 9 moves, stay among them), whatever the learned team chose."""
+    from pursuit_marl.env import NUM_PREDATOR_ACTIONS, PursuitConfig, PursuitEnv
+    from pursuit_marl.env.config import NUM_MOVE_ACTIONS
+    from pursuit_marl.training.teams import Team
+
+    class AlwaysAttack(Team):
+        side = "predator"
+
+        def act(self, env, obs, epsilon, state):
+            return torch.full(obs.predator_view.shape[:2], NUM_PREDATOR_ACTIONS - 1)
+
+    fvg = _load("final_vs_greedy")
+    world = PursuitConfig.preset("paper-15x15-4v1")
+    env = PursuitEnv(world, num_envs=256, seed=0)
+    obs = env.reset()
+    walk = fvg.WalkWhenBlind(AlwaysAttack(), world)
+    blind = fvg.blind_predators(obs)
+    assert blind.any() and (~blind).any()
+    actions = walk.act(env, obs, 0.0, None)
+    assert (actions[~blind] == NUM_PREDATOR_ACTIONS - 1).all()
+    assert (actions[blind] < NUM_MOVE_ACTIONS).all()
+    assert len(actions[blind].unique()) == NUM_MOVE_ACTIONS  # a random walk, not one move
 
 
 def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp_path, capsys):
@@ -69,6 +97,7 @@ def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp
         small, base = opponent["small"], opponent["base"]
         assert small["against_first"] == pytest.approx(small["learned"] - base["learned"])
         assert small["episodes"] == [2, 2]
+        assert small["walk_when_blind_ci95"][0] <= small["walk_when_blind"] <= small["walk_when_blind_ci95"][1]
     small_config = json.loads((tmp_path / "ab" / "small" / "seed0" / "config.json").read_text())
     assert small_config["hidden"] == [16]
     with pytest.raises(SystemExit, match="NAME:FIELD=VALUE"):
