@@ -48,12 +48,13 @@ CONFIGS = {
     "9x7-fast-norespawn": dict(
         height=9, width=7, num_obstacles=2, num_predators=6, num_prey=3, capture_threshold=1,
         respawn_prey=False, prey_speed=2.5, attack_miss_penalty=-0.5, max_steps=20,
+        obs_team_sightings=True,  # prey leave the game: their sightings are forgotten
     ),
     # 2x2 predators, graded, respawn, some feature parts off, non-default radii
     "10x12-2x2-graded": dict(
         height=10, width=12, num_obstacles=6, num_predators=4, predator_size=2, num_prey=2,
         capture_threshold=2, prey_speed=1.5, max_steps=30, obs_agent_index=False, obs_last_reward=True,
-        predator_view_radius=2, prey_view_radius=3,
+        predator_view_radius=2, prey_view_radius=3, obs_team_sightings=True,  # 2x2 bodies' centres
     ),
     # crowded small grid, sparse with respawn and a miss penalty
     "6x6-crowded-sparse": dict(

@@ -150,14 +150,14 @@ class CompiledObserver:
     ``observe(cell, prey_alive, source, last_action, last_reward)`` returns the Observations fields as
     the NumPy kernels do. tables: the world's KernelTables; views: the two teams' ViewTables;
     agent_index (n, n) and one_hot: per team ("predator", "prey"); position: flat cell ->
-    (row, col) features.
+    (row, col) features. The team's sightings (obs_team_sightings) are appended by rules.observe.
     """
 
     def __init__(self, cfg, num_envs, tables, views, agent_index, one_hot, position):
         E, N, M = num_envs, cfg.num_predators, cfg.num_prey
         none = np.zeros((0, 0), np.float32)  # a feature part switched off
         predator_views, prey_views = views
-        self._shapes = [((E, n, 4 * w * w), (E, n, 4, w, w), (E, n, cfg.feature_size(team)))
+        self._shapes = [((E, n, 4 * w * w), (E, n, 4, w, w), (E, n, cfg.feature_size(team) - cfg.sighting_feature_size(team)))
                         for n, w, team in ((N, predator_views.window, "predator"), (M, prey_views.window, "prey"))]
         self._tables = (tables.body_agent, tables.body_source_offset, 5 * tables.grid.size,
                         predator_views.gather, predator_views.constant, predator_views.slot,

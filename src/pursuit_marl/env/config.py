@@ -13,6 +13,7 @@ from typing import Any
 
 from ..checks import is_int, is_number
 from ..errors import ConfigError
+from .sightings import SIGHTING_FEATURES
 
 #: Action indices shared by both teams: 0 stay, 1-8 moves N, NE, E, SE, S, SW, W, NW.
 #: Rows decrease going N, columns increase going E.
@@ -88,6 +89,11 @@ class PursuitConfig:
     obs_position: bool = True
     """Feature vector includes the body's top-left cell scaled to [0, 1]:
     (row / (height - 1), column / (width - 1))."""
+    obs_team_sightings: bool = False
+    """Beyond the paper (off in its worlds): the predators share what they see. Each predator's feature vector
+    also holds, per prey (nearest first), whether the team has seen it this episode, its offset from the
+    predator's body centre when last seen (rows / (height - 1), columns / (width - 1)) and the steps since
+    (/ max_steps): 4 features per prey (env/sightings.py)."""
 
     def __post_init__(self) -> None:
         self._validate()
@@ -170,7 +176,12 @@ class PursuitConfig:
             + actions * self.obs_last_action
             + 1 * self.obs_last_reward
             + 2 * self.obs_position
+            + self.sighting_feature_size(team)
         )
+
+    def sighting_feature_size(self, team: str) -> int:
+        """Length of the team sightings at the end of the feature vector (obs_team_sightings: predators only)."""
+        return SIGHTING_FEATURES * self.num_prey if team == "predator" and self.obs_team_sightings else 0
 
     # ------------------------------------------------------------------ presets and (de)serialisation
     @classmethod

@@ -226,7 +226,8 @@ class PursuitEnv:
         (E,) int in 0..max_steps-1. The result must be a legal state (every body inside the
         grid, none on an obstacle, no two overlapping); otherwise a ValueError names the
         world and the agent, and nothing changes. The feature memory (last actions and
-        rewards) and the random streams' episode and step are kept as they are.
+        rewards) and the random streams' episode and step are kept as they are; the team's
+        sightings (``obs_team_sightings``) start afresh from what the predators see now.
         """
         if self._needs_reset:
             raise RuntimeError("PursuitEnv.set_state was called before reset(); call env.reset() first.")

@@ -188,8 +188,11 @@ class ReferenceWorld:
         self.last_prey_action: list[Optional[int]] = [None] * self.M
         self.last_predator_reward: list[float] = [0.0] * self.N
         self.last_prey_reward: list[float] = [0.0] * self.M
+        # Team sightings (obs_team_sightings): per prey, (cell, steps since) of the team's last sighting, or None.
+        self.sightings: list[Optional[tuple[Cell, int]]] = [None] * self.M
 
         self._check_state()
+        self._sight(elapsed=0)
 
     # ------------------------------------------------------------------ state helpers
     def inside(self, cell: Cell) -> bool:
@@ -318,8 +321,9 @@ class ReferenceWorld:
         self.last_predator_reward = list(predator_rewards)
         self.last_prey_reward = list(prey_rewards)
 
-        # 5. The step counter advances; episode end.
+        # 5. The step counter advances; episode end; the team remembers what it sees after the moves.
         self.step_count += 1
+        self._sight(elapsed=1)
         terminated = (not cfg.respawn_prey) and not any(self.prey_alive)
         truncated = (self.step_count == cfg.max_steps) and not terminated
 
@@ -451,6 +455,44 @@ class ReferenceWorld:
                 self.stats["losses_to_failed_claims"] += 1
 
     # ------------------------------------------------------------------ observations
+    def sees(self, i: int, cell: Cell) -> bool:
+        """Whether predator i sees ``cell``: the Euclidean distance from its body's centre to the cell's centre is
+        at most the view radius (in half cells, to stay in integers)."""
+        r, c = self.predator_pos[i]
+        dr2 = 2 * cell[0] - (2 * r + self.size - 1)
+        dc2 = 2 * cell[1] - (2 * c + self.size - 1)
+        radius = self.cfg.predator_view_radius
+        return dr2 * dr2 + dc2 * dc2 <= 4 * radius * radius
+
+    def _sight(self, elapsed: int) -> None:
+        """Fold this state's sightings into the team's memory: a prey some predator sees is remembered where it
+        is, 0 steps ago; the others' sightings grow ``elapsed`` steps older; a prey out of the game is forgotten."""
+        for j in range(self.M):
+            if not self.prey_alive[j]:
+                self.sightings[j] = None
+            elif any(self.sees(i, self.prey_pos[j]) for i in range(self.N)):
+                self.sightings[j] = (self.prey_pos[j], 0)
+            elif self.sightings[j] is not None:
+                cell, age = self.sightings[j]
+                self.sightings[j] = (cell, age + elapsed)
+
+    def _sighting_features(self, i: int) -> list[float]:
+        """Predator i's view of the team's sightings: per prey, nearest first (distance from i's body centre;
+        ties and the unknown prey in prey order), [known, row offset / (H-1), column offset / (W-1), age /
+        max_steps]; an unknown prey is [0, 0, 0, 1]."""
+        r, c = self.predator_pos[i]
+        centre = (r + (self.size - 1) / 2, c + (self.size - 1) / 2)
+        known, unknown = [], []
+        for j in range(self.M):
+            if self.sightings[j] is None:
+                unknown.append([0.0, 0.0, 0.0, 1.0])
+                continue
+            (pr, pc), age = self.sightings[j]
+            dr, dc = pr - centre[0], pc - centre[1]
+            known.append((dr * dr + dc * dc, j, [1.0, dr / (self.H - 1), dc / (self.W - 1), age / self.cfg.max_steps]))
+        known.sort(key=lambda entry: entry[:2])
+        return [x for _, _, part in known for x in part] + [x for part in unknown for x in part]
+
     def _view(self, top_left: Cell, size: int, radius: int, self_key: tuple[str, int],
               owner: dict[Cell, tuple[str, int]]) -> np.ndarray:
         """The (4, win, win) view of the agent ``self_key`` whose body has top-left ``top_left``;
@@ -502,6 +544,8 @@ class ReferenceWorld:
         if cfg.obs_position:
             parts.append(r / (self.H - 1))
             parts.append(c / (self.W - 1))
+        if team == "predator" and cfg.obs_team_sightings:
+            parts += self._sighting_features(index)
         out = np.array(parts, dtype=np.float32)
         assert out.shape == (cfg.feature_size(team),)
         return out

@@ -30,6 +30,7 @@ from .arrays import arrays_for, host_array
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from .kernels import (JointViewTables, KernelChoice, KernelTables, ViewTables, attack_hits, compiled_observer,
                       move_kernel, views, views_joint)
+from .sightings import forget, sight, sighting_features
 from .state import StepHints, WorldState
 
 NO_HINTS = StepHints()  # compute everything (the sync-free path): what the rules give without hints
@@ -147,7 +148,8 @@ class Rules:
             prey_alive=xp.full((E, M), True, xp.bool_), predator_last_action=xp.full((E, N), -1, xp.int64),
             prey_last_action=xp.full((E, M), -1, xp.int64), predator_last_reward=xp.zeros((E, N), xp.float32),
             prey_last_reward=xp.zeros((E, M), xp.float32), **dict(zip(("walls", "view_source"),
-                                                                       self.static_grids(obstacles))))
+                                                                       self.static_grids(obstacles))),
+            sighting_cell=xp.full((E, M), -1, xp.int64), sighting_age=xp.zeros((E, M), xp.int64))
 
 
 # ---------------------------------------------------------------------------- the step
@@ -194,6 +196,8 @@ def step_rules(rules: Rules, state: WorldState, actions, step_draws: StepDraws,
                            predator_last_action=predator_actions,
                            prey_last_action=prey_actions if all_in else xp.where(alive, prey_actions, -1),
                            predator_last_reward=predator_rewards, prey_last_reward=prey_rewards)
+    if cfg.obs_team_sightings:  # the team's memory of the prey takes what it sees after the moves
+        after = sight(rules, after, elapsed=1)
     return after, Outcome(predator_rewards, prey_rewards, terminated, truncated, hits_by_k, captured, respawn_pos)
 
 
@@ -268,13 +272,16 @@ def _laid_out(rules: Rules, state: WorldState, mask, episode, key, obstacles, ce
     """The state of the new layouts: counters, the prey back in the game, the static grids, no feature memory."""
     xp, m = rules.xp, mask[:, None]
     walls, view_source = rules.static_grids(obstacles)
-    return state._replace(
+    laid = state._replace(
         episode=episode, world_key=key, step_count=xp.where(mask, 0, state.step_count), obstacles=obstacles,
         cell=cell, prey_alive=state.prey_alive | m, walls=walls, view_source=view_source,
         predator_last_action=xp.where(m, -1, state.predator_last_action),
         prey_last_action=xp.where(m, -1, state.prey_last_action),
         predator_last_reward=xp.where(m, 0.0, state.predator_last_reward),
         prey_last_reward=xp.where(m, 0.0, state.prey_last_reward))
+    if rules.config.obs_team_sightings:  # a new episode starts with what the team sees at its first state
+        laid = sight(rules, forget(rules, laid, mask), elapsed=0)
+    return laid
 
 
 # ---------------------------------------------------------------------------- reading a state
@@ -284,8 +291,9 @@ def observe(rules: Rules, state: WorldState, hints: StepHints = NO_HINTS) -> Obs
     last_action = {"predator": state.predator_last_action, "prey": state.prey_last_action}
     last_reward = {"predator": state.predator_last_reward, "prey": state.prey_last_reward}
     if rules.observer is not None:  # the same, in one compiled call (compiled.py)
-        return Observations(*rules.observer.observe(state.cell, state.prey_alive, state.view_source,
+        seen = Observations(*rules.observer.observe(state.cell, state.prey_alive, state.view_source,
                                                     last_action, last_reward))
+        return _with_sightings(rules, state, seen)
     predators, prey = state.cell[:, :N], state.cell[:, N:]
     alive = state.prey_alive
     # every body cell as channel base + flat cell (kernels.ViewTables); prey out of the game go nowhere
@@ -303,7 +311,15 @@ def observe(rules: Rules, state: WorldState, hints: StepHints = NO_HINTS) -> Obs
         prey_view = prey_view * alive[:, :, None]
         prey_features = prey_features * alive[:, :, None]
     prey_view = prey_view.reshape(E, M, 4, prey_window, prey_window)
-    return Observations(predator_view, predator_features, prey_view, prey_features)
+    return _with_sightings(rules, state, Observations(predator_view, predator_features, prey_view, prey_features))
+
+
+def _with_sightings(rules: Rules, state: WorldState, obs: Observations) -> Observations:
+    """``obs`` with the team's sightings after each predator's features (obs_team_sightings; sightings.py)."""
+    if not rules.config.obs_team_sightings:
+        return obs
+    features = rules.xp.cat([obs.predator_features, sighting_features(rules, state)], 2)
+    return obs._replace(predator_features=features)
 
 
 def _features(rules: Rules, team: str, cells, last_action, last_reward):

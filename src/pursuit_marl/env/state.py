@@ -24,6 +24,7 @@ import torch
 from ..checks import is_int
 from ..errors import ConfigError
 from ..rng import SEED_LIMIT, check_seed
+from .sightings import forget, sight
 
 
 class WorldState(NamedTuple):
@@ -48,6 +49,9 @@ class WorldState(NamedTuple):
     prey_last_reward: Any  # (E, M) float32
     walls: Any  # (E, L) bool, or (E, 2L) with 2x2 anchors appended: derived from obstacles
     view_source: Any  # (E, 2L) uint8 [static | zeros]: derived from obstacles
+    sighting_cell: Any  # (E, M) int64: the flat cell where the predator team last saw each prey, -1: not this
+    # episode (kept only with obs_team_sightings, else always -1: sightings.py)
+    sighting_age: Any  # (E, M) int64: steps since that sighting (0: seen now)
 
 
 @dataclass
@@ -108,9 +112,11 @@ def positioned(rules, state: WorldState, *, obstacles=None, predator_pos=None, p
     grid = rules.grid
     obstacles_ = xp.asarray(obst)
     walls, view_source = rules.static_grids(obstacles_)
-    return state._replace(obstacles=obstacles_, prey_alive=xp.asarray(alive), step_count=xp.asarray(steps),
-                          cell=xp.asarray((cells[..., 0] + grid.pad) * grid.width + cells[..., 1] + grid.pad),
-                          walls=walls, view_source=view_source)
+    state = state._replace(obstacles=obstacles_, prey_alive=xp.asarray(alive), step_count=xp.asarray(steps),
+                           cell=xp.asarray((cells[..., 0] + grid.pad) * grid.width + cells[..., 1] + grid.pad),
+                           walls=walls, view_source=view_source)
+    # a state that is set starts the team's memory afresh: what its predators see now (sightings.py)
+    return sight(rules, forget(rules, state, xp.full((E,), True, xp.bool_)), elapsed=0) if cfg.obs_team_sightings else state
 
 
 _READERS = {

@@ -83,6 +83,10 @@ class TrainConfig:
     """Exponential: floor, in [0, 1]."""
     eps_scale: bool = False
     """Stretch the epsilon schedule to the run: its breakpoints and decay are given for 500 episodes."""
+    shaping: float = 0.0
+    """Beyond the paper (training only): potential-based shaping of each predator's reward toward the nearest prey
+    its team knows of, this large at distance 0 (training/shaping.py; needs the world's obs_team_sightings); 0: none.
+    Logged and judged returns are the world's own, >= 0."""
     cpu_minutes: float | None = None
     """Stop after the episode in which the run's CPU time passes this many minutes (> 0), or none."""
     # ---- evaluation
@@ -152,6 +156,10 @@ class TrainConfig:
         need(is_number(self.eps_start) and 0 <= self.eps_start <= 1, "eps_start", "allowed is 0..1")
         need(is_number(self.eps_decay) and 0 < self.eps_decay <= 1, "eps_decay", "allowed is 0 < decay <= 1")
         need(is_number(self.eps_min) and 0 <= self.eps_min <= 1, "eps_min", "allowed is 0..1")
+        need(is_number(self.shaping) and self.shaping >= 0, "shaping", "it must be a number >= 0")
+        need(not (self.shaping and not (self.team == "predator" and self.world().obs_team_sightings)), "shaping",
+             "shaping steers predators toward the prey their team knows of: it needs --set obs_team_sightings=true "
+             "(and --team predator)")
         need(self.cpu_minutes is None or (is_number(self.cpu_minutes) and self.cpu_minutes > 0), "cpu_minutes",
              "it must be > 0 or none")
         for name in ("eps_scale", "tensorboard", "progress"):

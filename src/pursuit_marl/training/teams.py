@@ -24,6 +24,7 @@ from ..learners.schedules import make_epsilon_schedule
 from .config import TrainConfig
 from .prey import load_prey_into
 from .rundir import load_run_config
+from .shaping import shaped_rewards
 
 _EPS_REFERENCE_EPISODES = 500  # eps_scale: schedules are written for a 500-episode run and stretched to the run
 PREY_SEED_OFFSET = 7919  # learned prey of run seed s use seed s + 7919 (apart from the predators' streams)
@@ -105,6 +106,7 @@ class LearningTeam(Team):
 
     def __init__(self, side: str, learner, config: TrainConfig, train_episodes: int | None = None):
         self.side, self.learner, self.config = side, learner, config
+        self._world = config.world()  # the shaping reads the world's sizes
         self.train_episodes = train_episodes
         self.frozen = False
         self.acts_on_state = bool(learner.config.global_state)  # the agents' networks take the map as input
@@ -140,6 +142,9 @@ class LearningTeam(Team):
         nview, nfeat = team_obs(res.obs, self.side)
         fview, ffeat = team_obs(res.info.final_obs, self.side)
         rewards = res.predator_rewards if self.side == "predator" else res.prey_rewards
+        if self.config.shaping and self.side == "predator":  # the learner's signal only (training/shaping.py)
+            rewards = shaped_rewards(self._world, rewards, feat, ffeat, res.terminated, self.learner.config.gamma,
+                                     self.config.shaping)
         kwargs = {}
         if self.needs_state:
             # next_state follows an auto-reset; a finished world bootstraps from its state before the reset
