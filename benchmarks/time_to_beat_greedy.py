@@ -63,7 +63,7 @@ def evaluate(team, prey, world, runs: int, games: int) -> list[tuple[float, floa
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     # defaults: the schedule the quick budget's runs use on this world (fig6's), which learned most per
-    # CPU-minute here (docs/benchmarks.md, seventh session), sized to 5 CPU-minutes
+    # CPU-minute here (docs/benchmarks.md, "The quick schedule of each world"), sized to 5 CPU-minutes
     sched = schedule_of(BUDGETS["quick"], figure="fig6")
     ap.add_argument("--seeds", default="0,1")
     ap.add_argument("--num-envs", type=int, default=sched["num_envs"])

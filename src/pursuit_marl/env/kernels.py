@@ -58,7 +58,7 @@ class KernelChoice:
 
 
 def choose_kernels(config: PursuitConfig, num_envs: int, device_type: str) -> KernelChoice:
-    """The quickest choice measured for this size (docs/benchmarks.md, "Kernel choice" and "Eighth session")."""
+    """The quickest choice measured for this size (docs/benchmarks.md, "Kernel choice")."""
     agents = config.num_predators + config.num_prey
     if device_type == "cpu" and num_envs * agents <= 2560:
         if compiled_available():

@@ -111,8 +111,8 @@ SWEPT_QUICK: dict[str, dict[str, dict]] = {
 
 # The quick budget's update schedule for fig6's world (paper-15x15-4v1: four predators, one prey), over
 # the quick schedule below: 64 worlds per episode, 32 updates of 512, lr 5e-4, target sync 400.
-# Measured (docs/benchmarks.md, seventh session): on that world it learns more per CPU-minute
-# (benchmarks/time_to_beat_greedy.py: the learned team beats the greedy one, CIs apart, in 3.6-5.4
+# Measured (docs/benchmarks.md, "The quick schedule of each world"): on that world it learns more per
+# CPU-minute (benchmarks/time_to_beat_greedy.py: the learned team beats the greedy one, CIs apart, in 3.6-5.4
 # CPU-minutes in 4 seeds, where the 16-world schedule had not in 5.3; budget_ab.py, a benchmark removed after
 # 85c2a1e, on fig6: final 323 [107, 540] against 204 [-299, 708], 144 episodes against 180 at 10% less CPU per run; the
 # figure keeps its 180 episodes, 227 CPU s per run against 207), while on fig4's 20x20 8v2
@@ -151,13 +151,13 @@ BUDGETS: dict[str, Budget] = {
         algo_overrides={algo: {**TUNED_QUICK.get(algo, {}), **extra} for algo, extra in
                         {**{a: {} for a in TUNED_QUICK},
                          **_per_algo({}, drqn={"updates_per_episode": 32, "batch_size": 32})}.items()},
-        # Calibrated in CPU seconds per run (docs/benchmarks.md): with scripted prey 183-207 s for 50 episodes
-        # on 20x20, 445-450 s for fig6's 180 on 15x15 (three stages of 60; 30-episode stages made P per stage
-        # noise), 101-121 s on 30x30 (DQN family, A2C), 214-233 s (DRQN); 25 episodes (12 for fig11) were too
-        # few to show learning. bfloat16 products (measured on a CPU with AMX; on one without bfloat16 units
+        # Calibrated in CPU seconds per run (docs/benchmarks.md, "The quick budget, per figure"): with scripted
+        # prey 183-207 s for 50 episodes on 20x20, 445-450 s for fig6's 180 on 15x15 (three stages of 60;
+        # 30-episode stages made P per stage noise), 101-121 s on 30x30 (DQN family, A2C), 214-233 s (DRQN);
+        # 25 episodes (12 for fig11) were too few to show learning. bfloat16 products (measured on a CPU with AMX; on one without bfloat16 units
         # learners/precision.py emulates them at about float32's cost) buy 64 updates per episode instead of 32.
-        # The torso stays the MLP: MAgent's conv torso costs 2.1x its CPU time per episode here
-        # and learned less per episode (docs/benchmarks.md, fourth session); the report lists it as a deviation.
+        # The torso stays the MLP: MAgent's conv torso costs 2.1-2.7x its CPU time per episode and ends below it
+        # at one CPU budget (docs/benchmarks.md, "Levers measured as A/Bs"); the report lists it as a deviation.
         episodes={"default": 50, "fig6": 180, "fig11": 32},
         figure_algo_overrides={**SWEPT_QUICK, "fig6": {"dueling_dqn": _QUICK_SCHEDULE_15X15}},
     ),

@@ -240,8 +240,8 @@ _fig(FigureSpec(
            "the same way, from each predator's mean return per game.",
            "At the quick budget this figure's runs have an update schedule of their own "
            "(`budgets._QUICK_SCHEDULE_15X15`, in the settings below), the one that learned most per CPU-minute on "
-           "its world (docs/benchmarks.md, seventh session); the figures on 20x20 and 30x30 keep the quick "
-           "schedule, which learned more there."),
+           "its world (docs/benchmarks.md, \"The quick schedule of each world\"); the figures on 20x20 and 30x30 "
+           "keep the quick schedule, which learned more there."),
 ))
 
 _fig(FigureSpec(
@@ -412,9 +412,9 @@ def schedule_of(budget: Budget, algo: str = TrainConfig.algo, figure: str | None
 
 # Episodes each schedule plays in SCHEDULE_CPU_MINUTES on fig6's world, so that each one's stretched
 # epsilon schedule spans its run; the run stops at the CPU time (cpu_minutes) if that comes first.
-# Measured with learned prey (docs/benchmarks.md, fourth session), one thread, bfloat16: the paper's
+# Measured with learned prey (docs/benchmarks.md, "The schedule check"), one thread, bfloat16: the paper's
 # schedule 26.7 CPU s per episode (900 / 26.7 = 34), the quick one 2.47 (444.7 s for 180 episodes: 364);
-# fig6's own quick schedule (64 worlds, seventh session) 1.3-1.6 in run groups (900 / 1.6 = 560).
+# fig6's own quick schedule (64 worlds) 1.3-1.6 in run groups (900 / 1.6 = 560).
 _SCHEDULE_EPISODES = {"paper": 34, "quick": 364, "fig6": 560}
 _SCHEDULES = (("paper", BUDGETS["paper"], None, "Paper's schedule"), ("quick", BUDGETS["quick"], None, "Quick schedule"),
               ("fig6", BUDGETS["quick"], "fig6", "Fig. 6's quick schedule"))

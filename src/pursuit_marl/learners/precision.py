@@ -14,8 +14,8 @@ an E=16 action selection takes about twice as long under autocast).
 
 On a CPU without bfloat16 units (no AMX, no AVX512-BF16: most laptops, many AMD servers)
 oneDNN emulates autocast's bfloat16 products about 9x slower than float32 ones (measured:
-docs/benchmarks.md, fourteenth session), which would make the quick budget's runs 9x
-dearer there. On such a CPU ``forward_precision`` emulates the same arithmetic itself:
+docs/benchmarks.md, "bfloat16 on a CPU without bfloat16 units"), which would make the quick
+budget's runs 9x dearer there. On such a CPU ``forward_precision`` emulates the same arithmetic itself:
 :class:`Bfloat16Products` rounds a product's operands to bfloat16, multiplies them in float32
 (a product of two bfloat16 values is exact in float32, and the sum is accumulated in float32,
 as the bfloat16 kernels do) and rounds the result to bfloat16. Autograd replays the casts, so

@@ -38,7 +38,8 @@ PREY_CHECK = "check.json"
 #: The prey's learner and schedule: distributed duelling DQN (the paper's) with a small MLP, 16 worlds
 #: a game, 64 updates of 256 after each, epsilon stretched to the run. Against greedy predators on
 #: paper-20x20-8v2 it takes its hunters from 964 points per game (random prey) to 44-143 (5 seeds) in 40
-#: episodes (docs/benchmarks.md, ninth session). The episodes are the budget's (``Budget.prey_episodes``).
+#: episodes (docs/benchmarks.md, "The figures' trained prey, and what the evaluations cost"). The episodes
+#: are the budget's (``Budget.prey_episodes``).
 PREY_LEARNER: dict = dict(algo="dueling_dqn", mode="distributed", lr=1e-3, batch_size=256, target_update=200,
                           replay_capacity=2**16, hidden=(64, 64), torso="mlp", precision="bfloat16",
                           num_envs=16, updates_per_episode=64, eps_scale=True)
