@@ -1,8 +1,11 @@
-"""The PettingZoo adapter passes PettingZoo's own API and seed tests."""
+"""The PettingZoo adapter passes PettingZoo's own API, seed and render tests."""
+
+import warnings
 
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test, parallel_seed_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
+from pettingzoo.utils import parallel_to_aec
 
 import pursuit_marl
 from pursuit_marl import ConfigError
@@ -67,6 +70,8 @@ def test_bad_arguments_are_clear():
         pursuit_marl.parallel_env("paper-99x99")
     with pytest.raises(ConfigError, match="num_obstacles"):
         pursuit_marl.parallel_env("paper-15x15-4v1", num_obstacles=-1)
+    with pytest.raises(ConfigError, match="render_mode='ansi' is invalid: use None, 'human'"):
+        pursuit_marl.parallel_env("paper-15x15-4v1", render_mode="ansi")
 
 
 # ---------------------------------------------------------------------- actions checked as PettingZoo envs do
@@ -191,3 +196,73 @@ def test_random_prey_without_views_act_as_the_scripted_random_policy():
             fast = torch.as_tensor(random_team_actions("prey", env, 2))
             assert torch.equal(fast, scripted_actions("random", "prey", env, obs))
             obs = env.step(torch.zeros(E, 8, dtype=torch.int64), fast).obs
+
+
+# ---------------------------------------------------------------------- render modes
+@pytest.fixture
+def no_window(monkeypatch):
+    """matplotlib on its file-only backend (Agg), as on a machine without a display: the tests never open a
+    window, and render_mode="human" takes the path that warns and plays on."""
+    import matplotlib
+
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    before = matplotlib.get_backend()
+    matplotlib.use("Agg")
+    yield
+    matplotlib.use(before)
+
+
+def _no_window_warnings(caught):
+    return [w for w in caught if "render_mode='human' shows no window" in str(w.message)]
+
+
+def test_pettingzoo_render_test_passes_and_human_mode_warns_once_without_a_window(no_window):
+    def env_fn(render_mode=None):
+        return parallel_to_aec(pursuit_marl.parallel_env("paper-15x15-4v1", max_steps=30, render_mode=render_mode))
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # count every warning, not Python's once per place
+        render_test(env_fn)  # makes a "human" env first, then plays 5 frames in each mode of metadata
+    (warning,) = _no_window_warnings(caught)  # one env rendered in "human": one warning, not one per frame
+    assert "\n" not in str(warning.message) and "Agg" in str(warning.message)
+
+
+def _same(a, b) -> bool:
+    """Equal nested tuples / dicts of arrays and numbers (what reset and step return)."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(map(_same, a, b))
+    return np.array_equal(a, b)
+
+
+def test_human_mode_without_a_window_plays_the_same_game_and_rgb_array_still_draws(no_window):
+    human = pursuit_marl.parallel_env("paper-15x15-4v1", max_steps=12, render_mode="human")
+    frames = pursuit_marl.parallel_env("paper-15x15-4v1", max_steps=12, render_mode="rgb_array")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert _same(human.reset(seed=4), frames.reset(seed=4))
+        while human.agents:
+            acts = {a: (i * 7) % 17 for i, a in enumerate(human.agents)}
+            assert _same(human.step(acts), frames.step(acts))
+            assert human.render() is None
+            frame = frames.render()
+            assert frame.dtype == np.uint8 and frame.shape == (15 * 20, 15 * 20, 3)
+        human.close()
+    assert len(_no_window_warnings(caught)) == 1
+
+
+@pytest.mark.parametrize("backend, environ, platform, says", [
+    ("agg", {}, "linux", "no display"),
+    ("agg", {"DISPLAY": ":0"}, "linux", "MPLBACKEND"),
+    ("module://matplotlib_inline.backend_inline", {"DISPLAY": ":0"}, "linux", "opens no windows"),
+    ("TkAgg", {}, "linux", "DISPLAY and WAYLAND_DISPLAY are not set"),
+    ("QtAgg", {"WAYLAND_DISPLAY": "wayland-0"}, "linux", None),
+    ("TkAgg", {"DISPLAY": ":0"}, "linux", None),
+    ("macosx", {}, "darwin", None),
+])
+def test_the_reason_no_window_opens(backend, environ, platform, says):
+    from pursuit_marl.env.render import no_window_reason
+
+    reason = no_window_reason(backend, environ, platform)
+    assert reason is None if says is None else says in reason

@@ -18,6 +18,12 @@ for every agent in ``env.agents``, each a member of ``action_space(agent)``
 anything else is a ``ValueError`` naming the agent and the value. Actions for
 agents that have left (in ``possible_agents`` but not in ``agents``) are ignored,
 as PettingZoo's own AEC-to-parallel conversion does.
+
+Rendering follows PettingZoo's (and Gymnasium's) modes: ``render_mode="rgb_array"``
+makes ``render()`` return the frame; ``"human"`` draws every frame (at ``reset``,
+each ``step`` and ``render()``, which returns None) in a matplotlib window at
+``metadata["render_fps"]``. Where no window can open (no display, or a backend
+such as Agg), it warns once and the game goes on unshown.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from .arrays import host_array
 from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from .core import Observations, PursuitEnv
 from .policies import PREY_POLICIES, make_policy, random_team_actions
-from .render import render_frame
+from .render import FrameWindow, render_frame
 
 _PREY_STREAM = 2  # the scripted prey's noise stream (policies.scripted_actions uses the same)
 
@@ -55,7 +61,8 @@ def resolve_config(preset_or_config: str | PursuitConfig | dict, **overrides: An
 class PursuitParallelEnv(ParallelEnv):
     """PettingZoo ParallelEnv of one pursuit world (see the module docstring)."""
 
-    metadata = {"render_modes": ["rgb_array"], "name": "pursuit_marl_v0", "is_parallelizable": True, "render_fps": 8}
+    metadata = {"render_modes": ["human", "rgb_array"], "name": "pursuit_marl_v0", "is_parallelizable": True,
+                "render_fps": 8}
 
     def __init__(
         self,
@@ -68,8 +75,9 @@ class PursuitParallelEnv(ParallelEnv):
     ):
         if not learning_prey and prey_policy not in PREY_POLICIES:
             raise ConfigError(f"prey_policy={prey_policy!r} is invalid: choose one of {', '.join(PREY_POLICIES)}")
-        if render_mode not in (None, "rgb_array"):
-            raise ConfigError(f"render_mode={render_mode!r} is invalid: use None or 'rgb_array'")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ConfigError(f"render_mode={render_mode!r} is invalid: use None, 'human' (a window) or "
+                              "'rgb_array' (render() returns the frame)")
         if not isinstance(flat_obs, bool):
             raise ConfigError(f"flat_obs={flat_obs!r} is invalid: use True (one float32 Box) or False (a Dict)")
         self.config = config
@@ -95,6 +103,8 @@ class PursuitParallelEnv(ParallelEnv):
         self._seed_rng = np.random.default_rng()
         self._obs = None
         self._last_predator_actions = None
+        self._window = (FrameWindow(f"{self.metadata['name']}: {config.height}x{config.width}",
+                                    self.metadata["render_fps"]) if render_mode == "human" else None)
 
     def _space(self, window: int, features: int) -> spaces.Space:
         if self.flat_obs:
@@ -128,6 +138,7 @@ class PursuitParallelEnv(ParallelEnv):
         self._obs = self.world.observe_arrays()
         self.agents = list(self.possible_agents)
         self._last_predator_actions = None
+        self._show()
         return self._agent_obs(self._obs), {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, Any]):
@@ -158,22 +169,36 @@ class PursuitParallelEnv(ParallelEnv):
             infos[a] = dict(team)
         obs = {a: obs[a] for a in self.agents}
         self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
+        self._show()  # "human": every step is drawn, as Gymnasium's convention has it
         return obs, rewards, terms, truncs, infos
 
     def render(self):
         if self.render_mode is None:  # PettingZoo's (and Gymnasium's) convention: warn, draw nothing
             gymnasium.logger.warn("render() was called, but this env was made with render_mode=None, so it draws "
-                                  "nothing; make it with render_mode='rgb_array' to get frames", stacklevel=2)
+                                  "nothing; make it with render_mode='rgb_array' to get frames, or 'human' for "
+                                  "a window", stacklevel=2)
             return None
-        return render_frame(self.world, 0, predator_actions=self._last_predator_actions)
+        if self._window is None:
+            return self._frame()
+        self._show()
+        return None
 
     def state(self) -> np.ndarray:
         return self.world.state()[0].cpu().numpy()
 
     def close(self):
-        pass
+        if self._window is not None:
+            self._window.close()
 
     # ------------------------------------------------------------------ helpers
+    def _frame(self) -> np.ndarray:
+        return render_frame(self.world, 0, predator_actions=self._last_predator_actions)
+
+    def _show(self) -> None:
+        """render_mode="human": the frame drawn in the window (not even drawn once no window can open)."""
+        if self._window is not None and not self._window.unavailable:
+            self._window.show(self._frame())
+
     def _read_actions(self, actions: dict[str, Any], out: np.ndarray) -> None:
         """Write each live agent's action into out (by agent index), checked as PettingZoo envs do."""
         if not isinstance(actions, dict):
@@ -230,7 +255,8 @@ def parallel_env(
         preset_or_config: a preset name (``pursuit_marl.env.PRESETS``), a PursuitConfig or a dict of fields.
         prey_policy: scripted prey when prey do not learn: 'flee' (default) or 'random'.
         learning_prey: if True, prey are agents too (``prey_0`` ...).
-        render_mode: None or 'rgb_array'.
+        render_mode: None, 'rgb_array' (``render()`` returns the frame) or 'human' (each frame drawn in a
+            matplotlib window; where none can open, one warning and no window).
         device: torch device of the underlying world.
         flat_obs: if True, each observation is one float32 vector (view flattened, then features)
             in a ``Box``, for libraries whose policies take flat vectors; otherwise a ``Dict``.

@@ -1,11 +1,15 @@
-"""Drawing one world of a batched env as an RGB frame, and saving episodes as animated GIF or PNG."""
+"""Drawing one world of a batched env as an RGB frame, showing frames in a window, and saving episodes as
+animated GIF or PNG."""
 
 from __future__ import annotations
 
 import colorsys
 import contextlib
+import os
+import sys
+import warnings
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import torch
@@ -111,6 +115,84 @@ def _wrap(caption: str, two_lines: bool) -> str:
         return caption
     half = (len(parts) + 1) // 2
     return "  ".join(parts[:half]) + "\n" + "  ".join(parts[half:])
+
+
+#: matplotlib's built-in backends that draw to files or memory, never to a window.
+_NON_INTERACTIVE = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
+#: Backends of X11/Wayland toolkits: on Linux they need a display to open a window.
+_NEEDS_DISPLAY = ("tk", "qt", "gtk", "wx")
+
+
+def no_window_reason(backend: str, environ: Mapping[str, str], platform: str) -> str | None:
+    """Why matplotlib's ``backend`` cannot open a window here (None where it can try), in a few words."""
+    name = backend.lower()
+    headless = platform.startswith("linux") and not (environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY"))
+    no_display = "there is no display (DISPLAY and WAYLAND_DISPLAY are not set)"
+    if name in _NON_INTERACTIVE or "inline" in name:  # "inline": Jupyter's backend draws into the notebook
+        return (f"matplotlib's backend is {backend!r}, which opens no windows, and {no_display}" if headless else
+                f"matplotlib's backend is {backend!r}, which opens no windows (matplotlib falls back to it where it "
+                "cannot use the display; MPLBACKEND names another, such as TkAgg or QtAgg)")
+    if headless and name.startswith(_NEEDS_DISPLAY):
+        return f"{no_display} for matplotlib's {backend!r} backend"
+    return None
+
+
+class FrameWindow:
+    """Frames shown one after another in a matplotlib window: what ``render_mode="human"`` draws in.
+
+    matplotlib's pyplot is imported at the first frame, so envs that never show one do not pay for it. Where
+    no window can open (a backend that draws none, such as Agg; no display; the GUI toolkit failing to
+    start), the first frame warns once, in one line, and the frames after it are dropped: a headless run
+    goes on as it would without ``render_mode``.
+    """
+
+    def __init__(self, title: str, fps: int):
+        self.title, self.fps = title, fps
+        self.unavailable = False
+        self._figure = self._image = None
+
+    def show(self, frame: np.ndarray) -> None:
+        """Draw ``frame`` (an RGB array) in the window, opening it first, and wait 1/fps seconds."""
+        if self.unavailable:
+            return
+        import matplotlib.pyplot as plt
+
+        if self._figure is None or not plt.fignum_exists(self._figure.number):  # first frame, or closed by hand
+            if not self._open(plt, frame):
+                return
+        else:
+            self._image.set_data(frame)
+            self._figure.canvas.draw_idle()
+        # runs the toolkit's events (so the window repaints and answers) and paces the game at fps
+        self._figure.canvas.start_event_loop(1 / self.fps)
+
+    def close(self) -> None:
+        if self._figure is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._figure)
+            self._figure = self._image = None
+
+    def _open(self, plt, frame: np.ndarray) -> bool:
+        reason = no_window_reason(plt.get_backend(), os.environ, sys.platform)
+        if reason is None:
+            try:
+                figure = plt.figure(self.title, figsize=(frame.shape[1] / 100, frame.shape[0] / 100), dpi=100)
+                axes = figure.add_axes((0, 0, 1, 1))
+                axes.set_axis_off()
+                self._image = axes.imshow(frame, interpolation="nearest")
+                figure.show()
+            except Exception as err:  # each toolkit fails in its own way (TclError, ImportError, RuntimeError)
+                message = str(err).splitlines()[0] if str(err) else ""
+                reason = f"the window did not open ({type(err).__name__}{': ' + message if message else ''})"
+            else:
+                self._figure = figure
+                return True
+        self.unavailable = True
+        # stacklevel 4: the warning points at the caller of env.render() / env.step() / env.reset()
+        warnings.warn(f"render_mode='human' shows no window here: {reason}; the game goes on without one",
+                      stacklevel=4)
+        return False
 
 
 #: File suffixes an episode can be saved as, and the format written: PNG is an animated PNG (APNG),
