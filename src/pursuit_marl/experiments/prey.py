@@ -37,9 +37,10 @@ def prey_world(preset: str, env: dict | None = None) -> tuple[str, dict]:
     """The world a figure run's prey are trained in: (its directory name, its env overrides). The preset,
     with the run's obstacle count where it sets one: prey learn to flee among the obstacles they will meet
     (fig9's 40 obstacles trap prey trained in an open field: greedy predators score 1,029 per game against
-    them there, 143 in the open; docs/benchmarks.md, "The figures' trained prey, and what the evaluations
-    cost"). Rewards and game rules other than the obstacles are the preset's, as the prey's own reward does
-    not depend on the predators' reward mode."""
+    them there, 143 in the open;
+    docs/benchmarks.md, "The figures' trained prey, and what the evaluations cost"). Rewards and game rules
+    other than the obstacles are the preset's, as the prey's own reward does not depend on the predators'
+    reward mode."""
     n = (env or {}).get("num_obstacles")
     if n is None or n == PursuitConfig.preset(preset).num_obstacles:
         return preset, {}
