@@ -141,8 +141,8 @@ def test_render_of_a_run_passes_the_device_to_its_teams(tmp_path, capsys, monkey
                             batch_size=8, hidden=(8,), replay_capacity=1000, prey="random", progress=False),
                 tmp_path / "run")
     seen = []
-    real = policies.load_trained
-    monkeypatch.setattr(policies, "load_trained", lambda *a, **k: seen.append(k.get("device")) or real(*a, **k))
+    real = policies.load_run
+    monkeypatch.setattr(policies, "load_run", lambda *a, **k: seen.append(k.get("device")) or real(*a, **k))
     assert main(["render", "--run", str(run), "--out", str(tmp_path / "x.gif"), "--device", "cpu"]) == 0
     assert seen == ["cpu"]
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)

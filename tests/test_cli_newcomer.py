@@ -62,7 +62,7 @@ def test_demo_help_states_the_episodes_the_demo_trains(capsys):
 
 # ------------------------------------------------------------------------------------ evaluate
 def test_evaluate_prints_a_short_table_and_writes_the_json(tiny_run, capsys):
-    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "6"]) == 0
+    assert main(["evaluate", "--run", str(tiny_run), "--games", "6"]) == 0
     out = capsys.readouterr().out
     lines = out.strip().splitlines()
     assert len(lines) <= 10 and "{" not in out
@@ -74,10 +74,31 @@ def test_evaluate_prints_a_short_table_and_writes_the_json(tiny_run, capsys):
         e = saved[name]
         assert f"{e['team_return_mean']:.1f} ({e['team_return_ci95'][0]:.1f}..{e['team_return_ci95'][1]:.1f})" in line
         assert f"{e['captures_per_game']:.2f} ({e['captures_ci95'][0]:.2f}" in line
+        assert f"  {e['median_team_return']:.1f}  " in line and f"{e['idle_when_blind']:.0%}" in line
     assert "learned - greedy" in out and "paired" in out
-    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "6", "--json", "--out",
-                 str(tiny_run / "e2.json")]) == 0
+    # the question users ask: does the final checkpoint beat greedy, paired game by game on the same seeds
+    compared = saved["comparisons"]["learned_vs_greedy"]
+    assert compared["a"]["name"] == "learned" and compared["b"]["name"] == "greedy" and compared["games"] == 6
+    assert compared["difference"] == pytest.approx(compared["a"]["mean"] - compared["b"]["mean"])
+    assert compared["a"]["mean"] == pytest.approx(saved["learned"]["team_return_mean"])
+    assert compared["beats"] == (compared["difference_ci95"][0] > 0 and compared["a"]["median"] > compared["b"]["median"])
+    verdict = "learned beats greedy" if compared["beats"] else "learned does not beat greedy"
+    assert any(line.startswith(verdict + ": the paired CI") for line in lines)
+    assert main(["evaluate", "--run", str(tiny_run), "--games", "6", "--json", str(tiny_run / "e2.json")]) == 0
+    assert json.loads((tiny_run / "e2.json").read_text())["learned"] == saved["learned"]
+    assert f"wrote {tiny_run / 'e2.json'}" in capsys.readouterr().out
+    assert main(["evaluate", "--run", str(tiny_run), "--games", "6", "--json"]) == 0
     assert json.loads(capsys.readouterr().out.split("\nwrote ")[0])["learned"] == saved["learned"]
+
+
+def test_evaluate_keeps_its_old_option_names_with_a_warning(tiny_run, capsys, tmp_path):
+    """--episodes (now --games) and --out (now --json PATH) still work, each with a one-line warning."""
+    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--out", str(tmp_path / "old.json")]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["pursuit-marl evaluate: warning: --episodes is deprecated; use --games",
+                   "pursuit-marl evaluate: warning: --out is deprecated; use --json PATH"]
+    assert json.loads((tmp_path / "old.json").read_text())["games"] == 4
+    assert "--episodes" not in help_of(["evaluate"], capsys)
 
 
 def test_evaluate_on_a_missing_cuda_device_is_one_line(tiny_run, capsys, monkeypatch):
@@ -88,8 +109,8 @@ def test_evaluate_on_a_missing_cuda_device_is_one_line(tiny_run, capsys, monkeyp
 
 
 def test_evaluate_in_another_world(tiny_run, capsys, tmp_path):
-    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--set", "height=9", "--set",
-                 "num_obstacles=6", "--out", str(tmp_path / "far.json")]) == 0
+    assert main(["evaluate", "--run", str(tiny_run), "--games", "4", "--set", "height=9", "--set",
+                 "num_obstacles=6", "--json", str(tmp_path / "far.json")]) == 0
     assert "not the world it trained in" in capsys.readouterr().out
     world = json.loads((tmp_path / "far.json").read_text())["world"]
     assert (world["height"], world["width"], world["num_obstacles"]) == (9, 7, 6)
@@ -233,7 +254,7 @@ def test_what_a_newcomer_mistypes_is_refused_in_one_line(tiny_run, tmp_path, cap
     """An empty item in a list, one evaluation game, no worker: each a one-line error, and nothing left behind."""
     for argv, message in ((["train", "--out", str(tmp_path / "x"), "--seeds", "0,,1"], "empty items"),
                           (["train", "--out", str(tmp_path / "x"), "--hidden", "64,,64"], "empty items"),
-                          (["evaluate", "--run", str(tiny_run), "--episodes", "1"], "two games"),
+                          (["evaluate", "--run", str(tiny_run), "--games", "1"], "two games"),
                           (["reproduce", "fig10", "--budget", "smoke", "--workers", "0", "--out",
                             str(tmp_path / "r")], "--workers must be >= 1")):
         try:
@@ -246,11 +267,11 @@ def test_what_a_newcomer_mistypes_is_refused_in_one_line(tiny_run, tmp_path, cap
 
 
 def test_evaluate_in_another_world_keeps_the_runs_own_evaluation(tiny_run, capsys):
-    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4"]) == 0
+    assert main(["evaluate", "--run", str(tiny_run), "--games", "4"]) == 0
     own = (tiny_run / "evaluation.json").read_text()
-    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--set", "height=9"]) == 0
+    assert main(["evaluate", "--run", str(tiny_run), "--games", "4", "--set", "height=9"]) == 0
     assert (tiny_run / "evaluation.json").read_text() == own and "left as it was" in capsys.readouterr().out
-    assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--prey", "flee"]) == 0
+    assert main(["evaluate", "--run", str(tiny_run), "--games", "4", "--prey", "flee"]) == 0
     assert (tiny_run / "evaluation.json").read_text() == own
 
 

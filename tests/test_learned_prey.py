@@ -7,8 +7,8 @@ import torch
 
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
-from pursuit_marl.training.evaluation import play_fixed_games, summarise
-from pursuit_marl.training.trained import load_teams
+from pursuit_marl.training.evaluation import compare_teams
+from pursuit_marl.training.trained import load_run
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import scripted_team
 
@@ -26,14 +26,13 @@ def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_pa
     assert check["worth_hunting"] and (run / "prey.safetensors").is_file() and (run / "check.json").is_file()
     assert table["greedy_vs_trained"]["team_return_mean"] <= table["greedy_vs_random"]["team_return_mean"]
     assert table["greedy_vs_random"]["games"] == 128 and "hits_per_game" in table["random_vs_flee"]
-    config, teams = load_teams(run, num_envs=64)
-    world = config.world()
-    by = {t.side: t for t in teams}
-    greedy = scripted_team("greedy", "predator")
-    learned = summarise(play_fixed_games(world, greedy, by["prey"], 64, seed=777))
-    rand = summarise(play_fixed_games(world, greedy, scripted_team("random", "prey"), 64, seed=777))
-    assert learned["captures_per_game"] < 0.7 * rand["captures_per_game"], (learned, rand)
-    assert learned["prey_return_mean"] > rand["prey_return_mean"]
+    loaded = load_run(run, games=64)
+    # two prey teams on the same games against the same greedy predators: compared by the prey's return
+    prey = compare_teams(loaded.world, loaded.prey, scripted_team("random", "prey"), scripted_team("greedy", "predator"),
+                         64, seed=777, names=("learned", "random"))
+    assert prey.quantity == "prey return" and prey.a.idle_when_blind is None
+    assert prey.a.captures_per_game < 0.7 * prey.b.captures_per_game, prey
+    assert prey.a.mean > prey.b.mean and prey.difference.mean == pytest.approx(prey.a.mean - prey.b.mean)
 
 
 def test_prey_learn_for_a_period_then_freeze(tmp_path):
@@ -46,25 +45,24 @@ def test_prey_learn_for_a_period_then_freeze(tmp_path):
     train(tiny(prey="learned", prey_train_episodes=2, episodes=6, updates_per_episode=3, checkpoint_every=1),
           run, resume=True)
     assert [int(r["episode"]) for r in rows(run)] == list(range(6))
-    _, teams = load_teams(run, num_envs=2)
-    assert any(t.side == "prey" and t.frozen for t in teams)
+    assert load_run(run, games=2).prey.frozen
 
 
 def test_prey_checkpoint_loads_a_trained_prey_team(tmp_path):
     prey_run = train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=3), tmp_path / "prey")
     both = train(tiny(prey="learned", prey_checkpoint=str(prey_run), episodes=2, updates_per_episode=3), tmp_path / "p")
-    _, teams = load_teams(both, num_envs=1)
-    _, prey_teams = load_teams(prey_run, num_envs=1)
-    mine = {t.side: t for t in teams}["prey"].learner.state_dict()
-    theirs = {t.side: t for t in prey_teams}["prey"].learner.state_dict()
+    mine = load_run(both).prey.learner.state_dict()
+    theirs = load_run(prey_run).prey.learner.state_dict()
     for key in mine:
         if key.startswith("online."):
             assert (mine[key] == theirs[key]).all(), key  # loaded and frozen: the weights did not move
     with pytest.raises(CheckpointError, match="no trained prey"):
         train(tiny(prey="learned", prey_checkpoint=str(_predators_only(tmp_path)), episodes=1), tmp_path / "x")
-    assert main(["evaluate", "--run", str(prey_run), "--episodes", "4"]) == 0
+    assert main(["evaluate", "--run", str(prey_run), "--games", "4"]) == 0
     result = json.loads((prey_run / "evaluation.json").read_text())
     assert set(result) >= {"learned", "flee", "random"} and result["predators"] == "greedy"
+    assert list(result["comparisons"]) == ["learned_vs_flee"]  # the prey run's prey against fleeing prey
+    assert result["comparisons"]["learned_vs_flee"]["quantity"] == "prey return"
 
 
 def _predators_only(tmp_path):
@@ -110,18 +108,20 @@ def test_evaluate_plays_any_predators_against_any_prey(tmp_path, capsys):
     world = ["--preset", "paper-15x15-4v1"] + [f"--set={k}={v}" for k, v in
                                                 {"height": 7, "width": 7, "num_predators": 2, "num_prey": 1,
                                                  "capture_threshold": 2, "max_steps": 50}.items()]
-    assert main(["evaluate", "--predators", "greedy", "--prey-run", str(prey_run), "--episodes", "8", "--json",
+    assert main(["evaluate", "--predators", "greedy", "--prey-run", str(prey_run), "--games", "8", "--json",
                  *world]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert result["compared"] == ["greedy", "random"] and result["prey"].startswith("trained (")
+    assert list(result["comparisons"]) == ["greedy_vs_random"] and result["prey"].startswith("trained (")
     assert result["greedy"]["games"] == 8 and result["run"] is None
-    assert main(["evaluate", "--predators", "random", "--prey", "random", "--episodes", "4", *world]) == 0
+    assert main(["evaluate", "--predators", "random", "--prey", "random", "--games", "4", *world]) == 0
     table = capsys.readouterr().out
     assert "random - greedy" in table and "hits / game" in table and "prey: scripted random" in table
     predators = train(tiny(episodes=2, updates_per_episode=2, eval_points=0), tmp_path / "run")
-    assert main(["evaluate", "--run", str(predators), "--prey-run", str(prey_run), "--episodes", "4"]) == 0
+    assert main(["evaluate", "--run", str(predators), "--prey-run", str(prey_run), "--games", "4"]) == 0
     assert "learned - greedy" in capsys.readouterr().out
     for argv, message in ((["evaluate"], "give --run DIR"),
+                          (["evaluate", "--predators", "greedy", "--hybrid", "walk_when_blind"], "give --run DIR"),
+                          (["evaluate", "--run", str(prey_run), "--hybrid", "walk_when_blind"], "predator team"),
                           (["evaluate", "--run", str(predators), "--predators", "greedy"], "not both"),
                           (["evaluate", "--predators", "greedy", "--prey", "flee", "--prey-run", str(prey_run)],
                            "not both")):

@@ -213,7 +213,7 @@ def _corrupt_latest(run: Path) -> Path:
 def test_a_corrupt_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
     run = train(tiny(episodes=3), tmp_path / "D")
     bad = _corrupt_latest(run)
-    assert main(["evaluate", "--run", str(run), "--episodes", "4"]) == 0
+    assert main(["evaluate", "--run", str(run), "--games", "4"]) == 0
     captured = capsys.readouterr()
     assert "warning" in captured.err and str(bad / "tensors.safetensors") in captured.err
     assert json.loads((run / "evaluation.json").read_text())["checkpoint"] == "ep-000002"
@@ -228,7 +228,7 @@ def test_a_corrupt_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, ca
 def test_a_bad_latest_pointer_falls_back_without_advising_to_delete_the_checkpoints(tmp_path, capsys):
     run = train(tiny(episodes=2), tmp_path / "D")
     (run / "checkpoints" / "latest").write_text("ep-000099\n")
-    assert main(["evaluate", "--run", str(run), "--episodes", "2"]) == 0
+    assert main(["evaluate", "--run", str(run), "--games", "2"]) == 0
     err = capsys.readouterr().err
     assert "ep-000099" in err and "delete" not in err
     assert json.loads((run / "evaluation.json").read_text())["checkpoint"] == "ep-000002"

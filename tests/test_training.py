@@ -10,12 +10,13 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
 from pursuit_marl.training.config import TrainConfig
-from pursuit_marl.training.evaluation import play_fixed_games, summarise
-from pursuit_marl.training.trained import load_team_policies
+from pursuit_marl.training.evaluation import compare_teams
+from pursuit_marl.training.trained import load_run
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import scripted_team
 
@@ -46,10 +47,10 @@ def metrics_of_two_runs(cfg: TrainConfig, tmp_path: Path) -> tuple[list[dict], l
 
 
 def evaluate_against_random(run: Path, games: int = 64, seed: int = 999) -> tuple[float, float]:
-    world, learned, prey = load_team_policies(run, prey_override="random", num_envs=games)
-    ours = summarise(play_fixed_games(world, learned, prey, games, seed))["team_return_mean"]
-    rand = summarise(play_fixed_games(world, scripted_team("random", "predator"), prey, games, seed))["team_return_mean"]
-    return ours, rand
+    loaded = load_run(run, games, scripted={"prey": "random"})
+    compared = compare_teams(loaded.world, loaded.predators, scripted_team("random", "predator"), loaded.prey, games,
+                             seed)
+    return compared.a.mean, compared.b.mean
 
 
 def assert_beats_random_predators(run: Path) -> None:
@@ -109,7 +110,7 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
         (ckpt / "tensors.safetensors").write_bytes(b"not a safetensors file")
     with pytest.raises(CheckpointError, match="corrupt"):
         train(cfg.replace(episodes=3), run, resume=True)
-    assert main(["evaluate", "--run", str(run), "--episodes", "4"]) == 2
+    assert main(["evaluate", "--run", str(run), "--games", "4"]) == 2
 
 
 def test_mismatched_checkpoint_is_a_clear_error(tmp_path):
@@ -121,7 +122,7 @@ def test_mismatched_checkpoint_is_a_clear_error(tmp_path):
     shutil.rmtree(run / "checkpoints")
     shutil.copytree(other / "checkpoints", run / "checkpoints")
     with pytest.raises(CheckpointError, match="does not match"):
-        load_team_policies(run)
+        load_run(run)
 
 
 def test_killed_run_resumes_without_lost_or_duplicate_episodes(tmp_path):
@@ -169,7 +170,7 @@ def test_train_cli_options_and_config_file(tmp_path, capsys):
 
 def test_evaluate_writes_json_with_baselines(tmp_path, capsys):
     run = train(tiny(episodes=1, updates_per_episode=1), tmp_path / "r")
-    assert main(["evaluate", "--run", str(run), "--episodes", "6"]) == 0
+    assert main(["evaluate", "--run", str(run), "--games", "6"]) == 0
     result = json.loads((run / "evaluation.json").read_text())
     for team in ("learned", "greedy", "random"):
         s = result[team]
@@ -181,6 +182,62 @@ def test_evaluate_writes_json_with_baselines(tmp_path, capsys):
     assert (tmp_path / "ep.gif").stat().st_size > 0
 
 
+def test_evaluate_replays_the_evaluation_policy_the_run_records(tmp_path, capsys):
+    """A run trained with --eval-epsilon is judged that way by default: its evaluations in eval.csv and
+    `evaluate --run`, whose games are those of the loaded team playing that epsilon; --eval-epsilon overrides it."""
+    from pursuit_marl.training.evaluation import play_team
+
+    cfg = tiny(episodes=2, num_envs=2, updates_per_episode=2, eval_points=1, eval_games=16)
+    run = train(cfg.replace(eval_epsilon=0.5), tmp_path / "explores")
+    greedy_run = train(cfg, tmp_path / "greedy")
+    assert main(["evaluate", "--run", str(run), "--games", "16"]) == 0
+    assert "playing epsilon 0.5" in capsys.readouterr().out.splitlines()[0]
+    recorded = json.loads((run / "evaluation.json").read_text())
+    assert recorded["eval_epsilon"] == 0.5
+    for epsilon in (None, 0.0):  # the run's own policy, and greedy play asked for
+        loaded = load_run(run, 16, epsilon=epsilon)
+        assert loaded.predators.play_epsilon == (0.5 if epsilon is None else 0.0)
+        played = play_team(loaded.world, "learned", loaded.predators, loaded.prey, 16, 12345)
+        if epsilon is None:
+            assert list(played.returns) == recorded["comparisons"]["learned_vs_greedy"]["a"]["returns"]
+        else:
+            assert main(["evaluate", "--run", str(run), "--games", "16", "--eval-epsilon", "0",
+                         "--json", str(tmp_path / "greedy.json")]) == 0
+            asked = json.loads((tmp_path / "greedy.json").read_text())
+            assert asked["eval_epsilon"] == 0.0
+            assert list(played.returns) == asked["comparisons"]["learned_vs_greedy"]["a"]["returns"]
+    # asking for another policy leaves the run's own evaluation.json as it was
+    assert json.loads((run / "evaluation.json").read_text()) == recorded
+    # training is the same with either evaluation policy; its evaluations are not
+    drop = lambda r: {k: v for k, v in r.items() if k not in TIMING}
+    assert [drop(r) for r in rows(run)] == [drop(r) for r in rows(greedy_run)]
+    assert (run / "eval.csv").read_text() != (greedy_run / "eval.csv").read_text()
+    with pytest.raises(ConfigError, match="eval_epsilon"):
+        tiny(eval_epsilon=1.5)
+    assert main(["evaluate", "--run", str(run), "--eval-epsilon", "2"]) == 2
+    assert "--eval-epsilon must be in [0, 1]" in capsys.readouterr().err
+
+
+def test_a_frozen_team_plays_its_evaluation_epsilon():
+    """Frozen, a learning team acts greedily at play_epsilon 0 whatever epsilon the loop passes, and at random at
+    play_epsilon 1."""
+    from pursuit_marl.env import NUM_PREDATOR_ACTIONS, PursuitEnv
+    from pursuit_marl.training.teams import LearningTeam, make_learner
+
+    cfg = tiny()
+    world = cfg.world()
+    env = PursuitEnv(world, num_envs=256, seed=0)
+    obs = env.reset()
+    team = LearningTeam("predator", make_learner(cfg.algo, cfg.learner_config(), world, "predator", "cpu", [0], 256,
+                                                 for_play=True), cfg)
+    team.frozen = True
+    greedy = team.learner.act(obs.predator_view, obs.predator_features, 0.0)
+    assert torch.equal(team.act(env, obs, 1.0, None), greedy)
+    team.play_epsilon = 1.0
+    explored = team.act(env, obs, 0.0, None)
+    assert len(explored.unique()) == NUM_PREDATOR_ACTIONS and not torch.equal(explored, greedy)
+
+
 @pytest.mark.parametrize("algo", ["dueling_dqn", "drqn"])
 def test_centralised_with_global_state_trains_resumes_and_evaluates(tmp_path, algo):
     recurrent = dict(seq_len=4, burn_in=2) if algo == "drqn" else {}
@@ -189,4 +246,4 @@ def test_centralised_with_global_state_trains_resumes_and_evaluates(tmp_path, al
     run = train(cfg, tmp_path / "c")
     train(cfg.replace(episodes=3), run, resume=True)
     assert [int(r["episode"]) for r in rows(run)] == [0, 1, 2]
-    assert main(["evaluate", "--run", str(run), "--episodes", "3"]) == 0
+    assert main(["evaluate", "--run", str(run), "--games", "3"]) == 0

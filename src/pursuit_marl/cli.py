@@ -14,7 +14,7 @@ import warnings
 from pathlib import Path
 
 from .errors import CheckpointError, ConfigError
-from .options import HelpFormatter, add_world_args, int_in, world_from_args
+from .options import HelpFormatter, add_world_args, int_in, parse_overrides, world_from_args
 
 DESCRIPTION = (
     "Cooperative multi-robot pursuit with multi-agent deep reinforcement learning: watch scripted or trained "
@@ -37,15 +37,15 @@ def cmd_render(args) -> int:
     check_render_options(args.out, args.fps, args.cell)  # before the episode is played
     check_device(args.device)
     if args.run:
-        from .training.trained import load_run_config, load_trained
+        from .training.trained import load_run
 
-        world = world_from_args(args, base=load_run_config(args.run).world()) if (args.preset or args.set) else None
+        # --preset replaces the run's world, --set alone changes it
+        world = world_from_args(args) if args.preset else (parse_overrides(args.set) or None)
         scripted = {side: name for side, name in (("predator", args.predators), ("prey", args.prey)) if name}
-        trained = load_trained(args.run, num_envs=1, device=args.device, world=world, scripted=scripted)
-        world = trained.world
-        predators, prey = trained.side("predator"), trained.side("prey")
-        print(f"predators: {trained.describe('predator', args.run)}; prey: {trained.describe('prey', args.run)}"
-              + ("" if world == trained.config.world() else "; in a world it did not train in"))
+        run = load_run(args.run, games=1, device=args.device, world=world, scripted=scripted)
+        world, predators, prey = run.world, run.predators, run.prey
+        print(f"predators: {run.describe('predator')}; prey: {run.describe('prey')}"
+              + ("" if run.own_world else "; in a world it did not train in"))
     else:
         world = world_from_args(args)
         predators = scripted_team(args.predators or "greedy", "predator", world)

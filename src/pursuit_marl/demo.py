@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -80,7 +79,7 @@ def plot_demo(run_dir: Path | None, evaluation: dict | None, out: Path) -> Path:
                       color=[colours[n] for n in names])
         bx.bar_label(bars, [f"{m:.1f}" for m in means], padding=8, fontsize=8)
         bx.set_ylim(0, 1.15 * max(evaluation[n]["team_return_ci95"][1] for n in names))
-        bx.set_title(f"{evaluation['episodes']} games, same seeds (95% CI)", fontsize=9)
+        bx.set_title(f"{evaluation['games']} games, same seeds (95% CI)", fontsize=9)
     ax.set_xlabel("Training episode")
     ax.set_ylabel("Total reward of predators per game")
     ax.legend(fontsize=8)
@@ -109,8 +108,8 @@ def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train:
     if not train:
         return None
 
-    from .training.commands import cmd_evaluate
-    from .training.trained import load_team_policies
+    from .training.commands import cmd_evaluate, parse_evaluate
+    from .training.trained import load_run
     from .training.rundir import is_finished
     from .training.run import train as train_run
 
@@ -126,13 +125,13 @@ def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train:
         print(f"trained {config.episodes} episodes in {time.perf_counter() - t0:.0f} s "
               f"(the run's CPU time: {summary['cpu_time']:.0f} s) -> {run_dir}")
 
-    cmd_evaluate(SimpleNamespace(run=str(run_dir), predators=None, episodes=EVAL_GAMES, seed=EVAL_SEED, prey=None,
-                                 prey_run=None, device="cpu",
-                                 out=str(out / "evaluation.json"), preset=None, set=[], json=False))
+    # the table `evaluate` prints, through its own options (so the demo's evaluation is the command's)
+    cmd_evaluate(parse_evaluate(["--run", str(run_dir), "--games", str(EVAL_GAMES), "--seed", str(EVAL_SEED),
+                                 "--json", str(out / "evaluation.json")]))
     evaluation = json.loads((out / "evaluation.json").read_text())
     plot = plot_demo(run_dir, evaluation, out / "demo.png")
-    world, predators, prey = load_team_policies(run_dir)
-    episode = play_episode(world, predators, prey, seed=seed, render=True, show_views=True)
+    run = load_run(run_dir)
+    episode = play_episode(run.world, run.predators, run.prey, seed=seed, render=True, show_views=True)
     print(f"  learned team, one game: {episode.describe()}")
     print(f"wrote {plot} and {episode.save(out / 'learned_team.gif')}")
     return evaluation

@@ -94,6 +94,11 @@ class TrainConfig:
     eval_prey: str | None = None
     """Trained prey the evaluations play against beside scripted fleeing prey ({seed}: the run's seed); default
     the run's prey_checkpoint, if any."""
+    eval_epsilon: float = 0.0
+    """The learning team's exploration whenever it is judged (the evaluations of eval.csv, and `evaluate --run` and
+    `render --run` by default): epsilon-greedy with this epsilon (a2c, ippo and mappo sample from their policy
+    where it is above 0); 0 plays greedily, as the paper does. Trained prey met as an opponent play greedily.
+    In [0, 1]."""
     # ---- run
     seed: int = 0
     """Root seed of the run, >= 0; every random draw of the run derives from it."""
@@ -152,6 +157,7 @@ class TrainConfig:
         need(is_number(self.eps_start) and 0 <= self.eps_start <= 1, "eps_start", "allowed is 0..1")
         need(is_number(self.eps_decay) and 0 < self.eps_decay <= 1, "eps_decay", "allowed is 0 < decay <= 1")
         need(is_number(self.eps_min) and 0 <= self.eps_min <= 1, "eps_min", "allowed is 0..1")
+        need(is_number(self.eval_epsilon) and 0 <= self.eval_epsilon <= 1, "eval_epsilon", "allowed is 0..1")
         need(self.cpu_minutes is None or (is_number(self.cpu_minutes) and self.cpu_minutes > 0), "cpu_minutes",
              "it must be > 0 or none")
         for name in ("eps_scale", "tensorboard", "progress"):

@@ -1,11 +1,16 @@
-"""Evaluating predators: greedy play on fixed games against fixed opponents.
+"""Evaluating teams: play on fixed games against fixed opponents, and compare two teams on the same games.
 
-Two uses, one rule: a team is judged playing greedily (epsilon 0), on games whose seeds are
-fixed, against an opponent that is the same for every side compared.
+One rule for every use: a team is judged frozen (learned teams play their recorded evaluation
+policy: greedily unless the run's ``eval_epsilon`` says otherwise), on games whose seeds are fixed,
+against an opponent that is the same for every side compared.
 
 - :func:`play_fixed_games` and :func:`summarise`: K games (seeds seed .. seed+K-1) of one
   predator team against one prey team, with their means and 95% CIs (``evaluate``, the demo,
   and :func:`check_prey`, which shows trained prey worth hunting).
+- :func:`compare_teams` (and :func:`compare_games` on games already played): two teams of one
+  side on the same games against the same opponent, paired game by game: a
+  :class:`TeamComparison` with both teams' games, the paired difference and its 95% CI, and
+  whether the first beats the second (``evaluate``, benchmarks/final_vs_greedy.py).
 - :class:`Evaluator`: during training, before the first episode and at ``eval_points`` evenly
   spaced points of every run, the run's predators (a copy of their networks) play
   ``eval_games`` fixed games against the run's shared trained prey and against scripted
@@ -17,38 +22,92 @@ fixed, against an opponent that is the same for every side compared.
 from __future__ import annotations
 
 import math
+import statistics
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
 import torch
 
 from ..env import PursuitConfig, PursuitEnv
-from .metrics import contribution_shares, cooperative_capability, mean_ci95
+from ..env.config import NUM_MOVE_ACTIONS
+from .hybrids import blind_predators
+from .metrics import Difference, contribution_shares, cooperative_capability, mean_ci95, paired_difference
 from .rollout import GameTotals, play_games
 from .prey import CHECK_GAMES, CHECK_SEED, load_prey_into
 from .rundir import load_run_config
-from .teams import LearningTeam, ScriptedTeam, Team, build_prey_team, load_prey_team, make_learner
+from .teams import LearningTeam, ScriptedTeam, Team, build_prey_team, make_learner
 
 #: Evaluation games are seeds EVAL_SEED .. EVAL_SEED + eval_games - 1 in every run: the same games for
 #: every variant and seed (apart from every training seed, which stay below 2**31 - worlds).
 EVAL_SEED = 2**31 - 2**20
 #: The opponents of the evaluations during training: the run's shared trained prey, scripted fleeing prey.
 EVAL_OPPONENTS = ("trained", "flee")
+STAY = 0  # the predators' action 0; the attacks come after the NUM_MOVE_ACTIONS moves
+
+
+class _WatchedPredators(Team):
+    """A predator team as it plays its fixed games, counting the steps of each world's first game in which a
+    predator sees no prey, and among them those in which it does not move (stays, or attacks an empty cell)
+    and those in which it attacks: how the team searches when it sees nothing."""
+
+    def __init__(self, team: Team, device):
+        self.team, self.side = team, team.side
+        self.blind, self.idle, self.attacks = (torch.zeros((), dtype=torch.int64, device=device) for _ in range(3))
+        self.playing: torch.Tensor | None = None  # worlds still in their first game
+
+    @property
+    def needs_state(self) -> bool:
+        return self.team.needs_state
+
+    def start_episode(self) -> None:
+        self.team.start_episode()
+
+    def act(self, env, obs, epsilon, state):
+        actions = self.team.act(env, obs, epsilon, state)
+        blind = blind_predators(obs)
+        if self.playing is not None:
+            blind &= self.playing[:, None]
+        self.blind += blind.sum()
+        self.idle += (blind & ((actions == STAY) | (actions >= NUM_MOVE_ACTIONS))).sum()
+        self.attacks += (blind & (actions >= NUM_MOVE_ACTIONS)).sum()
+        return actions
+
+    def observe(self, obs, actions, res, state, next_state) -> None:
+        self.team.observe(obs, actions, res, state, next_state)
+        ended = res.terminated | res.truncated
+        self.playing = ~ended if self.playing is None else self.playing & ~ended
 
 
 def play_fixed_games(config: PursuitConfig, predators: Team, prey: Team, games: int, seed: int,
                      device: str = "cpu") -> dict[str, torch.Tensor]:
-    """Play one game in each of ``games`` worlds (world e seeded ``seed + e``); per-world totals of
-    each world's first game (learned teams play greedily: epsilon 0)."""
+    """Play one game in each of ``games`` worlds (world e seeded ``seed + e``): per-world totals of each world's
+    first game, and the predators' blind steps in them (``blind_steps``; ``idle_steps``: those where a predator
+    did not move; ``attack_steps``: those where it attacked an empty cell). The teams play as they are (frozen
+    learned teams their evaluation policy)."""
     env = PursuitEnv(config, num_envs=games, device=device, seed=seed)
-    totals = play_games(env, predators, prey, [seed + e for e in range(games)], epsilon=0.0, stop_when_done=True)
+    watched = _WatchedPredators(predators, env.device)
+    totals = play_games(env, watched, prey, [seed + e for e in range(games)], epsilon=0.0, stop_when_done=True)
     return {"returns": totals.returns, "prey_returns": totals.prey_returns, "captures": totals.captures,
-            "hits": totals.hits.sum(1), "steps": totals.steps}
+            "hits": totals.hits.sum(1), "steps": totals.steps, "blind_steps": watched.blind.cpu(),
+            "idle_steps": watched.idle.cpu(), "attack_steps": watched.attacks.cpu()}
+
+
+def blind_shares(games: dict[str, torch.Tensor]) -> tuple[float, float]:
+    """The idle (staying or attacking) and the attacking shares of the predators' blind steps (0 without any)."""
+    blind = max(1, int(games["blind_steps"]))
+    return int(games["idle_steps"]) / blind, int(games["attack_steps"]) / blind
+
+
+def lower_median(values: Sequence[float]) -> float:
+    """The median game: for an even number of games the lower of the two middle ones (a game that was played)."""
+    return float(statistics.median_low(values)) if len(values) else float("nan")
 
 
 def summarise(games: dict[str, torch.Tensor]) -> dict:
-    """Team return, hits, captures and the prey's return per game (means with 95% CIs), P, each predator's share."""
+    """Team return, hits, captures and the prey's return per game (means with 95% CIs), the median game, the
+    predators' idle share when blind, P, each predator's share."""
     returns = games["returns"]
     team = returns.sum(1).tolist()
     mean, lo, hi = mean_ci95(team)
@@ -68,13 +127,124 @@ def summarise(games: dict[str, torch.Tensor]) -> dict:
         "captures_ci95": captures_ci,
         "prey_return_mean": float(games["prey_returns"].mean()),
         "prey_return_ci95": [prey_lo, prey_hi],
-        "median_team_return": float(torch.tensor(team, dtype=torch.float64).median()) if team else float("nan"),
+        "median_team_return": lower_median(team),
         "cooperative_capability_P": cooperative_capability(per_step),
         "contribution_shares": contribution_shares(returns.sum(0).tolist()),
     }
     if "hits" in games:
         out["hits_per_game"], out["hits_ci95"] = count("hits")
+    if "blind_steps" in games:
+        out["idle_when_blind"], out["attacks_when_blind"] = blind_shares(games)
     return out
+
+
+# ---------------------------------------------------------------------------- two teams on the same games
+
+
+@dataclass(frozen=True)
+class TeamGames:
+    """One team's fixed games: per game, the return of the side it plays (the predators' team return, or the
+    prey team's) and the captures; for predators the share of blind steps in which they did not move."""
+
+    name: str
+    side: str
+    returns: tuple[float, ...]
+    captures: tuple[int, ...]
+    idle_when_blind: float | None = None
+    attacks_when_blind: float | None = None
+    played: dict = field(default_factory=dict, repr=False, compare=False)  # play_fixed_games' totals
+
+    @classmethod
+    def of(cls, name: str, side: str, played: dict[str, torch.Tensor]) -> "TeamGames":
+        own = played["returns"].sum(1) if side == "predator" else played["prey_returns"]
+        idle = blind_shares(played) if side == "predator" and "blind_steps" in played else (None, None)
+        return cls(name, side, tuple(own.double().tolist()), tuple(played["captures"].tolist()), *idle, played)
+
+    @property
+    def mean(self) -> float:
+        return math.fsum(self.returns) / len(self.returns)
+
+    @property
+    def median(self) -> float:
+        return lower_median(self.returns)
+
+    @property
+    def captures_per_game(self) -> float:
+        return sum(self.captures) / len(self.captures)
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "mean": self.mean, "median": self.median, "captures_per_game":
+                self.captures_per_game, "idle_when_blind": self.idle_when_blind,
+                "attacks_when_blind": self.attacks_when_blind, "returns": list(self.returns),
+                "captures": list(self.captures)}
+
+
+@dataclass(frozen=True)
+class TeamComparison:
+    """Two teams of one side on the same fixed games against the same opponent, paired game by game."""
+
+    a: TeamGames
+    b: TeamGames
+    difference: Difference  # a - b, per game
+    seed: int  # the games are seeds seed .. seed + games - 1
+
+    @property
+    def games(self) -> int:
+        return len(self.a.returns)
+
+    @property
+    def quantity(self) -> str:
+        return "team return" if self.a.side == "predator" else "prey return"
+
+    @property
+    def beats(self) -> bool:
+        """Whether a beats b: the paired 95% CI of a - b lies above 0 and a's median game is above b's."""
+        return self.difference.above_zero and self.a.median > self.b.median
+
+    def to_dict(self) -> dict:
+        return {"quantity": self.quantity, "games": self.games, "seed": self.seed, "a": self.a.to_dict(),
+                "b": self.b.to_dict(), "difference": self.difference.mean,
+                "difference_ci95": list(self.difference.ci95), "beats": self.beats}
+
+    def lines(self) -> list[str]:
+        """The comparison in two lines: the paired difference with its CI, and the verdict with its two reasons."""
+        a, b, d = self.a, self.b, self.difference
+        lo, hi = d.ci95
+        word = "better" if d.above_zero else "worse" if d.below_zero else "no clear difference"
+        ci = "is" if d.above_zero else "is not"
+        median = "is" if a.median > b.median else "is not"
+        return [f"{a.name} - {b.name}: {d.mean:+.1f} {self.quantity} per game (95% CI {lo:+.1f}..{hi:+.1f}, paired "
+                f"on the same seeds): {word}",
+                f"{a.name} {'beats' if self.beats else 'does not beat'} {b.name}: the paired CI {ci} above 0 and its "
+                f"median game ({a.median:.1f}) {median} above {b.name}'s ({b.median:.1f})"]
+
+
+def compare_games(a: TeamGames, b: TeamGames, seed: int) -> TeamComparison:
+    """Two teams' games, played on the same seeds against the same opponent, compared game by game."""
+    if a.side != b.side or len(a.returns) != len(b.returns):
+        raise ValueError(f"compare teams of one side on the same games: {a.name} played {len(a.returns)} games "
+                         f"as {a.side}, {b.name} {len(b.returns)} as {b.side}")
+    return TeamComparison(a, b, paired_difference(a.returns, b.returns), seed)
+
+
+def play_team(world: PursuitConfig, name: str, team: Team, opponent: Team, games: int, seed: int,
+              device: str = "cpu") -> TeamGames:
+    """``team`` (either side) against ``opponent`` on the fixed games seed .. seed + games - 1."""
+    predators, prey = (team, opponent) if team.side == "predator" else (opponent, team)
+    return TeamGames.of(name, team.side, play_fixed_games(world, predators, prey, games, seed, device))
+
+
+def compare_teams(world: PursuitConfig, team_a: Team, team_b: Team, opponent: Team, games: int, seed: int,
+                  device: str = "cpu", names: tuple[str, str] = ("a", "b")) -> TeamComparison:
+    """``team_a`` and ``team_b`` (two predator teams, or two prey teams) each against ``opponent`` on the same
+    ``games`` fixed games (seeds seed .. seed + games - 1), compared game by game: does a beat b?"""
+    if team_a.side != team_b.side or opponent.side == team_a.side:
+        raise ValueError("compare two teams of one side against an opponent of the other side")
+    return compare_games(play_team(world, names[0], team_a, opponent, games, seed, device),
+                         play_team(world, names[1], team_b, opponent, games, seed, device), seed)
+
+
+# ---------------------------------------------------------------------------- trained prey, checked
 
 
 def check_prey(path: str | Path, world: PursuitConfig | None = None, games: int = CHECK_GAMES,
@@ -83,20 +253,22 @@ def check_prey(path: str | Path, world: PursuitConfig | None = None, games: int 
     ``path``, on the same ``games`` fixed games; per pairing the team return, hits and captures per game with
     95% CIs; and whether the trained prey are worth hunting (greedy predators score no more per game against
     them than against random prey)."""
-    prey_run = load_run_config(path)
-    world = world or prey_run.world()
+    from .trained import load_prey_run
+
+    trained = load_prey_run(path, games, device, world)
+    world = trained.world
     opponents = {"flee": ScriptedTeam("flee", "prey", world), "random": ScriptedTeam("random", "prey", world),
-                 "trained": load_prey_team(path, world, [prey_run.seed], games, device)}
+                 "trained": trained.side("prey")}
     table, per_game = {}, {}
     for hunters in ("greedy", "random"):
         for name, prey in opponents.items():
             played = play_fixed_games(world, ScriptedTeam(hunters, "predator", world), prey, games, seed, device)
             table[f"{hunters}_vs_{name}"] = summarise(played)
-            per_game[(hunters, name)] = played["returns"].sum(1)
-    diff = mean_ci95((per_game[("greedy", "trained")] - per_game[("greedy", "random")]).tolist())
+            per_game[(hunters, name)] = played["returns"].sum(1).tolist()
+    diff = paired_difference(per_game[("greedy", "trained")], per_game[("greedy", "random")])
     greedy = table["greedy_vs_trained"]["team_return_mean"], table["greedy_vs_random"]["team_return_mean"]
-    return {"world": world.to_dict(), "games": games, "seed": seed, "prey_seed": prey_run.seed, "table": table,
-            "greedy_trained_minus_random": {"mean": diff[0], "ci95": [diff[1], diff[2]]},
+    return {"world": world.to_dict(), "games": games, "seed": seed, "prey_seed": trained.config.seed, "table": table,
+            "greedy_trained_minus_random": {"mean": diff.mean, "ci95": list(diff.ci95)},
             "worth_hunting": bool(greedy[0] <= greedy[1])}
 
 
@@ -114,7 +286,8 @@ def eval_columns(num_predators: int) -> list[str]:
 
 
 class Evaluator:
-    """The greedy evaluations of a run group's predators during training (see the module docstring).
+    """The evaluations of a run group's predators during training (see the module docstring), played with the
+    runs' evaluation policy (greedy, or ``eval_epsilon``).
 
     ``prey``: per run, the directory of its shared trained prey (an artifact or a prey run), or
     None where it has none (then it is evaluated against fleeing prey only).
@@ -128,6 +301,7 @@ class Evaluator:
                                for_play=True)
         self.predators = LearningTeam("predator", learner, config)
         self.predators.frozen = True
+        self.predators.play_epsilon = config.eval_epsilon  # the run's recorded evaluation policy
         self.env = PursuitEnv(world, num_envs=self.S * self.games, device=device, seed=0)
         self.seeds = [EVAL_SEED + e for _ in range(self.S) for e in range(self.games)]
         self.opponents: dict[str, Team] = {}

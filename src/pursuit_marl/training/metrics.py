@@ -3,7 +3,8 @@
 Cooperative capability (paper eq. 12, corrected per docs/paper-notes.md item 1): with R_i an
 agent's mean reward per step over a period and mu their mean,
 P = sqrt(1/N * sum_i (R_i - mu)^2), the population standard deviation. A smaller
-P means the agents contribute more equally. Contribution shares are R_i / sum R.
+P means the agents contribute more equally. Contribution shares are R_i / sum R. Means come with
+Student-t 95% confidence intervals; :func:`paired_difference` is the one paired comparison (of games or seeds).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import csv
 import math
 import os
 from pathlib import Path
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -43,6 +44,30 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float, float]:
         return m, m, m
     half = _t975(n - 1) * float(x.std(ddof=1)) / math.sqrt(n)
     return m, m - half, m + half
+
+
+class Difference(NamedTuple):
+    """The mean of paired differences (a - b) and its 95% confidence interval."""
+
+    mean: float
+    ci95: tuple[float, float]
+
+    @property
+    def above_zero(self) -> bool:
+        return self.ci95[0] > 0
+
+    @property
+    def below_zero(self) -> bool:
+        return self.ci95[1] < 0
+
+
+def paired_difference(a: Sequence[float], b: Sequence[float]) -> Difference:
+    """a - b paired item by item (the same game, or the same seed, on both sides): the mean difference and its
+    95% CI. Pairing removes what both sides share (the game's layout, the seed's luck) from the interval."""
+    if len(a) != len(b):
+        raise ValueError(f"paired values must come in pairs: {len(a)} against {len(b)}")
+    m, lo, hi = mean_ci95([x - y for x, y in zip(a, b)])
+    return Difference(m, (lo, hi))
 
 
 def _t975(dof: int) -> float:

@@ -89,8 +89,9 @@ def export_artifact(run_dir: str | Path) -> Path:
     return run_dir / PREY_WEIGHTS
 
 
-def load_prey_into(prey, path: str | Path, run: int = 0) -> None:
-    """Load trained prey (an artifact, or a run that trained prey) into run ``run`` of a prey LearningTeam.
+def load_prey_into(prey, path: str | Path, run: int = 0) -> str:
+    """Load trained prey (an artifact, or a run that trained prey) into run ``run`` of a prey LearningTeam; the
+    file read (the artifact's weights, or the run's checkpoint).
 
     Only the network is loaded (online, and target as a copy): frozen prey act greedily and learn no more."""
     tensors, source = prey_tensors(path)
@@ -102,6 +103,7 @@ def load_prey_into(prey, path: str | Path, run: int = 0) -> None:
                                      {"target" + k[len("online"):]: v for k, v in online.items()}, run)
     except (ValueError, KeyError, AttributeError) as err:
         raise CheckpointError(f"--prey-checkpoint {path} ({source}) does not fit this world's prey: {err}") from None
+    return source
 
 
 # ---------------------------------------------------------------------------- the check

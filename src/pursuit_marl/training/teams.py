@@ -107,6 +107,9 @@ class LearningTeam(Team):
         self.side, self.learner, self.config = side, learner, config
         self.train_episodes = train_episodes
         self.frozen = False
+        # the exploration of the frozen team: 0 (greedy), or a judged run's recorded eval_epsilon (for the
+        # policy-gradient learners any value above 0 samples from the policy)
+        self.play_epsilon = 0.0
         self.acts_on_state = bool(learner.config.global_state)  # the agents' networks take the map as input
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
@@ -127,7 +130,7 @@ class LearningTeam(Team):
 
     def act(self, env, obs, epsilon, state):
         view, feat = team_obs(obs, self.side)
-        eps = 0.0 if self.frozen else epsilon
+        eps = self.play_epsilon if self.frozen else epsilon
         kwargs = {"global_state": state} if self.acts_on_state else {}
         return self.learner.act(view, feat, eps, **kwargs)
 
@@ -252,17 +255,6 @@ def build_prey_team(prey_run: TrainConfig | None, world: PursuitConfig, seeds: S
         algo, learner_cfg, owner = "dueling_dqn", fallback.prey_learner_config(), fallback
     learner = make_learner(algo, learner_cfg, world, "prey", torch.device(device), seeds, num_envs, for_play=True)
     return LearningTeam("prey", learner, owner)
-
-
-def load_prey_team(path: str | Path, world: PursuitConfig, seeds: Sequence[int], num_envs: int,
-                   device="cpu") -> LearningTeam:
-    """A frozen prey team for ``len(seeds)`` runs of ``num_envs`` worlds, every run's members the trained prey
-    of ``path`` (a prey artifact or a run that trained prey), acting greedily."""
-    team = build_prey_team(load_run_config(path), world, seeds, num_envs, device)
-    for r in range(len(seeds)):
-        load_prey_into(team, path, r)
-    team.frozen = True
-    return team
 
 
 def teams_by_side(teams: list[Team]) -> tuple[Team, Team]:
