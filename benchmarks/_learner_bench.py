@@ -293,21 +293,29 @@ def bench_act(n=8, e=64, rounds=7, min_time=1.0) -> dict[str, float]:
     }
 
 
+SMOKE = ["--rounds", "1", "--min-time", "0.05"]
+
+
 def main(argv=None) -> None:
+    from _smoke import parse_args
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
     p.add_argument("--rounds", type=int, default=7)
+    p.add_argument("--min-time", type=float, default=None, help="seconds each contender is timed for, per round "
+                                                                "(default: 2 for an update, 1 for acting)")
     p.add_argument("--only", choices=["update", "act"], default=None)
     p.add_argument("--precision", choices=["float32", "bfloat16"], default="float32")
-    args = p.parse_args(argv)
+    args = parse_args(p, SMOKE, argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}")
+    timed = {} if args.min_time is None else {"min_time": args.min_time}
     if args.only in (None, "update"):
-        for k, v in bench_update(rounds=args.rounds, precision=args.precision).items():
+        for k, v in bench_update(rounds=args.rounds, precision=args.precision, **timed).items():
             print(f"update  {k:40s} {v:10.2f}")
     if args.only in (None, "act"):
-        for k, v in bench_act(rounds=args.rounds).items():
+        for k, v in bench_act(rounds=args.rounds, **timed).items():
             print(f"act     {k:40s} {v:10.2f}")
 
 

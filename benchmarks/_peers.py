@@ -466,6 +466,10 @@ PEERS: dict[str, Callable[..., PeerResult]] = {
 }
 
 
+#: --smoke: SISL pursuit (pettingzoo[sisl]) for a tenth of a second.
+SMOKE = ["pettingzoo", "--seconds", "0.1", "--warmup", "0.05"]
+
+
 def main(argv: list[str] | None = None) -> None:
     """``python benchmarks/_peers.py NAME [--seconds S] [--warmup W] [--seed K]``: one
     peer's measurement; the last stdout line is its :class:`PeerResult` as JSON.
@@ -476,12 +480,14 @@ def main(argv: list[str] | None = None) -> None:
     import argparse
     import json
 
+    from _smoke import parse_args
+
     ap = argparse.ArgumentParser(description="Measure one peer environment's agent-steps/s.")
     ap.add_argument("name", choices=sorted(PEERS))
     ap.add_argument("--seconds", type=float, default=4.0)
     ap.add_argument("--warmup", type=float, default=0.5)
     ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
+    args = parse_args(ap, SMOKE, argv)
     res = PEERS[args.name](args.seconds, args.warmup, args.seed)
     print(json.dumps(res.as_dict()), flush=True)
 

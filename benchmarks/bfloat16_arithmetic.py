@@ -15,19 +15,25 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
+from pathlib import Path
 
 import torch
 
-from _learner_bench import _CPU_RATES, _fill, _learner, _median_ratio, _timeit
-from pursuit_marl.learners import precision
+sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
+from _learner_bench import _CPU_RATES, _fill, _learner, _median_ratio, _timeit  # noqa: E402
+from _smoke import parse_args  # noqa: E402
+from pursuit_marl.learners import precision  # noqa: E402
+
+SMOKE = ["--rounds", "1", "--batch", "32", "--min-time", "0.05"]
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--min-time", type=float, default=2.0, help="seconds each arm is timed for, per round")
-    args = ap.parse_args()
+    args = parse_args(ap, SMOKE, argv)
     units = precision.cpu_has_native_bfloat16()
     print(f"CPU bfloat16 units (amx_bf16 or avx512_bf16): {units}; learners use: "
           f"{precision.bfloat16_arithmetic(torch.device('cpu'))}; torch {torch.__version__}, "

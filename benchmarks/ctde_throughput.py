@@ -42,6 +42,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _learner_bench import _CPU_RATES, _median_ratio, _timeit  # noqa: E402
+from _smoke import parse_args  # noqa: E402
 
 from pursuit_marl.env import PursuitEnv  # noqa: E402
 from pursuit_marl.learners.registry import ALGORITHMS  # noqa: E402
@@ -61,6 +62,7 @@ LEARNERS = (
 )
 QUICK = dict(num_envs=16, batch_size=256, replay_capacity=2**17, lr=1e-3, target_update=200)
 GAME_STEPS, EPISODE_STEPS, EPISODE_UPDATES = 100, 400, 64
+SMOKE = ["--rounds", "1", "--min-time", "0.01"]
 
 
 class Bench:
@@ -99,14 +101,14 @@ class Bench:
         self.learner.update()
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--precision", choices=["float32", "bfloat16"], default="bfloat16",
                     help="the updates' precision (the quick budget's is bfloat16; acting is float32 in both)")
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1)")
     ap.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement window")
-    args = ap.parse_args()
+    args = parse_args(ap, SMOKE, argv)
     torch.set_num_threads(args.threads)
     benches = {label: Bench(over, args.precision) for label, over in LEARNERS}
     # per learner and round: rates by the wall clock and by this process's CPU time (with one thread the

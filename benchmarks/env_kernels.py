@@ -17,12 +17,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 import torch
 
-from pursuit_marl.env import PursuitConfig, PursuitEnv
-from pursuit_marl.env.kernels import KernelChoice, choose_kernels
+sys.path.insert(0, str(Path(__file__).parent))
+from _smoke import parse_args  # noqa: E402
+
+from pursuit_marl.env import PursuitConfig, PursuitEnv  # noqa: E402
+from pursuit_marl.env.kernels import KernelChoice, choose_kernels  # noqa: E402
+
+SMOKE = ["--sizes", "1,16", "--rounds", "1", "--steps", "200"]
 
 VARIANTS = {"numpy": KernelChoice("numpy"), "numpy-joint-views": KernelChoice("numpy", views="joint"),
             "numpy-compiled": KernelChoice("numpy", "compiled", views="compiled"),
@@ -34,7 +41,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--sizes", default="1,2,16,64,256,1024")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--preset", default="paper-20x20-8v2-obstacles40")
-    args = ap.parse_args(argv)
+    ap.add_argument("--steps", type=int, default=20000, help="world-steps timed per size: steps / E steps of E worlds "
+                                                            "(at least 20), default 20000")
+    args = parse_args(ap, SMOKE, argv)
     torch.set_num_threads(1)
     cfg = PursuitConfig.preset(args.preset)
     out = {}
@@ -43,7 +52,7 @@ def main(argv=None) -> dict:
         for env in envs.values():
             env.reset()
         g = torch.Generator().manual_seed(0)
-        steps = max(20, 20000 // E)
+        steps = max(20, args.steps // E)
         actions = [(torch.randint(0, 17, (E, cfg.num_predators), generator=g),
                     torch.randint(0, 9, (E, cfg.num_prey), generator=g)) for _ in range(steps)]
         best = {name: float("inf") for name in envs}

@@ -56,8 +56,10 @@ import numpy as np  # noqa: E402
 
 import _peers  # noqa: E402  (benchmarks/ is not a package)
 from _peers import PeerResult  # noqa: E402
+from _smoke import parse_args  # noqa: E402
 
 PRESET = "paper-20x20-8v2-obstacles40"
+SMOKE = ["--seconds", "0.1", "--rounds", "1", "--warmup", "0.05", "--sizes", "1,64", "--device", "cpu"]
 SIZES = (1, 64, 1024)
 
 
@@ -211,7 +213,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads, default 1")
     ap.add_argument("--no-peers", action="store_true", help="skip MAgent2 and PettingZoo")
     ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
+    args = parse_args(ap, SMOKE, argv)
 
     import torch
 

@@ -17,6 +17,9 @@ update's own shapes and the thread counts used).
 
     python benchmarks/group_throughput.py [--episodes 3] [--rounds 2] [--workers 2]
 
+``--seeds K`` times K seeds instead of 5, ``--set FIELD=VALUE`` changes a training setting or world field of
+every run; ``--smoke`` is one round of one 10-step episode of 2 seeds in 2 worlds.
+
 The last line is one JSON object with group_speedup (separate wall time / group wall time),
 planned_speedup, identical and update_fraction_of_bf16_peak.
 """
@@ -38,15 +41,20 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _learner_bench import bench_group_update, matmul_peak, update_shapes  # noqa: E402
+from _smoke import parse_args  # noqa: E402
 
-SEEDS = (0, 1, 2, 3, 4)
+SMOKE = ["--episodes", "1", "--rounds", "1", "--seeds", "2", "--min-time", "0.05", "--set", "max_steps=10",
+         "--set", "num_envs=2",
+         "--set", "updates_per_episode=1"]
 
 
-def quick_config(episodes: int, seed: int):
+def quick_config(episodes: int, seed: int, settings: list[str] = ()):
     from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
+    from pursuit_marl.training.settings import apply_settings
 
     fig = FIGURES["fig4"]
-    return run_config(fig, fig.variant("graded"), BUDGETS["quick"], seed).replace(episodes=episodes, checkpoint_every=episodes)
+    config = run_config(fig, fig.variant("graded"), BUDGETS["quick"], seed)
+    return apply_settings(config.replace(episodes=episodes, checkpoint_every=episodes), list(settings))
 
 
 def _train_group(config_dicts: list[dict], outs: list[str], threads: int) -> float:
@@ -61,12 +69,13 @@ def _train_group(config_dicts: list[dict], outs: list[str], threads: int) -> flo
     return time.process_time() - t0
 
 
-def run_jobs(jobs: list[list[int]], episodes: int, workers: int, threads: int, root: Path) -> tuple[float, float]:
+def run_jobs(jobs: list[list[int]], episodes: int, workers: int, threads: int, root: Path,
+             settings: list[str]) -> tuple[float, float]:
     """Wall seconds and total CPU seconds to train the seed groups ``jobs`` on a spawn pool."""
     ctx = mp.get_context("spawn")
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futs = [pool.submit(_train_group, [quick_config(episodes, s).to_dict() for s in job],
+        futs = [pool.submit(_train_group, [quick_config(episodes, s, settings).to_dict() for s in job],
                             [str(root / f"seed{s}") for s in job], threads) for job in jobs]
         cpu = sum(f.result() for f in futs)
     return time.perf_counter() - t0, cpu
@@ -97,33 +106,40 @@ def identical_check(root: Path) -> bool:
     return True
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--workers", type=int, default=2)
-    args = ap.parse_args()
-    separate = [[s] for s in SEEDS]
-    half = (len(SEEDS) + 1) // 2
-    planned = [list(SEEDS[:half]), list(SEEDS[half:])]
+    ap.add_argument("--seeds", type=int, default=5, help="seeds trained, alone and as a group (default 5)")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a training setting or world field of every run (repeatable)")
+    ap.add_argument("--min-time", type=float, default=1.0,
+                    help="seconds of each timing of the grouped update (the matmul peak: 0.6 of it), default 1")
+    args = parse_args(ap, SMOKE, argv)
+    seeds = tuple(range(args.seeds))
+    separate = [[s] for s in seeds]
+    half = (len(seeds) + 1) // 2
+    planned = [list(seeds[:half]), list(seeds[half:])]
     times: dict[str, list[tuple[float, float]]] = {"separate": [], "group": [], "planned": []}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
             for name, jobs, workers, threads in (("separate", separate, args.workers, 1),
-                                                 ("group", [list(SEEDS)], 1, args.workers),
+                                                 ("group", [list(seeds)], 1, args.workers),
                                                  ("planned", planned, args.workers, 1)):
                 root = Path(tmp) / f"{name}{r}"
-                times[name].append(run_jobs(jobs, args.episodes, workers, threads, root))
+                times[name].append(run_jobs(jobs, args.episodes, workers, threads, root, args.set))
                 wall, cpu = times[name][-1]
                 print(f"round {r}: {name:8s} {wall:7.1f} s wall, {cpu:7.1f} s CPU", flush=True)
         identical = identical_check(Path(tmp) / "identical")
     wall = {k: statistics.median(w for w, _ in v) for k, v in times.items()}
     cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
     torch.set_num_threads(args.workers)
-    upd = bench_group_update((len(SEEDS),), precision="bfloat16", rounds=2)[len(SEEDS)]
-    peak, which = matmul_peak(torch.bfloat16, update_shapes(8 * len(SEEDS), 256), sorted({1, args.workers}))
+    upd = bench_group_update((len(seeds),), precision="bfloat16", rounds=2, min_time=args.min_time)[len(seeds)]
+    peak, which = matmul_peak(torch.bfloat16, update_shapes(8 * len(seeds), 256), sorted({1, args.workers}),
+                              seconds=0.6 * args.min_time)
     fraction = upd["gflops"] * 1e9 / peak
-    print(f"5 seeds x {args.episodes} episodes of fig4 graded (quick budget) on {args.workers} workers:")
+    print(f"{len(seeds)} seeds x {args.episodes} episodes of fig4 graded (quick budget) on {args.workers} workers:")
     for k in wall:
         print(f"  {k:8s} {wall[k]:7.1f} s wall, {cpu[k]:7.1f} s CPU")
     print(f"group speedup {wall['separate'] / wall['group']:.2f}x, the runner's plan {wall['separate'] / wall['planned']:.2f}x; "

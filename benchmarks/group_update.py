@@ -19,9 +19,12 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _learner_bench import bench_group_update, matmul_peak, update_shapes  # noqa: E402
+from _smoke import parse_args  # noqa: E402
+
+SMOKE = ["--seeds", "1,2", "--batch", "32", "--precision", "float32", "--rounds", "1", "--min-time", "0.05"]
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--seeds", default="1,3,5", help="run-group sizes S to measure")
@@ -29,7 +32,9 @@ def main() -> None:
     ap.add_argument("--precision", choices=["both", "float32", "bfloat16"], default="both")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--threads", type=int, default=0)
-    args = ap.parse_args()
+    ap.add_argument("--min-time", type=float, default=1.0,
+                    help="seconds of each timing of an update (the matmul peak: 0.6 of it), default 1")
+    args = parse_args(ap, SMOKE, argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     sizes = tuple(int(s) for s in args.seeds.split(","))
@@ -39,8 +44,10 @@ def main() -> None:
     for p in precisions:
         dtype = torch.float32 if p == "float32" else torch.bfloat16
         shapes = [s for S in sizes for s in update_shapes(8 * S, args.batch)]
-        peak, which = matmul_peak(dtype, shapes, [torch.get_num_threads()], device=args.device)
-        res = bench_group_update(sizes, batch=args.batch, precision=p, device=args.device, rounds=args.rounds)
+        peak, which = matmul_peak(dtype, shapes, [torch.get_num_threads()], device=args.device,
+                                  seconds=0.6 * args.min_time)
+        res = bench_group_update(sizes, batch=args.batch, precision=p, device=args.device, rounds=args.rounds,
+                                 min_time=args.min_time)
         print(f"{device}, {p}: matmul peak {peak / 1e9:.1f} GFLOP/s ({which})")
         for S, r in res.items():
             print(f"  S={S:3d} runs x 8 agents x batch {args.batch}: {r['updates_per_s']:8.1f} updates/s, "

@@ -20,15 +20,22 @@ from __future__ import annotations
 import argparse
 import heapq
 import json
+import sys
 import time
+from pathlib import Path
 
 import torch
 
-from pursuit_marl.env import PursuitEnv
-from pursuit_marl.experiments.runner import settings_key
-from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
-from pursuit_marl.training.run import world_seeds
-from pursuit_marl.training.teams import build_teams, teams_by_side
+sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
+from _smoke import parse_args  # noqa: E402
+from pursuit_marl.env import PursuitEnv  # noqa: E402
+from pursuit_marl.experiments.runner import settings_key  # noqa: E402
+from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config  # noqa: E402
+from pursuit_marl.training.run import world_seeds  # noqa: E402
+from pursuit_marl.training.teams import build_teams, teams_by_side  # noqa: E402
+
+#: --smoke: fig4's variants, one seed each, timed on 2 steps and 1 update.
+SMOKE = ["--figures", "fig4", "--seeds", "1", "--steps", "2", "--updates", "1"]
 
 
 def _sync(device: str) -> None:
@@ -87,7 +94,7 @@ def measure(configs, device: str, steps: int, updates: int) -> tuple[float, floa
     return t_step, (time.perf_counter() - t0) / updates, per_episode
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--workers", type=int, default=1)
@@ -96,7 +103,7 @@ def main() -> None:
     ap.add_argument("--updates", type=int, default=3)
     ap.add_argument("--figures", default="all")
     ap.add_argument("--threads", type=int, default=0)
-    args = ap.parse_args()
+    args = parse_args(ap, SMOKE, argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     budget = BUDGETS["paper"]

@@ -28,6 +28,13 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
+from _smoke import parse_args  # noqa: E402
+
+#: --smoke: one round of one rollout each (a learn() call collects at least one rollout: 2048 steps here).
+SMOKE = ["--timesteps", "2048", "--rounds", "1"]
 
 
 def make_models(ppo_defaults: bool, seed: int):
@@ -55,7 +62,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--ppo-defaults", action="store_true", help="PPO's default epochs and minibatch size")
     ap.add_argument("--threads", type=int, default=1, help="torch threads, default 1")
     ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
+    args = parse_args(ap, SMOKE, argv)
 
     import torch
 

@@ -18,6 +18,7 @@ in the same run on a 2-core machine); each arm's printout is held and printed in
 Runs are written to ``--out/<arm>`` and resumed or judged again when there. The LAST line is JSON:
 {opponent: {arm: {"settings", "episodes", "learned", "learned_ci95", "greedy", "beat_greedy",
 "against_first", "against_first_ci95", "walk_when_blind", "walk_when_blind_ci95"}}}.
+``--smoke`` compares two arms of one tiny episode of one seed on 4 games (seconds).
 """
 
 from __future__ import annotations
@@ -29,11 +30,18 @@ import io
 import json
 import multiprocessing
 import sys
+import tempfile
 from pathlib import Path
 
 import torch
 
-from pursuit_marl.training.metrics import mean_ci95
+sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
+from _smoke import parse_args  # noqa: E402
+from pursuit_marl.training.metrics import mean_ci95, paired_difference  # noqa: E402
+
+_TINY = "max_steps=10 num_envs=2 updates_per_episode=1 episodes=1"
+SMOKE = ["--world", "paper-15x15-4v1", "--seeds", "0", "--games", "4", "--prey", "flee", "--arm", f"base:{_TINY}",
+         "--arm", f"small:{_TINY} hidden=16"]
 
 
 def _final_vs_greedy():
@@ -94,13 +102,13 @@ def compare(arms: dict[str, dict]) -> dict[str, dict]:
         for name, arm in arms.items():
             rows = arm["result"]["opponents"][opponent]["seeds"]
             learned = mean_ci95([r["learned"] for r in rows])
-            paired = mean_ci95([r["learned"] - base[r["seed"]] for r in rows])
+            paired = paired_difference([r["learned"] for r in rows], [base[r["seed"]] for r in rows])
             walk = mean_ci95([r["walk_when_blind"] for r in rows])
             out[opponent][name] = {
                 "settings": arm["settings"], "episodes": [r["episodes"] for r in rows], "learned": learned[0],
                 "learned_ci95": [learned[1], learned[2]], "greedy": sum(r["greedy"] for r in rows) / len(rows),
                 "beat_greedy": f"{sum(r['beats_greedy'] for r in rows)} of {len(rows)}",
-                "against_first": paired[0], "against_first_ci95": [paired[1], paired[2]],
+                "against_first": paired.mean, "against_first_ci95": list(paired.ci95),
                 "walk_when_blind": walk[0], "walk_when_blind_ci95": [walk[1], walk[2]]}
     return out
 
@@ -113,18 +121,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--games", type=int, default=500)
     p.add_argument("--prey", default="flee,trained")
     p.add_argument("--prey-dir", default=None)
-    p.add_argument("--out", default="runs/schedule_ab")
-    p.add_argument("--arm", action="append", required=True, help="NAME:FIELD=VALUE ... (repeat; the first is the base)")
+    p.add_argument("--out", default=None, help="where each arm's runs are written (default runs/schedule_ab; with "
+                                               "--smoke a temporary folder)")
+    p.add_argument("--arm", action="append", default=[], help="NAME:FIELD=VALUE ... (repeat; the first is the base)")
     p.add_argument("--workers", type=int, default=1, help="arms trained at once, one process each (default 1)")
-    args = p.parse_args(argv)
+    args = parse_args(p, SMOKE, argv)
+    if not args.arm:
+        raise SystemExit("schedule_ab: error: give the arms to compare: --arm NAME:FIELD=VALUE ... (repeat; the "
+                         "first is the base), or --smoke")
     if args.workers < 1:
         raise SystemExit(f"schedule_ab: error: --workers must be >= 1, got {args.workers}")
+    with tempfile.TemporaryDirectory() as scratch:
+        out = Path(args.out or (scratch if args.smoke else "runs/schedule_ab"))
+        return run(args, out)
+
+
+def run(args, out: Path) -> int:
     fvg = _final_vs_greedy()
     settings_of = dict(parse_arm(text) for text in args.arm)
     if len(settings_of) < len(args.arm):
         raise SystemExit("schedule_ab: error: two arms have the same NAME; give each --arm its own")
     argvs = {name: ["--world", args.world, "--cpu-minutes", str(args.cpu_minutes), "--seeds", args.seeds,
-                    "--games", str(args.games), "--prey", args.prey, "--out", str(Path(args.out) / name),
+                    "--games", str(args.games), "--prey", args.prey, "--out", str(out / name),
                     *(["--prey-dir", args.prey_dir] if args.prey_dir else []),
                     *[x for s in settings for x in ("--set", s)]]
              for name, settings in settings_of.items()}

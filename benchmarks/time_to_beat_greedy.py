@@ -27,20 +27,27 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 import torch
 
-from pursuit_marl.env import PursuitEnv
-from pursuit_marl.experiments.budgets import BUDGETS
-from pursuit_marl.experiments.specs import schedule_of
-from pursuit_marl.training.config import TrainConfig
-from pursuit_marl.training.metrics import mean_ci95
-from pursuit_marl.training.rollout import play_games, updates_after_game
-from pursuit_marl.training.run import world_seeds
-from pursuit_marl.training.teams import ScriptedTeam, build_teams, epsilon_schedule, teams_by_side
+sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
+from _smoke import parse_args  # noqa: E402
+from pursuit_marl.env import PursuitEnv  # noqa: E402
+from pursuit_marl.experiments.budgets import BUDGETS  # noqa: E402
+from pursuit_marl.experiments.specs import schedule_of  # noqa: E402
+from pursuit_marl.training.config import TrainConfig  # noqa: E402
+from pursuit_marl.training.metrics import mean_ci95  # noqa: E402
+from pursuit_marl.training.rollout import play_games, updates_after_game  # noqa: E402
+from pursuit_marl.training.run import world_seeds  # noqa: E402
+from pursuit_marl.training.teams import ScriptedTeam, build_teams, epsilon_schedule, teams_by_side  # noqa: E402
 
 EVAL_SEED = 777_000
+#: --smoke: one seed, 2 episodes of 2 worlds with one small update each, evaluated after each on 4 games.
+SMOKE = ["--seeds", "0", "--num-envs", "2", "--updates", "1", "--batch", "32", "--capacity", "2000", "--episodes", "2",
+         "--eval-every", "1", "--games", "4"]
 
 
 def team_ci(returns: torch.Tensor) -> tuple[float, float, float]:
@@ -60,7 +67,7 @@ def evaluate(team, prey, world, runs: int, games: int) -> list[tuple[float, floa
     return [team_ci(totals.returns[r * games:(r + 1) * games]) for r in range(runs)]
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     # defaults: the schedule the quick budget's runs use on this world (fig6's), which learned most per
     # CPU-minute here (docs/benchmarks.md, seventh session), sized to 5 CPU-minutes
@@ -82,7 +89,7 @@ def main() -> None:
                     help="evaluation games (1000: greedy's CI is half as wide as over 200; returns are heavy-tailed)")
     ap.add_argument("--max-cpu-minutes", type=float, default=6.0)
     ap.add_argument("--threads", type=int, default=1)
-    args = ap.parse_args()
+    args = parse_args(ap, SMOKE, argv)
     if args.episodes is None:
         args.episodes, args.plan_cpu_minutes = 400, args.plan_cpu_minutes or 5.0
     torch.set_num_threads(args.threads)

@@ -44,12 +44,15 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))
 from _learner_bench import (_learner, bench_act, bench_group_update, bench_update, matmul_floor,  # noqa: E402
                             matmul_peak, update_flops, update_shapes)
+from _smoke import parse_args  # noqa: E402
+
+SMOKE = ["--rounds", "1", "--precision", "float32", "--time-scale", "0.05"]
 
 
-def measure_act(rounds: int) -> dict[str, float]:
+def measure_act(rounds: int, scale: float = 1.0) -> dict[str, float]:
     """Action selection (float32 in both precisions: learners/precision.py) and its ceiling."""
-    act = bench_act(rounds=rounds, min_time=0.5)
-    floor = matmul_floor("act", rows=64)
+    act = bench_act(rounds=rounds, min_time=0.5 * scale)
+    floor = matmul_floor("act", rows=64, min_time=scale)
     return {
         "rollout_ratio": act["ratio_vs_per_agent_loop"], "rollout_ratio_vs_per_pair": act["ratio_vs_per_pair_loop"],
         "rollout_ratio_ceiling": (1.0 / act["naive_per_agent_calls_per_s"]) / floor,
@@ -60,10 +63,10 @@ def measure_act(rounds: int) -> dict[str, float]:
     }
 
 
-def measure_update(precision: str, rounds: int, update_flops: float) -> dict[str, float]:
+def measure_update(precision: str, rounds: int, update_flops: float, scale: float = 1.0) -> dict[str, float]:
     """The DQN update in one precision, with its ceiling and achieved FLOP rate."""
-    upd = bench_update(rounds=rounds, min_time=1.0, precision=precision)
-    floor = matmul_floor("update", precision)
+    upd = bench_update(rounds=rounds, min_time=scale, precision=precision)
+    floor = matmul_floor("update", precision, min_time=scale)
     return {
         "update_ratio": upd["ratio"], "update_ratio_with_sampling": upd["ratio_with_sampling"],
         "update_ratio_ceiling": (1.0 / upd["naive_updates_per_s"]) / floor,
@@ -73,27 +76,30 @@ def measure_update(precision: str, rounds: int, update_flops: float) -> dict[str
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--precision", choices=["both", "float32", "bfloat16"], default="both",
                     help="learner precision(s) of the update to measure (bfloat16: the learner's mixed precision, "
                          "and the naive loop under the same torch.autocast)")
-    args = ap.parse_args()
+    ap.add_argument("--time-scale", type=float, default=1.0, help="times every timing window's length (default 1)")
+    args = parse_args(ap, SMOKE, argv)
+    scale = args.time_scale
     if args.threads:
         torch.set_num_threads(args.threads)
     precisions = ["float32", "bfloat16"] if args.precision == "both" else [args.precision]
     threads = sorted({1, torch.get_num_threads()})
     shapes = update_shapes(8, 512) + [s for S in (1, 3, 5) for s in update_shapes(8 * S, 256)]
-    peaks = {p: matmul_peak(torch.float32 if p == "float32" else torch.bfloat16, shapes, threads)
+    peaks = {p: matmul_peak(torch.float32 if p == "float32" else torch.bfloat16, shapes, threads, seconds=0.6 * scale)
              for p in ("float32", "bfloat16")}
     peak = {p: v[0] for p, v in peaks.items()}
     learner = _learner(8, 16, 512)
     flops = update_flops(learner, 512)  # one update of all 8 agents
-    act = measure_act(args.rounds)
-    upd = {p: measure_update(p, args.rounds, flops) for p in precisions}
-    groups = {p: bench_group_update((1, 3, 5), precision=p, rounds=max(2, args.rounds // 2)) for p in precisions}
+    act = measure_act(args.rounds, scale)
+    upd = {p: measure_update(p, args.rounds, flops, scale) for p in precisions}
+    groups = {p: bench_group_update((1, 3, 5), precision=p, rounds=max(2, args.rounds // 2), min_time=scale)
+              for p in precisions}
     bpt = learner.memory.bytes_per_transition
     e_n = 64 * 8
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}")

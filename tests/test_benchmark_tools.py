@@ -1,11 +1,11 @@
-"""The benchmark scripts' own logic that decides what they measure (benchmarks/ is not a package)."""
+"""The benchmark scripts' own logic that decides what they measure (benchmarks/ is not a package); the judging
+they call is the library's (tests/test_team_comparison.py)."""
 
 import importlib.util
 import json
 from pathlib import Path
 
 import pytest
-import torch
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
@@ -52,32 +52,6 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
     assert "no trained prey" in capsys.readouterr().err
     assert fvg.main(argv[:10] + ["--prey", "flee,wolves"]) == 2
     assert "wolves" in capsys.readouterr().err
-
-
-def test_walk_when_blind_keeps_the_learned_action_where_a_prey_is_seen_and_wanders_elsewhere():
-    """The team that splits the gap to greedy: a predator that sees a prey takes the learned team's action, one
-    that sees none greedy's random move (any of the 9 moves, stay among them), whatever the learned team chose."""
-    from pursuit_marl.env import NUM_PREDATOR_ACTIONS, PursuitConfig, PursuitEnv
-    from pursuit_marl.env.config import NUM_MOVE_ACTIONS
-    from pursuit_marl.training.teams import Team
-
-    class AlwaysAttack(Team):
-        side = "predator"
-
-        def act(self, env, obs, epsilon, state):
-            return torch.full(obs.predator_view.shape[:2], NUM_PREDATOR_ACTIONS - 1)
-
-    fvg = _load("final_vs_greedy")
-    world = PursuitConfig.preset("paper-15x15-4v1")
-    env = PursuitEnv(world, num_envs=256, seed=0)
-    obs = env.reset()
-    walk = fvg.WalkWhenBlind(AlwaysAttack(), world)
-    blind = fvg.blind_predators(obs)
-    assert blind.any() and (~blind).any()
-    actions = walk.act(env, obs, 0.0, None)
-    assert (actions[~blind] == NUM_PREDATOR_ACTIONS - 1).all()
-    assert (actions[blind] < NUM_MOVE_ACTIONS).all()
-    assert len(actions[blind].unique()) == NUM_MOVE_ACTIONS  # a random walk, not one move
 
 
 def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp_path, capsys):
@@ -131,24 +105,3 @@ def test_schedule_ab_arms_trained_at_once_give_the_table_of_arms_trained_in_turn
     assert headers[1] < next(i for i, line in enumerate(lines) if line.startswith("arm "))
     with pytest.raises(SystemExit, match="--workers must be >= 1"):
         ab.main(argv[:-1] + ["0"])
-
-
-def test_idle_when_blind_counts_the_steps_a_predator_that_sees_no_prey_does_not_move():
-    """Random predators do not move in 9 of their 17 actions (8 of them attacks); greedy ones wander with a
-    move draw (1 in 9 stays) and never attack an empty cell."""
-    from pursuit_marl.env import PursuitConfig
-    from pursuit_marl.training.evaluation import play_fixed_games
-    from pursuit_marl.training.teams import ScriptedTeam
-
-    fvg = _load("final_vs_greedy")
-    world = PursuitConfig.preset("paper-20x20-8v2", max_steps=100)
-    shares = {}
-    for name in ("random", "greedy"):
-        team = ScriptedTeam(name, "predator", world)
-        idle = fvg.IdleWhenBlind(team)
-        play_fixed_games(world, team, ScriptedTeam("flee", "prey", world), 16, 0)
-        assert 5000 < idle.blind <= 16 * 100 * 8
-        shares[name] = idle.take_shares()
-        assert idle.blind == idle.stay == idle.attack == 0  # taking the shares starts the next count
-    assert shares["random"] == pytest.approx((9 / 17, 8 / 17), abs=0.03)
-    assert shares["greedy"] == pytest.approx((1 / 9, 0), abs=0.03)

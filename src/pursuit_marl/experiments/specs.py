@@ -350,6 +350,11 @@ _fig(FigureSpec(
            "tuning sweep of the same size for each method (docs/sweeps/ctde.md).",),
 ))
 
+#: The shared trained prey committed with the quick budget's results (relative to the repository's root, where
+#: the commands and benchmarks run): what :func:`run_config` plays unless told of another results tree's.
+COMMITTED_PREY = "results/quick/prey"
+
+
 def algo_of(*overrides: dict) -> str:
     """The algorithm a run of these overrides (later wins) trains."""
     algo = TrainConfig.algo
@@ -359,13 +364,14 @@ def algo_of(*overrides: dict) -> str:
 
 
 def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int,
-               prey_root: str | Path = "results/prey") -> TrainConfig:
+               prey_root: str | Path = COMMITTED_PREY) -> TrainConfig:
     """The TrainConfig of one run. Later wins: the preset, the protocol (COMMON_OVERRIDES), the budget,
     the budget's settings for the run's algorithm, its sweep picks for this figure and algorithm, the
     figure's overrides, the variant's; env merged.
     The budget's episodes unless the figure or variant sets them; the seed is ``figure.seed_offset + seed``;
     the prey (played, or only evaluated against where the variant plays scripted prey) are the shared
-    trained prey of the run's world and seed under ``prey_root`` (``<results>/prey``).
+    trained prey of the run's world and seed under ``prey_root`` (``<results>/prey``; by default the committed
+    prey of the quick budget, so that a script on a fresh clone finds them).
     """
     env: dict[str, Any] = dict(budget.env)
     env.update(figure.overrides.get("env", {}))
