@@ -81,4 +81,4 @@ def test_evaluate_on_cuda(tmp_path):
     run = train(TrainConfig.of(preset="paper-15x15-4v1", env=TINY, episodes=1, num_envs=2, updates_per_episode=1,
                             batch_size=8, replay_capacity=500, hidden=(8,), prey="random", progress=False,
                             device="cuda"), tmp_path / "r")
-    assert main(["evaluate", "--run", str(run), "--episodes", "8", "--device", "cuda"]) == 0
+    assert main(["evaluate", "--run", str(run), "--games", "8", "--device", "cuda"]) == 0

@@ -282,7 +282,7 @@ def assert_repeatable_resumable_playable(cfg: TrainConfig, tmp_path) -> None:
     run = tmp_path / "a"
     train(cfg.replace(episodes=3), run, resume=True)
     assert [int(r["episode"]) for r in rows(run)] == [0, 1, 2]
-    assert main(["evaluate", "--run", str(run), "--episodes", "3"]) == 0
+    assert main(["evaluate", "--run", str(run), "--games", "3"]) == 0
     assert main(["render", "--run", str(run), "--out", str(tmp_path / "ep.gif")]) == 0
     assert (tmp_path / "ep.gif").stat().st_size > 0
 
