@@ -22,7 +22,7 @@ def cmd_train(args) -> int:
     base = None
     if args.resume and not args.config:
         # resuming: the run's own config, with only what was given on this command line changed
-        from .trained import load_run_config
+        from .rundir import load_run_config
 
         saved = next((d for d in outs if (d / "config.json").exists()), None)
         if saved is not None:
