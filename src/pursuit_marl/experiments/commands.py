@@ -3,6 +3,7 @@
     pursuit-marl reproduce fig5 --budget quick --num-seeds 3 --workers 2 --out results/
     pursuit-marl reproduce fig11 --num-seeds 20 --variants dueling_dqn,dqn,double_dqn --out results/
     pursuit-marl reproduce all --budget smoke --backend ray
+    pursuit-marl reproduce all --references-only --out results/quick
     pursuit-marl plot results/
     pursuit-marl report results/ --out docs/reproduction.md [--figures-dir docs/figures]
 """
@@ -21,9 +22,15 @@ from .specs import BUDGETS, FIGURE_NAMES
 
 def cmd_reproduce(args) -> int:
     from .plots import plot_all
+    from .references import write_references
     from .report import write_report
     from .runner import BackendUnavailable, figures_for, reproduce
 
+    names = [f.name for f in figures_for(args.figure)]
+    if args.references_only:  # the reference teams of the runs there are: no training
+        written = write_references(args.out, names)
+        print(f"references: {len(written)} prey seed(s) gained references under {args.out}")
+        return 0
     if args.seed_list is not None:
         raise ConfigError(f"reproduce takes --num-seeds N (it runs seeds 0..N-1 of every variant), not --seeds "
                           f"{args.seed_list} (train's list of seeds)")
@@ -39,8 +46,8 @@ def cmd_reproduce(args) -> int:
                        f"their last checkpoint: run the same command again ({command_line()})")
         raise
     failed = [r for r in results if r.status == "failed"]
+    write_references(args.out, names)  # what greedy and random predators score on the runs' evaluation games
     if not args.no_plots:
-        names = [f.name for f in figures_for(args.figure)]
         for name, paths in plot_all(args.out, names).items():
             if paths:
                 print(f"{name}: wrote {', '.join(str(p) for p in paths if p.suffix != '.svg')}")
@@ -123,6 +130,10 @@ def register(sub) -> None:
                    help="with --backend ray: address of an existing Ray cluster (default: start a local one)")
     p.add_argument("--no-plots", action="store_true", help="do not draw the plots after the runs")
     p.add_argument("--report", default=None, metavar="PATH", help="also write the report to PATH")
+    p.add_argument("--references-only", action="store_true",
+                   help="train nothing: only play the scripted greedy and random predators against the shared prey "
+                        "of the figure's runs in --out, on their evaluation games (each prey seed's "
+                        "references.json, which the report reads); resumable")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("plot", help="redraw the figures' plots from existing results (no training)")
@@ -132,7 +143,7 @@ def register(sub) -> None:
 
     p = sub.add_parser("report", help="write the reproduction report from existing results",
                        description="Write the reproduction report of a results tree: every figure's claims tested "
-                                   "on its runs' greedy evaluations, the shared prey's check, the deviations from the "
+                                   "on its runs' ε=0 evaluations, the reference teams, the shared prey's check, the deviations from the "
                                    "paper; its plots are drawn from the same data. It reads only the logged files, so "
                                    "the committed report is regenerated from the committed data with "
                                    "`pursuit-marl report results/quick --out docs/reproduction.md --figures-dir "

@@ -108,6 +108,42 @@ def evaluation_points(episodes: int, points: int) -> list[int]:
     return sorted({round(k * episodes / points) for k in range(points + 1)})
 
 
+def evaluation_seeds(games: int) -> list[int]:
+    """The seeds of a run's ``games`` evaluation games: the same for every run, variant and figure."""
+    return [EVAL_SEED + e for e in range(games)]
+
+
+def evaluation_row(totals: GameTotals, run: int, games: int) -> dict[str, float]:
+    """Means over run ``run``'s ``games`` games of ``totals``, summed exactly (math.fsum): a run's row does
+    not depend on the group it was played in."""
+    sl = slice(run * games, (run + 1) * games)
+    returns = totals.returns[sl].tolist()
+
+    def mean(values) -> float:
+        return math.fsum(values) / games
+
+    row = {"team_return": mean(math.fsum(r) for r in returns), "captures": mean(totals.captures[sl].tolist()),
+           "hits": mean(totals.hits[sl].sum(1).tolist())}
+    row.update({f"return_predator_{i}": mean(r[i] for r in returns) for i in range(len(returns[0]))})
+    return row
+
+
+def scripted_references(prey_path: str | Path, world: PursuitConfig, games: int, device: str = "cpu"
+                        ) -> dict[str, dict[str, float]]:
+    """What competent and what aimless hunting score on a run's evaluation games: the scripted greedy and
+    random predators against the trained prey of ``prey_path`` on the games an :class:`Evaluator` plays
+    (seeds :func:`evaluation_seeds`, in a world of its own), one :func:`evaluation_row` each."""
+    prey_run = load_run_config(prey_path)
+    prey = load_prey_team(prey_path, world, [prey_run.seed], games, device)
+    env = PursuitEnv(world, num_envs=games, device=device, seed=0)
+    out = {}
+    for hunters in ("greedy", "random"):
+        totals = play_games(env, ScriptedTeam(hunters, "predator", world), prey, evaluation_seeds(games), epsilon=0.0,
+                            stop_when_done=True)
+        out[hunters] = evaluation_row(totals, 0, games)
+    return out
+
+
 def eval_columns(num_predators: int) -> list[str]:
     return (["episode", "games_trained", "opponent", "team_return", "captures", "hits"]
             + [f"return_predator_{i}" for i in range(num_predators)] + ["games", "cpu_time"])
@@ -129,7 +165,7 @@ class Evaluator:
         self.predators = LearningTeam("predator", learner, config)
         self.predators.frozen = True
         self.env = PursuitEnv(world, num_envs=self.S * self.games, device=device, seed=0)
-        self.seeds = [EVAL_SEED + e for _ in range(self.S) for e in range(self.games)]
+        self.seeds = [s for _ in range(self.S) for s in evaluation_seeds(self.games)]
         self.opponents: dict[str, Team] = {}
         self.runs_with = {"flee": list(range(self.S))}
         with_prey = [r for r, p in enumerate(prey) if p]
@@ -159,19 +195,7 @@ class Evaluator:
         for name in self.opponents:
             for r in self.runs_with[name]:
                 rows[r].append({"episode": episodes_done, "games_trained": episodes_done * self.num_envs,
-                                "opponent": name, **self._row(totals[name], r), "games": self.games,
+                                "opponent": name, **evaluation_row(totals[name], r, self.games), "games": self.games,
                                 "cpu_time": cpu / len(self.opponents)})
         return rows
 
-    def _row(self, totals: GameTotals, run: int) -> dict[str, float]:
-        """Means over run ``run``'s games, summed exactly (math.fsum): a run's row does not depend on its group."""
-        sl = slice(run * self.games, (run + 1) * self.games)
-        returns = totals.returns[sl].tolist()
-
-        def mean(values) -> float:
-            return math.fsum(values) / self.games
-
-        row = {"team_return": mean(math.fsum(r) for r in returns), "captures": mean(totals.captures[sl].tolist()),
-               "hits": mean(totals.hits[sl].sum(1).tolist())}
-        row.update({f"return_predator_{i}": mean(r[i] for r in returns) for i in range(len(returns[0]))})
-        return row
