@@ -10,7 +10,7 @@ from synthetic_runs import write_run
 
 from pursuit_marl.experiments.claims import STATISTICS
 from pursuit_marl.experiments.data import (cooperation_table, eval_curve, load_figure, stage_slices, statistic,
-                                           training_curve, window)
+                                           trained_stages, training_curve, window)
 
 
 def _one(tmp_path, **kw):
@@ -19,11 +19,13 @@ def _one(tmp_path, **kw):
 
 
 def test_windows_and_stages():
-    """Over a run's evaluations: the one before training, the first third, the last two."""
+    """Over a run's evaluations: the one before training, the first third of those after it (the untrained
+    one is in no stage of learning), the last two."""
     assert window(11, "initial") == slice(0, 1) and window(11, "final") == slice(9, 11)
-    assert window(11, "early") == slice(0, 4) and window(1, "final") == slice(0, 1)
+    assert window(11, "early") == slice(1, 5) and window(1, "final") == slice(0, 1)
     assert stage_slices(2100) == [slice(0, 700), slice(700, 1400), slice(1400, 2100)]
     assert stage_slices(3) == [slice(0, 1), slice(1, 2), slice(2, 3)]
+    assert trained_stages(11) == [slice(1, 4), slice(4, 8), slice(8, 11)]  # ten evaluations after training
 
 
 def test_captures_and_hits_per_game(tmp_path):
@@ -37,7 +39,7 @@ def test_captures_and_hits_per_game(tmp_path):
     hits = np.arange(n, dtype=float)
     # the area under the evaluation curve over the games trained, over their span (evaluations 1 game apart)
     assert statistic(run, "hits_overall") == pytest.approx(np.trapezoid(hits, np.arange(n)) / (n - 1))
-    assert statistic(run, "hits_early") == pytest.approx(np.mean(hits[:7]))
+    assert statistic(run, "hits_early") == pytest.approx(np.mean(hits[1:8]))  # 19 after training: the first 7
 
 
 def test_the_statistics_read_the_evaluations_against_the_trained_prey(tmp_path):
@@ -62,7 +64,7 @@ def test_cooperative_capability_is_per_game_and_the_cv_is_scale_free(tmp_path):
     team = rng.uniform(10, 50, n)
     run = _one(tmp_path / "a", team=team, per_agent_share=shares, n_predators=N, max_steps=400)
     per_agent = team[:, None] * shares  # (n, N) returns per game
-    for stage, sl in zip(("early", "middle", "later"), stage_slices(n)):  # thirds of the evaluations
+    for stage, sl in zip(("early", "middle", "later"), trained_stages(n)):  # thirds of the evaluations after training
         R = per_agent[sl].mean(axis=0)
         mu = sum(R) / N
         p = math.sqrt(sum((r - mu) ** 2 for r in R) / N)  # eq. 12 with the square (NOTES.md item 1)
@@ -85,8 +87,11 @@ def test_undefined_cooperation_statistics_are_nan(tmp_path):
 
 def test_every_listed_statistic_is_computed(tmp_path):
     run = _one(tmp_path, team=np.linspace(1, 10, 30), n_predators=4, captures=np.ones(30))
+    assert math.isnan(statistic(run, "final_vs_greedy"))  # no reference teams for its prey: no fraction of greedy
+    run.reference = {"greedy": {"team_return": 40.0}, "random": {"team_return": 0.1}}
     for name in STATISTICS:
         assert math.isfinite(statistic(run, name)), name
+    assert statistic(run, "final_vs_greedy") == pytest.approx(statistic(run, "final") / 40.0)
     with pytest.raises(KeyError):
         statistic(run, "captures_last")
 
@@ -128,3 +133,35 @@ def test_cooperation_table_has_p_and_cv_per_stage(tmp_path):
     for r in table["rows"]:
         assert r["CV"][0] == pytest.approx(cv) and r["shares"][0][0] == pytest.approx(0.4)
         assert r["P"][0] == pytest.approx(np.mean([np.std((40.0 + s) * shares) for s in range(3)]))
+
+
+def test_the_bootstrap_interval_is_deterministic_and_depends_on_the_values_alone():
+    from pursuit_marl.experiments.inference import bootstrap_ci95
+
+    x = [0.5, 1.2, 0.8, 40.3, 0.9]  # heavy-tailed: one seed far above the rest
+    first = bootstrap_ci95(x)
+    np.random.default_rng().random(100)  # other draws in between change nothing: a generator of its own
+    assert bootstrap_ci95(x) == first and bootstrap_ci95(list(reversed(x)))[1:] == pytest.approx(first[1:], abs=5)
+    m, lo, hi = first
+    assert m == pytest.approx(np.mean(x)) and min(x) <= lo < m < hi <= max(x)
+    # the percentile interval follows the skew: more room above the mean than below, unlike the t-interval
+    assert hi - m > m - lo
+
+
+def test_t_tail_and_p_values_agree_with_the_t_interval():
+    from pursuit_marl.experiments.inference import holm, p_beyond, t_abs_cdf
+    from pursuit_marl.training.metrics import mean_ci95, t975
+
+    for dof in (1, 2, 3, 4, 7, 12, 20):
+        assert t_abs_cdf(t975(dof), dof) == pytest.approx(0.95, abs=2e-4)  # the table's quantiles
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        x = rng.normal(rng.uniform(-1, 1), 1.0, 5)
+        _, lo, hi = mean_ci95(x)
+        if min(abs(lo), abs(hi)) > 1e-3:  # off the boundary (the table's quantiles have 4 digits)
+            assert (p_beyond(x, 0.0, "above") < 0.05) == (lo > 0)
+            assert (p_beyond(x, 0.0, "below") < 0.05) == (hi < 0)
+    assert p_beyond([2.0, 2.0, 2.0], 0.0, "above") == 0.0 and p_beyond([0.0, 0.0], 0.0, "below", inclusive=True) == 0.0
+    # Holm at 5% over 4 tests: 0.01 <= 0.05/4, 0.015 <= 0.05/3, then 0.03 > 0.05/2 stops the rest
+    assert holm([0.04, 0.01, 0.015, 0.03]) == [False, True, True, False]
+    assert holm([0.004, 0.02], tests=10) == [True, False]  # 0.004 <= 0.05/10; 0.02 > 0.05/9

@@ -41,11 +41,11 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float, float]:
     m = float(x.mean())
     if n == 1:
         return m, m, m
-    half = _t975(n - 1) * float(x.std(ddof=1)) / math.sqrt(n)
+    half = t975(n - 1) * float(x.std(ddof=1)) / math.sqrt(n)
     return m, m - half, m + half
 
 
-def _t975(dof: int) -> float:
+def t975(dof: int) -> float:
     """The 97.5% quantile of Student's t with dof degrees of freedom (exact table, then normal)."""
     table = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
              2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086]
