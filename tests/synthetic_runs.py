@@ -64,3 +64,10 @@ def write_run(d: Path, team: np.ndarray, per_agent_share: np.ndarray | None = No
 def curve(n: int, start: float, end: float, noise: float, rng: np.random.Generator) -> np.ndarray:
     """A straight rise from start to end over n episodes, with Gaussian noise."""
     return np.linspace(start, end, n) + rng.normal(0, noise, n)
+
+
+def settle(n: int, start: float, end: float, noise: float, rng: np.random.Generator) -> np.ndarray:
+    """A straight rise from start to end over the first half of n episodes, then level at end (a run that has
+    plateaued by the second half, as the plateau test asks), with Gaussian noise."""
+    half = n // 2
+    return np.concatenate([np.linspace(start, end, half), np.full(n - half, float(end))]) + rng.normal(0, noise, n)

@@ -7,7 +7,7 @@ import shutil
 
 import numpy as np
 import pytest
-from synthetic_runs import curve, write_run
+from synthetic_runs import curve, settle, write_run
 
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.experiments.data import load_figure, statistic
@@ -16,7 +16,7 @@ from pursuit_marl.experiments.report import build_report, write_report
 from pursuit_marl.experiments.plots import plot_names
 from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, FigureSpec, Variant, run_config
 from pursuit_marl.experiments.sweeps import grid_position, picks, sweep_rows
-from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, answer_question, evaluate_figure,
+from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, answer_question, evaluate_figure,
                                                evaluate_robustness, learning_checks, seeds_to_decide, verdict)
 from pursuit_marl.training.metrics import mean_ci95
 
@@ -99,7 +99,7 @@ def test_the_report_lists_what_would_decide_its_open_tests(tmp_path):
         for name in ("piecewise", "exponential"):
             write_run(tmp_path / "fig10" / name / f"seed{seed}", curve(40, 1, 5 + rng.normal(0, 2), 0.3, rng), seed=seed)
     text = build_report(tmp_path, tmp_path / "r.md")
-    assert "What would decide the inconclusive tests" in text
+    assert "Power for a future budget" in text
     row = [line for line in text.splitlines() if line.startswith("| fig10 | Piecewise descent: overall >")]
     assert len(row) == 1 and row[0].count("|") == 7  # figure, test, CI now, seeds now, seeds needed, verdict
 
@@ -130,23 +130,25 @@ def _synthetic_fig5(root, dist_early, cent_early, dist_final, cent_final, noise=
     for seed in range(seeds):
         for name in ("distributed", "centralised", "centralised_global"):
             early, final = (dist_early, dist_final) if name == "distributed" else (cent_early, cent_final)
-            # flat at `early` over the first third, then a ramp to `final` held over the last 10%
-            t = np.concatenate([np.full(30, early), np.linspace(early, final, 50), np.full(10, final)])
+            # flat at `early` over the first third, a ramp to `final` by half of the run, held there (a plateau)
+            t = np.concatenate([np.full(30, early), np.linspace(early, final, 15), np.full(45, final)])
             write_run(root / "fig5" / name / f"seed{seed}", t + rng.normal(0, noise, 90), seed=seed)
     return {c.quote: [r.verdict for r in rs] for c, rs in evaluate_figure(FIGURES["fig5"], load_figure(root, "fig5"))}
 
 
 def test_fig5_claims_on_synthetic_metrics(tmp_path):
-    early_q, final_q = (c.quote for c in FIGURES["fig5"].claims)
-    v = _synthetic_fig5(tmp_path / "a", dist_early=50, cent_early=10, dist_final=100, cent_final=101)
-    assert v == {early_q: [HOLDS, HOLDS], final_q: [HOLDS, HOLDS]}
-    v = _synthetic_fig5(tmp_path / "b", dist_early=10, cent_early=50, dist_final=100, cent_final=40)
-    assert v == {early_q: [FAILS, FAILS], final_q: [FAILS, FAILS]}
+    """The efficiency claim's tests: overall (area under the curve) twice, then early twice; the final one's two."""
+    efficient, final_q = (c.quote for c in FIGURES["fig5"].claims if c.tests)
+    v = _synthetic_fig5(tmp_path / "a", dist_early=80, cent_early=10, dist_final=100, cent_final=101)
+    assert v == {efficient: [HOLDS] * 4, final_q: [HOLDS, HOLDS]}
+    v = _synthetic_fig5(tmp_path / "b", dist_early=10, cent_early=50, dist_final=40, cent_final=100)
+    assert v == {efficient: [FAILS] * 4, final_q: [FAILS, FAILS]}
     v = _synthetic_fig5(tmp_path / "c", dist_early=30, cent_early=30, dist_final=100, cent_final=80, noise=60, seeds=3)
-    assert v == {early_q: [INCONCLUSIVE, INCONCLUSIVE], final_q: [INCONCLUSIVE, INCONCLUSIVE]}
+    # too noisy to show a plateau: the final claim cannot be decided, whatever its intervals
+    assert v == {efficient: [INCONCLUSIVE] * 4, final_q: [NOT_TESTABLE, NOT_TESTABLE]}
     # distributed early 10% above centralised: above 0, but not "far" (the strong margin is 25%)
     v = _synthetic_fig5(tmp_path / "d", dist_early=55, cent_early=50, dist_final=100, cent_final=100, noise=0.5)
-    assert v[early_q] == [FAILS, FAILS]
+    assert v[efficient][2:] == [FAILS, FAILS]
 
 
 def test_fig4_compares_captures_and_hits_not_returns(tmp_path):
@@ -155,22 +157,23 @@ def test_fig4_compares_captures_and_hits_not_returns(tmp_path):
     n = 100
     for seed in range(3):
         for name, team, caps, hits in (
-                ("sparse", curve(n, -60, 0, 0.5, rng), np.zeros(n), np.full(n, 2.0) + rng.normal(0, 0.1, n)),
-                ("graded", curve(n, 5, 120, 2, rng), np.linspace(0, 1, n), curve(n, 2, 40, 1, rng)),
+                ("sparse", settle(n, -60, 0, 0.5, rng), np.zeros(n), np.full(n, 2.0) + rng.normal(0, 0.1, n)),
+                ("graded", settle(n, 5, 120, 2, rng), np.linspace(0, 1, n), curve(n, 2, 40, 1, rng)),
                 # the robustness twins against scripted prey: nothing is captured, graded hits more
-                ("sparse_flee", curve(n, -60, -1, 0.5, rng), np.zeros(n), np.full(n, 1.0)),
-                ("graded_flee", curve(n, 1, 5, 0.3, rng), np.zeros(n), curve(n, 1, 5, 0.2, rng))):
+                ("sparse_flee", settle(n, -60, -1, 0.5, rng), np.zeros(n), np.full(n, 1.0)),
+                ("graded_flee", settle(n, 1, 5, 0.05, rng), np.zeros(n), curve(n, 1, 5, 0.2, rng))):
             write_run(tmp_path / "fig4" / name / f"seed{seed}", team, seed=seed, captures=caps, hits=hits)
     runs = load_figure(tmp_path, "fig4")
     got = [[r.verdict for r in rs] for _, rs in evaluate_figure(FIGURES["fig4"], runs)]
     assert got == [[HOLDS], [HOLDS], [HOLDS], [HOLDS, HOLDS, HOLDS]]
     robust = {c.quote: [(r.test.a, r.verdict) for r in rs] for c, rs in evaluate_robustness(FIGURES["fig4"], runs)}
-    remedy = FIGURES["fig4"].claims[3].quote
+    remedy = next(c.quote for c in FIGURES["fig4"].claims if c.quote.startswith("In order to introduce"))
     # no captures on either side: the claimed difference is absent
     assert robust[remedy] == [("graded_flee", HOLDS), ("graded_flee", FAILS), ("graded_flee", HOLDS)]
     text = build_report(tmp_path, tmp_path / "r.md")
     section = text.split("(`fig4`)")[1].split("\n## ")[0]
-    assert "Robustness:" in section and "captures per game: initial | final |" in section
+    assert "Robustness:" in section and "captures per game: final | greedy |" in section
+    assert "too sparse for the agents to learn" in section  # an untestable claim, listed with its reason
 
 
 def test_learning_check_per_variant(tmp_path):
@@ -186,11 +189,11 @@ def test_learning_check_per_variant(tmp_path):
     assert found["sparse"].captures_final[0] == pytest.approx(np.linspace(0, 0.6, 60)[58:].mean())  # the last two
     labels = {v.name: v.label for v in FIGURES["fig4"].variants}
     text = build_report(tmp_path, tmp_path / "report.md")
-    assert "Learning shown (final return above initial, CI of the difference above 0) by 1 of" in text
+    assert "Learning shown (final return above initial, under both intervals) by 1 of" in text
     assert f"fig4 {labels['sparse']}: yes (3 of 3 seeds rising)" in text
     assert f"fig4 {labels['graded']}: yes" not in text
     assert "Figures where some variant showed learning: 1 of 6 (fig4); where every variant did: 0 of 6 (none)." in text
-    assert "Claim tests decided:" in text
+    assert "Claim tests: " in text
 
 
 def test_fig6_cooperation_claims_on_synthetic_metrics(tmp_path):
@@ -204,9 +207,10 @@ def test_fig6_cooperation_claims_on_synthetic_metrics(tmp_path):
                   seed=seed, n_predators=N)
     runs = load_figure(tmp_path, "fig6")
     assert statistic(runs["distributed"][0], "cv_later") == pytest.approx(0.0, abs=1e-9)
-    (share_claim, share_res), (p_claim, p_res) = evaluate_figure(FIGURES["fig6"], runs)
-    assert [r.verdict for r in p_res] == [HOLDS, HOLDS]
+    (share_claim, share_res), (value_claim, value_res), (p_claim, p_res) = evaluate_figure(FIGURES["fig6"], runs)
+    assert [r.verdict for r in p_res] == [HOLDS, HOLDS]  # flat team returns: plateaued, so the later stage is testable
     assert share_res[0].verdict == FAILS  # shares are far from equal over the whole run
+    assert value_res[0].test.value == 2.7386 and value_res[0].verdict == FAILS  # P here is several times 2.74
     text = build_report(tmp_path, tmp_path / "report.md")
     assert "later (evaluations after 60-89 episodes)" in text and "P = 2.7386" in text
 
@@ -219,9 +223,9 @@ def test_p_that_grows_with_the_reward_does_not_show_the_claim_but_the_cv_does(tm
     rng = np.random.default_rng(5)
     for seed in range(3):
         shares = np.array([early + (later - early) * ep / (n - 1) for ep in range(n)])
-        write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", np.linspace(10, 100, n) + rng.normal(0, 1, n),
+        write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", settle(n, 10, 100, 1, rng),
                   shares, seed=seed, n_predators=N)
-    (_, _), (_, p_res) = evaluate_figure(FIGURES["fig6"], load_figure(tmp_path, "fig6"))
+    (_, _), (_, _), (_, p_res) = evaluate_figure(FIGURES["fig6"], load_figure(tmp_path, "fig6"))
     p_test, cv_test = p_res
     assert p_test.verdict == FAILS and p_test.diff[0] > 0  # P rose
     assert cv_test.diff[0] < 0 and cv_test.verdict == HOLDS  # the CV fell by more than 25%
@@ -231,7 +235,7 @@ def test_fig6_without_any_reward_is_inconclusive(tmp_path):
     for seed in range(3):
         write_run(tmp_path / "fig6" / "distributed" / f"seed{seed}", np.zeros(30), seed=seed, n_predators=4)
     results = [r for _, rs in evaluate_figure(FIGURES["fig6"], load_figure(tmp_path, "fig6")) for r in rs]
-    assert [r.verdict for r in results] == [INCONCLUSIVE] * 3
+    assert [r.verdict for r in results] == [INCONCLUSIVE] * 4
 
 
 def test_interrupted_runs_are_reported_as_unfinished(tmp_path):
@@ -264,8 +268,8 @@ def test_project_questions_rank_the_variants(tmp_path, monkeypatch):
     monkeypatch.setitem(FIGURES, "ctde", spec)
     rng = np.random.default_rng(6)
     for seed in range(5):
-        for name, start, end in (("a", 0, 50), ("b", 0, 50), ("c", 0, 0)):
-            write_run(tmp_path / "ctde" / name / f"seed{seed}", curve(60, start, end, 0.5, rng), seed=seed, n_predators=4,
+        for name, start, end in (("a", 0, 50), ("b", 0, 50), ("c", 5, 5)):
+            write_run(tmp_path / "ctde" / name / f"seed{seed}", settle(60, start, end, 0.5, rng), seed=seed, n_predators=4,
                       config={"lr": {"a": 1e-3, "b": 2e-3, "c": 3e-3}[name]})  # three methods: three settings
     runs = load_figure(tmp_path, "ctde")
     ranking = answer_question(METHOD_QUESTIONS[1], spec, runs)
@@ -287,9 +291,9 @@ def test_schedule_check_is_plotted_against_cpu_minutes_and_answered(tmp_path):
     spec = EXTRA["schedule"]
     rng = np.random.default_rng(7)
     for seed in range(3):
-        write_run(tmp_path / "schedule" / "paper_schedule" / f"seed{seed}", curve(40, 0, 5, 0.3, rng), seed=seed,
+        write_run(tmp_path / "schedule" / "paper_schedule" / f"seed{seed}", settle(40, 0, 5, 0.05, rng), seed=seed,
                   n_predators=4, cpu_seconds_per_episode=22.5)
-        write_run(tmp_path / "schedule" / "quick_schedule" / f"seed{seed}", curve(360, 0, 30, 1.0, rng), seed=seed,
+        write_run(tmp_path / "schedule" / "quick_schedule" / f"seed{seed}", settle(360, 0, 30, 1.0, rng), seed=seed,
                   n_predators=4, num_envs=16, cpu_seconds_per_episode=2.5)
     written = plot_figure(tmp_path, "schedule")
     assert tmp_path / "schedule" / "team_return.png" in written
@@ -374,16 +378,21 @@ def test_sweep_summary_picks_each_algorithms_best_setting(tmp_path):
 
 def test_a_test_whose_variant_has_no_runs_is_not_run_not_inconclusive(tmp_path):
     """A figure half run: the tests reading the missing variant are counted as not run in the summary."""
+    from pursuit_marl.experiments.specs import CONCLUSION
+
     rng = np.random.default_rng(4)
     for seed in range(3):
         write_run(tmp_path / "fig10" / "piecewise" / f"seed{seed}", curve(20, 0, 10, 0.5, rng), seed=seed)
-        write_run(tmp_path / "fig9" / "obstacles40" / f"seed{seed}", curve(20, 0, 10, 0.5, rng), seed=seed)
+        write_run(tmp_path / "fig11" / "dueling_dqn" / f"seed{seed}", settle(20, 0, 50, 0.5, rng), seed=seed)
+        write_run(tmp_path / "fig11" / "a2c" / f"seed{seed}", settle(20, 0, 5, 0.5, rng), seed=seed)
     text = build_report(tmp_path, tmp_path / "r.md")
-    summary = text.split("## Summary")[1].split("## The shared prey")[0]
+    summary = text.split("## Summary")[1].split("## The protocol")[0]
     assert "| fig10 |" in summary and "Piecewise descent: overall > Exponential descent: overall | **not run** |" in summary
-    assert "40 random obstacles: final > 40 random obstacles: initial by 25% (strong) | **holds** |" in summary
-    assert "40 random obstacles: early > No obstacles: early | **not run** |" in summary
-    assert "inconclusive: 0, not run: 23, where a variant the test reads has no runs yet" in summary
+    assert "Distributed duelling DQN: overall > A2C: overall by 25% (strong) | **holds** |" in summary
+    assert "Distributed duelling DQN: overall > DRQN: overall by 25% (strong) | **not run** |" in summary
+    # two tests read only these variants: that one, and the conclusion's captures of Fig. 11's duelling DQN
+    total = sum(len(c.tests) for s in [*FIGURES.values(), CONCLUSION] if s.origin == "paper" for c in s.claims)
+    assert f"not run: {total - 2};" in summary
 
 
 def test_a_comparison_of_methods_reports_each_ones_reward_and_cost(tmp_path):
@@ -443,3 +452,15 @@ def test_a_table_of_costs_says_which_machine_each_method_ran_on(tmp_path):
     summary.write_text(json.dumps({**json.loads(summary.read_text()), "machines": [amx, emulated]}))
     cost = build_report(tmp_path, tmp_path / "r.md").split("(`ctde`)")[1]
     assert "bfloat16 by autocast then AMD EPYC" in cost
+
+
+def test_a_verdict_needs_the_t_and_the_bootstrap_interval_to_agree():
+    """One seed far above the rest: the bootstrap interval clears 0, the t-interval does not: inconclusive."""
+    from pursuit_marl.experiments.verdicts import judge
+
+    d = [0.4, 0.1, 0.3, 0.2, 9.0]
+    j = judge("greater", d, 0.1)
+    assert j.t[1] < 0 < j.boot[1]
+    assert j.verdict == INCONCLUSIVE and "disagree" in j.reason and j.p_value is None
+    agree = judge("greater", [1.0, 1.2, 0.9, 1.1, 1.05], 0.1)
+    assert agree.verdict == HOLDS and agree.boot[1] > 0 and agree.p_value < 0.05 and "both intervals" in agree.reason

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 # Statistic name -> description. The functions are in data.py (they read metrics);
 # the names live here so that specs can be validated without importing the report.
-WINDOWS = {"initial": "the evaluation before training", "early": "the first third of the evaluations",
+WINDOWS = {"initial": "the evaluation before training",
+           "early": "the first third of the evaluations after training (the untrained one excluded)",
            "final": "the last two evaluations",
            "overall": "the whole run (area under the evaluation curve over the games trained, divided by their number)"}
 QUANTITIES = {
@@ -25,15 +26,36 @@ QUANTITIES = {
     "hits_": "hits per game (prey-steps in which at least one predator's attack hit the prey: the sum over k "
              "of hits_k)",
 }
-STAGES = {"early": "early stage (first third of the evaluations)", "middle": "middle stage (second third)",
-          "later": "later stage (last third)", "overall": "whole run (every evaluation)"}
+STAGES = {"early": "early stage (first third of the evaluations after training)", "middle": "middle stage (second third)",
+          "later": "later stage (last third)", "overall": "whole run (every evaluation after training)"}
+# The windows a team return is also read in as a fraction of the reference greedy team's, so that worlds whose
+# prey differ in difficulty compare (Fig. 9: greedy scores several times as much with obstacles as without).
+RELATIVE_WINDOWS = ("early", "final", "overall")
+VS_GREEDY = "_vs_greedy"
 STATISTICS: dict[str, str] = {
     **{f"{q}{w}": f"mean {what} over {span}" for q, what in QUANTITIES.items() for w, span in WINDOWS.items()},
     **{f"p_{s}": f"cooperative capability P over the {span}: population std over the predators of each "
                  f"predator's mean return per game" for s, span in STAGES.items()},
     **{f"cv_{s}": f"coefficient of variation of the predators' contribution shares over the {span}: P divided "
                   f"by the predators' mean return per game (scale-free)" for s, span in STAGES.items()},
+    **{f"{w}{VS_GREEDY}": f"mean team return per game over {WINDOWS[w]}, as a fraction of the scripted greedy "
+                          f"predators' return against the same prey on the same games" for w in RELATIVE_WINDOWS},
 }
+
+
+def window_of(stat: str) -> str | None:
+    """Which part of a run a statistic reads: 'initial', 'early', 'final' (the last evaluations, or the later
+    stage), 'overall' (the whole run, or the middle stage); None for a name that is not a statistic."""
+    if stat.endswith(VS_GREEDY):
+        return stat[: -len(VS_GREEDY)]
+    for prefix in ("p_", "cv_"):
+        if stat.startswith(prefix):
+            stage = stat[len(prefix):]
+            return {"later": "final", "early": "early"}.get(stage, "overall")
+    for q in sorted(QUANTITIES, key=len, reverse=True):
+        if stat.startswith(q) and stat[len(q):] in WINDOWS:
+            return stat[len(q):]
+    return None
 
 
 
@@ -45,9 +67,12 @@ def statistics_legend() -> list[str]:
         + "; ".join(f"`{w}` {span}" for w, span in WINDOWS.items()) + ".",
         "- `p_<stage>`: the cooperative capability P (paper eq. 12 with the square): the population std over the "
         "predators of each predator's mean return per game; stages `early`, `middle`, `later` (thirds of the "
-        "run's evaluations) and `overall`.",
+        "run's evaluations after training) and `overall` (every evaluation after training).",
         "- `cv_<stage>`: the coefficient of variation of the predators' contribution shares over the stage: P "
         "divided by the predators' mean return per game, so scale-free (P grows with the rewards themselves).",
+        f"- `<window>{VS_GREEDY}` (windows {', '.join(f'`{w}`' for w in RELATIVE_WINDOWS)}): the team return over "
+        "the window divided by the scripted greedy predators' return against the same prey seed on the same "
+        "games, per seed: a fraction of competent play, comparable across worlds whose prey differ.",
     ]
 
 
@@ -56,9 +81,20 @@ MARGIN_REL = 0.10
 STRONG_MARGIN_REL = 0.25
 """A "far / much / clearly / excellent" comparison must clear 25% of the larger |mean|:
 A at least 4/3 of B where both are positive."""
-STRONG_WORDS = ("far", "much", "clear", "clearly", "excellent", "greatly", "huge")
+STRONG_WORDS = ("far", "much", "clear", "clearly", "excellent", "greatly", "huge", "crucial")
 _STRONG_RE = re.compile(r"\b(" + "|".join(STRONG_WORDS) + r")\b", re.IGNORECASE)
 TEST_KINDS = ("greater", "less", "similar", "near_zero")
+# What a test is about: the early stage, the whole run, the final return (or the later period), a
+# convergence (the final value reached, gradually), or a value the paper reports. Final and convergence
+# tests need their variants' plateau first (plateau.py).
+ABOUT = {
+    "early": f"early: {WINDOWS['early']}",
+    "overall": "overall: the whole run (the area under the ε=0 evaluation curve, or every evaluation after training)",
+    "final": "final: the end of learning (the last two evaluations, or the later stage): needs a plateau",
+    "convergence": "convergence: the value the curve settles at, reached gradually: needs a plateau and a visible decay",
+    "value": "value: a number the paper reports, over the whole run",
+}
+NEEDS_PLATEAU = ("final", "convergence")
 
 
 @dataclass(frozen=True)
@@ -75,8 +111,12 @@ class Test:
       times |mean stat_b(b)| (the reference scale), or ``margin_abs`` when given.
 
     ``b`` and ``stat_b`` default to ``a`` and ``stat_a``; a test of one variant
-    across two statistics (``learns``: final vs initial) names only ``a``.
+    across two statistics (``learns``: final vs initial) names only ``a``. With ``value``, B is that
+    number (a value the paper reports) instead of a variant's statistic; the margin is then
+    ``margin_rel`` times the larger of |mean A| and |value|.
     ``margin_rel`` defaults to ``MARGIN_REL``, or ``STRONG_MARGIN_REL`` with ``strong``.
+    ``about`` (``ABOUT``) defaults to what the statistics read: ``final`` if either reads the end of
+    the run, else ``early`` or ``overall``.
     """
 
     kind: str
@@ -87,6 +127,8 @@ class Test:
     margin_rel: float | None = None
     margin_abs: float | None = None
     strong: bool = False
+    value: float | None = None
+    about: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in TEST_KINDS:
@@ -96,6 +138,26 @@ class Test:
                 raise ValueError(f"unknown statistic {s!r}; known: {', '.join(STATISTICS)}")
         if self.strong and self.kind not in ("greater", "less"):
             raise ValueError(f"Test.strong applies to greater/less tests, not {self.kind!r}")
+        if self.about is not None and self.about not in ABOUT:
+            raise ValueError(f"Test.about {self.about!r}: choose one of {', '.join(ABOUT)}")
+        if self.value is not None and (self.b is not None or self.stat_b is not None or self.kind == "near_zero"):
+            raise ValueError("a Test against a value names no variant or statistic B and is not near_zero")
+
+    def reads(self) -> list[tuple[str, str]]:
+        """(variant, statistic) of each side the test reads (one, against a value)."""
+        return [(self.a, self.stat_a)] + ([] if self.value is not None else [(self.var_b, self.st_b)])
+
+    @property
+    def topic(self) -> str:
+        """What the test is about (a key of ``ABOUT``)."""
+        if self.about is not None:
+            return self.about
+        windows = {window_of(s) for _, s in self.reads()}
+        return "final" if "final" in windows else "early" if "early" in windows else "overall"
+
+    def end_variants(self) -> list[str]:
+        """The variants whose end of learning the test reads (their final or later-stage statistic)."""
+        return list(dict.fromkeys(v for v, s in self.reads() if window_of(s) == "final"))
 
     @property
     def var_b(self) -> str:
@@ -115,19 +177,22 @@ class Test:
         """The same test on other variants (``rename`` maps old -> new names; others kept)."""
         return Test(self.kind, rename.get(self.a, self.a), self.stat_a,
                     None if self.b is None else rename.get(self.b, self.b), self.stat_b,
-                    self.margin_rel, self.margin_abs, self.strong)
+                    self.margin_rel, self.margin_abs, self.strong, self.value, self.about)
 
 
 @dataclass(frozen=True)
 class Claim:
     """A statement of the paper (``quote``, verbatim), tested by ``tests`` (each judged on its own).
 
-    ``reading`` says how the quote is read where that is not obvious from the tests.
+    ``reading`` says how the quote is read where that is not obvious from the tests (and defines
+    "learning efficiency" where the quote uses it). A claim that cannot be tested has no tests and
+    says why in ``untestable``.
     """
 
     quote: str
-    tests: tuple[Test, ...]
+    tests: tuple[Test, ...] = ()
     reading: str = ""
+    untestable: str = ""
 
     @property
     def strong(self) -> bool:

@@ -5,9 +5,11 @@ Only logged files are read: ``<results>/<figure>/<variant>/seed<k>/eval.csv``,
 interrupted ones). Nothing here imports the trainer.
 
 Every statistic is read from the run's **evaluations** against the shared trained prey
-(``eval.csv``, opponent ``trained``): the predators playing greedily on the same fixed games
+(``eval.csv``, opponent ``trained``): the predators playing at ε=0 on the same fixed games
 before training and at evenly spaced points of it. The training returns (``metrics.csv``,
 played at the run's epsilon against whatever prey it trained with) draw the secondary curves.
+Each run also carries its *references* (references.py): what the scripted greedy and random
+predators score against the same prey on the same games.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from typing import Iterable
 import numpy as np
 
 from ..training.metrics import contribution_shares, cooperative_capability, mean_ci95, read_metrics
-from .claims import QUANTITIES, STAGES
+from .claims import QUANTITIES, RELATIVE_WINDOWS, STAGES, VS_GREEDY
+from .references import reference_of
 from .specs import FigureSpec
 
 STAGE_NAMES = ("early", "middle", "later")
@@ -41,6 +44,12 @@ class RunData:
     finished: bool
     evals: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # opponent -> eval.csv's columns
     summary: dict = field(default_factory=dict)
+    reference: dict | None = None  # {"greedy": row, "random": row} on the run's evaluation games (references.py)
+
+    def reference_value(self, team: str, column: str = "team_return") -> float:
+        """What the reference ``team`` (greedy or random) scores per game on this run's evaluation games (nan if
+        the tree holds no references for it)."""
+        return float(self.reference[team][column]) if self.reference else float("nan")
 
     @property
     def episodes(self) -> int:
@@ -114,6 +123,7 @@ def load_figure(results: str | Path, figure: str) -> dict[str, dict[int, RunData
     out: dict[str, dict[int, RunData]] = {}
     if not fig_dir.is_dir():
         return out
+    references: dict = {}  # prey directory -> its references, read once
     for vdir in sorted(p for p in fig_dir.iterdir() if p.is_dir()):
         for sdir in sorted(p for p in vdir.iterdir() if p.is_dir()):
             m = _SEED_DIR.match(sdir.name)
@@ -126,8 +136,16 @@ def load_figure(results: str | Path, figure: str) -> dict[str, dict[int, RunData
             summary = json.loads((sdir / "summary.json").read_text()) if (sdir / "summary.json").exists() else {}
             out.setdefault(vdir.name, {})[int(m.group(1))] = RunData(
                 figure, vdir.name, int(m.group(1)), sdir, metrics, config, bool(summary), read_evals(sdir / "eval.csv"),
-                summary)
+                summary, reference_of(Path(results), config, references))
     return out
+
+
+def first_seeds(runs: dict[str, dict[int, RunData]], count: int | None) -> dict[str, dict[int, RunData]]:
+    """Each variant's ``count`` lowest seeds (every seed with ``count`` None): the seeds fixed in advance that
+    every test reads, whatever more a tree holds."""
+    if count is None:
+        return runs
+    return {v: {s: seeds[s] for s in sorted(seeds)[:count]} for v, seeds in runs.items()}
 
 
 def read_evals(path: Path) -> dict[str, dict[str, np.ndarray]]:
@@ -150,6 +168,15 @@ def load_manifest(results: str | Path, figure: str) -> dict:
     return json.loads(p.read_text()) if p.exists() else {}
 
 
+def fixed_seed_count(results: str | Path, figure: str) -> int | None:
+    """The seeds every test of ``figure`` reads: its budget's count, fixed in advance (``Budget.seeds``), from
+    the budget its manifest names; None (every seed) where it names none this version knows."""
+    from .budgets import BUDGETS
+
+    budget = BUDGETS.get(load_manifest(results, figure).get("budget", ""))
+    return None if budget is None else budget.seeds
+
+
 def seeds_asked(manifest: dict, names: Iterable[str]) -> dict[str, int]:
     """The seeds each of ``names`` was last asked for, from a manifest's ``seeds``: one count for every
     variant, or a count per variant (``reproduce --variants``); names it does not count are left out."""
@@ -164,12 +191,14 @@ def seeds_asked(manifest: dict, names: Iterable[str]) -> dict[str, int]:
 
 def window(n: int, which: str) -> slice:
     """The evaluations a statistic averages over, for a run of n evaluations (the first is before training):
-    ``initial`` the first, ``early`` the first third, ``final`` the last two; ``overall`` is the area under
-    the curve (:func:`statistic`)."""
+    ``initial`` the first, ``early`` the first third of those after training (the untrained one is not part
+    of any stage of learning), ``final`` the last two; ``overall`` is the area under the curve (:func:`statistic`)."""
     if which == "initial":
         return slice(0, 1)
     if which == "early":
-        return slice(0, max(1, math.ceil(n / 3)))
+        if n < 2:
+            return slice(0, n)
+        return slice(1, 1 + max(1, math.ceil((n - 1) / 3)))
     if which == "final":
         return slice(max(0, n - 2), n)
     if which == "overall":
@@ -194,7 +223,7 @@ def stage_slices(n: int, stages: int = 3) -> list[slice]:
 
 def stage_label(episodes: np.ndarray, i: int, stages: int = 3) -> str:
     """A stage's name and the evaluations it holds (``episodes``: the episodes trained before each)."""
-    s = stage_slices(len(episodes), stages)[i]
+    s = trained_stages(len(episodes), stages)[i]
     name = STAGE_NAMES[i] if stages == 3 else f"stage {i + 1}"
     first, last = int(episodes[s.start]), int(episodes[s.stop - 1])
     return (f"{name} (evaluation after {first} episodes)" if s.stop - s.start == 1
@@ -231,14 +260,26 @@ def stage_shares(run: RunData, sl: slice) -> list[float]:
     return contribution_shares(run.predator_returns()[sl].sum(axis=0).tolist())
 
 
+def trained_stages(n: int, stages: int = 3) -> list[slice]:
+    """The stages of a run of n evaluations: thirds of the evaluations after training (the untrained one,
+    before the paper's episode 1, belongs to none), as slices of all n."""
+    first = 1 if n > stages else 0
+    return [slice(first + s.start, first + s.stop) for s in stage_slices(n - first, stages)]
+
+
 def _stage_slice(n: int, stage: str) -> slice:
-    return slice(0, n) if stage == "overall" else stage_slices(n)[STAGE_NAMES.index(stage)]
+    if stage == "overall":
+        return slice(1 if n > 1 else 0, n)
+    return trained_stages(n)[STAGE_NAMES.index(stage)]
 
 
 def statistic(run: RunData, name: str) -> float:
     """The named statistic (see specs.STATISTICS) of one run, from its evaluations against the shared prey
     (nan for a run without any)."""
     n = run.num_evaluations
+    if name.endswith(VS_GREEDY) and name[: -len(VS_GREEDY)] in RELATIVE_WINDOWS:
+        greedy = run.reference_value("greedy")
+        return statistic(run, name[: -len(VS_GREEDY)]) / greedy if greedy > 0 else float("nan")
     for prefix in sorted(QUANTITIES, key=len, reverse=True):
         which = name[len(prefix):]
         if name.startswith(prefix) and which in ("initial", "early", "final", "overall"):
@@ -345,10 +386,11 @@ def cooperation_table(runs: dict[int, RunData], stages: int = 3) -> dict:
     n = min(runs[s].num_evaluations for s in seeds)
     N = runs[seeds[0]].num_predators
     episodes = runs[seeds[0]].eval_episodes[:n]
-    periods = [("overall", f"overall ({n} evaluations, after {int(episodes[0])}-{int(episodes[-1])} episodes)",
-                slice(0, n))]
+    whole = _stage_slice(n, "overall")
+    periods = [("overall", f"overall ({whole.stop - whole.start} evaluations after training, after "
+                           f"{int(episodes[whole.start])}-{int(episodes[-1])} episodes)", whole)]
     periods += [(STAGE_NAMES[i] if stages == 3 else f"stage{i + 1}", stage_label(episodes, i, stages), sl)
-                for i, sl in enumerate(stage_slices(n, stages))]
+                for i, sl in enumerate(trained_stages(n, stages))]
     rows = []
     for key, label, sl in periods:
         shares = np.array([stage_shares(runs[s], sl) for s in seeds])  # (S, N)

@@ -3,10 +3,10 @@
 The paper's values are Table 2 (batch 512, lr 1e-4, gamma 0.99, target update 1000,
 memory 2^20), Algorithm 1 (1000 batches after each 400-step game, one world), the
 figures' game counts (2000, or 2100 for Figs. 6-8), learned prey and convolutional
-layers. Quantities derived from several settings (games per run, transitions
-sampled per transition stored) are computed per run, so that a difference is
-given with its size (for example "transitions sampled per transition stored: 2.56
-vs 1,280").
+layers. Quantities derived from several settings are computed per run, so that a
+difference is given with its size: first the budget in totals per run (games, gradient
+updates, transitions sampled, environment steps: e.g. "3,200 of 2,000,000" updates),
+then rates such as "transitions sampled per transition stored: 2.56 vs 1,280".
 """
 
 from __future__ import annotations
@@ -42,6 +42,30 @@ def _transitions_per_update(c: dict) -> float | None:
     if b is None or c.get("algo") in ON_POLICY:
         return None
     return float(b * c.get("seq_len", 16)) if c.get("algo") == "drqn" else float(b)
+
+
+def _updates(c: dict) -> float | None:
+    """Gradient updates one agent's learner makes in the run: episodes x updates after each (replay learners),
+    or one per rollout of ``n_steps`` steps of every world (A2C)."""
+    if c.get("algo") in ON_POLICY:
+        n = c.get("n_steps")
+        return None if not n else float(c.get("episodes", 0) * math.ceil(_steps(c) / n))
+    if c.get("updates_per_episode") is None:
+        return None
+    return float(c.get("episodes", 0) * c["updates_per_episode"])
+
+
+def _samples(c: dict) -> float | None:
+    """Transitions one agent's updates learn from in the run (an on-policy learner: each transition once)."""
+    if c.get("algo") in ON_POLICY:
+        return _env_steps(c)
+    per_update, updates = _transitions_per_update(c), _updates(c)
+    return None if per_update is None or updates is None else per_update * updates
+
+
+def _env_steps(c: dict) -> float:
+    """Environment steps of the run: games (episodes x worlds per episode) x steps per game."""
+    return float(c.get("episodes", 0) * c.get("num_envs", 1) * _steps(c))
 
 
 def _replay_ratio(c: dict) -> float | None:
@@ -88,18 +112,29 @@ def _epsilon(c: dict) -> str:
 
 @dataclass(frozen=True)
 class Setting:
-    """One compared setting: its name, the paper's value and where the paper gives it, and how a
-    run's value is read from its config (None: not applicable to that run)."""
+    """One compared setting: its name, the paper's value (or a function of the figure giving it: the
+    budget's totals scale with the figure's games) and where the paper gives it, and how a run's value
+    is read from its config (None: not applicable to that run)."""
 
     name: str
     paper: Any
     source: str
     value: Callable[[dict, FigureSpec], Any]
 
+    def paper_value(self, figure: FigureSpec) -> Any:
+        return self.paper(figure) if callable(self.paper) else self.paper
 
+
+_TOTALS_SOURCE = "the figure's games x Algorithm 1's 1000 updates of 512 after each 400-step game"
 SETTINGS: tuple[Setting, ...] = (
-    Setting("games per run (episodes x worlds per episode)", None, "section 5 (2000 assumed; 2100 for Figs. 6-8)",
-            lambda c, f: c.get("episodes", 0) * c.get("num_envs", 1)),
+    Setting("games per run (episodes x worlds per episode)", lambda f: f.paper_episodes,
+            "section 5 (2000 assumed; 2100 for Figs. 6-8)", lambda c, f: c.get("episodes", 0) * c.get("num_envs", 1)),
+    Setting("gradient updates per run (each agent's learner)", lambda f: float(f.paper_episodes * PAPER_UPDATES),
+            _TOTALS_SOURCE, lambda c, f: _updates(c)),
+    Setting("transitions sampled per run, per agent", lambda f: float(f.paper_episodes * PAPER_UPDATES * PAPER_BATCH),
+            _TOTALS_SOURCE, lambda c, f: _samples(c)),
+    Setting("environment steps per run (games x steps per game)", lambda f: float(f.paper_episodes * PAPER_STEPS),
+            _TOTALS_SOURCE, lambda c, f: _env_steps(c)),
     Setting("worlds played per episode", 1, "Algorithm 1", lambda c, f: c.get("num_envs", 1)),
     Setting("steps per game", PAPER_STEPS, "section 4.2, Table 2", lambda c, f: _steps(c)),
     Setting("updates after each episode", PAPER_UPDATES, "Algorithm 1",
@@ -148,6 +183,11 @@ def _factor(x: float) -> str:
     return f"{x:,.0f}" if x >= 100 else f"{x:.3g}"
 
 
+def updates_per_run(config: dict) -> float | None:
+    """Gradient updates one agent's learner makes in a run of this config.json (None where not known)."""
+    return _updates(_resolved(config))
+
+
 def _resolved(config: dict) -> dict:
     """A run's config with every learner setting filled in (config.json leaves the algorithm's defaults out)."""
     try:
@@ -171,17 +211,17 @@ def deviations(figures: list[tuple[FigureSpec, dict[str, dict[int, RunData]]]]) 
                 value = setting.value(_resolved(config), spec)
                 if value is None:
                     continue
-                paper = spec.paper_episodes if setting.paper is None else setting.paper
+                paper = setting.paper_value(spec)
                 equal = value == paper or (isinstance(value, float) and isinstance(paper, (int, float))
                                            and math.isclose(value, paper, rel_tol=1e-9))
                 differs |= not equal
                 size = "as the paper" if equal else _size(value, paper)
-                label = _text(value) if setting.paper is not None else f"{_text(value)} of {_text(paper)}"
+                label = f"{_text(value)} of {_text(paper)}" if callable(setting.paper) else _text(value)
                 groups.setdefault((label, size), []).append(f"{spec.name}/{vname}")
         if not groups:
             continue
         if differs:
-            paper_text = "each figure's" if setting.paper is None else _text(setting.paper)
+            paper_text = "each figure's" if callable(setting.paper) else _text(setting.paper)
             out.append(Deviation(setting, paper_text, [(v, s, w) for (v, s), w in groups.items()]))
         else:
             same.append(setting.name)

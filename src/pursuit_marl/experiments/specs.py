@@ -23,7 +23,7 @@ The protocol every budget shares:
   frozen (greedy); every run of seed s on that world plays them (experiments/prey.py). A
   variant against scripted fleeing prey (a robustness line of Figs. 4 and 5) is still
   evaluated against them.
-- **Verdicts on greedy evaluations.** Every run's predators play epsilon 0 on the same fixed
+- **Verdicts on ε=0 evaluations.** Every run's predators play epsilon 0 on the same fixed
   games against those prey before training and at ten evenly spaced points (eval.csv); the
   report's statistics are read from these evaluations, not from training returns.
 - **Fair baselines.** Each algorithm runs with its own settings at each budget
@@ -36,7 +36,7 @@ The protocol every budget shares:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -46,69 +46,9 @@ from ..training.config import LEARNER_FIELDS, TrainConfig
 from .budgets import BUDGETS, COMMON_OVERRIDES, SWEPT_QUICK, TUNED_QUICK, Budget  # noqa: F401
 from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
 from .prey import prey_template
+from .spec_types import FigureSpec, Variant, check_spec
 
 # ---------------------------------------------------------------------------- figures
-
-
-@dataclass(frozen=True)
-class Variant:
-    """One learning curve of a figure: a directory name, a label, TrainConfig overrides.
-
-    ``robustness_of``: this variant repeats that one under another protocol (e.g. scripted
-    prey); its results are a robustness line in the report, not a test of the claims.
-    """
-
-    name: str
-    label: str
-    overrides: dict = field(default_factory=dict)
-    robustness_of: str | None = None
-
-
-@dataclass(frozen=True)
-class FigureSpec:
-    """A figure: world, variants, what it tests (paper claims or project questions), and how it is run.
-
-    ``x_axis``: what its curves are plotted against, ``games`` (episodes x worlds) or
-    ``cpu_minutes``. ``seeds``: seeds this figure is meant for when not the budget's.
-    ``seed_offset``: run k of a variant trains with seed ``seed_offset + k`` (a sweep uses
-    seeds the figures do not, so that no figure is judged on the seeds it was tuned on).
-    ``notes``: what a reader must know to read the results (written into the report).
-    ``budget_figure``: the figure whose episode count a budget gives this spec (a sweep plays
-    as many episodes as the figure it tunes); default its own name.
-    """
-
-    name: str
-    title: str
-    paper_figures: str
-    preset: str
-    variants: tuple[Variant, ...]
-    claims: tuple[Claim, ...] = ()
-    paper_episodes: int = 2000
-    episodes_note: str = ""
-    stages: int = 0  # > 0: split the run into this many equal stages (fig6)
-    overrides: dict = field(default_factory=dict)  # TrainConfig overrides common to every variant
-    origin: str = "paper"  # 'paper': claims of the paper; 'project': this project's questions; 'sweep'
-    questions: tuple[Question, ...] = ()
-    notes: tuple[str, ...] = ()
-    x_axis: str = "games"
-    seeds: int | None = None
-    seed_offset: int = 0
-    budget_figure: str | None = None
-
-    def variant(self, name: str) -> Variant:
-        for v in self.variants:
-            if v.name == name:
-                return v
-        raise KeyError(f"{self.name} has no variant {name!r}; it has {', '.join(v.name for v in self.variants)}")
-
-    @property
-    def main_variants(self) -> tuple[Variant, ...]:
-        return tuple(v for v in self.variants if v.robustness_of is None)
-
-    @property
-    def robustness(self) -> dict[str, str]:
-        """main variant -> its robustness twin."""
-        return {v.robustness_of: v.name for v in self.variants if v.robustness_of is not None}
 
 
 _DEFAULT_EPISODES = 2000
@@ -121,31 +61,8 @@ FIGURES: dict[str, FigureSpec] = {}  # the figures of `reproduce all` and of the
 EXTRA: dict[str, FigureSpec] = {}  # runnable like a figure, run on their own: the schedule check, sweeps
 
 
-def _check(spec: FigureSpec) -> FigureSpec:
-    """Validate a spec's cross-references and its claims' strength words; returns it."""
-    names = [v.name for v in spec.variants]
-    if len(set(names)) != len(names):
-        raise ValueError(f"{spec.name}: variant names repeat")
-    if spec.origin not in ("paper", "project", "sweep") or spec.x_axis not in ("games", "cpu_minutes"):
-        raise ValueError(f"{spec.name}: origin {spec.origin!r} or x_axis {spec.x_axis!r} unknown")
-    for v in spec.variants:
-        if v.robustness_of is not None:
-            spec.variant(v.robustness_of)
-    for claim in spec.claims:
-        for t in claim.tests:
-            for v in (t.a, t.var_b):
-                spec.variant(v)  # raises on a typo
-        ordered = [t for t in claim.tests if t.kind in ("greater", "less")]
-        if claim.strong and (not ordered or not all(t.strong for t in ordered)):
-            raise ValueError(f"{spec.name}: the claim {claim.quote[:60]!r}... says a difference is large: its "
-                             f"greater/less tests must be strong=True (the strong margin rule)")
-        if not claim.strong and any(t.strong for t in claim.tests):
-            raise ValueError(f"{spec.name}: the claim {claim.quote[:60]!r}... has a strong test but no strong word")
-    return spec
-
-
 def _fig(spec: FigureSpec) -> None:
-    FIGURES[spec.name] = _check(spec)
+    FIGURES[spec.name] = check_spec(spec)
 
 
 def _flee(v: Variant) -> Variant:
@@ -161,23 +78,31 @@ _fig(FigureSpec(
     preset="paper-20x20-8v2",
     variants=(_SPARSE, _GRADED, _flee(_SPARSE), _flee(_GRADED)),
     claims=(
+        Claim("a proper formulation of reward functions plays the most crucial role in the success of RL",
+              untestable="a statement about reinforcement learning in general, not about these experiments"),
         Claim("under this reward function, the predator agents could not learn to capture the prey agents "
               "successfully",
               (Test("near_zero", "sparse", "captures_final", "graded", "captures_final"),),
-              reading="at the end, the sparse reward's predators capture less than 10% of what the graded "
-                      "reward's capture per game"),
+              reading="at the end of learning, the sparse reward's predators capture less than 10% of what the "
+                      "graded reward's capture per game"),
         Claim("the reward gradually converges to zero",
-              (Test("near_zero", "sparse", "final", "sparse", "initial"),),
-              reading="the sparse team return ends within 10% of its initial magnitude of zero"),
+              (Test("near_zero", "sparse", "final", "sparse", "initial", about="convergence"),),
+              reading="the sparse team return settles within 10% of its initial magnitude of zero, and is seen "
+                      "approaching it (not a step to it at the first evaluation after training)"),
         Claim("the agents can learn to maximise the reward value",
-              (Test("greater", "sparse", "final", "sparse", "initial"),)),
+              (Test("greater", "sparse", "final", "sparse", "initial"),),
+              reading="at the end of learning the sparse team return is above its initial one"),
+        Claim("It indicates that this direct reward function is too sparse for the agents to learn satisfactory "
+              "strategies in proper time",
+              untestable="an explanation of an outcome, not an outcome: nothing here measures why a reward fails; "
+                         "the outcome it explains (no captures under the sparse reward) is tested above"),
         Claim("In order to introduce more intermediate reward, we design the reward function as follows",
               (Test("greater", "graded", "final", "graded", "initial"),
                Test("greater", "graded", "captures_final", "sparse", "captures_final"),
                Test("greater", "graded", "hits_final", "sparse", "hits_final")),
               reading="the graded reward is the remedy for the sparse one: under it the predators learn, and "
-                      "at the end they capture and hit more per game than under the sparse reward (returns "
-                      "under two reward functions are not compared: one carries -0.2 per move)"),
+                      "at the end of learning they capture and hit more per game than under the sparse reward "
+                      "(returns under two reward functions are not compared: one carries -0.2 per move)"),
     ),
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
@@ -197,11 +122,23 @@ _fig(FigureSpec(
     claims=(
         Claim("it is clear that the distributed duelling DQN is far more efficient than the centralised DQN, "
               "especially in the early stage",
-              (Test("greater", "distributed", "early", "centralised", "early", strong=True),
-               Test("greater", "distributed", "early", "centralised_global", "early", strong=True))),
+              (Test("greater", "distributed", "overall", "centralised", "overall", strong=True),
+               Test("greater", "distributed", "overall", "centralised_global", "overall", strong=True),
+               Test("greater", "distributed", "early", "centralised", "early", strong=True),
+               Test("greater", "distributed", "early", "centralised_global", "early", strong=True)),
+              reading="learning efficiency = the area under the ε=0 evaluation curve over the games trained "
+                      "(overall); \"especially in the early stage\" as the mean over the first third of the "
+                      "evaluations after training (early)"),
         Claim("the total reward value at the end of convergence is similar",
               (Test("similar", "distributed", "final", "centralised", "final"),
-               Test("similar", "distributed", "final", "centralised_global", "final"))),
+               Test("similar", "distributed", "final", "centralised_global", "final")),
+              reading="once the runs have plateaued, their final team returns are within 10% of each other"),
+        Claim("This result fully demonstrates the benefits of distributed learning among agents, compared to the "
+              "centralised learning methods when agents either communicate freely with a central controller ... or "
+              "have full observability of the environment",
+              untestable="an interpretation of the two claims above, which decide it; and no controller over the "
+                         "joint action is run (intractable: docs/paper-notes.md, decision 8): the centralised "
+                         "variants are one shared network, on local views or with the global state"),
     ),
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
@@ -223,7 +160,12 @@ _fig(FigureSpec(
         Claim("the performance of the four agents is almost the same over the entire period",
               (Test("near_zero", "distributed", "cv_overall", margin_abs=0.10),),
               reading="the coefficient of variation of the four predators' contribution shares over the whole "
-                      "run is within 0.10 (shares typically within 10% of 1/4)"),
+                      "run (every evaluation after training) is within 0.10 (shares typically within 10% of 1/4)"),
+        Claim("causing a cooperative capability P = 2.7386",
+              (Test("similar", "distributed", "p_overall", value=2.7386, about="value"),),
+              reading="P over the whole run (every evaluation after training, per game) within 10% of the paper's "
+                      "2.7386; P grows with the rewards themselves (a team that earns less has a smaller P), so "
+                      "this compares the scale of the predators' returns as much as their cooperation"),
         Claim("At the beginning of learning, the agents may not be able to cooperate over their behaviours, so "
               "the performance difference between the agents is still huge. ... the difference in the performance "
               "between the agents in the later period will be much smaller",
@@ -231,16 +173,20 @@ _fig(FigureSpec(
                Test("less", "distributed", "cv_later", "distributed", "cv_early", strong=True)),
               reading="P (Fig. 8, per game) is much smaller in the later stage than in the early one; so is the "
                       "scale-free spread of the contribution shares (their coefficient of variation), which does "
-                      "not grow with the size of the rewards as P does"),
+                      "not grow with the size of the rewards as P does; the later stage is the end of learning, "
+                      "so the runs must have plateaued"),
+        Claim("which indicates that their cooperative ability has been greatly improved",
+              untestable="an interpretation of the claim above (a smaller spread of the contributions read as "
+                         "better cooperation), which decides it"),
     ),
     paper_episodes=2100,
     episodes_note="the paper states 2100 episodes in three stages of 700 (early, middle, later)",
     stages=3,
     notes=("The paper reports P = 2.7386 for its four predators over the whole run (Fig. 6); P here is computed "
-           "the same way, from each predator's mean return per game.",
+           "the same way, from each predator's mean return per game, and tested against it.",
            "At the quick budget this figure's runs have an update schedule of their own "
            "(`budgets._QUICK_SCHEDULE_15X15`, in the settings below), the one that learned most per CPU-minute on "
-           "its world (docs/benchmarks.md, seventh session); the figures on 20x20 and 30x30 keep the quick "
+           "its world (measured in docs/benchmarks.md); the figures on 20x20 and 30x30 keep the quick "
            "schedule, which learned more there."),
 ))
 
@@ -255,12 +201,19 @@ _fig(FigureSpec(
     ),
     claims=(
         Claim("The agents show excellent learning efficiency with obstacles",
-              (Test("greater", "obstacles40", "final", "obstacles40", "initial", strong=True),)),
+              (Test("greater", "obstacles40", "overall_vs_greedy", "no_obstacles", "overall_vs_greedy", strong=True),),
+              reading="learning efficiency = the area under the ε=0 evaluation curve (overall) as a fraction "
+                      "of the greedy predators' return against the same prey on the same games, as the prey of the "
+                      "two worlds differ (greedy hunters score several times as much with obstacles); excellent = "
+                      "that fraction above the one without obstacles by the strong margin"),
         Claim("obstacles can hinder the move of prey agents, which can facilitate the learning of predators "
               "accordingly",
-              (Test("greater", "obstacles40", "early", "no_obstacles", "early"),),
+              (Test("greater", "obstacles40", "early_vs_greedy", "no_obstacles", "early_vs_greedy"),),
               reading="the paper offers this as a speculation; read as: with obstacles the predators learn "
-                      "faster early on than without"),
+                      "faster early on than without, as fractions of greedy's return against the same prey"),
+        Claim("since the agents have more accurate information to help them judge the state and thus perform an "
+              "action",
+              untestable="a mechanism: nothing here measures the information the predators act on"),
     ),
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
@@ -278,7 +231,14 @@ _fig(FigureSpec(
     claims=(
         Claim("the learning efficiency of the agent with piecewise descent is higher than the exponential "
               "descent method",
-              (Test("greater", "piecewise", "overall", "exponential", "overall"),)),
+              (Test("greater", "piecewise", "overall", "exponential", "overall"),),
+              reading="learning efficiency = the area under the ε=0 evaluation curve over the games trained "
+                      "(overall)"),
+        Claim("Therefore, a careful selection of exploration strategies is crucial in affecting the final "
+              "performance of RL algorithms",
+              (Test("greater", "piecewise", "final", "exponential", "final", strong=True),),
+              reading="crucial to the final performance = the schedule the paper favours (piecewise) ends higher "
+                      "than the other by the strong margin"),
     ),
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
@@ -298,19 +258,29 @@ _fig(FigureSpec(
     ),
     claims=(
         Claim("the learning efficiency of distributed duelling DQN is comparable with many existing algorithms",
-              (Test("similar", "dueling_dqn", "final", "dqn", "final"),
-               Test("similar", "dueling_dqn", "final", "double_dqn", "final")),
-              reading="comparable = final team return within 10% of DQN's and double DQN's"),
+              (Test("similar", "dueling_dqn", "overall", "dqn", "overall"),
+               Test("similar", "dueling_dqn", "overall", "double_dqn", "overall")),
+              reading="learning efficiency = the area under the ε=0 evaluation curve over the games trained "
+                      "(overall); comparable = within 10% of DQN's and double DQN's"),
         Claim("the final reward of distributed duelling DQN is a bit lower than the double-DQN and naive DQN "
               "algorithms",
               (Test("less", "dueling_dqn", "final", "double_dqn", "final"),
-               Test("less", "dueling_dqn", "final", "dqn", "final"))),
+               Test("less", "dueling_dqn", "final", "dqn", "final")),
+              reading="the final team return, once the runs have plateaued"),
         Claim("the learning efficiency in the early stage is better",
               (Test("greater", "dueling_dqn", "early", "double_dqn", "early"),
-               Test("greater", "dueling_dqn", "early", "dqn", "early"))),
+               Test("greater", "dueling_dqn", "early", "dqn", "early")),
+              reading="learning efficiency in the early stage = the mean team return over the first third of "
+                      "the evaluations after training (early)"),
         Claim("The A2C and the DRQN algorithms all perform far worse than the distributed duelling DQN algorithm",
               (Test("greater", "dueling_dqn", "overall", "a2c", "overall", strong=True),
-               Test("greater", "dueling_dqn", "overall", "drqn", "overall", strong=True))),
+               Test("greater", "dueling_dqn", "overall", "drqn", "overall", strong=True)),
+              reading="performance over the whole run = the area under the ε=0 evaluation curve (overall)"),
+        Claim("which fully demonstrates the benefits of distributed learning of agents using only limited partial "
+              "observations",
+              untestable="an interpretation: every algorithm of this figure learns from the same limited partial "
+                         "views, so the comparison cannot tell the benefit of distributed learning from that of "
+                         "one algorithm over another"),
     ),
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
@@ -349,6 +319,46 @@ _fig(FigureSpec(
            "Every method runs with its own settings; at the quick budget its learning rate was picked by a "
            "tuning sweep of the same size for each method (docs/sweeps/ctde.md).",),
 ))
+
+# The conclusion's claims (section 6), tested on the runs of the figures that bear on them: a spec that is
+# never run (its variants' ``source``), reported after the figures.
+_CONCLUSION_RUNS = (("fig5/distributed", "Distributed duelling DQN (Fig. 5, 20x20)"),
+                    ("fig5/centralised", "Centralised duelling DQN, local views (Fig. 5, 20x20)"),
+                    ("fig5/centralised_global", "Centralised duelling DQN, global state (Fig. 5, 20x20)"),
+                    ("fig6/distributed", "Distributed duelling DQN (Fig. 6, 15x15)"),
+                    ("fig11/dueling_dqn", "Distributed duelling DQN (Fig. 11, 30x30)"))
+_DIST5, _CENT5, _GLOBAL5 = "fig5/distributed", "fig5/centralised", "fig5/centralised_global"
+CONCLUSION = check_spec(FigureSpec(
+    name="conclusion",
+    title="The conclusion's claims, on the figures' runs",
+    paper_figures="Section 6",
+    preset="",
+    variants=tuple(Variant(name, label, source=name) for name, label in _CONCLUSION_RUNS),
+    claims=(
+        Claim("Various experimental settings such as different scales of environments, different deep RL algorithms "
+              "... are used to verify the feasibility of the proposed algorithm",
+              untestable="a description of the experiments, not an outcome: their outcomes are the claims of "
+                         "section 5 above"),
+        Claim("both distributed and centralised approaches can ultimately solve the pursuit-evasion problem in "
+              "different dimensions",
+              tuple(Test("greater", name, "captures_final", value=0.0) for name, _ in _CONCLUSION_RUNS),
+              reading="solve = at the end of learning the predators capture prey (captures per game above 0): the "
+                      "distributed method in each world size it was run in (15x15, 20x20, 30x30), the centralised "
+                      "one in the one it was run in (20x20)"),
+        Claim("the learning efficiency and coordination performance of the proposed distributed approach are much "
+              "better than the traditional centralised approach",
+              (Test("greater", _DIST5, "overall", _CENT5, "overall", strong=True),
+               Test("greater", _DIST5, "overall", _GLOBAL5, "overall", strong=True),
+               Test("greater", _DIST5, "captures_overall", _CENT5, "captures_overall", strong=True),
+               Test("greater", _DIST5, "captures_overall", _GLOBAL5, "captures_overall", strong=True)),
+              reading="learning efficiency = the area under the ε=0 evaluation curve over the games trained "
+                      "(overall); coordination performance as the captures per game over the whole run (a capture "
+                      "takes four predators attacking at once)"),
+    ),
+    notes=("Every variant here is the runs of a figure's variant (named beside it): the same data as that figure's "
+           "tests, not independent evidence.",),
+))
+
 
 def algo_of(*overrides: dict) -> str:
     """The algorithm a run of these overrides (later wins) trains."""
@@ -424,7 +434,7 @@ def _describe(schedule: dict[str, Any]) -> str:
     return (f"{worlds} world{'s' if worlds > 1 else ''}, {schedule['updates_per_episode']} updates of "
             f"{schedule['batch_size']} per episode, lr {schedule['lr']:g}, target update {schedule['target_update']}")
 
-EXTRA["schedule"] = _check(FigureSpec(
+EXTRA["schedule"] = check_spec(FigureSpec(
     name="schedule",
     title="the paper's update schedule against the quick ones at equal CPU time",
     paper_figures="Schedule check",
@@ -497,7 +507,7 @@ class Sweep:
     def spec(self) -> FigureSpec:
         """The sweep as a figure-like spec the runner runs: one variant per (variant, setting)."""
         fig = FIGURES[self.figure]
-        return _check(FigureSpec(
+        return check_spec(FigureSpec(
             name=self.name, title=f"Tuning sweep of {fig.paper_figures}", paper_figures=fig.paper_figures,
             preset=fig.preset, variants=tuple(v for *_, v in self.entries()), origin="sweep",
             paper_episodes=fig.paper_episodes, episodes_note=fig.episodes_note, overrides=fig.overrides,
