@@ -11,8 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from pursuit_marl.experiments.data import read_evals
-from pursuit_marl.experiments.report import build_report
+from pursuit_marl.experiments.data import load_figure, read_evals
+from pursuit_marl.experiments.report import build, build_report
+from pursuit_marl.experiments.specs import FIGURES
+from pursuit_marl.experiments.verdicts import NOT_TESTABLE
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = Path("results/quick")  # as the report's command names it, from the repository's root
@@ -29,6 +31,28 @@ def test_the_committed_report_is_regenerated_from_the_committed_data(monkeypatch
     assert text == Path("docs/reproduction.md").read_text(), (
         "docs/reproduction.md is not what the committed results give: regenerate it with "
         "`pursuit-marl report results/quick --out docs/reproduction.md --figures-dir docs/figures`")
+
+
+def test_the_committed_verdicts_json_is_regenerated_and_decides_no_end_of_learning_without_a_plateau(monkeypatch):
+    monkeypatch.chdir(REPO)
+    record = build(RESULTS, Path("docs/reproduction.md"), Path("docs/figures"))[1]
+    assert record == Path("docs/verdicts.json").read_text(), "regenerate docs/verdicts.json with the report"
+    tests = json.loads(record)["tests"]
+    assert {e["figure"] for e in tests} == {*(n for n, s in FIGURES.items() if s.origin == "paper"), "conclusion"}
+    assert len({e["seeds"] for e in tests}) == 1  # every test reads the same seed count, fixed in advance
+    for e in tests:
+        flat = all(v["plateau"]["seeds_plateaued"] >= 0.8 * v["plateau"]["seeds"] for v in e["variants"].values())
+        if e["kind"] in ("final", "convergence") and not flat:
+            assert e["verdict"] == NOT_TESTABLE, e
+
+
+def test_every_committed_run_has_its_reference_teams():
+    """Greedy and random predators against the run's prey seed on its evaluation games (references.json)."""
+    for name in FIGURES:
+        for variant, seeds in load_figure(REPO / RESULTS, name).items():
+            for seed, run in seeds.items():
+                assert run.reference is not None, f"{name}/{variant}/seed{seed}: run `pursuit-marl reproduce all " \
+                                                  f"--references-only --out results/quick`"
 
 
 def test_every_committed_run_has_its_files_and_its_evaluations():

@@ -21,11 +21,13 @@ import pytest
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.experiments import commands, runner
 from pursuit_marl.experiments.data import load_figure, statistic
-from pursuit_marl.experiments.report import FAILS, HOLDS, INCONCLUSIVE, _seed_ranges, evaluate_figure, evaluate_robustness, verdict
 from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, run_config
+from pursuit_marl.experiments.text import seed_ranges as _seed_ranges
+from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, evaluate_figure,
+                                               evaluate_robustness, verdict)
 
 from pursuit_marl.training.metrics import TIMING_COLUMNS as TIME_COLUMNS
-VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE)
+VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE, NOT_TESTABLE)
 
 
 def cli(argv: list[str]) -> int:
@@ -111,7 +113,8 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
     early = {v: [statistic(runs[v][s], "early") for s in (0, 1)] for v in ("distributed", "centralised")}
     d = np.subtract(early["distributed"], early["centralised"])
     m = 0.25 * max(abs(np.mean(early["distributed"])), abs(np.mean(early["centralised"])))  # "far": strong margin
-    assert evaluate_figure(spec, runs)[0][1][0].verdict == verdict("greater", d, m, strong=True)[0]
+    first_claim = evaluate_figure(spec, runs)[0][1]
+    assert first_claim[2].test.stat_a == "early" and first_claim[2].verdict == verdict("greater", d, m, strong=True)[0]
     for claim, results in evaluate_robustness(spec, runs):  # the scripted-prey line
         for r in results:
             assert f"**{r.verdict}** ({r.reason})" in report.split("Robustness:")[1]
@@ -446,14 +449,18 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_varian
 
 
 def test_strong_words_need_strong_tests():
-    from pursuit_marl.experiments.specs import Claim, FigureSpec, Test, Variant, _check
+    from pursuit_marl.experiments.spec_types import check_spec as _check
+    from pursuit_marl.experiments.specs import CONCLUSION, Claim, FigureSpec, Test, Variant
 
-    for fig in FIGURES.values():
+    for fig in [*FIGURES.values(), CONCLUSION]:
         for claim in fig.claims:
             ordered = [t for t in claim.tests if t.kind in ("greater", "less")]
             assert all(t.strong == claim.strong for t in ordered), claim.quote
-    assert [c.strong for c in FIGURES["fig11"].claims] == [False, False, False, True]
+    assert [c.strong for c in FIGURES["fig11"].claims if c.tests] == [False, False, False, True]
+    assert [c.strong for c in CONCLUSION.claims if c.tests] == [False, True]  # "much better"
     a, b = Variant("a", "A"), Variant("b", "B")
+    with pytest.raises(ValueError, match="no test and no reason"):  # a claim left untested says why
+        _check(FigureSpec("f", "t", "Fig. 0", "paper-15x15-4v1", (a, b), (Claim("A is better than B"),)))
     with pytest.raises(ValueError, match="strong"):  # "far" with a plain test is refused
         _check(FigureSpec("f", "t", "Fig. 0", "paper-15x15-4v1", (a, b),
                           (Claim("A is far better than B", (Test("greater", "a", "final", "b", "final"),)),)))
@@ -518,6 +525,30 @@ def test_shared_prey_are_trained_once_and_an_unchecked_one_is_finished(smoke_fig
     assert {r.status for r in results} == {"skipped"}
     assert (prey / "prey.safetensors").read_bytes() == weights and (prey / "check.json").is_file()
     assert any("shared prey: 1 of 2 to train" in line for line in lines)
+
+
+def test_reference_teams_are_played_once_on_the_evaluation_games(smoke_fig5, tmp_path):
+    """reproduce plays the greedy and random predators against each prey seed on the runs' evaluation games; the
+    step is resumable (a second call plays nothing) and deterministic (a fresh play gives the same numbers)."""
+    from pursuit_marl.env import PursuitConfig
+    from pursuit_marl.experiments.references import REFERENCES_FILE, write_references
+    from pursuit_marl.training.evaluation import scripted_references
+
+    out = tmp_path / "results"
+    shutil.copytree(smoke_fig5, out)
+    for seed in range(BUDGETS["smoke"].seeds):
+        prey = out / "prey" / "paper-20x20-8v2" / f"seed{seed}"
+        entries = json.loads((prey / REFERENCES_FILE).read_text())["entries"]
+        assert len(entries) == 1 and entries[0]["games"] == 128 and entries[0]["world"]["max_steps"] == 20
+        world = PursuitConfig.from_dict(entries[0]["world"])
+        assert scripted_references(prey, world, 128) == {t: entries[0][t] for t in ("greedy", "random")}
+    before = {p: p.stat().st_mtime_ns for p in out.rglob(REFERENCES_FILE)}
+    assert write_references(out, ["fig5"]) == [] and all(p.stat().st_mtime_ns == t for p, t in before.items())
+    (out / "prey" / "paper-20x20-8v2" / "seed1" / REFERENCES_FILE).unlink()  # lost: played again, alone
+    assert cli(["reproduce", "fig5", "--references-only", "--out", str(out)]) == 0
+    assert sorted(before) == sorted(out.rglob(REFERENCES_FILE))
+    runs = load_figure(out, "fig5")
+    assert all(r.reference is not None for seeds in runs.values() for r in seeds.values())
 
 
 def test_the_prey_seeds_are_listed_in_numeric_order_with_ranges():

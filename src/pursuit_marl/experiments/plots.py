@@ -1,12 +1,17 @@
 """The paper's figures redrawn from a results tree (PNG and SVG), with their data as CSV.
 
 For every figure: ``<results>/<figure>/team_return.{png,svg}``, the team return
-per game of the greedy evaluations against the shared trained prey (eval.csv),
+per game of the ε=0 evaluations against the shared trained prey (eval.csv),
 against the games trained (episodes x worlds per episode; mean over seeds with a
 95% confidence band; the paper's scale in the caption), and ``team_return.csv``
 (games, variant, mean, ci_low, ci_high, n_seeds); ``training_return.{png,svg}``,
 the secondary plot of the training returns (metrics.csv: at the run's epsilon,
-lightly smoothed). A figure whose ``x_axis`` is ``cpu_minutes`` (the schedule
+lightly smoothed). On every learning-curve plot the reference teams, the scripted greedy and
+random predators against the same prey seeds on the same evaluation games (references.py), are
+drawn as horizontal bands (mean over the seeds and its 95% CI); a figure whose variants are
+evaluated in worlds of different rewards or obstacles gets a pair of bands per world. Every plot
+reads the seeds the report's tests read (each variant's first ``Budget.seeds``). A figure whose
+``x_axis`` is ``cpu_minutes`` (the schedule
 check) is plotted against CPU minutes instead (``team_return.csv``: cpu_minutes,
 variant, ...). For
 figures with stages (fig6): ``contribution_shares.{png,svg}`` (each predator's
@@ -26,7 +31,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from .data import cooperation_table, eval_curve, load_figure, training_curve  # noqa: E402
+from ..training.metrics import mean_ci95  # noqa: E402
+from .data import cooperation_table, eval_curve, first_seeds, fixed_seed_count, load_figure, training_curve  # noqa: E402
+from .references import eval_world  # noqa: E402
 from .specs import FIGURE_NAMES, FigureSpec, algo_of, spec_for  # noqa: E402
 
 Y_LABEL = "Total reward of predators per game"
@@ -64,16 +71,17 @@ def plot_names(spec: FigureSpec, runs) -> list[str]:
 
 
 def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
-    """Draw one figure's plots from its logged runs; returns the files written (none if no runs)."""
+    """Draw one figure's plots from its logged runs (the seeds its tests read); returns the files written
+    (none if no runs)."""
     spec = spec_for(figure) if isinstance(figure, str) else figure
-    runs = load_figure(results, spec.name)
+    runs = first_seeds(load_figure(results, spec.name), fixed_seed_count(results, spec.name))
     if not runs or spec.origin == "sweep":  # a sweep's outcome is its summary (sweeps.py), not 30 curves
         return []
     out_dir = Path(results) / spec.name
     written = []
 
     # ---- learning curves: the evaluations (what the verdicts read), then the training returns
-    for name, curve_of, what in (("team_return", eval_curve, "greedy evaluations against the shared trained prey"),
+    for name, curve_of, what in (("team_return", eval_curve, "ε=0 evaluations against the shared trained prey"),
                                  ("training_return", training_curve, "training returns (at the run's epsilon)")):
         try:
             written += _plot_curves(out_dir / name, spec, runs, curve_of, what)
@@ -81,7 +89,7 @@ def plot_figure(results: str | Path, figure: str | FigureSpec) -> list[Path]:
             continue
     if "team_return_cpu" in plot_names(spec, runs):  # methods of different cost: the same evaluations by CPU time
         written += _plot_curves(out_dir / "team_return_cpu", spec, runs, eval_curve,
-                                "greedy evaluations against the shared trained prey, by each run's training CPU "
+                                "ε=0 evaluations against the shared trained prey, by each run's training CPU "
                                 "minutes (evaluations not counted)", x_axis="cpu_minutes")
 
     # ---- cooperation (Figs. 6-8), from the evaluations
@@ -113,6 +121,7 @@ def _plot_curves(base: Path, spec: FigureSpec, runs, curve_of, what: str, x_axis
     if not rows:
         plt.close(fig)
         return []
+    _reference_bands(ax, spec, runs)
     ax.set_xlabel(X_LABELS[x_axis])
     if x_axis == "games":
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -131,9 +140,45 @@ def _plot_curves(base: Path, spec: FigureSpec, runs, curve_of, what: str, x_axis
     return written + [csv_path]
 
 
+_WORLD_WORDS = {"reward_mode": "{} reward", "num_obstacles": "{} obstacles"}
+_BAND_COLOURS = ("0.2", "tab:brown", "tab:olive")
+
+
+def reference_bands(spec: FigureSpec, runs) -> list[tuple[str, str, tuple[float, float, float]]]:
+    """(team, world's words, mean and 95% CI over the seeds) of the reference teams of a figure's runs: one
+    pair per world the variants are evaluated in (words naming how the worlds differ; '' for a single one)."""
+    worlds: dict[str, tuple[dict, list]] = {}
+    for variant in spec.variants:
+        for seed, run in sorted(runs.get(variant.name, {}).items()):
+            world = eval_world(run.config)
+            if run.reference is None or world is None:
+                continue
+            entry = worlds.setdefault(repr(sorted(world.items())), (world, {}))
+            entry[1].setdefault(seed, run.reference)
+    differ = sorted({k for w, _ in worlds.values() for k in w if len({repr(x[0].get(k)) for x in worlds.values()}) > 1})
+    bands = []
+    for world, by_seed in worlds.values():
+        words = ", ".join(_WORLD_WORDS.get(k, k + "={}").format(world.get(k)) for k in differ)
+        for team in ("greedy", "random"):
+            bands.append((team, words, mean_ci95([r[team]["team_return"] for r in by_seed.values()])))
+    return bands
+
+
+def _reference_bands(ax, spec: FigureSpec, runs) -> None:
+    """The greedy and random predators against the same prey on the same games, as horizontal bands."""
+    colours = {}  # one colour per world, so that its greedy and random bands read as a pair
+    for team, words, (m, lo, hi) in reference_bands(spec, runs):
+        colour = colours.setdefault(words, _BAND_COLOURS[len(colours) % len(_BAND_COLOURS)])
+        style = dict(color=colour, linestyle="--" if team == "greedy" else ":")
+        where = f", {words}" if words else ""
+        ax.axhline(m, linewidth=1.0, label=f"{team} predators, same prey{where}: {m:.3g}", **style)
+        ax.axhspan(lo, hi, color=style["color"], alpha=0.12, linewidth=0)
+
+
 def _caption(spec: FigureSpec, what: str, x_axis: str) -> str:
     """What the curves are, and the paper's scale (its x axis is games of one world)."""
-    what = f"{what}: mean over seeds, 95% CI band"
+    what = (f"{what}: mean over seeds, 95% CI band; horizontal bands: scripted greedy and random predators "
+            f"against the same prey on the same evaluation games")
     if x_axis == "cpu_minutes":
         return what
     return f"{what}; paper's scale: {spec.paper_episodes} games (1 world)"
