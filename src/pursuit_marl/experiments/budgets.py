@@ -32,6 +32,9 @@ class Budget:
     name: str
     description: str
     seeds: int
+    """The seed count fixed in advance: ``reproduce`` runs seeds 0..seeds-1 of every variant, and every table,
+    plot and test of the report reads each variant's first ``seeds`` (more seeds in a tree, run to top a test
+    up, are read by none)."""
     overrides: dict
     env: dict = field(default_factory=dict)
     episodes: dict | None = None

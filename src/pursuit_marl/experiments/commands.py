@@ -118,8 +118,8 @@ def register(sub) -> None:
     p.add_argument("--seeds", dest="seed_list", default=None, help=argparse.SUPPRESS)  # train's option, not this
     p.add_argument("--variants", default=None, type=lambda s: [x.strip() for x in s.split(",") if x.strip()],
                    metavar="NAME[,NAME...]",
-                   help="run only these variants of the figure (e.g. more seeds where a test needs them; the "
-                        "report reads every seed there is) (default: all)")
+                   help="run only these variants of the figure (e.g. more seeds of some; the report's tables and "
+                        "tests read each variant's first Budget.seeds only, fixed in advance) (default: all)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="run groups trained at once, one process each (default: CPU count)")
     p.add_argument("--device", default="cpu", help="torch device of every run: cpu or cuda[:i] (default: cpu)")

@@ -1,4 +1,4 @@
-"""Evaluating predators: greedy play on fixed games against fixed opponents.
+"""Evaluating predators: play at ε=0 on fixed games against fixed opponents.
 
 Two uses, one rule: a team is judged playing greedily (epsilon 0), on games whose seeds are
 fixed, against an opponent that is the same for every side compared.
@@ -6,6 +6,8 @@ fixed, against an opponent that is the same for every side compared.
 - :func:`play_fixed_games` and :func:`summarise`: K games (seeds seed .. seed+K-1) of one
   predator team against one prey team, with their means and 95% CIs (``evaluate``, the demo,
   and :func:`check_prey`, which shows trained prey worth hunting).
+- :func:`scripted_references`: the scripted greedy and random predators on an Evaluator's games against
+  one trained prey: what competent and what aimless hunting score there (experiments/references.py).
 - :class:`Evaluator`: during training, before the first episode and at ``eval_points`` evenly
   spaced points of every run, the run's predators (a copy of their networks) play
   ``eval_games`` fixed games against the run's shared trained prey and against scripted
@@ -150,7 +152,7 @@ def eval_columns(num_predators: int) -> list[str]:
 
 
 class Evaluator:
-    """The greedy evaluations of a run group's predators during training (see the module docstring).
+    """The ε=0 evaluations of a run group's predators during training (see the module docstring).
 
     ``prey``: per run, the directory of its shared trained prey (an artifact or a prey run), or
     None where it has none (then it is evaluated against fleeing prey only).
