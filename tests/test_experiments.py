@@ -19,10 +19,12 @@ import numpy as np
 import pytest
 
 from pursuit_marl.errors import ConfigError
-from pursuit_marl.experiments import commands, runner
+from pursuit_marl.experiments import commands, local_pool, runner
+from pursuit_marl.experiments.plan import expand
 from pursuit_marl.experiments.data import load_figure, statistic
 from pursuit_marl.experiments.report import FAILS, HOLDS, INCONCLUSIVE, _seed_ranges, evaluate_figure, evaluate_robustness, verdict
-from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, run_config
+from pursuit_marl.experiments.results_tree import run_state
+from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, figures_for, run_config
 
 from pursuit_marl.training.metrics import TIMING_COLUMNS as TIME_COLUMNS
 VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE)
@@ -196,11 +198,11 @@ def test_rerun_resumes_interrupted_run(smoke_fig5, tmp_path):
 def test_runner_dispatches_new_interrupted_and_finished(tmp_path, monkeypatch):
     """Which runs are started, resumed and skipped, with a recording stand-in for train()."""
     calls = []
-    monkeypatch.setattr(runner, "_execute_safely",
+    monkeypatch.setattr(local_pool, "execute_safely",
                         lambda cfgs, outs, resume, trainer, threads: (
                             [calls.append((Path(o), resume)) for o in outs], (0.0, None))[1])
     fig, budget = FIGURES["fig10"], BUDGETS["smoke"]
-    runs = runner.expand([fig], budget, 2, tmp_path)
+    runs = expand([fig], budget, 2, tmp_path)
     assert [r.out.relative_to(tmp_path).as_posix() for r in runs] == [
         "fig10/piecewise/seed0", "fig10/piecewise/seed1", "fig10/exponential/seed0", "fig10/exponential/seed1"]
     for r, files in zip(runs, (("config.json", "summary.json"), ("config.json",), (), ())):
@@ -232,8 +234,8 @@ def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeyp
             Path(out, "summary.json").write_text("{}")
         return 0.0, None
 
-    monkeypatch.setattr(runner, "_execute_safely", fake)
-    runs = runner.expand([FIGURES["fig4"], FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)
+    monkeypatch.setattr(local_pool, "execute_safely", fake)
+    runs = expand([FIGURES["fig4"], FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)
     results = runner.run_all(runs, workers=1, log=None)
     status = {r.spec.label: r.status for r in results}
     assert status["fig10/piecewise/seed0"] == status["fig10/piecewise/seed1"] == "copied"
@@ -242,17 +244,17 @@ def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeyp
     for seed in (0, 1):
         a, b = (tmp_path / f / v / f"seed{seed}" for f, v in (("fig4", "graded"), ("fig10", "piecewise")))
         assert (b / "metrics.csv").read_text() == (a / "metrics.csv").read_text()
-        assert runner.run_state(runner.expand([FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)[seed]) == "finished"
+        assert run_state(expand([FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)[seed]) == "finished"
 
     # a later figure finds its twin finished and copies without training
     calls.clear()
-    results = runner.run_all(runner.expand([FIGURES["fig9"]], BUDGETS["smoke"], 2, tmp_path), workers=1, log=None)
+    results = runner.run_all(expand([FIGURES["fig9"]], BUDGETS["smoke"], 2, tmp_path), workers=1, log=None)
     assert {r.spec.variant: r.status for r in results} == {"no_obstacles": "copied", "obstacles40": "trained"}
     assert all("obstacles40" in p.as_posix() for p in calls)
 
     # a failed run fails its twins too, with a reason
-    monkeypatch.setattr(runner, "_execute_safely", lambda cfgs, outs, resume, trainer, threads: (0.0, "RuntimeError: boom"))
-    results = runner.run_all(runner.expand([FIGURES["fig5"]], BUDGETS["smoke"], 1, tmp_path / "f"), workers=1,
+    monkeypatch.setattr(local_pool, "execute_safely", lambda cfgs, outs, resume, trainer, threads: (0.0, "RuntimeError: boom"))
+    results = runner.run_all(expand([FIGURES["fig5"]], BUDGETS["smoke"], 1, tmp_path / "f"), workers=1,
                              log=None)
     assert [r.status for r in results] == ["failed"] * len(FIGURES["fig5"].variants)
 
@@ -471,7 +473,7 @@ def test_strong_words_need_strong_tests():
 def test_schedule_check_compares_the_budgets_schedules_and_fig6s_own():
     spec = EXTRA["schedule"]
     assert spec.origin == "project" and spec.x_axis == "cpu_minutes" and spec.seeds == 3
-    assert spec.preset == FIGURES["fig6"].preset and "schedule" not in [f.name for f in runner.figures_for("all")]
+    assert spec.preset == FIGURES["fig6"].preset and "schedule" not in [f.name for f in figures_for("all")]
     paper, quick = (spec.variant(f"{n}_schedule").overrides for n in ("paper", "quick"))
     assert {k: paper[k] for k in ("num_envs", "updates_per_episode", "batch_size", "target_update", "lr")} == {
         "num_envs": 1, "updates_per_episode": 1000, "batch_size": 512, "target_update": 1000, "lr": 1e-4}

@@ -9,8 +9,10 @@ import time
 from functools import partial
 from pathlib import Path
 
-from pursuit_marl.experiments import runner
-from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
+from pursuit_marl.experiments import local_pool, runner
+from pursuit_marl.experiments.plan import expand, plan_groups
+from pursuit_marl.experiments.progress import Progress
+from pursuit_marl.experiments.specs import BUDGETS, FIGURES, figures_for, run_config
 from pursuit_marl.training.metrics import TIMING_COLUMNS
 from pursuit_marl.training.run import train
 
@@ -22,18 +24,18 @@ def rows(path: Path) -> list[dict]:
 
 def test_groups_are_one_per_variant_split_for_idle_workers_and_longest_first(tmp_path):
     smoke = BUDGETS["smoke"]
-    fig4 = [(s, False) for s in runner.expand([FIGURES["fig4"]], smoke, 5, tmp_path)]
-    groups = runner.plan_groups(fig4, workers=2)
+    fig4 = [(s, False) for s in expand([FIGURES["fig4"]], smoke, 5, tmp_path)]
+    groups = plan_groups(fig4, workers=2)
     assert sorted(len(g.runs) for g in groups) == [5] * len(FIGURES["fig4"].variants)
     assert all(len({(s.figure, s.variant) for s in g.runs}) == 1 for g in groups)
-    fig6 = [(s, False) for s in runner.expand([FIGURES["fig6"]], smoke, 5, tmp_path)]
-    assert sorted(len(g.runs) for g in runner.plan_groups(fig6, workers=2)) == [2, 3]  # one variant, two workers
-    assert [len(g.runs) for g in runner.plan_groups(fig6, workers=1)] == [5]
-    assert sorted(len(g.runs) for g in runner.plan_groups(fig6, workers=16)) == [1] * 5
+    fig6 = [(s, False) for s in expand([FIGURES["fig6"]], smoke, 5, tmp_path)]
+    assert sorted(len(g.runs) for g in plan_groups(fig6, workers=2)) == [2, 3]  # one variant, two workers
+    assert [len(g.runs) for g in plan_groups(fig6, workers=1)] == [5]
+    assert sorted(len(g.runs) for g in plan_groups(fig6, workers=16)) == [1] * 5
     mixed = [(s, s.seed == 1) for s, _ in fig6]  # an interrupted seed resumes in a group of its own
-    assert sorted((g.resume, len(g.runs)) for g in runner.plan_groups(mixed, workers=1)) == [(False, 4), (True, 1)]
-    fig11 = [(s, False) for s in runner.expand([FIGURES["fig11"]], smoke, 2, tmp_path)]
-    assert runner.plan_groups(fig11, workers=2)[0].runs[0].variant == "drqn"  # the costliest starts first
+    assert sorted((g.resume, len(g.runs)) for g in plan_groups(mixed, workers=1)) == [(False, 4), (True, 1)]
+    fig11 = [(s, False) for s in expand([FIGURES["fig11"]], smoke, 2, tmp_path)]
+    assert plan_groups(fig11, workers=2)[0].runs[0].variant == "drqn"  # the costliest starts first
 
 
 def test_a_group_run_by_the_runner_equals_the_seed_trained_alone(tmp_path):
@@ -56,8 +58,8 @@ def test_progress_says_runs_done_elapsed_and_eta(tmp_path, monkeypatch):
         time.sleep(0.01)
         return 0.5, None
 
-    monkeypatch.setattr(runner, "_execute_safely", fake)
-    runs = runner.expand([FIGURES["fig5"]], BUDGETS["smoke"], 2, tmp_path)
+    monkeypatch.setattr(local_pool, "execute_safely", fake)
+    runs = expand([FIGURES["fig5"]], BUDGETS["smoke"], 2, tmp_path)
     runner.run_all(runs, workers=1, log=lines.append)
     done = [line for line in lines if "runs done" in line]
     n = len(FIGURES["fig5"].variants)
@@ -78,9 +80,9 @@ def test_one_worker_prints_progress_while_its_group_trains(tmp_path, monkeypatch
             time.sleep(0.3)
         return 0.9, None
 
-    monkeypatch.setattr(runner, "_execute_safely", slow)
-    monkeypatch.setattr(runner, "_ticking", partial(runner._ticking, poll=0.05))
-    runs = runner.expand([FIGURES["fig6"]], BUDGETS["smoke"], 2, tmp_path)
+    monkeypatch.setattr(local_pool, "execute_safely", slow)
+    monkeypatch.setattr(local_pool, "ticking", partial(local_pool.ticking, poll=0.05))
+    runs = expand([FIGURES["fig6"]], BUDGETS["smoke"], 2, tmp_path)
     runner.run_all(runs, workers=1, log=lines.append, progress_every=0.1)
     ticks = [line for line in lines if "training:" in line]
     assert ticks and all("0/2 runs done" in t and "fig6/distributed/seeds 0,1 at episode" in t for t in ticks)
@@ -91,17 +93,17 @@ def test_one_worker_prints_progress_while_its_group_trains(tmp_path, monkeypatch
 def test_the_eta_of_runs_stopped_by_cpu_minutes_counts_their_cpu_time(tmp_path):
     # the schedule check's runs stop at 15 CPU minutes, usually before their planned episodes: the share of
     # that CPU time spent is the share done, where it is further along than the episodes
-    runs = runner.expand([runner.figures_for("schedule")[0]], BUDGETS["smoke"], 1, tmp_path)
+    runs = expand([figures_for("schedule")[0]], BUDGETS["smoke"], 1, tmp_path)
     assert all(r.config.cpu_minutes == 15.0 for r in runs)
-    groups = runner.plan_groups([(r, False) for r in runs], workers=1)
-    progress = runner._Progress(groups, lambda _line: None)
+    groups = plan_groups([(r, False) for r in runs], workers=1)
+    progress = Progress(groups, lambda _line: None)
     for spec in runs:
         spec.out.mkdir(parents=True)
         (spec.out / "metrics.csv").write_text("episode,team_return,cpu_time\n0,0,100.0\n1,0,450.0\n")
-    assert all(runner._Progress._cpu_fraction(g) == 0.5 for g in groups)  # 450 of 900 CPU seconds
-    assert progress._fraction() >= 0.5
-    free = runner.expand([FIGURES["fig6"]], BUDGETS["smoke"], 1, tmp_path / "free")
-    assert runner._Progress._cpu_fraction(runner.plan_groups([(free[0], False)], 1)[0]) == 0.0
+    assert all(Progress.cpu_fraction(g) == 0.5 for g in groups)  # 450 of 900 CPU seconds
+    assert progress.fraction() >= 0.5
+    free = expand([FIGURES["fig6"]], BUDGETS["smoke"], 1, tmp_path / "free")
+    assert Progress.cpu_fraction(plan_groups([(free[0], False)], 1)[0]) == 0.0
 
 
 def test_the_runner_log_is_flushed_when_piped():
@@ -123,10 +125,10 @@ def test_seeds_default_to_the_figures_own_then_the_budgets(tmp_path, capsys):
     smoke = BUDGETS["smoke"]
     schedule = spec_for("schedule")
     assert schedule.seeds == 3
-    assert {r.seed for r in runner.expand([schedule], smoke, None, tmp_path)} == {0, 1, 2}
-    assert {r.seed for r in runner.expand([FIGURES["fig4"]], smoke, None, tmp_path)} == set(range(smoke.seeds))
-    assert {r.seed for r in runner.expand([schedule], smoke, 1, tmp_path)} == {0}  # --seeds wins
-    assert all(r.config.device == "cuda" for r in runner.expand([FIGURES["fig4"]], smoke, 1, tmp_path, "cuda"))
+    assert {r.seed for r in expand([schedule], smoke, None, tmp_path)} == {0, 1, 2}
+    assert {r.seed for r in expand([FIGURES["fig4"]], smoke, None, tmp_path)} == set(range(smoke.seeds))
+    assert {r.seed for r in expand([schedule], smoke, 1, tmp_path)} == {0}  # --seeds wins
+    assert all(r.config.device == "cuda" for r in expand([FIGURES["fig4"]], smoke, 1, tmp_path, "cuda"))
     if not __import__("torch").cuda.is_available():
         assert main(["reproduce", "fig4", "--budget", "smoke", "--device", "cuda", "--out", str(tmp_path / "r")]) == 2
         assert "no CUDA device" in capsys.readouterr().err and not (tmp_path / "r").exists()

@@ -181,12 +181,12 @@ def test_reproduce_stops_every_worker_and_resumes(tmp_path, signum, whole_group,
 
 def test_a_group_stopped_in_a_worker_is_interrupted_not_failed(monkeypatch):
     from pursuit_marl import stopping
-    from pursuit_marl.experiments import runner
+    from pursuit_marl.experiments import execute
 
-    monkeypatch.setattr(runner, "execute_group", lambda *a, **k: (_ for _ in ()).throw(Interrupted(signal.SIGTERM)))
-    assert runner._execute_in_worker([], [], False, "x")[1] == runner.INTERRUPTED
+    monkeypatch.setattr(execute, "execute_group", lambda *a, **k: (_ for _ in ()).throw(Interrupted(signal.SIGTERM)))
+    assert execute.execute_in_worker([], [], False, "x")[1] == execute.INTERRUPTED
     with pytest.raises(KeyboardInterrupt):  # in the main process a stop stops everything
-        runner._execute_safely([], [], False, "x")
-    monkeypatch.setattr(runner, "execute_group", lambda *a, **k: 1.0)
+        execute.execute_safely([], [], False, "x")
+    monkeypatch.setattr(execute, "execute_group", lambda *a, **k: 1.0)
     monkeypatch.setattr(stopping._STOP, "is_set", lambda: True)  # the parent asked this worker to stop
-    assert runner._execute_in_worker([], [], False, "x") == (0.0, runner.INTERRUPTED)
+    assert execute.execute_in_worker([], [], False, "x") == (0.0, execute.INTERRUPTED)

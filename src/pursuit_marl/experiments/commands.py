@@ -22,7 +22,9 @@ from .specs import BUDGETS, FIGURE_NAMES
 def cmd_reproduce(args) -> int:
     from .plots import plot_all
     from .report import write_report
-    from .runner import BackendUnavailable, figures_for, reproduce
+    from .ray_backend import BackendUnavailable
+    from .runner import reproduce
+    from .specs import figures_for
 
     if args.seed_list is not None:
         raise ConfigError(f"reproduce takes --num-seeds N (it runs seeds 0..N-1 of every variant), not --seeds "
