@@ -1,4 +1,5 @@
-"""The package's modules import one way: no module reaches, directly or through others, back to itself.
+"""The package's modules import one way: no module reaches, directly or through others, back to itself, and
+the world (env/, devices.py) reaches no learner module.
 
 Every import counts, at the top of a module or inside a function (a lazy import still ties the
 two modules together). ``from . import sub`` counts as an import of ``sub``, not of the package.
@@ -60,3 +61,26 @@ def test_no_import_cycles():
         if m not in state:
             visit(m, [m])
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+def reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    """Every module that ``start`` imports, directly or through others."""
+    seen, todo = set(), [start]
+    while todo:
+        for n in graph[todo.pop()] - seen:
+            seen.add(n)
+            todo.append(n)
+    return seen
+
+
+def test_the_world_and_the_device_check_sit_below_the_learners():
+    # the learners build on the world (its observations, its devices), never the other way round: a world
+    # that imported a learner module would drag torch.nn and the learners' settings into every env user
+    graph = module_graph()
+    below = ["pursuit_marl.devices"] + sorted(m for m in graph if m == "pursuit_marl.env" or m.startswith("pursuit_marl.env."))
+    assert len(below) > 10, "the world's modules must be in the graph for the test to mean anything"
+    assert any(m.startswith("pursuit_marl.learners.") for m in graph), "the learners must be in the graph"
+    wrong = {m: sorted(n for n in reachable(graph, m) if n == "pursuit_marl.learners" or n.startswith("pursuit_marl.learners."))
+             for m in below}
+    assert not any(wrong.values()), "imports of the learners below them: " + "; ".join(
+        f"{m} -> {', '.join(ns)}" for m, ns in wrong.items() if ns)

@@ -49,18 +49,14 @@ def _cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
-def describe_machine(device: torch.device, precision: str = "float32") -> dict:
+def describe_machine(device: torch.device) -> dict:
     """What a run's CPU seconds were spent on (summary.json's ``machine``): the CPU model, the cores this
-    process may use, torch's version and threads, the device, and how bfloat16 products were computed.
-    Two runs' costs compare only when these agree: a bfloat16 run costs about twice as much on a CPU
-    without bfloat16 units (emulated, at float32's speed) as on one with them."""
-    from .learners.precision import bfloat16_arithmetic  # the learners import this module's check_device
-
+    process may use, torch's version and threads, and the device. How a bfloat16 run's products were
+    computed is the learners' to say (:func:`~pursuit_marl.learners.precision.precision_record`): the world
+    and this module sit below the learners."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     record = {"cpu": _cpu_model(), "cores": cores, "torch": torch.__version__, "threads": torch.get_num_threads(),
               "device": str(device)}
     if device.type == "cuda":
         record["gpu"] = torch.cuda.get_device_name(device)
-    if precision == "bfloat16":
-        record["bfloat16"] = bfloat16_arithmetic(device)
     return record

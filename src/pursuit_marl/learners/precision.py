@@ -33,7 +33,7 @@ import torch.nn.functional as F
 from torch.overrides import TorchFunctionMode
 
 __all__ = ["PRECISIONS", "Bfloat16Products", "bfloat16_arithmetic", "cpu_has_native_bfloat16", "forward_precision",
-           "input_dtype"]
+           "input_dtype", "precision_record"]
 
 PRECISIONS = ("float32", "bfloat16")
 
@@ -65,6 +65,14 @@ def bfloat16_arithmetic(device: torch.device) -> str:
     with bfloat16 units or unknown flags) or 'emulated' (:class:`Bfloat16Products`, on CPUs known to
     lack them). Runs record it (summary.json's ``machine``), since it sets what a run costs."""
     return "emulated" if device.type == "cpu" and _cpu_bfloat16_units() is False else "autocast"
+
+
+def precision_record(device: torch.device, precision: str) -> dict:
+    """What a run of ``precision`` on ``device`` adds to its machine record (summary.json's ``machine``):
+    ``{"bfloat16": bfloat16_arithmetic(device)}`` for a bfloat16 run, nothing for a float32 one. Two runs'
+    costs compare only when these agree: a bfloat16 run costs about twice as much on a CPU without bfloat16
+    units (emulated, at float32's speed) as on one with them."""
+    return {"bfloat16": bfloat16_arithmetic(device)} if precision == "bfloat16" else {}
 
 
 # The products autocast runs in bfloat16 on the CPU (torch's autocast_mode.cpp, lower_precision_fp)

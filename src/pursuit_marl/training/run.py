@@ -37,14 +37,15 @@ from typing import Sequence
 
 import torch
 
+from ..devices import check_device, describe_machine
 from ..env import PursuitEnv
 from ..errors import ConfigError
+from ..learners.precision import precision_record
 from .checkpoint import (check_tensors_match, drop_replay, load_latest_checkpoint, load_replay_part,
                          save_checkpoint, save_replay_part, write_atomic_text)
 from .config import TrainConfig
 from .evaluation import Evaluator, eval_columns
 from .metrics import MetricsLog, metric_columns
-from ..devices import check_device, describe_machine
 from .prey import load_prey_into
 from .rollout import GameTotals, play_games, updates_after_game
 from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, check_resumable, holds_run, is_finished, run_directory
@@ -199,7 +200,8 @@ class _RunGroup:
         world = self.world = base.world()
         device = torch.device(base.device)
         check_device(base.device)
-        self.machine = describe_machine(device, getattr(base.learner_config(), "precision", "float32"))
+        precision = getattr(base.learner_config(), "precision", "float32")
+        self.machine = describe_machine(device) | precision_record(device, precision)
         S, E = len(runs), base.num_envs
         self.env = PursuitEnv(world, num_envs=S * E, device=device, seed=0)
         self.teams = build_teams(base, world, device, seeds=[c.seed for c in self.configs])
