@@ -32,7 +32,7 @@ from .arrays import host_array
 from .config import PursuitConfig
 from .kernels import KernelChoice, check_kernels, choose_kernels
 from .rules import Observations, Rules, StepDraws, global_state, observe, start_episodes, step_rules
-from .state import StepHints, WorldState, positioned, readable, world_seeds
+from .state import StepHints, WorldState, positioned, readable, seeds_per_world
 
 __all__ = ["Draws", "Observations", "PursuitEnv", "StepInfo", "StepResult"]
 
@@ -119,7 +119,7 @@ class PursuitEnv:
         run alone would); None: the seeds of the last reset (at first, the constructor's seed + e)."""
         xp = self._xp
         if seed is not None:
-            seeds = world_seeds(seed, self.num_envs)
+            seeds = seeds_per_world(seed, self.num_envs)
             self._state = self._state._replace(seeds=xp.asarray(seeds))
             self.seed = int(seeds[0])
         self._state = self._state._replace(episode=xp.full((self.num_envs,), -1, xp.int64))  # new ones are number 0

@@ -130,8 +130,9 @@ def readable(rules, state: WorldState, name: str) -> torch.Tensor:
     return rules.xp.torch(_READERS[name](rules, state))
 
 
-def world_seeds(seed, num_envs: int) -> np.ndarray:
-    """(E,) int64 seeds of the worlds from an int s (s + e) or E ints; each must be in 0..SEED_LIMIT - 1."""
+def seeds_per_world(seed, num_envs: int) -> np.ndarray:
+    """(E,) int64 seeds of the worlds from ``reset``'s seed argument: an int s (s + e) or E ints; each must be
+    in 0..SEED_LIMIT - 1. (A run group's seeds of its worlds in an episode are training.run.world_seeds.)"""
     E = num_envs
     if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
         return check_seed(seed, "reset seed", E) + np.arange(E)
