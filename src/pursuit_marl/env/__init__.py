@@ -1,9 +1,12 @@
 """The pursuit world: config, batched core, scripted policies, PettingZoo adapter, rendering."""
 
+from ..renamed import module_getattr
 from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PRESETS, PursuitConfig
-from .core import Draws, Observations, PursuitEnv, StepInfo, StepResult
+from .core import Observations, PursuitEnv, ReplayDraws, StepInfo, StepResult
 
 __all__ = [
-    "PursuitConfig", "PursuitEnv", "Observations", "StepResult", "StepInfo", "Draws",
+    "PursuitConfig", "PursuitEnv", "Observations", "StepResult", "StepInfo", "ReplayDraws",
     "PRESETS", "NUM_PREDATOR_ACTIONS", "NUM_PREY_ACTIONS",
 ]
+
+__getattr__ = module_getattr(__name__, {"Draws": ("ReplayDraws", ReplayDraws)})

@@ -25,6 +25,7 @@ import torch
 from ..checks import is_int
 from ..devices import check_device
 from ..errors import ConfigError
+from ..renamed import module_getattr
 from ..rng import check_seed, hash_uniform
 from . import draws
 from .actions import checked_actions
@@ -34,21 +35,25 @@ from .kernels import KernelChoice, check_kernels, choose_kernels
 from .rules import Observations, Rules, StepDraws, global_state, observe, start_episodes, step_rules
 from .state import StepHints, WorldState, positioned, readable, seeds_per_world
 
-__all__ = ["Draws", "Observations", "PursuitEnv", "StepInfo", "StepResult"]
+__all__ = ["ReplayDraws", "Observations", "PursuitEnv", "StepInfo", "StepResult"]
 
 
-class Draws(NamedTuple):
-    """The random draws of one step, exposed so the reference world can replay them."""
+class ReplayDraws(NamedTuple):
+    """The random draws of one step as the world used them (``StepInfo.draws``), so that the reference world
+    (reference.py) can replay the step: who moved first, and where captured prey reappeared."""
 
     priority: torch.Tensor  # (E, N+M) int64 permutation, larger = higher priority
     respawn_pos: torch.Tensor  # (E, M, 2) int64, -1 where the prey was not respawned
+
+
+__getattr__ = module_getattr(__name__, {"Draws": ("ReplayDraws", ReplayDraws)})
 
 
 class StepInfo(NamedTuple):
     hits_by_k: torch.Tensor  # (E, 8) int64: prey hit by exactly k predators, k = 1..8
     captures: torch.Tensor  # (E,) int64
     final_obs: Observations  # observation at the end of the step, before any auto-reset
-    draws: Draws
+    draws: ReplayDraws
     captured: torch.Tensor  # (E, M) bool: prey captured this step
     final_state: torch.Tensor | None = None  # (E, 3, H, W) state() before any auto-reset, if env.record_final_state
 
@@ -100,7 +105,7 @@ class PursuitEnv:
         self.N, self.M = cfg.num_predators, cfg.num_prey
         self.rules = rules = Rules(cfg, E, kernels, self.device)
         self._xp = rules.xp
-        self._draws = draws.StepDraws(rules.xp, rules.streams, self.N, self.M, cfg.prey_speed, cfg.max_steps, E)
+        self._draws = draws.StepDrawCache(rules.xp, rules.streams, self.N, self.M, cfg.prey_speed, cfg.max_steps, E)
         self._hints = StepHints(all_alive=True, sync_free=kernels.sync_free)
         self._hints.set_steps(np.zeros(E, np.int64))
         self._state = rules.empty_state(rules.xp.asarray(seed + np.arange(E)))
@@ -159,7 +164,7 @@ class PursuitEnv:
         obs = Observations(*map(as_out, obs))
         final_obs = Observations(*map(as_out, final_obs)) if some_reset else obs
         info = StepInfo(as_out(out.hits_by_k), as_out(out.captured.sum(1)), final_obs,
-                        Draws(as_out(step_draws.priority), as_out(out.respawn_pos)), as_out(out.captured),
+                        ReplayDraws(as_out(step_draws.priority), as_out(out.respawn_pos)), as_out(out.captured),
                         None if final_state is None else as_out(final_state))
         return StepResult(obs, as_out(out.predator_rewards), as_out(out.prey_rewards), as_out(out.terminated),
                           as_out(out.truncated), info)

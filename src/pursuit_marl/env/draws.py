@@ -2,7 +2,7 @@
 
 See pursuit_marl/rng.py for the hash. The draws of a step that depend only on
 (world, episode, step) - the step key, the priority permutation and the cells a
-moving prey covers - are looked up from :class:`StepDraws`, which computes them
+moving prey covers - are looked up from :class:`StepDrawCache`, which computes them
 for up to ``CHUNK`` steps at a time when the host knows every world's step
 counter (then a world that resets only needs its own rows recomputed), and one
 step at a time otherwise.
@@ -56,7 +56,7 @@ def step_values(xp: Arrays, streams: Streams, world_key, t, num_predators: int, 
     return sk, priority, cells
 
 
-class StepDraws:
+class StepDrawCache:
     """The step key, priority and wanted cells of each world's current step (see the module docstring)."""
 
     def __init__(self, xp: Arrays, streams: Streams, num_predators: int, num_prey: int, prey_speed: float,

@@ -45,7 +45,7 @@ class Observations(NamedTuple):
 
 
 class StepDraws(NamedTuple):
-    """The random draws of one step of every world (draws.StepDraws makes them)."""
+    """The random draws of one step of every world (draws.StepDrawCache makes them)."""
 
     key: object  # (E,) the step's key (respawn cells hash from it)
     priority: object  # (E, N+M) int64 permutation, larger = higher priority

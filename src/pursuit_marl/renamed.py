@@ -1,0 +1,26 @@
+"""Old names kept working for users' code and scripts: each use warns (DeprecationWarning) and names the new
+one. The package itself uses the new names only (tests check that an old name warns and still works)."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Callable
+
+
+def warn_renamed(old: str, new: str, stacklevel: int = 3) -> None:
+    """Warn that ``old`` is deprecated and ``new`` is its name now (``stacklevel``: the user's call)."""
+    warnings.warn(f"{old} is deprecated: it is now {new}", DeprecationWarning, stacklevel=stacklevel)
+
+
+def module_getattr(module: str, renamed: dict[str, tuple[str, Any]]) -> Callable[[str], Any]:
+    """A module's ``__getattr__`` that serves each old name of ``renamed`` (old -> (new name, object)) with a
+    warning, and raises AttributeError for every other missing name."""
+
+    def __getattr__(name: str) -> Any:
+        if name in renamed:
+            new, obj = renamed[name]
+            warn_renamed(f"{module}.{name}", f"{module}.{new}")
+            return obj
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+
+    return __getattr__
