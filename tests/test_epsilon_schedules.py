@@ -51,7 +51,7 @@ def test_stretched_piecewise_keeps_custom_breakpoints():
 
 @pytest.mark.parametrize("episodes", [10, 50, 500, 3000])
 def test_stretched_exponential_decays_as_the_500_episode_schedule(episodes):
-    cfg = TrainConfig.of(episodes=episodes, epsilon="exponential", eps_scale=True, eps_decay=0.99, eps_min=0.05)
+    cfg = TrainConfig.of(episodes=episodes, eps_schedule="exponential", eps_scale=True, eps_decay=0.99, eps_min=0.05)
     s = epsilon_schedule(cfg)
     for e in range(0, episodes, max(1, episodes // 25)):
         assert s(e) == pytest.approx(max(0.05, 0.99 ** (500 * e / episodes)), rel=1e-9)
@@ -62,7 +62,7 @@ def test_stretched_exponential_decays_as_the_500_episode_schedule(episodes):
 
 def test_unstretched_schedules_count_episodes():
     assert epsilon_schedule(TrainConfig.of(episodes=50))(200) == pytest.approx(0.2)  # no stretching: breakpoints in episodes
-    s = epsilon_schedule(TrainConfig.of(episodes=50, epsilon="exponential", eps_decay=0.9))
+    s = epsilon_schedule(TrainConfig.of(episodes=50, eps_schedule="exponential", eps_decay=0.9))
     assert s(3) == pytest.approx(0.9**3)
 
 
@@ -71,7 +71,7 @@ def test_stretched_schedules_round_trip_and_validate():
     assert isinstance(s, PiecewiseLinearEpsilon) and s.total_episodes == 64
     again = make_epsilon_schedule(**{k: v for k, v in s.to_dict().items() if k != "kind"})
     assert [again(e) for e in range(64)] == [s(e) for e in range(64)]
-    e = epsilon_schedule(TrainConfig.of(episodes=64, epsilon="exponential", eps_scale=True))
+    e = epsilon_schedule(TrainConfig.of(episodes=64, eps_schedule="exponential", eps_scale=True))
     assert isinstance(e, ExponentialEpsilon) and e.decay == pytest.approx(0.99**500)
     with pytest.raises(ConfigError, match="fractions"):
         PiecewiseLinearEpsilon(points=((0, 1.0), (2, 0.1)), total_episodes=10)
@@ -83,6 +83,6 @@ def test_stretched_schedules_round_trip_and_validate():
 
 def test_stretched_schedules_never_increase():
     for kind in ("piecewise", "exponential"):
-        s = epsilon_schedule(TrainConfig.of(episodes=37, epsilon=kind, eps_scale=True))
+        s = epsilon_schedule(TrainConfig.of(episodes=37, eps_schedule=kind, eps_scale=True))
         values = [s(e) for e in range(37)]
         assert all(b <= a for a, b in zip(values, values[1:])) and values[0] == 1.0

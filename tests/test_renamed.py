@@ -16,3 +16,55 @@ def test_the_step_draws_old_name_warns_and_is_the_new_class():
     assert Draws is core.ReplayDraws
     with pytest.raises(AttributeError, match="has no attribute 'Drawz'"):
         env.Drawz  # noqa: B018  (any other missing name is still an error)
+
+
+def test_the_schedule_kinds_old_name_is_read_from_config_files_and_the_command_line(tmp_path, capsys):
+    from pursuit_marl.cli import build_parser
+    from pursuit_marl.errors import ConfigError
+    from pursuit_marl.training.commands import config_from_args, train_settings
+    from pursuit_marl.training.config import TrainConfig
+
+    # config.json of earlier versions says "epsilon": the same field, under its name now
+    old = TrainConfig.from_dict({"epsilon": "exponential", "episodes": 3})
+    assert old.eps_schedule == "exponential" and old == TrainConfig.of(eps_schedule="exponential", episodes=3)
+    assert "epsilon" not in old.to_dict() and old.to_dict()["eps_schedule"] == "exponential"
+    path = tmp_path / "run.json"
+    path.write_text('{"epsilon": "exponential"}')
+    assert TrainConfig.from_file(path).eps_schedule == "exponential"
+    with pytest.raises(ConfigError, match="epsilon='exponential' .* and eps_schedule='piecewise' disagree"):
+        TrainConfig.from_dict({"epsilon": "exponential", "eps_schedule": "piecewise"})
+    # the option's earlier name sets the field and says it is deprecated; it is not in --help
+    args = build_parser().parse_args(["train", "--out", str(tmp_path / "r"), "--epsilon", "exponential"])
+    assert config_from_args(args).eps_schedule == "exponential"
+    assert "--epsilon is deprecated: it is now --eps-schedule" in capsys.readouterr().err
+    args = build_parser().parse_args(["train", "--out", str(tmp_path / "r")])
+    assert config_from_args(args).eps_schedule == "piecewise" and not capsys.readouterr().err
+    with pytest.raises(SystemExit):  # its values are checked as the new option's are
+        build_parser().parse_args(["train", "--out", "r", "--epsilon", "linear"])
+    assert "invalid choice: 'linear'" in capsys.readouterr().err
+    train = build_parser()._subparsers._group_actions[0].choices["train"]
+    assert "--eps-schedule" in train.format_help() and "--epsilon" not in train.format_help()
+    assert train_settings(["epsilon=exponential"]) == {"eps_schedule": "exponential"}
+
+
+def test_the_committed_run_directories_of_earlier_names_still_load_and_count_as_finished():
+    # results/quick was written when eps_schedule was called epsilon; it is data, and stays as written
+    import json
+    from pathlib import Path
+
+    from pursuit_marl.experiments.plan import expand
+    from pursuit_marl.experiments.results_tree import run_state
+    from pursuit_marl.experiments.specs import BUDGETS, figures_for
+    from pursuit_marl.training.config import TrainConfig
+
+    root = Path(__file__).resolve().parents[1] / "results" / "quick"
+    paths = sorted(root.rglob("config.json"))
+    assert len(paths) > 100, "results/quick is the committed data this test reads"
+    for path in paths:
+        saved = json.loads(path.read_text())
+        assert "epsilon" in saved and "eps_schedule" not in saved, path  # written under the earlier name
+        assert TrainConfig.from_dict(saved).eps_schedule == saved["epsilon"], path
+    # fig10 compares the two schedule kinds: its runs, planned now under the new name, are the committed ones
+    runs = expand(figures_for("fig10"), BUDGETS["quick"], None, root)
+    assert {r.config.eps_schedule for r in runs} == {"piecewise", "exponential"}
+    assert [run_state(r) for r in runs] == ["finished"] * len(runs)

@@ -3,6 +3,7 @@ wrong values and types as one-line errors naming the field."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
 
@@ -63,8 +64,9 @@ def test_train_help_shows_every_option_with_its_real_default_once():
     train = build_parser()._subparsers._group_actions[0].choices["train"]
     text = train.format_help()
     assert "object at" not in text and "<the algorithm" not in text
-    for action in train._actions:
-        if action.option_strings and action.dest not in ("help", "config", "out", "seeds", "resume", "set"):
+    for action in train._actions:  # every option shown (an earlier name of one is hidden: test_renamed.py)
+        if action.option_strings and action.dest not in ("help", "config", "out", "seeds", "resume", "set") \
+                and action.help != argparse.SUPPRESS:
             assert action.help.count("(default:") == 1, action.dest
     assert re.search(r"--lr LR\s+Adam learning rate.*0\.0001 for dueling_dqn.*0\.0007 for a2c", " ".join(text.split()))
     assert all(name in text for name in ALGORITHMS)

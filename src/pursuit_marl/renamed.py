@@ -3,6 +3,8 @@ one. The package itself uses the new names only (tests check that an old name wa
 
 from __future__ import annotations
 
+import argparse
+import sys
 import warnings
 from typing import Any, Callable
 
@@ -24,3 +26,18 @@ def module_getattr(module: str, renamed: dict[str, tuple[str, Any]]) -> Callable
         raise AttributeError(f"module {module!r} has no attribute {name!r}")
 
     return __getattr__
+
+
+class RenamedOption(argparse.Action):
+    """A command-line option's earlier name, hidden from --help: it sets the option of its name now (``new``,
+    e.g. ``--eps-schedule``) and says on stderr, once per use, that it is deprecated."""
+
+    def __init__(self, option_strings, dest, new: str, **kwargs):
+        kwargs.setdefault("default", argparse.SUPPRESS)  # the new option's default stands
+        kwargs.setdefault("help", argparse.SUPPRESS)
+        super().__init__(option_strings, dest, **kwargs)
+        self.new = new
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog}: {option_string} is deprecated: it is now {self.new}", file=sys.stderr)
+        setattr(namespace, self.dest, values)

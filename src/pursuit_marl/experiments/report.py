@@ -18,7 +18,7 @@ import shutil
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..training.config import TrainConfig
+from ..training.config import TrainConfig, default_settings
 from ..training.metrics import mean_ci95
 from ..training.prey import read_check
 from .claims import STATISTICS, Test, statistics_legend
@@ -91,7 +91,7 @@ def _settings_table(runs: dict[str, dict[int, RunData]], spec: FigureSpec) -> li
     configs = {(v, s): r.config for v, seeds in runs.items() for s, r in seeds.items() if r.config}
     if not configs:
         return ["(no config.json found)"]
-    default = TrainConfig().to_dict()
+    default = default_settings()  # config.json of earlier versions holds earlier names of some fields
     keys = sorted(set().union(*(c.keys() for c in configs.values())) - {"seed"})
     shared, varying = {}, []
     for k in keys:

@@ -272,8 +272,8 @@ _fig(FigureSpec(
     paper_figures="Fig. 10",
     preset="paper-20x20-8v2",
     variants=(
-        Variant("piecewise", "Piecewise descent", {"epsilon": "piecewise"}),
-        Variant("exponential", "Exponential descent", {"epsilon": "exponential"}),
+        Variant("piecewise", "Piecewise descent", {"eps_schedule": "piecewise"}),
+        Variant("exponential", "Exponential descent", {"eps_schedule": "exponential"}),
     ),
     claims=(
         Claim("the learning efficiency of the agent with piecewise descent is higher than the exponential "

@@ -13,11 +13,12 @@ from ..env import PursuitConfig
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS, field_defaults
 from ..options import parse_overrides
-from .config import ALGOS, LEARNER_FIELDS, TrainConfig, field_help, learner_field_types
+from ..renamed import RenamedOption
+from .config import ALGOS, LEARNER_FIELDS, OLD_NAMES, TrainConfig, field_help, learner_field_types
 
 _NOT_GIVEN = object()  # argparse default of an option left out (so only what was typed overrides)
 _CHOICES = {"algo": ALGOS, "prey": ("flee", "random", "learned"), "team": ("predator", "prey"),
-            "epsilon": ("piecewise", "exponential")}
+            "eps_schedule": ("piecewise", "exponential")}
 
 
 def _parse_none(text: str, cast):
@@ -103,6 +104,10 @@ def add_train_options(p: argparse.ArgumentParser) -> None:
             typ = (lambda t, c=cast: _parse_none(t, c)) if type(None) in args else cast
             group.add_argument(flag, type=typ, default=_NOT_GIVEN, metavar=name.upper(), help=help_text,
                                choices=_CHOICES.get(name))
+    for old, new in OLD_NAMES.items():  # earlier names of options, kept for users' scripts
+        action = next(a for a in p._actions if a.dest == new)
+        run_group.add_argument(_flag(old), dest=new, action=RenamedOption, new=_flag(new), type=action.type,
+                               choices=action.choices, metavar=action.metavar)
 
 
 def _flag(name: str) -> str:
@@ -152,6 +157,7 @@ def train_settings(pairs: list[str]) -> dict:
     for pair in pairs:
         name, sep, value = pair.partition("=")
         name = name.strip().replace("-", "_")
+        name = OLD_NAMES.get(name, name)
         if sep and name in world_fields:
             env.update(parse_overrides([f"{name}={value}"]))
             continue

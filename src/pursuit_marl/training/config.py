@@ -35,8 +35,12 @@ ALGOS = ALGORITHM_NAMES
 #: The learner hyper-parameters a run may set (``TrainConfig.learner``'s keys; one ``train`` option each): every
 #: field of every algorithm's config class that some algorithm lets users set.
 LEARNER_FIELDS: dict[str, dataclasses.Field] = config_fields()
-#: Names that earlier versions used for a field, and the field's name now.
+#: Names that earlier versions used for a field, and the field's name now: refused, with the new name in the
+#: error (their settings meant something else then).
 RENAMED = {"drqn_dueling": "dueling", "drqn_double": "double"}
+#: Earlier names of fields whose meaning did not change, read as the field's name now: the config files and
+#: run directories of earlier versions (the committed results/quick among them) still load.
+OLD_NAMES = {"epsilon": "eps_schedule"}
 
 
 @dataclass(frozen=True)
@@ -71,8 +75,8 @@ class TrainConfig:
     """Replay learners: if > 0, one update every this many env steps instead of the per-episode schedule."""
     learning_starts: int = 0
     """Replay learners: env steps (per world) stored before the first update, >= 0."""
-    epsilon: str = "piecewise"
-    """Epsilon decay over episodes: 'piecewise' or 'exponential'."""
+    eps_schedule: str = "piecewise"
+    """How epsilon decays over episodes: 'piecewise' or 'exponential' (earlier name: epsilon)."""
     eps_points: tuple = ((0, 1.0), (200, 0.2), (400, 0.05))
     """Piecewise: (episode, epsilon) breakpoints, e.g. 0:1.0,200:0.2,400:0.05."""
     eps_start: float = 1.0
@@ -142,7 +146,7 @@ class TrainConfig:
         for name in ("updates_per_episode", "learn_every", "learning_starts", "prey_train_episodes", "seed",
                      "eval_points"):
             need(is_int(getattr(self, name)) and getattr(self, name) >= 0, name, "it must be an integer >= 0")
-        need(self.epsilon in ("piecewise", "exponential"), "epsilon", "choose 'piecewise' or 'exponential'")
+        need(self.eps_schedule in ("piecewise", "exponential"), "eps_schedule", "choose 'piecewise' or 'exponential'")
         pts = self.eps_points
         need(isinstance(pts, tuple) and len(pts) >= 1
              and all(isinstance(p, tuple) and len(p) == 2 and is_number(p[0]) and is_number(p[1]) and 0 <= p[1] <= 1
@@ -233,7 +237,7 @@ class TrainConfig:
     def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
         """A TrainConfig from flat fields (as ``to_dict`` writes them), or with the learner's nested under
         ``"learner"``."""
-        data = dict(data)
+        data = _new_names(dict(data))
         learner = dict(data.pop("learner", None) or {})
         unknown = sorted(set(data) - cls.field_names())
         if unknown:
@@ -269,10 +273,30 @@ class TrainConfig:
         return dataclasses.replace(self, **changes)
 
 
+def _new_names(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` with each field of an earlier name (OLD_NAMES) under its name now; both names of different
+    values are a ConfigError."""
+    for old, new in OLD_NAMES.items():
+        if old in data:
+            value = data.pop(old)
+            if new in data and data[new] != value:
+                raise ConfigError(f"TrainConfig: {old}={value!r} (the earlier name of {new}) and {new}={data[new]!r} "
+                                  f"disagree; give {new} only")
+            data[new] = value
+    return data
+
+
 def _no_such_fields(unknown: list[str]) -> str:
     hint = "".join(f" ({k} is now {RENAMED[k]})" for k in unknown if k in RENAMED)
     return (f"TrainConfig has no field(s) {', '.join(unknown)}{hint}; known: "
             f"{', '.join(sorted(TrainConfig.field_names()))}")
+
+
+def default_settings() -> dict[str, Any]:
+    """The default of every run field as ``config.json`` holds it, under its name now and its earlier names
+    (OLD_NAMES): what a run directory of any version leaves out, or gives at its default."""
+    d = TrainConfig().to_dict()
+    return {**d, **{old: d[new] for old, new in OLD_NAMES.items()}}
 
 
 def learner_field_types() -> dict[str, Any]:

@@ -31,7 +31,7 @@ PREY_SEED_OFFSET = 7919  # learned prey of run seed s use seed s + 7919 (apart f
 
 def epsilon_schedule(config: TrainConfig):
     """The run's epsilon schedule, optionally stretched to its number of episodes."""
-    if config.epsilon == "piecewise":
+    if config.eps_schedule == "piecewise":
         points = tuple((float(b), float(e)) for b, e in config.eps_points)
         if config.eps_scale:
             points = tuple((b / _EPS_REFERENCE_EPISODES, e) for b, e in points)
