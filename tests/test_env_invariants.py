@@ -69,7 +69,7 @@ def check_bodies(env: PursuitEnv) -> None:
     pred = env.predator_pos.cpu().numpy()
     prey = env.prey_pos.cpu().numpy()
     alive = env.prey_alive.cpu().numpy()
-    state = env.state().cpu().numpy()
+    state = env.global_map().cpu().numpy()
     for e in range(env.num_envs):
         cover = np.zeros((cfg.height, cfg.width), dtype=np.int64)
         want_pred = np.zeros_like(cover)
@@ -244,21 +244,21 @@ def test_uniform_is_deterministic_and_per_world():
     assert not torch.equal(ua, a.uniform(6, (4,)))
 
 
-def test_final_state_is_the_state_before_auto_reset():
+def test_final_global_map_is_the_map_before_auto_reset():
     from pursuit_marl.env import PursuitConfig, PursuitEnv
 
     env = PursuitEnv(PursuitConfig(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=3), num_envs=2)
     env.reset()
-    env.record_final_state = True
+    env.record_final_map = True
     zeros = torch.zeros(2, 2, dtype=torch.int64), torch.zeros(2, 1, dtype=torch.int64)
     for _ in range(2):
         res = env.step(*zeros)
-        assert torch.equal(res.info.final_state, env.state())  # no reset: the state after the step
-    before = env.state()
+        assert torch.equal(res.info.final_global_map, env.global_map())  # no reset: the map after the step
+    before = env.global_map()
     res = env.step(*zeros)  # step 3 truncates and resets both worlds
     assert bool(res.truncated.all())
-    assert torch.equal(res.info.final_state, before)  # nobody moved (all stayed) before the reset
-    assert not torch.equal(env.state(), before)  # the new layout differs
+    assert torch.equal(res.info.final_global_map, before)  # nobody moved (all stayed) before the reset
+    assert not torch.equal(env.global_map(), before)  # the new layout differs
 
 
 def test_bad_actions_are_clear_errors_and_change_nothing():
@@ -266,7 +266,7 @@ def test_bad_actions_are_clear_errors_and_change_nothing():
 
     env = PursuitEnv(PursuitConfig.preset("paper-15x15-4v1"), num_envs=3, seed=0)
     env.reset()
-    before = env.state().clone()
+    before = env.global_map().clone()
     ok_pred, ok_prey = torch.zeros(3, 4, dtype=torch.int64), torch.zeros(3, 1, dtype=torch.int64)
     for pred, prey, match in (
         (torch.full((3, 4), 17), ok_prey, r"predator_actions must lie in 0\.\.16, got values 17\.\.17"),
@@ -280,7 +280,7 @@ def test_bad_actions_are_clear_errors_and_change_nothing():
     ):
         with pytest.raises(ValueError, match=match):
             env.step(pred, prey)
-    assert torch.equal(env.state(), before) and int(env.step_count.max()) == 0
+    assert torch.equal(env.global_map(), before) and int(env.step_count.max()) == 0
     env.step(ok_pred, ok_prey)  # valid actions still step
     assert int(env.step_count.max()) == 1
     env.step([[0, 1, 2, 3]] * 3, np.array([[4]] * 3))  # nested lists and NumPy arrays are taken as well

@@ -51,11 +51,11 @@ def test_a_set_state_plays_on_as_the_reference(kernels):
 
 def test_readable_state_is_a_copy():
     env = fresh()
-    before = env.state().clone()
+    before = env.global_map().clone()
     env.predator_pos[0, 0] = torch.tensor([6, 6])
     env.prey_alive[:] = False
     env.obstacles[:] = True
-    assert torch.equal(env.state(), before)
+    assert torch.equal(env.global_map(), before)
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -71,10 +71,10 @@ def test_readable_state_is_a_copy():
 ])
 def test_set_state_refuses_an_illegal_state_and_changes_nothing(kwargs, match):
     env = fresh()
-    before = env.state().clone(), env.step_count.clone()
+    before = env.global_map().clone(), env.step_count.clone()
     with pytest.raises(ValueError, match=match):
         env.set_state(**kwargs)
-    assert torch.equal(env.state(), before[0]) and torch.equal(env.step_count, before[1])
+    assert torch.equal(env.global_map(), before[0]) and torch.equal(env.step_count, before[1])
 
 
 def test_set_state_before_reset_and_bad_kernels_are_clear():

@@ -64,7 +64,7 @@ def replay(name: str, make_env=PursuitEnv) -> dict[str, int]:
     case = json.loads(str(data["meta"]))
     cfg = make_config(case)
     env = make_env(cfg, num_envs=case["E"], seed=case["seed"])
-    env.record_final_state = True
+    env.record_final_map = True
     obs = env.reset(seed=case.get("seeds"))
     for f in OBS_FIELDS:
         same(packed(f, getattr(obs, f)), data[f"reset_{f}"], f"{name} reset {f}")
@@ -103,7 +103,7 @@ def replay(name: str, make_env=PursuitEnv) -> dict[str, int]:
                 else:
                     same(final, data[f"final_{f}"][i], f"{where} world {e} final_obs.{f}")
             if i is not None:
-                same(res.info.final_state[e].numpy(), data["final_state"][i], f"{where} world {e} final_state")
+                same(res.info.final_global_map[e].numpy(), data["final_state"][i], f"{where} world {e} final_state")
     assert set(STATE_FIELDS) <= set(current_state(env))
     return {"steps": len(data["actions_pred"]), "captures": int(data["captures"].sum()),
             "finished": len(finals)}

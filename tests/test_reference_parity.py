@@ -142,7 +142,7 @@ def assert_state_equal(env: PursuitEnv, e: int, ref: ReferenceWorld, where: str)
     ref_prey = [p if a else None for p, a in zip(ref.prey_pos, ref.prey_alive)]
     assert env_prey == ref_prey, f"{where}: prey positions env {env_prey} vs reference {ref_prey}"
     assert int(env.step_count[e]) == ref.step_count, f"{where}: step count"
-    assert np.array_equal(env.state()[e].cpu().numpy(), ref.global_state()), f"{where}: global state differs"
+    assert np.array_equal(env.global_map()[e].cpu().numpy(), ref.global_map()), f"{where}: global state differs"
 
 
 # ---------------------------------------------------------------------- action policies

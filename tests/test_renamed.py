@@ -68,3 +68,38 @@ def test_the_committed_run_directories_of_earlier_names_still_load_and_count_as_
     runs = expand(figures_for("fig10"), BUDGETS["quick"], None, root)
     assert {r.config.eps_schedule for r in runs} == {"piecewise", "exponential"}
     assert [run_state(r) for r in runs] == ["finished"] * len(runs)
+
+
+def test_the_global_maps_old_names_warn_and_give_the_map():
+    import torch
+
+    from pursuit_marl.env import PursuitConfig, PursuitEnv
+
+    env = PursuitEnv(PursuitConfig.preset("paper-15x15-4v1", max_steps=3), num_envs=2, seed=5)
+    env.reset()
+    with pytest.warns(DeprecationWarning, match=r"PursuitEnv\.state\(\) is deprecated: it is now PursuitEnv\.global_map\(\)"):
+        assert torch.equal(env.state(), env.global_map())
+    with pytest.warns(DeprecationWarning, match="record_final_map"):
+        env.record_final_state = True
+    assert env.record_final_map is True
+    with pytest.warns(DeprecationWarning, match="record_final_map"):
+        assert env.record_final_state is True
+    res = env.step(torch.zeros(2, env.N, dtype=torch.int64), torch.zeros(2, env.M, dtype=torch.int64))
+    assert res.info.final_global_map is not None
+    with pytest.warns(DeprecationWarning, match=r"StepInfo\.final_state is deprecated: it is now StepInfo\.final_global_map"):
+        assert res.info.final_state is res.info.final_global_map
+
+
+def test_a_teams_old_needs_state_reads_and_sets_needs_global_map():
+    from pursuit_marl.training.teams import Team, scripted_team
+
+    class Wrapper(Team):  # a user's team that copies another's need, as a script of an earlier version did
+        def __init__(self, inner: Team):
+            self.side, self.needs_state = inner.side, inner.needs_state
+
+    with pytest.warns(DeprecationWarning, match=r"Team\.needs_state is deprecated: it is now Team\.needs_global_map"):
+        wrapper = Wrapper(scripted_team("greedy", "predator"))
+    assert wrapper.needs_global_map is False
+    with pytest.warns(DeprecationWarning, match="needs_global_map"):
+        wrapper.needs_state = True
+    assert wrapper.needs_global_map is True and Team.needs_global_map is False  # the instance's own, not the class's

@@ -130,7 +130,7 @@ def record(name: str, case: dict[str, Any]) -> dict[str, np.ndarray]:
     finally:
         if case.get("kernel"):
             core.KERNEL = old_kernel
-    env.record_final_state = True
+    env.record_final_map = True
     obs = env.reset(seed=case.get("seeds"))
     rng = np.random.default_rng(case["seed"])
     rec: dict[str, list] = {}
@@ -170,7 +170,7 @@ def record(name: str, case: dict[str, Any]) -> dict[str, np.ndarray]:
             add(k, v)
         done = (res.terminated | res.truncated).numpy()
         for e in np.nonzero(done)[0]:
-            row = {"t": t, "e": int(e), "final_state": res.info.final_state[e].numpy()}
+            row = {"t": t, "e": int(e), "final_state": res.info.final_global_map[e].numpy()}
             for f in OBS_FIELDS:
                 v = getattr(res.info.final_obs, f)[e].numpy()
                 row[f] = pack_views(v) if f.endswith("view") else v

@@ -25,14 +25,14 @@ import torch
 from ..checks import is_int
 from ..devices import check_device
 from ..errors import ConfigError
-from ..renamed import module_getattr
+from ..renamed import module_getattr, warn_renamed
 from ..rng import check_seed, hash_uniform
 from . import draws
 from .actions import checked_actions
 from .arrays import host_array
 from .config import PursuitConfig
 from .kernels import KernelChoice, check_kernels, choose_kernels
-from .rules import Observations, Rules, StepDraws, global_state, observe, start_episodes, step_rules
+from .rules import Observations, Rules, StepDraws, global_map, observe, start_episodes, step_rules
 from .state import StepHints, WorldState, positioned, readable, seeds_per_world
 
 __all__ = ["ReplayDraws", "Observations", "PursuitEnv", "StepInfo", "StepResult"]
@@ -55,7 +55,13 @@ class StepInfo(NamedTuple):
     final_obs: Observations  # observation at the end of the step, before any auto-reset
     draws: ReplayDraws
     captured: torch.Tensor  # (E, M) bool: prey captured this step
-    final_state: torch.Tensor | None = None  # (E, 3, H, W) state() before any auto-reset, if env.record_final_state
+    final_global_map: torch.Tensor | None = None  # (E, 3, H, W) global_map() before any auto-reset, if record_final_map
+
+    @property
+    def final_state(self) -> torch.Tensor | None:
+        """The earlier name of :attr:`final_global_map` (deprecated)."""
+        warn_renamed("StepInfo.final_state", "StepInfo.final_global_map")
+        return self.final_global_map
 
 
 class StepResult(NamedTuple):
@@ -99,8 +105,8 @@ class PursuitEnv:
         self.num_envs = E = num_envs
         self.kernels = kernels = kernels or choose_kernels(cfg, E, self.device.type)
         check_kernels(kernels, cfg, self.device)
-        #: set True to get ``info.final_state`` (the global state before auto-reset) from every step
-        self.record_final_state = False
+        #: set True to get ``info.final_global_map`` (the global map before auto-reset) from every step
+        self.record_final_map = False
         self.seed = seed
         self.N, self.M = cfg.num_predators, cfg.num_prey
         self.rules = rules = Rules(cfg, E, kernels, self.device)
@@ -152,7 +158,7 @@ class PursuitEnv:
         if not self.config.respawn_prey:  # a game can end early: prey leave for good
             hints.all_alive = False
         final_obs = obs = observe(rules, self._state, hints)
-        final_state = global_state(rules, self._state) if self.record_final_state else None
+        final_map = global_map(rules, self._state) if self.record_final_map else None
         # auto-reset: the worlds that finished start their next episode now
         done, rows = self._finished(out.terminated | out.truncated)
         if rows is None or len(rows):
@@ -165,7 +171,7 @@ class PursuitEnv:
         final_obs = Observations(*map(as_out, final_obs)) if some_reset else obs
         info = StepInfo(as_out(out.hits_by_k), as_out(out.captured.sum(1)), final_obs,
                         ReplayDraws(as_out(step_draws.priority), as_out(out.respawn_pos)), as_out(out.captured),
-                        None if final_state is None else as_out(final_state))
+                        None if final_map is None else as_out(final_map))
         return StepResult(obs, as_out(out.predator_rewards), as_out(out.prey_rewards), as_out(out.terminated),
                           as_out(out.truncated), info)
 
@@ -177,9 +183,26 @@ class PursuitEnv:
         """:meth:`observe` in the world's own arrays (as :meth:`step_arrays` gives them)."""
         return observe(self.rules, self._state, self._hints)
 
+    def global_map(self) -> torch.Tensor:
+        """The global map (the global-state observation), (E, 3, H, W) uint8: channels obstacle, predator body
+        cells, prey. (The world's state itself is :attr:`world_state`.)"""
+        return self._xp.torch(global_map(self.rules, self._state))
+
     def state(self) -> torch.Tensor:
-        """Global state (E, 3, H, W) uint8: channels obstacle, predator body cells, prey."""
-        return self._xp.torch(global_state(self.rules, self._state))
+        """The earlier name of :meth:`global_map` (deprecated)."""
+        warn_renamed("PursuitEnv.state()", "PursuitEnv.global_map()")
+        return self.global_map()
+
+    @property
+    def record_final_state(self) -> bool:
+        """The earlier name of ``record_final_map`` (deprecated)."""
+        warn_renamed("PursuitEnv.record_final_state", "PursuitEnv.record_final_map")
+        return self.record_final_map
+
+    @record_final_state.setter
+    def record_final_state(self, value: bool) -> None:
+        warn_renamed("PursuitEnv.record_final_state", "PursuitEnv.record_final_map")
+        self.record_final_map = value
 
     def uniform(self, stream: int, shape_tail: tuple[int, ...]) -> torch.Tensor:
         """Deterministic uniforms in [0, 1) of shape (E, *shape_tail) for this step and stream."""

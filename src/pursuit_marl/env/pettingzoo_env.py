@@ -168,7 +168,7 @@ class PursuitParallelEnv(ParallelEnv):
         return render_frame(self.world, 0, predator_actions=self._last_predator_actions)
 
     def state(self) -> np.ndarray:
-        return self.world.state()[0].cpu().numpy()
+        return self.world.global_map()[0].cpu().numpy()  # PettingZoo's name for the global-state observation
 
     def close(self):
         pass

@@ -525,19 +525,19 @@ class ReferenceWorld:
             prey_features[j] = self._features("prey", j)
         return ReferenceObs(predator_view, predator_features, prey_view, prey_features)
 
-    def global_state(self) -> np.ndarray:
-        """(3, H, W) uint8: obstacles, predators' body cells, alive prey."""
-        state = np.zeros((3, self.H, self.W), dtype=np.uint8)
+    def global_map(self) -> np.ndarray:
+        """The global map, (3, H, W) uint8: obstacles, predators' body cells, alive prey."""
+        grid = np.zeros((3, self.H, self.W), dtype=np.uint8)
         for r, c in self.obstacles:
-            state[0, r, c] = 1
+            grid[0, r, c] = 1
         for i in range(self.N):
             for r, c in self.predator_cells(i):
-                state[1, r, c] = 1
+                grid[1, r, c] = 1
         for j in range(self.M):
             if self.prey_alive[j]:
                 r, c = self.prey_pos[j]
-                state[2, r, c] = 1
-        return state
+                grid[2, r, c] = 1
+        return grid
 
 
 def alive_prey_positions(world: ReferenceWorld) -> list[Optional[Cell]]:

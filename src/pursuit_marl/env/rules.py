@@ -5,7 +5,7 @@
 returns the next state and what happened, in the rule book's order: attacks, rewards,
 captures, moves, respawns, then the counter and the feature memory. It changes none of its
 inputs. :func:`start_episodes` lays out new episodes, :func:`observe` and
-:func:`global_state` read a state. The same code runs on NumPy arrays and on torch tensors
+:func:`global_map` read a state. The same code runs on NumPy arrays and on torch tensors
 (arrays.py); the kernels it calls are kernels.py's, picked by the :class:`KernelChoice`.
 
 The optional :class:`~pursuit_marl.env.state.StepHints` only lets a function skip work that
@@ -319,8 +319,9 @@ def _features(rules: Rules, team: str, cells, last_action, last_reward):
     return xp.cat(parts, 2) if parts else xp.zeros((rules.num_envs, cells.shape[1], 0), xp.float32)
 
 
-def global_state(rules: Rules, state: WorldState):
-    """(E, 3, H, W) uint8: channels obstacle, predator body cells, prey in the game."""
+def global_map(rules: Rules, state: WorldState):
+    """The global map of every world (the global-state observation): (E, 3, H, W) uint8, channels obstacle,
+    predator body cells, prey in the game."""
     xp, E, cfg, N = rules.xp, rules.num_envs, rules.config, rules.N
     HW = cfg.height * cfg.width
     st = xp.zeros((E, 3, HW + 1), xp.uint8)  # + a sink cell for prey out of the game

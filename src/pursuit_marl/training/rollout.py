@@ -67,9 +67,9 @@ def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int
     for team in teams:
         team.start_episode()
     learners = [team for team in teams if isinstance(team, LearningTeam) and team.learning]
-    needs_state = any(team.needs_state for team in teams)  # to act on it, or to learn from it
-    learners_need_state = any(team.needs_state for team in learners)  # the next and final states, to learn
-    env.record_final_state = learners_need_state
+    needs_map = any(team.needs_global_map for team in teams)  # to act on it, or to learn from it
+    learners_need_map = any(team.needs_global_map for team in learners)  # the next and final maps, to learn
+    env.record_final_map = learners_need_map
     W, N, dev = env.num_envs, env.config.num_predators, env.device
     returns = torch.zeros(W, N, dtype=torch.float64, device=dev)
     prey_returns = torch.zeros(W, dtype=torch.float64, device=dev)
@@ -78,15 +78,15 @@ def play_games(env: PursuitEnv, predators: Team, prey: Team, seeds: Sequence[int
     steps = torch.zeros(W, dtype=torch.int64, device=dev)
     playing = torch.ones(W, dtype=torch.bool, device=dev)
     for t in range(env.config.max_steps):
-        state = env.state() if needs_state else None
-        predator_actions = predators.act(env, obs, epsilon, state)
-        prey_actions = prey.act(env, obs, epsilon, state)
+        global_map = env.global_map() if needs_map else None
+        predator_actions = predators.act(env, obs, epsilon, global_map)
+        prey_actions = prey.act(env, obs, epsilon, global_map)
         before = None if on_step is None else Snapshot(env.config, env.obstacles, env.predator_pos, env.prey_pos,
                                                         env.prey_alive)  # copies: the env's readers copy
         res = env.step(predator_actions, prey_actions)
-        next_state = env.state() if learners_need_state else None
+        next_map = env.global_map() if learners_need_map else None
         for team, actions in ((predators, predator_actions), (prey, prey_actions)):
-            team.observe(obs, actions, res, state, next_state)
+            team.observe(obs, actions, res, global_map, next_map)
         for team in learners:
             if config is not None and _update_due(team, config):
                 team.update()

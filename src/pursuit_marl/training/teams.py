@@ -21,6 +21,7 @@ from ..env.policies import make_policy, scripted_actions
 from ..learners.config import LearnerConfig
 from ..learners.registry import ALGORITHMS
 from ..learners.schedules import make_epsilon_schedule
+from ..renamed import warn_renamed
 from .config import TrainConfig
 from .prey import load_prey_into
 from .rundir import load_run_config
@@ -53,17 +54,28 @@ class Team:
     """Interface of a side of the game (scripted teams implement only ``act``)."""
 
     side: str
-    needs_state = False  # needs env.state() each step (to act on it, or to learn from it)
+    needs_global_map = False  # needs env.global_map() each step (to act on it, or to learn from it)
     learning = False  # stores steps and updates (the rollout loop calls observe and update)
 
     def start_episode(self) -> None:
         pass
 
-    def act(self, env, obs, epsilon: float, state) -> torch.Tensor:
+    def act(self, env, obs, epsilon: float, global_map) -> torch.Tensor:
         raise NotImplementedError
 
-    def observe(self, obs, actions, res, state, next_state) -> None:
+    def observe(self, obs, actions, res, global_map, next_global_map) -> None:
         pass
+
+    @property
+    def needs_state(self) -> bool:
+        """The earlier name of ``needs_global_map`` (deprecated)."""
+        warn_renamed("Team.needs_state", "Team.needs_global_map")
+        return self.needs_global_map
+
+    @needs_state.setter
+    def needs_state(self, value: bool) -> None:
+        warn_renamed("Team.needs_state", "Team.needs_global_map")
+        self.needs_global_map = value
 
     def state_tensors(self, run: int = 0) -> dict[str, torch.Tensor]:
         return {}
@@ -80,7 +92,7 @@ class ScriptedTeam(Team):
         make_policy(name, side, world)  # a clear error for an unknown name, now
         self.name, self.side = name, side
 
-    def act(self, env, obs, epsilon, state):
+    def act(self, env, obs, epsilon, global_map):
         return scripted_actions(self.name, self.side, env, obs)
 
     def describe(self):
@@ -107,7 +119,7 @@ class LearningTeam(Team):
         self.side, self.learner, self.config = side, learner, config
         self.train_episodes = train_episodes
         self.frozen = False
-        self.acts_on_state = bool(learner.config.global_state)  # the agents' networks take the map as input
+        self.acts_on_map = bool(learner.config.global_state)  # the agents' networks take the global map as input
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
         self._losses: list[torch.Tensor] = []  # (n_nets,) per update since the last take_losses
@@ -117,21 +129,21 @@ class LearningTeam(Team):
         return not self.frozen
 
     @property
-    def needs_state(self) -> bool:
-        """Whether the rollout loop computes env.state() for this team: to act on it, or to learn from it
+    def needs_global_map(self) -> bool:
+        """Whether the rollout loop computes env.global_map() for this team: to act on it, or to learn from it
         (a mixer or a centralised critic learns on it while the agents act on their own views)."""
-        return self.acts_on_state or (not self.frozen and self.learner.needs_global_state(self.learner.config))
+        return self.acts_on_map or (not self.frozen and self.learner.needs_global_state(self.learner.config))
 
     def start_episode(self) -> None:
         self.learner.break_streams()
 
-    def act(self, env, obs, epsilon, state):
+    def act(self, env, obs, epsilon, global_map):
         view, feat = team_obs(obs, self.side)
         eps = 0.0 if self.frozen else epsilon
-        kwargs = {"global_state": state} if self.acts_on_state else {}
+        kwargs = {"global_state": global_map} if self.acts_on_map else {}
         return self.learner.act(view, feat, eps, **kwargs)
 
-    def observe(self, obs, actions, res, state, next_state):
+    def observe(self, obs, actions, res, global_map, next_global_map):
         if self.frozen:
             if hasattr(self.learner, "reset_hidden"):  # recurrent: a world that reset starts from a zero state
                 self.learner.reset_hidden(res.terminated | res.truncated)
@@ -141,9 +153,10 @@ class LearningTeam(Team):
         fview, ffeat = team_obs(res.info.final_obs, self.side)
         rewards = res.predator_rewards if self.side == "predator" else res.prey_rewards
         kwargs = {}
-        if self.needs_state:
-            # next_state follows an auto-reset; a finished world bootstraps from its state before the reset
-            kwargs = dict(global_state=state, next_global_state=next_state, final_global_state=res.info.final_state)
+        if self.needs_global_map:
+            # next_global_map follows an auto-reset; a finished world bootstraps from its map before the reset
+            kwargs = dict(global_state=global_map, next_global_state=next_global_map,
+                          final_global_state=res.info.final_global_map)
         self.learner.observe(view, feat, actions, rewards, res.terminated, res.truncated, nview, nfeat, fview, ffeat,
                              **kwargs)
         self.steps += 1
