@@ -14,6 +14,21 @@ def warn_renamed(old: str, new: str, stacklevel: int = 3) -> None:
     warnings.warn(f"{old} is deprecated: it is now {new}", DeprecationWarning, stacklevel=stacklevel)
 
 
+def renamed_attribute(owner: str, old: str, new: str) -> property:
+    """A class's attribute ``old`` that reads and sets its attribute ``new``, with a warning each time
+    (``owner``: the class's name, for the warning)."""
+
+    def get(self):
+        warn_renamed(f"{owner}.{old}", f"{owner}.{new}")
+        return getattr(self, new)
+
+    def set_(self, value) -> None:
+        warn_renamed(f"{owner}.{old}", f"{owner}.{new}")
+        setattr(self, new, value)
+
+    return property(get, set_, doc=f"The earlier name of ``{new}`` (deprecated).")
+
+
 def module_getattr(module: str, renamed: dict[str, tuple[str, Any]]) -> Callable[[str], Any]:
     """A module's ``__getattr__`` that serves each old name of ``renamed`` (old -> (new name, object)) with a
     warning, and raises AttributeError for every other missing name."""

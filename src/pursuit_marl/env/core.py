@@ -25,7 +25,7 @@ import torch
 from ..checks import is_int
 from ..devices import check_device
 from ..errors import ConfigError
-from ..renamed import module_getattr, warn_renamed
+from ..renamed import module_getattr, renamed_attribute, warn_renamed
 from ..rng import check_seed, hash_uniform
 from . import draws
 from .actions import checked_actions
@@ -56,12 +56,7 @@ class StepInfo(NamedTuple):
     draws: ReplayDraws
     captured: torch.Tensor  # (E, M) bool: prey captured this step
     final_global_map: torch.Tensor | None = None  # (E, 3, H, W) global_map() before any auto-reset, if record_final_map
-
-    @property
-    def final_state(self) -> torch.Tensor | None:
-        """The earlier name of :attr:`final_global_map` (deprecated)."""
-        warn_renamed("StepInfo.final_state", "StepInfo.final_global_map")
-        return self.final_global_map
+    final_state = renamed_attribute("StepInfo", "final_state", "final_global_map")
 
 
 class StepResult(NamedTuple):
@@ -193,16 +188,7 @@ class PursuitEnv:
         warn_renamed("PursuitEnv.state()", "PursuitEnv.global_map()")
         return self.global_map()
 
-    @property
-    def record_final_state(self) -> bool:
-        """The earlier name of ``record_final_map`` (deprecated)."""
-        warn_renamed("PursuitEnv.record_final_state", "PursuitEnv.record_final_map")
-        return self.record_final_map
-
-    @record_final_state.setter
-    def record_final_state(self, value: bool) -> None:
-        warn_renamed("PursuitEnv.record_final_state", "PursuitEnv.record_final_map")
-        self.record_final_map = value
+    record_final_state = renamed_attribute("PursuitEnv", "record_final_state", "record_final_map")
 
     def uniform(self, stream: int, shape_tail: tuple[int, ...]) -> torch.Tensor:
         """Deterministic uniforms in [0, 1) of shape (E, *shape_tail) for this step and stream."""

@@ -21,7 +21,7 @@ from ..env.policies import make_policy, scripted_actions
 from ..learners.config import LearnerConfig
 from ..learners.registry import ALGORITHMS
 from ..learners.schedules import make_epsilon_schedule
-from ..renamed import warn_renamed
+from ..renamed import renamed_attribute
 from .config import TrainConfig
 from .prey import load_prey_into
 from .rundir import load_run_config
@@ -55,6 +55,7 @@ class Team:
 
     side: str
     needs_global_map = False  # needs env.global_map() each step (to act on it, or to learn from it)
+    needs_state = renamed_attribute("Team", "needs_state", "needs_global_map")
     learning = False  # stores steps and updates (the rollout loop calls observe and update)
 
     def start_episode(self) -> None:
@@ -65,17 +66,6 @@ class Team:
 
     def observe(self, obs, actions, res, global_map, next_global_map) -> None:
         pass
-
-    @property
-    def needs_state(self) -> bool:
-        """The earlier name of ``needs_global_map`` (deprecated)."""
-        warn_renamed("Team.needs_state", "Team.needs_global_map")
-        return self.needs_global_map
-
-    @needs_state.setter
-    def needs_state(self, value: bool) -> None:
-        warn_renamed("Team.needs_state", "Team.needs_global_map")
-        self.needs_global_map = value
 
     def state_tensors(self, run: int = 0) -> dict[str, torch.Tensor]:
         return {}
