@@ -81,8 +81,8 @@ def with_global(steps, g):
 def feed_global(learner, steps):
     for s in steps:
         learner.observe(s["view"], s["feat"], s["action"], s["reward"], s["term"], s["trunc"], s["next_view"],
-                        s["next_feat"], s["final_view"], s["final_feat"], global_state=s["glob"],
-                        next_global_state=s["glob"], final_global_state=s["final_glob"])
+                        s["next_feat"], s["final_view"], s["final_feat"], global_map=s["glob"],
+                        next_global_map=s["glob"], final_global_map=s["final_glob"])
 
 
 class RefValueNorm:
@@ -256,7 +256,7 @@ def test_shared_critic_reads_each_worlds_state_once_and_values_it_as_per_row():
     K = 3 * E * N
     idx = learner._permutations(K)[:, :20]
     once = learner._critic_inputs(3, idx, final=False)
-    assert once["global_state"].shape[1] == 3 * E and "global_index" in once  # 20 samples, 12 states
+    assert once["global_map"].shape[1] == 3 * E and "global_index" in once  # 20 samples, 12 states
     data = learner.prepare()
     view, feat = learner._take(data["view"], idx), learner._take(data["feat"], idx)
     per_row = learner.net.values(view, feat, learner._global_of(learner._global[:3], idx))
@@ -274,7 +274,7 @@ def test_config_and_construction_errors():
     with pytest.raises(ConfigError, match="minibatches=100 is invalid"):
         PPOLearner(PPOConfig(n_steps=2, minibatches=100), num_agents=N, num_envs=E, view_shape=VIEW,
                    feature_size=FEAT, num_actions=A)
-    with pytest.raises(ConfigError, match="global_shape=None is invalid"):  # MAPPO's critic needs env.state()
+    with pytest.raises(ConfigError, match="global_shape=None is invalid"):  # MAPPO's critic needs env.global_map()
         PPOLearner(PPOConfig(critic="global"), num_agents=N, num_envs=E, view_shape=VIEW, feature_size=FEAT,
                    num_actions=A)
 

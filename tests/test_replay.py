@@ -55,11 +55,11 @@ def reward_of(m, s, ep, step):
 class StreamSim:
     """Drives a ReplayMemory with S streams of random-length episodes and logs every write."""
 
-    def __init__(self, M, S, T, seed=0, global_state=False):
+    def __init__(self, M, S, T, seed=0, with_global_map=False):
         self.M, self.S, self.T = M, S, T
         self.rng = random.Random(seed)
         self.mem = ReplayMemory(M, S, S * T, view_shape=VIEW, feature_size=F, seed=seed,
-                                global_shape=(1, 3, 3) if global_state else None)
+                                global_shape=(1, 3, 3) if with_global_map else None)
         self.ep = [0] * S
         self.step = [0] * S
         self.length = [self._new_length() for _ in range(S)]
@@ -91,9 +91,9 @@ class StreamSim:
         nxt = make_obs(M, S, new_ep, new_step, [0] * S)
         kw = {}
         if self.mem.global_shape is not None:
-            kw = dict(global_state=self._global(self.ep, self.step, [0] * S),
-                      next_global_state=self._global(new_ep, new_step, [0] * S),
-                      final_global_state=self._global(self.ep, fin_step, [int(d) for d in done]))
+            kw = dict(global_map=self._global(self.ep, self.step, [0] * S),
+                      next_global_map=self._global(new_ep, new_step, [0] * S),
+                      final_global_map=self._global(self.ep, fin_step, [int(d) for d in done]))
         self.mem.add(self.cur[0], self.cur[1], action, reward, torch.tensor(term), torch.tensor(trunc),
                      nxt[0], nxt[1], final[0], final[1], **kw)
         for s in range(S):
@@ -184,8 +184,8 @@ def test_memories_sample_independently_and_reproducibly():
     assert not torch.equal(idx[0], idx[1]) and not torch.equal(idx[1], idx[2])  # each memory its own generator
 
 
-def test_global_state_follows_its_transition():
-    sim = StreamSim(M=2, S=2, T=9, seed=4, global_state=True)
+def test_the_global_map_follows_its_transition():
+    sim = StreamSim(M=2, S=2, T=9, seed=4, with_global_map=True)
     for _ in range(30):
         sim.advance()
     batch = sim.mem.sample(128)
@@ -195,8 +195,8 @@ def test_global_state_follows_its_transition():
             _, _, nep, nstep, nfin = (int(v) for v in batch.next_features[m, b])
             want = sim._global([ep] * 2, [step] * 2, [0] * 2)[0]
             nwant = sim._global([nep] * 2, [nstep] * 2, [nfin] * 2)[0]
-            assert torch.equal(batch.global_state[m, b], want)
-            assert torch.equal(batch.next_global_state[m, b], nwant)
+            assert torch.equal(batch.global_map[m, b], want)
+            assert torch.equal(batch.next_global_map[m, b], nwant)
 
 
 def test_break_streams_does_not_pair_across_an_external_reset():

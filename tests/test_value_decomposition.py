@@ -26,7 +26,7 @@ def make_learner(mixer="qmix", seeds=(1,), num_envs=E, **kw):
     base = dict(mixer=mixer, hidden=(16,), batch_size=8, replay_capacity=num_envs * 40, gamma=0.9, mixing_embed=4,
                 hypernet_embed=8)
     cfg = ValueDecompositionConfig(**{**base, **kw})
-    needs = ValueDecompositionLearner.needs_global_state(cfg)
+    needs = ValueDecompositionLearner.needs_global_map(cfg)
     return ValueDecompositionLearner(cfg, num_agents=N, num_envs=num_envs, view_shape=VIEW, feature_size=FEAT,
                                      num_actions=A, global_shape=GLOBAL if needs else None, seeds=seeds)
 
@@ -94,10 +94,10 @@ def test_team_targets_and_loss_follow_the_equations(mixer, mode, double):
                     best.append(qt[int(qo.argmax())])
                 else:
                     best.append(qt.max())
-            want_q = mix_by_formula(learner.mixer, chosen, batch.global_state[0, b])
+            want_q = mix_by_formula(learner.mixer, chosen, batch.global_map[0, b])
             team_reward = sum(float(batch.reward[i, b]) for i in range(N))
             boot = 0.0 if bool(batch.terminated[0, b]) else 0.9 * float(
-                mix_by_formula(learner.target_mixer, best, batch.next_global_state[0, b]))
+                mix_by_formula(learner.target_mixer, best, batch.next_global_map[0, b]))
             assert float(q_tot[0, b]) == pytest.approx(float(want_q), rel=1e-4, abs=1e-5)
             assert float(y[0, b]) == pytest.approx(team_reward + boot, rel=1e-4, abs=1e-5)
     assert batch.terminated[0].any() and batch.truncated[0].any(), "both kinds of episode end must be in the batch"
@@ -180,7 +180,7 @@ def test_joint_replay_never_pairs_transitions_of_different_steps_or_worlds():
         actions = torch.tensor([[(step[w] + n) % A for n in range(N)] for w in range(W)])
         rewards = torch.tensor([[w + n / 10 for n in range(N)] for w in range(W)])
         learner.observe(cur[0], cur[1], actions, rewards, term, trunc, nxt[0], nxt[1], final[0], final[1],
-                        global_state=cur_g, next_global_state=nxt_g, final_global_state=final_g)
+                        global_map=cur_g, next_global_map=nxt_g, final_global_map=final_g)
         for w in range(W):
             ends[(w, ep[w], step[w])] = (bool(term[w]), bool(trunc[w]))
         ep, step, cur, cur_g = nep, nstep, nxt, nxt_g
@@ -200,8 +200,8 @@ def test_joint_replay_never_pairs_transitions_of_different_steps_or_worlds():
                 assert nrow == [w, n, w_ep, w_step + 1, int(t or tr), 0]
                 assert float(batch.reward[run * N + n, b]) == pytest.approx(w + n / 10)
                 assert (bool(batch.terminated[run * N + n, b]), bool(batch.truncated[run * N + n, b])) == (t, tr)
-                assert code_of(batch.global_state[run * N + n, b]) == w * 64 + w_ep % 8 * 8 + w_step % 8
-                assert code_of(batch.next_global_state[run * N + n, b]) == w * 64 + w_ep % 8 * 8 + (w_step + 1) % 8
+                assert code_of(batch.global_map[run * N + n, b]) == w * 64 + w_ep % 8 * 8 + w_step % 8
+                assert code_of(batch.next_global_map[run * N + n, b]) == w * 64 + w_ep % 8 * 8 + (w_step + 1) % 8
             seen.add((w, w_ep, w_step))
     assert len(seen) > 30  # many different transitions were sampled
 
@@ -216,7 +216,7 @@ def test_config_checks_and_algorithm_names():
     with pytest.raises(ConfigError, match="replay_capacity=4 is invalid"):
         make_learner("vdn", replay_capacity=4)
     cfg = ValueDecompositionConfig(mixer="qmix")
-    with pytest.raises(ConfigError, match="global_shape=None is invalid"):  # QMIX needs env.state()
+    with pytest.raises(ConfigError, match="global_shape=None is invalid"):  # QMIX needs env.global_map()
         ValueDecompositionLearner(cfg, num_agents=N, num_envs=E, view_shape=VIEW, feature_size=FEAT, num_actions=A)
 
 
@@ -229,7 +229,7 @@ def feed(learner, steps, g):
         trunc = torch.full((E,), t % 5 == 4)
         learner.observe(cur[0], cur[1], torch.randint(0, A, (E, N), generator=g), torch.randn(E, N, generator=g),
                         torch.zeros(E, dtype=torch.bool), trunc, nxt[0], nxt[1], nxt[0], nxt[1],
-                        global_state=cur_g, next_global_state=nxt_g, final_global_state=nxt_g)
+                        global_map=cur_g, next_global_map=nxt_g, final_global_map=nxt_g)
         cur, cur_g = nxt, nxt_g
 
 

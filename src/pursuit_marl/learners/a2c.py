@@ -126,7 +126,7 @@ class ActorCriticNetwork(nn.Module):
     """N independent actor-critics: ``torso`` -> ``policy`` (A logits) and ``value`` (1).
 
     Args: as :class:`~pursuit_marl.learners.networks.QNetwork` without the duelling options.
-    ``forward(view, features, global_state=None)`` -> (logits (N, *, A), value (N, *)).
+    ``forward(view, features, global_map=None)`` -> (logits (N, *, A), value (N, *)).
     """
 
     def __init__(self, n: int, view_shape: Sequence[int], feature_size: int, num_actions: int, *,
@@ -143,8 +143,8 @@ class ActorCriticNetwork(nn.Module):
         self.value = EnsembleLinear(n, self.torso.output_size, 1, generator=generator, device=device)
 
     def forward(self, view: torch.Tensor, features: torch.Tensor,
-                global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-        h = self.torso(view, features, global_state)
+                global_map: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.torso(view, features, global_map)
         return self.policy(h), self.value(h).squeeze(-1)
 
 
@@ -229,28 +229,28 @@ class A2CLearner(EnsembleLearner):
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
     def policy(self, view: torch.Tensor, features: torch.Tensor,
-               global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+               global_map: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Action probabilities (E, N, A) and values (E, N) for env observations."""
         e = self.layout.check_obs(view, features)
         logits, value = self.net(self.layout.to_nets(view), self.layout.to_nets(features),
-                                 self.layout.global_to_nets(global_state, e))
+                                 self.layout.global_to_nets(global_map, e))
         per_run = e // self.num_runs
         return self.layout.from_nets(torch.softmax(logits, dim=-1), per_run), self.layout.from_nets(value, per_run)
 
     def action_probs(self, view: torch.Tensor, features: torch.Tensor,
-                     global_state: torch.Tensor | None = None) -> torch.Tensor:
+                     global_map: torch.Tensor | None = None) -> torch.Tensor:
         """Action probabilities (E, N, A): what :meth:`act` samples from."""
-        return self.policy(view, features, global_state)[0]
+        return self.policy(view, features, global_map)[0]
 
     @torch.no_grad()
     def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
-            global_state: torch.Tensor | None = None) -> torch.Tensor:
+            global_map: torch.Tensor | None = None) -> torch.Tensor:
         """Actions (E, N) int64: sampled from the policy where epsilon > 0, its argmax where epsilon == 0.
 
         ``epsilon``: a float or a tensor broadcastable to (E, N); only whether it is 0 matters.
         Each call is one draw of every run's acting stream (E*N uniforms).
         """
-        probs = self.action_probs(view, features, global_state)
+        probs = self.action_probs(view, features, global_map)
         e = probs.shape[0]
         u = self.act_draws.uniform(e // self.num_runs * self.num_agents).reshape(e, self.num_agents, 1)
         sampled = (probs.cumsum(dim=-1) < u).sum(dim=-1).clamp(max=self.num_actions - 1)
@@ -261,8 +261,8 @@ class A2CLearner(EnsembleLearner):
     def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
                 terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
                 final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-                global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
-                final_global_state: torch.Tensor | None = None) -> None:
+                global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
+                final_global_map: torch.Tensor | None = None) -> None:
         """Append one env step (arguments as ``DQNLearner.observe``) to the rollout.
 
         The step's bootstrap observation is ``final_*`` (the env's ``info.final_obs``, equal to
@@ -279,9 +279,9 @@ class A2CLearner(EnsembleLearner):
         if final_view is None or final_features is None:
             if bool(done.any()):
                 raise ValueError("an episode ended at this step: pass final_view and final_features (the env's info.final_obs)")
-            final_view, final_features, final_global_state = next_view, next_features, next_global_state
-        if self.global_shape is not None and final_global_state is None:
-            final_global_state = next_global_state
+            final_view, final_features, final_global_map = next_view, next_features, next_global_map
+        if self.global_shape is not None and final_global_map is None:
+            final_global_map = next_global_map
         lay, t = self.layout, self.rollout_len
         self._view[t] = lay.to_nets(view)
         self._feat[t] = lay.to_nets(features)
@@ -292,11 +292,11 @@ class A2CLearner(EnsembleLearner):
         self._term[t] = lay.run_rows(terminated.bool())
         self._trunc[t] = lay.run_rows(truncated.bool()) & ~self._term[t]
         if self.global_shape is not None:
-            for name, g in (("global_state", global_state), ("final_global_state", final_global_state)):
+            for name, g in (("global_map", global_map), ("final_global_map", final_global_map)):
                 if g is None or tuple(g.shape) != (e, *self.global_shape):
                     raise ValueError(f"{name} must be (E={e}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
-            self._global[t] = global_state.to(self.device)
-            self._final_global[t] = final_global_state.to(self.device)
+            self._global[t] = global_map.to(self.device)
+            self._final_global[t] = final_global_map.to(self.device)
         self.rollout_len += 1
 
     def ready(self) -> bool:

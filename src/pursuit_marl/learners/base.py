@@ -85,10 +85,10 @@ class AgentLayout:
         """The global state (S * E, Cg, H, W) as every member's input (n_nets, rows, Cg, H, W)."""
         if self.global_shape is None:
             if g is not None:
-                raise ValueError("global_state given but the learner was built without global_state=True")
+                raise ValueError("global_map given but the learner was built without global_state=True")
             return None
         if g is None or tuple(g.shape) != (worlds, *self.global_shape):
-            raise ValueError(f"global_state must be (E={worlds}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
+            raise ValueError(f"global_map must be (E={worlds}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
         g = g.to(self.device)
         S, N = self.num_runs, self.num_agents
         e = worlds // S
@@ -124,7 +124,7 @@ class EnsembleLearner:
         num_agents: N >= 1 agents acting in each world.
         num_envs: E >= 1 worlds per run stepped together (fixes the replay streams).
         view_shape: (C, h, w) of one agent's view. feature_size: F. num_actions: A >= 2.
-        global_shape: (Cg, H, W) of ``env.state()``; required iff ``config.global_state``.
+        global_shape: (Cg, H, W) of ``env.global_map()``; required iff ``config.global_state``.
         device: where networks, optimizer and memories live.
         seed: the root seed of one run; ``seeds``: the root seeds of a run group's S runs
             instead (world axis S * E, run-major). Every network initialisation, replay
@@ -155,11 +155,11 @@ class EnsembleLearner:
         if self.max_actions is not None and num_actions > self.max_actions:
             raise ConfigError(f"{name}.num_actions={num_actions} is invalid: replay stores actions as uint8, "
                               f"allowed is <= {self.max_actions}.")
-        if self.needs_global_state(config) != (global_shape is not None):
+        if self.needs_global_map(config) != (global_shape is not None):
             raise ConfigError(
                 f"{name}.global_shape={global_shape!r} is invalid with {cls.__name__}.global_state="
-                f"{config.global_state}: pass the env.state() shape (Cg, H, W) exactly when the learner uses the "
-                f"global state ({name}.needs_global_state(config) is {self.needs_global_state(config)})."
+                f"{config.global_state}: pass the env.global_map() shape (Cg, H, W) exactly when the learner uses the "
+                f"global map ({name}.needs_global_map(config) is {self.needs_global_map(config)})."
             )
         seeds = (seed,) if seeds is None else tuple(seeds)
         if not seeds or not all(is_int(s) and s >= 0 for s in seeds) or len(set(seeds)) != len(seeds):
@@ -185,10 +185,10 @@ class EnsembleLearner:
         self.act_draws = DrawStream(stream_keys(seeds, 2, device=self.device), salt=5)
         self.num_updates = 0
 
-    # ------------------------------------------------------------------ global state
+    # ------------------------------------------------------------------ global map
     @classmethod
-    def needs_global_state(cls, config: LearnerConfig) -> bool:
-        """Whether a learner of this class with ``config`` needs ``env.state()`` (to act or to learn):
+    def needs_global_map(cls, config: LearnerConfig) -> bool:
+        """Whether a learner of this class with ``config`` needs ``env.global_map()`` (to act or to learn):
         by default exactly when its networks take it as input (``config.global_state``). A mixer or a
         centralised critic needs it (in :meth:`observe`, to learn) while the agents act on their own views."""
         return bool(config.global_state)

@@ -196,15 +196,15 @@ class DQNLearner(ReplayQLearner):
 
     # ------------------------------------------------------------------ acting
     @torch.inference_mode()
-    def q_values(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
+    def q_values(self, view: torch.Tensor, features: torch.Tensor, global_map: torch.Tensor | None = None) -> torch.Tensor:
         """Online Q values (E, N, A) for env observations view (E, N, C, h, w), features (E, N, F)."""
         e = self.layout.check_obs(view, features)
-        q = self.online(self.layout.to_nets(view), self.layout.to_nets(features), self.layout.global_to_nets(global_state, e))
+        q = self.online(self.layout.to_nets(view), self.layout.to_nets(features), self.layout.global_to_nets(global_map, e))
         return self.layout.from_nets(q, e // self.num_runs)
 
     @torch.inference_mode()
     def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
-            global_state: torch.Tensor | None = None) -> torch.Tensor:
+            global_map: torch.Tensor | None = None) -> torch.Tensor:
         """Epsilon-greedy actions (E, N) int64 for all worlds and agents at once.
 
         ``epsilon``: a float in [0, 1] or a tensor broadcastable to (E, N) (e.g. (N,) per agent).
@@ -213,23 +213,23 @@ class DQNLearner(ReplayQLearner):
         go to the lowest action.
         """
         e = self.layout.check_obs(view, features)
-        return self.epsilon_greedy(lambda: self.q_values(view, features, global_state).argmax(dim=-1), e, epsilon)
+        return self.epsilon_greedy(lambda: self.q_values(view, features, global_map).argmax(dim=-1), e, epsilon)
 
     # ------------------------------------------------------------------ replay
     def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
                 terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
                 final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-                global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
-                final_global_state: torch.Tensor | None = None) -> None:
+                global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
+                final_global_map: torch.Tensor | None = None) -> None:
         """Store one env step of every world and agent in replay.
 
         Args (env layout): view (E, N, C, h, w) and features (E, N, F) the actions were taken in;
         actions (E, N); rewards (E, N); terminated (E,), truncated (E,); next_view / next_features:
         ``res.obs`` (after auto-reset); final_view / final_features: ``res.info.final_obs``
-        (needed whenever an episode ended). With ``global_state=True``: ``env.state()`` before the
-        step, after it, and the final state before auto-reset (the env does not keep that one:
-        passing the state after the step instead makes a truncated transition bootstrap from the
-        new episode's first global state, with its own final view and features).
+        (needed whenever an episode ended). With ``global_state=True``: ``env.global_map()`` before the
+        step, after it, and the final map before auto-reset (``record_final_map``; passing the map
+        after the step instead makes a truncated transition bootstrap from the new episode's first
+        global map, with its own final view and features).
         ``view``/``features`` are read only on the first call (and after :meth:`break_streams`);
         later they equal the previous call's next observation, which is already stored.
         """
@@ -243,8 +243,8 @@ class DQNLearner(ReplayQLearner):
             lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(self.learned_rewards(rewards)),
             lay.run_rows(terminated.bool()), lay.run_rows(truncated.bool()),
             lay.to_nets(next_view), lay.to_nets(next_features), opt(final_view), opt(final_features),
-            global_state=lay.global_to_memory(global_state), next_global_state=lay.global_to_memory(next_global_state),
-            final_global_state=lay.global_to_memory(final_global_state),
+            global_map=lay.global_to_memory(global_map), next_global_map=lay.global_to_memory(next_global_map),
+            final_global_map=lay.global_to_memory(final_global_map),
         )
 
     # ------------------------------------------------------------------ learning
@@ -252,10 +252,10 @@ class DQNLearner(ReplayQLearner):
         """Per-network TD losses (n_nets,), Q(s_t, a_t) (n_nets, B) and targets y (n_nets, B) for a batch."""
         cfg = self.config
         with forward_precision(cfg.precision, self.device):
-            q = self.online(batch.view, batch.features, batch.global_state)
+            q = self.online(batch.view, batch.features, batch.global_map)
             with torch.no_grad():
-                q_next_t = self.target(batch.next_view, batch.next_features, batch.next_global_state)
-                q_next_o = self.online(batch.next_view, batch.next_features, batch.next_global_state) if cfg.double else None
+                q_next_t = self.target(batch.next_view, batch.next_features, batch.next_global_map)
+                q_next_o = self.online(batch.next_view, batch.next_features, batch.next_global_map) if cfg.double else None
         q_sa = q.float().gather(-1, batch.action.unsqueeze(-1)).squeeze(-1)
         with torch.no_grad():
             y = td_targets(batch.reward, batch.terminated, q_next_t.float(), cfg.gamma,

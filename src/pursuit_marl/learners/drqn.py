@@ -202,21 +202,21 @@ class RecurrentQNetwork(nn.Module):
         return torch.zeros(self.n, rows, self.rnn_hidden, device=p.device, dtype=p.dtype)
 
     def step(self, view: torch.Tensor, features: torch.Tensor, h: torch.Tensor,
-             global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+             global_map: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """One step: view (N, M, C, h, w), features (N, M, F), state h (N, M, H) -> (q (N, M, A), h')."""
-        h = self.gru(self.torso(view, features, global_state), h)
+        h = self.gru(self.torso(view, features, global_map), h)
         return self.head(h), h
 
     def forward_seq(self, view: torch.Tensor, features: torch.Tensor, h0: torch.Tensor | None = None,
                     start: torch.Tensor | None = None,
-                    global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                    global_map: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Windows view (N, B, L, C, h, w), features (N, B, L, F) from state h0 (N, B, H) (None: zeros).
 
         ``start`` (N, B, L) bool: the state is zeroed before every slot where it is True.
         Returns q (N, B, L, A) and the state after the last slot (N, B, H).
         """
         n, b, length = features.shape[:3]
-        gi = self.gru.input_projection(self.torso(view, features, global_state))  # (N, B, L, 3H)
+        gi = self.gru.input_projection(self.torso(view, features, global_map))  # (N, B, L, 3H)
         h = self.initial_state(b) if h0 is None else h0
         keep = None if start is None else (~start.bool()).to(gi.dtype).unsqueeze(-1)  # (N, B, L, 1)
         states = []
@@ -228,9 +228,9 @@ class RecurrentQNetwork(nn.Module):
         return self.head(torch.stack(states, dim=2)), h
 
     def forward(self, view: torch.Tensor, features: torch.Tensor, h0: torch.Tensor | None = None,
-                start: torch.Tensor | None = None, global_state: torch.Tensor | None = None) -> torch.Tensor:
+                start: torch.Tensor | None = None, global_map: torch.Tensor | None = None) -> torch.Tensor:
         """Q values (N, B, L, A) of :meth:`forward_seq`."""
-        return self.forward_seq(view, features, h0, start, global_state)[0]
+        return self.forward_seq(view, features, h0, start, global_map)[0]
 
 
 # ---------------------------------------------------------------------- config
@@ -320,11 +320,11 @@ class DRQNLearner(ReplayQLearner):
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
-    def step_q(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
+    def step_q(self, view: torch.Tensor, features: torch.Tensor, global_map: torch.Tensor | None = None) -> torch.Tensor:
         """Online Q values (E, N, A) for this step's observations; advances the acting state ``hidden``."""
         e = self._check_worlds(view, features)
         q, self.hidden = self.online.step(self.layout.to_nets(view), self.layout.to_nets(features), self.hidden,
-                                          self.layout.global_to_nets(global_state, e))
+                                          self.layout.global_to_nets(global_map, e))
         return self.layout.from_nets(q, self.num_envs)
 
     def _check_worlds(self, view: torch.Tensor, features: torch.Tensor) -> int:
@@ -336,7 +336,7 @@ class DRQNLearner(ReplayQLearner):
 
     @torch.no_grad()
     def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
-            global_state: torch.Tensor | None = None) -> torch.Tensor:
+            global_map: torch.Tensor | None = None) -> torch.Tensor:
         """Epsilon-greedy actions (E, N) int64; advances the GRU state of every world and agent.
 
         Each call is one draw of every run's acting stream (E*N uniforms and E*N random actions)
@@ -344,7 +344,7 @@ class DRQNLearner(ReplayQLearner):
         follows the observations. Greedy ties go to the lowest action.
         """
         e = self._check_worlds(view, features)
-        greedy = self.step_q(view, features, global_state).argmax(dim=-1)
+        greedy = self.step_q(view, features, global_map).argmax(dim=-1)
         return self.epsilon_greedy(lambda: greedy, e, epsilon)
 
     def reset_hidden(self, done: torch.Tensor | None = None) -> None:
@@ -364,8 +364,8 @@ class DRQNLearner(ReplayQLearner):
     def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
                 terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
                 final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-                global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
-                final_global_state: torch.Tensor | None = None) -> None:
+                global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
+                final_global_map: torch.Tensor | None = None) -> None:
         """Store one env step (arguments as ``DQNLearner.observe``); zero the state of worlds whose episode ended."""
         self._check_worlds(next_view, next_features)
         lay = self.layout
@@ -374,8 +374,8 @@ class DRQNLearner(ReplayQLearner):
             lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(self.learned_rewards(rewards)),
             lay.run_rows(terminated.bool()), lay.run_rows(truncated.bool()),
             lay.to_nets(next_view), lay.to_nets(next_features), opt(final_view), opt(final_features),
-            global_state=lay.global_to_memory(global_state), next_global_state=lay.global_to_memory(next_global_state),
-            final_global_state=lay.global_to_memory(final_global_state),
+            global_map=lay.global_to_memory(global_map), next_global_map=lay.global_to_memory(next_global_map),
+            final_global_map=lay.global_to_memory(final_global_map),
         )
         self.reset_hidden(terminated.bool() | truncated.bool())
 
@@ -402,15 +402,15 @@ class DRQNLearner(ReplayQLearner):
         with forward_precision(cfg.precision, self.device):
             with torch.no_grad():
                 q_target, _ = self.target.forward_seq(batch.view, batch.features, start=batch.start,
-                                                      global_state=batch.global_state)
+                                                      global_map=batch.global_map)
                 h = None
                 if b > 0:
                     _, h = self.online.forward_seq(batch.view[:, :, warm], batch.features[:, :, warm],
                                                    start=batch.start[:, :, warm],
-                                                   global_state=part(batch.global_state, warm))
+                                                   global_map=part(batch.global_map, warm))
             q_online, _ = self.online.forward_seq(batch.view[:, :, rest], batch.features[:, :, rest], h0=h,
                                                   start=batch.start[:, :, rest],
-                                                  global_state=part(batch.global_state, rest))
+                                                  global_map=part(batch.global_map, rest))
         q_target, q_online = q_target.float(), q_online.float()
         train = slice(b, b + cfg.seq_len)
         q_sa = q_online[:, :, :-1].gather(-1, batch.action[:, :, train].unsqueeze(-1)).squeeze(-1)

@@ -165,7 +165,7 @@ class StreamMemory:
         return g
 
     def _checked_step(self, action, reward, terminated, truncated, next_view, next_features,
-                      final_view, final_features, next_global_state, final_global_state):
+                      final_view, final_features, next_global_map, final_global_map):
         """Check one step's arguments (see ``ReplayMemory.add``); returns terminated, truncated and done
         as (G, S) bool on the memory's device, and the final observation (next_* where none is given)."""
         M, S = self.num_memories, self.num_streams
@@ -173,23 +173,23 @@ class StreamMemory:
         if tuple(action.shape) != (M, S) or tuple(reward.shape) != (M, S):
             raise ValueError(f"action and reward must be (M={M}, S={S}), got {tuple(action.shape)}, {tuple(reward.shape)}")
         terminated, truncated = self._flags("terminated", terminated), self._flags("truncated", truncated)
-        next_global_state, final_global_state = self._global(next_global_state), self._global(final_global_state)
-        self._check_global("next_global_state", next_global_state)
+        next_global_map, final_global_map = self._global(next_global_map), self._global(final_global_map)
+        self._check_global("next_global_map", next_global_map)
         done = terminated | truncated
         if final_view is None or final_features is None:
             if final_view is not None or final_features is not None:
                 raise ValueError("give both final_view and final_features, or neither")
             if bool(done.any()):
                 raise ValueError("an episode ended at this step: pass final_view and final_features (the env's info.final_obs)")
-            final_view, final_features, final_global_state = next_view, next_features, next_global_state
+            final_view, final_features, final_global_map = next_view, next_features, next_global_map
         else:
             self._check_obs("final", final_view, final_features)
-            if self.global_shape is not None and final_global_state is None:
+            if self.global_shape is not None and final_global_map is None:
                 if bool(done.any()):
-                    raise ValueError("an episode ended at this step: pass final_global_state")
-                final_global_state = next_global_state
-            self._check_global("final_global_state", final_global_state)
-        return terminated, truncated, done, final_view, final_features, next_global_state, final_global_state
+                    raise ValueError("an episode ended at this step: pass final_global_map")
+                final_global_map = next_global_map
+            self._check_global("final_global_map", final_global_map)
+        return terminated, truncated, done, final_view, final_features, next_global_map, final_global_map
 
     # ------------------------------------------------------------------ state, per group
     def _group_views(self, group: int) -> dict[str, torch.Tensor]:

@@ -86,10 +86,10 @@ class Torso(nn.Module):
     def _local(self, view: torch.Tensor, feat: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def forward(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None,
+    def forward(self, view: torch.Tensor, features: torch.Tensor, global_map: torch.Tensor | None = None,
                 global_index: torch.Tensor | None = None) -> torch.Tensor:
         """(N, *, output_size) of view (N, *, C, h, w), features (N, *, F) and, with a global branch,
-        global_state (N, *, Cg, H, W); or, with ``global_index`` (N, *) given, global_state (N, U, Cg, H, W)
+        global_map (N, *, Cg, H, W); or, with ``global_index`` (N, *) given, global_map (N, U, Cg, H, W)
         holds U states and each row takes the one its index names (rows of one world share one state:
         the branch then runs once per state, not once per row)."""
         view3, batch = _flatten_batch(view, self.n, 3)
@@ -102,11 +102,11 @@ class Torso(nn.Module):
         dtype = input_dtype(view.device, self._param_dtype())
         h = self._local(view3.to(dtype), feat3.to(dtype))
         if self.global_branch is not None:
-            if global_state is None:
-                raise ValueError("this torso was built with a global-state branch: pass global_state")
-            g3, gbatch = _flatten_batch(global_state, self.n, 3)
+            if global_map is None:
+                raise ValueError("this torso was built with a global-state branch: pass global_map")
+            g3, gbatch = _flatten_batch(global_map, self.n, 3)
             if tuple(g3.shape[2:]) != self.global_shape or (global_index is None and gbatch != batch):
-                raise ValueError(f"expected global_state (N, *, {self.global_shape}), got {tuple(global_state.shape)}")
+                raise ValueError(f"expected global_map (N, *, {self.global_shape}), got {tuple(global_map.shape)}")
             hg = torch.relu_(self.global_branch(g3.to(dtype).reshape(self.n, g3.shape[1], -1)))
             if global_index is not None:
                 index = global_index.reshape(self.n, -1)
@@ -117,8 +117,8 @@ class Torso(nn.Module):
                 rows = (index + units * torch.arange(self.n, device=index.device).unsqueeze(1)).reshape(-1)
                 hg = hg.reshape(-1, hg.shape[-1]).index_select(0, rows).reshape(self.n, -1, hg.shape[-1])
             h = torch.cat([h, hg], dim=-1)
-        elif global_state is not None:
-            raise ValueError("this torso has no global-state branch (build it with global_shape) but global_state was given")
+        elif global_map is not None:
+            raise ValueError("this torso has no global-state branch (build it with global_shape) but global_map was given")
         return h.reshape(self.n, *batch, h.shape[-1])
 
     def _param_dtype(self) -> torch.dtype:
@@ -267,7 +267,7 @@ class QNetwork(nn.Module):
         global_shape: (Cg, H, W) to add the global-state branch (None: none); global_dense its width.
         generator: initialisation RNG (seed it for reproducible networks). device: where to build.
 
-    ``forward(view, features, global_state=None)`` -> q (N, *, A); ``torso_size`` is the
+    ``forward(view, features, global_map=None)`` -> q (N, *, A); ``torso_size`` is the
     torso's output width.
     """
 
@@ -287,5 +287,5 @@ class QNetwork(nn.Module):
         else:
             self.head = QHead(n, self.torso_size, num_actions, generator, device)
 
-    def forward(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
-        return self.head(self.torso(view, features, global_state))
+    def forward(self, view: torch.Tensor, features: torch.Tensor, global_map: torch.Tensor | None = None) -> torch.Tensor:
+        return self.head(self.torso(view, features, global_map))

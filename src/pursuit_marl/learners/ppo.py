@@ -41,7 +41,7 @@ algorithm's name):
 ``"local"`` (IPPO, de Witt et al. 2020)
     V(o_i) on the agent's own view and features.
 ``"global"`` (MAPPO, Yu et al. 2022)
-    V(o_i, s): the agent's view and features plus the global map ``env.state()`` (MAPPO's
+    V(o_i, s): the agent's view and features plus the global map ``env.global_map()`` (MAPPO's
     "agent-specific global state"), used in training only; the agents still act on their
     own views.
 
@@ -226,12 +226,12 @@ class PPONetwork(nn.Module):
     def critic_parameters(self) -> list[nn.Parameter]:
         return [*self.critic_torso.parameters(), *self.value.parameters()]
 
-    def logits(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None) -> torch.Tensor:
-        return self.policy(self.actor_torso(view, features, global_state))
+    def logits(self, view: torch.Tensor, features: torch.Tensor, global_map: torch.Tensor | None = None) -> torch.Tensor:
+        return self.policy(self.actor_torso(view, features, global_map))
 
-    def values(self, view: torch.Tensor, features: torch.Tensor, global_state: torch.Tensor | None = None,
+    def values(self, view: torch.Tensor, features: torch.Tensor, global_map: torch.Tensor | None = None,
                global_index: torch.Tensor | None = None) -> torch.Tensor:
-        return self.value(self.critic_torso(view, features, global_state, global_index)).squeeze(-1)
+        return self.value(self.critic_torso(view, features, global_map, global_index)).squeeze(-1)
 
 
 # ---------------------------------------------------------------------- learner
@@ -248,7 +248,7 @@ class PPOLearner(A2CLearner):
     config_cls = PPOConfig
 
     @classmethod
-    def needs_global_state(cls, config: PPOConfig) -> bool:
+    def needs_global_map(cls, config: PPOConfig) -> bool:
         return config.critic == "global" or bool(config.global_state)
 
     def __init__(self, config: PPOConfig, **kwargs: Any) -> None:
@@ -273,21 +273,21 @@ class PPOLearner(A2CLearner):
 
     # ------------------------------------------------------------------ acting
     def action_probs(self, view: torch.Tensor, features: torch.Tensor,
-                     global_state: torch.Tensor | None = None) -> torch.Tensor:
+                     global_map: torch.Tensor | None = None) -> torch.Tensor:
         e = self.layout.check_obs(view, features)
         with torch.no_grad():
             logits = self.net.logits(self.layout.to_nets(view), self.layout.to_nets(features),
-                                     self.layout.global_to_nets(global_state, e))
+                                     self.layout.global_to_nets(global_map, e))
         return self.layout.from_nets(torch.softmax(logits, dim=-1), e // self.num_runs)
 
     @torch.no_grad()
     def policy(self, view: torch.Tensor, features: torch.Tensor,
-               global_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+               global_map: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Action probabilities (E, N, A) and the critic's values (E, N) (MAPPO: pass the global state)."""
         e = self.layout.check_obs(view, features)
         v, f = self.layout.to_nets(view), self.layout.to_nets(features)
-        actor_g = self.layout.global_to_nets(global_state if self.input_global_shape else None, e)
-        critic_g = self.critic_layout.global_to_nets(global_state if self.critic_layout.global_shape else None, e)
+        actor_g = self.layout.global_to_nets(global_map if self.input_global_shape else None, e)
+        critic_g = self.critic_layout.global_to_nets(global_map if self.critic_layout.global_shape else None, e)
         per_run = e // self.num_runs
         probs = torch.softmax(self.net.logits(v, f, actor_g), dim=-1)
         values = self._in_return_units(self.net.values(v, f, critic_g))
@@ -338,11 +338,11 @@ class PPOLearner(A2CLearner):
         g_TW = (self._final_global if final else self._global)[:T]
         E = self.num_envs
         if T * E >= idx.shape[1]:
-            return {"global_state": self._global_of(g_TW, idx)}
+            return {"global_map": self._global_of(g_TW, idx)}
         t, world = self._step_and_world(idx)
         per_run = g_TW.reshape(T, self.num_runs, E, *g_TW.shape[2:]).transpose(0, 1)  # (S, T, E, ...)
         states = per_run.reshape(self.num_runs, T * E, *g_TW.shape[2:])
-        return {"global_state": states.repeat_interleave(self.members_per_run, dim=0), "global_index": t * E + world}
+        return {"global_map": states.repeat_interleave(self.members_per_run, dim=0), "global_index": t * E + world}
 
     def _actor_global(self, T: int, idx: torch.Tensor) -> torch.Tensor | None:
         return None if self.input_global_shape is None else self._global_of(self._global[:T], idx)

@@ -65,9 +65,9 @@ class ReplayBatch(NamedTuple):
     """(M, B) bool: the episode ended in a terminal state at this step (no bootstrap)."""
     truncated: torch.Tensor
     """(M, B) bool: the episode was cut by the time limit at this step (bootstrap from s_{t+1})."""
-    global_state: torch.Tensor | None = None
+    global_map: torch.Tensor | None = None
     """(M, B, Cg, H, W) uint8 or None when the memory stores no global state."""
-    next_global_state: torch.Tensor | None = None
+    next_global_map: torch.Tensor | None = None
     """(M, B, Cg, H, W) uint8 or None."""
     index: torch.Tensor | None = None
     """(M, B) int64 flat slot index s * T + t (for diagnostics and tests)."""
@@ -146,8 +146,8 @@ class ReplayMemory(StreamMemory):
     def add(self, view: torch.Tensor, features: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
             terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
             final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-            global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
-            final_global_state: torch.Tensor | None = None) -> None:
+            global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
+            final_global_map: torch.Tensor | None = None) -> None:
         """Record one step of every stream.
 
         Args (M memories, G groups, S streams):
@@ -162,21 +162,21 @@ class ReplayMemory(StreamMemory):
             final_view, final_features: the episode's last observation before auto-reset (the
                 env's ``info.final_obs``; equal to next_* where no episode ended). May be None
                 only if no episode ended at this step.
-            global_state / next_global_state / final_global_state (G, S, Cg, H, W) (or (S, ...) with
+            global_map / next_global_map / final_global_map (G, S, Cg, H, W) (or (S, ...) with
                 one group): the same for the global state, required exactly when the memory was
                 built with ``global_shape``.
         """
         G, S, T = self.num_groups, self.num_streams, self.slots_per_stream
-        terminated, truncated, done, final_view, final_features, next_global_state, final_global_state = \
+        terminated, truncated, done, final_view, final_features, next_global_map, final_global_map = \
             self._checked_step(action, reward, terminated, truncated, next_view, next_features, final_view,
-                               final_features, next_global_state, final_global_state)
+                               final_features, next_global_map, final_global_map)
 
         p = self.head  # (G, S)
         if self._need_current:
-            global_state = self._global(global_state)
+            global_map = self._global(global_map)
             self._check_obs("current", view, features)
-            self._check_global("global_state", global_state)
-            self._write_obs(self._base + p, view, features, global_state)
+            self._check_global("global_map", global_map)
+            self._write_obs(self._base + p, view, features, global_map)
             self._need_current = False
 
         slots_p = self._base + p
@@ -185,8 +185,8 @@ class ReplayMemory(StreamMemory):
         # observation goes to p+2 where an episode ended and overwrites p+1 where none did.
         q1 = (p + 1) % T
         q2 = (p + 1 + done.to(torch.int64)) % T
-        self._write_obs(self._base + q1, final_view, final_features, final_global_state)
-        self._write_obs(self._base + q2, next_view, next_features, next_global_state)
+        self._write_obs(self._base + q1, final_view, final_features, final_global_map)
+        self._write_obs(self._base + q2, next_view, next_features, next_global_map)
         self.valid[flags] = True  # these slots were invalidated when their observation was written
         self._valid_count += S
         self.head = q2
@@ -281,7 +281,7 @@ class ReplayMemory(StreamMemory):
             view=views(rows), features=take(self.features, rows), action=take(self.action, rows).long(),
             reward=take(self.reward, rows), next_view=views(nrows), next_features=take(self.features, nrows),
             terminated=self.terminated[frows], truncated=self.truncated[frows],
-            global_state=glob(frows), next_global_state=glob(fnrows), index=idx,
+            global_map=glob(frows), next_global_map=glob(fnrows), index=idx,
         )
 
     def positions(self, group: int = 0) -> torch.Tensor:

@@ -71,7 +71,7 @@ class SequenceBatch(NamedTuple):
     (always False in the last slot of a window, whose next observation is outside it)."""
     start: torch.Tensor
     """(M, B, L) bool: the slot is the first observation of an episode (zero the state before it)."""
-    global_state: torch.Tensor | None = None
+    global_map: torch.Tensor | None = None
     """(M, B, L, Cg, H, W) uint8, or None when no global state is stored."""
     stream: torch.Tensor | None = None
     """(M, B) int64: the stream of each window (diagnostics and tests)."""
@@ -147,8 +147,8 @@ class SequenceReplay(StreamMemory):
     def add(self, view: torch.Tensor, features: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
             terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
             final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-            global_state: torch.Tensor | None = None, next_global_state: torch.Tensor | None = None,
-            final_global_state: torch.Tensor | None = None) -> None:
+            global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
+            final_global_map: torch.Tensor | None = None) -> None:
         """Record one step of every stream; arguments exactly as :meth:`ReplayMemory.add`.
 
         view (M, S, C, h, w) / features (M, S, F) are read only when the streams have no current
@@ -156,23 +156,23 @@ class SequenceReplay(StreamMemory):
         terminated, truncated (G, S); next_* after auto-reset; final_* the finished episode's last
         observation (required where an episode ended); global states (G, S, Cg, H, W).
         """
-        terminated, truncated, done, final_view, final_features, next_global_state, final_global_state = \
+        terminated, truncated, done, final_view, final_features, next_global_map, final_global_map = \
             self._checked_step(action, reward, terminated, truncated, next_view, next_features, final_view,
-                               final_features, next_global_state, final_global_state)
+                               final_features, next_global_map, final_global_map)
         p = self.head  # (G, S)
         if self._need_current:
-            global_state = self._global(global_state)
+            global_map = self._global(global_map)
             self._check_obs("current", view, features)
-            self._check_global("global_state", global_state)
-            self._write_obs(p, view, features, global_state, torch.ones_like(done))
+            self._check_global("global_map", global_map)
+            self._write_obs(p, view, features, global_map, torch.ones_like(done))
             self._need_current = False
         slots_p = self._base + p % self.slots_per_stream
         flags = self._write_step(slots_p, action, reward, terminated, truncated)
         # p+1: the final observation (== next where no episode ended); p+2: the new episode's first
         # observation where one ended (elsewhere the next observation overwrites p+1, start False).
         q1, q2 = p + 1, p + 1 + done.to(torch.int64)
-        self._write_obs(q1, final_view, final_features, final_global_state, torch.zeros_like(done))
-        self._write_obs(q2, next_view, next_features, next_global_state, done)
+        self._write_obs(q1, final_view, final_features, final_global_map, torch.zeros_like(done))
+        self._write_obs(q2, next_view, next_features, next_global_map, done)
         self.valid[flags] = True
         self.head = q2
 
@@ -228,7 +228,7 @@ class SequenceReplay(StreamMemory):
             action=torch.where(valid, self.action[rows].long(), zero_a),
             reward=torch.where(valid, self.reward[rows], torch.zeros((), device=self.device)),
             terminated=self.terminated[frows] & valid, truncated=self.truncated[frows] & valid,
-            valid=valid, start=self.start[frows], global_state=g, stream=stream, position=position,
+            valid=valid, start=self.start[frows], global_map=g, stream=stream, position=position,
         )
 
     def sample(self, batch_size: int) -> SequenceBatch:

@@ -19,7 +19,7 @@ Mixers (``mixer``, fixed by the algorithm's name):
 ``"qmix"`` (Rashid et al. 2018)
     Q_tot = w2(s) . elu(W1(s)^T q + b1(s)) + V(s), q = (Q_1 .. Q_N), where the weights W1(s)
     (N x mixing_embed) and w2(s) (mixing_embed) are the absolute values of hypernetwork outputs
-    on the global state s = env.state() (2 layers, ``hypernet_embed`` wide, ReLU), and b1(s) and
+    on the global map s = env.global_map() (2 layers, ``hypernet_embed`` wide, ReLU), and b1(s) and
     V(s) (Linear-ReLU-Linear) are free. Non-negative weights and a monotone activation make
     Q_tot monotone in every Q_i, so each agent's greedy action is the greedy joint action
     (``tests/test_value_decomposition.py`` checks monotonicity as a property). It has a target
@@ -167,7 +167,7 @@ class ValueDecompositionLearner(DQNLearner):
     config_cls = ValueDecompositionConfig
 
     @classmethod
-    def needs_global_state(cls, config: ValueDecompositionConfig) -> bool:
+    def needs_global_map(cls, config: ValueDecompositionConfig) -> bool:
         return config.mixer == "qmix" or bool(config.global_state)
 
     def learned_rewards(self, rewards: torch.Tensor) -> torch.Tensor:
@@ -209,10 +209,10 @@ class ValueDecompositionLearner(DQNLearner):
 
     # ------------------------------------------------------------------ learning
     def _agent_q(self, net: nn.Module, view: torch.Tensor, features: torch.Tensor,
-                 global_state: torch.Tensor | None) -> torch.Tensor:
+                 global_map: torch.Tensor | None) -> torch.Tensor:
         """Q values (S * N, B, A) of the memories' batch (S * N, B, ...): a shared network takes a run's
         N agents' rows together."""
-        g = global_state if self.input_global_shape is not None else None
+        g = global_map if self.input_global_shape is not None else None
         if not self.centralised:
             return net(view, features, g)
         S, M, B = self.num_runs, view.shape[0], view.shape[1]
@@ -233,16 +233,16 @@ class ValueDecompositionLearner(DQNLearner):
         B = batch.action.shape[1]
         per_run = lambda x: x.reshape(S, N, B)
         with forward_precision(cfg.precision, self.device):
-            q = self._agent_q(self.online, batch.view, batch.features, batch.global_state)
+            q = self._agent_q(self.online, batch.view, batch.features, batch.global_map)
             with torch.no_grad():
-                q_next_t = self._agent_q(self.target, batch.next_view, batch.next_features, batch.next_global_state)
-                q_next_o = (self._agent_q(self.online, batch.next_view, batch.next_features, batch.next_global_state)
+                q_next_t = self._agent_q(self.target, batch.next_view, batch.next_features, batch.next_global_map)
+                q_next_o = (self._agent_q(self.online, batch.next_view, batch.next_features, batch.next_global_map)
                             if cfg.double else None)
             q_sa = q.float().gather(-1, batch.action.unsqueeze(-1)).squeeze(-1)
-            q_tot = self._mix(self.mixer, per_run(q_sa), batch.global_state)
+            q_tot = self._mix(self.mixer, per_run(q_sa), batch.global_map)
             with torch.no_grad():
                 best = next_state_values(q_next_t.float(), None if q_next_o is None else q_next_o.float())
-                next_tot = self._mix(self.target_mixer, per_run(best), batch.next_global_state)
+                next_tot = self._mix(self.target_mixer, per_run(best), batch.next_global_map)
         with torch.no_grad():
             y = team_td_targets(per_run(batch.reward), per_run(batch.terminated)[:, 0], next_tot, cfg.gamma)
         return td_errors_loss(q_tot, y, cfg.loss).mean(dim=1), q_tot, y

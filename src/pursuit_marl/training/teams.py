@@ -122,7 +122,7 @@ class LearningTeam(Team):
     def needs_global_map(self) -> bool:
         """Whether the rollout loop computes env.global_map() for this team: to act on it, or to learn from it
         (a mixer or a centralised critic learns on it while the agents act on their own views)."""
-        return self.acts_on_map or (not self.frozen and self.learner.needs_global_state(self.learner.config))
+        return self.acts_on_map or (not self.frozen and self.learner.needs_global_map(self.learner.config))
 
     def start_episode(self) -> None:
         self.learner.break_streams()
@@ -130,7 +130,7 @@ class LearningTeam(Team):
     def act(self, env, obs, epsilon, global_map):
         view, feat = team_obs(obs, self.side)
         eps = 0.0 if self.frozen else epsilon
-        kwargs = {"global_state": global_map} if self.acts_on_map else {}
+        kwargs = {"global_map": global_map} if self.acts_on_map else {}
         return self.learner.act(view, feat, eps, **kwargs)
 
     def observe(self, obs, actions, res, global_map, next_global_map):
@@ -145,8 +145,8 @@ class LearningTeam(Team):
         kwargs = {}
         if self.needs_global_map:
             # next_global_map follows an auto-reset; a finished world bootstraps from its map before the reset
-            kwargs = dict(global_state=global_map, next_global_state=next_global_map,
-                          final_global_state=res.info.final_global_map)
+            kwargs = dict(global_map=global_map, next_global_map=next_global_map,
+                          final_global_map=res.info.final_global_map)
         self.learner.observe(view, feat, actions, rewards, res.terminated, res.truncated, nview, nfeat, fview, ffeat,
                              **kwargs)
         self.steps += 1
@@ -204,7 +204,7 @@ def make_learner(algo: str, learner_cfg: LearnerConfig, world: PursuitConfig, si
         learner_cfg, num_agents=n, num_envs=num_envs, view_shape=(4, window, window),
         feature_size=world.feature_size(side),
         num_actions=NUM_PREDATOR_ACTIONS if side == "predator" else NUM_PREY_ACTIONS,
-        global_shape=(3, world.height, world.width) if learner_cls.needs_global_state(learner_cfg) else None,
+        global_shape=(3, world.height, world.width) if learner_cls.needs_global_map(learner_cfg) else None,
         device=device, seeds=tuple(seeds))
 
 
