@@ -389,14 +389,14 @@ class A2CLearner(EnsembleLearner):
             out.update({n: getattr(self, "_" + n)[:T, run * E:(run + 1) * E] for n in ("global", "final_global")})
         return out
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+    def load_state_dict(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
         """Restore what :meth:`state_dict` returned (same config and shapes) into run ``run``."""
-        self.load_network_tensors("online", self.net, state, run)
-        self.load_optimizer_tensors(self.net, state, run)
-        self._load_counters(state, run)
-        self.rollout_len = int(state["rollout.len"]) if "rollout.len" in state else 0
+        self.load_network_tensors("online", self.net, learner_state, run)
+        self.load_optimizer_tensors(self.net, learner_state, run)
+        self._load_counters(learner_state, run)
+        self.rollout_len = int(learner_state["rollout.len"]) if "rollout.len" in learner_state else 0
         slots = self._run_rollout(run)
-        saved = {name: state.get(f"rollout.{name}") for name in slots}
+        saved = {name: learner_state.get(f"rollout.{name}") for name in slots}
         if any(src is None or tuple(src.shape) != tuple(t.shape) for src, t in zip(saved.values(), slots.values())):
             # a learner built to play (other worlds, as evaluation builds it), or a checkpoint of a version
             # without rollouts: no rollout to go on with. A resume has the run's own shapes, so it never is here.

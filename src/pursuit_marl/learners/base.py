@@ -296,9 +296,10 @@ class EnsembleLearner:
         """Run ``run``'s members of ``net`` as ``{prefix.<name>: tensor}`` (what a run alone saves)."""
         return {f"{prefix}.{k}": self.run_block(v.detach(), run).clone() for k, v in net.state_dict().items()}
 
-    def load_network_tensors(self, prefix: str, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0) -> None:
+    def load_network_tensors(self, prefix: str, net: nn.Module, learner_state: dict[str, torch.Tensor],
+                             run: int = 0) -> None:
         own = net.state_dict()
-        sub = {k[len(prefix) + 1:]: v for k, v in state.items() if k.startswith(prefix + ".")}
+        sub = {k[len(prefix) + 1:]: v for k, v in learner_state.items() if k.startswith(prefix + ".")}
         if set(sub) != set(own):
             raise ValueError(f"{prefix} parameters do not match: missing {sorted(set(own) - set(sub))}, "
                              f"unexpected {sorted(set(sub) - set(own))}")
@@ -318,10 +319,11 @@ class EnsembleLearner:
                 out[f"{prefix}.{name}.{k}"] = (v[run] if k == "step" else self.run_block(v, run)).detach().clone()
         return out
 
-    def load_optimizer_tensors(self, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0,
+    def load_optimizer_tensors(self, net: nn.Module, learner_state: dict[str, torch.Tensor], run: int = 0,
                                prefix: str = "optim") -> None:
         for name, p in net.named_parameters():
-            entry = {k: state[f"{prefix}.{name}.{k}"] for k in ADAM_STATE if f"{prefix}.{name}.{k}" in state}
+            entry = {k: learner_state[f"{prefix}.{name}.{k}"] for k in ADAM_STATE
+                     if f"{prefix}.{name}.{k}" in learner_state}
             if not entry:
                 continue
             own = self.optimizer._state(p)
@@ -346,10 +348,10 @@ class EnsembleLearner:
                 "counters.act_draws": torch.tensor(self.act_draws.counter, dtype=torch.int64),
                 "counters.act_key": self.act_draws.key[run].clone()}
 
-    def _load_counters(self, state: dict[str, torch.Tensor], run: int) -> None:
-        self.num_updates = int(state["counters.num_updates"])
-        self.act_draws.counter = int(state["counters.act_draws"])
-        self.act_draws.key[run] = state["counters.act_key"].to(self.act_draws.key.device)
+    def _load_counters(self, learner_state: dict[str, torch.Tensor], run: int) -> None:
+        self.num_updates = int(learner_state["counters.num_updates"])
+        self.act_draws.counter = int(learner_state["counters.act_draws"])
+        self.act_draws.key[run] = learner_state["counters.act_key"].to(self.act_draws.key.device)
 
     # what a checkpoint writes incrementally: the replay memory (learners without one have nothing)
     def replay_positions(self, run: int = 0) -> torch.Tensor | None:
@@ -360,14 +362,14 @@ class EnsembleLearner:
         """Run ``run``'s replay contents written since its streams were at ``since`` (None: all)."""
         return {}
 
-    def load_replay_changes(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+    def load_replay_changes(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
         """Apply :meth:`replay_changes` (oldest first) to run ``run``'s memory."""
 
     # the subclasses' checkpoint round trip
     def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:  # pragma: no cover
         raise NotImplementedError
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:  # pragma: no cover
+    def load_state_dict(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -413,8 +415,8 @@ class ReplayQLearner(EnsembleLearner):
     def replay_changes(self, run: int = 0, since: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         return self.memory.changes(run, since)
 
-    def load_replay_changes(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
-        self.memory.apply_changes(state, run)
+    def load_replay_changes(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
+        self.memory.apply_changes(learner_state, run)
 
     def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:
         """Run ``run``'s state as a flat dict of plain tensors (safetensors-ready): ``online.*``,
@@ -427,13 +429,13 @@ class ReplayQLearner(EnsembleLearner):
         out.update({f"replay.{k}": v for k, v in replay.items()})
         return out
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+    def load_state_dict(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
         """Restore what :meth:`state_dict` returned (same config and shapes) into run ``run``."""
-        self.load_network_tensors("online", self.online, state, run)
-        self.load_network_tensors("target", self.target, state, run)
-        self.load_optimizer_tensors(self.online, state, run)
-        self._load_counters(state, run)
-        replay = {k[len("replay."):]: v for k, v in state.items() if k.startswith("replay.")}
+        self.load_network_tensors("online", self.online, learner_state, run)
+        self.load_network_tensors("target", self.target, learner_state, run)
+        self.load_optimizer_tensors(self.online, learner_state, run)
+        self._load_counters(learner_state, run)
+        replay = {k[len("replay."):]: v for k, v in learner_state.items() if k.startswith("replay.")}
         if "view_bits" in replay:
             self.memory.load_state_dict(replay, run)
         else:

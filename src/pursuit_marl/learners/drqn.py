@@ -437,8 +437,8 @@ class DRQNLearner(ReplayQLearner):
         return {"td_loss": per.detach(), "q_mean": (q_sa.detach() * m).sum(dim=(1, 2)) / count,
                 "target_mean": (y * m).sum(dim=(1, 2)) / count, **self.q_update_step(per)}
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+    def load_state_dict(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
         """Restore what :meth:`state_dict` returned (same config and shapes); the acting state is not
         saved (it is zero at every episode start) and is zeroed."""
-        super().load_state_dict(state, run)
+        super().load_state_dict(learner_state, run)
         self.reset_hidden()

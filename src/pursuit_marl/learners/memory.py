@@ -219,22 +219,23 @@ class StreamMemory:
         return {"sample_keys": self.sampler.key[group * m:(group + 1) * m].clone(),
                 "sample_draws": torch.tensor(self.sampler.counter, dtype=torch.int64)}
 
-    def load_sampler_state(self, state: dict[str, torch.Tensor], group: int = 0) -> None:
+    def load_sampler_state(self, memory_state: dict[str, torch.Tensor], group: int = 0) -> None:
         m = self.per_group
-        keys = state["sample_keys"]
+        keys = memory_state["sample_keys"]
         if tuple(keys.shape) != (m,):
             raise ValueError(f"replay state sample_keys has shape {tuple(keys.shape)}, expected ({m},)")
         self.sampler.key[group * m:(group + 1) * m] = keys.to(self.sampler.key.device)
-        self.sampler.counter = int(state["sample_draws"])
+        self.sampler.counter = int(memory_state["sample_draws"])
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], group: int = 0) -> None:
+    def load_state_dict(self, memory_state: dict[str, torch.Tensor], group: int = 0) -> None:
         """Restore what :meth:`state_dict` returned into ``group`` (shapes must match)."""
         for name, dst in self._group_views(group).items():
-            if tuple(state[name].shape) != tuple(dst.shape):
-                raise ValueError(f"replay state {name} has shape {tuple(state[name].shape)}, expected {tuple(dst.shape)}")
-            dst.copy_(state[name])
-        self._need_current = bool(state["need_current"])
-        self.load_sampler_state(state, group)
+            if tuple(memory_state[name].shape) != tuple(dst.shape):
+                raise ValueError(f"replay state {name} has shape {tuple(memory_state[name].shape)}, "
+                                 f"expected {tuple(dst.shape)}")
+            dst.copy_(memory_state[name])
+        self._need_current = bool(memory_state["need_current"])
+        self.load_sampler_state(memory_state, group)
         self._after_load()
 
     def _after_load(self) -> None:
@@ -276,17 +277,17 @@ class StreamMemory:
         out["need_current"] = torch.tensor(self._need_current)
         return out
 
-    def apply_changes(self, state: dict[str, torch.Tensor], group: int = 0) -> None:
+    def apply_changes(self, memory_state: dict[str, torch.Tensor], group: int = 0) -> None:
         """Write :meth:`changes` into ``group`` (which must be where those changes started from)."""
         S, T, m = self.num_streams, self.slots_per_stream, self.per_group
-        rows = state["rows"].to(device=self.device, dtype=torch.int64)
+        rows = memory_state["rows"].to(device=self.device, dtype=torch.int64)
         for name, view in self._group_views(group).items():
-            src = state[name].to(view.device)
+            src = memory_state[name].to(view.device)
             if name in self._STORAGE_PER_MEMORY:
                 view.reshape(m, S * T, *view.shape[1:])[:, rows] = src
             elif view.shape[0] == S * T:
                 view[rows] = src
             else:
                 view.copy_(src)
-        self._need_current = bool(state["need_current"])
+        self._need_current = bool(memory_state["need_current"])
         self._after_load()

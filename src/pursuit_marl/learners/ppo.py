@@ -448,17 +448,17 @@ class PPOLearner(A2CLearner):
             out.update(self.value_norm.tensors(self.members(run)))
         return out
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
-        super().load_state_dict(state, run)
-        if self.value_norm is not None and "value_norm.mean" in state:  # a run saved without it: fresh statistics
-            self.value_norm.load(state, self.members(run))
+    def load_state_dict(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
+        super().load_state_dict(learner_state, run)
+        if self.value_norm is not None and "value_norm.mean" in learner_state:  # saved without it: fresh statistics
+            self.value_norm.load(learner_state, self.members(run))
 
     def _counter_tensors(self, run: int) -> dict[str, torch.Tensor]:
         return {**super()._counter_tensors(run),
                 "counters.minibatch_draws": torch.tensor(self.minibatch_draws.counter, dtype=torch.int64),
                 "counters.minibatch_key": self.minibatch_draws.key[run].clone()}
 
-    def _load_counters(self, state: dict[str, torch.Tensor], run: int) -> None:
-        super()._load_counters(state, run)
-        self.minibatch_draws.counter = int(state["counters.minibatch_draws"])
-        self.minibatch_draws.key[run] = state["counters.minibatch_key"].to(self.minibatch_draws.key.device)
+    def _load_counters(self, learner_state: dict[str, torch.Tensor], run: int) -> None:
+        super()._load_counters(learner_state, run)
+        self.minibatch_draws.counter = int(learner_state["counters.minibatch_draws"])
+        self.minibatch_draws.key[run] = learner_state["counters.minibatch_key"].to(self.minibatch_draws.key.device)

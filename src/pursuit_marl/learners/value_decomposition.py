@@ -272,12 +272,12 @@ class ValueDecompositionLearner(DQNLearner):
             out.update(self.optimizer_tensors(self.mixer, run, prefix="optim.mixer"))
         return out
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
-        super().load_state_dict(state, run)
+    def load_state_dict(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
+        super().load_state_dict(learner_state, run)
         if self.mixer is not None:
-            self.load_network_tensors("mixer", self.mixer, state, run)
-            self.load_network_tensors("target_mixer", self.target_mixer, state, run)
-            self.load_optimizer_tensors(self.mixer, state, run, prefix="optim.mixer")
+            self.load_network_tensors("mixer", self.mixer, learner_state, run)
+            self.load_network_tensors("target_mixer", self.target_mixer, learner_state, run)
+            self.load_optimizer_tensors(self.mixer, learner_state, run, prefix="optim.mixer")
 
     def metadata(self, run: int = 0) -> dict[str, Any]:
         return {**super().metadata(run), "mixer": self.config.mixer}
