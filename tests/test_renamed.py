@@ -21,7 +21,7 @@ def test_the_step_draws_old_name_warns_and_is_the_new_class():
 def test_the_schedule_kinds_old_name_is_read_from_config_files_and_the_command_line(tmp_path, capsys):
     from pursuit_marl.cli import build_parser
     from pursuit_marl.errors import ConfigError
-    from pursuit_marl.training.commands import config_from_args, train_settings
+    from pursuit_marl.training.settings import config_from_args, train_settings
     from pursuit_marl.training.config import TrainConfig
 
     # config.json of earlier versions says "epsilon": the same field, under its name now
@@ -103,3 +103,17 @@ def test_a_teams_old_needs_state_reads_and_sets_needs_global_map():
     with pytest.warns(DeprecationWarning, match="needs_global_map"):
         wrapper.needs_state = True
     assert wrapper.needs_global_map is True and Team.needs_global_map is False  # the instance's own, not the class's
+
+
+def test_a_team_class_that_says_its_need_under_the_old_name_still_gets_the_map():
+    from pursuit_marl.training.teams import Team
+
+    with pytest.warns(DeprecationWarning, match=r"Watcher\.needs_state is deprecated: it is now Watcher\.needs_global_map"):
+        class Watcher(Team):  # a wrapper of an earlier version: the rollout loop reads needs_global_map
+            side = "predator"
+
+            @property
+            def needs_state(self) -> bool:
+                return True
+
+    assert Watcher().needs_global_map is True

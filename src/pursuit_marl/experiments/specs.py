@@ -240,8 +240,8 @@ _fig(FigureSpec(
            "the same way, from each predator's mean return per game.",
            "At the quick budget this figure's runs have an update schedule of their own "
            "(`budgets._QUICK_SCHEDULE_15X15`, in the settings below), the one that learned most per CPU-minute on "
-           "its world (docs/benchmarks.md, seventh session); the figures on 20x20 and 30x30 keep the quick "
-           "schedule, which learned more there."),
+           "its world (docs/benchmarks.md, \"The quick schedule of each world\"); the figures on 20x20 and 30x30 "
+           "keep the quick schedule, which learned more there."),
 ))
 
 _fig(FigureSpec(
@@ -350,6 +350,11 @@ _fig(FigureSpec(
            "tuning sweep of the same size for each method (docs/sweeps/ctde.md).",),
 ))
 
+#: The shared trained prey committed with the quick budget's results (relative to the repository's root, where
+#: the commands and benchmarks run): what :func:`run_config` plays unless told of another results tree's.
+COMMITTED_PREY = "results/quick/prey"
+
+
 def algo_of(*overrides: dict) -> str:
     """The algorithm a run of these overrides (later wins) trains."""
     algo = TrainConfig.algo
@@ -359,13 +364,14 @@ def algo_of(*overrides: dict) -> str:
 
 
 def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int,
-               prey_root: str | Path = "results/prey") -> TrainConfig:
+               prey_root: str | Path = COMMITTED_PREY) -> TrainConfig:
     """The TrainConfig of one run. Later wins: the preset, the protocol (COMMON_OVERRIDES), the budget,
     the budget's settings for the run's algorithm, its sweep picks for this figure and algorithm, the
     figure's overrides, the variant's; env merged.
     The budget's episodes unless the figure or variant sets them; the seed is ``figure.seed_offset + seed``;
     the prey (played, or only evaluated against where the variant plays scripted prey) are the shared
-    trained prey of the run's world and seed under ``prey_root`` (``<results>/prey``).
+    trained prey of the run's world and seed under ``prey_root`` (``<results>/prey``; by default the committed
+    prey of the quick budget, so that a script on a fresh clone finds them).
     """
     env: dict[str, Any] = dict(budget.env)
     env.update(figure.overrides.get("env", {}))
@@ -412,9 +418,9 @@ def schedule_of(budget: Budget, algo: str = TrainConfig.algo, figure: str | None
 
 # Episodes each schedule plays in SCHEDULE_CPU_MINUTES on fig6's world, so that each one's stretched
 # epsilon schedule spans its run; the run stops at the CPU time (cpu_minutes) if that comes first.
-# Measured with learned prey (docs/benchmarks.md, fourth session), one thread, bfloat16: the paper's
+# Measured with learned prey (docs/benchmarks.md, "The schedule check"), one thread, bfloat16: the paper's
 # schedule 26.7 CPU s per episode (900 / 26.7 = 34), the quick one 2.47 (444.7 s for 180 episodes: 364);
-# fig6's own quick schedule (64 worlds, seventh session) 1.3-1.6 in run groups (900 / 1.6 = 560).
+# fig6's own quick schedule (64 worlds) 1.3-1.6 in run groups (900 / 1.6 = 560).
 _SCHEDULE_EPISODES = {"paper": 34, "quick": 364, "fig6": 560}
 _SCHEDULES = (("paper", BUDGETS["paper"], None, "Paper's schedule"), ("quick", BUDGETS["quick"], None, "Quick schedule"),
               ("fig6", BUDGETS["quick"], "fig6", "Fig. 6's quick schedule"))

@@ -21,7 +21,7 @@ from ..env.policies import make_policy, scripted_actions
 from ..learners.config import LearnerConfig
 from ..learners.registry import ALGORITHMS
 from ..learners.schedules import make_epsilon_schedule
-from ..renamed import renamed_attribute
+from ..renamed import renamed_attribute, warn_renamed
 from .config import TrainConfig
 from .prey import load_prey_into
 from .rundir import load_run_config
@@ -56,6 +56,13 @@ class Team:
     side: str
     needs_global_map = False  # needs env.global_map() each step (to act on it, or to learn from it)
     needs_state = renamed_attribute("Team", "needs_state", "needs_global_map")
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        # a team written for an earlier version says what it needs under the earlier name: keep it working
+        super().__init_subclass__(**kwargs)
+        if "needs_state" in cls.__dict__ and "needs_global_map" not in cls.__dict__:
+            warn_renamed(f"{cls.__name__}.needs_state", f"{cls.__name__}.needs_global_map")
+            cls.needs_global_map = cls.__dict__["needs_state"]
     learning = False  # stores steps and updates (the rollout loop calls observe and update)
 
     def start_episode(self) -> None:
@@ -109,6 +116,9 @@ class LearningTeam(Team):
         self.side, self.learner, self.config = side, learner, config
         self.train_episodes = train_episodes
         self.frozen = False
+        # the exploration of the frozen team: 0 (greedy), or a judged run's recorded eval_epsilon (for the
+        # policy-gradient learners any value above 0 samples from the policy)
+        self.play_epsilon = 0.0
         self.acts_on_map = bool(learner.config.global_state)  # the agents' networks take the global map as input
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
@@ -129,7 +139,7 @@ class LearningTeam(Team):
 
     def act(self, env, obs, epsilon, global_map):
         view, feat = team_obs(obs, self.side)
-        eps = 0.0 if self.frozen else epsilon
+        eps = self.play_epsilon if self.frozen else epsilon
         kwargs = {"global_map": global_map} if self.acts_on_map else {}
         return self.learner.act(view, feat, eps, **kwargs)
 
@@ -255,17 +265,6 @@ def build_prey_team(prey_run: TrainConfig | None, world: PursuitConfig, seeds: S
         algo, learner_cfg, owner = "dueling_dqn", fallback.prey_learner_config(), fallback
     learner = make_learner(algo, learner_cfg, world, "prey", torch.device(device), seeds, num_envs, for_play=True)
     return LearningTeam("prey", learner, owner)
-
-
-def load_prey_team(path: str | Path, world: PursuitConfig, seeds: Sequence[int], num_envs: int,
-                   device="cpu") -> LearningTeam:
-    """A frozen prey team for ``len(seeds)`` runs of ``num_envs`` worlds, every run's members the trained prey
-    of ``path`` (a prey artifact or a run that trained prey), acting greedily."""
-    team = build_prey_team(load_run_config(path), world, seeds, num_envs, device)
-    for r in range(len(seeds)):
-        load_prey_into(team, path, r)
-    team.frozen = True
-    return team
 
 
 def teams_by_side(teams: list[Team]) -> tuple[Team, Team]:
