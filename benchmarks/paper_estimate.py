@@ -29,7 +29,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
 from _smoke import parse_args  # noqa: E402
 from pursuit_marl.env import PursuitEnv  # noqa: E402
-from pursuit_marl.experiments.runner import settings_key  # noqa: E402
+from pursuit_marl.experiments.results_tree import settings_key  # noqa: E402
 from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config  # noqa: E402
 from pursuit_marl.training.run import world_seeds  # noqa: E402
 from pursuit_marl.training.teams import build_teams, teams_by_side  # noqa: E402
@@ -58,12 +58,12 @@ def measure(configs, device: str, steps: int, updates: int) -> tuple[float, floa
     t_step = 0.0
     for t in range(max(steps, window) + 2):
         t0 = time.perf_counter()
-        state = env.state() if predators.needs_state else None
-        predator_actions, prey_actions = predators.act(env, obs, 0.5, state), prey.act(env, obs, 0.5, state)
+        global_map = env.global_map() if predators.needs_global_map else None
+        predator_actions, prey_actions = predators.act(env, obs, 0.5, global_map), prey.act(env, obs, 0.5, global_map)
         res = env.step(predator_actions, prey_actions)
-        nxt = env.state() if predators.needs_state else None
+        nxt = env.global_map() if predators.needs_global_map else None
         for team, a in ((predators, predator_actions), (prey, prey_actions)):
-            team.observe(obs, a, res, state, nxt)
+            team.observe(obs, a, res, global_map, nxt)
         obs = res.obs
         _sync(device)
         if t >= 2:  # after warm-up
@@ -73,10 +73,11 @@ def measure(configs, device: str, steps: int, updates: int) -> tuple[float, floa
     t_step /= max(steps, window)
     if learner.on_policy:  # a full rollout, then its update
         while not learner.ready():
-            state = env.state() if predators.needs_state else None
-            predator_actions, prey_actions = predators.act(env, obs, 0.5, state), prey.act(env, obs, 0.5, state)
+            global_map = env.global_map() if predators.needs_global_map else None
+            predator_actions, prey_actions = predators.act(env, obs, 0.5, global_map), prey.act(env, obs, 0.5, global_map)
             res = env.step(predator_actions, prey_actions)
-            predators.observe(obs, predator_actions, res, state, env.state() if predators.needs_state else None)
+            nxt = env.global_map() if predators.needs_global_map else None
+            predators.observe(obs, predator_actions, res, global_map, nxt)
             obs = res.obs
     learner.update()  # warm-up
     _sync(device)

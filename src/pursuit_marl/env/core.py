@@ -25,32 +25,38 @@ import torch
 from ..checks import is_int
 from ..devices import check_device
 from ..errors import ConfigError
+from ..renamed import module_getattr, renamed_attribute, warn_renamed
 from ..rng import check_seed, hash_uniform
 from . import draws
 from .actions import checked_actions
 from .arrays import host_array
 from .config import PursuitConfig
 from .kernels import KernelChoice, check_kernels, choose_kernels
-from .rules import Observations, Rules, StepDraws, global_state, observe, start_episodes, step_rules
-from .state import StepHints, WorldState, positioned, readable, world_seeds
+from .rules import Observations, Rules, StepDraws, global_map, observe, start_episodes, step_rules
+from .state import StepHints, WorldState, positioned, readable, seeds_per_world
 
-__all__ = ["Draws", "Observations", "PursuitEnv", "StepInfo", "StepResult"]
+__all__ = ["ReplayDraws", "Observations", "PursuitEnv", "StepInfo", "StepResult"]
 
 
-class Draws(NamedTuple):
-    """The random draws of one step, exposed so the reference world can replay them."""
+class ReplayDraws(NamedTuple):
+    """The random draws of one step as the world used them (``StepInfo.draws``), so that the reference world
+    (reference.py) can replay the step: who moved first, and where captured prey reappeared."""
 
     priority: torch.Tensor  # (E, N+M) int64 permutation, larger = higher priority
     respawn_pos: torch.Tensor  # (E, M, 2) int64, -1 where the prey was not respawned
+
+
+__getattr__ = module_getattr(__name__, {"Draws": ("ReplayDraws", ReplayDraws)})
 
 
 class StepInfo(NamedTuple):
     hits_by_k: torch.Tensor  # (E, 8) int64: prey hit by exactly k predators, k = 1..8
     captures: torch.Tensor  # (E,) int64
     final_obs: Observations  # observation at the end of the step, before any auto-reset
-    draws: Draws
+    draws: ReplayDraws
     captured: torch.Tensor  # (E, M) bool: prey captured this step
-    final_state: torch.Tensor | None = None  # (E, 3, H, W) state() before any auto-reset, if env.record_final_state
+    final_global_map: torch.Tensor | None = None  # (E, 3, H, W) global_map() before any auto-reset, if record_final_map
+    final_state = renamed_attribute("StepInfo", "final_state", "final_global_map")
 
 
 class StepResult(NamedTuple):
@@ -94,13 +100,13 @@ class PursuitEnv:
         self.num_envs = E = num_envs
         self.kernels = kernels = kernels or choose_kernels(cfg, E, self.device.type)
         check_kernels(kernels, cfg, self.device)
-        #: set True to get ``info.final_state`` (the global state before auto-reset) from every step
-        self.record_final_state = False
+        #: set True to get ``info.final_global_map`` (the global map before auto-reset) from every step
+        self.record_final_map = False
         self.seed = seed
         self.N, self.M = cfg.num_predators, cfg.num_prey
         self.rules = rules = Rules(cfg, E, kernels, self.device)
         self._xp = rules.xp
-        self._draws = draws.StepDraws(rules.xp, rules.streams, self.N, self.M, cfg.prey_speed, cfg.max_steps, E)
+        self._draws = draws.StepDrawCache(rules.xp, rules.streams, self.N, self.M, cfg.prey_speed, cfg.max_steps, E)
         self._hints = StepHints(all_alive=True, sync_free=kernels.sync_free)
         self._hints.set_steps(np.zeros(E, np.int64))
         self._state = rules.empty_state(rules.xp.asarray(seed + np.arange(E)))
@@ -119,7 +125,7 @@ class PursuitEnv:
         run alone would); None: the seeds of the last reset (at first, the constructor's seed + e)."""
         xp = self._xp
         if seed is not None:
-            seeds = world_seeds(seed, self.num_envs)
+            seeds = seeds_per_world(seed, self.num_envs)
             self._state = self._state._replace(seeds=xp.asarray(seeds))
             self.seed = int(seeds[0])
         self._state = self._state._replace(episode=xp.full((self.num_envs,), -1, xp.int64))  # new ones are number 0
@@ -147,7 +153,7 @@ class PursuitEnv:
         if not self.config.respawn_prey:  # a game can end early: prey leave for good
             hints.all_alive = False
         final_obs = obs = observe(rules, self._state, hints)
-        final_state = global_state(rules, self._state) if self.record_final_state else None
+        final_map = global_map(rules, self._state) if self.record_final_map else None
         # auto-reset: the worlds that finished start their next episode now
         done, rows = self._finished(out.terminated | out.truncated)
         if rows is None or len(rows):
@@ -159,8 +165,8 @@ class PursuitEnv:
         obs = Observations(*map(as_out, obs))
         final_obs = Observations(*map(as_out, final_obs)) if some_reset else obs
         info = StepInfo(as_out(out.hits_by_k), as_out(out.captured.sum(1)), final_obs,
-                        Draws(as_out(step_draws.priority), as_out(out.respawn_pos)), as_out(out.captured),
-                        None if final_state is None else as_out(final_state))
+                        ReplayDraws(as_out(step_draws.priority), as_out(out.respawn_pos)), as_out(out.captured),
+                        None if final_map is None else as_out(final_map))
         return StepResult(obs, as_out(out.predator_rewards), as_out(out.prey_rewards), as_out(out.terminated),
                           as_out(out.truncated), info)
 
@@ -172,9 +178,17 @@ class PursuitEnv:
         """:meth:`observe` in the world's own arrays (as :meth:`step_arrays` gives them)."""
         return observe(self.rules, self._state, self._hints)
 
+    def global_map(self) -> torch.Tensor:
+        """The global map (the global-state observation), (E, 3, H, W) uint8: channels obstacle, predator body
+        cells, prey. (The world's state itself is :attr:`world_state`.)"""
+        return self._xp.torch(global_map(self.rules, self._state))
+
     def state(self) -> torch.Tensor:
-        """Global state (E, 3, H, W) uint8: channels obstacle, predator body cells, prey."""
-        return self._xp.torch(global_state(self.rules, self._state))
+        """The earlier name of :meth:`global_map` (deprecated)."""
+        warn_renamed("PursuitEnv.state()", "PursuitEnv.global_map()")
+        return self.global_map()
+
+    record_final_state = renamed_attribute("PursuitEnv", "record_final_state", "record_final_map")
 
     def uniform(self, stream: int, shape_tail: tuple[int, ...]) -> torch.Tensor:
         """Deterministic uniforms in [0, 1) of shape (E, *shape_tail) for this step and stream."""

@@ -184,7 +184,7 @@ class PursuitParallelEnv(ParallelEnv):
         return None
 
     def state(self) -> np.ndarray:
-        return self.world.state()[0].cpu().numpy()
+        return self.world.global_map()[0].cpu().numpy()  # PettingZoo's name for the global-state observation
 
     def close(self):
         if self._window is not None:

@@ -24,7 +24,9 @@ def cmd_reproduce(args) -> int:
     from .plots import plot_all
     from .references import write_references
     from .report import write_report
-    from .runner import BackendUnavailable, figures_for, reproduce
+    from .ray_backend import BackendUnavailable
+    from .runner import reproduce
+    from .specs import figures_for
 
     names = [f.name for f in figures_for(args.figure)]
     if args.references_only:  # the reference teams of the runs there are: no training

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 
 from ..learners.registry import field_defaults
-from ..training.config import TrainConfig
+from ..training.config import TrainConfig, default_settings
 from ..training.metrics import mean_ci95
 from .data import RunData, cooperation_table, statistic
 from .outcomes import FigureOutcome
@@ -38,7 +38,7 @@ def settings_table(runs: dict[str, dict[int, RunData]], spec: FigureSpec) -> lis
     configs = {(v, s): r.config for v, seeds in runs.items() for s, r in seeds.items() if r.config}
     if not configs:
         return ["(no config.json found)"]
-    default = TrainConfig().to_dict()
+    default = default_settings()  # config.json of earlier versions holds earlier names of some fields
     keys = sorted(set().union(*(c.keys() for c in configs.values())) - {"seed"})
     shared, varying = {}, []
     for k in keys:

@@ -93,7 +93,7 @@ def _check_rows(seeds: list[dict], w: int, first: dict) -> list[str]:
 def shared_runs(loaded) -> list[list[str]]:
     """Groups of "<figure>/<variant>" that are the same runs (the same settings and seeds, trained once and
     copied), so that their tests share data; ``loaded``: (spec, runs) pairs."""
-    from .runner import settings_key
+    from .results_tree import settings_key
 
     by_key: dict[str, list[str]] = {}
     for spec, runs in loaded:

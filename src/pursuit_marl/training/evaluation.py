@@ -61,14 +61,14 @@ class _WatchedPredators(Team):
         self.playing: torch.Tensor | None = None  # worlds still in their first game
 
     @property
-    def needs_state(self) -> bool:
-        return self.team.needs_state
+    def needs_global_map(self) -> bool:
+        return self.team.needs_global_map
 
     def start_episode(self) -> None:
         self.team.start_episode()
 
-    def act(self, env, obs, epsilon, state):
-        actions = self.team.act(env, obs, epsilon, state)
+    def act(self, env, obs, epsilon, global_map):
+        actions = self.team.act(env, obs, epsilon, global_map)
         blind = blind_predators(obs)
         if self.playing is not None:
             blind &= self.playing[:, None]
@@ -77,8 +77,8 @@ class _WatchedPredators(Team):
         self.attacks += (blind & (actions >= NUM_MOVE_ACTIONS)).sum()
         return actions
 
-    def observe(self, obs, actions, res, state, next_state) -> None:
-        self.team.observe(obs, actions, res, state, next_state)
+    def observe(self, obs, actions, res, global_map, next_global_map) -> None:
+        self.team.observe(obs, actions, res, global_map, next_global_map)
         ended = res.terminated | res.truncated
         self.playing = ~ended if self.playing is None else self.playing & ~ended
 

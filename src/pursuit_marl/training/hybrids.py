@@ -36,18 +36,18 @@ class WalkWhenBlind(Team):
         self.side = learned.side
 
     @property
-    def needs_state(self) -> bool:
-        return self.learned.needs_state
+    def needs_global_map(self) -> bool:
+        return self.learned.needs_global_map
 
     def start_episode(self) -> None:
         self.learned.start_episode()
 
-    def act(self, env, obs, epsilon, state):
-        actions = self.learned.act(env, obs, epsilon, state)
-        return torch.where(blind_predators(obs), self.walk.act(env, obs, epsilon, state), actions)
+    def act(self, env, obs, epsilon, global_map):
+        actions = self.learned.act(env, obs, epsilon, global_map)
+        return torch.where(blind_predators(obs), self.walk.act(env, obs, epsilon, global_map), actions)
 
-    def observe(self, obs, actions, res, state, next_state) -> None:
-        self.learned.observe(obs, actions, res, state, next_state)  # a recurrent team resets its memory here
+    def observe(self, obs, actions, res, global_map, next_global_map) -> None:
+        self.learned.observe(obs, actions, res, global_map, next_global_map)  # a recurrent team resets its memory here
 
     def describe(self):
         return {"side": self.side, "hybrid": self.name, "learned": self.learned.describe()}

@@ -21,6 +21,7 @@ from ..env.policies import make_policy, scripted_actions
 from ..learners.config import LearnerConfig
 from ..learners.registry import ALGORITHMS
 from ..learners.schedules import make_epsilon_schedule
+from ..renamed import renamed_attribute, warn_renamed
 from .config import TrainConfig
 from .prey import load_prey_into
 from .rundir import load_run_config
@@ -31,7 +32,7 @@ PREY_SEED_OFFSET = 7919  # learned prey of run seed s use seed s + 7919 (apart f
 
 def epsilon_schedule(config: TrainConfig):
     """The run's epsilon schedule, optionally stretched to its number of episodes."""
-    if config.epsilon == "piecewise":
+    if config.eps_schedule == "piecewise":
         points = tuple((float(b), float(e)) for b, e in config.eps_points)
         if config.eps_scale:
             points = tuple((b / _EPS_REFERENCE_EPISODES, e) for b, e in points)
@@ -53,16 +54,24 @@ class Team:
     """Interface of a side of the game (scripted teams implement only ``act``)."""
 
     side: str
-    needs_state = False  # needs env.state() each step (to act on it, or to learn from it)
+    needs_global_map = False  # needs env.global_map() each step (to act on it, or to learn from it)
+    needs_state = renamed_attribute("Team", "needs_state", "needs_global_map")
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        # a team written for an earlier version says what it needs under the earlier name: keep it working
+        super().__init_subclass__(**kwargs)
+        if "needs_state" in cls.__dict__ and "needs_global_map" not in cls.__dict__:
+            warn_renamed(f"{cls.__name__}.needs_state", f"{cls.__name__}.needs_global_map")
+            cls.needs_global_map = cls.__dict__["needs_state"]
     learning = False  # stores steps and updates (the rollout loop calls observe and update)
 
     def start_episode(self) -> None:
         pass
 
-    def act(self, env, obs, epsilon: float, state) -> torch.Tensor:
+    def act(self, env, obs, epsilon: float, global_map) -> torch.Tensor:
         raise NotImplementedError
 
-    def observe(self, obs, actions, res, state, next_state) -> None:
+    def observe(self, obs, actions, res, global_map, next_global_map) -> None:
         pass
 
     def state_tensors(self, run: int = 0) -> dict[str, torch.Tensor]:
@@ -80,7 +89,7 @@ class ScriptedTeam(Team):
         make_policy(name, side, world)  # a clear error for an unknown name, now
         self.name, self.side = name, side
 
-    def act(self, env, obs, epsilon, state):
+    def act(self, env, obs, epsilon, global_map):
         return scripted_actions(self.name, self.side, env, obs)
 
     def describe(self):
@@ -110,7 +119,7 @@ class LearningTeam(Team):
         # the exploration of the frozen team: 0 (greedy), or a judged run's recorded eval_epsilon (for the
         # policy-gradient learners any value above 0 samples from the policy)
         self.play_epsilon = 0.0
-        self.acts_on_state = bool(learner.config.global_state)  # the agents' networks take the map as input
+        self.acts_on_map = bool(learner.config.global_state)  # the agents' networks take the global map as input
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
         self._losses: list[torch.Tensor] = []  # (n_nets,) per update since the last take_losses
@@ -120,21 +129,21 @@ class LearningTeam(Team):
         return not self.frozen
 
     @property
-    def needs_state(self) -> bool:
-        """Whether the rollout loop computes env.state() for this team: to act on it, or to learn from it
+    def needs_global_map(self) -> bool:
+        """Whether the rollout loop computes env.global_map() for this team: to act on it, or to learn from it
         (a mixer or a centralised critic learns on it while the agents act on their own views)."""
-        return self.acts_on_state or (not self.frozen and self.learner.needs_global_state(self.learner.config))
+        return self.acts_on_map or (not self.frozen and self.learner.needs_global_map(self.learner.config))
 
     def start_episode(self) -> None:
         self.learner.break_streams()
 
-    def act(self, env, obs, epsilon, state):
+    def act(self, env, obs, epsilon, global_map):
         view, feat = team_obs(obs, self.side)
         eps = self.play_epsilon if self.frozen else epsilon
-        kwargs = {"global_state": state} if self.acts_on_state else {}
+        kwargs = {"global_map": global_map} if self.acts_on_map else {}
         return self.learner.act(view, feat, eps, **kwargs)
 
-    def observe(self, obs, actions, res, state, next_state):
+    def observe(self, obs, actions, res, global_map, next_global_map):
         if self.frozen:
             if hasattr(self.learner, "reset_hidden"):  # recurrent: a world that reset starts from a zero state
                 self.learner.reset_hidden(res.terminated | res.truncated)
@@ -144,9 +153,10 @@ class LearningTeam(Team):
         fview, ffeat = team_obs(res.info.final_obs, self.side)
         rewards = res.predator_rewards if self.side == "predator" else res.prey_rewards
         kwargs = {}
-        if self.needs_state:
-            # next_state follows an auto-reset; a finished world bootstraps from its state before the reset
-            kwargs = dict(global_state=state, next_global_state=next_state, final_global_state=res.info.final_state)
+        if self.needs_global_map:
+            # next_global_map follows an auto-reset; a finished world bootstraps from its map before the reset
+            kwargs = dict(global_map=global_map, next_global_map=next_global_map,
+                          final_global_map=res.info.final_global_map)
         self.learner.observe(view, feat, actions, rewards, res.terminated, res.truncated, nview, nfeat, fview, ffeat,
                              **kwargs)
         self.steps += 1
@@ -204,7 +214,7 @@ def make_learner(algo: str, learner_cfg: LearnerConfig, world: PursuitConfig, si
         learner_cfg, num_agents=n, num_envs=num_envs, view_shape=(4, window, window),
         feature_size=world.feature_size(side),
         num_actions=NUM_PREDATOR_ACTIONS if side == "predator" else NUM_PREY_ACTIONS,
-        global_shape=(3, world.height, world.width) if learner_cls.needs_global_state(learner_cfg) else None,
+        global_shape=(3, world.height, world.width) if learner_cls.needs_global_map(learner_cfg) else None,
         device=device, seeds=tuple(seeds))
 
 
