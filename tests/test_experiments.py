@@ -19,13 +19,17 @@ import numpy as np
 import pytest
 
 from pursuit_marl.errors import ConfigError
-from pursuit_marl.experiments import commands, runner
+from pursuit_marl.experiments import commands, local_pool, runner
+from pursuit_marl.experiments.plan import expand
 from pursuit_marl.experiments.data import load_figure, statistic
-from pursuit_marl.experiments.report import FAILS, HOLDS, INCONCLUSIVE, _seed_ranges, evaluate_figure, evaluate_robustness, verdict
-from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, run_config
+from pursuit_marl.experiments.results_tree import run_state
+from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, figures_for, run_config
+from pursuit_marl.experiments.text import seed_ranges as _seed_ranges
+from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, evaluate_figure,
+                                               evaluate_robustness, verdict)
 
 from pursuit_marl.training.metrics import TIMING_COLUMNS as TIME_COLUMNS
-VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE)
+VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE, NOT_TESTABLE)
 
 
 def cli(argv: list[str]) -> int:
@@ -111,7 +115,8 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
     early = {v: [statistic(runs[v][s], "early") for s in (0, 1)] for v in ("distributed", "centralised")}
     d = np.subtract(early["distributed"], early["centralised"])
     m = 0.25 * max(abs(np.mean(early["distributed"])), abs(np.mean(early["centralised"])))  # "far": strong margin
-    assert evaluate_figure(spec, runs)[0][1][0].verdict == verdict("greater", d, m, strong=True)[0]
+    first_claim = evaluate_figure(spec, runs)[0][1]
+    assert first_claim[2].test.stat_a == "early" and first_claim[2].verdict == verdict("greater", d, m, strong=True)[0]
     for claim, results in evaluate_robustness(spec, runs):  # the scripted-prey line
         for r in results:
             assert f"**{r.verdict}** ({r.reason})" in report.split("Robustness:")[1]
@@ -196,11 +201,11 @@ def test_rerun_resumes_interrupted_run(smoke_fig5, tmp_path):
 def test_runner_dispatches_new_interrupted_and_finished(tmp_path, monkeypatch):
     """Which runs are started, resumed and skipped, with a recording stand-in for train()."""
     calls = []
-    monkeypatch.setattr(runner, "_execute_safely",
+    monkeypatch.setattr(local_pool, "execute_safely",
                         lambda cfgs, outs, resume, trainer, threads: (
                             [calls.append((Path(o), resume)) for o in outs], (0.0, None))[1])
     fig, budget = FIGURES["fig10"], BUDGETS["smoke"]
-    runs = runner.expand([fig], budget, 2, tmp_path)
+    runs = expand([fig], budget, 2, tmp_path)
     assert [r.out.relative_to(tmp_path).as_posix() for r in runs] == [
         "fig10/piecewise/seed0", "fig10/piecewise/seed1", "fig10/exponential/seed0", "fig10/exponential/seed1"]
     for r, files in zip(runs, (("config.json", "summary.json"), ("config.json",), (), ())):
@@ -232,8 +237,8 @@ def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeyp
             Path(out, "summary.json").write_text("{}")
         return 0.0, None
 
-    monkeypatch.setattr(runner, "_execute_safely", fake)
-    runs = runner.expand([FIGURES["fig4"], FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)
+    monkeypatch.setattr(local_pool, "execute_safely", fake)
+    runs = expand([FIGURES["fig4"], FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)
     results = runner.run_all(runs, workers=1, log=None)
     status = {r.spec.label: r.status for r in results}
     assert status["fig10/piecewise/seed0"] == status["fig10/piecewise/seed1"] == "copied"
@@ -242,17 +247,17 @@ def test_runs_of_the_same_settings_are_trained_once_and_copied(tmp_path, monkeyp
     for seed in (0, 1):
         a, b = (tmp_path / f / v / f"seed{seed}" for f, v in (("fig4", "graded"), ("fig10", "piecewise")))
         assert (b / "metrics.csv").read_text() == (a / "metrics.csv").read_text()
-        assert runner.run_state(runner.expand([FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)[seed]) == "finished"
+        assert run_state(expand([FIGURES["fig10"]], BUDGETS["smoke"], 2, tmp_path)[seed]) == "finished"
 
     # a later figure finds its twin finished and copies without training
     calls.clear()
-    results = runner.run_all(runner.expand([FIGURES["fig9"]], BUDGETS["smoke"], 2, tmp_path), workers=1, log=None)
+    results = runner.run_all(expand([FIGURES["fig9"]], BUDGETS["smoke"], 2, tmp_path), workers=1, log=None)
     assert {r.spec.variant: r.status for r in results} == {"no_obstacles": "copied", "obstacles40": "trained"}
     assert all("obstacles40" in p.as_posix() for p in calls)
 
     # a failed run fails its twins too, with a reason
-    monkeypatch.setattr(runner, "_execute_safely", lambda cfgs, outs, resume, trainer, threads: (0.0, "RuntimeError: boom"))
-    results = runner.run_all(runner.expand([FIGURES["fig5"]], BUDGETS["smoke"], 1, tmp_path / "f"), workers=1,
+    monkeypatch.setattr(local_pool, "execute_safely", lambda cfgs, outs, resume, trainer, threads: (0.0, "RuntimeError: boom"))
+    results = runner.run_all(expand([FIGURES["fig5"]], BUDGETS["smoke"], 1, tmp_path / "f"), workers=1,
                              log=None)
     assert [r.status for r in results] == ["failed"] * len(FIGURES["fig5"].variants)
 
@@ -446,14 +451,18 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_varian
 
 
 def test_strong_words_need_strong_tests():
-    from pursuit_marl.experiments.specs import Claim, FigureSpec, Test, Variant, _check
+    from pursuit_marl.experiments.spec_types import check_spec as _check
+    from pursuit_marl.experiments.specs import CONCLUSION, Claim, FigureSpec, Test, Variant
 
-    for fig in FIGURES.values():
+    for fig in [*FIGURES.values(), CONCLUSION]:
         for claim in fig.claims:
             ordered = [t for t in claim.tests if t.kind in ("greater", "less")]
             assert all(t.strong == claim.strong for t in ordered), claim.quote
-    assert [c.strong for c in FIGURES["fig11"].claims] == [False, False, False, True]
+    assert [c.strong for c in FIGURES["fig11"].claims if c.tests] == [False, False, False, True]
+    assert [c.strong for c in CONCLUSION.claims if c.tests] == [False, True]  # "much better"
     a, b = Variant("a", "A"), Variant("b", "B")
+    with pytest.raises(ValueError, match="no test and no reason"):  # a claim left untested says why
+        _check(FigureSpec("f", "t", "Fig. 0", "paper-15x15-4v1", (a, b), (Claim("A is better than B"),)))
     with pytest.raises(ValueError, match="strong"):  # "far" with a plain test is refused
         _check(FigureSpec("f", "t", "Fig. 0", "paper-15x15-4v1", (a, b),
                           (Claim("A is far better than B", (Test("greater", "a", "final", "b", "final"),)),)))
@@ -471,7 +480,7 @@ def test_strong_words_need_strong_tests():
 def test_schedule_check_compares_the_budgets_schedules_and_fig6s_own():
     spec = EXTRA["schedule"]
     assert spec.origin == "project" and spec.x_axis == "cpu_minutes" and spec.seeds == 3
-    assert spec.preset == FIGURES["fig6"].preset and "schedule" not in [f.name for f in runner.figures_for("all")]
+    assert spec.preset == FIGURES["fig6"].preset and "schedule" not in [f.name for f in figures_for("all")]
     paper, quick = (spec.variant(f"{n}_schedule").overrides for n in ("paper", "quick"))
     assert {k: paper[k] for k in ("num_envs", "updates_per_episode", "batch_size", "target_update", "lr")} == {
         "num_envs": 1, "updates_per_episode": 1000, "batch_size": 512, "target_update": 1000, "lr": 1e-4}
@@ -518,6 +527,30 @@ def test_shared_prey_are_trained_once_and_an_unchecked_one_is_finished(smoke_fig
     assert {r.status for r in results} == {"skipped"}
     assert (prey / "prey.safetensors").read_bytes() == weights and (prey / "check.json").is_file()
     assert any("shared prey: 1 of 2 to train" in line for line in lines)
+
+
+def test_reference_teams_are_played_once_on_the_evaluation_games(smoke_fig5, tmp_path):
+    """reproduce plays the greedy and random predators against each prey seed on the runs' evaluation games; the
+    step is resumable (a second call plays nothing) and deterministic (a fresh play gives the same numbers)."""
+    from pursuit_marl.env import PursuitConfig
+    from pursuit_marl.experiments.references import REFERENCES_FILE, write_references
+    from pursuit_marl.training.evaluation import scripted_references
+
+    out = tmp_path / "results"
+    shutil.copytree(smoke_fig5, out)
+    for seed in range(BUDGETS["smoke"].seeds):
+        prey = out / "prey" / "paper-20x20-8v2" / f"seed{seed}"
+        entries = json.loads((prey / REFERENCES_FILE).read_text())["entries"]
+        assert len(entries) == 1 and entries[0]["games"] == 128 and entries[0]["world"]["max_steps"] == 20
+        world = PursuitConfig.from_dict(entries[0]["world"])
+        assert scripted_references(prey, world, 128) == {t: entries[0][t] for t in ("greedy", "random")}
+    before = {p: p.stat().st_mtime_ns for p in out.rglob(REFERENCES_FILE)}
+    assert write_references(out, ["fig5"]) == [] and all(p.stat().st_mtime_ns == t for p, t in before.items())
+    (out / "prey" / "paper-20x20-8v2" / "seed1" / REFERENCES_FILE).unlink()  # lost: played again, alone
+    assert cli(["reproduce", "fig5", "--references-only", "--out", str(out)]) == 0
+    assert sorted(before) == sorted(out.rglob(REFERENCES_FILE))
+    runs = load_figure(out, "fig5")
+    assert all(r.reference is not None for seeds in runs.values() for r in seeds.values())
 
 
 def test_the_prey_seeds_are_listed_in_numeric_order_with_ranges():

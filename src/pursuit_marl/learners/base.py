@@ -85,10 +85,10 @@ class AgentLayout:
         """The global state (S * E, Cg, H, W) as every member's input (n_nets, rows, Cg, H, W)."""
         if self.global_shape is None:
             if g is not None:
-                raise ValueError("global_state given but the learner was built without global_state=True")
+                raise ValueError("global_map given but the learner was built without global_state=True")
             return None
         if g is None or tuple(g.shape) != (worlds, *self.global_shape):
-            raise ValueError(f"global_state must be (E={worlds}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
+            raise ValueError(f"global_map must be (E={worlds}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
         g = g.to(self.device)
         S, N = self.num_runs, self.num_agents
         e = worlds // S
@@ -124,7 +124,7 @@ class EnsembleLearner:
         num_agents: N >= 1 agents acting in each world.
         num_envs: E >= 1 worlds per run stepped together (fixes the replay streams).
         view_shape: (C, h, w) of one agent's view. feature_size: F. num_actions: A >= 2.
-        global_shape: (Cg, H, W) of ``env.state()``; required iff ``config.global_state``.
+        global_shape: (Cg, H, W) of ``env.global_map()``; required iff ``config.global_state``.
         device: where networks, optimizer and memories live.
         seed: the root seed of one run; ``seeds``: the root seeds of a run group's S runs
             instead (world axis S * E, run-major). Every network initialisation, replay
@@ -155,11 +155,11 @@ class EnsembleLearner:
         if self.max_actions is not None and num_actions > self.max_actions:
             raise ConfigError(f"{name}.num_actions={num_actions} is invalid: replay stores actions as uint8, "
                               f"allowed is <= {self.max_actions}.")
-        if self.needs_global_state(config) != (global_shape is not None):
+        if self.needs_global_map(config) != (global_shape is not None):
             raise ConfigError(
                 f"{name}.global_shape={global_shape!r} is invalid with {cls.__name__}.global_state="
-                f"{config.global_state}: pass the env.state() shape (Cg, H, W) exactly when the learner uses the "
-                f"global state ({name}.needs_global_state(config) is {self.needs_global_state(config)})."
+                f"{config.global_state}: pass the env.global_map() shape (Cg, H, W) exactly when the learner uses the "
+                f"global map ({name}.needs_global_map(config) is {self.needs_global_map(config)})."
             )
         seeds = (seed,) if seeds is None else tuple(seeds)
         if not seeds or not all(is_int(s) and s >= 0 for s in seeds) or len(set(seeds)) != len(seeds):
@@ -185,10 +185,10 @@ class EnsembleLearner:
         self.act_draws = DrawStream(stream_keys(seeds, 2, device=self.device), salt=5)
         self.num_updates = 0
 
-    # ------------------------------------------------------------------ global state
+    # ------------------------------------------------------------------ global map
     @classmethod
-    def needs_global_state(cls, config: LearnerConfig) -> bool:
-        """Whether a learner of this class with ``config`` needs ``env.state()`` (to act or to learn):
+    def needs_global_map(cls, config: LearnerConfig) -> bool:
+        """Whether a learner of this class with ``config`` needs ``env.global_map()`` (to act or to learn):
         by default exactly when its networks take it as input (``config.global_state``). A mixer or a
         centralised critic needs it (in :meth:`observe`, to learn) while the agents act on their own views."""
         return bool(config.global_state)
@@ -296,9 +296,10 @@ class EnsembleLearner:
         """Run ``run``'s members of ``net`` as ``{prefix.<name>: tensor}`` (what a run alone saves)."""
         return {f"{prefix}.{k}": self.run_block(v.detach(), run).clone() for k, v in net.state_dict().items()}
 
-    def load_network_tensors(self, prefix: str, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0) -> None:
+    def load_network_tensors(self, prefix: str, net: nn.Module, learner_state: dict[str, torch.Tensor],
+                             run: int = 0) -> None:
         own = net.state_dict()
-        sub = {k[len(prefix) + 1:]: v for k, v in state.items() if k.startswith(prefix + ".")}
+        sub = {k[len(prefix) + 1:]: v for k, v in learner_state.items() if k.startswith(prefix + ".")}
         if set(sub) != set(own):
             raise ValueError(f"{prefix} parameters do not match: missing {sorted(set(own) - set(sub))}, "
                              f"unexpected {sorted(set(sub) - set(own))}")
@@ -318,10 +319,11 @@ class EnsembleLearner:
                 out[f"{prefix}.{name}.{k}"] = (v[run] if k == "step" else self.run_block(v, run)).detach().clone()
         return out
 
-    def load_optimizer_tensors(self, net: nn.Module, state: dict[str, torch.Tensor], run: int = 0,
+    def load_optimizer_tensors(self, net: nn.Module, learner_state: dict[str, torch.Tensor], run: int = 0,
                                prefix: str = "optim") -> None:
         for name, p in net.named_parameters():
-            entry = {k: state[f"{prefix}.{name}.{k}"] for k in ADAM_STATE if f"{prefix}.{name}.{k}" in state}
+            entry = {k: learner_state[f"{prefix}.{name}.{k}"] for k in ADAM_STATE
+                     if f"{prefix}.{name}.{k}" in learner_state}
             if not entry:
                 continue
             own = self.optimizer._state(p)
@@ -346,10 +348,10 @@ class EnsembleLearner:
                 "counters.act_draws": torch.tensor(self.act_draws.counter, dtype=torch.int64),
                 "counters.act_key": self.act_draws.key[run].clone()}
 
-    def _load_counters(self, state: dict[str, torch.Tensor], run: int) -> None:
-        self.num_updates = int(state["counters.num_updates"])
-        self.act_draws.counter = int(state["counters.act_draws"])
-        self.act_draws.key[run] = state["counters.act_key"].to(self.act_draws.key.device)
+    def _load_counters(self, learner_state: dict[str, torch.Tensor], run: int) -> None:
+        self.num_updates = int(learner_state["counters.num_updates"])
+        self.act_draws.counter = int(learner_state["counters.act_draws"])
+        self.act_draws.key[run] = learner_state["counters.act_key"].to(self.act_draws.key.device)
 
     # what a checkpoint writes incrementally: the replay memory (learners without one have nothing)
     def replay_positions(self, run: int = 0) -> torch.Tensor | None:
@@ -360,14 +362,14 @@ class EnsembleLearner:
         """Run ``run``'s replay contents written since its streams were at ``since`` (None: all)."""
         return {}
 
-    def load_replay_changes(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+    def load_replay_changes(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
         """Apply :meth:`replay_changes` (oldest first) to run ``run``'s memory."""
 
     # the subclasses' checkpoint round trip
     def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:  # pragma: no cover
         raise NotImplementedError
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:  # pragma: no cover
+    def load_state_dict(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -413,8 +415,8 @@ class ReplayQLearner(EnsembleLearner):
     def replay_changes(self, run: int = 0, since: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         return self.memory.changes(run, since)
 
-    def load_replay_changes(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
-        self.memory.apply_changes(state, run)
+    def load_replay_changes(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
+        self.memory.apply_changes(learner_state, run)
 
     def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:
         """Run ``run``'s state as a flat dict of plain tensors (safetensors-ready): ``online.*``,
@@ -427,13 +429,13 @@ class ReplayQLearner(EnsembleLearner):
         out.update({f"replay.{k}": v for k, v in replay.items()})
         return out
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], run: int = 0) -> None:
+    def load_state_dict(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
         """Restore what :meth:`state_dict` returned (same config and shapes) into run ``run``."""
-        self.load_network_tensors("online", self.online, state, run)
-        self.load_network_tensors("target", self.target, state, run)
-        self.load_optimizer_tensors(self.online, state, run)
-        self._load_counters(state, run)
-        replay = {k[len("replay."):]: v for k, v in state.items() if k.startswith("replay.")}
+        self.load_network_tensors("online", self.online, learner_state, run)
+        self.load_network_tensors("target", self.target, learner_state, run)
+        self.load_optimizer_tensors(self.online, learner_state, run)
+        self._load_counters(learner_state, run)
+        replay = {k[len("replay."):]: v for k, v in learner_state.items() if k.startswith("replay.")}
         if "view_bits" in replay:
             self.memory.load_state_dict(replay, run)
         else:

@@ -165,7 +165,7 @@ class StreamMemory:
         return g
 
     def _checked_step(self, action, reward, terminated, truncated, next_view, next_features,
-                      final_view, final_features, next_global_state, final_global_state):
+                      final_view, final_features, next_global_map, final_global_map):
         """Check one step's arguments (see ``ReplayMemory.add``); returns terminated, truncated and done
         as (G, S) bool on the memory's device, and the final observation (next_* where none is given)."""
         M, S = self.num_memories, self.num_streams
@@ -173,23 +173,23 @@ class StreamMemory:
         if tuple(action.shape) != (M, S) or tuple(reward.shape) != (M, S):
             raise ValueError(f"action and reward must be (M={M}, S={S}), got {tuple(action.shape)}, {tuple(reward.shape)}")
         terminated, truncated = self._flags("terminated", terminated), self._flags("truncated", truncated)
-        next_global_state, final_global_state = self._global(next_global_state), self._global(final_global_state)
-        self._check_global("next_global_state", next_global_state)
+        next_global_map, final_global_map = self._global(next_global_map), self._global(final_global_map)
+        self._check_global("next_global_map", next_global_map)
         done = terminated | truncated
         if final_view is None or final_features is None:
             if final_view is not None or final_features is not None:
                 raise ValueError("give both final_view and final_features, or neither")
             if bool(done.any()):
                 raise ValueError("an episode ended at this step: pass final_view and final_features (the env's info.final_obs)")
-            final_view, final_features, final_global_state = next_view, next_features, next_global_state
+            final_view, final_features, final_global_map = next_view, next_features, next_global_map
         else:
             self._check_obs("final", final_view, final_features)
-            if self.global_shape is not None and final_global_state is None:
+            if self.global_shape is not None and final_global_map is None:
                 if bool(done.any()):
-                    raise ValueError("an episode ended at this step: pass final_global_state")
-                final_global_state = next_global_state
-            self._check_global("final_global_state", final_global_state)
-        return terminated, truncated, done, final_view, final_features, next_global_state, final_global_state
+                    raise ValueError("an episode ended at this step: pass final_global_map")
+                final_global_map = next_global_map
+            self._check_global("final_global_map", final_global_map)
+        return terminated, truncated, done, final_view, final_features, next_global_map, final_global_map
 
     # ------------------------------------------------------------------ state, per group
     def _group_views(self, group: int) -> dict[str, torch.Tensor]:
@@ -219,22 +219,23 @@ class StreamMemory:
         return {"sample_keys": self.sampler.key[group * m:(group + 1) * m].clone(),
                 "sample_draws": torch.tensor(self.sampler.counter, dtype=torch.int64)}
 
-    def load_sampler_state(self, state: dict[str, torch.Tensor], group: int = 0) -> None:
+    def load_sampler_state(self, memory_state: dict[str, torch.Tensor], group: int = 0) -> None:
         m = self.per_group
-        keys = state["sample_keys"]
+        keys = memory_state["sample_keys"]
         if tuple(keys.shape) != (m,):
             raise ValueError(f"replay state sample_keys has shape {tuple(keys.shape)}, expected ({m},)")
         self.sampler.key[group * m:(group + 1) * m] = keys.to(self.sampler.key.device)
-        self.sampler.counter = int(state["sample_draws"])
+        self.sampler.counter = int(memory_state["sample_draws"])
 
-    def load_state_dict(self, state: dict[str, torch.Tensor], group: int = 0) -> None:
+    def load_state_dict(self, memory_state: dict[str, torch.Tensor], group: int = 0) -> None:
         """Restore what :meth:`state_dict` returned into ``group`` (shapes must match)."""
         for name, dst in self._group_views(group).items():
-            if tuple(state[name].shape) != tuple(dst.shape):
-                raise ValueError(f"replay state {name} has shape {tuple(state[name].shape)}, expected {tuple(dst.shape)}")
-            dst.copy_(state[name])
-        self._need_current = bool(state["need_current"])
-        self.load_sampler_state(state, group)
+            if tuple(memory_state[name].shape) != tuple(dst.shape):
+                raise ValueError(f"replay state {name} has shape {tuple(memory_state[name].shape)}, "
+                                 f"expected {tuple(dst.shape)}")
+            dst.copy_(memory_state[name])
+        self._need_current = bool(memory_state["need_current"])
+        self.load_sampler_state(memory_state, group)
         self._after_load()
 
     def _after_load(self) -> None:
@@ -276,17 +277,17 @@ class StreamMemory:
         out["need_current"] = torch.tensor(self._need_current)
         return out
 
-    def apply_changes(self, state: dict[str, torch.Tensor], group: int = 0) -> None:
+    def apply_changes(self, memory_state: dict[str, torch.Tensor], group: int = 0) -> None:
         """Write :meth:`changes` into ``group`` (which must be where those changes started from)."""
         S, T, m = self.num_streams, self.slots_per_stream, self.per_group
-        rows = state["rows"].to(device=self.device, dtype=torch.int64)
+        rows = memory_state["rows"].to(device=self.device, dtype=torch.int64)
         for name, view in self._group_views(group).items():
-            src = state[name].to(view.device)
+            src = memory_state[name].to(view.device)
             if name in self._STORAGE_PER_MEMORY:
                 view.reshape(m, S * T, *view.shape[1:])[:, rows] = src
             elif view.shape[0] == S * T:
                 view[rows] = src
             else:
                 view.copy_(src)
-        self._need_current = bool(state["need_current"])
+        self._need_current = bool(memory_state["need_current"])
         self._after_load()

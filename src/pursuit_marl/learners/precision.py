@@ -14,8 +14,8 @@ an E=16 action selection takes about twice as long under autocast).
 
 On a CPU without bfloat16 units (no AMX, no AVX512-BF16: most laptops, many AMD servers)
 oneDNN emulates autocast's bfloat16 products about 9x slower than float32 ones (measured:
-docs/benchmarks.md, fourteenth session), which would make the quick budget's runs 9x
-dearer there. On such a CPU ``forward_precision`` emulates the same arithmetic itself:
+docs/benchmarks.md, "bfloat16 on a CPU without bfloat16 units"), which would make the quick
+budget's runs 9x dearer there. On such a CPU ``forward_precision`` emulates the same arithmetic itself:
 :class:`Bfloat16Products` rounds a product's operands to bfloat16, multiplies them in float32
 (a product of two bfloat16 values is exact in float32, and the sum is accumulated in float32,
 as the bfloat16 kernels do) and rounds the result to bfloat16. Autograd replays the casts, so
@@ -33,7 +33,7 @@ import torch.nn.functional as F
 from torch.overrides import TorchFunctionMode
 
 __all__ = ["PRECISIONS", "Bfloat16Products", "bfloat16_arithmetic", "cpu_has_native_bfloat16", "forward_precision",
-           "input_dtype"]
+           "input_dtype", "precision_record"]
 
 PRECISIONS = ("float32", "bfloat16")
 
@@ -65,6 +65,14 @@ def bfloat16_arithmetic(device: torch.device) -> str:
     with bfloat16 units or unknown flags) or 'emulated' (:class:`Bfloat16Products`, on CPUs known to
     lack them). Runs record it (summary.json's ``machine``), since it sets what a run costs."""
     return "emulated" if device.type == "cpu" and _cpu_bfloat16_units() is False else "autocast"
+
+
+def precision_record(device: torch.device, precision: str) -> dict:
+    """What a run of ``precision`` on ``device`` adds to its machine record (summary.json's ``machine``):
+    ``{"bfloat16": bfloat16_arithmetic(device)}`` for a bfloat16 run, nothing for a float32 one. Two runs'
+    costs compare only when these agree: a bfloat16 run costs about twice as much on a CPU without bfloat16
+    units (emulated, at float32's speed) as on one with them."""
+    return {"bfloat16": bfloat16_arithmetic(device)} if precision == "bfloat16" else {}
 
 
 # The products autocast runs in bfloat16 on the CPU (torch's autocast_mode.cpp, lower_precision_fp)

@@ -1,0 +1,119 @@
+"""Old names kept for users' code and scripts still work, and each use says the new name (DeprecationWarning)."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def test_the_step_draws_old_name_warns_and_is_the_new_class():
+    import pursuit_marl.env as env
+    from pursuit_marl.env import core
+
+    with pytest.warns(DeprecationWarning, match=r"pursuit_marl\.env\.Draws is deprecated: it is now pursuit_marl\.env\.ReplayDraws"):
+        assert env.Draws is env.ReplayDraws
+    with pytest.warns(DeprecationWarning, match="ReplayDraws"):
+        from pursuit_marl.env.core import Draws
+    assert Draws is core.ReplayDraws
+    with pytest.raises(AttributeError, match="has no attribute 'Drawz'"):
+        env.Drawz  # noqa: B018  (any other missing name is still an error)
+
+
+def test_the_schedule_kinds_old_name_is_read_from_config_files_and_the_command_line(tmp_path, capsys):
+    from pursuit_marl.cli import build_parser
+    from pursuit_marl.errors import ConfigError
+    from pursuit_marl.training.settings import config_from_args, train_settings
+    from pursuit_marl.training.config import TrainConfig
+
+    # config.json of earlier versions says "epsilon": the same field, under its name now
+    old = TrainConfig.from_dict({"epsilon": "exponential", "episodes": 3})
+    assert old.eps_schedule == "exponential" and old == TrainConfig.of(eps_schedule="exponential", episodes=3)
+    assert "epsilon" not in old.to_dict() and old.to_dict()["eps_schedule"] == "exponential"
+    path = tmp_path / "run.json"
+    path.write_text('{"epsilon": "exponential"}')
+    assert TrainConfig.from_file(path).eps_schedule == "exponential"
+    with pytest.raises(ConfigError, match="epsilon='exponential' .* and eps_schedule='piecewise' disagree"):
+        TrainConfig.from_dict({"epsilon": "exponential", "eps_schedule": "piecewise"})
+    # the option's earlier name sets the field and says it is deprecated; it is not in --help
+    args = build_parser().parse_args(["train", "--out", str(tmp_path / "r"), "--epsilon", "exponential"])
+    assert config_from_args(args).eps_schedule == "exponential"
+    assert "--epsilon is deprecated: it is now --eps-schedule" in capsys.readouterr().err
+    args = build_parser().parse_args(["train", "--out", str(tmp_path / "r")])
+    assert config_from_args(args).eps_schedule == "piecewise" and not capsys.readouterr().err
+    with pytest.raises(SystemExit):  # its values are checked as the new option's are
+        build_parser().parse_args(["train", "--out", "r", "--epsilon", "linear"])
+    assert "invalid choice: 'linear'" in capsys.readouterr().err
+    train = build_parser()._subparsers._group_actions[0].choices["train"]
+    assert "--eps-schedule" in train.format_help() and "--epsilon" not in train.format_help()
+    assert train_settings(["epsilon=exponential"]) == {"eps_schedule": "exponential"}
+
+
+def test_the_committed_run_directories_of_earlier_names_still_load_and_count_as_finished():
+    # results/quick was written when eps_schedule was called epsilon; it is data, and stays as written
+    import json
+    from pathlib import Path
+
+    from pursuit_marl.experiments.plan import expand
+    from pursuit_marl.experiments.results_tree import run_state
+    from pursuit_marl.experiments.specs import BUDGETS, figures_for
+    from pursuit_marl.training.config import TrainConfig
+
+    root = Path(__file__).resolve().parents[1] / "results" / "quick"
+    paths = sorted(root.rglob("config.json"))
+    assert len(paths) > 100, "results/quick is the committed data this test reads"
+    for path in paths:
+        saved = json.loads(path.read_text())
+        assert "epsilon" in saved and "eps_schedule" not in saved, path  # written under the earlier name
+        assert TrainConfig.from_dict(saved).eps_schedule == saved["epsilon"], path
+    # fig10 compares the two schedule kinds: its runs, planned now under the new name, are the committed ones
+    runs = expand(figures_for("fig10"), BUDGETS["quick"], None, root)
+    assert {r.config.eps_schedule for r in runs} == {"piecewise", "exponential"}
+    assert [run_state(r) for r in runs] == ["finished"] * len(runs)
+
+
+def test_the_global_maps_old_names_warn_and_give_the_map():
+    import torch
+
+    from pursuit_marl.env import PursuitConfig, PursuitEnv
+
+    env = PursuitEnv(PursuitConfig.preset("paper-15x15-4v1", max_steps=3), num_envs=2, seed=5)
+    env.reset()
+    with pytest.warns(DeprecationWarning, match=r"PursuitEnv\.state\(\) is deprecated: it is now PursuitEnv\.global_map\(\)"):
+        assert torch.equal(env.state(), env.global_map())
+    with pytest.warns(DeprecationWarning, match="record_final_map"):
+        env.record_final_state = True
+    assert env.record_final_map is True
+    with pytest.warns(DeprecationWarning, match="record_final_map"):
+        assert env.record_final_state is True
+    res = env.step(torch.zeros(2, env.N, dtype=torch.int64), torch.zeros(2, env.M, dtype=torch.int64))
+    assert res.info.final_global_map is not None
+    with pytest.warns(DeprecationWarning, match=r"StepInfo\.final_state is deprecated: it is now StepInfo\.final_global_map"):
+        assert res.info.final_state is res.info.final_global_map
+
+
+def test_a_teams_old_needs_state_reads_and_sets_needs_global_map():
+    from pursuit_marl.training.teams import Team, scripted_team
+
+    class Wrapper(Team):  # a user's team that copies another's need, as a script of an earlier version did
+        def __init__(self, inner: Team):
+            self.side, self.needs_state = inner.side, inner.needs_state
+
+    with pytest.warns(DeprecationWarning, match=r"Team\.needs_state is deprecated: it is now Team\.needs_global_map"):
+        wrapper = Wrapper(scripted_team("greedy", "predator"))
+    assert wrapper.needs_global_map is False
+    with pytest.warns(DeprecationWarning, match="needs_global_map"):
+        wrapper.needs_state = True
+    assert wrapper.needs_global_map is True and Team.needs_global_map is False  # the instance's own, not the class's
+
+
+def test_a_team_class_that_says_its_need_under_the_old_name_still_gets_the_map():
+    from pursuit_marl.training.teams import Team
+
+    with pytest.warns(DeprecationWarning, match=r"Watcher\.needs_state is deprecated: it is now Watcher\.needs_global_map"):
+        class Watcher(Team):  # a wrapper of an earlier version: the rollout loop reads needs_global_map
+            side = "predator"
+
+            @property
+            def needs_state(self) -> bool:
+                return True
+
+    assert Watcher().needs_global_map is True
