@@ -48,7 +48,7 @@ CONFIGS = {
     "9x7-fast-norespawn": dict(
         height=9, width=7, num_obstacles=2, num_predators=6, num_prey=3, capture_threshold=1,
         respawn_prey=False, prey_speed=2.5, attack_miss_penalty=-0.5, max_steps=20,
-        obs_team_sightings=True,  # prey leave the game: their sightings are forgotten
+        obs_team_sightings=True, obs_team_coverage=True,  # prey leave the game: their sightings are forgotten
     ),
     # 2x2 predators, graded, respawn, some feature parts off, non-default radii
     "10x12-2x2-graded": dict(
@@ -65,7 +65,7 @@ CONFIGS = {
     # the paper's team size (8v2, 1x1) on a small crowded grid; then 2x2 predators with speed-3 prey
     "12x9-8v2": dict(
         height=12, width=9, num_obstacles=10, num_predators=8, num_prey=2, capture_threshold=4,
-        prey_speed=0.7, max_steps=30, obs_last_action=False,  # 0.7: some steps 0 cells, inexact float
+        prey_speed=0.7, max_steps=30, obs_last_action=False, obs_team_coverage=True,  # 0.7: some steps 0 cells, inexact float
     ),
     "9x9-2x2-speed3": dict(
         height=9, width=9, num_obstacles=0, num_predators=4, predator_size=2, num_prey=2,

@@ -12,7 +12,7 @@ import torch
 
 from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.kernels import KernelChoice
-from pursuit_marl.env.sightings import SIGHTING_FEATURES
+from pursuit_marl.env.config import SIGHTING_FEATURES
 
 STAY = 0
 KERNELS = {"numpy": KernelChoice("numpy", "pairwise", False), "torch": KernelChoice("torch", "pairwise", False)}
@@ -151,3 +151,67 @@ def test_the_paper_world_is_unchanged_by_the_option_apart_from_the_features():
         assert torch.equal(ra.obs.predator_view, rb.obs.predator_view)
         assert torch.equal(ra.obs.predator_features, rb.obs.predator_features[..., :plain.feature_size("predator")])
         assert torch.equal(ra.obs.prey_features, rb.obs.prey_features)
+
+
+# ---------------------------------------------------------------------------- the coverage map
+def coverage(cfg, obs, predator: int = 0) -> np.ndarray:
+    """(B, B) the coverage map of one predator's features."""
+    from pursuit_marl.env.config import COVERAGE_BLOCKS
+
+    block = obs.predator_features[0, predator, -COVERAGE_BLOCKS ** 2:]
+    return block.reshape(COVERAGE_BLOCKS, COVERAGE_BLOCKS).numpy().astype(np.float64)
+
+
+def hand_coverage(cfg, seen_at: dict, step: int) -> np.ndarray:
+    """The coverage map stated from the rule: blocks of rows r*4//H and columns c*4//W, each the mean of
+    min(step - seen, 50) / 50 over its cells (50 for a cell not seen)."""
+    total, count = np.zeros((4, 4)), np.zeros((4, 4))
+    for r in range(cfg.height):
+        for c in range(cfg.width):
+            seen = seen_at.get((r, c))
+            total[r * 4 // cfg.height, c * 4 // cfg.width] += 50 if seen is None else min(step - seen, 50)
+            count[r * 4 // cfg.height, c * 4 // cfg.width] += 1
+    return total / (count * 50)
+
+
+def circle(cfg, top_left) -> set:
+    r0, c0 = top_left
+    R, s = cfg.predator_view_radius, cfg.predator_size
+    return {(r, c) for r in range(cfg.height) for c in range(cfg.width)
+            if (2 * r - 2 * r0 - (s - 1)) ** 2 + (2 * c - 2 * c0 - (s - 1)) ** 2 <= 4 * R * R}
+
+
+@pytest.mark.parametrize("kernels", sorted(KERNELS))
+def test_the_coverage_map_marks_what_the_team_sees_and_ages_the_rest(kernels):
+    cfg, env = world(kernels, obs_team_sightings=False, obs_team_coverage=True, height=9, width=13)
+    corner, middle = (0, 0), (4, 8)  # one predator's circle is cut by the grid's corner
+    obs = place(env, [corner, middle], [(8, 3), (8, 12)])
+    seen = {cell: 0 for cell in circle(cfg, corner) | circle(cfg, middle)}
+    np.testing.assert_allclose(coverage(cfg, obs), hand_coverage(cfg, seen, 0), rtol=1e-6)
+    np.testing.assert_array_equal(coverage(cfg, obs, 0), coverage(cfg, obs, 1))  # the team's map: one for all
+    east, south = 3, 5
+    for step in range(1, 4):  # predator 1 walks east, predator 0 south: old cells age, new ones are seen now
+        res = env.step(torch.tensor([[south, east]]), torch.zeros(1, 2, dtype=torch.int64))
+        predators = [tuple(p) for p in env.predator_pos[0].tolist()]
+        seen.update({cell: step for p in predators for cell in circle(cfg, p)})
+        np.testing.assert_allclose(coverage(cfg, res.obs), hand_coverage(cfg, seen, step), rtol=1e-6)
+
+
+def test_the_coverage_map_of_a_2x2_team_among_obstacles():
+    cfg, env = world(obs_team_sightings=False, obs_team_coverage=True, predator_size=2, num_obstacles=0)
+    walls = torch.zeros(1, cfg.height, cfg.width, dtype=torch.bool)
+    walls[0, 3, 2:7] = True  # obstacles are seen through, and are cells of the map like any other
+    obs = place(env, [(1, 3), (6, 8)], [(9, 0), (0, 11)], obstacles=walls)
+    seen = {cell: 0 for cell in circle(cfg, (1, 3)) | circle(cfg, (6, 8))}
+    np.testing.assert_allclose(coverage(cfg, obs), hand_coverage(cfg, seen, 0), rtol=1e-6)
+
+
+def test_a_new_episode_starts_a_fresh_coverage_map():
+    cfg, env = world(obs_team_coverage=True, max_steps=3)
+    place(env, [(0, 0), (9, 11)], [(5, 5), (5, 6)])
+    for _ in range(3):
+        res = stay(env)
+    assert res.truncated.item()
+    predators = [tuple(p) for p in env.predator_pos[0].tolist()]
+    seen = {cell: 0 for p in predators for cell in circle(cfg, p)}
+    np.testing.assert_allclose(coverage(cfg, res.obs), hand_coverage(cfg, seen, 0), rtol=1e-6)

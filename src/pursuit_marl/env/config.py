@@ -13,7 +13,6 @@ from typing import Any
 
 from ..checks import is_int, is_number
 from ..errors import ConfigError
-from .sightings import SIGHTING_FEATURES
 
 #: Action indices shared by both teams: 0 stay, 1-8 moves N, NE, E, SE, S, SW, W, NW.
 #: Rows decrease going N, columns increase going E.
@@ -23,6 +22,13 @@ NUM_PREDATOR_ACTIONS = 17  # stay + 8 moves + 8 attacks (9..16, same direction o
 NUM_PREY_ACTIONS = 9
 NUM_CHANNELS = 4  # obstacle/outside, other team-or-predators, prey, visibility mask
 MAX_HITS_K = 8  # per-step info counts prey hit by exactly k predators, k = 1..8
+#: What the predator team has seen (obs_team_sightings, obs_team_coverage; env/sightings.py): features per prey
+#: (known, row and column offset, age), the coverage map's blocks per side (COVERAGE_BLOCKS**2 features), and the
+#: staleness in steps at which a cell counts as wholly unknown (a prey covers 1.5 cells a step: in 50 steps it
+#: can be anywhere in a paper world).
+SIGHTING_FEATURES = 4
+COVERAGE_BLOCKS = 4
+COVERAGE_HORIZON = 50
 
 #: Most distinct predators that can hit one prey in a step, by predator body size
 #: (a 1x1 prey has 8 neighbours; non-overlapping 2x2 bodies fit at most 4 around it,
@@ -94,6 +100,10 @@ class PursuitConfig:
     also holds, per prey (nearest first), whether the team has seen it this episode, its offset from the
     predator's body centre when last seen (rows / (height - 1), columns / (width - 1)) and the steps since
     (/ max_steps): 4 features per prey (env/sightings.py)."""
+    obs_team_coverage: bool = False
+    """Beyond the paper (off in its worlds): each predator's feature vector also holds the team's coverage map,
+    how long ago the team last saw each of 4 x 4 blocks of the grid (0: all seen now, 1: none seen for 50 steps
+    or more): 16 features (env/sightings.py)."""
 
     def __post_init__(self) -> None:
         self._validate()
@@ -180,8 +190,11 @@ class PursuitConfig:
         )
 
     def sighting_feature_size(self, team: str) -> int:
-        """Length of the team sightings at the end of the feature vector (obs_team_sightings: predators only)."""
-        return SIGHTING_FEATURES * self.num_prey if team == "predator" and self.obs_team_sightings else 0
+        """Length of what the team has seen at the end of the feature vector (predators only): the sightings
+        (obs_team_sightings), then the coverage map (obs_team_coverage)."""
+        if team != "predator":
+            return 0
+        return SIGHTING_FEATURES * self.num_prey * self.obs_team_sightings + COVERAGE_BLOCKS ** 2 * self.obs_team_coverage
 
     # ------------------------------------------------------------------ presets and (de)serialisation
     @classmethod

@@ -38,6 +38,8 @@ from .config import (
     NUM_PREDATOR_ACTIONS,
     NUM_PREY_ACTIONS,
     PursuitConfig,
+    COVERAGE_BLOCKS,
+    COVERAGE_HORIZON,
 )
 
 Cell = tuple[int, int]
@@ -190,6 +192,8 @@ class ReferenceWorld:
         self.last_prey_reward: list[float] = [0.0] * self.M
         # Team sightings (obs_team_sightings): per prey, (cell, steps since) of the team's last sighting, or None.
         self.sightings: list[Optional[tuple[Cell, int]]] = [None] * self.M
+        # Team coverage (obs_team_coverage): the step at which the team last saw each cell (absent: not yet).
+        self.cell_seen_at: dict[Cell, int] = {}
 
         self._check_state()
         self._sight(elapsed=0)
@@ -467,6 +471,10 @@ class ReferenceWorld:
     def _sight(self, elapsed: int) -> None:
         """Fold this state's sightings into the team's memory: a prey some predator sees is remembered where it
         is, 0 steps ago; the others' sightings grow ``elapsed`` steps older; a prey out of the game is forgotten."""
+        for r in range(self.H):
+            for c in range(self.W):
+                if any(self.sees(i, (r, c)) for i in range(self.N)):
+                    self.cell_seen_at[(r, c)] = self.step_count
         for j in range(self.M):
             if not self.prey_alive[j]:
                 self.sightings[j] = None
@@ -492,6 +500,20 @@ class ReferenceWorld:
             known.append((dr * dr + dc * dc, j, [1.0, dr / (self.H - 1), dc / (self.W - 1), age / self.cfg.max_steps]))
         known.sort(key=lambda entry: entry[:2])
         return [x for _, _, part in known for x in part] + [x for part in unknown for x in part]
+
+    def _coverage_features(self) -> list[float]:
+        """The team's coverage map: per block of the grid (row block r * B // H, column block c * B // W, B
+        blocks a side), the mean over its cells of min(steps since the team saw the cell, T) / T, T for a cell not
+        seen yet."""
+        B, T = COVERAGE_BLOCKS, COVERAGE_HORIZON
+        totals, counts = [0] * (B * B), [0] * (B * B)
+        for r in range(self.H):
+            for c in range(self.W):
+                block = (r * B // self.H) * B + c * B // self.W
+                seen = self.cell_seen_at.get((r, c))
+                totals[block] += T if seen is None else min(self.step_count - seen, T)
+                counts[block] += 1
+        return [total / (count * T) for total, count in zip(totals, counts)]
 
     def _view(self, top_left: Cell, size: int, radius: int, self_key: tuple[str, int],
               owner: dict[Cell, tuple[str, int]]) -> np.ndarray:
@@ -546,6 +568,8 @@ class ReferenceWorld:
             parts.append(c / (self.W - 1))
         if team == "predator" and cfg.obs_team_sightings:
             parts += self._sighting_features(index)
+        if team == "predator" and cfg.obs_team_coverage:
+            parts += self._coverage_features()
         out = np.array(parts, dtype=np.float32)
         assert out.shape == (cfg.feature_size(team),)
         return out

@@ -30,7 +30,7 @@ from .arrays import arrays_for, host_array
 from .config import MAX_HITS_K, NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PursuitConfig
 from .kernels import (JointViewTables, KernelChoice, KernelTables, ViewTables, attack_hits, compiled_observer,
                       move_kernel, views, views_joint)
-from .sightings import forget, sight, sighting_features
+from .sightings import coverage_features, forget, sight, sighting_features
 from .state import StepHints, WorldState
 
 NO_HINTS = StepHints()  # compute everything (the sync-free path): what the rules give without hints
@@ -149,7 +149,8 @@ class Rules:
             prey_last_action=xp.full((E, M), -1, xp.int64), predator_last_reward=xp.zeros((E, N), xp.float32),
             prey_last_reward=xp.zeros((E, M), xp.float32), **dict(zip(("walls", "view_source"),
                                                                        self.static_grids(obstacles))),
-            sighting_cell=xp.full((E, M), -1, xp.int64), sighting_age=xp.zeros((E, M), xp.int64))
+            sighting_cell=xp.full((E, M), -1, xp.int64), sighting_age=xp.zeros((E, M), xp.int64),
+            cell_seen_at=xp.full((E, cfg.height * cfg.width), -1, xp.int64))
 
 
 # ---------------------------------------------------------------------------- the step
@@ -196,7 +197,7 @@ def step_rules(rules: Rules, state: WorldState, actions, step_draws: StepDraws,
                            predator_last_action=predator_actions,
                            prey_last_action=prey_actions if all_in else xp.where(alive, prey_actions, -1),
                            predator_last_reward=predator_rewards, prey_last_reward=prey_rewards)
-    if cfg.obs_team_sightings:  # the team's memory of the prey takes what it sees after the moves
+    if cfg.obs_team_sightings or cfg.obs_team_coverage:  # the team's memory takes what it sees after the moves
         after = sight(rules, after, elapsed=1)
     return after, Outcome(predator_rewards, prey_rewards, terminated, truncated, hits_by_k, captured, respawn_pos)
 
@@ -279,7 +280,7 @@ def _laid_out(rules: Rules, state: WorldState, mask, episode, key, obstacles, ce
         prey_last_action=xp.where(m, -1, state.prey_last_action),
         predator_last_reward=xp.where(m, 0.0, state.predator_last_reward),
         prey_last_reward=xp.where(m, 0.0, state.prey_last_reward))
-    if rules.config.obs_team_sightings:  # a new episode starts with what the team sees at its first state
+    if rules.config.obs_team_sightings or rules.config.obs_team_coverage:  # what the team sees at its first state
         laid = sight(rules, forget(rules, laid, mask), elapsed=0)
     return laid
 
@@ -315,11 +316,14 @@ def observe(rules: Rules, state: WorldState, hints: StepHints = NO_HINTS) -> Obs
 
 
 def _with_sightings(rules: Rules, state: WorldState, obs: Observations) -> Observations:
-    """``obs`` with the team's sightings after each predator's features (obs_team_sightings; sightings.py)."""
-    if not rules.config.obs_team_sightings:
+    """``obs`` with what the team has seen after each predator's features: its sightings of the prey
+    (obs_team_sightings), then its coverage map (obs_team_coverage) (sightings.py)."""
+    cfg = rules.config
+    parts = ([sighting_features(rules, state)] if cfg.obs_team_sightings else []) + (
+        [coverage_features(rules, state)] if cfg.obs_team_coverage else [])
+    if not parts:
         return obs
-    features = rules.xp.cat([obs.predator_features, sighting_features(rules, state)], 2)
-    return obs._replace(predator_features=features)
+    return obs._replace(predator_features=rules.xp.cat([obs.predator_features, *parts], 2))
 
 
 def _features(rules: Rules, team: str, cells, last_action, last_reward):

@@ -52,6 +52,8 @@ class WorldState(NamedTuple):
     sighting_cell: Any  # (E, M) int64: the flat cell where the predator team last saw each prey, -1: not this
     # episode (kept only with obs_team_sightings, else always -1: sightings.py)
     sighting_age: Any  # (E, M) int64: steps since that sighting (0: seen now)
+    cell_seen_at: Any  # (E, H*W) int64: the step at which the team last saw each cell r*W + c, -1: not this
+    # episode (kept only with obs_team_coverage, else always -1)
 
 
 @dataclass
@@ -116,7 +118,9 @@ def positioned(rules, state: WorldState, *, obstacles=None, predator_pos=None, p
                            cell=xp.asarray((cells[..., 0] + grid.pad) * grid.width + cells[..., 1] + grid.pad),
                            walls=walls, view_source=view_source)
     # a state that is set starts the team's memory afresh: what its predators see now (sightings.py)
-    return sight(rules, forget(rules, state, xp.full((E,), True, xp.bool_)), elapsed=0) if cfg.obs_team_sightings else state
+    if not (cfg.obs_team_sightings or cfg.obs_team_coverage):
+        return state
+    return sight(rules, forget(rules, state, xp.full((E,), True, xp.bool_)), elapsed=0)
 
 
 _READERS = {

@@ -57,6 +57,9 @@ class TrainConfig:
     prey_checkpoint: str | None = None
     """With prey 'learned': trained prey to play against, frozen, instead of training them: a prey artifact or
     a run directory that trained prey ({seed} in the path is replaced by the run's seed)."""
+    flee_share: float = 0.0
+    """With trained prey (prey_checkpoint): the share of each run's worlds whose prey flee (scripted) instead, a
+    mixture of opponents to train against, in [0, 1) (evaluations play each opponent on its own)."""
     prey_train_episodes: int = 100
     """With prey 'learned': episodes the prey learn before they are frozen, >= 0."""
     team: str = "predator"
@@ -89,8 +92,11 @@ class TrainConfig:
     """Stretch the epsilon schedule to the run: its breakpoints and decay are given for 500 episodes."""
     shaping: float = 0.0
     """Beyond the paper (training only): potential-based shaping of each predator's reward toward the nearest prey
-    its team knows of, this large at distance 0 (training/shaping.py; needs the world's obs_team_sightings); 0: none.
-    Logged and judged returns are the world's own, >= 0."""
+    its team knows of, this large at distance 0 for a fresh sighting (training/shaping.py; needs the world's
+    obs_team_sightings), >= 0; 0: none. Logged and judged returns are the world's own."""
+    search_shaping: float = 0.0
+    """Beyond the paper (training only): potential-based shaping for the search, this much times how stale the
+    team's coverage map is (training/shaping.py; needs the world's obs_team_coverage), >= 0; 0: none."""
     cpu_minutes: float | None = None
     """Stop after the episode in which the run's CPU time passes this many minutes (> 0), or none."""
     # ---- evaluation
@@ -165,10 +171,10 @@ class TrainConfig:
         need(is_number(self.eps_start) and 0 <= self.eps_start <= 1, "eps_start", "allowed is 0..1")
         need(is_number(self.eps_decay) and 0 < self.eps_decay <= 1, "eps_decay", "allowed is 0 < decay <= 1")
         need(is_number(self.eps_min) and 0 <= self.eps_min <= 1, "eps_min", "allowed is 0..1")
-        need(is_number(self.shaping) and self.shaping >= 0, "shaping", "it must be a number >= 0")
-        need(not (self.shaping and not (self.team == "predator" and self.world().obs_team_sightings)), "shaping",
-             "shaping steers predators toward the prey their team knows of: it needs --set obs_team_sightings=true "
-             "(and --team predator)")
+        for name, option in (("shaping", "obs_team_sightings"), ("search_shaping", "obs_team_coverage")):
+            need(is_number(getattr(self, name)) and getattr(self, name) >= 0, name, "it must be a number >= 0")
+            need(not (getattr(self, name) and not (self.team == "predator" and getattr(self.world(), option))), name,
+                 f"it reads what the predator team has seen: it needs --set {option}=true (and --team predator)")
         need(is_number(self.eval_epsilon) and 0 <= self.eval_epsilon <= 1, "eval_epsilon", "allowed is 0..1")
         need(self.cpu_minutes is None or (is_number(self.cpu_minutes) and self.cpu_minutes > 0), "cpu_minutes",
              "it must be > 0 or none")
@@ -176,6 +182,9 @@ class TrainConfig:
             need(isinstance(getattr(self, name), bool), name, "allowed is true or false")
         need(isinstance(self.device, str) and (self.device == "cpu" or self.device.startswith("cuda")), "device",
              "use 'cpu' or 'cuda[:i]'")
+        need(is_number(self.flee_share) and 0 <= self.flee_share < 1, "flee_share", "allowed is 0 <= flee_share < 1")
+        need(not (self.flee_share and not self.prey_checkpoint), "flee_share",
+             "it mixes fleeing prey into trained prey: give --prey learned --prey-checkpoint PATH")
         need(not (self.prey_checkpoint and self.prey != "learned"), "prey_checkpoint",
              "a prey checkpoint is only used with --prey learned")
         need(not (self.team == "prey" and self.prey == "learned"), "team",

@@ -154,9 +154,10 @@ class LearningTeam(Team):
         nview, nfeat = team_obs(res.obs, self.side)
         fview, ffeat = team_obs(res.info.final_obs, self.side)
         rewards = res.predator_rewards if self.side == "predator" else res.prey_rewards
-        if self.config.shaping and self.side == "predator":  # the learner's signal only (training/shaping.py)
+        if (self.config.shaping or self.config.search_shaping) and self.side == "predator":
+            # the learner's signal only (training/shaping.py): what is logged and judged is the world's reward
             rewards = shaped_rewards(self._world, rewards, feat, ffeat, res.terminated, self.learner.config.gamma,
-                                     self.config.shaping)
+                                     self.config.shaping, self.config.search_shaping)
         kwargs = {}
         if self.needs_global_map:
             # next_global_map follows an auto-reset; a finished world bootstraps from its map before the reset
@@ -257,7 +258,27 @@ def _trained_prey_team(config: TrainConfig, world: PursuitConfig, device, seeds:
     prey_run = load_run_config(path) if (path / "config.json").is_file() else None
     team = build_prey_team(prey_run, world, [s + PREY_SEED_OFFSET for s in seeds], E, device, fallback=config)
     team.frozen = True
+    if config.flee_share > 0:  # a mixture of opponents: some of each run's worlds get scripted fleeing prey
+        flee_worlds = (torch.arange(E) < round(config.flee_share * E)).repeat(len(seeds)).to(device)
+        return MixedPreyTeam(team, flee_worlds, world)
     return team
+
+
+class MixedPreyTeam(LearningTeam):
+    """Frozen trained prey that leave some worlds to scripted fleeing prey (``TrainConfig.flee_share``): the
+    predators train against a mixture of opponents. ``flee_worlds`` (S*E,) bool: the worlds whose prey flee."""
+
+    def __init__(self, trained: LearningTeam, flee_worlds: torch.Tensor, world: PursuitConfig):
+        super().__init__("prey", trained.learner, trained.config)
+        self.frozen = True
+        self.flee_worlds, self.flee = flee_worlds, ScriptedTeam("flee", "prey", world)
+
+    def act(self, env, obs, epsilon, global_map):
+        trained = super().act(env, obs, epsilon, global_map)
+        return torch.where(self.flee_worlds[:, None], self.flee.act(env, obs, epsilon, global_map), trained)
+
+    def describe(self):
+        return {**super().describe(), "flee_worlds": int(self.flee_worlds.sum())}
 
 
 def build_prey_team(prey_run: TrainConfig | None, world: PursuitConfig, seeds: Sequence[int], num_envs: int,
