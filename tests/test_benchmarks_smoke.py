@@ -8,6 +8,7 @@ where those are not installed. gpu_check.sh is a prepared GPU session, not a scr
 
 from __future__ import annotations
 
+import ast
 import importlib.util
 import os
 import subprocess
@@ -33,10 +34,18 @@ def test_every_script_is_known():
 
 def test_no_script_reaches_into_the_command_line():
     """The scripts call the library, as any user's script would: what they need of the commands lives there."""
-    for script in BENCHMARKS.glob("*.py"):
-        text = script.read_text()
-        for module in ("pursuit_marl.cli", "pursuit_marl.training.commands", "pursuit_marl.experiments.commands"):
-            assert f"from {module} import" not in text and f"import {module}" not in text, (script.name, module)
+    scripts = sorted(BENCHMARKS.glob("*.py"))
+    assert len(scripts) > 5, "the scripts must be found for the test to mean anything"
+    for script in scripts:
+        for node in ast.walk(ast.parse(script.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            cli = [n for n in names if n == "pursuit_marl.cli" or n.startswith("pursuit_marl.cli.")]
+            assert not cli, (script.name, cli)
 
 
 def written() -> set[str]:

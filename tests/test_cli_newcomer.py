@@ -13,7 +13,8 @@ from PIL import Image
 
 from pursuit_marl import ConfigError
 from pursuit_marl.cli import build_parser, main
-from pursuit_marl.demo import DEMO_CONFIG, run_demo
+from pursuit_marl.cli.demo import DEMO_CONFIG
+from pursuit_marl.cli.play import run_demo
 from pursuit_marl.env import PursuitConfig
 from pursuit_marl.env.render import render_frame, save_animation
 from pursuit_marl.learners.registry import DQN_FAMILY
@@ -51,6 +52,18 @@ def test_help_pages_say_what_the_tool_is_and_show_defaults(capsys):
     for default in ("(default: 20)", "(default: 8)", "(default: episode.gif)", "(default: 0)"):
         assert default in rd, default
     assert "(default: None)" not in ev + rd
+
+
+def test_every_command_runs_a_function_and_its_help_shows_no_internals(capsys):
+    # main runs COMMANDS[name]: a command the parser has and COMMANDS lacks would end in a KeyError; train's
+    # options default to a marker object, which a help page must never print ("<object object at 0x...>")
+    from pursuit_marl.cli import COMMANDS
+
+    names = set(build_parser().commands)
+    assert names == set(COMMANDS) and {"train", "evaluate", "render", "demo", "reproduce"} <= names
+    for name in sorted(names):
+        text = help_of([name], capsys)
+        assert f"usage: pursuit-marl {name}" in text and "object at 0x" not in text, name
 
 
 def test_demo_help_states_the_episodes_the_demo_trains(capsys):

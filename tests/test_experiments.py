@@ -7,7 +7,6 @@ test_statistics.py and test_verdicts.py.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import importlib.util
 import json
@@ -19,7 +18,8 @@ import numpy as np
 import pytest
 
 from pursuit_marl.errors import ConfigError
-from pursuit_marl.experiments import commands, local_pool, runner
+from pursuit_marl.cli import COMMANDS, build_parser
+from pursuit_marl.experiments import local_pool, runner
 from pursuit_marl.experiments.plan import expand
 from pursuit_marl.experiments.data import load_figure, statistic
 from pursuit_marl.experiments.results_tree import run_state
@@ -33,11 +33,9 @@ VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE, NOT_TESTABLE)
 
 
 def cli(argv: list[str]) -> int:
-    """Run one of the experiments subcommands as `pursuit-marl` would."""
-    parser = argparse.ArgumentParser(prog="pursuit-marl")
-    commands.register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
+    """Run one of the experiments subcommands as `pursuit-marl` would, its errors raised (not printed)."""
+    args = build_parser().parse_args(argv)
+    return COMMANDS[args.command](args)
 
 
 def read_rows(path: Path, drop=TIME_COLUMNS) -> list[dict]:

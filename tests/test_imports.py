@@ -84,3 +84,16 @@ def test_the_world_and_the_device_check_sit_below_the_learners():
              for m in below}
     assert not any(wrong.values()), "imports of the learners below them: " + "; ".join(
         f"{m} -> {', '.join(ns)}" for m, ns in wrong.items() if ns)
+
+
+def test_the_library_does_not_import_the_command_line():
+    # the command line (pursuit_marl.cli) is built on the library; a library module that imported it would
+    # tie users' code to argparse and the commands' printing. pursuit_marl/__main__.py is the program
+    # `python -m pursuit_marl`, the command line itself, not a library module.
+    graph = module_graph()
+    cli = {m for m in graph if m == "pursuit_marl.cli" or m.startswith("pursuit_marl.cli.")}
+    assert {"pursuit_marl.cli", "pursuit_marl.cli.parser"} <= cli, "the cli package must be in the graph"
+    library = set(graph) - cli - {"pursuit_marl.__main__"}
+    wrong = {m: sorted(graph[m] & cli) for m in sorted(library) if graph[m] & cli}
+    assert not wrong, "library modules that import the command line: " + "; ".join(
+        f"{m} -> {', '.join(ns)}" for m, ns in wrong.items())

@@ -3,12 +3,14 @@
 Every field of :class:`~pursuit_marl.training.config.TrainConfig` and every learner hyper-parameter is one
 ``train`` option (:func:`add_train_options`), its help the field's docstring and its real default;
 :func:`config_from_args` reads them back into a config, and :func:`train_settings` reads 'FIELD=VALUE'
-strings exactly as those options read their values (for benchmarks and scripts that take settings as text).
+strings exactly as those options read their values (for benchmarks and scripts that take settings as text);
+:func:`parse_overrides` reads the world's FIELD=VALUE overrides (``--set``) as the world's own values.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import types
 import typing
 from dataclasses import MISSING, fields
@@ -16,7 +18,6 @@ from dataclasses import MISSING, fields
 from ..env import PursuitConfig
 from ..errors import ConfigError
 from ..learners.registry import ALGORITHMS, field_defaults
-from ..options import parse_overrides
 from ..renamed import RenamedOption
 from .config import ALGOS, LEARNER_FIELDS, OLD_NAMES, TrainConfig, field_help, learner_field_types
 
@@ -146,6 +147,20 @@ def config_from_args(args, base: dict | None = None) -> TrainConfig:
     config = TrainConfig.from_dict(data)
     _refuse_unused_schedule(config, given)
     return config
+
+
+def parse_overrides(pairs: list[str]) -> dict:
+    """'field=value' strings to a dict, values parsed as JSON where possible (numbers, true/false)."""
+    out = {}
+    for pair in pairs:
+        if "=" not in pair:
+            raise ConfigError(f"--set expects FIELD=VALUE, got {pair!r}")
+        key, value = pair.split("=", 1)
+        try:
+            out[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key.strip()] = value
+    return out
 
 
 def train_settings(pairs: list[str]) -> dict:

@@ -1,24 +1,17 @@
-"""`make demo`: a distributed duelling DQN team learns, for a few minutes on two CPU cores, to
-out-hunt the scripted greedy team, in a small world where that shows within minutes.
+"""The demo's run, its description and its plot: a distributed duelling DQN team learns, for a few minutes on
+two CPU cores, to out-hunt the scripted greedy team, in a small world where that shows within minutes.
 
-The demo plays the scripted teams (a GIF of the greedy team's captures), trains the
-team, evaluates it beside the greedy and random teams on the same 100 seeds (the table
-``evaluate`` prints), draws its learning curve and the comparison with 95% confidence
-intervals, and renders an episode of the learned team.
+``pursuit-marl demo`` (and ``make demo``) plays it: :func:`pursuit_marl.cli.play.run_demo`.
 """
 
 from __future__ import annotations
 
-import json
-import time
 from pathlib import Path
 
 import numpy as np
 
-from .play import play_episode
-from .training.config import TrainConfig
-from .training.metrics import read_metrics
-from .training.teams import scripted_team
+from ..training.config import TrainConfig
+from ..training.metrics import read_metrics
 
 #: The demo's world and schedule. An 8x8 world, 3 predators, one prey moving at random, 100-step games;
 #: two predators hitting the prey at once capture it (it reappears elsewhere). Greedy predators score
@@ -90,48 +83,3 @@ def plot_demo(run_dir: Path | None, evaluation: dict | None, out: Path) -> Path:
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
-
-
-def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train: bool = True) -> dict | None:
-    """The whole demo; returns the evaluation (None with ``train=False``)."""
-    out = Path(out)
-    config = DEMO_CONFIG.replace(seed=seed, episodes=episodes or DEMO_CONFIG.episodes)
-    world = config.world()
-    print(f"demo world: {world.height}x{world.width}, {world.num_predators} predators, {world.num_prey} random prey, "
-          f"{world.max_steps}-step games, {world.capture_threshold} attackers capture")
-    for name in ("greedy", "random"):
-        episode = play_episode(world, scripted_team(name, "predator", world), scripted_team(config.prey, "prey", world),
-                               seed=seed, render=name == "greedy", show_views=True)
-        print(f"  scripted {name} predators, one game: {episode.describe()}")
-        if episode.frames:
-            print(f"  wrote {episode.save(out / 'greedy_team.gif')}")
-    if not train:
-        return None
-
-    from .training.commands import cmd_evaluate, parse_evaluate
-    from .training.trained import load_run
-    from .training.rundir import is_finished
-    from .training.run import train as train_run
-
-    run_dir = out / "run"
-    t0 = time.perf_counter()
-    already = is_finished(run_dir, config)
-    train_run(config, run_dir, resume=(run_dir / "config.json").exists())
-    summary = json.loads((run_dir / "summary.json").read_text())
-    if already:  # a rerun: nothing was trained now
-        print(f"trained already: {summary['episodes']} episodes in {run_dir} (the run's CPU time when it was "
-              f"trained: {summary['cpu_time']:.0f} s; delete it to train again)")
-    else:
-        print(f"trained {config.episodes} episodes in {time.perf_counter() - t0:.0f} s "
-              f"(the run's CPU time: {summary['cpu_time']:.0f} s) -> {run_dir}")
-
-    # the table `evaluate` prints, through its own options (so the demo's evaluation is the command's)
-    cmd_evaluate(parse_evaluate(["--run", str(run_dir), "--games", str(EVAL_GAMES), "--seed", str(EVAL_SEED),
-                                 "--json", str(out / "evaluation.json")]))
-    evaluation = json.loads((out / "evaluation.json").read_text())
-    plot = plot_demo(run_dir, evaluation, out / "demo.png")
-    run = load_run(run_dir)
-    episode = play_episode(run.world, run.predators, run.prey, seed=seed, render=True, show_views=True)
-    print(f"  learned team, one game: {episode.describe()}")
-    print(f"wrote {plot} and {episode.save(out / 'learned_team.gif')}")
-    return evaluation

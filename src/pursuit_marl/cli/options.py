@@ -1,13 +1,12 @@
-"""The command-line options several commands share: the world (--preset, --set), the help page's
-defaults, integer ranges. Both ``cli.py`` and the training and experiment commands import them,
-so they live here, below both."""
+"""What several commands' options share: the world (--preset, --set), the help page's defaults, integer
+ranges, an option's deprecated old name. The parser (parser.py) and the commands import them."""
 
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 
-from .errors import ConfigError
+from ..training.settings import parse_overrides
 
 DEFAULT_PRESET = "paper-20x20-8v2"
 
@@ -37,9 +36,21 @@ def int_in(lo: int, hi: int):
     return parse
 
 
+class DeprecatedOption(argparse.Action):
+    """An old name of an option: it still works, with a one-line warning naming the new one."""
+
+    def __init__(self, option_strings, dest, new: str, **kwargs):
+        self.new = new
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog}: warning: {option_string} is deprecated; use {self.new}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
 def add_world_args(p: argparse.ArgumentParser, with_run: bool = False) -> None:
     """--preset and --set; with a --run, they change the run's world (where its networks fit)."""
-    from .env import PRESETS
+    from ..env import PRESETS
 
     tail = "; with --run: the run's own world" if with_run else ""
     p.add_argument("--preset", default=None, metavar="NAME",
@@ -51,7 +62,7 @@ def add_world_args(p: argparse.ArgumentParser, with_run: bool = False) -> None:
 
 def world_from_args(args, base=None):
     """The world of --preset and --set: the preset (or else ``base``, or the default preset), fields changed by --set."""
-    from .env import PursuitConfig
+    from ..env import PursuitConfig
 
     overrides = parse_overrides(args.set)
     if args.preset or base is None:
@@ -59,15 +70,7 @@ def world_from_args(args, base=None):
     return PursuitConfig.from_dict({**base.to_dict(), **overrides})
 
 
-def parse_overrides(pairs: list[str]) -> dict:
-    """'field=value' strings to a dict, values parsed as JSON where possible (numbers, true/false)."""
-    out = {}
-    for pair in pairs:
-        if "=" not in pair:
-            raise ConfigError(f"--set expects FIELD=VALUE, got {pair!r}")
-        key, value = pair.split("=", 1)
-        try:
-            out[key.strip()] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key.strip()] = value
-    return out
+def run_world_from_args(args):
+    """What --preset and --set make of a trained run's world: --preset replaces it (a whole world), --set alone
+    changes it (a dict of the fields changed), neither leaves it as it is (None)."""
+    return world_from_args(args) if args.preset else (parse_overrides(args.set) or None)

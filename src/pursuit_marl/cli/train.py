@@ -1,18 +1,17 @@
-"""The `train` and `evaluate` subcommands (train's options are generated from TrainConfig's fields: settings.py)."""
+"""`pursuit-marl train` and `pursuit-marl evaluate`: what each does with its parsed options (parser.py holds the
+options; train's are generated from TrainConfig's fields, training/settings.py)."""
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 from pathlib import Path
 
 from ..errors import ConfigError
-from .settings import NOT_GIVEN, add_train_options, config_from_args, parse_seeds
+from ..training.settings import NOT_GIVEN, config_from_args
 
 
 def cmd_train(args) -> int:
-    from .run import train_group
+    from ..training.run import train_group
 
     out = Path(args.out)
     seeds = args.seeds
@@ -22,14 +21,14 @@ def cmd_train(args) -> int:
     base = None
     if args.resume and not args.config:
         # resuming: the run's own config, with only what was given on this command line changed
-        from .rundir import load_run_config
+        from ..training.rundir import load_run_config
 
         saved = next((d for d in outs if (d / "config.json").exists()), None)
         if saved is not None:
             base = load_run_config(saved).to_dict()
     config = config_from_args(args, base)
     configs = [config.replace(seed=s) for s in seeds] if seeds is not None else [config]
-    from .rundir import finished_episodes, is_finished, what_was_saved
+    from ..training.rundir import finished_episodes, is_finished, what_was_saved
 
     done = {o: finished_episodes(o) for o, c in zip(outs, configs) if args.resume and is_finished(o, c)}
     try:
@@ -51,7 +50,7 @@ def cmd_evaluate(args) -> int:
     all against one opponent on the same fixed games; print the table and the paired comparisons with greedy
     (or the JSON) and write the JSON."""
     from ..devices import check_device
-    from .evaluation import compare_games, play_team, summarise
+    from ..training.evaluation import compare_games, play_team, summarise
 
     _refuse_bad_evaluate_args(args)
     check_device(args.device)
@@ -106,11 +105,10 @@ def _refuse_bad_evaluate_args(args) -> None:
 
 def _load_evaluated(args):
     """(the run of --run or None, the trained prey of --prey-run or None, the world the games are played in)."""
-    from ..options import parse_overrides, world_from_args
-    from .trained import load_prey_run, load_run
+    from ..training.trained import load_prey_run, load_run
+    from .options import run_world_from_args, world_from_args
 
-    # --preset replaces the world; --set alone changes the world of the run (or of the trained prey)
-    world = world_from_args(args) if args.preset else (parse_overrides(args.set) or None)
+    world = run_world_from_args(args)  # of the run, or else of the trained prey
     run = prey_run = None
     if args.run is not None:
         run = load_run(args.run, args.games, args.device, world=world, epsilon=args.eval_epsilon)
@@ -125,8 +123,8 @@ def _load_evaluated(args):
 
 def _lineup(args, run, prey_run, world):
     """(the side judged, its teams by name (the judged one first), the opponent they all meet, its name)."""
-    from .hybrids import hybrid_team
-    from .teams import ScriptedTeam
+    from ..training.hybrids import hybrid_team
+    from ..training.teams import ScriptedTeam
 
     greedy = ScriptedTeam("greedy", "predator", world)
     if run is not None and run.config.team == "prey":  # a prey run: its prey and the scripted ones, chased by greedy
@@ -197,92 +195,3 @@ def evaluation_table(result: dict, names: list[str], comparisons) -> str:
     lines.append("(means with 95% CIs; median: the median game; idle when blind: steps in which a predator that sees "
                  "no prey stays or attacks an empty cell; P: cooperative capability, smaller = more equal shares)")
     return "\n".join(lines)
-
-
-def register(sub) -> None:
-    _register_train(sub)
-    _register_evaluate(sub)
-
-
-def _register_train(sub) -> None:
-    p = sub.add_parser("train", help="train a team (every hyper-parameter is an option)",
-                       description="Train a team. Every hyper-parameter is an option; --config reads a JSON file of "
-                                   "the same fields (options given here win). With --seeds, the runs of several "
-                                   "seeds train together in one process (a run group), each written to "
-                                   "OUT/seed<k> exactly as a run of that seed alone.")
-    p.add_argument("--config", help="a JSON file of TrainConfig fields (command-line options override it)")
-    p.add_argument("--out", required=True, help="run directory (config.json, metrics.csv, checkpoints/); "
-                                               "with --seeds, the parent of one run directory per seed")
-    p.add_argument("--seeds", type=parse_seeds, default=None, metavar="A,B,...",
-                   help="train these seeds as one run group (one process), into OUT/seed<k> (default: one run, --seed)")
-    p.add_argument("--resume", action="store_true", help="continue the run(s) in --out from their last checkpoint")
-    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a world (PursuitConfig) field, e.g. --set num_obstacles=40 (repeatable)")
-    add_train_options(p)
-    p.set_defaults(func=cmd_train)
-
-
-class _Deprecated(argparse.Action):
-    """An old name of an option: it still works, with a one-line warning naming the new one."""
-
-    def __init__(self, option_strings, dest, new: str, **kwargs):
-        self.new = new
-        super().__init__(option_strings, dest, **kwargs)
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        print(f"{parser.prog}: warning: {option_string} is deprecated; use {self.new}", file=sys.stderr)
-        setattr(namespace, self.dest, values)
-
-
-def parse_evaluate(argv: list[str]) -> argparse.Namespace:
-    """``evaluate``'s options read from ``argv``, as the command line reads them (for the demo, which evaluates its
-    run as the command does)."""
-    sub = argparse.ArgumentParser(prog="pursuit-marl").add_subparsers()
-    _register_evaluate(sub)
-    return sub.choices["evaluate"].parse_args(argv)
-
-
-def _register_evaluate(sub) -> None:
-    from ..options import HelpFormatter, add_world_args
-    from .hybrids import HYBRIDS
-
-    p = sub.add_parser("evaluate", formatter_class=HelpFormatter,
-                       help="does a run's final checkpoint beat greedy? its team beside the scripted ones, on the same "
-                            "games",
-                       description="Play a run's learned team from its newest checkpoint (--run) or scripted predators "
-                                   "(--predators) in --games worlds, beside the scripted greedy and random predators, "
-                                   "all against the same prey (scripted --prey, the trained prey of a run or prey "
-                                   "artifact --prey-run, or the run's own) on the same seeds; print team return, the "
-                                   "median game, hits, captures and how often a predator that sees no prey stays idle, "
-                                   "then the learned team against greedy paired game by game (the difference with its "
-                                   "95% CI, and whether it beats greedy: CI above 0 and a higher median game); write "
-                                   "everything as JSON. The learned team plays as the run records (its eval_epsilon; "
-                                   "greedy by default). --preset and --set play in another world where the networks "
-                                   "fit (e.g. --set num_obstacles=20).")
-    p.add_argument("--run", default=None, help="a training run directory whose predators play (or, for a prey run, "
-                                               "whose prey are chased by greedy predators)")
-    p.add_argument("--predators", choices=["greedy", "random"], default=None,
-                   help="without --run: scripted predators to evaluate, beside the other scripted team")
-    p.add_argument("--games", type=int, default=100, help="games played (parallel worlds), >= 2")
-    p.add_argument("--episodes", dest="games", type=int, action=_Deprecated, new="--games", help=argparse.SUPPRESS)
-    p.add_argument("--seed", type=int, default=12345, help="world e plays seed + e (the same for every team)")
-    p.add_argument("--prey", choices=["flee", "random"], default=None,
-                   help="scripted prey to play against (default: the run's own prey; without --run: flee)")
-    p.add_argument("--prey-run", default=None, metavar="DIR",
-                   help="play against trained prey: a prey artifact (e.g. results/quick/prey/paper-20x20-8v2/seed0) "
-                        "or a run that trained prey; without --run the games are played in its world (--set changes it, "
-                        "--preset replaces it)")
-    p.add_argument("--eval-epsilon", type=float, default=None, metavar="EPSILON",
-                   help="with --run: the learned team's exploration while it plays, in [0, 1] (a2c, ippo, mappo: above "
-                        "0 samples from the policy) (default: the run's recorded eval_epsilon, 0 unless it set one)")
-    p.add_argument("--hybrid", choices=sorted(HYBRIDS), default=None,
-                   help="with --run: also play this hybrid of the learned team (walk_when_blind: greedy's random move "
-                        "wherever a predator sees no prey) and compare it with greedy; it does not count as learned")
-    add_world_args(p, with_run=True)
-    p.add_argument("--device", default="cpu", help="torch device: cpu or cuda[:i]")
-    p.add_argument("--json", nargs="?", const="-", default=None, metavar="PATH",
-                   help="write the whole result as JSON to PATH instead of RUN/evaluation.json (which is written only "
-                        "where the run plays its own world and prey); --json alone (or --json -) prints it instead "
-                        "of the table")
-    p.add_argument("--out", action=_Deprecated, new="--json PATH", default=None, help=argparse.SUPPRESS)
-    p.set_defaults(func=cmd_evaluate)
