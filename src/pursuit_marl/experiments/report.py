@@ -22,6 +22,7 @@ from .claims import ABOUT, statistics_legend
 from .findings import findings_markdown, multiplicity_line
 from .outcomes import FigureOutcome, Multiplicity, figure_outcome, multiplicity
 from .plateau import PLATEAU_RULE
+from .recipe_section import recipe_markdown
 from .record import verdicts_json
 from .sections import figure_section, learned_word, summary_rows
 from .specs import CONCLUSION, EXTRA, FIGURES
@@ -96,7 +97,8 @@ def _project_figures(ctx: ReportContext) -> list[str]:
 
 # The sections after the paper's, in order: each reads the context and returns markdown lines. A section on
 # this project's own results (e.g. committed JSON of its recipe) is one more function here.
-PROJECT_SECTIONS: tuple[Callable[[ReportContext], list[str]], ...] = (_project_figures,)
+PROJECT_SECTIONS: tuple[Callable[[ReportContext], list[str]], ...] = (_project_figures,
+                                                                     lambda ctx: recipe_markdown(ctx.results))
 
 
 def _rules() -> list[str]:

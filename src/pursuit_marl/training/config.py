@@ -28,6 +28,7 @@ from ..checks import is_int, is_number
 from ..env import PRESETS, PursuitConfig
 from ..errors import ConfigError
 from ..learners.config import LearnerConfig, field_docs
+from .recipes import RECIPES, recipe_settings
 from ..learners.registry import ALGORITHM_NAMES, ALGORITHMS, config_fields, learner_config
 
 ALGOS = ALGORITHM_NAMES
@@ -47,6 +48,9 @@ OLD_NAMES = {"epsilon": "eps_schedule"}
 class TrainConfig:
     """Everything a training run needs; validated at construction (see the module docstring)."""
 
+    recipe: str | None = None
+    """Start from one of the project's recipes (training/recipes.py; beyond the paper): 'team-hunt', whose team
+    beats the scripted greedy one; options given beside it override its settings. config.json records it."""
     # ---- world and opponents
     preset: str = "paper-20x20-8v2"
     """World preset (see PRESETS); --set FIELD=VALUE changes any of its fields."""
@@ -148,6 +152,7 @@ class TrainConfig:
                 raise ConfigError(f"TrainConfig.{name}={getattr(self, name)!r} is invalid: {allowed}.")
 
         need(self.preset in PRESETS, "preset", f"choose one of {', '.join(PRESETS)}")
+        need(self.recipe is None or self.recipe in RECIPES, "recipe", f"choose one of {', '.join(RECIPES)}")
         need(isinstance(self.env, dict), "env", "it must be a mapping of PursuitConfig fields")
         self.world()  # validates the overrides
         need(self.prey in ("flee", "random", "learned"), "prey", "choose 'flee', 'random' or 'learned'")
@@ -259,8 +264,11 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
         """A TrainConfig from flat fields (as ``to_dict`` writes them), or with the learner's nested under
-        ``"learner"``."""
+        ``"learner"``; a ``recipe`` named there lies under the fields given (training/recipes.py)."""
         data = _new_names(dict(data))
+        if data.get("recipe"):
+            recipe = recipe_settings(data["recipe"], data.get("preset", cls.preset))
+            data = {**recipe, **data, "env": {**recipe["env"], **(data.get("env") or {})}}
         learner = dict(data.pop("learner", None) or {})
         unknown = sorted(set(data) - cls.field_names())
         if unknown:
@@ -276,6 +284,11 @@ class TrainConfig:
 
     @classmethod
     def from_file(cls, path: str | Path) -> "TrainConfig":
+        return cls.from_dict(cls.read_file(path))
+
+    @staticmethod
+    def read_file(path: str | Path) -> dict[str, Any]:
+        """The fields a config file gives (a JSON object), as given: one-line errors for a missing or bad file."""
         try:
             data = json.loads(Path(path).read_text())
         except FileNotFoundError:
@@ -286,7 +299,7 @@ class TrainConfig:
             raise ConfigError(f"config file {path} is not valid JSON: {err}") from None
         if not isinstance(data, dict):
             raise ConfigError(f"config file {path} must hold a JSON object of TrainConfig fields")
-        return cls.from_dict(data)
+        return data
 
     def replace(self, **changes: Any) -> "TrainConfig":
         """A copy with ``changes``: run fields, or learner hyper-parameters by their own names (``lr=1e-3``)."""

@@ -136,10 +136,12 @@ def _given(args) -> dict:
 
 
 def config_from_args(args, base: dict | None = None) -> TrainConfig:
-    """Defaults (or ``base``), then the --config file, then the flags given on the command line."""
+    """Defaults (or ``base``), then the fields the --config file gives, then the flags given on the command line;
+    a recipe named by any of them (``--recipe``) lies under all three (TrainConfig.from_dict)."""
     data = dict(base or {})
     if args.config:
-        data.update(TrainConfig.from_file(args.config).to_dict())
+        TrainConfig.from_file(args.config)  # a bad file is refused as itself, before anything is merged
+        data.update(TrainConfig.read_file(args.config))
     given = _given(args)
     data.update(given)
     if args.set:

@@ -1,0 +1,187 @@
+"""The committed evidence of the project's recipe: its runs on a paper world, and each final checkpoint judged.
+
+Trains ``--method`` on ``--world`` for the seeds of ``--seeds`` (split into ``--workers`` run groups, one forked
+process each, so that both cores work), keeps each run's final checkpoint only, then judges every final
+checkpoint as a user would: its predators play as the run records (``evaluate --run``'s default) on ``--games``
+fixed games beside the scripted greedy and random predators, against scripted fleeing prey, the world's shared
+trained prey of the run's seed (results/quick/prey/<world>/seed<k>, the prey the recipe trained against) and a
+trained prey it never met (seed k + 5: held out). Writes ``<out>/judged.json`` and prints one table per opponent:
+per seed the CPU-minutes and episodes, learned and greedy mean and median, the paired difference with its 95% CI,
+captures, and how often a predator that sees no prey stays idle; then "K of S seeds beat greedy at the final
+checkpoint" (the paired CI above 0 and the learned median game above greedy's).
+
+Methods: ``recipe`` (``train --recipe team-hunt``: training/recipes.py), and for the report's comparison at equal
+CPU, ``paper`` (the paper's distributed duelling DQN) and ``shared`` (the same with one network shared by all
+predators), each on the world's quick schedule (benchmarks/final_vs_greedy.py) and stopped at ``--cpu-minutes``.
+
+    OMP_NUM_THREADS=1 python benchmarks/recipe_runs.py --world paper-15x15-4v1 --seeds 0,1,2,3,4 --workers 2 \\
+        --out results/recipe/paper-15x15-4v1
+    OMP_NUM_THREADS=1 python benchmarks/recipe_runs.py --method paper --cpu-minutes 7 --world paper-15x15-4v1 \\
+        --seeds 0,1,2 --workers 2 --out results/recipe/paper-15x15-4v1/baselines/paper
+
+Run again on the same ``--out``, it resumes unfinished runs and judges finished ones again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
+from _smoke import parse_args as smoke_args  # noqa: E402
+from final_vs_greedy import EPISODES_PER_CPU_MINUTE, GAMES_SEED, run_configs  # noqa: E402
+from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
+from pursuit_marl.experiments.specs import COMMITTED_PREY  # noqa: E402
+from pursuit_marl.training.checkpoint import CHECKPOINTS_DIR  # noqa: E402
+from pursuit_marl.training.config import TrainConfig  # noqa: E402
+from pursuit_marl.training.evaluation import compare_games, play_team  # noqa: E402
+from pursuit_marl.training.run import train_group  # noqa: E402
+from pursuit_marl.training.teams import ScriptedTeam  # noqa: E402
+from pursuit_marl.training.trained import load_prey_run, load_run  # noqa: E402
+
+METHODS = ("recipe", "paper", "shared")
+HELD_OUT = 5  # the held-out trained prey of run seed k: the world's prey seed k + 5
+OPPONENTS = ("flee", "trained", "held_out")
+NAMES = {"flee": "fleeing prey", "trained": "the world's trained prey (the run's seed: trained against)",
+         "held_out": f"a trained prey it never met (seed + {HELD_OUT})"}
+SMOKE = ["--world", "paper-15x15-4v1", "--seeds", "0", "--games", "4", "--set", "episodes=1", "--set", "num_envs=2",
+         "--set", "updates_per_episode=1", "--set", "eval_points=0"]
+
+
+def configs(method: str, world: str, seeds: list[int], cpu_minutes: float | None, overrides: dict) -> list[TrainConfig]:
+    if method == "recipe":
+        base = {"recipe": "team-hunt", "preset": world, "progress": False, **overrides}
+        if cpu_minutes:
+            base["cpu_minutes"] = cpu_minutes
+        return [TrainConfig.from_dict({**base, "seed": s}) for s in seeds]
+    if not cpu_minutes:
+        raise ConfigError(f"--method {method} trains to a CPU budget: give --cpu-minutes (the recipe's, for equal CPU)")
+    episodes = max(1, round(EPISODES_PER_CPU_MINUTE.get(world, 25) * cpu_minutes * 1.5))  # the budget stops it
+    mode = {"paper": "distributed", "shared": "centralised"}[method]
+    return run_configs(world, seeds, cpu_minutes, episodes, {"mode": mode, "eval_points": 10, **overrides})
+
+
+def train(configs_: list[TrainConfig], out: Path, workers: int) -> None:
+    """Every run trained (resumed where begun), ``workers`` run groups at once, then only its final checkpoint kept."""
+    groups = [configs_[i::workers] for i in range(min(workers, len(configs_)))]
+    dirs = [[out / f"seed{c.seed}" for c in group] for group in groups]
+    resume = [(d[0] / "config.json").exists() for d in dirs]
+    context = multiprocessing.get_context("fork")
+    processes = [context.Process(target=train_group, args=(g, d), kwargs={"resume": r})
+                 for g, d, r in zip(groups, dirs, resume)]
+    for p in processes:
+        p.start()
+    for p in processes:
+        p.join()
+    if any(p.exitcode for p in processes):
+        raise CheckpointError(f"a run group ended with an error (exit codes {[p.exitcode for p in processes]}): "
+                              f"run the same command again to resume")
+    for run in (d for group in dirs for d in group):
+        keep_final_checkpoint(run)
+
+
+def keep_final_checkpoint(run: Path) -> None:
+    """Only the newest checkpoint stays (what evaluate --run plays), and the run's lock file goes."""
+    root = run / CHECKPOINTS_DIR
+    latest = (root / "latest").read_text().strip()
+    for child in root.iterdir():
+        if child.is_dir() and child.name != latest:
+            shutil.rmtree(child)
+    (run / ".lock").unlink(missing_ok=True)
+
+
+def judge(run_dir: Path, prey_root: Path, games: int) -> dict[str, dict]:
+    """The run's final checkpoint, the greedy and the random team on the same games against each opponent."""
+    run = load_run(run_dir, games)
+    world, seed = run.world, run.config.seed
+    summary = json.loads((run_dir / "summary.json").read_text())
+    teams = {"learned": run.predators, "greedy": ScriptedTeam("greedy", "predator", world),
+             "random": ScriptedTeam("random", "predator", world)}
+    out = {}
+    for opponent in OPPONENTS:
+        if opponent == "flee":
+            prey = ScriptedTeam("flee", "prey", world)
+        else:
+            k = seed + (HELD_OUT if opponent == "held_out" else 0)
+            if not (prey_root / f"seed{k}").is_dir():
+                continue  # no such trained prey committed for this world
+            prey = load_prey_run(prey_root / f"seed{k}", games, world=world).prey
+        played = {name: play_team(world, name, team, prey, games, GAMES_SEED) for name, team in teams.items()}
+        learned = compare_games(played["learned"], played["greedy"], GAMES_SEED)
+        out[opponent] = {"seed": seed, "cpu_minutes": summary["cpu_time"] / 60, "episodes": summary["episodes"],
+                         "learned": learned.a.mean, "greedy": learned.b.mean, "random": played["random"].mean,
+                         "learned_median": learned.a.median, "greedy_median": learned.b.median,
+                         "random_median": played["random"].median, "difference": learned.difference.mean,
+                         "difference_ci95": list(learned.difference.ci95),
+                         "learned_captures": learned.a.captures_per_game,
+                         "greedy_captures": learned.b.captures_per_game,
+                         "learned_idle_when_blind": learned.a.idle_when_blind,
+                         "greedy_idle_when_blind": learned.b.idle_when_blind, "beats_greedy": learned.beats}
+    return out
+
+
+def table(world: str, method: str, judged: list[dict], games: int) -> list[str]:
+    lines = []
+    for opponent in OPPONENTS:
+        rows = [j[opponent] for j in judged if opponent in j]
+        if not rows:
+            continue
+        lines += [f"{world}, {method}, final checkpoint against {NAMES[opponent]}, {games} games (seeds {GAMES_SEED}..)",
+                  "seed  cpu-min  episodes  learned (median)   greedy (median)  difference [95% CI]         "
+                  "captures       idle when blind"]
+        for r in rows:
+            lo, hi = r["difference_ci95"]
+            lines.append(f"{r['seed']:>4}  {r['cpu_minutes']:7.2f}  {r['episodes']:8d}  {r['learned']:7.1f} "
+                         f"({r['learned_median']:6.1f})  {r['greedy']:6.1f} ({r['greedy_median']:5.1f})  "
+                         f"{r['difference']:+8.1f} [{lo:+.1f}, {hi:+.1f}]  {r['learned_captures']:.2f} / "
+                         f"{r['greedy_captures']:.2f}  {r['learned_idle_when_blind']:.0%} / "
+                         f"{r['greedy_idle_when_blind']:.0%}")
+        wins = sum(r["beats_greedy"] for r in rows)
+        lines += [f"{world} ({method}, against {NAMES[opponent]}): {wins} of {len(rows)} seeds beat greedy at the "
+                  f"final checkpoint", ""]
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--method", choices=METHODS, default="recipe")
+    p.add_argument("--world", default="paper-15x15-4v1", help="world preset (default paper-15x15-4v1)")
+    p.add_argument("--seeds", default="0,1,2,3,4", help="seeds (default 0-4)")
+    p.add_argument("--workers", type=int, default=2, help="run groups trained at once, one process each (default 2)")
+    p.add_argument("--cpu-minutes", type=float, default=None, help="CPU budget per seed (paper, shared: needed)")
+    p.add_argument("--games", type=int, default=1000, help="judged games per opponent (default 1000)")
+    p.add_argument("--out", default=None, help="where the runs go (default results/recipe/<world>; with --smoke a "
+                                               "temporary folder)")
+    p.add_argument("--judge-only", action="store_true", help="judge the runs in --out again without training")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="a TrainConfig field (JSON value)")
+    args = smoke_args(p, SMOKE, argv)
+    try:
+        if args.workers < 1 or args.games < 2:
+            raise ConfigError("--workers must be >= 1 and --games >= 2")
+        overrides = {k: json.loads(v) for k, _, v in (s.partition("=") for s in args.set)}
+        seeds = [int(s) for s in args.seeds.split(",")]
+        with tempfile.TemporaryDirectory() as scratch:
+            out = Path(scratch if args.smoke else args.out or f"results/recipe/{args.world}")
+            if not args.judge_only:
+                train(configs(args.method, args.world, seeds, args.cpu_minutes, overrides), out, args.workers)
+            judged = [judge(out / f"seed{s}", Path(COMMITTED_PREY) / args.world, args.games) for s in seeds]
+            result = {"world": args.world, "method": args.method, "games": args.games, "games_seed": GAMES_SEED,
+                      "judged": judged}
+            (out / "judged.json").write_text(json.dumps(result, indent=1) + "\n")
+    except (ConfigError, CheckpointError, ValueError, OSError) as err:
+        print(f"recipe_runs: error: {err}", file=sys.stderr)
+        return 2
+    print("\n".join(table(args.world, args.method, judged, args.games)))
+    return 0
+
+
+if __name__ == "__main__":
+    torch.set_num_threads(1)
+    sys.exit(main())

@@ -1,0 +1,79 @@
+"""The project's own recipes (beyond the paper): named settings that train a team that beats the greedy one.
+
+The paper's distributed duelling DQN, trained for minutes of CPU, loses to the scripted greedy team at its final
+checkpoint (docs/benchmarks.md, "Learning per CPU-minute, and the final checkpoint against the greedy team"):
+its blind predators stand still, and it never meets prey that hide. ``team-hunt`` changes what the team knows,
+what it learns from and whom it trains against, each measured as an A/B at equal CPU (docs/benchmarks.md,
+"The project's recipe against the greedy team"):
+
+- one network shared by all predators, told apart by their index (``mode=centralised``);
+- what the team has seen, in every predator's features: where the team last saw each prey and how long ago
+  (``obs_team_sightings``), and how stale its picture of each part of the grid is (``obs_team_coverage``);
+  the predators of a team share what they see (communication is this world's choice, env/sightings.py);
+- potential-based shaping toward the prey the team knows of and for the search (``shaping``,
+  ``search_shaping``, training/shaping.py): the learner's signal only; every logged and judged return is the
+  world's own reward;
+- opponents: half of each episode's worlds play the world's shared trained prey (the evasive kind, which
+  hides from predators), half scripted fleeing prey (``flee_share=0.5``).
+
+``pursuit-marl train --recipe team-hunt --preset paper-15x15-4v1 --seeds 0,1,2,3,4 --out runs/x`` starts from
+:func:`recipe_settings`; any option given on the command line overrides it. The run's ``config.json`` holds every
+resolved field, and ``recipe`` names the recipe it started from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import ConfigError
+
+#: Where the trained prey of each paper world live (committed with the quick budget's results): the recipe trains
+#: run seed k against that world's prey seed k.
+PREY_ROOT = "results/quick/prey"
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A named starting point for ``train``: settings for every world, and an update schedule per paper world."""
+
+    name: str
+    summary: str
+    settings: dict[str, Any]
+    """TrainConfig fields (flat: learner hyper-parameters too) for every world."""
+    world: dict[str, Any]
+    """PursuitConfig fields set in every world (``--set``)."""
+    schedules: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per preset: the episodes and update schedule measured for it; a world not listed takes ``default_world``'s."""
+    default_world: str = "paper-20x20-8v2"
+
+    def config(self, preset: str) -> dict[str, Any]:
+        """The flat TrainConfig dict of this recipe in world ``preset``."""
+        schedule = self.schedules.get(preset, self.schedules.get(self.default_world, {}))
+        return {"recipe": self.name, "preset": preset, **self.settings, **schedule,
+                "prey_checkpoint": f"{PREY_ROOT}/{preset}/seed{{seed}}", "env": dict(self.world)}
+
+
+RECIPES: dict[str, Recipe] = {
+    "team-hunt": Recipe(
+        name="team-hunt",
+        summary="one shared network that knows what its team has seen, shaped toward the prey and the search, "
+                "trained against trained and fleeing prey",
+        settings=dict(algo="dueling_dqn", mode="centralised", shaping=3.0, search_shaping=3.0, prey="learned",
+                      flee_share=0.5, eps_scale=True, eval_points=10, checkpoint_every=50),
+        world=dict(obs_team_sightings=True, obs_team_coverage=True),
+        schedules={
+            "paper-15x15-4v1": dict(episodes=320, num_envs=64, updates_per_episode=32, batch_size=512, lr=5e-4,
+                                    target_update=400, replay_capacity=2**17),
+            "paper-20x20-8v2": dict(episodes=600, num_envs=16, updates_per_episode=64, batch_size=256, lr=1e-3,
+                                    target_update=200, replay_capacity=2**17),
+        },
+    ),
+}
+
+
+def recipe_settings(name: str, preset: str) -> dict[str, Any]:
+    """The flat TrainConfig settings of recipe ``name`` in world ``preset``; an unknown name is a clear error."""
+    if name not in RECIPES:
+        raise ConfigError(f"unknown recipe {name!r}; choose one of: {', '.join(sorted(RECIPES))}")
+    return RECIPES[name].config(preset)
