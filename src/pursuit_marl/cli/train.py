@@ -4,6 +4,7 @@ options; train's are generated from TrainConfig's fields, training/settings.py).
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -78,11 +79,12 @@ def cmd_evaluate(args) -> int:
         print(json.dumps(result, indent=1))
     else:
         print(evaluation_table(result, list(teams), comparisons))
+    notes = sys.stderr if args.json == "-" else sys.stdout  # printed JSON stays one JSON document
     if out is not None:
-        print(f"wrote {out}")
+        print(f"wrote {out}", file=notes)
     elif run is not None:
         print(f"(not the run's own world, prey and policy: {run.path / 'evaluation.json'} left as it was; "
-              f"--json FILE writes this one)")
+              f"--json FILE writes this one)", file=notes)
     return 0
 
 

@@ -1,0 +1,65 @@
+"""The project's recipe (training/recipes.py): its settings load for every paper world, options given beside it
+win, it is recorded in config.json, and a run of it trains, resumes and is judged by `evaluate --run`."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pursuit_marl.cli import main
+from pursuit_marl.env import PRESETS
+from pursuit_marl.errors import ConfigError
+from pursuit_marl.training.config import TrainConfig
+from pursuit_marl.training.recipes import RECIPES, recipe_settings
+
+
+@pytest.mark.parametrize("preset", sorted(p for p in PRESETS if not p.endswith("-2x2")))
+def test_the_recipe_loads_in_every_paper_world(preset):
+    config = TrainConfig.of(recipe="team-hunt", preset=preset)
+    world = config.world()
+    assert world.obs_team_sightings and world.obs_team_coverage
+    assert config.learner_config().mode == "centralised"
+    assert config.prey == "learned" and config.prey_path().endswith(f"prey/{preset}/seed0")
+    assert config.shaping > 0 and config.search_shaping > 0 and 0 < config.flee_share < 1
+    schedule = RECIPES["team-hunt"].schedules.get(preset, RECIPES["team-hunt"].schedules["paper-20x20-8v2"])
+    assert config.episodes == schedule["episodes"] and config.num_envs == schedule["num_envs"]
+
+
+def test_options_given_beside_the_recipe_win_and_world_fields_merge():
+    config = TrainConfig.of(recipe="team-hunt", preset="paper-15x15-4v1", lr=1e-4, episodes=7,
+                            env={"num_obstacles": 5})
+    assert config.learner_config().lr == 1e-4 and config.episodes == 7
+    assert config.env == {"obs_team_sightings": True, "obs_team_coverage": True, "num_obstacles": 5}
+    assert config.recipe == "team-hunt"
+    # what config.json holds loads back to the same run (the recipe under fields that already hold it)
+    assert TrainConfig.from_dict(config.to_dict()) == config
+
+
+def test_an_unknown_recipe_is_a_one_line_error(capsys, tmp_path):
+    with pytest.raises(ConfigError, match="unknown recipe 'fast'; choose one of: team-hunt"):
+        recipe_settings("fast", "paper-15x15-4v1")
+    assert main(["train", "--recipe", "fast", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown recipe 'fast'" in err[0]
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_a_recipe_run_trains_on_a_tiny_world_resumes_and_is_judged(tmp_path, capsys):
+    """The recipe end to end at the smallest scale: its world options, shaping and mixture of trained and fleeing
+    prey (the committed prey of paper-15x15-4v1) train; evaluate --run plays its final checkpoint against greedy."""
+    out = tmp_path / "run"
+    common = ["--recipe", "team-hunt", "--preset", "paper-15x15-4v1", "--num-envs", "4", "--updates-per-episode", "2",
+              "--batch-size", "16", "--eval-points", "1", "--eval-games", "4", "--no-progress", "--out", str(out)]
+    assert main(["train", *common, "--episodes", "1"]) == 0
+    assert main(["train", *common, "--episodes", "2", "--resume"]) == 0
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["recipe"] == "team-hunt" and saved["episodes"] == 2 and saved["flee_share"] == 0.5
+    assert saved["env"] == {"obs_team_sightings": True, "obs_team_coverage": True}
+    rows = (out / "eval.csv").read_text().splitlines()
+    assert {r.split(",")[2] for r in rows[1:]} == {"trained", "flee"}
+    capsys.readouterr()
+    assert main(["evaluate", "--run", str(out), "--prey", "flee", "--games", "4", "--json", "-"]) == 0
+    judged = json.loads(capsys.readouterr().out)
+    assert judged["comparisons"]["learned_vs_greedy"]["games"] == 4
