@@ -3,7 +3,6 @@ actor-critics, acting, state, and learning through the real training loop."""
 
 from __future__ import annotations
 
-import copy
 import math
 
 import pytest
@@ -17,57 +16,12 @@ from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.run import train
 
-N, E, A, FEAT = 3, 4, 5, 6
-VIEW = (4, 3, 3)
+from helpers import (A, E, FEAT, N, TINY_WORLD, VIEW, advantages_by_definition, assert_beats_random_predators,
+                     assert_members_equal, feed, gae_by_definition, make_rollout, metrics_of_two_runs,
+                     nstep_by_definition, random_flags)
 
 
 # ---------------------------------------------------------------------- returns from the definition
-def gae_by_definition(r, v, nv, term, trunc, gamma, lam):
-    """A_t = sum_{k=t}^{j} (gamma lam)^{k-t} delta_k, j the first episode end at or after t (or T-1)."""
-    T = len(r)
-    out = []
-    for t in range(T):
-        total, coef = 0.0, 1.0
-        for k in range(t, T):
-            delta = r[k] + gamma * (0.0 if term[k] else nv[k]) - v[k]
-            total += coef * delta
-            if term[k] or trunc[k]:
-                break
-            coef *= gamma * lam
-        out.append(total)
-    return out
-
-
-def nstep_by_definition(r, nv, term, trunc, gamma):
-    """G_t = sum_{k=t}^{j} gamma^{k-t} r_k + gamma^{j-t+1} (1 - term_j) V(s'_j), j as above."""
-    T = len(r)
-    out = []
-    for t in range(T):
-        total, disc = 0.0, 1.0
-        for k in range(t, T):
-            total += disc * r[k]
-            if term[k] or trunc[k] or k == T - 1:
-                total += disc * gamma * (0.0 if term[k] else nv[k])
-                break
-            disc *= gamma
-        out.append(total)
-    return out
-
-
-def advantages_by_definition(r, v, nv, term, trunc, gamma, lam):
-    """(advantages, returns) of one column: GAE with lambda ``lam``, or n-step returns when it is None."""
-    if lam is None:
-        ret = nstep_by_definition(r, nv, term, trunc, gamma)
-        return [g - vt for g, vt in zip(ret, v)], ret
-    adv = gae_by_definition(r, v, nv, term, trunc, gamma, lam)
-    return adv, [a + vt for a, vt in zip(adv, v)]
-
-
-def random_flags(g, shape, p=0.2):
-    u = torch.rand(shape, generator=g)
-    return u < p, (u >= p) & (u < 2 * p)  # terminated, truncated: never both
-
-
 @pytest.mark.parametrize("lam", [0.0, 0.7, 1.0])
 def test_gae_and_nstep_returns_match_their_definition(lam):
     g = torch.Generator().manual_seed(3)
@@ -118,33 +72,6 @@ class RefAC(nn.Module):
         for layer in self.layers:
             x = F.relu(layer(x))
         return self.policy(x), self.value(x).squeeze(-1)
-
-
-def make_rollout(g, T, cut_after=None):
-    """T env steps of E worlds: obs[t+1] is step t's next obs (a new episode's first where it ended)."""
-    def obs():
-        return (torch.rand(E, N, *VIEW, generator=g) < 0.4).to(torch.uint8), torch.randn(E, N, FEAT, generator=g)
-
-    steps, cur = [], obs()
-    for t in range(T):
-        term, trunc = random_flags(g, (E,), 0.2)
-        nxt = obs()
-        final = obs()  # the finished episode's last observation, distinct from the auto-reset one
-        done = (term | trunc)[:, None]
-        final = (torch.where(done[..., None, None, None], final[0], nxt[0]), torch.where(done[..., None], final[1], nxt[1]))
-        steps.append(dict(view=cur[0], feat=cur[1], action=torch.randint(0, A, (E, N), generator=g),
-                          reward=torch.randn(E, N, generator=g), term=term, trunc=trunc,
-                          next_view=nxt[0], next_feat=nxt[1], final_view=final[0], final_feat=final[1]))
-        cur = obs() if cut_after == t else nxt  # a cut: the worlds are reset outside the loop
-    return steps
-
-
-def feed(learner, steps, cut_after=None):
-    for t, s in enumerate(steps):
-        learner.observe(s["view"], s["feat"], s["action"], s["reward"], s["term"], s["trunc"], s["next_view"],
-                        s["next_feat"], s["final_view"], s["final_feat"])
-        if t == cut_after:
-            learner.break_streams()
 
 
 def ref_loss(net, steps, rows, cfg, cut_after=None):
@@ -219,15 +146,6 @@ def test_ensemble_equals_separate_actor_critics(name, overrides, cut_after):
             opt.step()
     assert clipped > 0, "the clip must be active for the test to mean something"
     assert_members_equal(learner.net, [net for net, _ in refs], name)
-
-
-def assert_members_equal(ensemble: nn.Module, refs: list[nn.Module], name: str) -> None:
-    """Member i of the ensemble holds the weights of ordinary network refs[i] (to float tolerance)."""
-    for i, net in enumerate(refs):
-        mine = copy.deepcopy(net)
-        copy_network_member_to_torch(ensemble, i, mine)
-        for (k, a), (_, b) in zip(mine.named_parameters(), net.named_parameters()):
-            torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4, msg=f"{name}: member {i} {k}")
 
 
 def test_members_stay_independent():
@@ -305,12 +223,7 @@ def test_train_config_builds_an_a2c_learner_with_its_own_defaults():
 
 
 # ---------------------------------------------------------------------- learning through the training loop
-TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=50)
-
-
 def test_a2c_beats_random_predators_on_a_tiny_world(tmp_path):
-    from test_training import assert_beats_random_predators
-
     # 64 worlds and 2-step rollouts: 25 updates of 256 samples per episode; a short horizon (gamma 0.8)
     # suits the immediate hit rewards. Epsilon > 0 only means "sample" for A2C (0 would be greedy).
     # Seeds 1, 2, 3 gave 13.4, 17.0, 12.6 against 0.6 for random predators (about 20 s of CPU each).
@@ -321,8 +234,6 @@ def test_a2c_beats_random_predators_on_a_tiny_world(tmp_path):
 
 
 def test_same_seed_same_run(tmp_path):
-    from test_training import metrics_of_two_runs
-
     cfg = TrainConfig.of(preset="paper-15x15-4v1", env=dict(TINY_WORLD, max_steps=20), prey="random", algo="a2c",
                       progress=False, episodes=3, num_envs=2, n_steps=3, hidden=(16,), checkpoint_every=3, seed=3)
     ra, rb = metrics_of_two_runs(cfg, tmp_path)

@@ -15,8 +15,10 @@ from pursuit_marl.cli import main
 from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.vector_env import PursuitVecEnv
 
+import helpers
+
 SMALL = dict(preset_or_config="paper-15x15-4v1", max_steps=6)
-TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=8)
+TINY_WORLD = dict(helpers.TINY_WORLD, max_steps=8)
 
 
 def one_line(err: pytest.ExceptionInfo) -> str:

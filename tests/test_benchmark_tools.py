@@ -21,12 +21,12 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
     """Its verdict reads the final checkpoint only, against each opponent asked for (the trained prey of the
     world among them): paired with greedy on the same games, median above greedy's."""
     from pursuit_marl.training.run import train
-    from test_training import TINY_WORLD, tiny
+    from helpers import TINY_WORLD, tiny_dqn_config
 
     fvg = _load("final_vs_greedy")
     prey_dir = tmp_path / "prey"
-    train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0), prey_dir / "seed0")
-    train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0, seed=1), prey_dir / "seed1")
+    train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0), prey_dir / "seed0")
+    train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0, seed=1), prey_dir / "seed1")
     world = [x for k, v in TINY_WORLD.items() for x in ("--set", f"{k}={v}")]
     argv = ["--cpu-minutes", "5", "--episodes", "2", "--seeds", "0,1", "--games", "8", "--out", str(tmp_path / "r"),
             "--prey", "flee,trained", "--prey-dir", str(prey_dir), *world, "--set", "num_envs=2",
@@ -82,7 +82,7 @@ def test_walk_when_blind_keeps_the_learned_action_where_a_prey_is_seen_and_wande
 
 def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp_path, capsys):
     """Every arm's runs are trained with its own settings and judged at the end; the comparison pairs seeds."""
-    from test_training import TINY_WORLD
+    from helpers import TINY_WORLD
 
     ab = _load("schedule_ab")
     world = " ".join(f"{k}={v}" for k, v in TINY_WORLD.items())
@@ -108,7 +108,7 @@ def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp
 
 def test_schedule_ab_arms_trained_at_once_give_the_table_of_arms_trained_in_turn(tmp_path, capsys):
     """--workers 2 trains the arms in two processes: the same runs, the same table, each arm's printout whole."""
-    from test_training import TINY_WORLD
+    from helpers import TINY_WORLD
 
     ab = _load("schedule_ab")
     world = " ".join(f"{k}={v}" for k, v in TINY_WORLD.items())

@@ -23,7 +23,9 @@ from pursuit_marl.training.metrics import metric_columns
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import scripted_team
 
-TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=20)
+import helpers
+
+TINY_WORLD = dict(helpers.TINY_WORLD, max_steps=20)
 GOLD = np.array([255, 190, 0])  # the ring drawn around a captured prey
 
 

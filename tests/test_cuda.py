@@ -8,10 +8,11 @@ import csv
 import pytest
 import torch
 
+from helpers import GROUP_WORLD
+
 pytestmark = [pytest.mark.cuda,
               pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")]
 
-TINY = dict(height=7, width=7, num_predators=3, num_prey=1, capture_threshold=2, max_steps=16)
 
 
 def test_world_on_cuda_plays_the_cpu_worlds_game():
@@ -36,7 +37,7 @@ def test_run_group_trains_on_cuda_and_matches_its_runs(tmp_path):
     from pursuit_marl.training.config import TrainConfig
     from pursuit_marl.training.run import train, train_group
 
-    base = TrainConfig.of(preset="paper-15x15-4v1", env=TINY, episodes=3, num_envs=4, updates_per_episode=3,
+    base = TrainConfig.of(preset="paper-15x15-4v1", env=GROUP_WORLD, episodes=3, num_envs=4, updates_per_episode=3,
                        batch_size=32, replay_capacity=2000, hidden=(32, 32), target_update=4, lr=1e-3,
                        eps_points=((0, 1.0), (2, 0.2)), prey="random", progress=False, checkpoint_every=3,
                        device="cuda")
@@ -78,7 +79,7 @@ def test_evaluate_on_cuda(tmp_path):
     from pursuit_marl.training.config import TrainConfig
     from pursuit_marl.training.run import train
 
-    run = train(TrainConfig.of(preset="paper-15x15-4v1", env=TINY, episodes=1, num_envs=2, updates_per_episode=1,
+    run = train(TrainConfig.of(preset="paper-15x15-4v1", env=GROUP_WORLD, episodes=1, num_envs=2, updates_per_episode=1,
                             batch_size=8, replay_capacity=500, hidden=(8,), prey="random", progress=False,
                             device="cuda"), tmp_path / "r")
     assert main(["evaluate", "--run", str(run), "--episodes", "8", "--device", "cuda"]) == 0

@@ -20,6 +20,8 @@ from pursuit_marl.learners.sequence_replay import SequenceBatch, SequenceReplay
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.run import train
 
+from helpers import TINY_WORLD, assert_beats_random_predators, metrics_of_two_runs
+
 N, E, A, FEAT = 2, 3, 5, 6
 VIEW = (4, 3, 3)
 
@@ -477,12 +479,7 @@ def test_train_config_builds_a_drqn_learner():
 
 
 # ---------------------------------------------------------------------- learning through the training loop
-TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=50)
-
-
 def test_drqn_beats_random_predators_on_a_tiny_world(tmp_path):
-    from test_training import assert_beats_random_predators
-
     # 20 episodes of 8 worlds, 25 updates of 32 windows (4 burn-in + 8 trained slots) after each.
     # Seeds 1, 2, 3 gave 13.9, 11.2, 12.7 against 0.6 for random predators (about 17 s of CPU each).
     cfg = TrainConfig.of(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo="drqn", progress=False,
@@ -493,8 +490,6 @@ def test_drqn_beats_random_predators_on_a_tiny_world(tmp_path):
 
 
 def test_same_seed_same_run(tmp_path):
-    from test_training import metrics_of_two_runs
-
     cfg = TrainConfig.of(preset="paper-15x15-4v1", env=dict(TINY_WORLD, max_steps=20), prey="random", algo="drqn",
                       progress=False, episodes=3, num_envs=2, updates_per_episode=3, batch_size=4, seq_len=4,
                       burn_in=2, rnn_hidden=8, hidden=(16,), replay_capacity=2000, checkpoint_every=3, seed=3)

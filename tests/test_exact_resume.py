@@ -23,7 +23,8 @@ from pursuit_marl.training import run as run_module
 from pursuit_marl.training.checkpoint import CHECKPOINTS_DIR, REPLAY_DIR, latest_checkpoint, load_checkpoint
 from pursuit_marl.training.metrics import MetricsLog, metric_columns
 from pursuit_marl.training.run import train, train_group
-from test_run_groups import CASES, assert_same_run, rows, tiny  # noqa: E402  (every algorithm, by name)
+
+from helpers import ALGORITHM_CASES, assert_same_run, group_config, untimed_rows
 
 
 class _Killed(BaseException):
@@ -60,16 +61,16 @@ def _stopped_and_resumed(config, out, monkeypatch, kills=KILLS, seeds=None) -> N
     train_group(configs, outs, resume=True)
 
 
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("name", list(ALGORITHM_CASES))
 def test_a_run_stopped_three_times_equals_the_run_never_stopped(tmp_path, monkeypatch, name):
-    config = tiny(**CASES[name], episodes=8, checkpoint_every=2, eval_points=0)
+    config = group_config(**ALGORITHM_CASES[name], episodes=8, checkpoint_every=2, eval_points=0)
     whole = train(config, tmp_path / "whole")
     _stopped_and_resumed(config, tmp_path / "stopped", monkeypatch)
     assert_same_run(whole, tmp_path / "stopped")
 
 
 def test_a_run_group_stopped_three_times_equals_the_group_never_stopped(tmp_path, monkeypatch):
-    config = tiny(**CASES["dueling_dqn"], episodes=8, checkpoint_every=2, eval_points=2, eval_games=2)
+    config = group_config(**ALGORITHM_CASES["dueling_dqn"], episodes=8, checkpoint_every=2, eval_points=2, eval_games=2)
     seeds = (0, 5)
     whole = train_group([config.replace(seed=s) for s in seeds], [tmp_path / "whole" / f"seed{s}" for s in seeds])
     _stopped_and_resumed(config, tmp_path / "stopped", monkeypatch, seeds=seeds)
@@ -83,7 +84,8 @@ def test_a_run_group_stopped_three_times_equals_the_group_never_stopped(tmp_path
 def test_replay_is_written_incrementally_pruned_and_dropped_at_the_end(tmp_path, monkeypatch):
     """Each checkpoint adds the slots its episodes wrote (not the whole memory), until the chain adds up
     to twice the memory; files no kept checkpoint needs are gone; a finished run keeps none."""
-    config = tiny(**{**CASES["dueling_dqn"], "replay_capacity": 600}, episodes=30, checkpoint_every=2, eval_points=0)
+    config = group_config(**{**ALGORITHM_CASES["dueling_dqn"], "replay_capacity": 600}, episodes=30, checkpoint_every=2,
+                          eval_points=0)
     out = tmp_path / "run"
     with monkeypatch.context() as m:
         _kill_at(m, run_module, "updates_after_game", 27)  # episode 26: after the checkpoint of episode 26
@@ -130,12 +132,12 @@ def test_a_partial_last_line_of_metrics_is_cut_on_resume(tmp_path):
 
 def test_the_rollout_of_an_on_policy_run_spans_the_resume(tmp_path, monkeypatch):
     """n_steps that does not divide the game: the rollout in the checkpoint carries over into the resumed run."""
-    config = tiny(algo="a2c", n_steps=5, episodes=6, checkpoint_every=2, eval_points=0)
+    config = group_config(algo="a2c", n_steps=5, episodes=6, checkpoint_every=2, eval_points=0)
     whole = train(config, tmp_path / "whole")
     tensors = load_checkpoint(latest_checkpoint(whole))[0]
     assert int(tensors["predator.rollout.len"]) > 0  # 6 games of 16 steps: 96 = 19 x 5 + 1
     _stopped_and_resumed(config, tmp_path / "stopped", monkeypatch, kills=KILLS[1:])
     assert_same_run(whole, tmp_path / "stopped")
-    assert rows(whole) == rows(tmp_path / "stopped")
+    assert untimed_rows(whole) == untimed_rows(tmp_path / "stopped")
     assert torch.equal(tensors["predator.rollout.view"],
                        load_checkpoint(latest_checkpoint(tmp_path / "stopped"))[0]["predator.rollout.view"])

@@ -24,7 +24,8 @@ from pursuit_marl.experiments.data import load_figure, statistic
 from pursuit_marl.experiments.report import FAILS, HOLDS, INCONCLUSIVE, _seed_ranges, evaluate_figure, evaluate_robustness, verdict
 from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, run_config
 
-from pursuit_marl.training.metrics import TIMING_COLUMNS as TIME_COLUMNS
+from helpers import csv_rows
+
 VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE)
 
 
@@ -36,13 +37,8 @@ def cli(argv: list[str]) -> int:
     return args.func(args)
 
 
-def read_rows(path: Path, drop=TIME_COLUMNS) -> list[dict]:
-    with open(path, newline="") as f:
-        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
-
-
 def all_metrics(results: Path) -> dict[str, list[dict]]:
-    return {str(p.relative_to(results)): read_rows(p) for p in sorted(results.rglob("metrics.csv"))}
+    return {str(p.relative_to(results)): csv_rows(p) for p in sorted(results.rglob("metrics.csv"))}
 
 
 @pytest.fixture(scope="module")
@@ -76,8 +72,8 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
                 assert cfg["prey"] == "flee" and cfg["eval_prey"] == shared
             else:
                 assert (cfg["prey"], cfg["prey_checkpoint"]) == ("learned", shared)
-            assert len(read_rows(d / "metrics.csv")) == 3
-            evals = read_rows(d / "eval.csv", drop=("cpu_time",))
+            assert len(csv_rows(d / "metrics.csv")) == 3
+            evals = csv_rows(d / "eval.csv", drop=("cpu_time",))
             assert [(r["episode"], r["opponent"]) for r in evals] == [(str(e), o) for e in range(4)
                                                                       for o in ("trained", "flee")]
     for seed in range(budget.seeds):  # the shared prey: trained once per seed, exported and checked
@@ -169,7 +165,7 @@ def test_rerun_resumes_interrupted_run(smoke_fig5, tmp_path):
     out = tmp_path / "results"
     shutil.copytree(smoke_fig5, out)
     d = out / "fig5" / "distributed" / "seed1"
-    full = read_rows(d / "metrics.csv")
+    full = csv_rows(d / "metrics.csv")
     # make it look killed after episode 2's checkpoint, halfway through episode 3
     (d / "summary.json").unlink()
     shutil.rmtree(d / "checkpoints" / "ep-000003")
@@ -185,7 +181,7 @@ def test_rerun_resumes_interrupted_run(smoke_fig5, tmp_path):
     assert set(status.values()) == {"skipped"}
     assert (d / "summary.json").exists()
     assert untouched.stat().st_mtime_ns == mtime
-    resumed = read_rows(d / "metrics.csv")
+    resumed = csv_rows(d / "metrics.csv")
     assert [r["episode"] for r in resumed] == ["0", "1", "2"]
     assert resumed[:2] == full[:2]  # the episodes before the checkpoint are kept as they were
     # the lost episode is played again from the checkpoint; its rollout is the same (same weights and

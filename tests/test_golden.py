@@ -21,10 +21,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "dat
 
 import make_golden  # noqa: E402  (tests/data is not a package)
 from make_golden import GOLDEN_DIR, OBS_FIELDS, STATE_FIELDS, make_config, pack_views  # noqa: E402
-from test_reference_parity import VARIANTS, variant_params  # noqa: E402  (every kernel variant, by name)
 
 from pursuit_marl.env import PursuitEnv  # noqa: E402
 from pursuit_marl.env.policies import scripted_actions  # noqa: E402
+
+from helpers import VARIANTS, variant_params  # noqa: E402  (every kernel variant, by name)
 
 CASES = sorted(make_golden.CASES)
 

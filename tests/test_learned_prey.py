@@ -12,7 +12,7 @@ from pursuit_marl.training.trained import load_teams
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import scripted_team
 
-from test_training import tiny, rows
+from helpers import rows, tiny_dqn_config
 
 
 def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_path):
@@ -20,7 +20,7 @@ def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_pa
     against them than against random prey (the rule every world's shared prey are checked by)."""
     from pursuit_marl.experiments.prey import finish_artifact
 
-    run = train(tiny(team="prey", prey="flee", episodes=40, seed=3, eval_points=0), tmp_path / "prey")
+    run = train(tiny_dqn_config(team="prey", prey="flee", episodes=40, seed=3, eval_points=0), tmp_path / "prey")
     check = finish_artifact(run, games=128)
     table = check["worlds"][0]["table"]
     assert check["worth_hunting"] and (run / "prey.safetensors").is_file() and (run / "check.json").is_file()
@@ -37,13 +37,13 @@ def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_pa
 
 
 def test_prey_learn_for_a_period_then_freeze(tmp_path):
-    run = train(tiny(prey="learned", prey_train_episodes=2, episodes=4, updates_per_episode=3, checkpoint_every=1),
+    run = train(tiny_dqn_config(prey="learned", prey_train_episodes=2, episodes=4, updates_per_episode=3, checkpoint_every=1),
                 tmp_path / "both")
     states = sorted((run / "checkpoints").glob("ep-*"))
     teams = json.loads((states[-1] / "state.json").read_text())["teams"]
     assert {t["side"]: t.get("frozen") for t in teams} == {"predator": False, "prey": True}
     # resume keeps the prey frozen
-    train(tiny(prey="learned", prey_train_episodes=2, episodes=6, updates_per_episode=3, checkpoint_every=1),
+    train(tiny_dqn_config(prey="learned", prey_train_episodes=2, episodes=6, updates_per_episode=3, checkpoint_every=1),
           run, resume=True)
     assert [int(r["episode"]) for r in rows(run)] == list(range(6))
     _, teams = load_teams(run, num_envs=2)
@@ -51,8 +51,8 @@ def test_prey_learn_for_a_period_then_freeze(tmp_path):
 
 
 def test_prey_checkpoint_loads_a_trained_prey_team(tmp_path):
-    prey_run = train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=3), tmp_path / "prey")
-    both = train(tiny(prey="learned", prey_checkpoint=str(prey_run), episodes=2, updates_per_episode=3), tmp_path / "p")
+    prey_run = train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=3), tmp_path / "prey")
+    both = train(tiny_dqn_config(prey="learned", prey_checkpoint=str(prey_run), episodes=2, updates_per_episode=3), tmp_path / "p")
     _, teams = load_teams(both, num_envs=1)
     _, prey_teams = load_teams(prey_run, num_envs=1)
     mine = {t.side: t for t in teams}["prey"].learner.state_dict()
@@ -61,21 +61,21 @@ def test_prey_checkpoint_loads_a_trained_prey_team(tmp_path):
         if key.startswith("online."):
             assert (mine[key] == theirs[key]).all(), key  # loaded and frozen: the weights did not move
     with pytest.raises(CheckpointError, match="no trained prey"):
-        train(tiny(prey="learned", prey_checkpoint=str(_predators_only(tmp_path)), episodes=1), tmp_path / "x")
+        train(tiny_dqn_config(prey="learned", prey_checkpoint=str(_predators_only(tmp_path)), episodes=1), tmp_path / "x")
     assert main(["evaluate", "--run", str(prey_run), "--episodes", "4"]) == 0
     result = json.loads((prey_run / "evaluation.json").read_text())
     assert set(result) >= {"learned", "flee", "random"} and result["predators"] == "greedy"
 
 
 def _predators_only(tmp_path):
-    return train(tiny(episodes=1, updates_per_episode=1), tmp_path / "predators_only")
+    return train(tiny_dqn_config(episodes=1, updates_per_episode=1), tmp_path / "predators_only")
 
 
 def test_prey_options_are_validated():
     with pytest.raises(ConfigError, match="prey_checkpoint"):
-        tiny(prey="flee", prey_checkpoint="somewhere")
+        tiny_dqn_config(prey="flee", prey_checkpoint="somewhere")
     with pytest.raises(ConfigError, match="team"):
-        tiny(team="prey", prey="learned")
+        tiny_dqn_config(team="prey", prey="learned")
 
 
 def test_an_artifact_is_the_prey_network_alone_and_plays_as_the_run(tmp_path):
@@ -85,7 +85,7 @@ def test_an_artifact_is_the_prey_network_alone_and_plays_as_the_run(tmp_path):
     from pursuit_marl.training.rundir import load_run_config
     from pursuit_marl.training.teams import build_prey_team
 
-    prey_run = train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0), tmp_path / "p")
+    prey_run = train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0), tmp_path / "p")
     export_artifact(prey_run)
     weights, _ = prey_tensors(prey_run)
     assert weights and all(k.startswith("prey.online.") for k in weights)
@@ -106,7 +106,7 @@ def test_an_artifact_is_the_prey_network_alone_and_plays_as_the_run(tmp_path):
 
 def test_evaluate_plays_any_predators_against_any_prey(tmp_path, capsys):
     """`evaluate --predators greedy --prey-run DIR` without a run; --json prints the JSON; bad pairs are refused."""
-    prey_run = train(tiny(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0), tmp_path / "p")
+    prey_run = train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0), tmp_path / "p")
     world = ["--preset", "paper-15x15-4v1"] + [f"--set={k}={v}" for k, v in
                                                 {"height": 7, "width": 7, "num_predators": 2, "num_prey": 1,
                                                  "capture_threshold": 2, "max_steps": 50}.items()]
@@ -118,7 +118,7 @@ def test_evaluate_plays_any_predators_against_any_prey(tmp_path, capsys):
     assert main(["evaluate", "--predators", "random", "--prey", "random", "--episodes", "4", *world]) == 0
     table = capsys.readouterr().out
     assert "random - greedy" in table and "hits / game" in table and "prey: scripted random" in table
-    predators = train(tiny(episodes=2, updates_per_episode=2, eval_points=0), tmp_path / "run")
+    predators = train(tiny_dqn_config(episodes=2, updates_per_episode=2, eval_points=0), tmp_path / "run")
     assert main(["evaluate", "--run", str(predators), "--prey-run", str(prey_run), "--episodes", "4"]) == 0
     assert "learned - greedy" in capsys.readouterr().out
     for argv, message in ((["evaluate"], "give --run DIR"),

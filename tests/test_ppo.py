@@ -14,12 +14,11 @@ from torch import nn
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.learners.ppo import PPOConfig, PPOLearner, clipped_policy_loss, normalise_advantages
-from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.run import train
-from test_a2c import advantages_by_definition, assert_members_equal, feed, make_rollout
 
-N, E, A, FEAT = 3, 4, 5, 6
-VIEW = (4, 3, 3)
+from helpers import (A, E, FEAT, N, TINY_WORLD, VIEW, advantages_by_definition, assert_beats_random_predators,
+                     assert_members_equal, assert_repeatable_resumable_playable, feed, make_rollout, tiny_ppo_config)
+
 GLOBAL = (3, 4, 4)
 
 
@@ -299,32 +298,13 @@ def test_state_dict_round_trip_continues_identically():
 
 
 # ---------------------------------------------------------------------- through the training loop
-TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=50)
-
-
-def tiny(algo, **kw) -> TrainConfig:
-    # as A2C's test: many worlds, short rollouts, a short horizon; epsilon > 0 only means "sample". With 2 epochs
-    # MAPPO's seed 1 scored 4.5 on an AMD EPYC (10.3 on an Intel VM: the arithmetic differs) against the bar
-    # of 5.6; with 4, seeds 1-8 scored 9.5-29.9 (MAPPO) and seeds 1-6 8.1-23.2 (IPPO) there, against 0.6
-    # for random predators (about 11 CPU-s each)
-    base = dict(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo=algo, progress=False, episodes=30,
-                num_envs=32, hidden=(64, 64), lr=3e-3, gamma=0.8, n_steps=10, epochs=4, minibatches=2,
-                eps_points=((0, 1.0),), checkpoint_every=30, seed=1)
-    base.update(kw)
-    return TrainConfig.of(**base)
-
-
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
 def test_beats_random_predators_on_a_tiny_world(tmp_path, algo):
-    from test_training import assert_beats_random_predators
-
-    assert_beats_random_predators(train(tiny(algo), tmp_path / algo))
+    assert_beats_random_predators(train(tiny_ppo_config(algo), tmp_path / algo))
 
 
 def test_same_seed_same_run_resume_evaluate_render(tmp_path):
-    from test_value_decomposition import assert_repeatable_resumable_playable
-
-    assert_repeatable_resumable_playable(tiny("mappo", episodes=2, num_envs=2, n_steps=5, hidden=(16,),
+    assert_repeatable_resumable_playable(tiny_ppo_config("mappo", episodes=2, num_envs=2, n_steps=5, hidden=(16,),
                                               checkpoint_every=1, env=dict(TINY_WORLD, max_steps=20)), tmp_path)
 
 

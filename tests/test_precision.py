@@ -96,10 +96,10 @@ def test_train_config_rejects_unknown_precision():
 
 
 def test_bfloat16_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path):
-    from test_training import assert_beats_random_predators, tiny
+    from helpers import assert_beats_random_predators, tiny_dqn_config
     from pursuit_marl.training.run import train
 
-    assert_beats_random_predators(train(tiny(precision="bfloat16", seed=1), tmp_path / "bf16"))
+    assert_beats_random_predators(train(tiny_dqn_config(precision="bfloat16", seed=1), tmp_path / "bf16"))
 
 
 @pytest.mark.parametrize("flags,expected", [
@@ -184,25 +184,25 @@ def test_emulated_bfloat16_learners_match_autocast(kind, monkeypatch):
 
 def test_a_run_records_its_machine_and_how_it_multiplied(tmp_path, monkeypatch):
     import json
-    from test_training import tiny
+    from helpers import tiny_dqn_config
     from pursuit_marl.training import run
 
     monkeypatch.setattr(precision, "_cpu_bfloat16_units", lambda: False)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # emulated bfloat16 is not slower than float32: nothing to warn about
-        run.train(tiny(precision="bfloat16", episodes=2, checkpoint_every=1), tmp_path / "a")
+        run.train(tiny_dqn_config(precision="bfloat16", episodes=2, checkpoint_every=1), tmp_path / "a")
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     machine = summary["machine"]
     assert machine["bfloat16"] == "emulated" and machine["device"] == "cpu" and machine["torch"] == torch.__version__
     assert machine["cores"] >= 1 and machine["cpu"] and "machines" not in summary
     # the same run, stopped after one episode and resumed on another machine, lists both
-    run.train(tiny(precision="bfloat16", episodes=1, checkpoint_every=1), tmp_path / "b")
+    run.train(tiny_dqn_config(precision="bfloat16", episodes=1, checkpoint_every=1), tmp_path / "b")
     monkeypatch.setattr(precision, "_cpu_bfloat16_units", lambda: True)
     with pytest.warns(UserWarning, match="replay memory was not kept"):  # a finished run extended
-        run.train(tiny(precision="bfloat16", episodes=2, checkpoint_every=1), tmp_path / "b", resume=True)
+        run.train(tiny_dqn_config(precision="bfloat16", episodes=2, checkpoint_every=1), tmp_path / "b", resume=True)
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert [m["bfloat16"] for m in summary["machines"]] == ["emulated", "autocast"]
     assert summary["machine"]["bfloat16"] == "autocast"
-    run.train(tiny(episodes=1), tmp_path / "c")
+    run.train(tiny_dqn_config(episodes=1), tmp_path / "c")
     machine = json.loads((tmp_path / "c" / "summary.json").read_text())["machine"]
     assert "bfloat16" not in machine  # a float32 run multiplies in float32 everywhere

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 from synthetic_runs import write_run
-from test_training import tiny
+from helpers import tiny_dqn_config
 
 from pursuit_marl.experiments.claims import MARGIN_REL, STRONG_MARGIN_REL
 from pursuit_marl.experiments.data import load_figure
@@ -30,7 +30,7 @@ from pursuit_marl.training.teams import LearningTeam, build_teams, make_learner
 def test_prey_stop_learning_after_exactly_their_episodes(tmp_path):
     """With prey_train_episodes=k the prey store k games of steps and no more (freezing one episode late
     stores a (k+1)-th)."""
-    cfg = tiny(prey="learned", prey_train_episodes=2, episodes=4, updates_per_episode=2, checkpoint_every=4,
+    cfg = tiny_dqn_config(prey="learned", prey_train_episodes=2, episodes=4, updates_per_episode=2, checkpoint_every=4,
                eval_points=0)
     run = train(cfg, tmp_path / "run")
     from safetensors.torch import load_file
@@ -55,7 +55,7 @@ def _prey_team(cfg, worlds=6):
 def test_frozen_prey_act_greedily_whatever_the_training_epsilon():
     from pursuit_marl.env import PursuitEnv
 
-    cfg = tiny(prey="learned")
+    cfg = tiny_dqn_config(prey="learned")
     team, world = _prey_team(cfg)
     team.frozen = True
     env = PursuitEnv(world, num_envs=6, seed=3)
@@ -71,7 +71,7 @@ def test_frozen_prey_act_greedily_whatever_the_training_epsilon():
 def test_prey_settings_are_the_prey_own_whatever_the_predators_run(algo):
     """Prey trained beside any predators have the prey's own block: no mode, rate or batch of the predators'."""
     from pursuit_marl.training.config import TrainConfig
-    from test_training import TINY_WORLD
+    from helpers import TINY_WORLD
 
     extra = {"mode": "centralised"} if algo in DQN_FAMILY else {}
     cfg = TrainConfig.of(preset="paper-15x15-4v1", env=TINY_WORLD, algo=algo, prey="learned", lr=0.0123, **extra)
@@ -90,7 +90,7 @@ def test_prey_settings_are_the_prey_own_whatever_the_predators_run(algo):
 def test_the_centralised_learner_samples_n_times_the_batch(mode):
     """Centralised: one network samples N x batch_size per update from N x replay_capacity, as the N
     distributed learners do together."""
-    cfg = tiny(mode=mode, batch_size=8, replay_capacity=64)
+    cfg = tiny_dqn_config(mode=mode, batch_size=8, replay_capacity=64)
     world = cfg.world()
     learner = make_learner("dueling_dqn", cfg.learner_config(), world, "predator", torch.device("cpu"), [0], 2)
     N = world.num_predators
@@ -137,15 +137,13 @@ def test_a_far_claim_needs_the_strong_margin_not_the_plain_one(tmp_path):
 
 def test_evaluations_draw_on_no_training_stream(tmp_path):
     """A run trains the same with and without its evaluations; the evaluations are each run's own in a group."""
-    from test_training import rows
-    from pursuit_marl.training.metrics import TIMING_COLUMNS
+    from helpers import untimed_rows
     from pursuit_marl.training.run import train_group
 
-    cfg = tiny(episodes=4, updates_per_episode=2, eval_points=2, eval_games=6, prey="flee")
+    cfg = tiny_dqn_config(episodes=4, updates_per_episode=2, eval_points=2, eval_games=6, prey="flee")
     with_eval = train(cfg, tmp_path / "with")
     without = train(cfg.replace(eval_points=0), tmp_path / "without")
-    drop = lambda r: {k: v for k, v in r.items() if k not in TIMING_COLUMNS}
-    assert [drop(r) for r in rows(with_eval)] == [drop(r) for r in rows(without)]
+    assert untimed_rows(with_eval) == untimed_rows(without)
     assert not (without / "eval.csv").exists()
     evals = (with_eval / "eval.csv").read_text().splitlines()
     assert [line.split(",")[:3] for line in evals[1:]] == [[str(e), str(e * 8), "flee"] for e in (0, 2, 4)]

@@ -16,8 +16,9 @@ Every kernel variant (``kernels.KernelChoice``: NumPy or torch arrays, pairwise,
 scatter or compiled moves, views by team, joint or compiled, with and without
 ``sync_free``) is forced in turn, with few worlds
 (E = 6) and with many (E = 128, short episodes so that every world auto-resets),
-across the configs below (2x2 bodies, obstacles, sparse and graded, respawn on
-and off); the test checks that the variant asked for is the one that ran.
+across the worlds of ``PARITY_WORLDS`` in tests/helpers.py (2x2 bodies, obstacles,
+sparse and graded, respawn on and off); the test checks that the variant asked for is the one
+that ran.
 """
 
 from __future__ import annotations
@@ -27,73 +28,16 @@ import pytest
 import torch
 
 import dataclasses
+import functools
 
 from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.config import DIRECTIONS
 from pursuit_marl.env.kernels import KernelChoice, choose_kernels, compiled_available
 from pursuit_marl.env.reference import ReferenceWorld, attack_cells
 
-CONFIGS = {
-    # 1x1 predators, non-square grid, obstacles, graded, respawn, speed 1.5
-    "7x11-graded-respawn": dict(
-        height=7, width=11, num_obstacles=5, num_predators=4, num_prey=2, capture_threshold=2,
-        prey_speed=1.5, max_steps=30,
-    ),
-    # 2x2 predators, sparse, no respawn, speed 1
-    "8x8-2x2-sparse-norespawn": dict(
-        height=8, width=8, num_obstacles=3, num_predators=3, predator_size=2, num_prey=1,
-        capture_threshold=2, reward_mode="sparse", respawn_prey=False, prey_speed=1.0, max_steps=25,
-    ),
-    # 1x1, no respawn, fast prey (2.5), miss penalty, threshold 1
-    "9x7-fast-norespawn": dict(
-        height=9, width=7, num_obstacles=2, num_predators=6, num_prey=3, capture_threshold=1,
-        respawn_prey=False, prey_speed=2.5, attack_miss_penalty=-0.5, max_steps=20,
-    ),
-    # 2x2 predators, graded, respawn, some feature parts off, non-default radii
-    "10x12-2x2-graded": dict(
-        height=10, width=12, num_obstacles=6, num_predators=4, predator_size=2, num_prey=2,
-        capture_threshold=2, prey_speed=1.5, max_steps=30, obs_agent_index=False, obs_last_reward=True,
-        predator_view_radius=2, prey_view_radius=3,
-    ),
-    # crowded small grid, sparse with respawn and a miss penalty
-    "6x6-crowded-sparse": dict(
-        height=6, width=6, num_obstacles=4, num_predators=5, num_prey=2, capture_threshold=3,
-        reward_mode="sparse", capture_reward=3.0, move_penalty=-0.25, attack_miss_penalty=-0.5,
-        prey_speed=1.5, max_steps=40, predator_view_radius=2, prey_view_radius=3, obs_position=True,
-    ),
-    # the paper's team size (8v2, 1x1) on a small crowded grid; then 2x2 predators with speed-3 prey
-    "12x9-8v2": dict(
-        height=12, width=9, num_obstacles=10, num_predators=8, num_prey=2, capture_threshold=4,
-        prey_speed=0.7, max_steps=30, obs_last_action=False,  # 0.7: some steps 0 cells, inexact float
-    ),
-    "9x9-2x2-speed3": dict(
-        height=9, width=9, num_obstacles=0, num_predators=4, predator_size=2, num_prey=2,
-        capture_threshold=1, prey_speed=3.0, max_steps=20, respawn_prey=True, reward_mode="sparse",
-    ),
-}
+from helpers import PARITY_WORLDS, VARIANTS, variant_params
 
 E = 6
-#: every kernel variant, by a readable name
-VARIANTS = {
-    "numpy-pairwise": KernelChoice("numpy", "pairwise", False),
-    "numpy-pairwise-joint-views": KernelChoice("numpy", "pairwise", False, "joint"),
-    "numpy-compiled": KernelChoice("numpy", "compiled", False, "compiled"),
-    "numpy-compiled-moves": KernelChoice("numpy", "compiled", False, "by_team"),
-    "numpy-compiled-views": KernelChoice("numpy", "pairwise", False, "compiled"),
-    "torch-pairwise": KernelChoice("torch", "pairwise", False),
-    "torch-scatter": KernelChoice("torch", "scatter", False),
-    "torch-pairwise-sync-free": KernelChoice("torch", "pairwise", True),
-    "torch-scatter-sync-free": KernelChoice("torch", "scatter", True),
-}
-
-
-def variant_params(names=None):
-    """The variants as pytest parameters; the compiled ones are skipped where numba is not installed
-    (it is the optional [fast] extra, which `make test` installs)."""
-    needs_numba = pytest.mark.skipif(not compiled_available(), reason="needs numba (pip install 'pursuit-marl[fast]')")
-    return [pytest.param(name, marks=needs_numba) if "compiled" in (VARIANTS[name].moves, VARIANTS[name].views)
-            else name for name in (VARIANTS if names is None else names)]
-
 
 #: Allowed difference of the position features, in float32 units in the last place. The rule book's
 #: value is row / (height - 1), correctly rounded, so 0 (exact) is required; raise it only to debug.
@@ -256,14 +200,19 @@ def run_parity(cfg: PursuitConfig, seed: int, episodes: int, num_envs: int = E,
     return counts
 
 
-SEEN: dict[str, dict[str, int]] = {}
+@functools.cache
+def default_parity_counts(name: str) -> dict[str, int]:
+    """What the parity run of world ``name`` with the default kernels saw. Cached: the check of the subtle
+    move rule reads every world's counts, which a test on this worker may have made already (under
+    pytest-xdist the worlds' tests may run on other workers, and then it plays them itself)."""
+    return run_parity(PursuitConfig(**PARITY_WORLDS[name]), seed=1000 + sorted(PARITY_WORLDS).index(name) * 17,
+                      episodes=EPISODES_PER_CONFIG)
 
 
-@pytest.mark.parametrize("name", sorted(CONFIGS))
+@pytest.mark.parametrize("name", sorted(PARITY_WORLDS))
 def test_batched_env_matches_reference(name):
-    cfg = PursuitConfig(**CONFIGS[name])
-    counts = run_parity(cfg, seed=1000 + sorted(CONFIGS).index(name) * 17, episodes=EPISODES_PER_CONFIG)
-    SEEN[name] = counts
+    cfg = PursuitConfig(**PARITY_WORLDS[name])
+    counts = default_parity_counts(name)
     print(name, counts)
     # Not vacuous: the run must have exercised captures, blocked moves and multi-predator hits.
     assert counts["episodes"] >= EPISODES_PER_CONFIG
@@ -281,8 +230,8 @@ def variant_configs(variant: str, many: bool = False):
     """The configs a variant can run (scatter moves: 1x1 predators only). With many worlds, four
     that still cover 2x2 bodies (where the variant allows them), obstacles, sparse and graded,
     respawn on and off."""
-    names = [name for name in sorted(CONFIGS)
-             if VARIANTS[variant].moves != "scatter" or CONFIGS[name].get("predator_size", 1) == 1]
+    names = [name for name in sorted(PARITY_WORLDS)
+             if VARIANTS[variant].moves != "scatter" or PARITY_WORLDS[name].get("predator_size", 1) == 1]
     if many:
         keep = {"7x11-graded-respawn", "9x7-fast-norespawn", "6x6-crowded-sparse", "8x8-2x2-sparse-norespawn",
                 "12x9-8v2" if VARIANTS[variant].moves == "scatter" else "10x12-2x2-graded"}
@@ -298,7 +247,7 @@ def assert_exercised(counts: dict[str, int], cfgs: list[PursuitConfig]) -> None:
 
 
 #: the variant that E worlds get by default (compiled moves and observations where numba is installed)
-DEFAULT_FEW = next(name for name, k in VARIANTS.items() if k == choose_kernels(PursuitConfig(**CONFIGS["12x9-8v2"]), E, "cpu"))
+DEFAULT_FEW = next(name for name, k in VARIANTS.items() if k == choose_kernels(PursuitConfig(**PARITY_WORLDS["12x9-8v2"]), E, "cpu"))
 
 
 @pytest.mark.parametrize("variant", variant_params([v for v in VARIANTS if v != DEFAULT_FEW]))
@@ -307,8 +256,8 @@ def test_each_kernel_variant_matches_reference_with_few_worlds(variant):
     total: dict[str, int] = {}
     cfgs = []
     for name in variant_configs(variant):
-        cfgs.append(PursuitConfig(**CONFIGS[name]))
-        counts = run_parity(cfgs[-1], seed=77 + sorted(CONFIGS).index(name), episodes=6,
+        cfgs.append(PursuitConfig(**PARITY_WORLDS[name]))
+        counts = run_parity(cfgs[-1], seed=77 + sorted(PARITY_WORLDS).index(name), episodes=6,
                             kernels=VARIANTS[variant])
         total = {k: total.get(k, 0) + v for k, v in counts.items()}
     assert_exercised(total, cfgs)
@@ -320,8 +269,8 @@ def test_one_world_runs_its_own_default_and_matches_reference():
     default = VARIANTS["numpy-compiled" if compiled_available() else "numpy-pairwise-joint-views"]
     total: dict[str, int] = {}
     cfgs = []
-    for name in sorted(CONFIGS):
-        cfgs.append(PursuitConfig(**CONFIGS[name]))
+    for name in sorted(PARITY_WORLDS):
+        cfgs.append(PursuitConfig(**PARITY_WORLDS[name]))
         assert PursuitEnv(cfgs[-1], num_envs=1).kernels == default
         counts = run_parity(cfgs[-1], seed=11, episodes=2, num_envs=1)
         total = {k: total.get(k, 0) + v for k, v in counts.items()}
@@ -334,8 +283,8 @@ def test_each_kernel_variant_matches_reference_with_many_worlds(variant):
     total: dict[str, int] = {}
     cfgs = []
     for name in variant_configs(variant, many=True):
-        cfgs.append(dataclasses.replace(PursuitConfig(**CONFIGS[name]), max_steps=8))
-        counts = run_parity(cfgs[-1], seed=5 + sorted(CONFIGS).index(name), episodes=128, num_envs=128,
+        cfgs.append(dataclasses.replace(PursuitConfig(**PARITY_WORLDS[name]), max_steps=8))
+        counts = run_parity(cfgs[-1], seed=5 + sorted(PARITY_WORLDS).index(name), episodes=128, num_envs=128,
                             kernels=VARIANTS[variant])
         total = {k: total.get(k, 0) + v for k, v in counts.items()}
     assert_exercised(total, cfgs)
@@ -344,14 +293,13 @@ def test_each_kernel_variant_matches_reference_with_many_worlds(variant):
 def test_parity_runs_exercised_the_subtle_move_rule():
     """Across the configs, some claims lost only to higher-priority claims that failed themselves
     (the "every claim counts" clause of the move rule), so parity covers that clause too."""
-    if len(SEEN) < len(CONFIGS):
-        pytest.skip("needs the parity runs of this module (run the whole file)")
-    assert sum(c["losses_to_failed_claims"] for c in SEEN.values()) > 0, SEEN
-    assert sum(c["episodes"] for c in SEEN.values()) >= 200
+    seen = {name: default_parity_counts(name) for name in PARITY_WORLDS}
+    assert sum(c["losses_to_failed_claims"] for c in seen.values()) > 0, seen
+    assert sum(c["episodes"] for c in seen.values()) >= 200
 
 
 def test_reset_with_new_seed_matches_reference():
-    cfg = PursuitConfig(**CONFIGS["7x11-graded-respawn"])
+    cfg = PursuitConfig(**PARITY_WORLDS["7x11-graded-respawn"])
     env = PursuitEnv(cfg, num_envs=3, seed=5)
     for seed in (7, 123):
         obs = env.reset(seed=seed)

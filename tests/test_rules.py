@@ -9,12 +9,13 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
-from test_reference_parity import CONFIGS, VARIANTS, variant_params
 
 from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.policies import scripted_actions
 from pursuit_marl.env.rules import NO_HINTS, StepDraws, observe, step_rules
 from pursuit_marl.env.state import WorldState
+
+from helpers import PARITY_WORLDS, VARIANTS, variant_params
 
 E = 3
 
@@ -34,14 +35,14 @@ def trajectory(name: str, config: dict, kernels, steps: int = 40):
 
 
 @pytest.mark.parametrize("variant", variant_params())
-@pytest.mark.parametrize("config", list(CONFIGS), ids=list(CONFIGS))
+@pytest.mark.parametrize("config", list(PARITY_WORLDS), ids=list(PARITY_WORLDS))
 def test_every_kernel_gives_the_same_states(config, variant):
     """The whole state (seeds, keys, counters, cells, the feature memory and the static grids), compared
     field by field after every step with the plain NumPy kernels'."""
-    if VARIANTS[variant].moves == "scatter" and CONFIGS[config].get("predator_size", 1) != 1:
+    if VARIANTS[variant].moves == "scatter" and PARITY_WORLDS[config].get("predator_size", 1) != 1:
         pytest.skip("scatter moves are for 1x1 predators only (refused otherwise)")
-    base = trajectory(config, CONFIGS[config], VARIANTS["numpy-pairwise"])
-    other = trajectory(config, CONFIGS[config], VARIANTS[variant])
+    base = trajectory(config, PARITY_WORLDS[config], VARIANTS["numpy-pairwise"])
+    other = trajectory(config, PARITY_WORLDS[config], VARIANTS[variant])
     for t, (a, b) in enumerate(zip(base, other)):
         for field in WorldState._fields:
             assert np.array_equal(getattr(a, field), getattr(b, field)), f"{variant}: step {t}, {field}"
@@ -51,7 +52,7 @@ def test_every_kernel_gives_the_same_states(config, variant):
 def test_a_step_is_a_pure_function_of_state_actions_and_draws(variant):
     """step_rules changes none of its inputs, gives the same result twice, and gives it without the host's
     hints (the path that reads nothing on the host computes every world in full)."""
-    cfg = PursuitConfig(**CONFIGS["7x11-graded-respawn"])
+    cfg = PursuitConfig(**PARITY_WORLDS["7x11-graded-respawn"])
     env = PursuitEnv(cfg, num_envs=E, seed=2, kernels=VARIANTS[variant])
     env.reset()
     rules, xp = env.rules, env.rules.xp

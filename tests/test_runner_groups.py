@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import subprocess
 import sys
 import time
@@ -11,13 +10,9 @@ from pathlib import Path
 
 from pursuit_marl.experiments import runner
 from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
-from pursuit_marl.training.metrics import TIMING_COLUMNS
 from pursuit_marl.training.run import train
 
-
-def rows(path: Path) -> list[dict]:
-    with open(path, newline="") as f:
-        return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in csv.DictReader(f)]
+from helpers import csv_rows
 
 
 def test_groups_are_one_per_variant_split_for_idle_workers_and_longest_first(tmp_path):
@@ -42,7 +37,7 @@ def test_a_group_run_by_the_runner_equals_the_seed_trained_alone(tmp_path):
     assert {r.status for r in results} == {"trained"}
     alone = train(run_config(fig, fig.variant("exponential"), budget, 2, prey_root=tmp_path / "r" / "prey"),
                   tmp_path / "alone")
-    assert rows(tmp_path / "r" / "fig10" / "exponential" / "seed2" / "metrics.csv") == rows(alone / "metrics.csv")
+    assert csv_rows(tmp_path / "r" / "fig10" / "exponential" / "seed2" / "metrics.csv") == csv_rows(alone / "metrics.csv")
 
 
 def test_progress_says_runs_done_elapsed_and_eta(tmp_path, monkeypatch):

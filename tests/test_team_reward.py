@@ -8,7 +8,8 @@ import torch
 
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.learners.registry import ALGORITHMS, learner_config
-from test_a2c import A, E, FEAT, N, VIEW, feed, make_rollout
+
+from helpers import A, E, FEAT, N, VIEW, feed, make_rollout
 
 SMALL = dict(hidden=(8,))
 # the learners that keep per-agent rewards to learn from (VDN and QMIX keep each agent's and sum them in the

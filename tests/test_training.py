@@ -1,72 +1,29 @@
 """The training loop end to end: learning on a tiny world, determinism, checkpoints and resume."""
 
-import csv
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
-from pursuit_marl.training.config import TrainConfig
-from pursuit_marl.training.evaluation import play_fixed_games, summarise
 from pursuit_marl.training.trained import load_team_policies
 from pursuit_marl.training.run import train
-from pursuit_marl.training.teams import scripted_team
 
-TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=50)
-from pursuit_marl.training.metrics import TIMING_COLUMNS
-
-TIMING = set(TIMING_COLUMNS)
-
-
-def tiny(**kw) -> TrainConfig:
-    base = dict(preset="paper-15x15-4v1", env=TINY_WORLD, episodes=40, num_envs=8, updates_per_episode=40,
-                batch_size=128, lr=1e-3, hidden=(64, 64), target_update=100, replay_capacity=50_000,
-                eps_points=((0, 1.0), (20, 0.1), (40, 0.05)), prey="random", progress=False, checkpoint_every=40)
-    base.update(kw)
-    return TrainConfig.of(**base)
-
-
-def rows(path: Path) -> list[dict]:
-    with open(path / "metrics.csv", newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def metrics_of_two_runs(cfg: TrainConfig, tmp_path: Path) -> tuple[list[dict], list[dict]]:
-    """The metrics.csv rows, timing columns left out, of two runs of one config."""
-    a, b = train(cfg, tmp_path / "a"), train(cfg, tmp_path / "b")
-    drop = lambda r: {k: v for k, v in r.items() if k not in TIMING}
-    return [drop(r) for r in rows(a)], [drop(r) for r in rows(b)]
-
-
-def evaluate_against_random(run: Path, games: int = 64, seed: int = 999) -> tuple[float, float]:
-    world, learned, prey = load_team_policies(run, prey_override="random", num_envs=games)
-    ours = summarise(play_fixed_games(world, learned, prey, games, seed))["team_return_mean"]
-    rand = summarise(play_fixed_games(world, scripted_team("random", "predator"), prey, games, seed))["team_return_mean"]
-    return ours, rand
-
-
-def assert_beats_random_predators(run: Path) -> None:
-    """The learned team's return is clearly above random predators' on common seeds."""
-    ours, rand = evaluate_against_random(run)
-    # random predators almost never hit twice at once; a learned team must do clearly better
-    assert ours > rand + 5.0, (ours, rand)
-    assert ours > 3 * max(rand, 1.0), (ours, rand)
+from helpers import TINY_WORLD, assert_beats_random_predators, metrics_of_two_runs, rows, tiny_dqn_config
 
 
 @pytest.mark.parametrize("mode", ["distributed", "centralised"])
 def test_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path, mode):
-    assert_beats_random_predators(train(tiny(mode=mode, seed=1), tmp_path / mode))
+    assert_beats_random_predators(train(tiny_dqn_config(mode=mode, seed=1), tmp_path / mode))
 
 
 def test_same_seed_same_metrics(tmp_path):
-    cfg = tiny(episodes=4, updates_per_episode=5)
+    cfg = tiny_dqn_config(episodes=4, updates_per_episode=5)
     ra, rb = metrics_of_two_runs(cfg, tmp_path)
     assert len(ra) == 4
     assert ra == rb
@@ -76,7 +33,7 @@ def test_same_seed_same_metrics(tmp_path):
 
 
 def test_existing_run_is_never_overwritten(tmp_path):
-    cfg = tiny(episodes=2, updates_per_episode=2)
+    cfg = tiny_dqn_config(episodes=2, updates_per_episode=2)
     train(cfg, tmp_path / "r")
     before = (tmp_path / "r" / "metrics.csv").read_text()
     with pytest.raises(ConfigError, match="--resume"):
@@ -87,7 +44,7 @@ def test_existing_run_is_never_overwritten(tmp_path):
 
 
 def test_resume_extends_a_finished_run(tmp_path):
-    cfg = tiny(episodes=3, updates_per_episode=2, checkpoint_every=1)
+    cfg = tiny_dqn_config(episodes=3, updates_per_episode=2, checkpoint_every=1)
     train(cfg, tmp_path / "r")
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert 0 < summary["cpu_time"] and 0 < summary["wall_time"]
@@ -103,7 +60,7 @@ def test_resume_extends_a_finished_run(tmp_path):
 
 
 def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
-    cfg = tiny(episodes=2, updates_per_episode=2, checkpoint_every=1)
+    cfg = tiny_dqn_config(episodes=2, updates_per_episode=2, checkpoint_every=1)
     run = train(cfg, tmp_path / "r")
     for ckpt in (run / "checkpoints").glob("ep-*"):  # no intact one left to fall back to (tests/test_rundir.py)
         (ckpt / "tensors.safetensors").write_bytes(b"not a safetensors file")
@@ -113,7 +70,7 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
 
 
 def test_mismatched_checkpoint_is_a_clear_error(tmp_path):
-    cfg = tiny(episodes=1, updates_per_episode=1)
+    cfg = tiny_dqn_config(episodes=1, updates_per_episode=1)
     run = train(cfg, tmp_path / "r")
     other = train(cfg.replace(hidden=(32,)), tmp_path / "o")
     # graft the other run's checkpoint into this one
@@ -168,7 +125,7 @@ def test_train_cli_options_and_config_file(tmp_path, capsys):
 
 
 def test_evaluate_writes_json_with_baselines(tmp_path, capsys):
-    run = train(tiny(episodes=1, updates_per_episode=1), tmp_path / "r")
+    run = train(tiny_dqn_config(episodes=1, updates_per_episode=1), tmp_path / "r")
     assert main(["evaluate", "--run", str(run), "--episodes", "6"]) == 0
     result = json.loads((run / "evaluation.json").read_text())
     for team in ("learned", "greedy", "random"):
@@ -184,7 +141,7 @@ def test_evaluate_writes_json_with_baselines(tmp_path, capsys):
 @pytest.mark.parametrize("algo", ["dueling_dqn", "drqn"])
 def test_centralised_with_global_state_trains_resumes_and_evaluates(tmp_path, algo):
     recurrent = dict(seq_len=4, burn_in=2) if algo == "drqn" else {}
-    cfg = tiny(mode="centralised", global_state=True, algo=algo, episodes=2, updates_per_episode=2, batch_size=8,
+    cfg = tiny_dqn_config(mode="centralised", global_state=True, algo=algo, episodes=2, updates_per_episode=2, batch_size=8,
                checkpoint_every=1, **recurrent)
     run = train(cfg, tmp_path / "c")
     train(cfg.replace(episodes=3), run, resume=True)

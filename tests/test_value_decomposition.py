@@ -14,8 +14,10 @@ from hypothesis import strategies as st
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.learners.replay import ReplayBatch
 from pursuit_marl.learners.value_decomposition import QMixer, ValueDecompositionConfig, ValueDecompositionLearner
-from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.run import train
+
+from helpers import (TINY_WORLD, assert_beats_random_predators, assert_repeatable_resumable_playable,
+                     tiny_value_decomposition_config)
 
 N, E, A, FEAT = 3, 2, 5, 6
 VIEW = (4, 3, 3)
@@ -250,43 +252,12 @@ def test_state_dict_round_trip_continues_identically():
 
 
 # ---------------------------------------------------------------------- through the training loop
-TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=50)
-
-
-def tiny(algo, **kw) -> TrainConfig:
-    # a short horizon (gamma 0.8) suits the immediate hit rewards; seeds 1, 2 gave VDN 10.0, 10.8 and QMIX 9.2,
-    # 9.4 against 0.6 for random predators (13-20 s each on the loaded 2-core machine; 20 episodes were too few)
-    base = dict(preset="paper-15x15-4v1", env=TINY_WORLD, prey="random", algo=algo, progress=False, episodes=30,
-                num_envs=8, updates_per_episode=30, batch_size=64, lr=1e-3, gamma=0.8, hidden=(64, 64), target_update=100,
-                replay_capacity=20_000, eps_points=((0, 1.0), (15, 0.1), (30, 0.05)), checkpoint_every=30, seed=1)
-    base.update(kw)
-    return TrainConfig.of(**base)
-
-
 @pytest.mark.parametrize("algo", ["vdn", "qmix"])
 def test_beats_random_predators_on_a_tiny_world(tmp_path, algo):
-    from test_training import assert_beats_random_predators
-
-    assert_beats_random_predators(train(tiny(algo), tmp_path / algo))
-
-
-def assert_repeatable_resumable_playable(cfg: TrainConfig, tmp_path) -> None:
-    """Two runs of ``cfg`` (2 episodes, a checkpoint each) log the same metrics; one resumes to a third
-    episode; ``evaluate`` and ``render --run`` play its result."""
-    from test_training import metrics_of_two_runs, rows
-
-    from pursuit_marl.cli import main
-
-    ra, rb = metrics_of_two_runs(cfg, tmp_path)
-    assert len(ra) == 2 and ra == rb and all(r["loss"] not in ("", "nan") for r in ra)
-    run = tmp_path / "a"
-    train(cfg.replace(episodes=3), run, resume=True)
-    assert [int(r["episode"]) for r in rows(run)] == [0, 1, 2]
-    assert main(["evaluate", "--run", str(run), "--episodes", "3"]) == 0
-    assert main(["render", "--run", str(run), "--out", str(tmp_path / "ep.gif")]) == 0
-    assert (tmp_path / "ep.gif").stat().st_size > 0
+    assert_beats_random_predators(train(tiny_value_decomposition_config(algo), tmp_path / algo))
 
 
 def test_same_seed_same_run_resume_evaluate_render(tmp_path):
-    assert_repeatable_resumable_playable(tiny("qmix", episodes=2, updates_per_episode=2, num_envs=2, hidden=(16,),
-                                              checkpoint_every=1, env=dict(TINY_WORLD, max_steps=20)), tmp_path)
+    assert_repeatable_resumable_playable(tiny_value_decomposition_config(
+        "qmix", episodes=2, updates_per_episode=2, num_envs=2, hidden=(16,), checkpoint_every=1,
+        env=dict(TINY_WORLD, max_steps=20)), tmp_path)
