@@ -14,7 +14,7 @@ PIP     := $(BIN)/pip install -q -c $(CONSTRAINTS)
 EXTRAS  := dev,fast,peers,tensorboard,ray
 LOCK_VENV := .venv-constraints
 
-.PHONY: install demo test bench coverage reproduce clean constraints
+.PHONY: install demo test test-fast bench coverage reproduce clean constraints
 
 $(STAMP): pyproject.toml $(CONSTRAINTS)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -28,8 +28,15 @@ install: $(STAMP)
 demo: $(STAMP)
 	OMP_NUM_THREADS=1 $(BIN)/pursuit-marl demo --out demo
 
+# every test, on two cores (pytest-xdist): before a commit, and in CI (.ci/run). loadgroup keeps the tests
+# of one xdist_group on one worker (those of tests/test_experiments.py that share its trained fig5 runs)
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadgroup
+
+# the edit loop: every test but those marked slow (they train for more than a few seconds, start
+# processes or run Ray); `make test` runs those too
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
 
 # line coverage of the world (src/pursuit_marl/env) by its own tests; fails under 95%. The compiled
 # kernels run as plain Python here (NUMBA_DISABLE_JIT), so that their lines are traced and checked too.

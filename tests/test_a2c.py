@@ -223,6 +223,7 @@ def test_train_config_builds_an_a2c_learner_with_its_own_defaults():
 
 
 # ---------------------------------------------------------------------- learning through the training loop
+@pytest.mark.slow
 def test_a2c_beats_random_predators_on_a_tiny_world(tmp_path):
     # 64 worlds and 2-step rollouts: 25 updates of 256 samples per episode; a short horizon (gamma 0.8)
     # suits the immediate hit rewards. Epsilon > 0 only means "sample" for A2C (0 would be greedy).

@@ -106,6 +106,7 @@ def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp
         ab.main(argv[:8] + ["--arm", f"base:{common}", "--arm", "base:"])
 
 
+@pytest.mark.slow
 def test_schedule_ab_arms_trained_at_once_give_the_table_of_arms_trained_in_turn(tmp_path, capsys):
     """--workers 2 trains the arms in two processes: the same runs, the same table, each arm's printout whole."""
     from helpers import TINY_WORLD

@@ -193,6 +193,7 @@ def test_plot_of_a_figure_not_in_the_results_names_the_ones_there(tmp_path, caps
 
 
 # ------------------------------------------------------------------------------------ the demo
+@pytest.mark.slow
 def test_demo_end_to_end_writes_its_table_plot_and_gifs(tmp_path, capsys):
     evaluation = run_demo(tmp_path / "demo", episodes=2)
     out = capsys.readouterr().out

@@ -479,6 +479,7 @@ def test_train_config_builds_a_drqn_learner():
 
 
 # ---------------------------------------------------------------------- learning through the training loop
+@pytest.mark.slow
 def test_drqn_beats_random_predators_on_a_tiny_world(tmp_path):
     # 20 episodes of 8 worlds, 25 updates of 32 windows (4 burn-in + 8 trained slots) after each.
     # Seeds 1, 2, 3 gave 13.9, 11.2, 12.7 against 0.6 for random predators (about 17 s of CPU each).

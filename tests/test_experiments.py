@@ -43,7 +43,9 @@ def all_metrics(results: Path) -> dict[str, list[dict]]:
 
 @pytest.fixture(scope="module")
 def smoke_fig5(tmp_path_factory) -> Path:
-    """fig5 at the smoke budget, trained once through the local process pool (2 workers)."""
+    """fig5 at the smoke budget, trained once through the local process pool (2 workers). The tests that use
+    it are marked slow, and put in one xdist_group so that `make test` (pytest-xdist, --dist loadgroup) runs
+    them on one worker, where the fixture trains once."""
     out = tmp_path_factory.mktemp("results")
     rc = cli(["reproduce", "fig5", "--budget", "smoke", "--workers", "2", "--out", str(out),
               "--report", str(out / "docs" / "reproduction.md")])
@@ -54,6 +56,8 @@ def smoke_fig5(tmp_path_factory) -> Path:
 # ---------------------------------------------------------------------------- end to end
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_smoke_fig5_end_to_end(smoke_fig5):
     out = smoke_fig5
     spec, budget = FIGURES["fig5"], BUDGETS["smoke"]
@@ -117,6 +121,8 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
     assert "## Deviations from the paper" in report and "| steps per game | 400 " in report  # smoke plays 20
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_rerun_skips_finished_runs(smoke_fig5):
     before = {p: p.stat().st_mtime_ns for p in smoke_fig5.rglob("metrics.csv")}
     rows = all_metrics(smoke_fig5)
@@ -126,6 +132,8 @@ def test_rerun_skips_finished_runs(smoke_fig5):
     assert all_metrics(smoke_fig5) == rows
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_rerun_with_another_budget_is_refused(smoke_fig5):
     manifest = (smoke_fig5 / "fig5" / "experiment.json").read_text()
     with pytest.raises(ConfigError, match="another configuration"):
@@ -133,6 +141,8 @@ def test_rerun_with_another_budget_is_refused(smoke_fig5):
     assert (smoke_fig5 / "fig5" / "experiment.json").read_text() == manifest
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_more_seeds_of_some_variants(smoke_fig5, tmp_path):
     """--variants runs only the named variants' seeds; the manifest keeps what the others were asked for."""
     out = tmp_path / "results"
@@ -161,6 +171,8 @@ def test_more_seeds_of_some_variants(smoke_fig5, tmp_path):
             runner.reproduce(bad["figure"], "smoke", out, variants=bad["variants"], log=None)
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_rerun_resumes_interrupted_run(smoke_fig5, tmp_path):
     out = tmp_path / "results"
     shutil.copytree(smoke_fig5, out)
@@ -257,6 +269,8 @@ def _learners_available() -> bool:
     return all(importlib.util.find_spec(f"pursuit_marl.learners.{m}") is not None for m in ("a2c", "drqn"))
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_smoke_all_figures(smoke_fig5, tmp_path):
     """`reproduce all` end to end; while A2C and DRQN are missing, every other figure one by one."""
     out = tmp_path / "results"
@@ -293,6 +307,8 @@ def test_smoke_all_figures(smoke_fig5, tmp_path):
         pytest.skip("fig11 not run: the A2C and DRQN learners are not implemented yet (the other figures passed)")
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_plot_and_report_commands_redraw_without_training(smoke_fig5, tmp_path, capsys):
     out = tmp_path / "results"
     shutil.copytree(smoke_fig5, out)
@@ -313,6 +329,8 @@ def test_plot_and_report_commands_redraw_without_training(smoke_fig5, tmp_path, 
 # ---------------------------------------------------------------------------- Ray
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_ray_backend_matches_local(smoke_fig5, tmp_path):
     pytest.importorskip("ray", reason="Ray is not installed (pip install 'pursuit-marl[ray]')")
     out = tmp_path / "ray_results"
@@ -500,6 +518,8 @@ def test_sweep_gives_every_algorithm_a_grid_of_the_same_size():
         uneven.spec()
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_shared_prey_are_trained_once_and_an_unchecked_one_is_finished(smoke_fig5, tmp_path):
     """A rerun trains no prey again; prey whose run finished but whose export and check were lost (a kill
     between them) are exported and checked without training, and the figure's runs are skipped."""

@@ -15,6 +15,7 @@ from pursuit_marl.training.teams import scripted_team
 from helpers import rows, tiny_dqn_config
 
 
+@pytest.mark.slow
 def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_path):
     """Prey trained against greedy predators are worth hunting: greedy predators score no more per game
     against them than against random prey (the rule every world's shared prey are checked by)."""

@@ -298,6 +298,7 @@ def test_state_dict_round_trip_continues_identically():
 
 
 # ---------------------------------------------------------------------- through the training loop
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
 def test_beats_random_predators_on_a_tiny_world(tmp_path, algo):
     assert_beats_random_predators(train(tiny_ppo_config(algo), tmp_path / algo))

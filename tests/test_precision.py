@@ -95,6 +95,7 @@ def test_train_config_rejects_unknown_precision():
         TrainConfig.of(precision="fp8")
 
 
+@pytest.mark.slow
 def test_bfloat16_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path):
     from helpers import assert_beats_random_predators, tiny_dqn_config
     from pursuit_marl.training.run import train

@@ -41,17 +41,21 @@ def assert_group_equals_separate_runs(cfg: TrainConfig, tmp_path: Path, seeds=SE
     assert all(r["loss"] not in ("", "nan") for r in untimed_rows(group[0])[1:])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(ALGORITHM_CASES))
 def test_group_equals_separate_runs(tmp_path, name):
     assert_group_equals_separate_runs(group_config(**ALGORITHM_CASES[name]), tmp_path)
 
 
+@pytest.mark.slow
 def test_group_of_two_threads_equals_separate_runs(tmp_path):
     """The update's products may be split across threads: still every run's own numbers."""
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
-        assert_group_equals_separate_runs(group_config(**REPLAY), tmp_path, seeds=(1, 2))
+        # two episodes of three updates: each of them splits its products across the threads as the four
+        # episodes did (and two threads on two busy cores wait for each other at every product)
+        assert_group_equals_separate_runs(group_config(**REPLAY, episodes=2), tmp_path, seeds=(1, 2))
     finally:
         torch.set_num_threads(before)
 
@@ -69,6 +73,7 @@ def test_runs_of_a_group_must_differ_in_their_seed_only(tmp_path):
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
+@pytest.mark.slow
 def test_train_cli_seeds_writes_the_runs_of_separate_train_calls(tmp_path, capsys):
     args = ["train", "--preset", "paper-15x15-4v1", "--episodes", "2", "--num-envs", "2", "--updates-per-episode", "2",
             "--batch-size", "8", "--replay-capacity", "500", "--hidden", "8", "--no-progress", "--prey", "random"]
@@ -85,6 +90,7 @@ def test_train_cli_seeds_writes_the_runs_of_separate_train_calls(tmp_path, capsy
     assert "not both" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_killed_group_resumes_every_run_from_its_own_checkpoint(tmp_path):
     out = tmp_path / "g"
     args = ["train", "--preset", "paper-15x15-4v1", "--out", str(out), "--seeds", "0,1,2", "--episodes", "24",

@@ -121,6 +121,7 @@ with run_directory(cfg, sys.argv[1], resume=True):
 """
 
 
+@pytest.mark.slow
 def test_a_run_in_use_is_locked_and_a_killed_holder_does_not_block_the_next(tmp_path, capsys):
     out = train(smallest_run_config(), tmp_path / "D")
     ready = tmp_path / "ready"

@@ -8,6 +8,8 @@ import time
 from functools import partial
 from pathlib import Path
 
+import pytest
+
 from pursuit_marl.experiments import runner
 from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
 from pursuit_marl.training.run import train
@@ -31,13 +33,18 @@ def test_groups_are_one_per_variant_split_for_idle_workers_and_longest_first(tmp
     assert runner.plan_groups(fig11, workers=2)[0].runs[0].variant == "drqn"  # the costliest starts first
 
 
+@pytest.mark.slow
 def test_a_group_run_by_the_runner_equals_the_seed_trained_alone(tmp_path):
     fig, budget = FIGURES["fig10"], BUDGETS["smoke"]
-    results = runner.reproduce("fig10", "smoke", tmp_path / "r", seeds=3, workers=1, log=None)
+    # one variant's group of two seeds: its second run is a member of a group all the same (three seeds of
+    # both variants checked the same on three times the training)
+    results = runner.reproduce("fig10", "smoke", tmp_path / "r", seeds=2, variants=["exponential"], workers=1, log=None)
     assert {r.status for r in results} == {"trained"}
-    alone = train(run_config(fig, fig.variant("exponential"), budget, 2, prey_root=tmp_path / "r" / "prey"),
+    assert sorted(r.spec.label for r in results if r.spec.figure == "fig10") == [
+        "fig10/exponential/seed0", "fig10/exponential/seed1"]
+    alone = train(run_config(fig, fig.variant("exponential"), budget, 1, prey_root=tmp_path / "r" / "prey"),
                   tmp_path / "alone")
-    assert csv_rows(tmp_path / "r" / "fig10" / "exponential" / "seed2" / "metrics.csv") == csv_rows(alone / "metrics.csv")
+    assert csv_rows(tmp_path / "r" / "fig10" / "exponential" / "seed1" / "metrics.csv") == csv_rows(alone / "metrics.csv")
 
 
 def test_progress_says_runs_done_elapsed_and_eta(tmp_path, monkeypatch):
@@ -99,6 +106,7 @@ def test_the_eta_of_runs_stopped_by_cpu_minutes_counts_their_cpu_time(tmp_path):
     assert runner._Progress._cpu_fraction(runner.plan_groups([(free[0], False)], 1)[0]) == 0.0
 
 
+@pytest.mark.slow
 def test_the_runner_log_is_flushed_when_piped():
     code = ("import time; from pursuit_marl.experiments.runner import say; say('started'); time.sleep(30)")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)

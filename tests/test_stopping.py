@@ -111,6 +111,7 @@ def _message(err: str, command: str) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_train_stops_at_once_and_resumes(tmp_path, signum):
     out = tmp_path / "run"
@@ -150,11 +151,14 @@ def _fig4_runs(tmp_path: Path) -> list[Path]:
     return sorted(p.parent for p in (tmp_path / "results" / "fig4").glob("*/seed*/config.json"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum,whole_group,workers", [(signal.SIGINT, True, 2), (signal.SIGTERM, False, 2),
                                                         (signal.SIGINT, True, 1)],
                          ids=["ctrl-c-to-the-group", "sigterm-to-the-parent", "ctrl-c-one-worker"])
 def test_reproduce_stops_every_worker_and_resumes(tmp_path, signum, whole_group, workers):
-    episodes = 60  # long enough to be stopped part-way (polled every 0.2 s), and for the rerun to finish them
+    # long enough to be stopped part-way: the stop comes within a poll (0.2 s) of a run's second episode, and
+    # at most a few episodes later every worker has stopped (60 episodes checked the same, three times slower)
+    episodes = 20
     proc = _reproduce(tmp_path, episodes, workers, start_new_session=True)
     _wait_for(lambda: any(_rows(r / "metrics.csv") >= 2 for r in _fig4_runs(tmp_path)), proc)
     rc, stdout, err = _stop(proc, signum, whole_group)

@@ -17,13 +17,17 @@ from pursuit_marl.training.run import train
 from helpers import TINY_WORLD, assert_beats_random_predators, metrics_of_two_runs, rows, tiny_dqn_config
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["distributed", "centralised"])
 def test_dueling_dqn_beats_random_predators_on_a_tiny_world(tmp_path, mode):
     assert_beats_random_predators(train(tiny_dqn_config(mode=mode, seed=1), tmp_path / mode))
 
 
 def test_same_seed_same_metrics(tmp_path):
-    cfg = tiny_dqn_config(episodes=4, updates_per_episode=5)
+    # two worlds of 20-step games and batches of 32 (not the learning settings' 8 worlds of 50 steps and
+    # 128): every step still draws from the seeded streams and every update samples them, so a seed that
+    # leaked anywhere would show as it does at the larger size
+    cfg = tiny_dqn_config(episodes=4, updates_per_episode=5, num_envs=2, batch_size=32, env=dict(TINY_WORLD, max_steps=20))
     ra, rb = metrics_of_two_runs(cfg, tmp_path)
     assert len(ra) == 4
     assert ra == rb
@@ -81,6 +85,7 @@ def test_mismatched_checkpoint_is_a_clear_error(tmp_path):
         load_team_policies(run)
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_without_lost_or_duplicate_episodes(tmp_path):
     run = tmp_path / "killed"
     args = ["train", "--preset", "paper-15x15-4v1", "--out", str(run), "--episodes", "30", "--num-envs", "2",
