@@ -34,9 +34,9 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 --dist loadgroup
 
 # the edit loop: every test but those marked slow (they train for more than a few seconds, start
-# processes or run Ray); `make test` runs those too
+# processes or run Ray), also on two cores; `make test` runs those too
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -n 2 -m "not slow"
 
 # line coverage of the world (src/pursuit_marl/env) by its own tests; fails under 95%. The compiled
 # kernels run as plain Python here (NUMBA_DISABLE_JIT), so that their lines are traced and checked too.
