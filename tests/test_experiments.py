@@ -55,6 +55,19 @@ def smoke_fig5(tmp_path_factory) -> Path:
     return out
 
 
+def test_every_test_of_the_trained_fig5_runs_is_slow_and_in_their_xdist_group():
+    """A test that reads smoke_fig5 without both marks would train fig5 in make test-fast, or a second time on
+    the other make test worker."""
+    import inspect
+
+    users = [f for name, f in globals().items() if name.startswith("test_") and callable(f)
+             and "smoke_fig5" in inspect.signature(f).parameters]
+    assert len(users) >= 10, "the tests of the fixture must be found for this to mean anything"
+    for f in users:
+        marks = {(m.name, m.args) for m in getattr(f, "pytestmark", [])}
+        assert ("slow", ()) in marks and ("xdist_group", ("smoke_fig5",)) in marks, f.__name__
+
+
 # ---------------------------------------------------------------------------- end to end
 
 
@@ -543,6 +556,8 @@ def test_shared_prey_are_trained_once_and_an_unchecked_one_is_finished(smoke_fig
     assert any("shared prey: 1 of 2 to train" in line for line in lines)
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_reference_teams_are_played_once_on_the_evaluation_games(smoke_fig5, tmp_path):
     """reproduce plays the greedy and random predators against each prey seed on the runs' evaluation games; the
     step is resumable (a second call plays nothing) and deterministic (a fresh play gives the same numbers)."""
