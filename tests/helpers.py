@@ -2,7 +2,8 @@
 variants and parity worlds, and the actor-critic rollouts of the learner tests.
 
 A test file imports these from here (``from helpers import ...``), never from another test file, so
-that each test file can be run, moved or deleted on its own.
+that each test file can be run, moved or deleted on its own. The fixtures that several files use are in
+conftest.py, where pytest finds them; the synthetic run directories of the report's tests in synthetic_runs.py.
 """
 
 from __future__ import annotations

@@ -13,6 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from pursuit_marl.experiments.data import load_figure
+from pursuit_marl.experiments.specs import FIGURES
+from pursuit_marl.experiments.verdicts import evaluate_figure
 from pursuit_marl.training.evaluation import eval_columns
 from pursuit_marl.training.metrics import metric_columns
 
@@ -71,3 +74,16 @@ def settle(n: int, start: float, end: float, noise: float, rng: np.random.Genera
     plateaued by the second half, as the plateau test asks), with Gaussian noise."""
     half = n // 2
     return np.concatenate([np.linspace(start, end, half), np.full(n - half, float(end))]) + rng.normal(0, noise, n)
+
+
+def fig11_verdicts(root: Path, dueling: float, others: float, noise: float, evaluations: int, rng_seed: int,
+                   seeds: int = 5) -> dict[str, list[str]]:
+    """fig11's runs with level curves (duelling DQN at ``dueling``, the other variants at ``others``, each point
+    with Gaussian noise), written under ``root``: the verdicts of each of fig11's claims on them, by its quote."""
+    rng = np.random.default_rng(rng_seed)
+    for seed in range(seeds):
+        for v in FIGURES["fig11"].variants:
+            level = dueling if v.name == "dueling_dqn" else others
+            write_run(root / "fig11" / v.name / f"seed{seed}", np.full(evaluations, level) + rng.normal(0, noise, evaluations),
+                      seed=seed)
+    return {c.quote: [r.verdict for r in rs] for c, rs in evaluate_figure(FIGURES["fig11"], load_figure(root, "fig11"))}

@@ -27,12 +27,6 @@ def one_line(err: pytest.ExceptionInfo) -> str:
     return text
 
 
-@pytest.fixture
-def no_cuda(monkeypatch):
-    """A machine without CUDA, whatever this one has."""
-    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-
-
 # ------------------------------------------------------------------------------------ the PettingZoo face
 @pytest.mark.parametrize("seed", [-1, 2**32, 2**70, "a", 1.5, True, [3]])
 def test_parallel_env_reset_rejects_a_bad_seed(seed):

@@ -8,16 +8,14 @@ with the plain 10% margin. Each has a test here that fails when it is planted.
 
 import json
 
-import numpy as np
 import pytest
 import torch
-from synthetic_runs import write_run
+from synthetic_runs import fig11_verdicts
 from helpers import tiny_dqn_config
 
 from pursuit_marl.experiments.claims import MARGIN_REL, STRONG_MARGIN_REL
-from pursuit_marl.experiments.data import load_figure
 from pursuit_marl.experiments.specs import FIGURES
-from pursuit_marl.experiments.verdicts import FAILS, HOLDS, evaluate_figure
+from pursuit_marl.experiments.verdicts import FAILS, HOLDS
 from pursuit_marl.learners.registry import ALGORITHM_NAMES, DQN_FAMILY
 from pursuit_marl.training.prey import PREY_LEARNER
 from pursuit_marl.training.run import train
@@ -112,24 +110,16 @@ def test_the_centralised_learner_samples_n_times_the_batch(mode):
 # ---------------------------------------------------------------------------- strong claims
 
 
-def _fig11_overall(root, dueling: float, others: float, noise: float = 0.2):
-    rng = np.random.default_rng(1)
-    for seed in range(5):
-        for v in FIGURES["fig11"].variants:
-            level = dueling if v.name == "dueling_dqn" else others
-            write_run(root / "fig11" / v.name / f"seed{seed}", np.full(12, level) + rng.normal(0, noise, 12), seed=seed)
-    return {c.quote: [r.verdict for r in rs] for c, rs in evaluate_figure(FIGURES["fig11"], load_figure(root, "fig11"))}
-
-
 def test_a_far_claim_needs_the_strong_margin_not_the_plain_one(tmp_path):
     """18% above: clear of the plain 10% margin, short of the strong 25% one: "far worse" does not hold,
     while the plain "early stage is better" test on the same runs holds."""
     assert STRONG_MARGIN_REL == 0.25 and MARGIN_REL == 0.10
     far, early = FIGURES["fig11"].claims[3].quote, FIGURES["fig11"].claims[2].quote
-    v = _fig11_overall(tmp_path / "a", dueling=118.0, others=100.0)
+    v = fig11_verdicts(tmp_path / "a", dueling=118.0, others=100.0, noise=0.2, evaluations=12, rng_seed=1)
     assert v[far] == [FAILS, FAILS] and v[early] == [HOLDS, HOLDS]
     assert all(t.margin_fraction == STRONG_MARGIN_REL for t in FIGURES["fig11"].claims[3].tests)
-    assert _fig11_overall(tmp_path / "b", dueling=140.0, others=100.0)[far] == [HOLDS, HOLDS]
+    assert fig11_verdicts(tmp_path / "b", dueling=140.0, others=100.0, noise=0.2, evaluations=12,
+                          rng_seed=1)[far] == [HOLDS, HOLDS]
 
 
 # ---------------------------------------------------------------------------- the evaluations

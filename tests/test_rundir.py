@@ -32,12 +32,6 @@ def episodes_logged(run: Path) -> list[int]:
         return [int(r["episode"]) for r in csv.DictReader(f)]
 
 
-@pytest.fixture
-def no_cuda(monkeypatch):
-    """A machine without CUDA, whatever this one has."""
-    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-
-
 # ------------------------------------------------------------------------------------ failed starts
 def test_failed_first_start_leaves_no_run_dir_and_the_corrected_command_runs(tmp_path, no_cuda, capsys):
     out = tmp_path / "D"

@@ -7,7 +7,7 @@ import shutil
 
 import numpy as np
 import pytest
-from synthetic_runs import curve, settle, write_run
+from synthetic_runs import curve, fig11_verdicts, settle, write_run
 
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.experiments.data import load_figure, statistic
@@ -104,24 +104,15 @@ def test_the_report_lists_what_would_decide_its_open_tests(tmp_path):
     assert len(row) == 1 and row[0].count("|") == 7  # figure, test, CI now, seeds now, seeds needed, verdict
 
 
-def _fig11(root, dueling: float, others: float, noise: float = 0.05, seeds: int = 5) -> dict:
-    rng = np.random.default_rng(4)
-    for seed in range(seeds):
-        for v in FIGURES["fig11"].variants:
-            level = dueling if v.name == "dueling_dqn" else others
-            write_run(root / "fig11" / v.name / f"seed{seed}", np.full(40, level) + rng.normal(0, noise, 40), seed=seed)
-    return {c.quote: [r.verdict for r in rs] for c, rs in evaluate_figure(FIGURES["fig11"], load_figure(root, "fig11"))}
-
-
 def test_far_claim_with_a_tiny_positive_difference_does_not_hold(tmp_path):
     far = FIGURES["fig11"].claims[3].quote
-    tiny = _fig11(tmp_path / "tiny", dueling=101.0, others=100.0)
+    tiny = fig11_verdicts(tmp_path / "tiny", dueling=101.0, others=100.0, noise=0.05, evaluations=40, rng_seed=4)
     assert tiny[far] == [FAILS, FAILS]
     # the same difference passes the plain rule: the strong margin is what decides
     runs = load_figure(tmp_path / "tiny", "fig11")
     d = [statistic(runs["dueling_dqn"][s], "overall") - statistic(runs["a2c"][s], "overall") for s in range(5)]
     assert min(d) > 0 and verdict("greater", d, 10.1)[0] == HOLDS
-    large = _fig11(tmp_path / "large", dueling=150.0, others=100.0)
+    large = fig11_verdicts(tmp_path / "large", dueling=150.0, others=100.0, noise=0.05, evaluations=40, rng_seed=4)
     assert large[far] == [HOLDS, HOLDS]
 
 
