@@ -148,7 +148,8 @@ ALGORITHM_CASES = {
     "qmix-distributed": dict(REPLAY, algo="qmix", mode="distributed"),
     "ippo": dict(algo="ippo", n_steps=4, epochs=2, minibatches=3),
     "mappo": dict(algo="mappo", n_steps=4, epochs=2, minibatches=2),
-    "mappo-distributed-team": dict(algo="mappo", n_steps=4, epochs=2, minibatches=2, mode="distributed", team_reward=True),
+    "mappo-distributed-team": dict(algo="mappo", n_steps=4, epochs=2, minibatches=2, mode="distributed",
+                                   team_reward=True),
     "learned-prey": dict(REPLAY, prey="learned", prey_train_episodes=2),
     "team-prey": dict(REPLAY, team="prey", prey="flee"),
 }
@@ -294,7 +295,8 @@ def make_rollout(g, T, cut_after=None):
         nxt = obs()
         final = obs()  # the finished episode's last observation, distinct from the auto-reset one
         done = (term | trunc)[:, None]
-        final = (torch.where(done[..., None, None, None], final[0], nxt[0]), torch.where(done[..., None], final[1], nxt[1]))
+        final = (torch.where(done[..., None, None, None], final[0], nxt[0]),
+                 torch.where(done[..., None], final[1], nxt[1]))
         steps.append(dict(view=cur[0], feat=cur[1], action=torch.randint(0, A, (E, N), generator=g),
                           reward=torch.randn(E, N, generator=g), term=term, trunc=trunc,
                           next_view=nxt[0], next_feat=nxt[1], final_view=final[0], final_feat=final[1]))

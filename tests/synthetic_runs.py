@@ -84,6 +84,6 @@ def fig11_verdicts(root: Path, dueling: float, others: float, noise: float, eval
     for seed in range(seeds):
         for v in FIGURES["fig11"].variants:
             level = dueling if v.name == "dueling_dqn" else others
-            write_run(root / "fig11" / v.name / f"seed{seed}", np.full(evaluations, level) + rng.normal(0, noise, evaluations),
-                      seed=seed)
+            y = np.full(evaluations, level) + rng.normal(0, noise, evaluations)
+            write_run(root / "fig11" / v.name / f"seed{seed}", y, seed=seed)
     return {c.quote: [r.verdict for r in rs] for c, rs in evaluate_figure(FIGURES["fig11"], load_figure(root, "fig11"))}

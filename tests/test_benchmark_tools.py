@@ -25,8 +25,9 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
 
     fvg = _load("final_vs_greedy")
     prey_dir = tmp_path / "prey"
-    train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0), prey_dir / "seed0")
-    train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0, seed=1), prey_dir / "seed1")
+    prey = tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=2, eval_points=0)
+    train(prey, prey_dir / "seed0")
+    train(prey.replace(seed=1), prey_dir / "seed1")
     world = [x for k, v in TINY_WORLD.items() for x in ("--set", f"{k}={v}")]
     argv = ["--cpu-minutes", "5", "--episodes", "2", "--seeds", "0,1", "--games", "8", "--out", str(tmp_path / "r"),
             "--prey", "flee,trained", "--prey-dir", str(prey_dir), *world, "--set", "num_envs=2",

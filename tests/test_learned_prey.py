@@ -37,8 +37,8 @@ def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_pa
 
 
 def test_prey_learn_for_a_period_then_freeze(tmp_path):
-    run = train(tiny_dqn_config(prey="learned", prey_train_episodes=2, episodes=4, updates_per_episode=3, checkpoint_every=1),
-                tmp_path / "both")
+    run = train(tiny_dqn_config(prey="learned", prey_train_episodes=2, episodes=4, updates_per_episode=3,
+                                checkpoint_every=1), tmp_path / "both")
     states = sorted((run / "checkpoints").glob("ep-*"))
     teams = json.loads((states[-1] / "state.json").read_text())["teams"]
     assert {t["side"]: t.get("frozen") for t in teams} == {"predator": False, "prey": True}
@@ -51,14 +51,16 @@ def test_prey_learn_for_a_period_then_freeze(tmp_path):
 
 def test_prey_checkpoint_loads_a_trained_prey_team(tmp_path):
     prey_run = train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=3), tmp_path / "prey")
-    both = train(tiny_dqn_config(prey="learned", prey_checkpoint=str(prey_run), episodes=2, updates_per_episode=3), tmp_path / "p")
+    both = train(tiny_dqn_config(prey="learned", prey_checkpoint=str(prey_run), episodes=2, updates_per_episode=3),
+                 tmp_path / "p")
     mine = load_run(both).prey.learner.state_dict()
     theirs = load_run(prey_run).prey.learner.state_dict()
     for key in mine:
         if key.startswith("online."):
             assert (mine[key] == theirs[key]).all(), key  # loaded and frozen: the weights did not move
     with pytest.raises(CheckpointError, match="no trained prey"):
-        train(tiny_dqn_config(prey="learned", prey_checkpoint=str(_predators_only(tmp_path)), episodes=1), tmp_path / "x")
+        train(tiny_dqn_config(prey="learned", prey_checkpoint=str(_predators_only(tmp_path)), episodes=1),
+              tmp_path / "x")
     assert main(["evaluate", "--run", str(prey_run), "--games", "4"]) == 0
     result = json.loads((prey_run / "evaluation.json").read_text())
     assert set(result) >= {"learned", "flee", "random"} and result["predators"] == "greedy"
@@ -84,7 +86,8 @@ def test_an_artifact_is_the_prey_network_alone_and_plays_as_the_run(tmp_path):
     from pursuit_marl.training.rundir import load_run_config
     from pursuit_marl.training.teams import build_prey_team
 
-    prey_run = train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0), tmp_path / "p")
+    prey_run = train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0),
+                     tmp_path / "p")
     export_artifact(prey_run)
     weights, _ = prey_tensors(prey_run)
     assert weights and all(k.startswith("prey.online.") for k in weights)
@@ -105,7 +108,8 @@ def test_an_artifact_is_the_prey_network_alone_and_plays_as_the_run(tmp_path):
 
 def test_evaluate_plays_any_predators_against_any_prey(tmp_path, capsys):
     """`evaluate --predators greedy --prey-run DIR` without a run; --json prints the JSON; bad pairs are refused."""
-    prey_run = train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0), tmp_path / "p")
+    prey_run = train(tiny_dqn_config(team="prey", prey="flee", episodes=2, updates_per_episode=3, eval_points=0),
+                     tmp_path / "p")
     world = ["--preset", "paper-15x15-4v1"] + [f"--set={k}={v}" for k, v in
                                                 {"height": 7, "width": 7, "num_predators": 2, "num_prey": 1,
                                                  "capture_threshold": 2, "max_steps": 50}.items()]

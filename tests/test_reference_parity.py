@@ -247,7 +247,8 @@ def assert_exercised(counts: dict[str, int], cfgs: list[PursuitConfig]) -> None:
 
 
 #: the variant that E worlds get by default (compiled moves and observations where numba is installed)
-DEFAULT_FEW = next(name for name, k in VARIANTS.items() if k == choose_kernels(PursuitConfig(**PARITY_WORLDS["12x9-8v2"]), E, "cpu"))
+DEFAULT_FEW = next(name for name, k in VARIANTS.items()
+                   if k == choose_kernels(PursuitConfig(**PARITY_WORLDS["12x9-8v2"]), E, "cpu"))
 
 
 @pytest.mark.parametrize("variant", variant_params([v for v in VARIANTS if v != DEFAULT_FEW]))

@@ -68,7 +68,8 @@ def test_runs_of_a_group_must_differ_in_their_seed_only(tmp_path):
     with pytest.raises(ConfigError, match="one run directory per run"):
         train_group([group_config(seed=0), group_config(seed=1)], [tmp_path / "a"])
     # the learners' own defaults count: lr left unset is the algorithm's 1e-4, not a difference
-    train_group([group_config(seed=0, lr=1e-4, episodes=1), TrainConfig.of(**{**group_config(seed=1, episodes=1).to_dict(), "lr": 1e-4})],
+    train_group([group_config(seed=0, lr=1e-4, episodes=1),
+                 TrainConfig.of(**{**group_config(seed=1, episodes=1).to_dict(), "lr": 1e-4})],
                 [tmp_path / "c", tmp_path / "d"])
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 

@@ -44,7 +44,8 @@ def test_failed_first_start_leaves_no_run_dir_and_the_corrected_command_runs(tmp
     # the same through the command line, then the corrected command (neither --resume nor a new --out needed)
     args = ["train", "--out", str(out), "--preset", "paper-15x15-4v1", "--episodes", "1", "--num-envs", "1",
             "--updates-per-episode", "1", "--batch-size", "8", "--hidden", "8", "--replay-capacity", "1000",
-            "--no-progress", "--prey", "random"] + [a for k, v in smallest_run_config().env.items() for a in ("--set", f"{k}={v}")]
+            "--no-progress", "--prey", "random"] + [a for k, v in smallest_run_config().env.items()
+                                                     for a in ("--set", f"{k}={v}")]
     assert main(args + ["--device", "cuda"]) == 2
     assert "no CUDA device" in capsys.readouterr().err
     assert not out.exists()
@@ -73,7 +74,8 @@ def test_leftovers_of_a_killed_start_do_not_block_a_new_run(tmp_path):
         p.unlink()
     import shutil
     shutil.rmtree(out / "checkpoints")
-    train(smallest_run_config(), out, resume=True)  # --resume of nothing: starts it, not "cannot resume with different settings"
+    # --resume of nothing: starts it, not "cannot resume with different settings"
+    train(smallest_run_config(), out, resume=True)
     assert TrainConfig.from_dict(json.loads((out / "config.json").read_text())) == smallest_run_config()
 
 

@@ -46,7 +46,8 @@ def test_a_group_run_by_the_runner_equals_the_seed_trained_alone(tmp_path):
         "fig10/exponential/seed0", "fig10/exponential/seed1"]
     alone = train(run_config(fig, fig.variant("exponential"), budget, 1, prey_root=tmp_path / "r" / "prey"),
                   tmp_path / "alone")
-    assert csv_rows(tmp_path / "r" / "fig10" / "exponential" / "seed1" / "metrics.csv") == csv_rows(alone / "metrics.csv")
+    grouped = tmp_path / "r" / "fig10" / "exponential" / "seed1"
+    assert csv_rows(grouped / "metrics.csv") == csv_rows(alone / "metrics.csv")
 
 
 def test_progress_says_runs_done_elapsed_and_eta(tmp_path, monkeypatch):

@@ -28,7 +28,8 @@ def test_same_seed_same_metrics(tmp_path):
     # two worlds of 20-step games and batches of 32 (not the learning settings' 8 worlds of 50 steps and
     # 128): every step still draws from the seeded streams and every update samples them, so a seed that
     # leaked anywhere would show as it does at the larger size
-    cfg = tiny_dqn_config(episodes=4, updates_per_episode=5, num_envs=2, batch_size=32, env=dict(TINY_WORLD, max_steps=20))
+    cfg = tiny_dqn_config(episodes=4, updates_per_episode=5, num_envs=2, batch_size=32,
+                          env=dict(TINY_WORLD, max_steps=20))
     ra, rb = metrics_of_two_runs(cfg, tmp_path)
     assert len(ra) == 4
     assert ra == rb
@@ -202,8 +203,8 @@ def test_a_frozen_team_plays_its_evaluation_epsilon():
 @pytest.mark.parametrize("algo", ["dueling_dqn", "drqn"])
 def test_centralised_with_global_state_trains_resumes_and_evaluates(tmp_path, algo):
     recurrent = dict(seq_len=4, burn_in=2) if algo == "drqn" else {}
-    cfg = tiny_dqn_config(mode="centralised", global_state=True, algo=algo, episodes=2, updates_per_episode=2, batch_size=8,
-               checkpoint_every=1, **recurrent)
+    cfg = tiny_dqn_config(mode="centralised", global_state=True, algo=algo, episodes=2, updates_per_episode=2,
+                          batch_size=8, checkpoint_every=1, **recurrent)
     run = train(cfg, tmp_path / "c")
     train(cfg.replace(episodes=3), run, resume=True)
     assert [int(r["episode"]) for r in rows(run)] == [0, 1, 2]
