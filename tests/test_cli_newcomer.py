@@ -24,7 +24,9 @@ from pursuit_marl.training.metrics import metric_columns
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import scripted_team
 
-TINY_WORLD = dict(height=7, width=7, num_predators=2, num_prey=1, capture_threshold=2, max_steps=20)
+import helpers
+
+TINY_WORLD = dict(helpers.TINY_WORLD, max_steps=20)
 GOLD = np.array([255, 190, 0])  # the ring drawn around a captured prey
 
 
@@ -225,6 +227,7 @@ def test_plot_of_a_figure_not_in_the_results_names_the_ones_there(tmp_path, caps
 
 
 # ------------------------------------------------------------------------------------ the demo
+@pytest.mark.slow
 def test_demo_end_to_end_writes_its_table_plot_and_gifs(tmp_path, capsys):
     evaluation = run_demo(tmp_path / "demo", episodes=2)
     out = capsys.readouterr().out

@@ -28,7 +28,8 @@ from pursuit_marl.experiments.text import seed_ranges as _seed_ranges
 from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, evaluate_figure,
                                                evaluate_robustness, verdict)
 
-from pursuit_marl.training.metrics import TIMING_COLUMNS as TIME_COLUMNS
+from helpers import csv_rows
+
 VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE, NOT_TESTABLE)
 
 
@@ -38,18 +39,15 @@ def cli(argv: list[str]) -> int:
     return COMMANDS[args.command](args)
 
 
-def read_rows(path: Path, drop=TIME_COLUMNS) -> list[dict]:
-    with open(path, newline="") as f:
-        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
-
-
 def all_metrics(results: Path) -> dict[str, list[dict]]:
-    return {str(p.relative_to(results)): read_rows(p) for p in sorted(results.rglob("metrics.csv"))}
+    return {str(p.relative_to(results)): csv_rows(p) for p in sorted(results.rglob("metrics.csv"))}
 
 
 @pytest.fixture(scope="module")
 def smoke_fig5(tmp_path_factory) -> Path:
-    """fig5 at the smoke budget, trained once through the local process pool (2 workers)."""
+    """fig5 at the smoke budget, trained once through the local process pool (2 workers). The tests that use
+    it are marked slow, and put in one xdist_group so that `make test` (pytest-xdist, --dist loadgroup) runs
+    them on one worker, where the fixture trains once."""
     out = tmp_path_factory.mktemp("results")
     rc = cli(["reproduce", "fig5", "--budget", "smoke", "--workers", "2", "--out", str(out),
               "--report", str(out / "docs" / "reproduction.md")])
@@ -57,9 +55,24 @@ def smoke_fig5(tmp_path_factory) -> Path:
     return out
 
 
+def test_every_test_of_the_trained_fig5_runs_is_slow_and_in_their_xdist_group():
+    """A test that reads smoke_fig5 without both marks would train fig5 in make test-fast, or a second time on
+    the other make test worker."""
+    import inspect
+
+    users = [f for name, f in globals().items() if name.startswith("test_") and callable(f)
+             and "smoke_fig5" in inspect.signature(f).parameters]
+    assert len(users) >= 10, "the tests of the fixture must be found for this to mean anything"
+    for f in users:
+        marks = {(m.name, m.args) for m in getattr(f, "pytestmark", [])}
+        assert ("slow", ()) in marks and ("xdist_group", ("smoke_fig5",)) in marks, f.__name__
+
+
 # ---------------------------------------------------------------------------- end to end
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_smoke_fig5_end_to_end(smoke_fig5):
     out = smoke_fig5
     spec, budget = FIGURES["fig5"], BUDGETS["smoke"]
@@ -78,8 +91,8 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
                 assert cfg["prey"] == "flee" and cfg["eval_prey"] == shared
             else:
                 assert (cfg["prey"], cfg["prey_checkpoint"]) == ("learned", shared)
-            assert len(read_rows(d / "metrics.csv")) == 3
-            evals = read_rows(d / "eval.csv", drop=("cpu_time",))
+            assert len(csv_rows(d / "metrics.csv")) == 3
+            evals = csv_rows(d / "eval.csv", drop=("cpu_time",))
             assert [(r["episode"], r["opponent"]) for r in evals] == [(str(e), o) for e in range(4)
                                                                       for o in ("trained", "flee")]
     for seed in range(budget.seeds):  # the shared prey: trained once per seed, exported and checked
@@ -124,6 +137,8 @@ def test_smoke_fig5_end_to_end(smoke_fig5):
     assert "## Deviations from the paper" in report and "| steps per game | 400 " in report  # smoke plays 20
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_rerun_skips_finished_runs(smoke_fig5):
     before = {p: p.stat().st_mtime_ns for p in smoke_fig5.rglob("metrics.csv")}
     rows = all_metrics(smoke_fig5)
@@ -133,6 +148,8 @@ def test_rerun_skips_finished_runs(smoke_fig5):
     assert all_metrics(smoke_fig5) == rows
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_rerun_with_another_budget_is_refused(smoke_fig5):
     manifest = (smoke_fig5 / "fig5" / "experiment.json").read_text()
     with pytest.raises(ConfigError, match="another configuration"):
@@ -140,6 +157,8 @@ def test_rerun_with_another_budget_is_refused(smoke_fig5):
     assert (smoke_fig5 / "fig5" / "experiment.json").read_text() == manifest
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_more_seeds_of_some_variants(smoke_fig5, tmp_path):
     """--variants runs only the named variants' seeds; the manifest keeps what the others were asked for."""
     out = tmp_path / "results"
@@ -168,11 +187,13 @@ def test_more_seeds_of_some_variants(smoke_fig5, tmp_path):
             runner.reproduce(bad["figure"], "smoke", out, variants=bad["variants"], log=None)
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_rerun_resumes_interrupted_run(smoke_fig5, tmp_path):
     out = tmp_path / "results"
     shutil.copytree(smoke_fig5, out)
     d = out / "fig5" / "distributed" / "seed1"
-    full = read_rows(d / "metrics.csv")
+    full = csv_rows(d / "metrics.csv")
     # make it look killed after episode 2's checkpoint, halfway through episode 3
     (d / "summary.json").unlink()
     shutil.rmtree(d / "checkpoints" / "ep-000003")
@@ -188,7 +209,7 @@ def test_rerun_resumes_interrupted_run(smoke_fig5, tmp_path):
     assert set(status.values()) == {"skipped"}
     assert (d / "summary.json").exists()
     assert untouched.stat().st_mtime_ns == mtime
-    resumed = read_rows(d / "metrics.csv")
+    resumed = csv_rows(d / "metrics.csv")
     assert [r["episode"] for r in resumed] == ["0", "1", "2"]
     assert resumed[:2] == full[:2]  # the episodes before the checkpoint are kept as they were
     # the lost episode is played again from the checkpoint; its rollout is the same (same weights and
@@ -264,6 +285,8 @@ def _learners_available() -> bool:
     return all(importlib.util.find_spec(f"pursuit_marl.learners.{m}") is not None for m in ("a2c", "drqn"))
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_smoke_all_figures(smoke_fig5, tmp_path):
     """`reproduce all` end to end; while A2C and DRQN are missing, every other figure one by one."""
     out = tmp_path / "results"
@@ -300,6 +323,8 @@ def test_smoke_all_figures(smoke_fig5, tmp_path):
         pytest.skip("fig11 not run: the A2C and DRQN learners are not implemented yet (the other figures passed)")
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_plot_and_report_commands_redraw_without_training(smoke_fig5, tmp_path, capsys):
     out = tmp_path / "results"
     shutil.copytree(smoke_fig5, out)
@@ -320,6 +345,8 @@ def test_plot_and_report_commands_redraw_without_training(smoke_fig5, tmp_path, 
 # ---------------------------------------------------------------------------- Ray
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_ray_backend_matches_local(smoke_fig5, tmp_path):
     pytest.importorskip("ray", reason="Ray is not installed (pip install 'pursuit-marl[ray]')")
     out = tmp_path / "ray_results"
@@ -511,6 +538,8 @@ def test_sweep_gives_every_algorithm_a_grid_of_the_same_size():
         uneven.spec()
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_shared_prey_are_trained_once_and_an_unchecked_one_is_finished(smoke_fig5, tmp_path):
     """A rerun trains no prey again; prey whose run finished but whose export and check were lost (a kill
     between them) are exported and checked without training, and the figure's runs are skipped."""
@@ -527,6 +556,8 @@ def test_shared_prey_are_trained_once_and_an_unchecked_one_is_finished(smoke_fig
     assert any("shared prey: 1 of 2 to train" in line for line in lines)
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("smoke_fig5")
 def test_reference_teams_are_played_once_on_the_evaluation_games(smoke_fig5, tmp_path):
     """reproduce plays the greedy and random predators against each prey seed on the runs' evaluation games; the
     step is resumable (a second call plays nothing) and deterministic (a fresh play gives the same numbers)."""
