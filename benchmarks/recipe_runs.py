@@ -149,6 +149,27 @@ def table(world: str, method: str, judged: list[dict], games: int) -> list[str]:
     return lines
 
 
+def markdown(world: str, method: str, judged: list[dict], games: int) -> list[str]:
+    """The tables of docs/benchmarks.md: per opponent one row per seed, then the seeds that beat greedy."""
+    lines = []
+    for opponent in OPPONENTS:
+        rows = [j[opponent] for j in judged if opponent in j]
+        if not rows:
+            continue
+        wins = sum(r["beats_greedy"] for r in rows)
+        lines += [f"Against {NAMES[opponent]} ({games} games): **{wins} of {len(rows)} seeds beat greedy**", "",
+                  "| seed | CPU-min | episodes | learned: mean (median) | greedy: mean (median) | "
+                  "learned - greedy [95% CI] | captures per game | idle when blind |",
+                  "|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {r['seed']} | {r['cpu_minutes']:.2f} | {r['episodes']} | {r['learned']:.1f} "
+                  f"({r['learned_median']:.0f}) | {r['greedy']:.1f} ({r['greedy_median']:.0f}) | "
+                  f"{r['difference']:+.1f} [{r['difference_ci95'][0]:+.1f}, {r['difference_ci95'][1]:+.1f}] | "
+                  f"{r['learned_captures']:.2f} / {r['greedy_captures']:.2f} | "
+                  f"{r['learned_idle_when_blind']:.0%} / {r['greedy_idle_when_blind']:.0%} |" for r in rows]
+        lines.append("")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--method", choices=METHODS, default="recipe")
@@ -160,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None, help="where the runs go (default results/recipe/<world>; with --smoke a "
                                                "temporary folder)")
     p.add_argument("--judge-only", action="store_true", help="judge the runs in --out again without training")
+    p.add_argument("--markdown", action="store_true", help="print the tables of --out/judged.json as markdown, "
+                                                          "without training or judging")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="a TrainConfig field (JSON value)")
     args = smoke_args(p, SMOKE, argv)
     try:
@@ -169,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
         seeds = [int(s) for s in args.seeds.split(",")]
         with tempfile.TemporaryDirectory() as scratch:
             out = Path(scratch if args.smoke else args.out or f"results/recipe/{args.world}")
+            if args.markdown:
+                saved = json.loads((out / "judged.json").read_text())
+                print("\n".join(markdown(saved["world"], saved["method"], saved["judged"], saved["games"])))
+                return 0
             if not args.judge_only:
                 train(configs(args.method, args.world, seeds, args.cpu_minutes, overrides), out, args.workers)
             judged = [judge(out / f"seed{s}", Path(COMMITTED_PREY) / args.world, args.games) for s in seeds]
