@@ -31,7 +31,13 @@ TEAMS = ("greedy", "random")
 
 
 def _world_key(world: dict) -> str:
-    """A world's settings as one canonical string (JSON, keys sorted), to match a run's world to an entry."""
+    """A world's settings as one canonical string (JSON, keys sorted), to match a run's world to an entry; a field
+    that an older file leaves out takes its default (a world field is added with the default that keeps the
+    rules as they were)."""
+    try:
+        world = PursuitConfig.from_dict(world).to_dict()
+    except (TypeError, ValueError):  # not a world this version knows: matched as written
+        pass
     return json.dumps(world, sort_keys=True)
 
 

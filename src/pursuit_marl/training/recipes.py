@@ -65,7 +65,7 @@ RECIPES: dict[str, Recipe] = {
         schedules={
             "paper-15x15-4v1": dict(episodes=320, num_envs=64, updates_per_episode=32, batch_size=512, lr=5e-4,
                                     target_update=400, replay_capacity=2**17),
-            "paper-20x20-8v2": dict(episodes=600, num_envs=16, updates_per_episode=64, batch_size=256, lr=1e-3,
+            "paper-20x20-8v2": dict(episodes=400, num_envs=16, updates_per_episode=64, batch_size=256, lr=1e-3,
                                     target_update=200, replay_capacity=2**17),
         },
     ),
