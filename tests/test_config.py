@@ -33,6 +33,10 @@ def test_defaults_are_the_rule_books():
     assert c.feature_size("prey") == 2 + 9 + 1 + 2
     off = PursuitConfig(obs_agent_index=False, obs_last_action=False, obs_last_reward=False, obs_position=False)
     assert off.feature_size("predator") == 0 and off.feature_size("prey") == 0
+    # what the team has seen (beyond the paper): 4 features per prey, then a 4 x 4 coverage map; predators only
+    team = PursuitConfig(obs_team_sightings=True, obs_team_coverage=True)
+    assert team.feature_size("predator") == 8 + 17 + 1 + 2 + 4 * 2 + 16
+    assert team.feature_size("prey") == c.feature_size("prey")
 
 
 # ---------------------------------------------------------------------- every ConfigError path
@@ -40,7 +44,8 @@ INT_FIELDS = [
     "height", "width", "num_obstacles", "num_predators", "predator_size", "num_prey", "max_steps",
     "capture_threshold", "predator_view_radius", "prey_view_radius",
 ]
-BOOL_FIELDS = ["respawn_prey", "obs_agent_index", "obs_last_action", "obs_last_reward", "obs_position"]
+BOOL_FIELDS = ["respawn_prey", "obs_agent_index", "obs_last_action", "obs_last_reward", "obs_position",
+               "obs_team_sightings", "obs_team_coverage"]
 FLOAT_FIELDS = ["prey_speed", "capture_reward", "move_penalty", "attack_miss_penalty", "prey_capture_penalty"]
 
 
