@@ -150,23 +150,32 @@ def table(world: str, method: str, judged: list[dict], games: int) -> list[str]:
 
 
 def markdown(world: str, method: str, judged: list[dict], games: int) -> list[str]:
-    """The tables of docs/benchmarks.md: per opponent one row per seed, then the seeds that beat greedy."""
-    lines = []
+    """The table of docs/benchmarks.md: one row per seed and opponent (fleeing prey, the trained prey of the run's
+    seed), then a line per opponent with the seeds that beat greedy (the held-out trained prey's in that line
+    only)."""
+    short = {"flee": "fleeing", "trained": "trained (seed k)", "held_out": f"held-out trained (seed k + {HELD_OUT})"}
+    lines = [f"| seed | CPU-min | episodes | prey | learned: mean (median game) | greedy: mean (median game) | "
+             f"learned - greedy [95% CI] | captures per game, learned / greedy | idle when blind, learned / greedy |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for j in judged:
+        for opponent in ("flee", "trained"):
+            r = j.get(opponent)
+            if r is not None:
+                lines.append(f"| {r['seed']} | {r['cpu_minutes']:.2f} | {r['episodes']} | {short[opponent]} | "
+                             f"{r['learned']:.1f} ({r['learned_median']:.0f}) | {r['greedy']:.1f} "
+                             f"({r['greedy_median']:.0f}) | {r['difference']:+.1f} [{r['difference_ci95'][0]:+.1f}, "
+                             f"{r['difference_ci95'][1]:+.1f}] | {r['learned_captures']:.2f} / "
+                             f"{r['greedy_captures']:.2f} | {r['learned_idle_when_blind']:.0%} / "
+                             f"{r['greedy_idle_when_blind']:.0%} |")
+    lines.append("")
     for opponent in OPPONENTS:
         rows = [j[opponent] for j in judged if opponent in j]
-        if not rows:
-            continue
-        wins = sum(r["beats_greedy"] for r in rows)
-        lines += [f"Against {NAMES[opponent]} ({games} games): **{wins} of {len(rows)} seeds beat greedy**", "",
-                  "| seed | CPU-min | episodes | learned: mean (median) | greedy: mean (median) | "
-                  "learned - greedy [95% CI] | captures per game | idle when blind |",
-                  "|---|---|---|---|---|---|---|---|"]
-        lines += [f"| {r['seed']} | {r['cpu_minutes']:.2f} | {r['episodes']} | {r['learned']:.1f} "
-                  f"({r['learned_median']:.0f}) | {r['greedy']:.1f} ({r['greedy_median']:.0f}) | "
-                  f"{r['difference']:+.1f} [{r['difference_ci95'][0]:+.1f}, {r['difference_ci95'][1]:+.1f}] | "
-                  f"{r['learned_captures']:.2f} / {r['greedy_captures']:.2f} | "
-                  f"{r['learned_idle_when_blind']:.0%} / {r['greedy_idle_when_blind']:.0%} |" for r in rows]
-        lines.append("")
+        if rows:
+            extra = "" if opponent != "held_out" else " (" + "; ".join(
+                f"seed {r['seed']}: {r['learned']:.0f} ({r['learned_median']:.0f}) against greedy's "
+                f"{r['greedy']:.0f} ({r['greedy_median']:.0f})" for r in rows) + ")"
+            lines.append(f"- against {short[opponent]} prey: **{sum(r['beats_greedy'] for r in rows)} of {len(rows)} "
+                         f"seeds beat greedy** at the final checkpoint ({games} games){extra}")
     return lines
 
 
