@@ -63,3 +63,39 @@ def test_a_recipe_run_trains_on_a_tiny_world_resumes_and_is_judged(tmp_path, cap
     assert main(["evaluate", "--run", str(out), "--prey", "flee", "--games", "4", "--json", "-"]) == 0
     judged = json.loads(capsys.readouterr().out)
     assert judged["comparisons"]["learned_vs_greedy"]["games"] == 4
+
+
+def _judged_row(seed: int, learned: float, greedy: float, beats: bool) -> dict:
+    return {"seed": seed, "cpu_minutes": 7.5, "episodes": 320, "learned": learned, "greedy": greedy, "random": 0.5,
+            "learned_median": learned, "greedy_median": greedy, "random_median": 0.0,
+            "difference": learned - greedy, "difference_ci95": [learned - greedy - 1, learned - greedy + 1],
+            "beats_greedy": beats}
+
+
+def _write_judged(path, rows: list[tuple[float, float, bool]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    judged = [{"flee": _judged_row(s, *r), "trained": _judged_row(s, r[0] / 2, r[1], r[2])} for s, r in enumerate(rows)]
+    path.write_text(json.dumps({"world": "paper-15x15-4v1", "method": "x", "games": 1000, "judged": judged}))
+
+
+def test_the_reports_recipe_section_counts_seeds_and_shares_of_greedy_from_the_judged_files(tmp_path):
+    """The report's "Beyond the paper" section and finding read results/recipe beside the results tree: the seeds
+    that beat greedy, each team's share of greedy's return, and a baseline's row only where it is committed."""
+    from pursuit_marl.experiments.recipe_section import recipe_findings, recipe_markdown
+
+    results = tmp_path / "quick"
+    results.mkdir()
+    assert recipe_markdown(results) == [] and recipe_findings(results) == ()  # no recipe folder: no section
+    world = tmp_path / "recipe" / "paper-15x15-4v1"
+    _write_judged(world / "judged.json", [(300.0, 100.0, True), (200.0, 100.0, True), (50.0, 100.0, False)])
+    text = "\n".join(recipe_markdown(results))
+    trained, flee = [line for line in text.splitlines() if line.startswith("| the project's recipe")]
+    assert "2 of 3" in flee and "183%" in flee  # fleeing prey: 550 / 300 of greedy's return
+    assert "91.7%" in trained  # the trained prey (half the return here): 275 / 300
+    assert "the paper's method" not in text
+    _write_judged(world / "baselines" / "paper" / "judged.json", [(10.0, 100.0, False)] * 3)
+    text = "\n".join(recipe_markdown(results))
+    paper_rows = [line for line in text.splitlines() if line.startswith("| the paper's method")]
+    assert len(paper_rows) == 2 and all("0 of 3" in line for line in paper_rows) and "| 10% |" in paper_rows[1]
+    (finding,) = recipe_findings(results)
+    assert "2 of 3 seeds against scripted fleeing prey (the paper's method: 0 of 3)" in finding

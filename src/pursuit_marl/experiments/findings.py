@@ -220,8 +220,9 @@ def budget_line(o: FigureOutcome) -> str:
             f"{_count(paper)}), if the trend is flat by then and the scatter no larger.")
 
 
-def findings_markdown(outcomes: list[FigureOutcome], m: Multiplicity, shared: list[list[str]]) -> list[str]:
-    """The first screen of the report."""
+def findings_markdown(outcomes: list[FigureOutcome], m: Multiplicity, shared: list[list[str]],
+                      beyond: tuple[str, ...] = ()) -> list[str]:
+    """The first screen of the report; ``beyond``: finding lines of the project's own sections, last."""
     by_name = {o.spec.name: o for o in outcomes}
     lines = ["## Findings", "", _intro(by_name.get(BUDGET_FIGURE) or outcomes[0]), "",
              f"- {_greedy_line(outcomes, shared)}"]
@@ -230,6 +231,7 @@ def findings_markdown(outcomes: list[FigureOutcome], m: Multiplicity, shared: li
     lines += [f"- {_claims_line(outcomes)}", f"- {_plateau_line(outcomes)}", f"- {multiplicity_line(m, outcomes)}"]
     if BUDGET_FIGURE in by_name and by_name[BUDGET_FIGURE].runs:
         lines.append(f"- {budget_line(by_name[BUDGET_FIGURE])}")
+    lines += [f"- {line}" for line in beyond]
     return lines + ["", *greedy_table(outcomes, shared)]
 
 

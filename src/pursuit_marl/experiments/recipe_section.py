@@ -85,3 +85,26 @@ def recipe_markdown(results: Path) -> list[str]:
     for world in worlds:
         lines += _world_table(root, world)
     return lines
+
+
+def recipe_findings(results: Path) -> tuple[str, ...]:
+    """One finding line per world with recipe runs: how many seeds beat greedy against each opponent, at what CPU
+    cost, beside the paper's method where its baseline runs are committed."""
+    root = recipe_root(results)
+    worlds = sorted(p.name for p in root.iterdir() if (p / "judged.json").is_file()) if root.is_dir() else []
+    lines = []
+    for world in worlds:
+        judged = {m: _judged(root, world, m) for m, _ in METHODS}
+        parts = []
+        for opponent, name in OPPONENTS:
+            rows = {m: [j[opponent] for j in judged[m]["judged"] if opponent in j] for m, _ in METHODS if judged[m]}
+            if rows.get("recipe"):
+                others = [f"{label.split(' (')[0]}: {sum(r['beats_greedy'] for r in rows[m])} of {len(rows[m])}"
+                          for m, label in METHODS[1:] if rows.get(m)]
+                parts.append(f"{sum(r['beats_greedy'] for r in rows['recipe'])} of {len(rows['recipe'])} seeds against "
+                             f"{name}" + (f" ({'; '.join(others)})" if others else ""))
+        cpu = statistics.median(j["trained"]["cpu_minutes"] for j in judged["recipe"]["judged"] if "trained" in j)
+        lines.append(f"**Beyond the paper, {world}: the project's recipe beats the scripted greedy team** at its final "
+                     f"checkpoint (paired CI above 0 and median game above greedy's) in {', '.join(parts)}, "
+                     f"after {fmt(cpu)} CPU-minutes per seed (section \"Beyond the paper\").")
+    return tuple(lines)

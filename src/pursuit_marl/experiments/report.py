@@ -22,7 +22,7 @@ from .claims import ABOUT, statistics_legend
 from .findings import findings_markdown, multiplicity_line
 from .outcomes import FigureOutcome, Multiplicity, figure_outcome, multiplicity
 from .plateau import PLATEAU_RULE
-from .recipe_section import recipe_markdown
+from .recipe_section import recipe_findings, recipe_markdown
 from .record import verdicts_json
 from .sections import figure_section, learned_word, summary_rows
 from .specs import CONCLUSION, EXTRA, FIGURES
@@ -189,7 +189,7 @@ def build(results: str | Path, out: str | Path, figures_dir: str | Path | None =
             f"do not edit by hand, regenerate. `{VERDICTS_FILE}` beside this report records every test. The claims "
             f"are quoted from the paper (section 5 and the conclusion); everything else is computed. Sections marked "
             f"\"this project's question\" ask questions of this project, not claims of the paper.", ""]
-    lines = head + findings_markdown(paper, ctx.multiplicity, groups) + _summary(ctx, summary, learning)
+    lines = head + findings_markdown(paper, ctx.multiplicity, groups, recipe_findings(results)) + _summary(ctx, summary, learning)
     lines += ["## The protocol", "", PROTOCOL_TEXT, "", *_rules(), *prey_markdown(results)]
     lines += deviations_markdown([(o.spec, o.runs) for o in paper if o.runs and not any(v.source for v in o.spec.variants)])
     for o in paper:
