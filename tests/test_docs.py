@@ -64,7 +64,9 @@ def test_the_tours_quick_train_command_is_the_demos_run():
     from pursuit_marl.training.settings import config_from_args
 
     parser = build_parser()
-    quick = [config_from_args(parser.parse_args(a)) for a in readme_commands() if a[0] == "train"][0]
+    # the tour's first train command is the recipe's; the quick run is the first without one
+    quick = [config_from_args(parser.parse_args(a)) for a in readme_commands()
+             if a[0] == "train" and "--recipe" not in a][0]
     assert quick.replace(progress=DEMO_CONFIG.progress) == DEMO_CONFIG
 
 
