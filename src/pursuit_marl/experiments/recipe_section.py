@@ -76,11 +76,13 @@ def recipe_markdown(results: Path) -> list[str]:
     lines = ["# Beyond the paper: the project's recipe against the greedy team", "",
              "Not a claim of the paper. The paper's method at this budget loses to the scripted greedy team; the "
              "project's recipe (training/recipes.py: one shared network, the team's sightings and coverage in its "
-             "features, shaping toward the prey and the search during training, opponents half trained and half "
-             "fleeing prey) is judged the same way: each run's final checkpoint, playing as it ships, on the same "
-             "fixed games as greedy, against the same opponent. A seed beats greedy when the paired 95% CI of "
-             "(learned - greedy) lies above 0 and its median game is above greedy's. The paper's method and the "
-             "shared network train on the world's quick schedule for the recipe's CPU time. Data: "
+             "features (the predators share what they see: communication within the team, which the paper's "
+             "predators do not have, is this world's choice), shaping toward the prey and the search during "
+             "training, opponents half trained and half fleeing prey) is judged the same way: each run's final "
+             "checkpoint, playing as it ships, on the same fixed games as greedy, against the same opponent. A seed "
+             "beats greedy when the paired 95% CI of (learned - greedy) lies above 0 and its median game is above "
+             "greedy's. The paper's method and the shared network train on the world's quick schedule for about "
+             "the recipe's CPU time (the tables give each one's). Data: "
              f"`{root.as_posix()}/<world>/judged.json` (benchmarks/recipe_runs.py).", ""]
     for world in worlds:
         lines += _world_table(root, world)
