@@ -40,7 +40,7 @@ from .metrics import Difference, contribution_shares, cooperative_capability, me
 from .rollout import GameTotals, play_games
 from .prey import CHECK_GAMES, CHECK_SEED, load_prey_into
 from .rundir import load_run_config
-from .teams import LearningTeam, ScriptedTeam, Team, build_prey_team, make_learner
+from .teams import LearningTeam, ScriptedTeam, Team, WrappedTeam, build_prey_team, make_learner
 
 #: Evaluation games are seeds EVAL_SEED .. EVAL_SEED + eval_games - 1 in every run: the same games for
 #: every variant and seed (apart from every training seed, which stay below 2**31 - worlds).
@@ -50,25 +50,18 @@ EVAL_OPPONENTS = ("trained", "flee")
 STAY = 0  # the predators' action 0; the attacks come after the NUM_MOVE_ACTIONS moves
 
 
-class _WatchedPredators(Team):
+class _WatchedPredators(WrappedTeam):
     """A predator team as it plays its fixed games, counting the steps of each world's first game in which a
     predator sees no prey, and among them those in which it does not move (stays, or attacks an empty cell)
     and those in which it attacks: how the team searches when it sees nothing."""
 
     def __init__(self, team: Team, device):
-        self.team, self.side = team, team.side
+        super().__init__(team)
         self.blind, self.idle, self.attacks = (torch.zeros((), dtype=torch.int64, device=device) for _ in range(3))
         self.playing: torch.Tensor | None = None  # worlds still in their first game
 
-    @property
-    def needs_global_map(self) -> bool:
-        return self.team.needs_global_map
-
-    def start_episode(self) -> None:
-        self.team.start_episode()
-
     def act(self, env, obs, epsilon, global_map):
-        actions = self.team.act(env, obs, epsilon, global_map)
+        actions = self.inner.act(env, obs, epsilon, global_map)
         blind = blind_predators(obs)
         if self.playing is not None:
             blind &= self.playing[:, None]
@@ -78,7 +71,7 @@ class _WatchedPredators(Team):
         return actions
 
     def observe(self, obs, actions, res, global_map, next_global_map) -> None:
-        self.team.observe(obs, actions, res, global_map, next_global_map)
+        super().observe(obs, actions, res, global_map, next_global_map)
         ended = res.terminated | res.truncated
         self.playing = ~ended if self.playing is None else self.playing & ~ended
 

@@ -14,7 +14,7 @@ import torch
 
 from ..env import PursuitConfig
 from ..errors import ConfigError
-from .teams import ScriptedTeam, Team
+from .teams import ScriptedTeam, Team, WrappedTeam
 
 #: Channel of a predator's view that marks the prey it sees (0: obstacles and outside, 1: predators, 3: mask).
 PREY_CHANNEL = 2
@@ -26,31 +26,21 @@ def blind_predators(obs) -> torch.Tensor:
     return ~view[:, :, PREY_CHANNEL].flatten(2).bool().any(-1)  # (a uint8 any() is uint8: ~ would flip bits)
 
 
-class WalkWhenBlind(Team):
+class WalkWhenBlind(WrappedTeam):
     """The learned team with greedy's search (see the module docstring)."""
 
     name = "walk_when_blind"
 
     def __init__(self, learned: Team, world: PursuitConfig):
-        self.learned, self.walk = learned, ScriptedTeam("greedy", "predator", world)
-        self.side = learned.side
-
-    @property
-    def needs_global_map(self) -> bool:
-        return self.learned.needs_global_map
-
-    def start_episode(self) -> None:
-        self.learned.start_episode()
+        super().__init__(learned)
+        self.walk = ScriptedTeam("greedy", "predator", world)
 
     def act(self, env, obs, epsilon, global_map):
-        actions = self.learned.act(env, obs, epsilon, global_map)
+        actions = self.inner.act(env, obs, epsilon, global_map)
         return torch.where(blind_predators(obs), self.walk.act(env, obs, epsilon, global_map), actions)
 
-    def observe(self, obs, actions, res, global_map, next_global_map) -> None:
-        self.learned.observe(obs, actions, res, global_map, next_global_map)  # a recurrent team resets its memory here
-
     def describe(self):
-        return {"side": self.side, "hybrid": self.name, "learned": self.learned.describe()}
+        return {"side": self.side, "hybrid": self.name, "learned": self.inner.describe()}
 
 
 #: The hybrids by name: each a function of the learned team and the world it plays in.

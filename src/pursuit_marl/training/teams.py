@@ -85,6 +85,27 @@ class Team:
         return {"side": self.side}
 
 
+class WrappedTeam(Team):
+    """A team that plays through another (``inner``): everything it does not override goes to the inner team, so
+    a wrapper that watches or swaps some actions (evaluation's watched team, the hybrids) says only that."""
+
+    def __init__(self, inner: Team):
+        self.inner, self.side = inner, inner.side
+
+    @property
+    def needs_global_map(self) -> bool:
+        return self.inner.needs_global_map
+
+    def start_episode(self) -> None:
+        self.inner.start_episode()
+
+    def act(self, env, obs, epsilon, global_map):
+        return self.inner.act(env, obs, epsilon, global_map)
+
+    def observe(self, obs, actions, res, global_map, next_global_map) -> None:
+        self.inner.observe(obs, actions, res, global_map, next_global_map)  # a recurrent team resets its memory here
+
+
 class ScriptedTeam(Team):
     def __init__(self, name: str, side: str, world: PursuitConfig):
         make_policy(name, side, world)  # a clear error for an unknown name, now
