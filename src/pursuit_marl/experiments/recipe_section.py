@@ -29,6 +29,11 @@ def recipe_root(results: Path) -> Path:
     return Path(results).parent / "recipe"
 
 
+def _recipe_worlds(root: Path) -> list[str]:
+    """The worlds with a judged.json of recipe runs under ``root``, sorted."""
+    return sorted(p.name for p in root.iterdir() if (p / "judged.json").is_file()) if root.is_dir() else []
+
+
 def _judged(root: Path, world: str, method: str) -> dict | None:
     path = root / world / ("judged.json" if method == "recipe" else f"baselines/{method}/judged.json")
     return json.loads(path.read_text()) if path.is_file() else None
@@ -70,7 +75,7 @@ def _world_table(root: Path, world: str) -> list[str]:
 def recipe_markdown(results: Path) -> list[str]:
     """The section, or nothing where the tree has no recipe runs beside it."""
     root = recipe_root(results)
-    worlds = sorted(p.name for p in root.iterdir() if (p / "judged.json").is_file()) if root.is_dir() else []
+    worlds = _recipe_worlds(root)
     if not worlds:
         return []
     lines = ["# Beyond the paper: the project's recipe against the greedy team", "",
@@ -93,7 +98,7 @@ def recipe_findings(results: Path) -> tuple[str, ...]:
     """One finding line per world with recipe runs: how many seeds beat greedy against each opponent, at what CPU
     cost, beside the paper's method where its baseline runs are committed."""
     root = recipe_root(results)
-    worlds = sorted(p.name for p in root.iterdir() if (p / "judged.json").is_file()) if root.is_dir() else []
+    worlds = _recipe_worlds(root)
     lines = []
     for world in worlds:
         judged = {m: _judged(root, world, m) for m, _ in METHODS}
