@@ -23,7 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
 from _smoke import parse_args  # noqa: E402
-from pursuit_marl.experiments.specs import BUDGETS, run_config, spec_for  # noqa: E402
+from pursuit_marl.experiments.specs.figures import BUDGETS, run_config, spec_for  # noqa: E402
 from pursuit_marl.training import run as run_module  # noqa: E402
 from pursuit_marl.training.checkpoint import CHECKPOINTS_DIR, REPLAY_DIR  # noqa: E402
 from pursuit_marl.training.settings import apply_settings  # noqa: E402

@@ -41,8 +41,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
 from _smoke import parse_args as smoke_args  # noqa: E402
 from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
-from pursuit_marl.experiments.budgets import BUDGETS  # noqa: E402
-from pursuit_marl.experiments.specs import COMMITTED_PREY, schedule_of  # noqa: E402
+from pursuit_marl.experiments.specs.budgets import BUDGETS  # noqa: E402
+from pursuit_marl.experiments.specs.figures import COMMITTED_PREY, schedule_of  # noqa: E402
 from pursuit_marl.training.config import TrainConfig  # noqa: E402
 from pursuit_marl.training.evaluation import TeamComparison, compare_games, play_team  # noqa: E402
 from pursuit_marl.training.hybrids import WalkWhenBlind  # noqa: E402

@@ -49,7 +49,7 @@ SMOKE = ["--episodes", "1", "--rounds", "1", "--seeds", "2", "--min-time", "0.05
 
 
 def quick_config(episodes: int, seed: int, settings: list[str] = ()):
-    from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config
+    from pursuit_marl.experiments.specs.figures import BUDGETS, FIGURES, run_config
     from pursuit_marl.training.settings import apply_settings
 
     fig = FIGURES["fig4"]

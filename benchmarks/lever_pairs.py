@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: 
 from _smoke import parse_args as smoke_args  # noqa: E402
 from final_vs_greedy import GAMES_SEED  # noqa: E402
 from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
-from pursuit_marl.experiments.specs import COMMITTED_PREY  # noqa: E402
+from pursuit_marl.experiments.specs.figures import COMMITTED_PREY  # noqa: E402
 from pursuit_marl.training.evaluation import compare_games, play_team  # noqa: E402
 from pursuit_marl.training.metrics import paired_difference  # noqa: E402
 from pursuit_marl.training.teams import ScriptedTeam  # noqa: E402

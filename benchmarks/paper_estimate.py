@@ -29,8 +29,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
 from _smoke import parse_args  # noqa: E402
 from pursuit_marl.env import PursuitEnv  # noqa: E402
-from pursuit_marl.experiments.results_tree import settings_key  # noqa: E402
-from pursuit_marl.experiments.specs import BUDGETS, FIGURES, run_config  # noqa: E402
+from pursuit_marl.experiments.running.results_tree import settings_key  # noqa: E402
+from pursuit_marl.experiments.specs.figures import BUDGETS, FIGURES, run_config  # noqa: E402
 from pursuit_marl.training.run import world_seeds  # noqa: E402
 from pursuit_marl.training.teams import build_teams, teams_by_side  # noqa: E402
 

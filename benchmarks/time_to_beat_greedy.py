@@ -36,8 +36,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
 from _smoke import parse_args  # noqa: E402
 from pursuit_marl.env import PursuitEnv  # noqa: E402
-from pursuit_marl.experiments.budgets import BUDGETS  # noqa: E402
-from pursuit_marl.experiments.specs import schedule_of  # noqa: E402
+from pursuit_marl.experiments.specs.budgets import BUDGETS  # noqa: E402
+from pursuit_marl.experiments.specs.figures import schedule_of  # noqa: E402
 from pursuit_marl.training.config import TrainConfig  # noqa: E402
 from pursuit_marl.training.metrics import mean_ci95  # noqa: E402
 from pursuit_marl.training.rollout import play_games, updates_after_game  # noqa: E402

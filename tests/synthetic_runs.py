@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pursuit_marl.experiments.data import load_figure
-from pursuit_marl.experiments.specs import FIGURES
-from pursuit_marl.experiments.verdicts import evaluate_figure
+from pursuit_marl.experiments.judging.run_statistics import load_figure
+from pursuit_marl.experiments.specs.figures import FIGURES
+from pursuit_marl.experiments.judging.verdicts import evaluate_figure
 from pursuit_marl.training.evaluation import eval_columns
 from pursuit_marl.training.metrics import metric_columns
 

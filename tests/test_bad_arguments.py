@@ -85,7 +85,7 @@ def test_world_on_a_device_torch_cannot_use_here_is_one_line(device, no_cuda):
 def test_env_and_training_share_one_device_check():
     from pursuit_marl.devices import check_device
     from pursuit_marl.env import core
-    from pursuit_marl.experiments import runner
+    from pursuit_marl.experiments.running import runner
     from pursuit_marl.training import run
 
     assert core.check_device is check_device and run.check_device is check_device and runner.check_device is check_device

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from pursuit_marl.experiments.data import load_figure, read_evals
-from pursuit_marl.experiments.report import build, build_report
-from pursuit_marl.experiments.specs import FIGURES
-from pursuit_marl.experiments.verdicts import NOT_TESTABLE
+from pursuit_marl.experiments.judging.run_statistics import load_figure, read_evals
+from pursuit_marl.experiments.reporting.report import build, build_report
+from pursuit_marl.experiments.specs.figures import FIGURES
+from pursuit_marl.experiments.judging.verdicts import NOT_TESTABLE
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = Path("results/quick")  # as the report's command names it, from the repository's root

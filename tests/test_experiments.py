@@ -19,13 +19,13 @@ import pytest
 
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.cli import COMMANDS, build_parser
-from pursuit_marl.experiments import local_pool, runner
-from pursuit_marl.experiments.plan import expand
-from pursuit_marl.experiments.data import load_figure, statistic
-from pursuit_marl.experiments.results_tree import run_state
-from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, figures_for, run_config
-from pursuit_marl.experiments.text import seed_ranges as _seed_ranges
-from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, evaluate_figure,
+from pursuit_marl.experiments.running import local_pool, runner
+from pursuit_marl.experiments.running.plan import expand
+from pursuit_marl.experiments.judging.run_statistics import load_figure, statistic
+from pursuit_marl.experiments.running.results_tree import run_state
+from pursuit_marl.experiments.specs.figures import BUDGETS, EXTRA, FIGURES, SWEEPS, Budget, figures_for, run_config
+from pursuit_marl.experiments.reporting.markdown import seed_ranges as _seed_ranges
+from pursuit_marl.experiments.judging.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, evaluate_figure,
                                                evaluate_robustness, verdict)
 
 from helpers import csv_rows
@@ -455,7 +455,7 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_varian
     assert budget.settings()["drqn runs"] == {"updates_per_episode": 3, "batch_size": 5}
     # the quick budget: every algorithm runs with its own settings (TUNED_QUICK) and fig11's sweep picks
     # (SWEPT_QUICK["fig11"]), not the DQN family's
-    from pursuit_marl.experiments.budgets import SWEPT_QUICK, TUNED_QUICK
+    from pursuit_marl.experiments.specs.budgets import SWEPT_QUICK, TUNED_QUICK
 
     quick = {v.name: run_config(fig, v, BUDGETS["quick"], 0) for v in fig.variants}
     for v in fig.variants:
@@ -476,8 +476,8 @@ def test_budget_algo_overrides_apply_to_that_algorithm_only_and_under_the_varian
 
 
 def test_strong_words_need_strong_tests():
-    from pursuit_marl.experiments.spec_types import check_spec as _check
-    from pursuit_marl.experiments.specs import CONCLUSION, Claim, FigureSpec, Test, Variant
+    from pursuit_marl.experiments.specs.spec_types import check_spec as _check
+    from pursuit_marl.experiments.specs.figures import CONCLUSION, Claim, FigureSpec, Test, Variant
 
     for fig in [*FIGURES.values(), CONCLUSION]:
         for claim in fig.claims:
@@ -562,7 +562,7 @@ def test_reference_teams_are_played_once_on_the_evaluation_games(smoke_fig5, tmp
     """reproduce plays the greedy and random predators against each prey seed on the runs' evaluation games; the
     step is resumable (a second call plays nothing) and deterministic (a fresh play gives the same numbers)."""
     from pursuit_marl.env import PursuitConfig
-    from pursuit_marl.experiments.references import REFERENCES_FILE, write_references
+    from pursuit_marl.experiments.running.reference_teams import REFERENCES_FILE, write_references
     from pursuit_marl.training.evaluation import scripted_references
 
     out = tmp_path / "results"

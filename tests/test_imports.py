@@ -97,3 +97,21 @@ def test_the_library_does_not_import_the_command_line():
     wrong = {m: sorted(graph[m] & cli) for m in sorted(library) if graph[m] & cli}
     assert not wrong, "library modules that import the command line: " + "; ".join(
         f"{m} -> {', '.join(ns)}" for m, ns in wrong.items())
+
+
+EXPERIMENT_PACKAGES = ("specs", "running", "judging", "reporting")
+
+
+def test_the_experiments_are_packages_by_concern_each_importing_only_those_before_it():
+    # experiments/: the specs (what the experiments are) < running them < judging their claims < the report.
+    # Every module sits in one of the four packages; none imports a package after its own.
+    graph = module_graph()
+    prefix = "pursuit_marl.experiments."
+    modules = sorted(m for m in graph if m.startswith(prefix))
+    assert len(modules) > 25, "the experiments' modules must be in the graph for the test to mean anything"
+    loose = [m for m in modules if m.split(".")[2] not in EXPERIMENT_PACKAGES]
+    assert not loose, "experiments modules outside the packages " + ", ".join(EXPERIMENT_PACKAGES) + ": " + ", ".join(loose)
+    order = {p: i for i, p in enumerate(EXPERIMENT_PACKAGES)}
+    wrong = [f"{m} -> {n}" for m in modules for n in sorted(graph[m])
+             if n.startswith(prefix) and order[n.split(".")[2]] > order[m.split(".")[2]]]
+    assert not wrong, "experiments imports against the order specs < running < judging < reporting: " + "; ".join(wrong)

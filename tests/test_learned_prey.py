@@ -19,7 +19,7 @@ from helpers import rows, tiny_dqn_config
 def test_learned_prey_escape_greedy_predators_more_often_than_random_prey(tmp_path):
     """Prey trained against greedy predators are worth hunting: greedy predators score no more per game
     against them than against random prey (the rule every world's shared prey are checked by)."""
-    from pursuit_marl.experiments.prey import finish_artifact
+    from pursuit_marl.experiments.running.prey_runs import finish_artifact
 
     run = train(tiny_dqn_config(team="prey", prey="flee", episodes=40, seed=3, eval_points=0), tmp_path / "prey")
     check = finish_artifact(run, games=128)

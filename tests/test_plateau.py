@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from synthetic_runs import settle, write_run
 
-from pursuit_marl.experiments.data import load_figure
-from pursuit_marl.experiments.plateau import gradual_seeds, plateau_of, reaches_gradually, seed_slope
-from pursuit_marl.experiments.report import write_report
-from pursuit_marl.experiments.specs import FIGURES
-from pursuit_marl.experiments.verdicts import FAILS, HOLDS, NOT_TESTABLE, evaluate_figure
+from pursuit_marl.experiments.judging.run_statistics import load_figure
+from pursuit_marl.experiments.judging.plateau import gradual_seeds, plateau_of, reaches_gradually, seed_slope
+from pursuit_marl.experiments.reporting.report import write_report
+from pursuit_marl.experiments.specs.figures import FIGURES
+from pursuit_marl.experiments.judging.verdicts import FAILS, HOLDS, NOT_TESTABLE, evaluate_figure
 
 GAMES = np.arange(11) * 80.0  # eleven evaluations, as the quick budget's runs: before training, then every 80 games
 

@@ -13,9 +13,9 @@ import torch
 from synthetic_runs import fig11_verdicts
 from helpers import tiny_dqn_config
 
-from pursuit_marl.experiments.claims import MARGIN_REL, STRONG_MARGIN_REL
-from pursuit_marl.experiments.specs import FIGURES
-from pursuit_marl.experiments.verdicts import FAILS, HOLDS
+from pursuit_marl.experiments.specs.claims import MARGIN_REL, STRONG_MARGIN_REL
+from pursuit_marl.experiments.specs.figures import FIGURES
+from pursuit_marl.experiments.judging.verdicts import FAILS, HOLDS
 from pursuit_marl.learners.registry import ALGORITHM_NAMES, DQN_FAMILY
 from pursuit_marl.training.prey import PREY_LEARNER
 from pursuit_marl.training.run import train

@@ -81,7 +81,7 @@ def _write_judged(path, rows: list[tuple[float, float, bool]]) -> None:
 def test_the_reports_recipe_section_counts_seeds_and_shares_of_greedy_from_the_judged_files(tmp_path):
     """The report's "Beyond the paper" section and finding read results/recipe beside the results tree: the seeds
     that beat greedy, each team's share of greedy's return, and a baseline's row only where it is committed."""
-    from pursuit_marl.experiments.recipe_section import recipe_findings, recipe_markdown
+    from pursuit_marl.experiments.reporting.recipe_results import recipe_findings, recipe_markdown
 
     results = tmp_path / "quick"
     results.mkdir()

@@ -10,13 +10,13 @@ import pytest
 from synthetic_runs import settle, write_run
 
 from pursuit_marl.env import PursuitConfig
-from pursuit_marl.experiments.data import load_figure, statistic
-from pursuit_marl.experiments.outcomes import figure_outcome
-from pursuit_marl.experiments.plots import reference_bands
-from pursuit_marl.experiments.references import REFERENCES_FILE, reference_of
-from pursuit_marl.experiments.report import build_report
-from pursuit_marl.experiments.specs import FIGURES
-from pursuit_marl.experiments.verdicts import FAILS, HOLDS, evaluate_figure
+from pursuit_marl.experiments.judging.run_statistics import load_figure, statistic
+from pursuit_marl.experiments.judging.outcomes import figure_outcome
+from pursuit_marl.experiments.reporting.plots import reference_bands
+from pursuit_marl.experiments.running.reference_teams import REFERENCES_FILE, reference_of
+from pursuit_marl.experiments.reporting.report import build_report
+from pursuit_marl.experiments.specs.figures import FIGURES
+from pursuit_marl.experiments.judging.verdicts import FAILS, HOLDS, evaluate_figure
 
 PRESET = "paper-20x20-8v2"
 

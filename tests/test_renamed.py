@@ -52,9 +52,9 @@ def test_the_committed_run_directories_of_earlier_names_still_load_and_count_as_
     import json
     from pathlib import Path
 
-    from pursuit_marl.experiments.plan import expand
-    from pursuit_marl.experiments.results_tree import run_state
-    from pursuit_marl.experiments.specs import BUDGETS, figures_for
+    from pursuit_marl.experiments.running.plan import expand
+    from pursuit_marl.experiments.running.results_tree import run_state
+    from pursuit_marl.experiments.specs.figures import BUDGETS, figures_for
     from pursuit_marl.training.config import TrainConfig
 
     root = Path(__file__).resolve().parents[1] / "results" / "quick"

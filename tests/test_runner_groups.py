@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from pursuit_marl.experiments import local_pool, runner
-from pursuit_marl.experiments.plan import expand, plan_groups
-from pursuit_marl.experiments.progress import Progress
-from pursuit_marl.experiments.specs import BUDGETS, FIGURES, figures_for, run_config
+from pursuit_marl.experiments.running import local_pool, runner
+from pursuit_marl.experiments.running.plan import expand, plan_groups
+from pursuit_marl.experiments.running.progress import Progress
+from pursuit_marl.experiments.specs.figures import BUDGETS, FIGURES, figures_for, run_config
 from pursuit_marl.training.run import train
 
 from helpers import csv_rows
@@ -111,7 +111,7 @@ def test_the_eta_of_runs_stopped_by_cpu_minutes_counts_their_cpu_time(tmp_path):
 
 @pytest.mark.slow
 def test_the_runner_log_is_flushed_when_piped():
-    code = ("import time; from pursuit_marl.experiments.runner import say; say('started'); time.sleep(30)")
+    code = ("import time; from pursuit_marl.experiments.running.runner import say; say('started'); time.sleep(30)")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     try:
         t0 = time.time()
@@ -124,7 +124,7 @@ def test_the_runner_log_is_flushed_when_piped():
 
 def test_seeds_default_to_the_figures_own_then_the_budgets(tmp_path, capsys):
     from pursuit_marl.cli import main
-    from pursuit_marl.experiments.specs import spec_for
+    from pursuit_marl.experiments.specs.figures import spec_for
 
     smoke = BUDGETS["smoke"]
     schedule = spec_for("schedule")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from synthetic_runs import write_run
 
-from pursuit_marl.experiments.claims import STATISTICS
-from pursuit_marl.experiments.data import (cooperation_table, eval_curve, load_figure, stage_slices, statistic,
+from pursuit_marl.experiments.specs.claims import STATISTICS
+from pursuit_marl.experiments.judging.run_statistics import (cooperation_table, eval_curve, load_figure, stage_slices, statistic,
                                            trained_stages, training_curve, window)
 
 
@@ -136,7 +136,7 @@ def test_cooperation_table_has_p_and_cv_per_stage(tmp_path):
 
 
 def test_the_bootstrap_interval_is_deterministic_and_depends_on_the_values_alone():
-    from pursuit_marl.experiments.inference import bootstrap_ci95
+    from pursuit_marl.experiments.judging.inference import bootstrap_ci95
 
     x = [0.5, 1.2, 0.8, 40.3, 0.9]  # heavy-tailed: one seed far above the rest
     first = bootstrap_ci95(x)
@@ -149,7 +149,7 @@ def test_the_bootstrap_interval_is_deterministic_and_depends_on_the_values_alone
 
 
 def test_t_tail_and_p_values_agree_with_the_t_interval():
-    from pursuit_marl.experiments.inference import holm, p_beyond, t_abs_cdf
+    from pursuit_marl.experiments.judging.inference import holm, p_beyond, t_abs_cdf
     from pursuit_marl.training.metrics import mean_ci95, t975
 
     for dof in (1, 2, 3, 4, 7, 12, 20):

@@ -34,7 +34,7 @@ SMALL_RUN = ["--num-envs", "1", "--set", "max_steps=20", "--updates-per-episode"
 # `reproduce` at the smoke budget, but with runs as long as PM_EPISODES says (the signal must find them training)
 DRIVER = textwrap.dedent("""
     import dataclasses, os, sys
-    from pursuit_marl.experiments import budgets
+    from pursuit_marl.experiments.specs import budgets
     smoke = budgets.BUDGETS["smoke"]
     budgets.BUDGETS["smoke"] = dataclasses.replace(smoke, episodes={"default": int(os.environ["PM_EPISODES"])})
     from pursuit_marl.cli import main
@@ -185,7 +185,7 @@ def test_reproduce_stops_every_worker_and_resumes(tmp_path, signum, whole_group,
 
 def test_a_group_stopped_in_a_worker_is_interrupted_not_failed(monkeypatch):
     from pursuit_marl import stopping
-    from pursuit_marl.experiments import execute
+    from pursuit_marl.experiments.running import execute
 
     monkeypatch.setattr(execute, "execute_group", lambda *a, **k: (_ for _ in ()).throw(Interrupted(signal.SIGTERM)))
     assert execute.execute_in_worker([], [], False, "x")[1] == execute.INTERRUPTED

@@ -10,13 +10,13 @@ import pytest
 from synthetic_runs import curve, fig11_verdicts, settle, write_run
 
 from pursuit_marl.errors import ConfigError
-from pursuit_marl.experiments.data import load_figure, statistic
-from pursuit_marl.experiments.deviations import deviations
-from pursuit_marl.experiments.report import build_report, write_report
-from pursuit_marl.experiments.plots import plot_names
-from pursuit_marl.experiments.specs import BUDGETS, EXTRA, FIGURES, SWEEPS, FigureSpec, Variant, run_config
-from pursuit_marl.experiments.sweeps import grid_position, picks, sweep_rows
-from pursuit_marl.experiments.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, answer_question, evaluate_figure,
+from pursuit_marl.experiments.judging.run_statistics import load_figure, statistic
+from pursuit_marl.experiments.judging.deviations import deviations
+from pursuit_marl.experiments.reporting.report import build_report, write_report
+from pursuit_marl.experiments.reporting.plots import plot_names
+from pursuit_marl.experiments.specs.figures import BUDGETS, EXTRA, FIGURES, SWEEPS, FigureSpec, Variant, run_config
+from pursuit_marl.experiments.reporting.sweep_summaries import grid_position, picks, sweep_rows
+from pursuit_marl.experiments.judging.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, answer_question, evaluate_figure,
                                                evaluate_robustness, learning_checks, seeds_to_decide, verdict)
 from pursuit_marl.training.metrics import mean_ci95
 
@@ -66,8 +66,8 @@ def test_a_less_claim_names_the_interval_it_reads_the_other_way_round():
 
 
 def _result(kind, d, margin, strong=False):
-    from pursuit_marl.experiments.claims import Test
-    from pursuit_marl.experiments.verdicts import TestResult
+    from pursuit_marl.experiments.specs.claims import Test
+    from pursuit_marl.experiments.judging.verdicts import TestResult
 
     v, reason = verdict(kind, d, margin, strong=strong)
     nan3 = (float("nan"),) * 3
@@ -251,7 +251,7 @@ def test_a_report_of_zero_runs_is_an_error_and_writes_nothing(tmp_path):
 
 def test_project_questions_rank_the_variants(tmp_path, monkeypatch):
     """A figure of this project's questions (as the `ctde` one will be) is data only: variants and questions."""
-    from pursuit_marl.experiments.specs import METHOD_QUESTIONS
+    from pursuit_marl.experiments.specs.figures import METHOD_QUESTIONS
 
     spec = FigureSpec("ctde", "Methods", "Methods compared", "paper-15x15-4v1",
                       (Variant("a", "Method A"), Variant("b", "Method B"), Variant("c", "Method C")),
@@ -277,7 +277,7 @@ def test_project_questions_rank_the_variants(tmp_path, monkeypatch):
 
 
 def test_schedule_check_is_plotted_against_cpu_minutes_and_answered(tmp_path):
-    from pursuit_marl.experiments.plots import plot_figure
+    from pursuit_marl.experiments.reporting.plots import plot_figure
 
     spec = EXTRA["schedule"]
     rng = np.random.default_rng(7)
@@ -369,7 +369,7 @@ def test_sweep_summary_picks_each_algorithms_best_setting(tmp_path):
 
 def test_a_test_whose_variant_has_no_runs_is_not_run_not_inconclusive(tmp_path):
     """A figure half run: the tests reading the missing variant are counted as not run in the summary."""
-    from pursuit_marl.experiments.specs import CONCLUSION
+    from pursuit_marl.experiments.specs.figures import CONCLUSION
 
     rng = np.random.default_rng(4)
     for seed in range(3):
@@ -447,7 +447,7 @@ def test_a_table_of_costs_says_which_machine_each_method_ran_on(tmp_path):
 
 def test_a_verdict_needs_the_t_and_the_bootstrap_interval_to_agree():
     """One seed far above the rest: the bootstrap interval clears 0, the t-interval does not: inconclusive."""
-    from pursuit_marl.experiments.verdicts import judge
+    from pursuit_marl.experiments.judging.verdicts import judge
 
     d = [0.4, 0.1, 0.3, 0.2, 9.0]
     j = judge("greater", d, 0.1)

@@ -14,16 +14,16 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..experiments.specs import FIGURE_NAMES
+from ..experiments.specs.figures import FIGURE_NAMES
 
 
 def cmd_reproduce(args) -> int:
-    from ..experiments.plots import plot_all
-    from ..experiments.references import write_references
-    from ..experiments.report import write_report
-    from ..experiments.ray_backend import BackendUnavailable
-    from ..experiments.runner import reproduce
-    from ..experiments.specs import figures_for
+    from ..experiments.reporting.plots import plot_all
+    from ..experiments.running.reference_teams import write_references
+    from ..experiments.reporting.report import write_report
+    from ..experiments.running.ray_backend import BackendUnavailable
+    from ..experiments.running.runner import reproduce
+    from ..experiments.specs.figures import figures_for
 
     names = [f.name for f in figures_for(args.figure)]
     if args.references_only:  # the reference teams of the runs there are: no training
@@ -67,8 +67,8 @@ def command_line() -> str:
 
 
 def cmd_plot(args) -> int:
-    from ..experiments.data import load_figure
-    from ..experiments.plots import plot_all
+    from ..experiments.judging.run_statistics import load_figure
+    from ..experiments.reporting.plots import plot_all
 
     results = Path(args.results)
     if not results.is_dir():
@@ -95,7 +95,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from ..experiments.report import write_report
+    from ..experiments.reporting.report import write_report
 
     out = args.out if args.out is not None else Path(args.results) / "reproduction.md"
     print(f"wrote {write_report(args.results, out, args.figures_dir)}")

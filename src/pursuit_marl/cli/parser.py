@@ -12,7 +12,7 @@ import argparse
 import os
 import textwrap
 
-from ..experiments.specs import BUDGETS, FIGURE_NAMES
+from ..experiments.specs.figures import BUDGETS, FIGURE_NAMES
 from ..training.hybrids import HYBRIDS
 from ..training.settings import add_train_options, parse_seeds
 from .demo import DEMO_CONFIG, describe_demo

@@ -13,7 +13,7 @@ against an opponent that is the same for every side compared.
   :class:`TeamComparison` with both teams' games, the paired difference and its 95% CI, and
   whether the first beats the second (``evaluate``, benchmarks/final_vs_greedy.py).
 - :func:`scripted_references`: the scripted greedy and random predators on an Evaluator's games against
-  one trained prey: what competent and what aimless hunting score there (experiments/references.py).
+  one trained prey: what competent and what aimless hunting score there (experiments/running/reference_teams.py).
 - :class:`Evaluator`: during training, before the first episode and at ``eval_points`` evenly
   spaced points of every run, the run's predators (a copy of their networks) play
   ``eval_games`` fixed games against the run's shared trained prey and against scripted

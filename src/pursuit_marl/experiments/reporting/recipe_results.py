@@ -1,0 +1,117 @@
+"""The report's section beyond the paper: the project's recipe against the paper's method, one shared network,
+the scripted greedy and random teams, on the paper's worlds at equal CPU.
+
+It reads only committed files: the judged final checkpoints that ``benchmarks/recipe_runs.py`` writes
+(``<recipe root>/<world>/judged.json`` for the recipe, ``<world>/baselines/<method>/judged.json`` for the
+others), each a list per seed of every team's mean and median game on the same fixed games against each
+opponent, with the paired difference to greedy. The recipe root is the ``recipe`` folder beside the results
+tree (results/recipe beside results/quick); a tree without one has no such section.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from pathlib import Path
+
+from ...training.metrics import mean_ci95
+from .markdown import ci, fmt
+
+METHODS = (("recipe", "the project's recipe (`train --recipe team-hunt`)"),
+           ("paper", "the paper's method (distributed duelling DQN)"),
+           ("shared", "one shared network (centralised duelling DQN)"))
+OPPONENTS = (("trained", "the world's shared trained prey (each run's seed)"), ("flee", "scripted fleeing prey"),
+             ("held_out", "a trained prey the run never met (seed + 5)"))
+
+
+def recipe_root(results: Path) -> Path:
+    return Path(results).parent / "recipe"
+
+
+def _recipe_worlds(root: Path) -> list[str]:
+    """The worlds with a judged.json of recipe runs under ``root``, sorted."""
+    return sorted(p.name for p in root.iterdir() if (p / "judged.json").is_file()) if root.is_dir() else []
+
+
+def _judged(root: Path, world: str, method: str) -> dict | None:
+    path = root / world / ("judged.json" if method == "recipe" else f"baselines/{method}/judged.json")
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _row(label: str, rows: list[dict], key: str) -> str:
+    """One team's line: its mean over seeds with the CI across seeds, median game (median over seeds), and its
+    share of greedy's return."""
+    means = [r[key] for r in rows]
+    medians = [r[f"{key}_median"] for r in rows]
+    greedy = [r["greedy"] for r in rows]
+    share = math.fsum(means) / math.fsum(greedy) if math.fsum(greedy) else float("nan")
+    beats = f"{sum(r['beats_greedy'] for r in rows)} of {len(rows)}" if key == "learned" else "-"
+    cpu = fmt(statistics.median(r["cpu_minutes"] for r in rows)) if key == "learned" else "-"
+    return (f"| {label} | {cpu} | {ci(mean_ci95(means))} | {fmt(statistics.median(medians))} | {fmt(100 * share)}% "
+            f"| {beats} |")
+
+
+def _world_table(root: Path, world: str) -> list[str]:
+    judged = {m: _judged(root, world, m) for m, _ in METHODS}
+    if judged["recipe"] is None:
+        return []
+    lines = [f"### {world}", ""]
+    for opponent, name in OPPONENTS:
+        have = {m: [j[opponent] for j in judged[m]["judged"] if opponent in j] for m, _ in METHODS if judged[m]}
+        if not have.get("recipe"):
+            continue
+        seeds = sorted(r["seed"] for r in have["recipe"])
+        games = judged["recipe"]["games"]
+        lines += [f"Against {name}, {games} fixed games per seed (recipe seeds {', '.join(map(str, seeds))}):", "",
+                  "| team | CPU-minutes per seed (median) | mean return per game [95% CI across seeds] | median game "
+                  "(median over seeds) | share of greedy's return | seeds that beat greedy |", "|---|---|---|---|---|---|"]
+        lines += [_row(label, have[m], "learned") for m, label in METHODS if have.get(m)]
+        lines += [_row("scripted greedy predators", have["recipe"], "greedy"),
+                  _row("random predators", have["recipe"], "random"), ""]
+    return lines
+
+
+def recipe_markdown(results: Path) -> list[str]:
+    """The section, or nothing where the tree has no recipe runs beside it."""
+    root = recipe_root(results)
+    worlds = _recipe_worlds(root)
+    if not worlds:
+        return []
+    lines = ["# Beyond the paper: the project's recipe against the greedy team", "",
+             "Not a claim of the paper. The paper's method at this budget loses to the scripted greedy team; the "
+             "project's recipe (training/recipes.py: one shared network, the team's sightings and coverage in its "
+             "features (the predators share what they see: communication within the team, which the paper's "
+             "predators do not have, is this world's choice), shaping toward the prey and the search during "
+             "training, opponents half trained and half fleeing prey) is judged the same way: each run's final "
+             "checkpoint, playing as it ships, on the same fixed games as greedy, against the same opponent. A seed "
+             "beats greedy when the paired 95% CI of (learned - greedy) lies above 0 and its median game is above "
+             "greedy's. The paper's method and the shared network train on the world's quick schedule for about "
+             "the recipe's CPU time (the tables give each one's). Data: "
+             f"`{root.as_posix()}/<world>/judged.json` (benchmarks/recipe_runs.py).", ""]
+    for world in worlds:
+        lines += _world_table(root, world)
+    return lines
+
+
+def recipe_findings(results: Path) -> tuple[str, ...]:
+    """One finding line per world with recipe runs: how many seeds beat greedy against each opponent, at what CPU
+    cost, beside the paper's method where its baseline runs are committed."""
+    root = recipe_root(results)
+    worlds = _recipe_worlds(root)
+    lines = []
+    for world in worlds:
+        judged = {m: _judged(root, world, m) for m, _ in METHODS}
+        parts = []
+        for opponent, name in OPPONENTS:
+            rows = {m: [j[opponent] for j in judged[m]["judged"] if opponent in j] for m, _ in METHODS if judged[m]}
+            if rows.get("recipe"):
+                others = [f"{label.split(' (')[0]}: {sum(r['beats_greedy'] for r in rows[m])} of {len(rows[m])}"
+                          for m, label in METHODS[1:] if rows.get(m)]
+                parts.append(f"{sum(r['beats_greedy'] for r in rows['recipe'])} of {len(rows['recipe'])} seeds against "
+                             f"{name}" + (f" ({'; '.join(others)})" if others else ""))
+        cpu = statistics.median(j["trained"]["cpu_minutes"] for j in judged["recipe"]["judged"] if "trained" in j)
+        lines.append(f"**Beyond the paper, {world}: the project's recipe beats the scripted greedy team** at its final "
+                     f"checkpoint (paired CI above 0 and median game above greedy's) in {', '.join(parts)}, "
+                     f"after {fmt(cpu)} CPU-minutes per seed (section \"Beyond the paper\").")
+    return tuple(lines)

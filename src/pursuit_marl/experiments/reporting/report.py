@@ -1,0 +1,236 @@
+"""The reproduction report, computed from a results tree alone, and its machine-readable record.
+
+The report opens with what the data show (findings.py), then the summary of every test of the paper's
+claims, the protocol and the rules (the verdicts, the plateau, the seeds fixed in advance), the shared
+prey and the deviations from the paper (whole_tree.py), one section per figure and one for the
+conclusion (figure_runs.py, figure_verdicts.py), and, marked as such, this project's own questions. Every
+number comes from the outcomes (judging/outcomes.py), computed once; ``verdicts.json`` (verdicts_record.py)
+is written from the same outcomes beside the report. Regenerate both with
+``pursuit-marl report results/quick --out docs/reproduction.md --figures-dir docs/figures``; do not
+edit them. A results tree that holds no runs at all is an error: nothing is written.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from ...errors import ConfigError
+from ..specs.claims import ABOUT, statistics_legend
+from .findings import findings_markdown, multiplicity_line
+from ..judging.outcomes import FigureOutcome, Multiplicity, figure_outcome, multiplicity
+from ..judging.plateau import PLATEAU_RULE
+from .recipe_results import recipe_findings, recipe_markdown
+from .verdicts_record import verdicts_json
+from .figure_verdicts import figure_section, learned_word, summary_rows
+from ..specs.figures import CONCLUSION, EXTRA, FIGURES
+from .sweep_summaries import write_sweep_summaries
+from .markdown import cell as _cell
+from .markdown import ci as _ci
+from .markdown import short as _short
+from .whole_tree import (budgets_markdown, deviations_markdown, prey_markdown, shared_line, shared_runs,
+                            shared_summary)
+from ..judging.verdicts import FAILS, HOLDS, INCONCLUSIVE, NOT_RUN, NOT_TESTABLE, VERDICT_RULES, seeds_to_decide
+
+PROJECT_FIGURES = ("schedule",)  # the project's questions reported beside the paper's figures (plus FIGURES of origin 'project')
+VERDICTS_FILE = "verdicts.json"
+
+PROTOCOL_TEXT = """\
+- **One trained prey per world and seed, the same for every variant** (the paper trains its prey
+  "with the same distributed duelling-DQN algorithm ... for a period of time"): the prey of each
+  world and seed are trained once, against the scripted greedy predators, with settings of their
+  own that no predator algorithm shares, then frozen (they act at ε=0). Run seed s of every
+  variant of every figure on that world plays prey seed s, so paired comparisons meet the same
+  opponent. The table below shows that they are worth hunting.
+- **Verdicts on ε=0 evaluations, not training returns**: every run's predators play at ε=0 on
+  the same fixed games against its shared prey before training and at ten evenly spaced points
+  of it (`eval.csv`); every statistic is read from these evaluations. The training returns (at
+  the run's decaying epsilon) are drawn as secondary plots only. Variants trained against
+  scripted fleeing prey (a robustness line of Figs. 4 and 5) are evaluated the same way.
+- **Reference teams on the same games**: the scripted greedy predators (each chases the nearest
+  prey it sees) and random predators play each run's prey seed on the run's own evaluation games
+  (`references.json` beside each prey); every table and plot shows them, and each variant's final
+  return as a fraction of greedy's. (The "greedy predators" are this scripted team; the learned
+  teams' play at ε=0 is called an ε=0 evaluation.)
+- **Seeds fixed in advance**: every table, plot and test of a figure reads the first `seeds` of
+  each variant, its budget's count (`Budget.seeds`), whatever more seeds the tree holds.
+- **Data-fair centralised learner**: in centralised mode `batch_size` and `replay_capacity` are
+  per agent, so the shared learner samples N x batch_size transitions per update and keeps N x
+  replay_capacity, as the N distributed learners do together.
+- **Each algorithm with its own settings**: baselines run with the settings their users would
+  choose at the budget (`Budget.algo_overrides`); at the quick budget those of Fig. 11 come from a
+  tuning sweep of the same size for every algorithm (docs/sweeps/fig11.md).
+- **Claims tested as stated**: "far", "much", "clearly", "excellent", "crucial" claims must clear
+  the strong margin, not merely 0; claims about the end of learning need a plateau first (rules
+  below)."""
+
+
+@dataclass
+class ReportContext:
+    """What every section of the report reads: the tree, where the report goes, every figure's outcomes."""
+
+    results: Path
+    out: Path
+    figures_dir: Path | None
+    paper: list[FigureOutcome]  # the paper's figures, then the conclusion
+    project: list[FigureOutcome]  # this project's questions
+    shared: list[list[str]]  # "<figure>/<variant>" groups that are the same runs
+    multiplicity: Multiplicity
+
+
+def _labels(o: FigureOutcome) -> dict[str, str]:
+    return {v.name: v.label for v in o.spec.variants}
+
+
+def _figure_lines(ctx: ReportContext, o: FigureOutcome) -> list[str]:
+    return figure_section(o, ctx.results, ctx.out, ctx.figures_dir, shared_line(o.spec.name, ctx.shared, _labels(o)))
+
+
+def _project_figures(ctx: ReportContext) -> list[str]:
+    lines = ["# This project's questions", "", "Not claims of the paper: questions this project asks of its own runs.", ""]
+    for o in ctx.project:
+        lines += _figure_lines(ctx, o)
+    return lines
+
+
+# The sections after the paper's, in order: each reads the context and returns markdown lines. A section on
+# this project's own results (e.g. committed JSON of its recipe) is one more function here.
+PROJECT_SECTIONS: tuple[Callable[[ReportContext], list[str]], ...] = (_project_figures,
+                                                                     lambda ctx: recipe_markdown(ctx.results))
+
+
+def _rules() -> list[str]:
+    return ["## How the claims are tested", "",
+            "Statistics (per game, from each run's ε=0 evaluations: the mean over the evaluation's fixed games "
+            "against the run's shared trained prey, eval.csv):", "", *statistics_legend(), "",
+            "What each test is about (the *about* column), one definition each; a claim's reading says which it "
+            "takes where it speaks of \"learning efficiency\":", "",
+            *[f"- {text}" for text in ABOUT.values()], "", VERDICT_RULES, "", PLATEAU_RULE, ""]
+
+
+def _summary(ctx: ReportContext, summary: list[tuple], learning: list[tuple]) -> list[str]:
+    verdicts_ = [v for _, _, _, v, _ in summary]
+    counts = ", ".join(f"{w}: {verdicts_.count(w)}" for w in (HOLDS, FAILS, INCONCLUSIVE, NOT_TESTABLE, NOT_RUN))
+    shown = sum(v == HOLDS for _, _, v, _, _ in learning)
+    return ["## Summary", "", *shared_summary(ctx.shared),
+            f"Claim tests: {len(summary)} ({counts}; not run: a variant the test reads has no runs yet).", "",
+            "| figure | claim | about | test | verdict |", "|---|---|---|---|---|",
+            *[f"| {f} | {_cell(_short(q))} | {r.test.topic if r else '-'} | {_cell(t)} | **{v}** |"
+              for f, q, t, v, r in summary], "",
+            multiplicity_line(ctx.multiplicity, ctx.paper), "", *_power_markdown(summary),
+            f"Learning shown (final return above initial, under both intervals) by {shown} of {len(learning)} "
+            f"variants: " + ", ".join(f"{f} {_cell(label)}: {v if v == NOT_RUN else learned_word(v)}"
+                                      f"{f' ({r} of {n} seeds rising)' if n else ''}"
+                                      for f, label, v, r, n in learning) + ".", "", _figures_that_learned(learning), ""]
+
+
+def _figures_that_learned(learning: list) -> str:
+    """One line: the figures where at least one variant / every variant showed learning."""
+    figures = list(dict.fromkeys(f for f, *_ in learning))
+    some = [f for f in figures if any(v == HOLDS for g, _, v, _, _ in learning if g == f)]
+    every = [f for f in figures if all(v == HOLDS for g, _, v, _, _ in learning if g == f)]
+    return (f"Figures where some variant showed learning: {len(some)} of {len(figures)} ({', '.join(some) or 'none'}); "
+            f"where every variant did: {len(every)} of {len(figures)} ({', '.join(every) or 'none'}).")
+
+
+def _power_markdown(summary) -> list[str]:
+    """The inconclusive tests, each with the seeds that would decide it at its measured mean and spread."""
+    rows = []
+    for fig, _, test, v, r in summary:
+        if v != INCONCLUSIVE or r is None:
+            continue
+        need = seeds_to_decide(r)
+        when = (f"{need[0]} | {need[1]}" if need else "more than 500 | -") if r.seeds >= 2 else "- | -"
+        rows.append(f"| {fig} | {_cell(test)} | {_ci(r.diff)} | {r.seeds} | {when} |")
+    if not rows:
+        return []
+    return ["Power for a future budget (not a plan to add seeds to this one: every test above reads the seeds fixed "
+            "in advance): the seeds at which each inconclusive test's 95% t-interval would clear its boundary if its "
+            "per-seed differences kept the mean and spread measured here (longer runs may change both):", "",
+            "| figure | test | difference now [95% CI] | seeds now | seeds that would decide it | verdict it would give |",
+            "|---|---|---|---|---|---|", *rows, ""]
+
+
+def _learning_rows(o: FigureOutcome) -> list[tuple]:
+    """(figure, variant's label, learning verdict, seeds rising, seeds) per variant; not run where it has no runs."""
+    if not o.runs:
+        return [(o.spec.name, v.label, NOT_RUN, 0, 0) for v in o.spec.variants]
+    return [(o.spec.name, c.label, c.result.verdict, c.rising, c.result.seeds) for c in o.learning]
+
+
+def _outcomes(results: Path) -> tuple[list[FigureOutcome], list[FigureOutcome]]:
+    paper = [s for s in FIGURES.values() if s.origin == "paper"] + [CONCLUSION]
+    project = [s for s in FIGURES.values() if s.origin == "project"] + [EXTRA[n] for n in PROJECT_FIGURES]
+    paper_out, project_out = [figure_outcome(results, s) for s in paper], [figure_outcome(results, s) for s in project]
+    if not any(o.runs for o in paper_out + project_out):
+        raise ConfigError(f"no runs found under {results}: it holds none of "
+                          f"{', '.join(s.name for s in paper + project if s is not CONCLUSION)} with a metrics.csv; "
+                          f"check the directory, or run `pursuit-marl reproduce` first (nothing was written)")
+    return paper_out, project_out
+
+
+def build(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> tuple[str, str]:
+    """The report's markdown and its verdicts.json text (``out`` is where the report will be written, for
+    relative links). Raises ConfigError if ``results`` holds no run of any figure (a mistyped directory)."""
+    results, out = Path(results), Path(out)
+    figures_dir = Path(figures_dir) if figures_dir is not None else None
+    paper, project = _outcomes(results)
+    groups = shared_runs([(o.spec, o.runs) for o in paper + project if not any(v.source for v in o.spec.variants)])
+    ctx = ReportContext(results, out, figures_dir, paper, project, groups, multiplicity(paper))
+    summary = [row for o in paper for row in summary_rows(o)]
+    learning = [row for o in paper if not any(v.source for v in o.spec.variants) for row in _learning_rows(o)]
+    command = (f"pursuit-marl report {results.as_posix()} --out {out.as_posix()}"
+               + (f" --figures-dir {figures_dir.as_posix()}" if figures_dir is not None else ""))
+    head = ["# Reproduction report", "",
+            f"Generated by `{command}` from the logged `eval.csv`, `metrics.csv` and `config.json` of every run under "
+            f"`{results.as_posix()}` and the reference teams' `references.json` beside its prey (committed with it); "
+            f"do not edit by hand, regenerate. `{VERDICTS_FILE}` beside this report records every test. The claims "
+            f"are quoted from the paper (section 5 and the conclusion); everything else is computed. Sections marked "
+            f"\"this project's question\" ask questions of this project, not claims of the paper.", ""]
+    lines = head + findings_markdown(paper, ctx.multiplicity, groups, recipe_findings(results)) + _summary(ctx, summary, learning)
+    lines += ["## The protocol", "", PROTOCOL_TEXT, "", *_rules(), *prey_markdown(results)]
+    lines += deviations_markdown([(o.spec, o.runs) for o in paper if o.runs and not any(v.source for v in o.spec.variants)])
+    for o in paper:
+        lines += _figure_lines(ctx, o)
+    for section in PROJECT_SECTIONS:
+        lines += section(ctx)
+    return "\n".join(lines + budgets_markdown()) + "\n", verdicts_json(paper)
+
+
+def build_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> str:
+    """The whole report as markdown (see :func:`build`)."""
+    return build(results, out, figures_dir)[0]
+
+
+def _draw_plots(results: Path, figures_dir: Path | None) -> None:
+    from .plots import plot_figure
+
+    for spec in [s for s in FIGURES.values()] + [EXTRA[n] for n in PROJECT_FIGURES]:
+        for path in plot_figure(results, spec):
+            if figures_dir is not None and path.suffix == ".png":
+                figures_dir.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(path, figures_dir / f"{spec.name}-{path.stem}.png")
+
+
+def write_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> Path:
+    """Draw every figure's plots from its runs (copied to ``figures_dir`` if given), write the report and
+    verdicts.json beside it, and the summary of every sweep in ``results`` into ``<out's folder>/sweeps/``;
+    returns the report's path. A tree with sweep runs but no figure runs writes only the sweep summaries
+    (returning the first) and leaves ``out`` as it was. A tree with no runs at all raises ConfigError and
+    writes nothing."""
+    out = Path(out)
+    try:
+        text, record = build(results, out, figures_dir)
+        _draw_plots(Path(results), None if figures_dir is None else Path(figures_dir))
+    except ConfigError:
+        written = write_sweep_summaries(results, out.parent / "sweeps")
+        if written:
+            return written[0]
+        raise
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    (out.parent / VERDICTS_FILE).write_text(record)
+    write_sweep_summaries(results, out.parent / "sweeps")
+    return out
