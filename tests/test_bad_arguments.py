@@ -110,7 +110,7 @@ def render_args(tmp_path, *extra):
 
 
 def test_render_plays_on_the_device_given(tmp_path, capsys, monkeypatch):
-    import pursuit_marl.play as play
+    import pursuit_marl.training.play as play
 
     seen = []
     real = play.play_episode

@@ -117,3 +117,17 @@ def test_a_team_class_that_says_its_need_under_the_old_name_still_gets_the_map()
                 return True
 
     assert Watcher().needs_global_map is True
+
+
+def test_play_s_old_module_warns_and_serves_the_new_one():
+    import pursuit_marl.play as old
+    from pursuit_marl.training import play
+
+    with pytest.warns(DeprecationWarning, match=r"pursuit_marl\.play\.play_episode is deprecated: it is now "
+                                                r"pursuit_marl\.training\.play\.play_episode"):
+        from pursuit_marl.play import play_episode
+    assert play_episode is play.play_episode
+    with pytest.warns(DeprecationWarning, match="training.play.EpisodeSummary"):
+        assert old.EpisodeSummary is play.EpisodeSummary
+    with pytest.raises(AttributeError, match="has no attribute 'play_episod'"):
+        old.play_episod  # noqa: B018

@@ -13,7 +13,7 @@ from .demo import DEMO_CONFIG, EVAL_GAMES, EVAL_SEED, plot_demo
 def cmd_render(args) -> int:
     from ..devices import check_device
     from ..env.render import check_render_options
-    from ..play import play_episode
+    from ..training.play import play_episode
     from ..training.teams import scripted_team
     from .options import run_world_from_args, world_from_args
 
@@ -54,7 +54,7 @@ def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train:
     beside the greedy and random teams on the same seeds (the table ``evaluate`` prints), draw its learning curve
     and the comparison with 95% confidence intervals, and render an episode of the learned team. Returns the
     evaluation (None with ``train=False``)."""
-    from ..play import play_episode
+    from ..training.play import play_episode
     from ..training.teams import scripted_team
 
     out = Path(out)
