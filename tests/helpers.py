@@ -205,6 +205,15 @@ PARITY_WORLDS = {
         height=12, width=9, num_obstacles=10, num_predators=8, num_prey=2, capture_threshold=4,
         prey_speed=0.7, max_steps=30, obs_last_action=False, obs_team_coverage=True,  # 0.7: some steps 0 cells, inexact float
     ),
+    # the walls-count capture rule (beyond the paper): 1x1 among obstacles; 2x2, where fewer bodies fit by a wall
+    "7x7-walls-count": dict(
+        height=7, width=7, num_obstacles=6, num_predators=5, num_prey=2, capture_threshold=4,
+        capture_counts_walls=True, prey_speed=1.5, max_steps=30,
+    ),
+    "8x9-2x2-walls-count": dict(
+        height=8, width=9, num_obstacles=4, num_predators=4, predator_size=2, num_prey=1, capture_threshold=3,
+        capture_counts_walls=True, reward_mode="sparse", prey_speed=1.0, max_steps=30,
+    ),
     "9x9-2x2-speed3": dict(
         height=9, width=9, num_obstacles=0, num_predators=4, predator_size=2, num_prey=2,
         capture_threshold=1, prey_speed=3.0, max_steps=20, respawn_prey=True, reward_mode="sparse",

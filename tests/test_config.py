@@ -25,7 +25,7 @@ def test_defaults_are_the_rule_books():
     assert (c.num_predators, c.predator_size, c.num_prey) == (8, 1, 2)
     assert (c.max_steps, c.capture_threshold, c.respawn_prey, c.prey_speed) == (400, 4, True, 1.5)
     assert (c.reward_mode, c.capture_reward, c.move_penalty, c.attack_miss_penalty) == ("graded", 4.0, -0.2, 0.0)
-    assert c.prey_capture_penalty == -10.0
+    assert c.prey_capture_penalty == -10.0 and c.capture_counts_walls is False  # the paper's capture rule
     assert (c.predator_view_radius, c.prey_view_radius) == (3, 4)
     assert c.predator_window == 7 and c.prey_window == 9
     assert PursuitConfig(predator_size=2).predator_window == 8
@@ -44,7 +44,7 @@ INT_FIELDS = [
     "height", "width", "num_obstacles", "num_predators", "predator_size", "num_prey", "max_steps",
     "capture_threshold", "predator_view_radius", "prey_view_radius",
 ]
-BOOL_FIELDS = ["respawn_prey", "obs_agent_index", "obs_last_action", "obs_last_reward", "obs_position",
+BOOL_FIELDS = ["capture_counts_walls", "respawn_prey", "obs_agent_index", "obs_last_action", "obs_last_reward", "obs_position",
                "obs_team_sightings", "obs_team_coverage"]
 FLOAT_FIELDS = ["prey_speed", "capture_reward", "move_penalty", "attack_miss_penalty", "prey_capture_penalty"]
 

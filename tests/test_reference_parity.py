@@ -147,7 +147,7 @@ def run_parity(cfg: PursuitConfig, seed: int, episodes: int, num_envs: int = E,
         assert_obs_equal(cfg, obs, e, refs[e].observe(), f"world {e} after reset")
 
     counts = dict(
-        episodes=0, captures=0, blocked=0, multi_hits=0, terminated=0, truncated=0, steps=0,
+        episodes=0, captures=0, blocked=0, multi_hits=0, terminated=0, truncated=0, steps=0, wall_captures=0,
         priority_losses=0, losses_to_failed_claims=0,
     )
     step = 0
@@ -179,6 +179,7 @@ def run_parity(cfg: PursuitConfig, seed: int, episodes: int, num_envs: int = E,
                 assert_state_equal(env, e, ref, where)  # positions first: the most direct message
             assert_obs_equal(cfg, res.info.final_obs, e, out.obs, f"{where}: final_obs")
             counts["captures"] += out.captures
+            counts["wall_captures"] += sum(c and h < cfg.capture_threshold for c, h in zip(out.captured, out.hits))
             counts["blocked"] += out.blocked
             counts["multi_hits"] += sum(out.hits_by_k[1:])
             counts["steps"] += 1
@@ -222,6 +223,8 @@ def test_batched_env_matches_reference(name):
         assert counts["multi_hits"] > 0, counts
     if not cfg.respawn_prey:
         assert counts["terminated"] > 0, counts
+    # the walls-count rule captured prey with fewer strikes than the threshold, where walls stood in for the rest
+    assert (counts["wall_captures"] > 0) == cfg.capture_counts_walls, counts
     assert counts["truncated"] > 0, counts
     assert counts["priority_losses"] > 0, counts
 

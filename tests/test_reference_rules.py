@@ -259,6 +259,70 @@ def test_captured_prey_does_not_block_moves_and_respawns():
     assert feats[11] == 0.0 and feats[12] == 1.0
 
 
+def test_walls_count_rule_captures_a_cornered_prey_that_the_papers_rule_cannot():
+    # A prey in the corner (0,0) has 3 neighbours: 3 strikes capture it only when walls count.
+    for walls in (False, True):
+        c = cfg(num_predators=4, capture_threshold=4, capture_counts_walls=walls)
+        w = ReferenceWorld(c, [], [(0, 1), (1, 0), (1, 1), (5, 5)], [(0, 0)])
+        res = w.step([A_W, A_N, A_NW, STAY], [STAY], [0, 1, 2, 3, 4], [(3, 5)] if walls else [None])
+        assert res.hits == [3] and res.captured == [walls]
+        assert w.strikes_to_capture(0) == 4  # the respawned prey stands in the open, or the rule is the paper's
+
+
+def test_walls_count_rule_counts_obstacles_and_the_edge_not_bodies():
+    c = cfg(num_predators=5, capture_threshold=4, capture_counts_walls=True)
+    # along the top wall 5 neighbours: the threshold (4) still applies
+    w = ReferenceWorld(c, [], [(0, 1), (1, 1), (1, 2), (5, 5), (6, 6)], [(0, 2)])
+    assert w.most_strikers((0, 2)) == 5 and w.strikes_to_capture(0) == 4
+    res = w.step([A_E, A_NE, A_N, STAY, STAY], [STAY], [0, 1, 2, 3, 4, 5], [None])
+    assert res.hits == [3] and res.captured == [False]
+    # obstacles around the prey count like walls; another body beside it does not
+    w = ReferenceWorld(c, [(3, 2), (3, 4), (2, 3), (4, 3)], [(2, 2), (4, 4), (5, 5), (6, 6), (0, 0)], [(3, 3)])
+    assert w.most_strikers((3, 3)) == 4 and w.strikes_to_capture(0) == 4
+    w = ReferenceWorld(c, [(3, 2), (3, 4), (2, 3), (4, 3), (2, 4)], [(2, 2), (4, 4), (4, 2), (6, 6), (0, 0)],
+                       [(3, 3)])
+    assert w.strikes_to_capture(0) == 3
+    res = w.step([A_SE, A_NW, A_NE, STAY, STAY], [STAY], [0, 1, 2, 3, 4, 5], [(6, 0)])
+    assert res.hits == [3] and res.captured == [True]
+    # a prey walled in on every side needs one strike all the same (none can come)
+    w = ReferenceWorld(cfg(num_predators=2, capture_threshold=2, capture_counts_walls=True),
+                       [(0, 1), (1, 0), (1, 1)], [(5, 5), (6, 6)], [(0, 0)])
+    assert w.most_strikers((0, 0)) == 0 and w.strikes_to_capture(0) == 1
+
+
+def test_walls_count_rule_with_2x2_bodies_counts_the_bodies_that_fit():
+    c = cfg(num_predators=4, predator_size=2, capture_threshold=4, capture_counts_walls=True, height=8, width=8)
+    w = ReferenceWorld(c, [], [(0, 4), (4, 4), (4, 0), (6, 6)], [(0, 0)])
+    assert w.most_strikers((0, 0)) == 1  # in a corner one 2x2 body fits beside the prey
+    assert w.most_strikers((0, 3)) == 2  # along a wall two
+    assert w.most_strikers((4, 4)) == 4  # in the open four
+
+
+def test_capacity_table_matches_the_reference_count_on_random_maps():
+    """The batched world's table (geometry.capture_capacity_table) against the reference's plain search."""
+    import torch
+
+    from pursuit_marl.env import geometry
+
+    rng = np.random.default_rng(3)
+    for size in (1, 2):
+        anchors = geometry.striking_anchors(size)
+        table = geometry.capture_capacity_table(size)
+        for _ in range(40):
+            obstacles = {(int(r), int(q)) for r, q in rng.integers(0, 6, size=(int(rng.integers(0, 12)), 2))}
+            free = [(r, q) for r in range(6) for q in range(6) if (r, q) not in obstacles]
+            prey = free[int(rng.integers(len(free)))]
+            w = ReferenceWorld.__new__(ReferenceWorld)  # only the grid and the obstacles: the prey may be walled in
+            w.H = w.W = 6
+            w.size, w.obstacles = size, obstacles
+            bits = 0
+            for a, (dr, dc) in enumerate(anchors):
+                cells = [(prey[0] + dr + i, prey[1] + dc + j) for i in range(size) for j in range(size)]
+                bits |= all(w.inside(x) and x not in obstacles for x in cells) << a
+            assert int(table[bits]) == w.most_strikers(prey), (size, prey, sorted(obstacles))
+        assert isinstance(table, torch.Tensor) and int(table[(1 << len(anchors)) - 1]) == (8 if size == 1 else 4)
+
+
 def test_captured_prey_move_action_is_void():
     c = cfg(num_predators=1, capture_threshold=1, respawn_prey=True)
     w = ReferenceWorld(c, [], [(3, 2)], [(3, 3)])

@@ -41,6 +41,7 @@ class NumpyArrays(Arrays):
     device = torch.device("cpu")
     where = staticmethod(np.where)
     floor = staticmethod(np.floor)
+    clip = staticmethod(np.clip)
 
     def asarray(self, x, dtype=None):
         if isinstance(x, torch.Tensor):
@@ -180,6 +181,9 @@ class TorchArrays(Arrays):
 
     def top_indices(self, x, k):
         return x.topk(k, dim=1).indices
+
+    def clip(self, x, lo, hi):
+        return torch.clamp(x, lo, hi)
 
     def take(self, table, idx):
         if idx.numel() <= 4096:  # torch.take is quicker for few indices, index_select for many

@@ -65,6 +65,12 @@ class PursuitConfig:
     capture_threshold: int = 4
     """A prey hit by at least this many distinct predators in one step is captured;
     1..min(num_predators, 8) for 1x1 predators, 1..min(num_predators, 4) for 2x2."""
+    capture_counts_walls: bool = False
+    """Beyond the paper (off in its worlds): walls and obstacles count toward a capture, as in the classic pursuit
+    domain and PettingZoo's SISL pursuit. A prey is captured when k >= min(capture_threshold, the most predators
+    that can strike it where it stands), at least 1: for 1x1 predators its neighbour cells inside the grid and
+    clear of obstacles (3 in a corner, 5 along a wall), for 2x2 the most bodies that fit beside it without
+    overlapping. The paper's rule (False) never captures a prey in a corner, where only 3 can strike."""
     respawn_prey: bool = True
     """Captured prey reappear on a random free cell at the end of the step; if False
     they leave the game and the episode terminates when none is left."""

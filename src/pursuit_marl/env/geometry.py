@@ -80,3 +80,33 @@ class PaddedGrid:
         """(H*W,) int64: flat index of each cell r*W + c of the unpadded grid."""
         u = torch.arange(self.height * self.width_inner, dtype=torch.int64)
         return (u // self.width_inner + self.pad) * self.width + u % self.width_inner + self.pad
+
+
+def striking_anchors(size: int) -> list[tuple[int, int]]:
+    """The top-left cells, as offsets from a 1x1 prey, of the bodies of side ``size`` that can strike it: those
+    with the prey on their ring of attack cells (8 for 1x1 bodies, 12 for 2x2)."""
+    ring = sorted({(r, c) for cells in attack_offsets(size).tolist() for r, c in cells})
+    return [(-r, -c) for r, c in ring]
+
+
+def capture_capacity_table(size: int) -> torch.Tensor:
+    """(2**A,) int64, A = len(striking_anchors(size)): for each set of free striking anchors (bit a set when anchor
+    a is inside the grid and clear of obstacles), the most bodies that fit on them at once without overlapping:
+    how many predators can strike a prey standing there (the walls-count capture rule, capture_counts_walls)."""
+    anchors = striking_anchors(size)
+    A = len(anchors)
+    clash = [[a != b and abs(anchors[a][0] - anchors[b][0]) < size and abs(anchors[a][1] - anchors[b][1]) < size
+              for b in range(A)] for a in range(A)]
+    fits = [True] * (1 << A)  # subsets whose bodies overlap nowhere, built up from smaller ones
+    most = [0] * (1 << A)
+    for subset in range(1, 1 << A):
+        low = (subset & -subset).bit_length() - 1
+        rest = subset & (subset - 1)
+        fits[subset] = fits[rest] and not any(clash[low][b] for b in range(A) if rest >> b & 1)
+    for subset in range(1, 1 << A):  # the largest fitting subset of each free set, by dynamic programming
+        best = bin(subset).count("1") if fits[subset] else 0
+        for a in range(A):
+            if subset >> a & 1:
+                best = max(best, most[subset & ~(1 << a)])
+        most[subset] = best
+    return torch.tensor(most, dtype=torch.int64)

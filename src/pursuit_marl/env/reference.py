@@ -16,7 +16,8 @@ One step, in the rule book's order:
 
 1. attacks, on the positions at the start of the step;
 2. rewards, from the number k of distinct predators hitting each prey;
-3. capture (k >= capture_threshold): the prey is taken off the grid before the
+3. capture (k >= capture_threshold, or under the walls-count rule the strikes
+   that fit where the prey stands): the prey is taken off the grid before the
    moves; with respawn it is put back at the end of the step on the given cell,
    without respawn it has left the game;
 4. moves, in sub-steps of one cell (see :meth:`ReferenceWorld._move`);
@@ -236,87 +237,34 @@ class ReferenceWorld(TeamMemory):
         priority: Sequence[int],
         respawn_pos: Optional[Sequence] = None,
     ) -> ReferenceStep:
-        cfg = self.cfg
         N, M = self.N, self.M
         predator_actions = [int(a) for a in predator_actions]
         prey_actions = [int(a) for a in prey_actions]
         priority = [int(p) for p in priority]
         if respawn_pos is None:
             respawn_pos = [None] * M
-        assert len(predator_actions) == N and len(prey_actions) == M
-        assert sorted(priority) == list(range(N + M)), f"priority must be a permutation of 0..{N + M - 1}"
-        assert len(respawn_pos) == M
-        for a in predator_actions:
-            assert 0 <= a < NUM_PREDATOR_ACTIONS, f"predator action {a} out of range"
-        for a in prey_actions:
-            assert 0 <= a < NUM_PREY_ACTIONS, f"prey action {a} out of range"
+        self._check_step_input(predator_actions, prey_actions, priority, respawn_pos)
         t = self.step_count
 
         # 1. Attacks, on the positions at the start of the step.
-        hitters: list[set[int]] = [set() for _ in range(M)]  # predators whose attack hits prey j
-        hit_by_predator: list[list[int]] = [[] for _ in range(N)]  # prey hit by predator i
-        for i in range(N):
-            a = predator_actions[i]
-            if FIRST_ATTACK <= a <= LAST_ATTACK:
-                cells = attack_cells(self.predator_pos[i], self.size, a - FIRST_ATTACK)
-                for j in range(M):
-                    if self.prey_alive[j] and self.prey_pos[j] in cells:
-                        hitters[j].add(i)
-                        hit_by_predator[i].append(j)
-        k = [len(hitters[j]) for j in range(M)]
-        captured = [self.prey_alive[j] and k[j] >= cfg.capture_threshold for j in range(M)]
+        hit_by_predator = self._attacks(predator_actions)  # prey hit by each predator
+        k = [sum(j in hit for hit in hit_by_predator) for j in range(M)]
+        captured = [self.prey_alive[j] and k[j] >= self.strikes_to_capture(j) for j in range(M)]
 
         # 2. Rewards.
-        predator_rewards = [0.0] * N
-        for i in range(N):
-            a = predator_actions[i]
-            reward = 0.0
-            if cfg.reward_mode == "graded":
-                for j in hit_by_predator[i]:
-                    reward += k[j]
-            else:  # sparse
-                for j in hit_by_predator[i]:
-                    if captured[j]:
-                        reward += cfg.capture_reward
-                if FIRST_MOVE <= a <= LAST_MOVE:
-                    reward += cfg.move_penalty
-            if FIRST_ATTACK <= a <= LAST_ATTACK and not hit_by_predator[i]:
-                reward += cfg.attack_miss_penalty
-            predator_rewards[i] = reward
-        prey_rewards = [0.0] * M
-        for j in range(M):
-            reward = -float(k[j])
-            if captured[j]:
-                reward += cfg.prey_capture_penalty
-            prey_rewards[j] = reward
-
-        hits_by_k = [0] * MAX_HITS_K
-        for j in range(M):
-            if k[j] >= 1:
-                hits_by_k[k[j] - 1] += 1
-        captures = sum(1 for j in range(M) if captured[j])
+        predator_rewards = [self._predator_reward(predator_actions[i], hit_by_predator[i], k, captured)
+                            for i in range(N)]
+        prey_rewards = [-float(k[j]) + (self.cfg.prey_capture_penalty if captured[j] else 0.0) for j in range(M)]
+        hits_by_k = [sum(1 for j in range(M) if k[j] == kk) for kk in range(1, MAX_HITS_K + 1)]
 
         # 3. Capture: captured prey are off the grid from now on (they do not block the moves).
         for j in range(M):
             if captured[j]:
                 self.prey_alive[j] = False
 
-        # 4. Moves.
+        # 4. Moves; then the captured prey come back at the end of the step, onto the given cells.
         blocked, moved_cells = self._move(predator_actions, prey_actions, priority, t)
-
-        # Respawn at the end of the step, onto the given cells.
-        for j in range(M):
-            given = respawn_pos[j]
-            if captured[j] and cfg.respawn_prey:
-                assert not _is_none_cell(given), f"captured prey {j} needs a respawn cell"
-                cell = (int(given[0]), int(given[1]))
-                assert self.inside(cell), f"respawn cell {cell} of prey {j} is outside the grid"
-                assert cell not in self.obstacles, f"respawn cell {cell} of prey {j} is an obstacle"
-                assert cell not in self.occupancy(), f"respawn cell {cell} of prey {j} is covered by a body"
-                self.prey_pos[j] = cell
-                self.prey_alive[j] = True
-            else:
-                assert _is_none_cell(given), f"prey {j} was not respawned but got respawn cell {given}"
+        self._respawn(captured, respawn_pos)
 
         # Feature memory for the next observation.
         self.last_predator_action = list(predator_actions)
@@ -327,23 +275,88 @@ class ReferenceWorld(TeamMemory):
         # 5. The step counter advances; episode end; the team remembers what it sees after the moves.
         self.step_count += 1
         self._sight(elapsed=1)
-        terminated = (not cfg.respawn_prey) and not any(self.prey_alive)
-        truncated = (self.step_count == cfg.max_steps) and not terminated
+        terminated = (not self.cfg.respawn_prey) and not any(self.prey_alive)
+        truncated = (self.step_count == self.cfg.max_steps) and not terminated
 
         self._check_state()
-        return ReferenceStep(
-            predator_rewards=predator_rewards,
-            prey_rewards=prey_rewards,
-            terminated=terminated,
-            truncated=truncated,
-            hits_by_k=hits_by_k,
-            captures=captures,
-            obs=self.observe(),
-            hits=k,
-            captured=captured,
-            blocked=blocked,
-            moved_cells=moved_cells,
-        )
+        return ReferenceStep(predator_rewards=predator_rewards, prey_rewards=prey_rewards, terminated=terminated,
+                             truncated=truncated, hits_by_k=hits_by_k, captures=sum(captured), obs=self.observe(),
+                             hits=k, captured=captured, blocked=blocked, moved_cells=moved_cells)
+
+    def _check_step_input(self, predator_actions, prey_actions, priority, respawn_pos) -> None:
+        N, M = self.N, self.M
+        assert len(predator_actions) == N and len(prey_actions) == M
+        assert sorted(priority) == list(range(N + M)), f"priority must be a permutation of 0..{N + M - 1}"
+        assert len(respawn_pos) == M
+        for a in predator_actions:
+            assert 0 <= a < NUM_PREDATOR_ACTIONS, f"predator action {a} out of range"
+        for a in prey_actions:
+            assert 0 <= a < NUM_PREY_ACTIONS, f"prey action {a} out of range"
+
+    def _attacks(self, predator_actions: list[int]) -> list[list[int]]:
+        """For each predator, the prey its attack hits (none unless it attacks)."""
+        hit_by_predator: list[list[int]] = [[] for _ in range(self.N)]
+        for i, a in enumerate(predator_actions):
+            if FIRST_ATTACK <= a <= LAST_ATTACK:
+                cells = attack_cells(self.predator_pos[i], self.size, a - FIRST_ATTACK)
+                hit_by_predator[i] = [j for j in range(self.M) if self.prey_alive[j] and self.prey_pos[j] in cells]
+        return hit_by_predator
+
+    def strikes_to_capture(self, j: int) -> int:
+        """The strikes that capture prey j where it stands: capture_threshold, or under the walls-count rule
+        (capture_counts_walls) min(capture_threshold, the most predators that can strike it there), at least 1."""
+        cfg = self.cfg
+        if not cfg.capture_counts_walls:
+            return cfg.capture_threshold
+        return max(1, min(cfg.capture_threshold, self.most_strikers(self.prey_pos[j])))
+
+    def most_strikers(self, cell: Cell) -> int:
+        """The most predator bodies that fit at once, inside the grid, off obstacles and without overlapping,
+        with ``cell`` on their attack ring (found by trying every set of such bodies: slow, and plain)."""
+        import itertools
+
+        s = self.size
+        bodies = []
+        for r in range(cell[0] - s, cell[0] + 2):
+            for c in range(cell[1] - s, cell[1] + 2):
+                cells = body_cells((r, c), s)
+                ring = {x for d in range(8) for x in attack_cells((r, c), s, d)}
+                if cell in ring and all(self.inside(x) and x not in self.obstacles for x in cells):
+                    bodies.append(set(cells))
+        for n in range(len(bodies), 0, -1):
+            if any(all(not (a & b) for a, b in itertools.combinations(chosen, 2))
+                   for chosen in itertools.combinations(bodies, n)):
+                return n
+        return 0
+
+    def _predator_reward(self, action: int, hit: list[int], k: list[int], captured: list[bool]) -> float:
+        cfg = self.cfg
+        reward = 0.0
+        if cfg.reward_mode == "graded":
+            for j in hit:
+                reward += k[j]
+        else:  # sparse
+            for j in hit:
+                if captured[j]:
+                    reward += cfg.capture_reward
+            if FIRST_MOVE <= action <= LAST_MOVE:
+                reward += cfg.move_penalty
+        if FIRST_ATTACK <= action <= LAST_ATTACK and not hit:
+            reward += cfg.attack_miss_penalty
+        return reward
+
+    def _respawn(self, captured: list[bool], respawn_pos: Sequence) -> None:
+        for j, given in enumerate(respawn_pos):
+            if captured[j] and self.cfg.respawn_prey:
+                assert not _is_none_cell(given), f"captured prey {j} needs a respawn cell"
+                cell = (int(given[0]), int(given[1]))
+                assert self.inside(cell), f"respawn cell {cell} of prey {j} is outside the grid"
+                assert cell not in self.obstacles, f"respawn cell {cell} of prey {j} is an obstacle"
+                assert cell not in self.occupancy(), f"respawn cell {cell} of prey {j} is covered by a body"
+                self.prey_pos[j] = cell
+                self.prey_alive[j] = True
+            else:
+                assert _is_none_cell(given), f"prey {j} was not respawned but got respawn cell {given}"
 
     def _move(
         self, predator_actions: list[int], prey_actions: list[int], priority: list[int], t: int
@@ -359,71 +372,17 @@ class ReferenceWorld(TeamMemory):
         A failed claimer stays and stops moving for the rest of the step; successful
         claimers all move at once and go on if they want more cells.
         """
-        N, M = self.N, self.M
-        wanted = [0] * (N + M)  # cells each agent still wants to cover this step
-        direction = [None] * (N + M)
-        for i in range(N):
-            a = predator_actions[i]
-            if FIRST_MOVE <= a <= LAST_MOVE:
-                wanted[i] = 1
-                direction[i] = DIRECTIONS[a - FIRST_MOVE]
-        for j in range(M):
-            a = prey_actions[j]
-            if self.prey_alive[j] and FIRST_MOVE <= a <= LAST_MOVE:
-                wanted[N + j] = prey_steps_wanted(t, self.cfg.prey_speed)
-                direction[N + j] = DIRECTIONS[a - FIRST_MOVE]
-
+        N = self.N
+        wanted, direction = self._wanted_moves(predator_actions, prey_actions, t)
         blocked = 0
         moved_cells = 0
         while any(w > 0 for w in wanted):
-            # Who covers what at the start of this sub-step.
-            owner: dict[Cell, int] = {}
-            for i in range(N):
-                for cell in self.predator_cells(i):
-                    owner[cell] = i
-            for j in range(M):
-                if self.prey_alive[j]:
-                    owner[self.prey_pos[j]] = N + j
-
-            # Every agent still moving claims the cells of its body after one cell of movement.
-            claims: dict[int, list[Cell]] = {}
-            new_top_left: dict[int, Cell] = {}
-            for agent in range(N + M):
-                if wanted[agent] <= 0:
-                    continue
-                dr, dc = direction[agent]
-                if agent < N:
-                    r, c = self.predator_pos[agent]
-                    size = self.size
-                else:
-                    r, c = self.prey_pos[agent - N]
-                    size = 1
-                new_top_left[agent] = (r + dr, c + dc)
-                claims[agent] = body_cells((r + dr, c + dc), size)
-
-            # Decide every claim against the state at the start of the sub-step.
-            succeeded: dict[int, bool] = {}
-            for agent, cells in claims.items():
-                ok = True
-                for cell in cells:
-                    if not self.inside(cell):
-                        ok = False
-                    elif cell in self.obstacles:
-                        ok = False
-                    elif cell in owner and owner[cell] != agent:
-                        ok = False
-                    else:
-                        for other, other_cells in claims.items():
-                            if other != agent and priority[other] > priority[agent] and cell in other_cells:
-                                ok = False
-                                break
-                    if not ok:
-                        break
-                succeeded[agent] = ok
+            owner = {cell: (i if team == "predator" else N + i) for cell, (team, i) in self.occupancy().items()}
+            claims, new_top_left = self._claims(wanted, direction)
+            succeeded = {agent: self._claim_succeeds(agent, cells, claims, owner, priority)
+                         for agent, cells in claims.items()}
             self._count_priority_losses(claims, succeeded, owner, priority)
-
-            # Apply all at once.
-            for agent in claims:
+            for agent in claims:  # applied all at once
                 if succeeded[agent]:
                     if agent < N:
                         self.predator_pos[agent] = new_top_left[agent]
@@ -435,6 +394,50 @@ class ReferenceWorld(TeamMemory):
                     wanted[agent] = 0
                     blocked += 1
         return blocked, moved_cells
+
+    def _wanted_moves(self, predator_actions: list[int], prey_actions: list[int], t: int):
+        """(cells each agent wants to cover this step, its direction): predators 1, moving prey by their speed."""
+        N, M = self.N, self.M
+        wanted = [0] * (N + M)
+        direction: list[Optional[tuple[int, int]]] = [None] * (N + M)
+        for i in range(N):
+            a = predator_actions[i]
+            if FIRST_MOVE <= a <= LAST_MOVE:
+                wanted[i] = 1
+                direction[i] = DIRECTIONS[a - FIRST_MOVE]
+        for j in range(M):
+            a = prey_actions[j]
+            if self.prey_alive[j] and FIRST_MOVE <= a <= LAST_MOVE:
+                wanted[N + j] = prey_steps_wanted(t, self.cfg.prey_speed)
+                direction[N + j] = DIRECTIONS[a - FIRST_MOVE]
+        return wanted, direction
+
+    def _claims(self, wanted: list[int], direction: list) -> tuple[dict[int, list[Cell]], dict[int, Cell]]:
+        """Every agent still moving claims the cells of its body after one cell of movement: (claims, new top-left)."""
+        N = self.N
+        claims: dict[int, list[Cell]] = {}
+        new_top_left: dict[int, Cell] = {}
+        for agent in range(N + self.M):
+            if wanted[agent] <= 0:
+                continue
+            dr, dc = direction[agent]
+            r, c = self.predator_pos[agent] if agent < N else self.prey_pos[agent - N]
+            new_top_left[agent] = (r + dr, c + dc)
+            claims[agent] = body_cells((r + dr, c + dc), self.size if agent < N else 1)
+        return claims, new_top_left
+
+    def _claim_succeeds(self, agent: int, cells: list[Cell], claims: dict[int, list[Cell]], owner: dict[Cell, int],
+                        priority: list[int]) -> bool:
+        """A claim against the state at the start of the sub-step and the claims of higher priority."""
+        for cell in cells:
+            if not self.inside(cell) or cell in self.obstacles:
+                return False
+            if cell in owner and owner[cell] != agent:
+                return False
+            if any(other != agent and priority[other] > priority[agent] and cell in other_cells
+                   for other, other_cells in claims.items()):
+                return False
+        return True
 
     def _count_priority_losses(self, claims, succeeded, owner, priority) -> None:
         """Diagnostics only: claims that failed *only* because of higher-priority claims, and among

@@ -103,6 +103,13 @@ class Rules:
         self.observer = None if kernels.views != "compiled" else compiled_observer(
             cfg, E, self.tables, (self.predator_views, self.prey_views),
             {team: index[0] for team, index in self.agent_index.items()}, self.one_hot, self.position_feature)
+        if cfg.capture_counts_walls:  # the walls-count capture rule: the anchors that can strike a prey, and how
+            # many bodies fit on each set of free ones (geometry.capture_capacity_table)
+            anchors = geometry.striking_anchors(cfg.predator_size)
+            base = grid.size if cfg.predator_size > 1 else 0  # a 2x2 anchor's walls follow the 1x1 ones
+            self.striking_anchor = xp.asarray(np.array([base + grid.offset(dr, dc) for dr, dc in anchors]))
+            self.anchor_bit = xp.asarray(1 << np.arange(len(anchors), dtype=np.int64))
+            self.capture_capacity = xp.asarray(geometry.capture_capacity_table(cfg.predator_size).numpy())
         self.k_range = xp.asarray(np.arange(1, MAX_HITS_K + 1))
         self.no_respawn = xp.full((E, M, 2), -1, xp.int64)  # respawn_pos of a step without respawns
         t = np.arange(cfg.max_steps + 1, dtype=np.float64)  # sub-steps of a step by its counter (host)
@@ -168,7 +175,8 @@ def step_rules(rules: Rules, state: WorldState, actions, step_draws: StepDraws,
                       None if all_in else alive)  # (E, N, M)
     k = hit.sum(1)  # (E, M)
     # 2. Rewards, from the attack counts
-    captured = k >= cfg.capture_threshold if all_in else alive & (k >= cfg.capture_threshold)
+    need = capture_need(rules, state) if cfg.capture_counts_walls else cfg.capture_threshold
+    captured = k >= need if all_in else alive & (k >= need)
     predator_rewards = _predator_rewards(rules, predator_actions, hit, k, captured)
     prey_rewards = -xp.astype(k, xp.float32) + xp.astype(captured, xp.float32) * cfg.prey_capture_penalty
     hits_by_k = (k[:, :, None] == rules.k_range).sum(1)
@@ -200,6 +208,17 @@ def step_rules(rules: Rules, state: WorldState, actions, step_draws: StepDraws,
     if cfg.obs_team_sightings or cfg.obs_team_coverage:  # the team's memory takes what it sees after the moves
         after = sight(rules, after, elapsed=1)
     return after, Outcome(predator_rewards, prey_rewards, terminated, truncated, hits_by_k, captured, respawn_pos)
+
+
+def capture_need(rules: Rules, state: WorldState):
+    """(E, M) int64: the strikes that capture each prey where it stands under the walls-count rule
+    (``capture_counts_walls``): min(capture_threshold, the most predators that can strike it there), at least 1."""
+    xp, N = rules.xp, rules.N
+    anchors = state.cell[:, N:, None] + rules.striking_anchor  # (E, M, A) flat anchors of the striking bodies
+    walled = xp.take_along(state.walls, anchors.reshape(anchors.shape[0], -1), 1).reshape(anchors.shape)
+    free_set = (xp.astype(~walled, xp.int64) * rules.anchor_bit).sum(-1)
+    most = xp.take(rules.capture_capacity, free_set)
+    return xp.clip(most, 1, rules.config.capture_threshold)
 
 
 def _predator_rewards(rules: Rules, actions, hit, k, captured):
