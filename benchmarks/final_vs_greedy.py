@@ -42,10 +42,11 @@ sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: 
 from _smoke import parse_args as smoke_args  # noqa: E402
 from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
 from pursuit_marl.experiments.specs.budgets import BUDGETS  # noqa: E402
-from pursuit_marl.experiments.specs.figures import COMMITTED_PREY, schedule_of  # noqa: E402
+from pursuit_marl.experiments.specs.figures import schedule_of  # noqa: E402
 from pursuit_marl.training.config import TrainConfig  # noqa: E402
 from pursuit_marl.training.evaluation import TeamComparison, compare_games, play_team  # noqa: E402
 from pursuit_marl.training.hybrids import WalkWhenBlind  # noqa: E402
+from pursuit_marl.training.prey import COMMITTED_PREY, committed_prey  # noqa: E402
 from pursuit_marl.training.run import train_group  # noqa: E402
 from pursuit_marl.training.settings import train_settings  # noqa: E402
 from pursuit_marl.training.teams import ScriptedTeam  # noqa: E402
@@ -124,7 +125,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--prey", default="flee,trained",
                    help="the opponents judged against, comma-separated among flee, random, trained (default flee,trained)")
     p.add_argument("--prey-dir", default=None,
-                   help=f"with trained: the world's prey, seed<s> inside (default {COMMITTED_PREY}/<world>)")
+                   help=f"with trained: the world's prey, seed<s> inside (default {COMMITTED_PREY}/<world> in the repository)")
     p.add_argument("--games", type=int, default=1000, help="judged games (default 1000)")
     p.add_argument("--out", default=None, help="where the runs are written (resumed if there; default "
                                                "runs/final_vs_greedy, with --smoke a temporary folder)")
@@ -160,7 +161,7 @@ def checked(args) -> tuple[list[int], list[str], Path, int]:
     opponents = [o.strip() for o in args.prey.split(",") if o.strip()]
     if not opponents or any(o not in PREY_NAMES for o in opponents):
         raise ConfigError(f"--prey takes opponents among {', '.join(PREY_NAMES)}, comma-separated; got {args.prey!r}")
-    prey_dir = Path(args.prey_dir or Path(COMMITTED_PREY) / args.world)
+    prey_dir = Path(args.prey_dir or committed_prey() / args.world)
     if "trained" in opponents and not (prey_dir / f"seed{seeds[0]}").is_dir():
         raise ConfigError(f"no trained prey in {prey_dir}/seed{seeds[0]}: give --prey-dir (the world's prey, as "
                           f"`pursuit-marl reproduce` writes them) or leave trained out of --prey")

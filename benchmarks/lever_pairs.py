@@ -25,9 +25,9 @@ sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: 
 from _smoke import parse_args as smoke_args  # noqa: E402
 from final_vs_greedy import GAMES_SEED  # noqa: E402
 from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
-from pursuit_marl.experiments.specs.figures import COMMITTED_PREY  # noqa: E402
 from pursuit_marl.training.evaluation import compare_games, play_team  # noqa: E402
 from pursuit_marl.training.metrics import paired_difference  # noqa: E402
+from pursuit_marl.training.prey import committed_prey  # noqa: E402
 from pursuit_marl.training.teams import ScriptedTeam  # noqa: E402
 from pursuit_marl.training.trained import load_prey_run, load_run  # noqa: E402
 
@@ -42,7 +42,7 @@ def judge_pair(lever: Path, base: Path, seed: int, games: int) -> dict[str, dict
     out = {}
     for opponent in ("flee", "trained"):
         prey = (ScriptedTeam("flee", "prey", world) if opponent == "flee" else
-                load_prey_run(Path(COMMITTED_PREY) / a.config.preset / f"seed{seed}", games, world=world).prey)
+                load_prey_run(committed_prey() / a.config.preset / f"seed{seed}", games, world=world).prey)
         # each team in its own world: a lever may add features (its world's options) that the base lacks
         played_a = play_team(world, "lever", a.predators, prey, games, GAMES_SEED)
         played_b = play_team(b.world, "base", b.predators, prey, games, GAMES_SEED)

@@ -38,10 +38,10 @@ sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: 
 from _smoke import parse_args as smoke_args  # noqa: E402
 from final_vs_greedy import EPISODES_PER_CPU_MINUTE, GAMES_SEED, run_configs  # noqa: E402
 from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
-from pursuit_marl.experiments.specs.figures import COMMITTED_PREY  # noqa: E402
 from pursuit_marl.training.checkpoint import CHECKPOINTS_DIR  # noqa: E402
 from pursuit_marl.training.config import TrainConfig  # noqa: E402
 from pursuit_marl.training.evaluation import compare_games, play_team  # noqa: E402
+from pursuit_marl.training.prey import committed_prey  # noqa: E402
 from pursuit_marl.training.run import train_group  # noqa: E402
 from pursuit_marl.training.teams import ScriptedTeam  # noqa: E402
 from pursuit_marl.training.trained import load_prey_run, load_run  # noqa: E402
@@ -207,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 0
             if not args.judge_only:
                 train(configs(args.method, args.world, seeds, args.cpu_minutes, overrides), out, args.workers)
-            judged = [judge(out / f"seed{s}", Path(COMMITTED_PREY) / args.world, args.games) for s in seeds]
+            judged = [judge(out / f"seed{s}", committed_prey() / args.world, args.games) for s in seeds]
             result = {"world": args.world, "method": args.method, "games": args.games, "games_seed": GAMES_SEED,
                       "judged": judged}
             (out / "judged.json").write_text(json.dumps(result, indent=1) + "\n")

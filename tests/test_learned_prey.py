@@ -133,3 +133,26 @@ def test_evaluate_plays_any_predators_against_any_prey(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_the_committed_prey_are_found_from_any_working_directory(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    import pursuit_marl.training.prey as prey
+    from pursuit_marl.errors import CheckpointError
+    from pursuit_marl.experiments.specs.figures import BUDGETS, FIGURES, run_config
+    from pursuit_marl.training.recipes import RECIPES
+
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(tmp_path)
+    assert prey.committed_prey() == repo / "results" / "quick" / "prey" and prey.committed_prey().is_dir()
+    fig = FIGURES["fig5"]
+    assert Path(run_config(fig, fig.variants[0], BUDGETS["quick"], 0).eval_prey_path()).is_dir()
+    recipe = RECIPES["team-hunt"].config("paper-20x20-8v2")["prey_checkpoint"]
+    assert Path(recipe.format(seed=0)).is_dir()
+    # an installed package without the repository: one line that says where they were looked for and why
+    monkeypatch.setattr(prey, "__file__", str(tmp_path / "site-packages" / "pursuit_marl" / "training" / "prey.py"))
+    with pytest.raises(CheckpointError, match=r"committed trained prey are not at .*results/quick/prey: they come "
+                                              r"with the repository") as err:
+        prey.committed_prey()
+    assert "\n" not in str(err.value)

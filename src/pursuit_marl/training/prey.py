@@ -35,6 +35,20 @@ from .checkpoint import load_latest_checkpoint, save_tensors, write_atomic_text
 PREY_WEIGHTS = "prey.safetensors"
 PREY_CHECK = "check.json"
 
+#: Where the shared trained prey committed with the quick budget's results live (one artifact per paper world,
+#: ``<world>/seed<k>``), relative to the repository's root; :func:`committed_prey` finds them from anywhere.
+COMMITTED_PREY = Path("results", "quick", "prey")
+
+
+def committed_prey() -> Path:
+    """The committed shared trained prey (:data:`COMMITTED_PREY`) as an absolute path, found from this file's
+    place in the repository (src/pursuit_marl/training/), whatever the working directory."""
+    root = Path(__file__).resolve().parents[3] / COMMITTED_PREY
+    if not root.is_dir():
+        raise CheckpointError(f"the committed trained prey are not at {root}: they come with the repository "
+                              "(git clone), not with an installed package; name a prey artifact instead")
+    return root
+
 #: The prey's learner and schedule: distributed duelling DQN (the paper's) with a small MLP, 16 worlds
 #: a game, 64 updates of 256 after each, epsilon stretched to the run. Against greedy predators on
 #: paper-20x20-8v2 it takes its hunters from 964 points per game (random prey) to 44-143 (5 seeds) in 40

@@ -27,10 +27,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
+from .prey import committed_prey
 
-#: Where the trained prey of each paper world live (committed with the quick budget's results): the recipe trains
-#: run seed k against that world's prey seed k.
-PREY_ROOT = "results/quick/prey"
 
 
 @dataclass(frozen=True)
@@ -50,8 +48,9 @@ class Recipe:
     def config(self, preset: str) -> dict[str, Any]:
         """The flat TrainConfig dict of this recipe in world ``preset``."""
         schedule = self.schedules.get(preset, self.schedules.get(self.default_world, {}))
+        # run seed k trains against its world's committed trained prey seed k
         return {"recipe": self.name, "preset": preset, **self.settings, **schedule,
-                "prey_checkpoint": f"{PREY_ROOT}/{preset}/seed{{seed}}", "env": dict(self.world)}
+                "prey_checkpoint": str(committed_prey() / preset / "seed{seed}"), "env": dict(self.world)}
 
 
 RECIPES: dict[str, Recipe] = {

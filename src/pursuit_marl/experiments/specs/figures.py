@@ -43,6 +43,7 @@ from typing import Any
 from ...errors import ConfigError
 from ...learners.registry import ALGORITHMS
 from ...training.config import LEARNER_FIELDS, TrainConfig
+from ...training.prey import committed_prey
 from .budgets import BUDGETS, COMMON_OVERRIDES, SWEPT_QUICK, TUNED_QUICK, Budget  # noqa: F401
 from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
 from .shared_prey import prey_template
@@ -320,11 +321,6 @@ _fig(FigureSpec(
            "tuning sweep of the same size for each method (docs/sweeps/ctde.md).",),
 ))
 
-#: The shared trained prey committed with the quick budget's results (relative to the repository's root, where
-#: the commands and benchmarks run): what :func:`run_config` plays unless told of another results tree's.
-COMMITTED_PREY = "results/quick/prey"
-
-
 # The conclusion's claims (section 6), tested on the runs of the figures that bear on them: a spec that is
 # never run (its variants' ``source``), reported after the figures.
 _CONCLUSION_RUNS = (("fig5/distributed", "Distributed duelling DQN (Fig. 5, 20x20)"),
@@ -374,14 +370,14 @@ def algo_of(*overrides: dict) -> str:
 
 
 def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int,
-               prey_root: str | Path = COMMITTED_PREY) -> TrainConfig:
+               prey_root: str | Path | None = None) -> TrainConfig:
     """The TrainConfig of one run. Later wins: the preset, the protocol (COMMON_OVERRIDES), the budget,
     the budget's settings for the run's algorithm, its sweep picks for this figure and algorithm, the
     figure's overrides, the variant's; env merged.
     The budget's episodes unless the figure or variant sets them; the seed is ``figure.seed_offset + seed``;
     the prey (played, or only evaluated against where the variant plays scripted prey) are the shared
     trained prey of the run's world and seed under ``prey_root`` (``<results>/prey``; by default the committed
-    prey of the quick budget, so that a script on a fresh clone finds them).
+    prey of the quick budget, ``training.prey.committed_prey()``, so that a script on a fresh clone finds them).
     """
     env: dict[str, Any] = dict(budget.env)
     env.update(figure.overrides.get("env", {}))
@@ -396,7 +392,7 @@ def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int,
         fields_.update(o)
     fields_["env"] = env
     fields_["seed"] = figure.seed_offset + seed
-    shared_prey = prey_template(prey_root, fields_["preset"], env)
+    shared_prey = prey_template(committed_prey() if prey_root is None else prey_root, fields_["preset"], env)
     if fields_.get("prey") == "learned" and not fields_.get("prey_checkpoint"):
         fields_["prey_checkpoint"] = shared_prey
     else:
