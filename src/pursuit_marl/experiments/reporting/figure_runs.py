@@ -14,6 +14,7 @@ from ..judging.run_statistics import RunData, cooperation_table, statistic
 from ..judging.outcomes import FigureOutcome
 from .plots import plot_names
 from ..specs.figures import FigureSpec
+from ..specs.shared_prey import PREY_FIGURE
 from .markdown import cell as _cell
 from .markdown import ci as _ci
 from .markdown import fmt as _fmt
@@ -33,9 +34,26 @@ def rel(path: Path, out: Path) -> str:
 
 
 
+PREY_PATH_FIELDS = ("prey_checkpoint", "eval_prey")
+
+
+def shown_config(run: RunData) -> dict:
+    """A run's config.json as the report shows it: a prey path that names a machine's folders (an absolute path,
+    as runs of earlier versions wrote) is named under the run's results root instead (``<root>/prey/...``), the
+    tree the report reads, so that the report names no machine's folders whatever its runs' files say."""
+    config = dict(run.config)
+    root = Path(run.path).parents[2].as_posix()  # <root>/<figure>/<variant>/seed<k>
+    for k in PREY_PATH_FIELDS:
+        v = config.get(k)
+        marker = f"/{PREY_FIGURE}/"
+        if isinstance(v, str) and os.path.isabs(v) and marker in v:
+            config[k] = f"{root}{marker}{v.rsplit(marker, 1)[1]}"
+    return config
+
+
 def settings_table(runs: dict[str, dict[int, RunData]], spec: FigureSpec) -> list[str]:
     """The settings the runs actually used (from their config.json): shared ones, then per variant."""
-    configs = {(v, s): r.config for v, seeds in runs.items() for s, r in seeds.items() if r.config}
+    configs = {(v, s): shown_config(r) for v, seeds in runs.items() for s, r in seeds.items() if r.config}
     if not configs:
         return ["(no config.json found)"]
     default = default_settings()  # config.json of earlier versions holds earlier names of some fields
@@ -57,7 +75,7 @@ def settings_table(runs: dict[str, dict[int, RunData]], spec: FigureSpec) -> lis
                   "|---" * (len(varying) + 1) + "|"]
         for v in spec.variants:
             if v.name in runs:
-                c = next(iter(runs[v.name].values())).config
+                c = shown_config(next(iter(runs[v.name].values())))
                 lines.append(f"| {_cell(v.label)} | " + " | ".join(_cell(f"`{_short(c.get(k))}`") for k in varying)
                              + " |")
         lines.append("")

@@ -61,7 +61,8 @@ PROTOCOL_TEXT = """\
   replay_capacity, as the N distributed learners do together.
 - **Each algorithm with its own settings**: baselines run with the settings their users would
   choose at the budget (`Budget.algo_overrides`); at the quick budget those of Fig. 11 come from a
-  tuning sweep of the same size for every algorithm (docs/sweeps/fig11.md).
+  tuning sweep of the same size for every algorithm (its runs are not committed: the picks are
+  `SWEPT_QUICK["fig11"]` in experiments/specs/budgets.py; the ctde figure's sweep is docs/sweeps/ctde.md).
 - **Claims tested as stated**: "far", "much", "clearly", "excellent", "crucial" claims must clear
   the strong margin, not merely 0; claims about the end of learning need a plateau first (rules
   below)."""
@@ -204,10 +205,28 @@ def build_report(results: str | Path, out: str | Path, figures_dir: str | Path |
     return build(results, out, figures_dir)[0]
 
 
+def _plotted_specs():
+    return [s for s in FIGURES.values()] + [EXTRA[n] for n in PROJECT_FIGURES]
+
+
+def figure_files(results: str | Path) -> list[str]:
+    """The names of the PNGs ``report --figures-dir`` writes for a results tree (``<figure>-<plot>.png``), known
+    from its runs alone: every file of a committed figures folder is one of these (tests/test_report_files.py)."""
+    from ..judging.run_statistics import first_seeds, load_figure
+    from ..running.manifest import fixed_seed_count
+    from .plots import plot_names
+
+    names = []
+    for spec in _plotted_specs():
+        runs = first_seeds(load_figure(results, spec.name), fixed_seed_count(results, spec.name))
+        names += [f"{spec.name}-{stem}.png" for stem in plot_names(spec, runs)]
+    return names
+
+
 def _draw_plots(results: Path, figures_dir: Path | None) -> None:
     from .plots import plot_figure
 
-    for spec in [s for s in FIGURES.values()] + [EXTRA[n] for n in PROJECT_FIGURES]:
+    for spec in _plotted_specs():
         for path in plot_figure(results, spec):
             if figures_dir is not None and path.suffix == ".png":
                 figures_dir.mkdir(parents=True, exist_ok=True)

@@ -43,6 +43,19 @@ def run_dir(out: str | Path, figure: str, variant: str, seed: int) -> Path:
     return Path(out) / figure / variant / f"seed{seed}"
 
 
+def portable(path: str | Path) -> Path:
+    """``path`` as a run's config.json names it: relative to the working directory (the repository's root, where
+    ``reproduce`` runs) when it lies under it, so that a committed tree names no machine's folders; unchanged
+    otherwise (a relative path, or a tree elsewhere)."""
+    p = Path(path)
+    if not p.is_absolute():
+        return p
+    try:
+        return p.relative_to(Path.cwd().resolve())
+    except ValueError:
+        return p
+
+
 def seeds_of(fig: FigureSpec, budget: Budget, seeds: int | None) -> int:
     """Seeds per variant: ``seeds`` if given, else the figure's own (a sweep's, the schedule check's), else
     the budget's."""
@@ -74,7 +87,7 @@ def expand(figures: Iterable[FigureSpec], budget: Budget, seeds: int | None, out
     for fig in figures:
         for variant in chosen_variants(fig, variants):
             for seed in range(seeds_of(fig, budget, seeds)):
-                config = run_config(fig, variant, budget, seed, prey_root=Path(out) / PREY_FIGURE)
+                config = run_config(fig, variant, budget, seed, prey_root=portable(Path(out) / PREY_FIGURE))
                 if device != config.device:
                     config = config.replace(device=device)
                 runs.append(RunSpec(fig.name, variant.name, seed, config, run_dir(out, fig.name, variant.name, seed)))

@@ -82,8 +82,8 @@ def _per_algo(dqn: dict, drqn: dict | None = None, a2c: dict | None = None) -> d
 
 
 # The quick budget's per-algorithm settings of Fig. 11's algorithms, from the tuning sweep
-# (SWEEPS["sweep_fig11"]; its summary, written by `pursuit-marl report`, is docs/sweeps/fig11.md and
-# prints this dict with the picks). Until the sweep has run: the DQN family's learning rate and target
+# (SWEEPS["sweep_fig11"]; `pursuit-marl report` writes its summary, with the picks, from the sweep's runs, which are
+# not committed: SWEPT_QUICK["fig11"] below records the picks). Until the sweep has run: the DQN family's learning rate and target
 # period of the previous quick budget, A2C its own default learning rate.
 TUNED_QUICK: dict[str, dict] = {
     **{algo: {"lr": 1e-3, "target_update": 200} for algo in DQN_FAMILY},
@@ -101,7 +101,8 @@ TUNED_QUICK: dict[str, dict] = {
 # ctde figure's methods. `pursuit-marl report` writes each sweep's summary (docs/sweeps/<figure>.md),
 # which prints the dict to put here. A figure missing here runs with TUNED_QUICK's settings.
 SWEPT_QUICK: dict[str, dict[str, dict]] = {
-    # docs/sweeps/fig11.md: 6 settings per algorithm, 1 seed each (seed 1000), picked by the area under the curve
+    # sweep_fig11 (its runs not committed, so no docs/sweeps/fig11.md): 6 settings per algorithm, 1 seed each
+    # (seed 1000), picked by the area under the curve
     "fig11": {"dueling_dqn": {"lr": 0.001, "target_update": 100}, "dqn": {"lr": 0.001, "target_update": 400},
               "double_dqn": {"lr": 0.001, "target_update": 100}, "a2c": {"lr": 0.0003, "n_steps": 5},
               "drqn": {"lr": 0.001, "target_update": 100}},

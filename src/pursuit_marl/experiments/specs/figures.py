@@ -286,7 +286,8 @@ _fig(FigureSpec(
     paper_episodes=_DEFAULT_EPISODES,
     episodes_note=_DEFAULT_NOTE,
     notes=("Every algorithm runs with its own settings (`Budget.algo_overrides`); at the quick budget these were "
-           "picked by a tuning sweep of the same size for each algorithm (docs/sweeps/fig11.md).",),
+           "picked by a tuning sweep of the same size for each algorithm (its runs are not committed; the "
+           "picks are `SWEPT_QUICK[\"fig11\"]` in experiments/specs/budgets.py).",),
 ))
 
 _fig(FigureSpec(
