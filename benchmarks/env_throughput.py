@@ -202,7 +202,7 @@ def _fmt(x: float | None) -> str:
     return "null" if x is None else f"{x:,.0f}"
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
+def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="seconds per window, default 2")
     ap.add_argument("--rounds", type=int, default=3, help="alternating rounds (one window per contender each), default 3")
@@ -217,19 +217,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     import torch
 
-    torch.set_num_threads(args.threads)
-    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
-    cuda_ok = torch.cuda.is_available()
-    if args.device == "cuda" and not cuda_ok:
+    if args.device == "cuda" and not torch.cuda.is_available():
         ap.error("--device cuda: torch finds no CUDA device")
+    return args
+
+
+def _measure(args: argparse.Namespace, errors: dict[str, str]) -> tuple[dict[str, Any], list]:
+    """Every contender's agent-steps/s (``out``) and the table's rows (label, result or None, comment)."""
+    import torch
+
+    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
     S, W = args.seconds, args.warmup
-    errors: dict[str, str] = {}
     out: dict[str, Any] = {}
     rows: list[tuple[str, PeerResult | None, str]] = []
-    print(f"# env throughput, preset {PRESET}, {args.rounds} alternating rounds of {S:g} s windows, "
-          f"torch {torch.__version__}, {args.threads} thread(s), {os.cpu_count()} CPUs, "
-          f"{platform.processor() or platform.machine()}", file=sys.stderr, flush=True)
-
     if args.device in ("auto", "cpu"):
         group = contenders_cpu(sizes, include_pz=True, include_magent2=not args.no_peers, seed=args.seed, errors=errors)
         print(f"  alternating: {', '.join(group)} ...", file=sys.stderr, flush=True)
@@ -239,7 +239,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             out[name] = r.agent_steps_per_s
             out[f"{name}_cpu"] = r.notes["cpu_agent_steps_per_s"]
             rows.append((name, r, comments.get(name, "")))
-    if cuda_ok and args.device in ("auto", "cuda"):
+    if torch.cuda.is_available() and args.device in ("auto", "cuda"):
         from pursuit_marl.env import PursuitConfig
 
         cfg = PursuitConfig.preset(PRESET)
@@ -247,7 +247,6 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for name, r in alternate(group, S, W, args.rounds).items():
             out[name] = r.agent_steps_per_s
             rows.append((name, r, "CUDA"))
-
     if not args.no_peers:
         for name in ("magent2_raw", "magent2_pred_speed1", "pettingzoo"):
             r = _try(name, lambda: measure_peer_subprocess(name, S * args.rounds, W, args.seed), errors)
@@ -257,7 +256,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                                    "pettingzoo": "SISL pursuit_v6, 8 pursuer agents"}[name]))
     for key in ("ours_E1", "ours_E64", "ours_E1024", "ours_pz_E1", "magent2", "pettingzoo"):
         out.setdefault(key, None)  # the keys every run reports, null when not measured
+    return out, rows
 
+
+def _add_ratios(out: dict[str, Any]) -> None:
     def ratio(a, b):
         return None if a is None or not b else a / b
 
@@ -268,13 +270,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for key in ("ours_E1024", "ours_E1", "ours_pz_E1"):
         if out.get(f"{key}_cpu") and out.get("magent2_cpu"):
             out[f"{key}_vs_magent2_cpu"] = out[f"{key}_cpu"] / out["magent2_cpu"]
-    out["threads"] = args.threads
-    out["seconds"], out["rounds"] = S, args.rounds
-    out["versions"] = {"torch": torch.__version__, "magent2": _peers.dist_version("magent2"),
-                       "pettingzoo": _peers.dist_version("pettingzoo"), "python": platform.python_version()}
-    if errors:
-        out["errors"] = errors
 
+
+def _print_table(rows: list, out: dict[str, Any], errors: dict[str, str]) -> None:
     print()
     print(f"{'what':<22} {'agent-steps/s':>14} {'per CPU second':>15} {'env-steps/s':>12} {'agents':>7}  note")
     print("-" * 100)
@@ -295,9 +293,29 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
               + ("" if cpu is None else f"  (per CPU second: {cpu:.2f})"))
     print("env-steps/s: step() calls per second (for ours each call steps all E worlds; agents = E x 10).")
     print("How the MAgent2 and PettingZoo worlds differ from ours: see benchmarks/_peers.py.")
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = _parse(argv)
+
+    import torch
+
+    torch.set_num_threads(args.threads)
+    errors: dict[str, str] = {}
+    print(f"# env throughput, preset {PRESET}, {args.rounds} alternating rounds of {args.seconds:g} s windows, "
+          f"torch {torch.__version__}, {args.threads} thread(s), {os.cpu_count()} CPUs, "
+          f"{platform.processor() or platform.machine()}", file=sys.stderr, flush=True)
+    out, rows = _measure(args, errors)
+    _add_ratios(out)
+    out["threads"] = args.threads
+    out["seconds"], out["rounds"] = args.seconds, args.rounds
+    out["versions"] = {"torch": torch.__version__, "magent2": _peers.dist_version("magent2"),
+                       "pettingzoo": _peers.dist_version("pettingzoo"), "python": platform.python_version()}
+    if errors:
+        out["errors"] = errors
+    _print_table(rows, out, errors)
     print(json.dumps(out), flush=True)
     return out
-
 
 if __name__ == "__main__":
     main()

@@ -67,7 +67,7 @@ def evaluate(team, prey, world, runs: int, games: int) -> list[tuple[float, floa
     return [team_ci(totals.returns[r * games:(r + 1) * games]) for r in range(runs)]
 
 
-def main(argv: list[str] | None = None) -> None:
+def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     # defaults: the schedule the quick budget's runs use on this world (fig6's), which learned most per
     # CPU-minute here (docs/benchmarks.md, "The quick schedule of each world"), sized to 5 CPU-minutes
@@ -92,24 +92,24 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_args(ap, SMOKE, argv)
     if args.episodes is None:
         args.episodes, args.plan_cpu_minutes = 400, args.plan_cpu_minutes or 5.0
-    torch.set_num_threads(args.threads)
-    seeds = [int(s) for s in args.seeds.split(",")]
-    base = TrainConfig.of(preset="paper-15x15-4v1", prey="flee", episodes=args.episodes, num_envs=args.num_envs,
-                       updates_per_episode=args.updates, batch_size=args.batch, lr=args.lr,
-                       target_update=args.target_update, replay_capacity=args.capacity, precision=args.precision,
-                       eps_scale=True, progress=False)
+    return args
+
+
+def _greedy_score(world, games: int) -> tuple[float, float, float]:
+    """The scripted greedy team's mean team return and its 95% CI over the evaluation games."""
+    env = PursuitEnv(world, num_envs=games, seed=EVAL_SEED)
+    return team_ci(play_games(env, ScriptedTeam("greedy", "predator", world), ScriptedTeam("flee", "prey", world),
+                              [EVAL_SEED + g for g in range(games)], stop_when_done=True).returns)
+
+
+def _train_until_beaten(args: argparse.Namespace, base: TrainConfig, seeds: list[int], greedy) -> tuple[int, dict, list]:
+    """Train the seeds as one group, evaluating every ``eval_every`` episodes, until every seed beats greedy
+    (or the CPU budget is spent): the planned episodes, each beating seed's first win, the evaluations."""
     configs = [base.replace(seed=s) for s in seeds]
     world, S, E = base.world(), len(seeds), base.num_envs
     env = PursuitEnv(world, num_envs=S * E, seed=0)
-    teams = build_teams(base, world, "cpu", seeds=seeds)
-    predators, prey = teams_by_side(teams)
+    predators, prey = teams_by_side(build_teams(base, world, "cpu", seeds=seeds))
     schedule = epsilon_schedule(base)
-    greedy = team_ci(play_games(PursuitEnv(world, num_envs=args.games, seed=EVAL_SEED), ScriptedTeam("greedy", "predator", world),
-                                ScriptedTeam("flee", "prey", world), [EVAL_SEED + g for g in range(args.games)],
-                                stop_when_done=True).returns)
-    print(f"greedy team: {greedy[0]:.1f} [{greedy[1]:.1f}, {greedy[2]:.1f}] over {args.games} games; settings: "
-          f"E={E} updates={args.updates} batch={args.batch} lr={args.lr} target_update={args.target_update} "
-          f"{args.precision}, {S} seed(s) in one group, {torch.get_num_threads()} thread(s)", flush=True)
     cpu0, wall0 = time.process_time(), time.perf_counter()
     eval_cpu = 0.0  # evaluation's CPU time, not counted as training
     beaten: dict[int, dict] = {}
@@ -146,10 +146,25 @@ def main(argv: list[str] | None = None) -> None:
               + f"; beaten by {sorted(beaten) or 'none'}", flush=True)
         if len(beaten) == S or cpu_min >= args.max_cpu_minutes:
             break
+    return planned, beaten, history
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = _parse(argv)
+    torch.set_num_threads(args.threads)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    base = TrainConfig.of(preset="paper-15x15-4v1", prey="flee", episodes=args.episodes, num_envs=args.num_envs,
+                       updates_per_episode=args.updates, batch_size=args.batch, lr=args.lr,
+                       target_update=args.target_update, replay_capacity=args.capacity, precision=args.precision,
+                       eps_scale=True, progress=False)
+    greedy = _greedy_score(base.world(), args.games)
+    print(f"greedy team: {greedy[0]:.1f} [{greedy[1]:.1f}, {greedy[2]:.1f}] over {args.games} games; settings: "
+          f"E={base.num_envs} updates={args.updates} batch={args.batch} lr={args.lr} target_update={args.target_update} "
+          f"{args.precision}, {len(seeds)} seed(s) in one group, {torch.get_num_threads()} thread(s)", flush=True)
+    planned, beaten, history = _train_until_beaten(args, base, seeds, greedy)
     minutes = [beaten[s]["cpu_minutes"] if s in beaten else None for s in seeds]
     print(json.dumps({"greedy": greedy, "seeds": seeds, "planned_episodes": planned, "cpu_minutes_to_beat_greedy": minutes,
                       "beaten": {str(k): v for k, v in beaten.items()}, "settings": vars(args), "history": history}))
-
 
 if __name__ == "__main__":
     main()

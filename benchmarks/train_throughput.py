@@ -76,6 +76,35 @@ def measure_update(precision: str, rounds: int, update_flops: float, scale: floa
     }
 
 
+def _print_table(act: dict, upd: dict, groups: dict, peaks: dict, threads: list[int], bpt: float) -> None:
+    """The measurements, one line each (the JSON line follows)."""
+    peak = {p: v[0] for p, v in peaks.items()}
+    e_n = 64 * 8
+    print(f"torch {torch.__version__}, threads {torch.get_num_threads()}")
+    print(f"{'':56s} {'ensemble':>12s} {'naive':>12s} {'ratio':>7s} {'ceiling':>8s}")
+    print(f"{'action selection E=64, agent-steps/s (loop over agents)':56s} {act['ensemble_act_calls_per_s'] * e_n:12,.0f} "
+          f"{act['naive_act_calls_per_s'] * e_n:12,.0f} {act['rollout_ratio']:7.2f} {act['rollout_ratio_ceiling']:8.2f}")
+    print(f"{'action selection E=64, agent-steps/s (loop over pairs)':56s} {act['ensemble_act_calls_per_s'] * e_n:12,.0f} "
+          f"{act['naive_pair_act_calls_per_s'] * e_n:12,.0f} {act['rollout_ratio_vs_per_pair']:7.2f}")
+    for p, r in upd.items():
+        print(f"{f'DQN update, 8 agents x batch 512, {p}, updates/s':56s} {r['ensemble_updates_per_s']:12.2f} "
+              f"{r['naive_updates_per_s']:12.2f} {r['update_ratio']:7.2f} {r['update_ratio_ceiling']:8.2f}")
+    print(f"matrix products alone (ceiling = naive time / that): {act['act_floor_ms']:.2f} ms per act; per update "
+          + ", ".join(f"{r['update_floor_ms']:.1f} ms in {p}" for p, r in upd.items()))
+    for p, r in upd.items():
+        print(f"the {p} update achieves {r['update_gflops']:.1f} GFLOP/s = "
+              f"{r['update_gflops'] * 1e9 / peak['float32']:.0%} of the float32 peak, "
+              f"{r['update_gflops'] * 1e9 / peak[p]:.0%} of the {p} peak")
+    for p, g in groups.items():
+        for S, r in g.items():
+            print(f"grouped update, S={S} runs x 8 agents x batch 256, {p}: {r['updates_per_s']:.2f} updates/s, "
+                  f"{r['ms_per_run']:.1f} ms per run ({r['cpu_ms_per_run']:.1f} CPU-ms), {r['gflops']:.1f} GFLOP/s = "
+                  f"{r['gflops'] * 1e9 / peak[p]:.0%} of the {p} peak")
+    for p, (v, which) in peaks.items():
+        print(f"matmul peak {p}: {v / 1e9:.1f} GFLOP/s (best of square and update shapes, threads {threads}: {which})")
+    print(f"replay: {bpt:.1f} bytes per stored transition; 8 agents x 2^20 = {bpt * 8 * 2**20 / 2**30:.2f} GiB")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
@@ -101,30 +130,7 @@ def main(argv: list[str] | None = None) -> None:
     groups = {p: bench_group_update((1, 3, 5), precision=p, rounds=max(2, args.rounds // 2), min_time=scale)
               for p in precisions}
     bpt = learner.memory.bytes_per_transition
-    e_n = 64 * 8
-    print(f"torch {torch.__version__}, threads {torch.get_num_threads()}")
-    print(f"{'':56s} {'ensemble':>12s} {'naive':>12s} {'ratio':>7s} {'ceiling':>8s}")
-    print(f"{'action selection E=64, agent-steps/s (loop over agents)':56s} {act['ensemble_act_calls_per_s'] * e_n:12,.0f} "
-          f"{act['naive_act_calls_per_s'] * e_n:12,.0f} {act['rollout_ratio']:7.2f} {act['rollout_ratio_ceiling']:8.2f}")
-    print(f"{'action selection E=64, agent-steps/s (loop over pairs)':56s} {act['ensemble_act_calls_per_s'] * e_n:12,.0f} "
-          f"{act['naive_pair_act_calls_per_s'] * e_n:12,.0f} {act['rollout_ratio_vs_per_pair']:7.2f}")
-    for p, r in upd.items():
-        print(f"{f'DQN update, 8 agents x batch 512, {p}, updates/s':56s} {r['ensemble_updates_per_s']:12.2f} "
-              f"{r['naive_updates_per_s']:12.2f} {r['update_ratio']:7.2f} {r['update_ratio_ceiling']:8.2f}")
-    print(f"matrix products alone (ceiling = naive time / that): {act['act_floor_ms']:.2f} ms per act; per update "
-          + ", ".join(f"{r['update_floor_ms']:.1f} ms in {p}" for p, r in upd.items()))
-    for p, r in upd.items():
-        print(f"the {p} update achieves {r['update_gflops']:.1f} GFLOP/s = "
-              f"{r['update_gflops'] * 1e9 / peak['float32']:.0%} of the float32 peak, "
-              f"{r['update_gflops'] * 1e9 / peak[p]:.0%} of the {p} peak")
-    for p, g in groups.items():
-        for S, r in g.items():
-            print(f"grouped update, S={S} runs x 8 agents x batch 256, {p}: {r['updates_per_s']:.2f} updates/s, "
-                  f"{r['ms_per_run']:.1f} ms per run ({r['cpu_ms_per_run']:.1f} CPU-ms), {r['gflops']:.1f} GFLOP/s = "
-                  f"{r['gflops'] * 1e9 / peak[p]:.0%} of the {p} peak")
-    for p, (v, which) in peaks.items():
-        print(f"matmul peak {p}: {v / 1e9:.1f} GFLOP/s (best of square and update shapes, threads {threads}: {which})")
-    print(f"replay: {bpt:.1f} bytes per stored transition; 8 agents x 2^20 = {bpt * 8 * 2**20 / 2**30:.2f} GiB")
+    _print_table(act, upd, groups, peaks, threads, bpt)
     first = upd[precisions[0]]
     out = {
         "rollout_ratio": act["rollout_ratio"], "update_ratio": first["update_ratio"],

@@ -77,27 +77,14 @@ def render_frame(
     colours = predator_colours(cfg.num_predators)
     ppos = env.predator_pos[world].tolist()
     if show_views:
-        mask = geometry.view_mask(cfg.predator_view_radius, s)
-        R = cfg.predator_view_radius
-        for i, (r, c) in enumerate(ppos):
-            for dr, dc in mask.nonzero().tolist():
-                rr, cc = r - R + dr, c - R + dc
-                if 0 <= rr < H and 0 <= cc < W:
-                    draw.rectangle(box(rr, cc), fill=colours[i] + (28,))
+        _shade_views(draw, box, cfg, ppos, colours)
     for i, (r, c) in enumerate(ppos):
         draw.rectangle(box(r, c, s, s, inset=2), fill=colours[i], outline=(0, 0, 0))
     for j, (r, c) in enumerate(env.prey_pos[world].tolist()):
         if bool(env.prey_alive[world, j]):
             draw.ellipse(box(r, c, inset=3), fill=_PREY, outline=(0, 0, 0))
     if predator_actions is not None:
-        off = geometry.attack_offsets(s)
-        for i, a in enumerate(predator_actions[world].tolist()):
-            if a >= 9:
-                r, c = ppos[i]
-                start = ((c + s / 2) * cell, top + (r + s / 2) * cell)
-                for dr, dc in {tuple(x) for x in off[a - 9].tolist()}:
-                    end = ((c + dc + 0.5) * cell, top + (r + dr + 0.5) * cell)
-                    draw.line([start, end], fill=colours[i], width=max(2, cell // 6))
+        _draw_attacks(draw, s, ppos, predator_actions[world].tolist(), colours, cell, top)
     if captured is not None:
         for j in captured[world].nonzero().flatten().tolist():
             r, c = env.prey_pos[world, j].tolist()
@@ -106,6 +93,30 @@ def render_frame(
     if caption:
         draw.text((4, 3), _wrap(caption, two_lines), fill=_TEXT, spacing=2)
     return np.asarray(img)
+
+
+def _shade_views(draw: ImageDraw.ImageDraw, box, cfg, ppos: list, colours: list) -> None:
+    """Shade each predator's visible cells (at positions ``ppos``) in its colour; ``box(r, c)``: a cell's pixels."""
+    mask = geometry.view_mask(cfg.predator_view_radius, cfg.predator_size)
+    R = cfg.predator_view_radius
+    for i, (r, c) in enumerate(ppos):
+        for dr, dc in mask.nonzero().tolist():
+            rr, cc = r - R + dr, c - R + dc
+            if 0 <= rr < cfg.height and 0 <= cc < cfg.width:
+                draw.rectangle(box(rr, cc), fill=colours[i] + (28,))
+
+
+def _draw_attacks(draw: ImageDraw.ImageDraw, s: int, ppos: list, actions: list, colours: list, cell: int,
+                  top: int) -> None:
+    """Each attack among the predators' ``actions`` as lines from the attacker (size ``s``) to the cells it hits."""
+    off = geometry.attack_offsets(s)
+    for i, a in enumerate(actions):
+        if a >= 9:
+            r, c = ppos[i]
+            start = ((c + s / 2) * cell, top + (r + s / 2) * cell)
+            for dr, dc in {tuple(x) for x in off[a - 9].tolist()}:
+                end = ((c + dc + 0.5) * cell, top + (r + dr + 0.5) * cell)
+                draw.line([start, end], fill=colours[i], width=max(2, cell // 6))
 
 
 def _wrap(caption: str, two_lines: bool) -> str:
