@@ -144,6 +144,8 @@ def test_the_committed_prey_are_found_from_any_working_directory(tmp_path, monke
     from pursuit_marl.training.recipes import RECIPES
 
     repo = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(repo)  # at the repository's root a config names them relative to it (no machine's folders)
+    assert RECIPES["team-hunt"].config("paper-15x15-4v1")["prey_checkpoint"] == "results/quick/prey/paper-15x15-4v1/seed{seed}"
     monkeypatch.chdir(tmp_path)
     assert prey.committed_prey() == repo / "results" / "quick" / "prey" and prey.committed_prey().is_dir()
     fig = FIGURES["fig5"]

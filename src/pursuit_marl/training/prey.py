@@ -40,9 +40,23 @@ PREY_CHECK = "check.json"
 COMMITTED_PREY = Path("results", "quick", "prey")
 
 
+def portable(path: str | Path) -> Path:
+    """``path`` as a run's config.json names it: relative to the working directory (the repository's root, where
+    ``reproduce`` runs) when it lies under it, so that a committed tree names no machine's folders; unchanged
+    otherwise (a relative path, or a tree elsewhere)."""
+    p = Path(path)
+    if not p.is_absolute():
+        return p
+    try:
+        return p.relative_to(Path.cwd().resolve())
+    except ValueError:
+        return p
+
+
 def committed_prey() -> Path:
     """The committed shared trained prey (:data:`COMMITTED_PREY`) as an absolute path, found from this file's
-    place in the repository (src/pursuit_marl/training/), whatever the working directory."""
+    place in the repository (src/pursuit_marl/training/), whatever the working directory (a run's config.json
+    names it :func:`portable`)."""
     root = Path(__file__).resolve().parents[3] / COMMITTED_PREY
     if not root.is_dir():
         raise CheckpointError(f"the committed trained prey are not at {root}: they come with the repository "

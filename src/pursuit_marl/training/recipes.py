@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
-from .prey import committed_prey
+from .prey import committed_prey, portable
 
 
 
@@ -50,7 +50,7 @@ class Recipe:
         schedule = self.schedules.get(preset, self.schedules.get(self.default_world, {}))
         # run seed k trains against its world's committed trained prey seed k
         return {"recipe": self.name, "preset": preset, **self.settings, **schedule,
-                "prey_checkpoint": str(committed_prey() / preset / "seed{seed}"), "env": dict(self.world)}
+                "prey_checkpoint": str(portable(committed_prey() / preset / "seed{seed}")), "env": dict(self.world)}
 
 
 RECIPES: dict[str, Recipe] = {

@@ -21,6 +21,7 @@ from typing import Iterable
 
 from ...errors import ConfigError
 from ...training.config import TrainConfig
+from ...training.prey import portable
 from ..specs.shared_prey import PREY_FIGURE
 from .prey_runs import prey_runs
 from ..specs.figures import Budget, FigureSpec, Variant, run_config
@@ -41,19 +42,6 @@ class RunSpec:
 
 def run_dir(out: str | Path, figure: str, variant: str, seed: int) -> Path:
     return Path(out) / figure / variant / f"seed{seed}"
-
-
-def portable(path: str | Path) -> Path:
-    """``path`` as a run's config.json names it: relative to the working directory (the repository's root, where
-    ``reproduce`` runs) when it lies under it, so that a committed tree names no machine's folders; unchanged
-    otherwise (a relative path, or a tree elsewhere)."""
-    p = Path(path)
-    if not p.is_absolute():
-        return p
-    try:
-        return p.relative_to(Path.cwd().resolve())
-    except ValueError:
-        return p
 
 
 def seeds_of(fig: FigureSpec, budget: Budget, seeds: int | None) -> int:

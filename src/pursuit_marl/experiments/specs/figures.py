@@ -43,7 +43,7 @@ from typing import Any
 from ...errors import ConfigError
 from ...learners.registry import ALGORITHMS
 from ...training.config import LEARNER_FIELDS, TrainConfig
-from ...training.prey import committed_prey
+from ...training.prey import committed_prey, portable
 from .budgets import BUDGETS, COMMON_OVERRIDES, SWEPT_QUICK, TUNED_QUICK, Budget  # noqa: F401
 from .claims import METHOD_QUESTIONS, STATISTICS, Claim, Question, Test  # noqa: F401 (the specs' vocabulary)
 from .shared_prey import prey_template
@@ -393,7 +393,8 @@ def run_config(figure: FigureSpec, variant: Variant, budget: Budget, seed: int,
         fields_.update(o)
     fields_["env"] = env
     fields_["seed"] = figure.seed_offset + seed
-    shared_prey = prey_template(committed_prey() if prey_root is None else prey_root, fields_["preset"], env)
+    prey_root = portable(committed_prey()) if prey_root is None else prey_root
+    shared_prey = prey_template(prey_root, fields_["preset"], env)
     if fields_.get("prey") == "learned" and not fields_.get("prey_checkpoint"):
         fields_["prey_checkpoint"] = shared_prey
     else:
