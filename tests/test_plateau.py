@@ -13,7 +13,7 @@ from pursuit_marl.experiments.judging.run_statistics import load_figure
 from pursuit_marl.experiments.judging.plateau import gradual_seeds, plateau_of, reaches_gradually, seed_slope
 from pursuit_marl.experiments.reporting.report import write_report
 from pursuit_marl.experiments.specs.figures import FIGURES
-from pursuit_marl.experiments.judging.verdicts import FAILS, HOLDS, NOT_TESTABLE, evaluate_figure
+from pursuit_marl.experiments.judging.verdicts import FAILS, HOLDS, NO_EVIDENCE, NOT_TESTABLE, evaluate_figure
 
 GAMES = np.arange(11) * 80.0  # eleven evaluations, as the quick budget's runs: before training, then every 80 games
 
@@ -84,19 +84,24 @@ def test_a_final_claim_on_rising_runs_cannot_be_decided(tmp_path):
 def test_gradual_convergence_needs_a_decay_one_can_see(tmp_path):
     """Fig. 4: the sparse return reaches 0 at the first evaluation after training (a step) or over several."""
     converges = "the reward gradually converges to zero"
-    for shape in ("step", "decay"):
+    shapes = ("step", "flat", "decay")
+    for shape in shapes:
         for seed in range(5):
-            y = (np.concatenate([[-269.0], np.zeros(10)]) if shape == "step"
-                 else np.concatenate([[-269.0], -269.0 * 0.5 ** np.arange(1, 11)]))
+            wobble = 0.5 * np.sin(np.arange(10) + seed)  # within the margin, but not constant: a step one can see
+            y = (np.concatenate([[-269.0], wobble]) if shape == "step"
+                 else np.concatenate([[-269.0], np.zeros(10)]) if shape == "flat"
+                 else np.concatenate([[-269.0], -269.0 * (1 + 0.01 * seed) * 0.5 ** np.arange(1, 11)]))
             for name in ("sparse", "graded"):
                 write_run(tmp_path / shape / "fig4" / name / f"seed{seed}", y if name == "sparse" else np.full(11, 5.0),
                           seed=seed)
     got = {shape: {c.quote: rs for c, rs in evaluate_figure(FIGURES["fig4"], load_figure(tmp_path / shape, "fig4"))}
-           for shape in ("step", "decay")}
-    step, decay = got["step"][converges][0], got["decay"][converges][0]
+           for shape in shapes}
+    step, flat, decay = (got[s][converges][0] for s in shapes)
     assert step.verdict == FAILS and "a step, not a gradual convergence" in step.reason
+    # exactly the final value from the first point after training: below the curve's resolution, no evidence
+    assert flat.verdict == NO_EVIDENCE and "below the curve's resolution" in flat.reason and flat.p_value is None
     assert decay.verdict == HOLDS
-    runs = load_figure(tmp_path / "step", "fig4")["sparse"]
+    runs = load_figure(tmp_path / "flat", "fig4")["sparse"]
     assert gradual_seeds([runs[s] for s in sorted(runs)], 26.9) == (0, 5)
     assert plateau_of([runs[s] for s in sorted(runs)]).plateaued
 
@@ -106,9 +111,14 @@ def test_verdicts_json_has_the_shape_and_no_final_verdict_without_a_plateau(tmp_
     write_report(tmp_path / "results", tmp_path / "docs" / "reproduction.md")
     record = json.loads((tmp_path / "docs" / "verdicts.json").read_text())
     assert set(record) == {"tests"} and record["tests"]
-    keys = {"figure", "claim", "kind", "test", "statistic", "seeds", "t_ci95", "bootstrap_ci95", "verdict", "variants"}
+    keys = {"figure", "claim", "kind", "test", "quantity", "statistic", "seeds", "t_ci95", "bootstrap_ci95", "verdict",
+            "no_evidence", "reason", "holm", "p_value", "variants"}
+    assert [e["quantity"] for e in record["tests"]] == ["evaluation", "training return"] * (len(record["tests"]) // 2)
     for entry in record["tests"]:
         assert set(entry) == keys
+        assert entry["no_evidence"] == (entry["verdict"] == NO_EVIDENCE)
+        assert entry["holm"] in (None, "survives", "does not survive")
+        assert (entry["holm"] is None) == (entry["p_value"] is None or entry["verdict"] not in ("holds", "does not hold"))
         assert entry["kind"] in ("early", "overall", "final", "convergence", "value")
         assert entry["test"] in ("greater", "strong", "similar")
         for v in entry["variants"].values():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -16,7 +17,7 @@ from pursuit_marl.experiments.reporting.report import build_report, write_report
 from pursuit_marl.experiments.reporting.plots import plot_names
 from pursuit_marl.experiments.specs.figures import BUDGETS, EXTRA, FIGURES, SWEEPS, FigureSpec, Variant, run_config
 from pursuit_marl.experiments.reporting.sweep_summaries import grid_position, picks, sweep_rows
-from pursuit_marl.experiments.judging.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NOT_TESTABLE, answer_question, evaluate_figure,
+from pursuit_marl.experiments.judging.verdicts import (FAILS, HOLDS, INCONCLUSIVE, NO_EVIDENCE, NOT_TESTABLE, answer_question, evaluate_figure,
                                                evaluate_robustness, learning_checks, seeds_to_decide, verdict)
 from pursuit_marl.training.metrics import mean_ci95
 
@@ -99,9 +100,12 @@ def test_the_report_lists_what_would_decide_its_open_tests(tmp_path):
         for name in ("piecewise", "exponential"):
             write_run(tmp_path / "fig10" / name / f"seed{seed}", curve(40, 1, 5 + rng.normal(0, 2), 0.3, rng), seed=seed)
     text = build_report(tmp_path, tmp_path / "r.md")
-    assert "Power for a future budget" in text
-    row = [line for line in text.splitlines() if line.startswith("| fig10 | Piecewise descent: overall >")]
-    assert len(row) == 1 and row[0].count("|") == 7  # figure, test, CI now, seeds now, seeds needed, verdict
+    assert "What 3 seeds can and cannot decide" in text
+    rows = [line for line in text.splitlines() if line.startswith("| fig10 | Piecewise descent: overall >")
+            and "inconclusive" in line]
+    # figure, test, quantity, CI now, sd, smallest effect, verdict, seeds needed (verdict): once per quantity
+    assert len(rows) >= 1 and all(r.count("|") == 9 for r in rows)
+    assert any(re.search(r"\| \d+ \((holds|does not hold)\) \|$|more than 500 \|$", r) for r in rows)
 
 
 def test_far_claim_with_a_tiny_positive_difference_does_not_hold(tmp_path):
@@ -149,7 +153,7 @@ def test_fig4_compares_captures_and_hits_not_returns(tmp_path):
     for seed in range(3):
         for name, team, caps, hits in (
                 ("sparse", settle(n, -60, 0, 0.5, rng), np.zeros(n), np.full(n, 2.0) + rng.normal(0, 0.1, n)),
-                ("graded", settle(n, 5, 120, 2, rng), np.linspace(0, 1, n), curve(n, 2, 40, 1, rng)),
+                ("graded", settle(n, 5, 120, 2, rng), np.linspace(0, 1 + 0.1 * seed, n), curve(n, 2, 40, 1, rng)),
                 # the robustness twins against scripted prey: nothing is captured, graded hits more
                 ("sparse_flee", settle(n, -60, -1, 0.5, rng), np.zeros(n), np.full(n, 1.0)),
                 ("graded_flee", settle(n, 1, 5, 0.05, rng), np.zeros(n), curve(n, 1, 5, 0.2, rng))):
@@ -159,8 +163,8 @@ def test_fig4_compares_captures_and_hits_not_returns(tmp_path):
     assert got == [[HOLDS], [HOLDS], [HOLDS], [HOLDS, HOLDS, HOLDS]]
     robust = {c.quote: [(r.test.a, r.verdict) for r in rs] for c, rs in evaluate_robustness(FIGURES["fig4"], runs)}
     remedy = next(c.quote for c in FIGURES["fig4"].claims if c.quote.startswith("In order to introduce"))
-    # no captures on either side: the claimed difference is absent
-    assert robust[remedy] == [("graded_flee", HOLDS), ("graded_flee", FAILS), ("graded_flee", HOLDS)]
+    # no captures on either side in any seed: zero variance, no evidence either way (not "does not hold")
+    assert robust[remedy] == [("graded_flee", HOLDS), ("graded_flee", NO_EVIDENCE), ("graded_flee", HOLDS)]
     text = build_report(tmp_path, tmp_path / "r.md")
     section = text.split("(`fig4`)")[1].split("\n## ")[0]
     assert "Robustness:" in section and "captures per game: final | greedy |" in section
@@ -181,7 +185,7 @@ def test_learning_check_per_variant(tmp_path):
     labels = {v.name: v.label for v in FIGURES["fig4"].variants}
     text = build_report(tmp_path, tmp_path / "report.md")
     assert "Learning shown (final return above initial, under both intervals) by 1 of" in text
-    assert f"fig4 {labels['sparse']}: yes (3 of 3 seeds rising)" in text
+    assert f"fig4 {labels['sparse']}: yes (3 of 3 seeds end above their start)" in text
     assert f"fig4 {labels['graded']}: yes" not in text
     assert "Figures where some variant showed learning: 1 of 6 (fig4); where every variant did: 0 of 6 (none)." in text
     assert "Claim tests: " in text
@@ -383,7 +387,7 @@ def test_a_test_whose_variant_has_no_runs_is_not_run_not_inconclusive(tmp_path):
     assert "Distributed duelling DQN: overall > DRQN: overall by 25% (strong) | **not run** |" in summary
     # two tests read only these variants: that one, and the conclusion's captures of Fig. 11's duelling DQN
     total = sum(len(c.tests) for s in [*FIGURES.values(), CONCLUSION] if s.origin == "paper" for c in s.claims)
-    assert f"not run: {total - 2};" in summary
+    assert summary.count(f"not run: {total - 2})") == 2  # on the evaluations and on the training return
 
 
 def test_a_comparison_of_methods_reports_each_ones_reward_and_cost(tmp_path):

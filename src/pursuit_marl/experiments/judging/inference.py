@@ -5,6 +5,11 @@ Returns are heavy-tailed (a few seeds far above the rest), so every mean is give
 the Student-t one (``training.metrics.mean_ci95``) and a percentile bootstrap of the same values.
 The bootstrap is deterministic: every call draws from a fresh generator seeded ``BOOTSTRAP_SEED``,
 so an interval depends on its values alone, not on what was computed before it.
+
+Where an interval is of a *level* (a team's return, its captures or hits per game, a fraction of greedy's
+return: quantities of one sign), it is :func:`range_ci95`: the t-interval's standard error on the log scale
+(the delta method), so that it never leaves the quantity's range; a difference between two variants, which
+takes both signs, keeps the t-interval. ``RANGE_RULE`` says so in the report.
 """
 
 from __future__ import annotations
@@ -24,6 +29,63 @@ HOLM_ALPHA = 0.05
 def t_ci95(values: Sequence[float]) -> tuple[float, float, float]:
     """Mean and the 95% Student-t interval of the mean (the one every table prints first)."""
     return mean_ci95(values)
+
+
+def range_ci95(values: Sequence[float], upper: float | None = None) -> tuple[float, float, float]:
+    """Mean and a 95% interval of the mean that stays in the quantity's range: for values of one sign (a return
+    that only pays, or only costs; captures; a fraction), mean * exp(+-t * se / |mean|) (the t-interval of log
+    |mean| by the delta method: the same width as the t-interval where se is small against the mean, skewed away
+    from zero where it is not); with ``upper`` (values in [0, upper], e.g. shares), the same on the logit scale.
+    Values of both signs (a reward that pays and costs) keep the t-interval; an all-zero mean is [0, 0]."""
+    x = np.asarray(values, dtype=np.float64)
+    m, lo, hi = mean_ci95(x)
+    if len(x) < 2 or not math.isfinite(m) or (np.any(x > 0) and np.any(x < 0)):
+        return m, lo, hi
+    if m == 0.0:
+        return 0.0, 0.0, 0.0
+    half = hi - m  # t * se
+    if upper is not None and 0.0 <= x.min() and x.max() <= upper:
+        p = m / upper
+        if p >= 1.0:
+            return m, m, m
+        z = math.log(p / (1 - p))
+        w = half / upper / (p * (1 - p))
+        return m, upper / (1 + math.exp(-(z - w))), upper / (1 + math.exp(-(z + w)))
+    r = math.exp(half / abs(m))
+    return (m, m / r, m * r) if m > 0 else (m, m * r, m / r)
+
+
+RANGE_RULE = (
+    "**Intervals of levels** (a team's return, captures or hits per game, a fraction of greedy's return, the "
+    "reference teams' scores): these quantities have one sign (the graded reward only pays, the sparse one only "
+    "costs; captures and fractions are never negative), and a Student-t interval of a skewed, one-signed mean "
+    "over 5 seeds reaches past zero (a greedy return of 36.5 [-17.7, 90.7]). Each is the t-interval's standard "
+    "error carried on the log scale (the delta method: mean × exp(±t·se/|mean|)), so it stays on the quantity's "
+    "side of zero; shares of a team's return, in [0, 1], on the logit scale. Truncating the t-interval at 0 "
+    "would keep its symmetric width where the data are skewed; the log scale is the usual interval of a "
+    "positive quantity's mean, and equals the t-interval where the spread is small against the mean. Values of "
+    "both signs (a difference between variants) keep the t-interval. A bootstrap over games was not possible: "
+    "eval.csv keeps each evaluation's mean over its games, not the games.")
+
+
+def t_quantile(q: float, dof: int) -> float:
+    """The q-quantile (0.5 <= q < 1) of Student's t with ``dof`` degrees of freedom (bisection on the exact cdf)."""
+    lo, hi = 0.0, 1e3
+    for _ in range(200):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if 1.0 - t_upper_tail(mid, dof) < q else (lo, mid)
+    return (lo + hi) / 2
+
+
+POWER = 0.8
+
+
+def detectable_effect(sd: float, n: int, power: float = POWER) -> float:
+    """How far beyond a test's boundary the mean of n per-seed values of standard deviation ``sd`` must lie for its
+    95% t-interval to clear the boundary with probability ``power``: (t_.975 + t_power) sd / sqrt(n)."""
+    if n < 2 or not math.isfinite(sd):
+        return math.nan
+    return (t_quantile(0.975, n - 1) + t_quantile(power, n - 1)) * sd / math.sqrt(n)
 
 
 def bootstrap_ci95(values: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLES) -> tuple[float, float, float]:

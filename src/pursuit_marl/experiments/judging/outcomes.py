@@ -11,10 +11,10 @@ from pathlib import Path
 
 from ..specs.claims import Claim
 from ..running.manifest import fixed_seed_count, load_manifest
-from .run_statistics import RunData, first_seeds, load_figure
+from .run_statistics import RunData, first_seeds, load_figure, training_views
 from .inference import HOLM_ALPHA, holm
 from ..specs.figures import FigureSpec
-from .verdicts import (DECIDED, LearningCheck, TestResult, evaluate_figure, evaluate_robustness,
+from .verdicts import (DECIDED, TRAINING, LearningCheck, TestResult, evaluate_figure, evaluate_robustness,
                        learning_checks)
 
 
@@ -28,10 +28,21 @@ class FigureOutcome:
     learning: list[LearningCheck]
     claims: list[tuple[Claim, list[TestResult]]]
     robustness: list[tuple[Claim, list[TestResult]]]
+    training: list[tuple[Claim, list[TestResult]]]  # the claims' tests again on the training return, in their order
 
     @property
     def results(self) -> list[TestResult]:
+        """The claims' tests on the ε=0 evaluations."""
         return [r for _, rs in self.claims for r in rs]
+
+    @property
+    def training_results(self) -> list[TestResult]:
+        """The same tests on the training return (the quantity the paper plots), one per evaluation result."""
+        return [r for _, rs in self.training for r in rs]
+
+    def pairs(self) -> list[tuple[Claim, TestResult, TestResult]]:
+        """(claim, on the evaluations, on the training return) of every test."""
+        return [(c, e, t) for (c, es), (_, ts) in zip(self.claims, self.training) for e, t in zip(es, ts)]
 
     @property
     def unread_seeds(self) -> dict[str, int]:
@@ -64,7 +75,7 @@ def figure_outcome(results: str | Path, spec: FigureSpec) -> FigureOutcome:
     budget = load_manifest(results, budget_figure).get("budget", "unknown")
     return FigureOutcome(spec, runs, {v: len(s) for v, s in everything.items()}, budget, count,
                          learning_checks(spec, runs) if runs else [], evaluate_figure(spec, runs),
-                         evaluate_robustness(spec, runs))
+                         evaluate_robustness(spec, runs), evaluate_figure(spec, training_views(runs), TRAINING))
 
 
 @dataclass(frozen=True)
@@ -74,11 +85,21 @@ class Multiplicity:
     tests: int  # tests with a statistical verdict (holds, does not hold or inconclusive from the intervals)
     decided: list[TestResult]
     survive: list[TestResult]
+    no_evidence: int = 0  # tests whose data cannot decide: left out of the family
+
+    def status(self, r: TestResult) -> str:
+        """'survives', 'does not survive' (a decided verdict Holm's correction does not keep) or '-' (no family)."""
+        if any(r is x for x in self.survive):
+            return "survives"
+        return "does not survive" if any(r is x for x in self.decided) else "-"
 
 
 def multiplicity(outcomes: list[FigureOutcome]) -> Multiplicity:
-    """Which decided verdicts survive Holm's step-down correction at HOLM_ALPHA among every statistical test."""
-    tested = [r for o in outcomes for r in o.results if r.statistical]
+    """Which decided verdicts survive Holm's step-down correction at HOLM_ALPHA among every statistical test, on
+    both quantities (the ε=0 evaluations and the training return: one family); tests with no evidence are not in it."""
+    every = [r for o in outcomes for r in o.results + o.training_results]
+    tested = [r for r in every if r.statistical]
     decided = [r for r in tested if r.verdict in DECIDED and r.p_value is not None]
     keep = holm([r.p_value for r in decided], len(tested), HOLM_ALPHA)
-    return Multiplicity(len(tested), decided, [r for r, k in zip(decided, keep) if k])
+    return Multiplicity(len(tested), decided, [r for r, k in zip(decided, keep) if k],
+                        sum(r.no_evidence for r in every))

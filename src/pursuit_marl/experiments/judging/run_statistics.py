@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ...training.metrics import contribution_shares, cooperative_capability, mean_ci95, read_metrics
+from ...training.metrics import contribution_shares, cooperative_capability, read_metrics
+from .inference import range_ci95
 from ..specs.claims import QUANTITIES, RELATIVE_WINDOWS, STAGES, VS_GREEDY
 from ..running.reference_teams import reference_of
 from ..specs.figures import FigureSpec
@@ -243,7 +244,7 @@ def trained_stages(n: int, stages: int = 3) -> list[slice]:
     return [slice(first + s.start, first + s.stop) for s in stage_slices(n - first, stages)]
 
 
-def _stage_slice(n: int, stage: str) -> slice:
+def stage_slice(n: int, stage: str) -> slice:
     if stage == "overall":
         return slice(1 if n > 1 else 0, n)
     return trained_stages(n)[STAGE_NAMES.index(stage)]
@@ -264,7 +265,7 @@ def statistic(run: RunData, name: str) -> float:
             return _mean(run.quantity(prefix)[window(n, which)])
     for prefix, fn in (("p_", stage_p), ("cv_", stage_cv)):
         if name.startswith(prefix) and name[len(prefix):] in STAGES:
-            return fn(run, _stage_slice(n, name[len(prefix):]))
+            return fn(run, stage_slice(n, name[len(prefix):]))
     raise KeyError(f"unknown statistic {name!r}")
 
 
@@ -312,7 +313,7 @@ def eval_curve(runs: dict[int, RunData], x_axis: str = "games") -> dict[str, np.
         n = len(x)
     else:
         raise ValueError(f"unknown x axis {x_axis!r}: choose games or cpu_minutes")
-    stats = [mean_ci95(curves[:, t]) for t in range(n)]
+    stats = [range_ci95(curves[:, t]) for t in range(n)]
     return {"x": x, "mean": np.array([s[0] for s in stats]), "ci_low": np.array([s[1] for s in stats]),
             "ci_high": np.array([s[2] for s in stats]), "n_seeds": np.full(n, len(seeds))}
 
@@ -343,7 +344,7 @@ def training_curve(runs: dict[int, RunData], fraction: float = 0.05, x_axis: str
         n = len(x)
     else:
         raise ValueError(f"unknown x axis {x_axis!r}: choose games or cpu_minutes")
-    stats = [mean_ci95(curves[:, t]) for t in range(n)]
+    stats = [range_ci95(curves[:, t]) for t in range(n)]
     return {
         "x": x,
         "mean": np.array([s[0] for s in stats]),
@@ -362,7 +363,7 @@ def cooperation_table(runs: dict[int, RunData], stages: int = 3) -> dict:
     n = min(runs[s].num_evaluations for s in seeds)
     N = runs[seeds[0]].num_predators
     episodes = runs[seeds[0]].eval_episodes[:n]
-    whole = _stage_slice(n, "overall")
+    whole = stage_slice(n, "overall")
     periods = [("overall", f"overall ({whole.stop - whole.start} evaluations after training, after "
                            f"{int(episodes[whole.start])}-{int(episodes[-1])} episodes)", whole)]
     periods += [(STAGE_NAMES[i] if stages == 3 else f"stage{i + 1}", stage_label(episodes, i, stages), sl)
@@ -374,8 +375,8 @@ def cooperation_table(runs: dict[int, RunData], stages: int = 3) -> dict:
         cvs = [stage_cv(runs[s], sl) for s in seeds]
         rows.append({
             "period": key, "label": label, "first": sl.start + 1, "last": sl.stop,
-            "shares": [mean_ci95(shares[:, i]) for i in range(N)],
-            "P": mean_ci95(_defined(ps)), "P_seeds": ps, "CV": mean_ci95(_defined(cvs)), "n_seeds": len(seeds),
+            "shares": [range_ci95(shares[:, i], upper=1.0) for i in range(N)],
+            "P": range_ci95(_defined(ps)), "P_seeds": ps, "CV": range_ci95(_defined(cvs)), "n_seeds": len(seeds),
         })
     return {"num_predators": N, "evaluations": n, "rows": rows}
 
@@ -386,3 +387,41 @@ def _defined(values) -> list[float]:
 
 def figure_runs_complete(runs: dict[str, dict[int, RunData]], fig: FigureSpec) -> bool:
     return all(v.name in runs for v in fig.variants)
+
+
+# ---------------------------------------------------------------------------- the training return
+
+
+TRAINING_BLOCKS = 10  # a run without evaluations: its training episodes in this many blocks
+
+
+def _training_blocks(run: RunData) -> list[tuple[int, int]]:
+    """The training episodes each point of the training view averages: [start, stop) between consecutive
+    evaluations (the episodes trained between them), or TRAINING_BLOCKS equal blocks for a run without any."""
+    n = run.episodes
+    bounds = [int(e) for e in run.eval_episodes] if run.num_evaluations > 1 else \
+        [round(i * n / TRAINING_BLOCKS) for i in range(TRAINING_BLOCKS + 1)]
+    bounds = [min(max(b, 0), n) for b in bounds]
+    return [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
+def training_view(run: RunData) -> RunData:
+    """The run read from its training rows (metrics.csv: the return the paper plots, played at the run's epsilon
+    against its training prey) in the shape of its evaluations, so that every statistic reads it as it reads
+    eval.csv: one point per stretch of training between two evaluations (the mean per game over its episodes),
+    placed at the games trained by its end. Its first point (the first games, at epsilon near 1) is the view's
+    ``initial``; ``final`` is its last two points; the references stay the evaluations' (greedy at ε=0)."""
+    blocks = _training_blocks(run)
+    m = run.metrics
+    hits = sum(m[k] for k in m if k.startswith("hits_k")) if any(k.startswith("hits_k") for k in m) else None
+    columns = {"team_return": m["team_return"], "captures": m.get("captures"), "hits": hits,
+               **{k: m[k] for k in m if k.startswith("return_predator_")}}
+    cols = {k: np.array([float(np.mean(v[a:b])) for a, b in blocks]) for k, v in columns.items() if v is not None}
+    cols["games_trained"] = np.array([float(b * run.worlds_per_episode) for _, b in blocks])
+    cols["episode"] = np.array([float(b) for _, b in blocks])
+    return RunData(run.figure, run.variant, run.seed, run.path, run.metrics, run.config, run.finished,
+                   {EVAL_OPPONENT: cols}, run.summary, run.reference)
+
+
+def training_views(runs: dict[str, dict[int, RunData]]) -> dict[str, dict[int, RunData]]:
+    return {v: {s: training_view(r) for s, r in seeds.items()} for v, seeds in runs.items()}

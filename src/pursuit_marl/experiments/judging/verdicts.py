@@ -16,15 +16,31 @@ from typing import NamedTuple
 import numpy as np
 
 from ..specs.claims import MARGIN_REL, NEEDS_PLATEAU, STRONG_MARGIN_REL, STRONG_WORDS, Claim, Question, Test
-from .run_statistics import RunData, statistic
-from .inference import bootstrap_ci95, p_beyond, t_ci95
+from .run_statistics import RunData, stage_slice, statistic
+from .inference import bootstrap_ci95, p_beyond, range_ci95, t_ci95
 from .plateau import PLATEAU_SHARE, Plateau, enough, gradual_seeds, plateau_of
 from ..specs.figures import FigureSpec
 
 HOLDS, FAILS, INCONCLUSIVE = "holds", "does not hold", "inconclusive"
 NOT_TESTABLE = "not testable at this budget"  # a claim about the end of learning on runs still rising
 NOT_RUN = "not run"  # a variant the test reads has no runs yet
+NO_EVIDENCE = "no evidence at this budget"  # data that cannot decide (NO_EVIDENCE_RULE): not a verdict, not in Holm's family
 DECIDED = (HOLDS, FAILS)
+EVALUATION, TRAINING = "ε=0 evaluations", "training return"  # the two quantities every claim is tested on
+EARNS_NEXT_TO_NOTHING = 0.25  # of the greedy team's return: below it, a statistic of the predators' shares says nothing
+
+NO_EVIDENCE_RULE = f"""\
+**No evidence at this budget** (not a verdict; such a test is left out of Holm's correction): a test whose data
+cannot decide either way, by one of three rules fixed before reading the verdicts:
+
+- *zero variance*: every seed gives the same value on each side the test compares (0 captures against 0 in
+  every seed), so the intervals have no width and the t-test's p-value is 0 or 1 whatever the truth;
+- *a team that earns next to nothing*: a statistic of how the team's return is shared among its predators
+  (P, CV) of a variant whose team return over that stage is below {EARNS_NEXT_TO_NOTHING:.0%} of the scripted
+  greedy team's on the same prey and games (the seeds' mean): P grows with the rewards, and the shares of a
+  return of a few hits are the noise of those hits, not a way of cooperating;
+- *below the curve's resolution*: a claim of gradual convergence on a curve that is already at its final value at
+  its first point after training in every seed (the approach, if any, lies between two points)."""
 
 _STRONG_LIST = ", ".join(f'"{w}"' for w in STRONG_WORDS if w != "clear")
 VERDICT_RULES = f"""\
@@ -168,11 +184,11 @@ class VariantEnd:
 
 def variant_end(runs: dict[int, RunData]) -> VariantEnd:
     seeds = [runs[s] for s in sorted(runs)]
-    return VariantEnd(plateau_of(seeds), t_ci95(_finite(statistic(r, "final") for r in seeds)),
-                      t_ci95(_finite(r.reference_value("greedy") for r in seeds)),
-                      t_ci95(_finite(r.reference_value("random") for r in seeds)),
-                      t_ci95(_finite(statistic(r, "final_vs_greedy") for r in seeds)),
-                      t_ci95(_finite(r.reference_value("greedy", "captures") for r in seeds)))
+    return VariantEnd(plateau_of(seeds), range_ci95(_finite(statistic(r, "final") for r in seeds)),
+                      range_ci95(_finite(r.reference_value("greedy") for r in seeds)),
+                      range_ci95(_finite(r.reference_value("random") for r in seeds)),
+                      range_ci95(_finite(statistic(r, "final_vs_greedy") for r in seeds)),
+                      range_ci95(_finite(r.reference_value("greedy", "captures") for r in seeds)))
 
 
 @dataclass
@@ -189,11 +205,16 @@ class TestResult:
     boot: tuple[float, float, float] = (math.nan,) * 3  # d: mean and percentile-bootstrap interval
     p_value: float | None = None  # of a decided verdict (its t-test); None where no statistical decision was made
     ends: dict[str, VariantEnd] = field(default_factory=dict)  # each variant read -> where it ends
+    quantity: str = EVALUATION  # what the statistics were read from: the ε=0 evaluations or the training return
 
     @property
     def statistical(self) -> bool:
         """Whether the verdict came from the intervals (not from a plateau or a rule on the curve's shape)."""
         return self.seeds >= 2 and (self.verdict == INCONCLUSIVE or (self.verdict in DECIDED and self.p_value is not None))
+
+    @property
+    def no_evidence(self) -> bool:
+        return self.verdict == NO_EVIDENCE
 
 
 def _stat_by_seed(runs: dict[int, RunData], name: str) -> dict[int, float]:
@@ -203,12 +224,12 @@ def _stat_by_seed(runs: dict[int, RunData], name: str) -> dict[int, float]:
 def _differences(test: Test, runs) -> tuple[list[float], float, tuple, tuple | None]:
     """The per-seed values a test judges, its margin, and the means of its two sides (B None against a value)."""
     sa = _stat_by_seed(runs[test.a], test.stat_a)
-    ma = t_ci95(_finite(sa.values()))
+    ma = range_ci95(_finite(sa.values()))
     if test.value is not None:
         d = [sa[s] - test.value for s in sorted(sa)]
         return d, test.margin_fraction * max(abs(ma[0]), abs(test.value)), ma, (test.value,) * 3
     sb = _stat_by_seed(runs[test.var_b], test.st_b)
-    mb = t_ci95(_finite(sb.values()))
+    mb = range_ci95(_finite(sb.values()))
     if test.kind == "near_zero":
         margin = test.margin_abs if test.margin_abs is not None else test.margin_fraction * abs(mb[0])
         return [sa[s] for s in sorted(sa)], margin, ma, (mb if test.margin_abs is None else None)
@@ -217,23 +238,66 @@ def _differences(test: Test, runs) -> tuple[list[float], float, tuple, tuple | N
 
 
 def evaluate_test(test: Test, runs: dict[str, dict[int, RunData]], labels: dict[str, str] | None = None,
-                  gate: bool = True) -> TestResult:
-    """Compute one test's statistics, intervals and verdict from the runs of its figure (the seeds given);
-    with ``gate``, a final or convergence test on a variant without a plateau is not testable at this budget."""
+                  gate: bool = True, quantity: str = EVALUATION) -> TestResult:
+    """Compute one test's statistics, intervals and verdict from the runs of its figure (the seeds given; their
+    evaluations, or their training views for ``quantity`` TRAINING); with ``gate``, a final or convergence test on
+    a variant without a plateau is not testable at this budget; data that cannot decide are no evidence."""
     nan3 = (float("nan"),) * 3
     read = list(dict.fromkeys(v for v, _ in test.reads()))
     missing = [v for v in read if v not in runs]
     if missing:
-        return TestResult(test, NOT_RUN, f"no runs of {', '.join(missing)}", nan3, None, nan3, float("nan"), 0)
+        return TestResult(test, NOT_RUN, f"no runs of {', '.join(missing)}", nan3, None, nan3, float("nan"), 0,
+                          quantity=quantity)
     d, margin, ma, mb = _differences(test, runs)
     margin = margin if math.isfinite(margin) else 0.0
     j = judge(test.kind, d, margin, strong=test.strong)
     ends = {v: variant_end(runs[v]) for v in read}
     result = TestResult(test, j.verdict, j.reason, ma, mb, j.t, margin, len(_finite(d)), tuple(d), j.boot,
-                        j.p_value, ends)
+                        j.p_value, ends, quantity)
     if gate and test.topic in NEEDS_PLATEAU:
         _gate_on_plateau(result, runs, labels or {})
+    if result.verdict in DECIDED + (INCONCLUSIVE,):
+        why = _no_evidence(test, runs, labels or {})
+        if why:
+            result.verdict, result.reason, result.p_value = NO_EVIDENCE, why, None
     return result
+
+
+def _constant(values) -> bool:
+    x = _finite(values)
+    return len(x) >= 2 and max(x) == min(x)
+
+
+def _no_evidence(test: Test, runs, labels: dict[str, str]) -> str | None:
+    """Why a test's data cannot decide (NO_EVIDENCE_RULE), or None: zero variance on every side it compares, or
+    a statistic of the predators' shares (P, CV) of a team that earns next to nothing."""
+    sides = list(dict.fromkeys(test.reads()))  # for "near zero" the second side is the margin's scale
+    values = {(v, st): _stat_by_seed(runs[v], st) for v, st in sides}
+    if all(_constant(x.values()) for x in values.values()):
+        said = " against ".join(f"{labels.get(v, v)}: {st} = {_finite(values[(v, st)].values())[0]:.3g}"
+                                for v, st in sides)
+        return f"zero variance: every seed gives the same value on each side ({said}): a comparison of constants"
+    poor = []
+    for v, st in test.reads():
+        if st.startswith(("p_", "cv_")):
+            share = _share_of_greedy(runs[v], st.split("_", 1)[1])
+            if math.isfinite(share) and share < EARNS_NEXT_TO_NOTHING:
+                poor.append(f"{labels.get(v, v)} earns {share:.0%} of greedy's return over that stage")
+    if poor:
+        return (f"a team that earns next to nothing ({'; '.join(dict.fromkeys(poor))}, below "
+                f"{EARNS_NEXT_TO_NOTHING:.0%}): its {test.stat_a} is the noise of a few hits, not a way of cooperating")
+    return None
+
+
+def _share_of_greedy(seeds: dict[int, RunData], stage: str) -> float:
+    """A variant's team return per game over a stage, as a share of greedy's on the same games (seeds' means)."""
+    mine, greedy = [], []
+    for r in seeds.values():
+        y = r.quantity("")[stage_slice(r.num_evaluations, stage)]
+        if len(y) and math.isfinite(r.reference_value("greedy")):
+            mine.append(float(np.mean(y)))
+            greedy.append(r.reference_value("greedy"))
+    return float(np.mean(mine) / np.mean(greedy)) if mine and np.mean(greedy) > 0 else math.nan
 
 
 def _gate_on_plateau(result: TestResult, runs, labels: dict[str, str]) -> None:
@@ -248,11 +312,22 @@ def _gate_on_plateau(result: TestResult, runs, labels: dict[str, str]) -> None:
         return
     if test.topic == "convergence" and result.verdict in DECIDED:
         seen, seeds = gradual_seeds([runs[test.a][s] for s in sorted(runs[test.a])], result.margin)
-        if not enough(seen, seeds):
+        flat = sum(_flat_after_training(runs[test.a][s].quantity("")) for s in runs[test.a])
+        if not enough(seen, seeds) and flat == seeds:
+            result.verdict, result.p_value = NO_EVIDENCE, None
+            result.reason = (f"below the curve's resolution: in {flat} of {seeds} seeds every point after training "
+                             f"already equals the final value (the approach, if any, lies before the first point "
+                             f"after training)")
+        elif not enough(seen, seeds):
             result.verdict, result.p_value = FAILS, None
             result.reason = (f"no decay to see: the first evaluation after training is already within the margin "
                              f"+-{result.margin:.3g} of the final value in {seeds - seen} of {seeds} seeds (a step, not "
                              f"a gradual convergence; at least {PLATEAU_SHARE:.0%} of the seeds must show the approach)")
+
+
+def _flat_after_training(y: np.ndarray) -> bool:
+    """Whether a curve's every point after the first equals its final value (nothing left to see approaching)."""
+    return len(y) >= 3 and bool(np.all(y[1:] == np.mean(y[-2:])))
 
 
 def seeds_to_decide(result: TestResult, most: int = 500) -> tuple[int, str] | None:
@@ -275,9 +350,11 @@ def seeds_to_decide(result: TestResult, most: int = 500) -> tuple[int, str] | No
     return None
 
 
-def evaluate_figure(spec: FigureSpec, runs) -> list[tuple[Claim, list[TestResult]]]:
+def evaluate_figure(spec: FigureSpec, runs, quantity: str = EVALUATION) -> list[tuple[Claim, list[TestResult]]]:
+    """Every claim's tests on the runs given (their evaluations, or their training views for TRAINING)."""
     labels = {v.name: v.label for v in spec.variants}
-    return [(claim, [evaluate_test(t, runs, labels) for t in claim.tests]) for claim in spec.claims if claim.tests]
+    return [(claim, [evaluate_test(t, runs, labels, quantity=quantity) for t in claim.tests])
+            for claim in spec.claims if claim.tests]
 
 
 def evaluate_robustness(spec: FigureSpec, runs) -> list[tuple[Claim, list[TestResult]]]:
@@ -304,6 +381,7 @@ class LearningCheck:
     captures_initial: tuple[float, float, float]  # captures per game, mean and CI over seeds
     captures_final: tuple[float, float, float]
     end: VariantEnd | None = None
+    of_greedy_seeds: tuple[tuple[int, float], ...] = ()  # (seed, final / greedy) per seed read
 
 
 def learning_checks(spec: FigureSpec, runs) -> list[LearningCheck]:
@@ -316,9 +394,10 @@ def learning_checks(spec: FigureSpec, runs) -> list[LearningCheck]:
     for v in spec.variants:
         if v.name in runs:
             r = evaluate_test(Test("greater", v.name, "final", stat_b="initial"), runs, gate=False)
-            caps = [t_ci95(_finite(_stat_by_seed(runs[v.name], f"captures_{w}").values())) for w in ("initial", "final")]
+            caps = [range_ci95(_finite(_stat_by_seed(runs[v.name], f"captures_{w}").values())) for w in ("initial", "final")]
+            fractions = tuple((s, statistic(runs[v.name][s], "final_vs_greedy")) for s in sorted(runs[v.name]))
             out.append(LearningCheck(v.name, v.label, r, sum(x > 0 for x in _finite(r.per_seed)), *caps,
-                                     r.ends.get(v.name)))
+                                     r.ends.get(v.name), fractions))
     return out
 
 
@@ -341,7 +420,7 @@ def answer_question(q: Question, spec: FigureSpec, runs) -> list[QuestionRow]:
     if q.kind == "learns":
         checks = {c.variant: c for c in learning_checks(spec, runs)}
         return [QuestionRow(v.name, v.label, checks[v.name].result.diff, checks[v.name].result) for v in variants]
-    means = {v.name: t_ci95(_finite(_stat_by_seed(runs[v.name], q.stat).values())) for v in variants}
+    means = {v.name: range_ci95(_finite(_stat_by_seed(runs[v.name], q.stat).values())) for v in variants}
     ranked = sorted(variants, key=lambda v: -means[v.name][0] if math.isfinite(means[v.name][0]) else math.inf)
     labels = {v.name: v.label for v in spec.variants}
     return [QuestionRow(v.name, v.label, means[v.name],

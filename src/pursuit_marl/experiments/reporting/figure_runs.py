@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ...learners.registry import field_defaults
 from ...training.config import TrainConfig, default_settings
-from ...training.metrics import mean_ci95
+from ..judging.inference import range_ci95
 from ..judging.run_statistics import RunData, cooperation_table, statistic
 from ..judging.outcomes import FigureOutcome
 from .plots import plot_names
@@ -160,18 +160,20 @@ def cost_markdown(spec: FigureSpec, runs) -> list[str]:
              "then the evaluations; in a run group each run's share) and its final ε=0 evaluation against the "
              "shared prey (the curve against CPU minutes is plotted below):", "",
              "| variant | reward it learns from | training CPU minutes [95% CI] | evaluation CPU minutes | "
-             "final return [95% CI] | final return per training CPU minute |", "|---|---|---|---|---|---|"]
+             "final return [95% CI] | final captures per game [95% CI] | final return per training CPU minute |",
+             "|---|---|---|---|---|---|---|"]
     for v in spec.variants:
         if v.name not in runs:
             continue
         seeds = runs[v.name].values()
         rewards = sorted({_reward_learned(r.config) for r in seeds})
-        train = mean_ci95([r.summary["cpu_time"] / 60 for r in seeds if r.summary.get("cpu_time") is not None])
-        ev = mean_ci95([r.summary["eval_cpu_time"] / 60 for r in seeds if r.summary.get("eval_cpu_time") is not None])
-        final = mean_ci95([statistic(r, "final") for r in seeds])
+        train = range_ci95([r.summary["cpu_time"] / 60 for r in seeds if r.summary.get("cpu_time") is not None])
+        ev = range_ci95([r.summary["eval_cpu_time"] / 60 for r in seeds if r.summary.get("eval_cpu_time") is not None])
+        final = range_ci95([statistic(r, "final") for r in seeds])
+        captures = range_ci95([statistic(r, "captures_final") for r in seeds])
         per_minute = final[0] / train[0] if train[0] and math.isfinite(train[0]) else math.nan
         lines.append(f"| {_cell(v.label)} | {'; '.join(rewards)} | {_ci(train)} | {_ci(ev)} | {_ci(final)} | "
-                     f"{_fmt(per_minute)} |")
+                     f"{_ci(captures)} | {_fmt(per_minute)} |")
     return lines + ["", _machines_line(runs, {v.name: v.label for v in spec.variants}), ""]
 
 def _cooperation_markdown(table: dict, label: str) -> list[str]:

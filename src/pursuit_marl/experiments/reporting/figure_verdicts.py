@@ -15,9 +15,24 @@ from .markdown import cell as _cell
 from .markdown import ci as _ci
 from .markdown import fmt as _fmt
 from .markdown import pct as _pct
-from ..judging.verdicts import FAILS, HOLDS, NOT_RUN, LearningCheck, answer_question
+from ..judging.verdicts import (EVALUATION, FAILS, HOLDS, NO_EVIDENCE, NOT_RUN, NOT_TESTABLE, TRAINING, LearningCheck,
+                                TestResult, answer_question)
 
 _KIND_WORDS = {"greater": ">", "less": "<", "similar": "≈", "near_zero": "≈ 0"}
+RISING_SEED = "rising"  # one meaning only: a seed whose own slope interval over the second half lies above 0
+
+
+def differ_reason(ev: TestResult, tr: TestResult) -> str:
+    """Why a test's verdicts on the ε=0 evaluations and on the training return differ ('' where they agree)."""
+    if ev.verdict == tr.verdict:
+        return ""
+    for a, b in ((ev, tr), (tr, ev)):
+        if a.verdict in (NO_EVIDENCE, NOT_TESTABLE) and b.verdict not in (NO_EVIDENCE, NOT_TESTABLE):
+            return f"on the {a.quantity}: {a.verdict} ({a.reason}); on the {b.quantity} the data decide"
+    return (f"the difference is {_ci(ev.diff)} on the {EVALUATION} and {_ci(tr.diff)} on the {TRAINING}: the "
+            f"training return is played at the run's epsilon (exploring) against its training prey, over every game "
+            f"trained; the evaluations at ε=0 on fixed games at evenly spaced points; each reading's intervals "
+            f"decide differently ({EVALUATION}: {ev.reason}; {TRAINING}: {tr.reason})")
 
 
 def describe_test(t: Test, spec: FigureSpec) -> str:
@@ -42,13 +57,15 @@ def learning_markdown(checks: list[LearningCheck]) -> list[str]:
              "initial one, both ε=0 evaluations against the shared prey (not a claim of the paper; the same verdict "
              "rules; no plateau needed: a rising run has learned at least this much), and the plateau test (the "
              "slope over the second half of training, mean over seeds [95% t-interval]):", "",
-             "| variant | initial return | final return | difference [95% CI] | seeds rising | learned | "
-             "slope per evaluation, second half | seeds plateaued | plateau |", "|---|---|---|---|---|---|---|---|---|"]
+             "| variant | initial return | final return | difference [95% CI] | captures per game: initial | final | "
+             "seeds ending above their start | learned | slope per evaluation, second half | seeds plateaued | "
+             "plateau |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in checks:
         r, p = c.result, c.end.plateau
-        lines.append(f"| {_cell(c.label)} | {_ci(r.b)} | {_ci(r.a)} | {_ci(r.diff)} | {c.rising} of {r.seeds} | "
+        lines.append(f"| {_cell(c.label)} | {_ci(r.b)} | {_ci(r.a)} | {_ci(r.diff)} | {_ci(c.captures_initial)} | "
+                     f"{_ci(c.captures_final)} | {c.rising} of {r.seeds} | "
                      f"**{learned_word(r.verdict)}** ({r.reason}) | {_ci(p.slope_t)} | "
-                     f"{p.plateaued_seeds} of {len(p.seeds)} ({p.rising_seeds} rising) | "
+                     f"{p.plateaued_seeds} of {len(p.seeds)} ({p.rising_seeds} {RISING_SEED}) | "
                      f"**{'yes' if p.plateaued else 'no'}** |")
     return lines + [""]
 
@@ -75,18 +92,29 @@ def _statistic_words(t: Test) -> str:
     return f"{t.stat_a} (scale: {t.st_b})" if t.kind == "near_zero" else f"{t.stat_a} vs {t.st_b}"
 
 
-def claims_markdown(spec: FigureSpec, evaluated) -> list[str]:
-    """The claims' tests: what each reads, both intervals of the difference, the margin and the verdict."""
-    lines = ["| claim (paper, quoted) | about | test | statistic | A: mean [95% CI] | B: mean [95% CI] | "
+def claims_markdown(spec: FigureSpec, evaluated, training=None) -> list[str]:
+    """The claims' tests: what each reads, both intervals of the difference, the margin and the verdict, on the
+    ε=0 evaluations and (``training``, the same tests in the same order) on the training return; where the two
+    verdicts differ, the training row says why."""
+    lines = ["Each test on both quantities: the ε=0 evaluations (eval.csv) and the training return the paper plots "
+             "(metrics.csv, one point per stretch of training between two evaluations); A and B are level "
+             "intervals (range-respecting), the differences t and bootstrap intervals:", "",
+             "| claim (paper, quoted) | about | test | quantity | statistic | A: mean [95% CI] | B: mean [95% CI] | "
              "difference: t 95% CI | bootstrap 95% CI | margin | seeds | verdict |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for claim, results_ in evaluated:
-        for i, r in enumerate(results_):
-            t = r.test
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    trained = [rs for _, rs in training] if training else [[None] * len(rs) for _, rs in evaluated]
+    for (claim, results_), train_ in zip(evaluated, trained):
+        for i, (r, tr) in enumerate(zip(results_, train_)):
             quote = (f"“{claim.quote}”" + (f" (read as: {claim.reading})" if claim.reading else "")) if i == 0 else "″"
-            cells = [quote, t.topic, describe_test(t, spec), _statistic_words(t), _ci(r.a), _ci(r.b), _ci(r.diff),
-                     _ci(r.boot), _fmt(r.margin), str(r.seeds), f"**{r.verdict}** ({r.reason})"]
-            lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+            for q, x in ((EVALUATION, r), (TRAINING, tr)):
+                if x is None:
+                    continue
+                t = x.test
+                why = differ_reason(r, tr) if q == TRAINING and tr is not None else ""
+                cells = [quote if q == EVALUATION else "″", t.topic, describe_test(t, spec), q, _statistic_words(t),
+                         _ci(x.a), _ci(x.b), _ci(x.diff), _ci(x.boot), _fmt(x.margin), str(x.seeds),
+                         f"**{x.verdict}** ({x.reason})" + (f"; **differs from the evaluations**: {why}" if why else "")]
+                lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return lines + [""]
 
 
@@ -160,7 +188,7 @@ def figure_section(o: FigureOutcome, results: Path, out: Path, figures_dir: Path
         lines += cost_markdown(spec, o.runs)
     lines += learning_markdown(o.learning) + references_markdown(o.learning)
     if o.claims:
-        lines += claims_markdown(spec, o.claims)
+        lines += claims_markdown(spec, o.claims, o.training)
     lines += untestable_markdown(spec) + robustness_markdown(o) + question_markdown(o)
     return lines
 

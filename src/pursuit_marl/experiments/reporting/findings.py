@@ -26,7 +26,8 @@ from .markdown import ci as _ci
 from .markdown import count as _count
 from .markdown import fmt as _fmt
 from .markdown import pct as _pct
-from ..judging.verdicts import FAILS, HOLDS, INCONCLUSIVE, NOT_RUN, NOT_TESTABLE, judge
+from ..judging.verdicts import (EVALUATION, FAILS, HOLDS, INCONCLUSIVE, NO_EVIDENCE, NOT_RUN, NOT_TESTABLE, TRAINING,
+                                judge)
 
 
 @dataclass(frozen=True)
@@ -82,14 +83,14 @@ def _reversal_line(o: FigureOutcome, rev: Reversal) -> str | None:
 
 
 def _greedy_rows(outcomes: list[FigureOutcome], shared: list[list[str]]) -> list[tuple[str, object]]:
-    """(names, LearningCheck) of every main variant of the paper's figures, the runs shared by several
-    figures listed once under all their names."""
+    """(names, LearningCheck) of every variant of the paper's figures (their twins against fleeing prey too), the
+    runs shared by several figures listed once under all their names."""
     seen: set[str] = set()
     rows = []
     for o in outcomes:
         for c in o.learning:
             name = f"{o.spec.name}/{c.variant}"
-            if name in seen or o.spec.variant(c.variant).robustness_of or o.spec.variant(c.variant).source:
+            if name in seen or o.spec.variant(c.variant).source:
                 continue
             group = next((g for g in shared if name in g), [name])
             seen.update(group)
@@ -98,42 +99,73 @@ def _greedy_rows(outcomes: list[FigureOutcome], shared: list[list[str]]) -> list
 
 
 def greedy_table(outcomes: list[FigureOutcome], shared: list[list[str]]) -> list[str]:
-    lines = ["| variant (figure/variant; = the same runs) | label | final return | greedy predators | "
-             "random predators | final / greedy | plateaued seeds |", "|---|---|---|---|---|---|---|"]
+    lines = ["| variant (figure/variant; = the same runs) | label | final return | captures per game: final | "
+             "greedy predators | greedy's captures per game | random predators | final / greedy | per seed | "
+             "plateaued seeds |", "|---|---|---|---|---|---|---|---|---|---|"]
     for names, c in _greedy_rows(outcomes, shared):
         e = c.end
-        lines.append(f"| {_cell(names)} | {_cell(c.label)} | {_ci(e.final)} | {_ci(e.greedy)} | {_ci(e.random)} | "
-                     f"{_pct(e.of_greedy)} | {e.plateau.plateaued_seeds} of {len(e.plateau.seeds)} |")
+        lines.append(f"| {_cell(names)} | {_cell(c.label)} | {_ci(e.final)} | {_ci(c.captures_final)} | "
+                     f"{_ci(e.greedy)} | {_ci(e.greedy_captures)} | {_ci(e.random)} | {_pct(e.of_greedy)} | "
+                     f"{_per_seed_pct(c)} | {e.plateau.plateaued_seeds} of {len(e.plateau.seeds)} |")
     return lines + [""]
 
 
+def _per_seed_pct(c) -> str:
+    fr = [(s, f) for s, f in c.of_greedy_seeds if math.isfinite(f)]
+    return ", ".join(f"{_fmt(100 * f)}%" for _, f in fr) if fr else "n/a"
+
+
 def _greedy_line(outcomes, shared) -> str:
+    """How the learned teams end against greedy, worded from the data: the teams whose interval of final / greedy
+    lies below 100%, those it does not (with their seeds above greedy), the range of the means."""
     rows = [(n, c) for n, c in _greedy_rows(outcomes, shared) if math.isfinite(c.end.of_greedy[0])]
     if not rows:
         return "No reference teams in this tree: run `pursuit-marl reproduce all --references-only --out RESULTS`."
+    below = [(n, c) for n, c in rows if c.end.of_greedy[2] < 1.0]
+    open_ = [(n, c) for n, c in rows if c.end.of_greedy[2] >= 1.0]
     low, high = min(rows, key=lambda r: r[1].end.of_greedy[0]), max(rows, key=lambda r: r[1].end.of_greedy[0])
-    return (f"**Every learned team ends far below the scripted greedy predators** on the same prey and games: between "
-            f"{_pct(low[1].end.of_greedy)} ({low[0]}) and {_pct(high[1].end.of_greedy)} ({high[0]}) of greedy's "
-            f"return, per seed (table below; a reward under which greedy scores below zero has no fraction).")
+    text = (f"**{len(below)} of {len(rows)} learned teams end below the scripted greedy predators** on the same prey "
+            f"and games (the 95% interval of final / greedy lies below 100%); the means range from "
+            f"{_pct(low[1].end.of_greedy)} ({low[0]}) to {_pct(high[1].end.of_greedy)} ({high[0]}) of greedy's return")
+    if open_:
+        parts = []
+        for n, c in open_:
+            above = [f"seed {s} at {_fmt(100 * f)}%" for s, f in c.of_greedy_seeds if math.isfinite(f) and f > 1.0]
+            parts.append(f"{n} ({_cell(c.label)}: {_pct(c.end.of_greedy)}"
+                         + (f"; {', '.join(above)} above greedy" if above else "") + ")")
+        text += f". Not separated from greedy: {'; '.join(parts)}"
+    captured = [n for n, c in rows if c.captures_final[0] > 0]
+    text += (f". Captures per game at the end: above 0 in {len(captured)} of {len(rows)} teams"
+             + (f" ({', '.join(captured)})" if captured else "") + " (table below; a reward under which greedy scores "
+             "below zero has no fraction).")
+    return text
 
 
 def _claims_line(outcomes: list[FigureOutcome]) -> str:
-    results = [r for o in outcomes for r in o.results]
-    n = {v: sum(r.verdict == v for r in results) for v in (HOLDS, FAILS, INCONCLUSIVE, NOT_TESTABLE, NOT_RUN)}
     untestable = sum(1 for o in outcomes for c in o.spec.claims if c.untestable)
-    return (f"**The paper's claims** (section 5 and the conclusion): of {len(results)} tests, {n[HOLDS]} hold, "
-            f"{n[FAILS]} do not hold, {n[INCONCLUSIVE]} are inconclusive and {n[NOT_TESTABLE]} are not testable at "
-            f"this budget (about the end of learning, on runs that have not plateaued)"
-            + (f", {n[NOT_RUN]} not run" if n[NOT_RUN] else "")
-            + f"; {untestable} further statements no measurement here can decide (each listed with the reason in its "
-            f"section). Holding: {_by_claim(outcomes, HOLDS)}. Not holding: {_by_claim(outcomes, FAILS)}.")
+    parts = []
+    for q, results in ((EVALUATION, [r for o in outcomes for r in o.results]),
+                       (TRAINING, [r for o in outcomes for r in o.training_results])):
+        n = {v: sum(r.verdict == v for r in results) for v in (HOLDS, FAILS, INCONCLUSIVE, NO_EVIDENCE, NOT_TESTABLE,
+                                                                NOT_RUN)}
+        parts.append(f"on the {q}, {n[HOLDS]} hold, {n[FAILS]} do not hold, {n[INCONCLUSIVE]} are inconclusive, "
+                     f"{n[NO_EVIDENCE]} give no evidence at this budget and {n[NOT_TESTABLE]} are not testable at this "
+                     f"budget" + (f", {n[NOT_RUN]} not run" if n[NOT_RUN] else ""))
+    differ = sum(e.verdict != t.verdict for o in outcomes for _, e, t in o.pairs())
+    return (f"**The paper's claims** (section 5 and the conclusion): of {sum(len(o.results) for o in outcomes)} "
+            f"tests, {'; '.join(parts)} (not testable: about the end of learning, on runs that have not plateaued); the "
+            f"two verdicts differ in {differ} tests (the Summary gives both and why); {untestable} further statements "
+            f"no measurement here can decide (each listed with the reason in its section). Holding on the "
+            f"{EVALUATION}: {_by_claim(outcomes, HOLDS)}; on the {TRAINING}: {_by_claim(outcomes, HOLDS, True)}. Not "
+            f"holding on the {EVALUATION}: {_by_claim(outcomes, FAILS)}; on the {TRAINING}: "
+            f"{_by_claim(outcomes, FAILS, True)}.")
 
 
-def _by_claim(outcomes: list[FigureOutcome], verdict_: str) -> str:
+def _by_claim(outcomes: list[FigureOutcome], verdict_: str, training: bool = False) -> str:
     """The claims with tests of this verdict, each once: 'fig5 “quote…” (2 of 4 tests, the reverse of the claim)'."""
     parts = []
     for o in outcomes:
-        for claim, rs in o.claims:
+        for claim, rs in (o.training if training else o.claims):
             these = [r for r in rs if r.verdict == verdict_]
             if not these:
                 continue
@@ -145,22 +177,37 @@ def _by_claim(outcomes: list[FigureOutcome], verdict_: str) -> str:
 
 
 def _plateau_line(outcomes: list[FigureOutcome]) -> str:
+    """The plateau test's outcome in words with one meaning each: a *rising* seed is one whose own slope interval
+    lies above 0; a variant's *upward trend* is a mean slope over seeds whose interval lies above 0."""
     checks = [(o.spec.name, c) for o in outcomes for c in o.learning if not o.spec.variant(c.variant).source]
     flat = [f"{f} {c.label}" for f, c in checks if c.end.plateau.plateaued]
-    rising = sum(c.end.plateau.rising_seeds for _, c in checks)
+    rising = [(f, c) for f, c in checks if c.end.plateau.rising_seeds]
+    n_rising = sum(c.end.plateau.rising_seeds for _, c in checks)
     seeds = sum(len(c.end.plateau.seeds) for _, c in checks)
-    return (f"**Plateaus:** {len(flat)} of {len(checks)} variants have stopped rising ({', '.join(flat) or 'none'}); "
-            f"of all {seeds} seeds, {rising} {'is' if rising == 1 else 'are'} still rising (slope interval above 0) and the others not on a "
-            f"plateau change too much between evaluations to show one.")
+    up = [f"{f} {c.label} ({_ci(c.end.plateau.slope_t)} per evaluation)" for f, c in checks
+          if c.end.plateau.slope_t[1] > 0]
+    down = [f"{f} {c.label} ({_ci(c.end.plateau.slope_t)})" for f, c in checks if c.end.plateau.slope_t[2] < 0]
+    return (f"**Plateaus** (ε=0 evaluations): {len(flat)} of {len(checks)} variants have plateaued "
+            f"({', '.join(flat) or 'none'}). Of all {seeds} seeds, {n_rising} "
+            f"{'is' if n_rising == 1 else 'are'} *rising* (the seed's own slope interval over the second half lies above "
+            f"0: {', '.join(f'{f} {c.label}: {c.end.plateau.rising_seeds}' for f, c in rising) or 'none'}); the others "
+            f"that have not plateaued scatter too much between evaluations for their own slope to be told from 0 or "
+            f"from a plateau. Over seeds, the mean slope lies above 0 (an *upward trend*, though no seed alone shows "
+            f"one) in {len(up)} variants" + (f": {', '.join(up)}" if up else "")
+            + (f"; below 0 in {', '.join(down)}" if down else "") + ".")
 
 
 def multiplicity_line(m: Multiplicity, outcomes: list[FigureOutcome]) -> str:
-    names = {id(r): f"{o.spec.name}: {describe_test(r.test, o.spec)} ({r.verdict})" for o in outcomes for r in o.results}
+    names = {id(r): f"{o.spec.name}: {describe_test(r.test, o.spec)} on the {r.quantity} ({r.verdict}, p = {r.p_value:.2g})"
+             for o in outcomes for r in o.results + o.training_results if r.p_value is not None}
     kept = [names[id(r)] for r in m.survive]
-    return (f"**Multiplicity:** {m.tests} tests were judged on their intervals (the others are not testable at this "
-            f"budget, or decided by the plateau and decay rules); {len(m.decided)} of them decided, and {len(kept)} of "
-            f"those verdicts survive Holm's correction at {HOLM_ALPHA:.0%} over all {m.tests} (on the t-tests' "
-            f"p-values): " + ("; ".join(kept) or "none") + ".")
+    lost = [names[id(r)] for r in m.decided if not any(r is x for x in m.survive)]
+    return (f"**Multiplicity:** {m.tests} tests on the two quantities were judged on their intervals (the others are "
+            f"not testable at this budget, decided by the plateau and decay rules, or — {m.no_evidence} of them — give "
+            f"no evidence at this budget, which keeps them out of the family); {len(m.decided)} of them decided. "
+            f"Holm's correction at {HOLM_ALPHA:.0%} over all {m.tests} (on the t-tests' p-values) keeps {len(kept)}: "
+            + ("; ".join(kept) or "none") + f". It does not keep {len(lost)}, which are verdicts of one test each, not "
+            f"of the family: " + ("; ".join(lost) or "none") + ".")
 
 
 def evaluations_needed(residual_share: float, tolerance: float = PLATEAU_TOLERANCE, most: int = 10_000) -> int | None:
@@ -244,5 +291,6 @@ def _intro(o: FigureOutcome) -> str:
              f"{_count(o.spec.paper_episodes * PAPER_UPDATES)}: 1/{_count(o.spec.paper_episodes * PAPER_UPDATES / updates)})" if updates else "")
     seeds = f"{o.seeds_fixed} seeds per variant, fixed in advance" if o.seeds_fixed else "every seed there is"
     return (f"What the data show at the **{o.budget}** budget{scale}, {seeds}, every number from the ε=0 evaluations "
-            f"against one trained prey per world and seed (mean [95% t-interval] over seeds; the bootstrap interval "
-            f"beside it where a verdict rests on it):")
+            f"against one trained prey per world and seed unless it says the training return (levels: mean [95% "
+            f"range-respecting interval] over seeds; differences: mean [95% t-interval], the bootstrap interval beside "
+            f"it where a verdict rests on it):")

@@ -31,7 +31,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from ...training.metrics import mean_ci95  # noqa: E402
+from ..judging.inference import range_ci95  # noqa: E402
 from ..judging.run_statistics import cooperation_table, eval_curve, first_seeds, load_figure, training_curve  # noqa: E402
 from ..running.manifest import fixed_seed_count  # noqa: E402
 from ..running.reference_teams import eval_world  # noqa: E402
@@ -161,7 +161,7 @@ def reference_bands(spec: FigureSpec, runs) -> list[tuple[str, str, tuple[float,
     for world, by_seed in worlds.values():
         words = ", ".join(_WORLD_WORDS.get(k, k + "={}").format(world.get(k)) for k in differ)
         for team in ("greedy", "random"):
-            bands.append((team, words, mean_ci95([r[team]["team_return"] for r in by_seed.values()])))
+            bands.append((team, words, range_ci95([r[team]["team_return"] for r in by_seed.values()])))
     return bands
 
 

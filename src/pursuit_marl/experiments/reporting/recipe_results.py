@@ -15,7 +15,7 @@ import math
 import statistics
 from pathlib import Path
 
-from ...training.metrics import mean_ci95
+from ..judging.inference import range_ci95
 from .markdown import ci, fmt
 
 METHODS = (("recipe", "the project's recipe (`train --recipe team-hunt`)"),
@@ -48,7 +48,7 @@ def _row(label: str, rows: list[dict], key: str) -> str:
     share = math.fsum(means) / math.fsum(greedy) if math.fsum(greedy) else float("nan")
     beats = f"{sum(r['beats_greedy'] for r in rows)} of {len(rows)}" if key == "learned" else "-"
     cpu = fmt(statistics.median(r["cpu_minutes"] for r in rows)) if key == "learned" else "-"
-    return (f"| {label} | {cpu} | {ci(mean_ci95(means))} | {fmt(statistics.median(medians))} | {fmt(100 * share)}% "
+    return (f"| {label} | {cpu} | {ci(range_ci95(means))} | {fmt(statistics.median(medians))} | {fmt(100 * share)}% "
             f"| {beats} |")
 
 
@@ -69,7 +69,20 @@ def _world_table(root: Path, world: str) -> list[str]:
         lines += [_row(label, have[m], "learned") for m, label in METHODS if have.get(m)]
         lines += [_row("scripted greedy predators", have["recipe"], "greedy"),
                   _row("random predators", have["recipe"], "random"), ""]
-    return lines
+    return lines + _fewer_seeds(judged)
+
+
+def _fewer_seeds(judged: dict) -> list[str]:
+    """A plain line where a baseline has fewer seeds than the recipe (the count every comparison here fixes)."""
+    n = len(judged["recipe"]["judged"])
+    short = [(label.split(" (")[0], len(judged[m]["judged"])) for m, label in METHODS[1:]
+             if judged[m] and len(judged[m]["judged"]) < n]
+    if not short:
+        return []
+    return [f"**Fewer seeds:** {'; '.join(f'{label}: {k} seeds' for label, k in short)}, where the recipe has {n} and "
+            f"the rule fixes {n}: the other seeds were not trained (each costs about the recipe's CPU time, and the "
+            f"machine's CPU went to other work). Their counts above are of those seeds only: \"0 of 3\" is not "
+            f"\"0 of {n}\".", ""]
 
 
 def recipe_markdown(results: Path) -> list[str]:

@@ -12,10 +12,13 @@ edit them. A results tree that holds no runs at all is an error: nothing is writ
 
 from __future__ import annotations
 
+import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
+
+import numpy as np
 
 from ...errors import ConfigError
 from ..specs.claims import ABOUT, statistics_legend
@@ -24,15 +27,19 @@ from ..judging.outcomes import FigureOutcome, Multiplicity, figure_outcome, mult
 from ..judging.plateau import PLATEAU_RULE
 from .recipe_results import recipe_findings, recipe_markdown
 from .verdicts_record import verdicts_json
-from .figure_verdicts import figure_section, learned_word, summary_rows
+from .figure_verdicts import describe_test, figure_section, learned_word, summary_rows
 from ..specs.figures import CONCLUSION, EXTRA, FIGURES
 from .sweep_summaries import write_sweep_summaries
 from .markdown import cell as _cell
 from .markdown import ci as _ci
+from .markdown import fmt as _fmt
 from .markdown import short as _short
 from .whole_tree import (budgets_markdown, deviations_markdown, prey_markdown, shared_line, shared_runs,
                             shared_summary)
-from ..judging.verdicts import FAILS, HOLDS, INCONCLUSIVE, NOT_RUN, NOT_TESTABLE, VERDICT_RULES, seeds_to_decide
+from ..judging.inference import RANGE_RULE, POWER, detectable_effect, t_quantile
+from ..judging.verdicts import (EVALUATION, FAILS, HOLDS, INCONCLUSIVE, NO_EVIDENCE, NO_EVIDENCE_RULE, NOT_RUN,
+                                NOT_TESTABLE, TRAINING, VERDICT_RULES, seeds_to_decide)
+from .figure_verdicts import differ_reason
 
 PROJECT_FIGURES = ("schedule",)  # the project's questions reported beside the paper's figures (plus FIGURES of origin 'project')
 VERDICTS_FILE = "verdicts.json"
@@ -44,11 +51,15 @@ PROTOCOL_TEXT = """\
   own that no predator algorithm shares, then frozen (they act at ε=0). Run seed s of every
   variant of every figure on that world plays prey seed s, so paired comparisons meet the same
   opponent. The table below shows that they are worth hunting.
-- **Verdicts on ε=0 evaluations, not training returns**: every run's predators play at ε=0 on
-  the same fixed games against its shared prey before training and at ten evenly spaced points
-  of it (`eval.csv`); every statistic is read from these evaluations. The training returns (at
-  the run's decaying epsilon) are drawn as secondary plots only. Variants trained against
-  scripted fleeing prey (a robustness line of Figs. 4 and 5) are evaluated the same way.
+- **Every claim on two quantities: the ε=0 evaluations and the training return**: every run's
+  predators play at ε=0 on the same fixed games against its shared prey before training and at
+  ten evenly spaced points of it (`eval.csv`); the paper's figures plot the training return (the
+  return of the games trained, at the run's decaying epsilon, against its training prey:
+  `metrics.csv`). Every test is computed on both: on the training return each point is the mean
+  per game over the episodes between two evaluations, so the windows (initial, early, final,
+  overall), the stages and the plateau rule read it as they read the evaluations. Where the two
+  verdicts differ, the claim's row gives both and why. Variants trained against scripted fleeing
+  prey (a robustness line of Figs. 4 and 5) are evaluated the same way.
 - **Reference teams on the same games**: the scripted greedy predators (each chases the nearest
   prey it sees) and random predators play each run's prey seed on the run's own evaluation games
   (`references.json` beside each prey); every table and plot shows them, and each variant's final
@@ -62,7 +73,7 @@ PROTOCOL_TEXT = """\
 - **Each algorithm with its own settings**: baselines run with the settings their users would
   choose at the budget (`Budget.algo_overrides`); at the quick budget those of Fig. 11 come from a
   tuning sweep of the same size for every algorithm (its runs are not committed: the picks are
-  `SWEPT_QUICK["fig11"]` in experiments/specs/budgets.py; the ctde figure's sweep is docs/sweeps/ctde.md).
+  `SWEPT_QUICK["fig11"]` in experiments/specs/budgets.py).
 - **Claims tested as stated**: "far", "much", "clearly", "excellent", "crucial" claims must clear
   the strong margin, not merely 0; claims about the end of learning need a plateau first (rules
   below)."""
@@ -108,22 +119,36 @@ def _rules() -> list[str]:
             "against the run's shared trained prey, eval.csv):", "", *statistics_legend(), "",
             "What each test is about (the *about* column), one definition each; a claim's reading says which it "
             "takes where it speaks of \"learning efficiency\":", "",
-            *[f"- {text}" for text in ABOUT.values()], "", VERDICT_RULES, "", PLATEAU_RULE, ""]
+            *[f"- {text}" for text in ABOUT.values()], "", VERDICT_RULES, "", NO_EVIDENCE_RULE, "", RANGE_RULE, "",
+            PLATEAU_RULE, ""]
+
+
+VERDICT_WORDS = (HOLDS, FAILS, INCONCLUSIVE, NO_EVIDENCE, NOT_TESTABLE, NOT_RUN)
 
 
 def _summary(ctx: ReportContext, summary: list[tuple], learning: list[tuple]) -> list[str]:
-    verdicts_ = [v for _, _, _, v, _ in summary]
-    counts = ", ".join(f"{w}: {verdicts_.count(w)}" for w in (HOLDS, FAILS, INCONCLUSIVE, NOT_TESTABLE, NOT_RUN))
+    m = ctx.multiplicity
+    trained = {id(e): t for o in ctx.paper for _, e, t in o.pairs()}
+    counts = {q: ", ".join(f"{w}: {sum((r.verdict if r else v) == w for _, _, _, v, r in rows)}" for w in VERDICT_WORDS)
+              for q, rows in ((EVALUATION, summary),
+                              (TRAINING, [(f, c, t, v, trained.get(id(r))) for f, c, t, v, r in summary]))}
     shown = sum(v == HOLDS for _, _, v, _, _ in learning)
+    rows = []
+    for f, q, t, v, r in summary:
+        tr = trained.get(id(r))
+        holm = f"{m.status(r)} / {m.status(tr)}" if r is not None and tr is not None else "-"
+        why = differ_reason(r, tr) if r is not None and tr is not None else ""
+        rows.append(f"| {f} | {_cell(_short(q))} | {r.test.topic if r else '-'} | {_cell(t)} | **{v}** | "
+                    f"**{tr.verdict if tr else v}** | {holm} | {_cell(why) if why else 'the same'} |")
     return ["## Summary", "", *shared_summary(ctx.shared),
-            f"Claim tests: {len(summary)} ({counts}; not run: a variant the test reads has no runs yet).", "",
-            "| figure | claim | about | test | verdict |", "|---|---|---|---|---|",
-            *[f"| {f} | {_cell(_short(q))} | {r.test.topic if r else '-'} | {_cell(t)} | **{v}** |"
-              for f, q, t, v, r in summary], "",
-            multiplicity_line(ctx.multiplicity, ctx.paper), "", *_power_markdown(summary),
+            f"Claim tests: {len(summary)}, each on the {EVALUATION} ({counts[EVALUATION]}) and on the {TRAINING} "
+            f"({counts[TRAINING]}); not run: a variant the test reads has no runs yet.", "",
+            f"| figure | claim | about | test | verdict: {EVALUATION} | verdict: {TRAINING} | Holm (evaluations / "
+            f"training) | where the two differ, why |", "|---|---|---|---|---|---|---|---|", *rows, "",
+            multiplicity_line(ctx.multiplicity, ctx.paper), "", *_seeds_markdown(ctx),
             f"Learning shown (final return above initial, under both intervals) by {shown} of {len(learning)} "
             f"variants: " + ", ".join(f"{f} {_cell(label)}: {v if v == NOT_RUN else learned_word(v)}"
-                                      f"{f' ({r} of {n} seeds rising)' if n else ''}"
+                                      f"{f' ({r} of {n} seeds end above their start)' if n else ''}"
                                       for f, label, v, r, n in learning) + ".", "", _figures_that_learned(learning), ""]
 
 
@@ -136,22 +161,52 @@ def _figures_that_learned(learning: list) -> str:
             f"where every variant did: {len(every)} of {len(figures)} ({', '.join(every) or 'none'}).")
 
 
-def _power_markdown(summary) -> list[str]:
-    """The inconclusive tests, each with the seeds that would decide it at its measured mean and spread."""
-    rows = []
-    for fig, _, test, v, r in summary:
-        if v != INCONCLUSIVE or r is None:
-            continue
-        need = seeds_to_decide(r)
-        when = (f"{need[0]} | {need[1]}" if need else "more than 500 | -") if r.seeds >= 2 else "- | -"
-        rows.append(f"| {fig} | {_cell(test)} | {_ci(r.diff)} | {r.seeds} | {when} |")
+def _five_seeds(n: int, tests: int) -> str:
+    """What n seeds can and cannot decide, in numbers."""
+    half = t_quantile(0.975, n - 1) / math.sqrt(n)
+    detect = detectable_effect(1.0, n)
+    return (f"**What {n} seeds can and cannot decide.** A 95% t-interval of the mean of {n} per-seed values is "
+            f"±{half:.2f} standard deviations (sd) of those values wide; a test clears its boundary with "
+            f"{POWER:.0%} power only when the true mean lies {detect:.2f} sd beyond it, so an effect smaller than "
+            f"about {detect:.1f}x the seeds' spread is not detected, and a claim of equality can be shown only "
+            f"within a margin at least that wide. {n} of {n} seeds in one direction has a two-sided sign-test p "
+            f"of {2 * 0.5 ** n:.4f}: a count of seeds alone never decides at 5%. The percentile bootstrap of {n} "
+            f"values has {math.comb(2 * n - 1, n)} distinct resamples and no t correction: it is narrower than the "
+            f"t-interval (anti-conservative), so it serves only as a second check: a verdict needs both intervals "
+            f"to agree, so the bootstrap can withhold a verdict the t-interval gives, never add one. Holm's "
+            f"correction over the {tests} tests of the family asks the smallest p-value to be below "
+            f"{0.05 / max(tests, 1):.2g}. Each test's smallest detectable effect at its measured spread is in the "
+            f"table below (and, for the inconclusive ones, the seeds at which their t-interval would decide if the "
+            f"mean and spread stayed as measured: a power estimate for a future budget, not a plan to add seeds to "
+            f"this one; longer runs may change both).")
+
+
+def _seeds_markdown(ctx: ReportContext) -> list[str]:
+    """The five-seeds paragraph and, per statistical test on either quantity, the smallest effect it could detect."""
+    rows, n_fixed = [], None
+    for o in ctx.paper:
+        for r in o.results + o.training_results:
+            if not r.statistical:
+                continue
+            x = np.asarray([v for v in r.per_seed if v is not None and math.isfinite(v)], dtype=np.float64)
+            n_fixed = n_fixed or len(x)
+            sd = float(x.std(ddof=1)) if len(x) >= 2 else math.nan
+            detect = detectable_effect(sd, len(x))
+            boundary = r.margin if r.test.strong else 0.0
+            if r.test.kind in ("similar", "near_zero"):
+                effect = f"equality within ±{_fmt(detect)} (margin ±{_fmt(r.margin)})"
+            else:
+                effect = f"{_fmt(boundary + detect)} (boundary {_fmt(boundary)})"
+            need = seeds_to_decide(r) if r.verdict == INCONCLUSIVE else None
+            when = (f"{need[0]} ({need[1]})" if need else "more than 500") if r.verdict == INCONCLUSIVE else "-"
+            rows.append(f"| {o.spec.name} | {_cell(describe_test(r.test, o.spec))} | {r.quantity} | {_ci(r.diff)} | "
+                        f"{_fmt(sd)} | {effect} | **{r.verdict}** | {when} |")
     if not rows:
         return []
-    return ["Power for a future budget (not a plan to add seeds to this one: every test above reads the seeds fixed "
-            "in advance): the seeds at which each inconclusive test's 95% t-interval would clear its boundary if its "
-            "per-seed differences kept the mean and spread measured here (longer runs may change both):", "",
-            "| figure | test | difference now [95% CI] | seeds now | seeds that would decide it | verdict it would give |",
-            "|---|---|---|---|---|---|", *rows, ""]
+    return [_five_seeds(n_fixed or 5, ctx.multiplicity.tests), "",
+            f"| figure | test | quantity | difference now [95% t-CI] | sd over seeds | smallest effect detectable "
+            f"({POWER:.0%} power) | verdict | seeds that would decide it (verdict) |",
+            "|---|---|---|---|---|---|---|---|", *rows, ""]
 
 
 def _learning_rows(o: FigureOutcome) -> list[tuple]:
@@ -197,7 +252,7 @@ def build(results: str | Path, out: str | Path, figures_dir: str | Path | None =
         lines += _figure_lines(ctx, o)
     for section in PROJECT_SECTIONS:
         lines += section(ctx)
-    return "\n".join(lines + budgets_markdown()) + "\n", verdicts_json(paper)
+    return "\n".join(lines + budgets_markdown()) + "\n", verdicts_json(paper, ctx.multiplicity)
 
 
 def build_report(results: str | Path, out: str | Path, figures_dir: str | Path | None = None) -> str:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ...training.metrics import mean_ci95
+from ..judging.inference import range_ci95
 from ..specs.claims import STATISTICS
 from ..judging.run_statistics import RunData, load_figure, statistic
 from ..running.manifest import load_manifest, seeds_asked
@@ -36,7 +36,7 @@ class SweepRow:
 
 
 def _over_seeds(runs: dict[int, RunData], name: str) -> tuple[float, float, float]:
-    return mean_ci95([v for v in (statistic(r, name) for r in runs.values()) if math.isfinite(v)])
+    return range_ci95([v for v in (statistic(r, name) for r in runs.values()) if math.isfinite(v)])
 
 
 def sweep_seeds(results: str | Path, sweep: Sweep) -> dict[str, int]:

@@ -1,10 +1,16 @@
 """The report's machine-readable record: ``verdicts.json``, written beside the report.
 
-One entry per test of the paper's claims (the figures' and the conclusion's), in this shape::
+One entry per test of the paper's claims (the figures' and the conclusion's) and quantity, in this shape::
 
-    {"tests": [{"figure", "claim", "kind", "test", "statistic", "seeds", "t_ci95", "bootstrap_ci95",
-                "verdict", "variants": {NAME: {"plateau": {"seeds_plateaued", "seeds"},
-                                               "final", "greedy", "random"}}}]}
+    {"tests": [{"figure", "claim", "kind", "test", "quantity", "statistic", "seeds", "t_ci95", "bootstrap_ci95",
+                "verdict", "no_evidence", "reason", "holm", "p_value",
+                "variants": {NAME: {"plateau": {"seeds_plateaued", "seeds"}, "final", "greedy", "random"}}}]}
+
+``quantity`` is what the test read: ``"evaluation"`` (the ε=0 evaluations, eval.csv) or ``"training return"``
+(metrics.csv: the return the paper plots); every test has one entry of each, in that order. ``no_evidence`` is
+true where the data cannot decide (verdicts.NO_EVIDENCE_RULE; ``reason`` says which rule); ``holm`` is
+``"survives"``, ``"does not survive"`` (a decided verdict Holm's correction does not keep) or null (not in the
+family); ``p_value`` that of a decided verdict's t-test, else null.
 
 ``kind`` is what the test is about (``claims.ABOUT``: early, overall, final, convergence, value);
 ``test`` is ``greater``, ``strong`` (greater by the strong margin) or ``similar`` (within the margin);
@@ -19,8 +25,10 @@ from __future__ import annotations
 import json
 import math
 
-from ..judging.outcomes import FigureOutcome
-from ..judging.verdicts import TestResult
+from ..judging.outcomes import FigureOutcome, Multiplicity
+from ..judging.verdicts import TRAINING, TestResult
+
+QUANTITY_NAMES = {TRAINING: "training return"}  # else "evaluation"
 
 
 def _number(x: float) -> float | None:
@@ -42,16 +50,19 @@ def _statistic(r: TestResult) -> str:
     return f"{what} (margin {r.margin:.6g})"
 
 
-def entry_of(figure: str, quote: str, r: TestResult) -> dict:
+def entry_of(figure: str, quote: str, r: TestResult, m: Multiplicity | None = None) -> dict:
     """One test's entry of verdicts.json."""
     t = r.test
     flip = t.kind == "less"
+    holm = m.status(r) if m is not None else "-"
     return {
         "figure": figure, "claim": quote, "kind": t.topic,
         "test": "strong" if t.strong else "greater" if t.kind in ("greater", "less") else "similar",
+        "quantity": QUANTITY_NAMES.get(r.quantity, "evaluation"),
         "statistic": _statistic(r), "seeds": r.seeds,
         "t_ci95": _interval(r.diff, flip), "bootstrap_ci95": _interval(r.boot, flip),
-        "verdict": r.verdict,
+        "verdict": r.verdict, "no_evidence": r.no_evidence, "reason": r.reason,
+        "holm": None if holm == "-" else holm, "p_value": _number(r.p_value),
         "variants": {name: {"plateau": {"seeds_plateaued": e.plateau.plateaued_seeds, "seeds": len(e.plateau.seeds)},
                             "final": _number(e.final[0]), "greedy": _number(e.greedy[0]),
                             "random": _number(e.random[0])}
@@ -59,10 +70,11 @@ def entry_of(figure: str, quote: str, r: TestResult) -> dict:
     }
 
 
-def verdicts_record(outcomes: list[FigureOutcome]) -> dict:
-    return {"tests": [entry_of(o.spec.name, claim.quote, r) for o in outcomes for claim, rs in o.claims for r in rs]}
+def verdicts_record(outcomes: list[FigureOutcome], m: Multiplicity | None = None) -> dict:
+    return {"tests": [entry_of(o.spec.name, claim.quote, r, m) for o in outcomes for claim, e, tr in o.pairs()
+                      for r in (e, tr)]}
 
 
-def verdicts_json(outcomes: list[FigureOutcome]) -> str:
+def verdicts_json(outcomes: list[FigureOutcome], m: Multiplicity | None = None) -> str:
     """verdicts.json's text (deterministic: the same outcomes give the same bytes)."""
-    return json.dumps(verdicts_record(outcomes), indent=1, ensure_ascii=False, allow_nan=False) + "\n"
+    return json.dumps(verdicts_record(outcomes, m), indent=1, ensure_ascii=False, allow_nan=False) + "\n"

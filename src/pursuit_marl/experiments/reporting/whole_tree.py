@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ...errors import ConfigError
 from ...training.config import TrainConfig
-from ...training.metrics import mean_ci95
+from ..judging.inference import range_ci95
 from ...training.prey import read_check
 from ..judging.deviations import deviations
 from ..specs.shared_prey import PREY_FIGURE
@@ -80,7 +80,7 @@ def _check_rows(seeds: list[dict], w: int, first: dict) -> list[str]:
         for prey in ("flee", "random", "trained"):
             key = f"{hunters}_vs_{prey}"
             if prey == "trained":
-                cells = [_ci(mean_ci95([s["worlds"][w]["table"][key][m] for s in seeds]))
+                cells = [_ci(range_ci95([s["worlds"][w]["table"][key][m] for s in seeds]))
                          for m in ("team_return_mean", "hits_per_game", "captures_per_game")]
             else:
                 e = first["table"][key]
