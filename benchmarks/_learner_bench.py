@@ -36,6 +36,7 @@ from pursuit_marl.learners.precision import forward_precision
 from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.learners.replay import ReplayBatch
+from pursuit_marl.learners.transition import Transition
 
 VIEW, FEAT, ACTIONS = (4, 7, 7), 28, 17
 
@@ -192,8 +193,8 @@ def _fill(learner: DQNLearner, steps: int) -> None:
         nv = (torch.rand(e, n, *VIEW, generator=g) < 0.2).to(torch.uint8)
         nf = torch.rand(e, n, FEAT, generator=g)
         trunc = torch.full((e,), (t + 1) % 400 == 0)
-        learner.observe(view, feat, torch.randint(0, ACTIONS, (e, n), generator=g), torch.rand(e, n, generator=g),
-                        torch.zeros(e, dtype=torch.bool), trunc, nv, nf, nv, nf)
+        learner.observe(Transition(view, feat, torch.randint(0, ACTIONS, (e, n), generator=g),
+                                   torch.rand(e, n, generator=g), torch.zeros(e, dtype=torch.bool), trunc, nv, nf, nv, nf))
         view, feat = nv, nf
 
 

@@ -18,6 +18,7 @@ from torch import nn
 
 from pursuit_marl.env.kernels import KernelChoice, compiled_available
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
+from pursuit_marl.learners.transition import Transition
 from pursuit_marl.training.checkpoint import latest_checkpoint, load_checkpoint
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.evaluation import compare_teams
@@ -316,8 +317,8 @@ def make_rollout(g, T, cut_after=None):
 
 def feed(learner, steps, cut_after=None):
     for t, s in enumerate(steps):
-        learner.observe(s["view"], s["feat"], s["action"], s["reward"], s["term"], s["trunc"], s["next_view"],
-                        s["next_feat"], s["final_view"], s["final_feat"])
+        learner.observe(Transition(s["view"], s["feat"], s["action"], s["reward"], s["term"], s["trunc"],
+                                   s["next_view"], s["next_feat"], s["final_view"], s["final_feat"]))
         if t == cut_after:
             learner.break_streams()
 

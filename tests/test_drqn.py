@@ -17,6 +17,7 @@ from pursuit_marl.learners.drqn import (DRQNConfig, DRQNLearner, EnsembleGRUCell
                                         copy_gru_member_to_torch)
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.learners.sequence_replay import SequenceBatch, SequenceReplay
+from pursuit_marl.learners.transition import Transition
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.run import train
 
@@ -119,7 +120,7 @@ def test_sequence_replay_windows_match_a_plain_log():
             else:
                 step[s] += 1
                 next_ids.append(final_ids[-1])
-        mem.add(*obs(cur), action, reward, term, trunc, *obs(next_ids), *obs(final_ids))
+        mem.add(Transition(*obs(cur), action, reward, term, trunc, *obs(next_ids), *obs(final_ids)))
 
         held = [max(0, len(lg) - T) for lg in log]  # oldest held position per stream
         windows = sum(max(0, len(lg) - held[s] - L + 1) for s, lg in enumerate(log))
@@ -163,8 +164,8 @@ def test_acting_state_is_zeroed_exactly_for_worlds_whose_episode_ended(mode):
     for _ in range(3):
         view, feat = random_obs(g)
         actions = learner.act(view, feat, 0.0)
-        learner.observe(view, feat, actions, torch.zeros(E, N), torch.zeros(E, dtype=torch.bool),
-                        torch.zeros(E, dtype=torch.bool), *random_obs(g))
+        learner.observe(Transition(view, feat, actions, torch.zeros(E, N), torch.zeros(E, dtype=torch.bool),
+                                   torch.zeros(E, dtype=torch.bool), *random_obs(g)))
     carried = learner.hidden.clone()
     assert (carried.abs().sum(-1) > 0).all()
     view, feat = random_obs(g)
@@ -173,7 +174,7 @@ def test_acting_state_is_zeroed_exactly_for_worlds_whose_episode_ended(mode):
     term = torch.tensor([False, True, False])
     trunc = torch.tensor([False, False, True])
     nview, nfeat = random_obs(g)
-    learner.observe(view, feat, actions, torch.zeros(E, N), term, trunc, nview, nfeat, *random_obs(g))
+    learner.observe(Transition(view, feat, actions, torch.zeros(E, N), term, trunc, nview, nfeat, *random_obs(g)))
     rows = learner.layout.run_rows(term | trunc)[0]  # (rows,) world-major
     assert torch.equal(learner.hidden[:, rows], torch.zeros_like(learner.hidden[:, rows]))
     assert torch.equal(learner.hidden[:, ~rows], before[:, ~rows])
@@ -208,7 +209,7 @@ def test_acting_and_learning_see_the_same_recurrent_q_values():
         trunc = done & ~term
         nview, nfeat = random_obs(g)
         fview, ffeat = random_obs(g)
-        learner.observe(view, feat, actions, torch.zeros(E, N), term, trunc, nview, nfeat, fview, ffeat)
+        learner.observe(Transition(view, feat, actions, torch.zeros(E, N), term, trunc, nview, nfeat, fview, ffeat))
         for e in range(E):
             if done[e]:
                 acted[e].append(None)  # the final observation's slot: never acted from
@@ -448,8 +449,8 @@ def test_state_dict_round_trip_continues_identically():
         act = a.act(view, feat, 0.5)
         nview, nfeat = random_obs(g)
         done = torch.tensor([t == 6, False, t == 10])
-        a.observe(view, feat, act, torch.randn(E, N, generator=g), done, torch.zeros(E, dtype=torch.bool),
-                  nview, nfeat, *random_obs(g))
+        a.observe(Transition(view, feat, act, torch.randn(E, N, generator=g), done, torch.zeros(E, dtype=torch.bool),
+                             nview, nfeat, *random_obs(g)))
         view, feat = nview, nfeat
     a.update()
     b = learner_for(cfg, seed=0)

@@ -14,6 +14,7 @@ from torch import nn
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.learners.ensemble import copy_network_member_to_torch
 from pursuit_marl.learners.ppo import PPOConfig, PPOLearner, clipped_policy_loss, normalise_advantages
+from pursuit_marl.learners.transition import Transition
 from pursuit_marl.training.run import train
 
 from helpers import (A, E, FEAT, N, TINY_WORLD, VIEW, advantages_by_definition, assert_beats_random_predators,
@@ -79,9 +80,9 @@ def with_global(steps, g):
 
 def feed_global(learner, steps):
     for s in steps:
-        learner.observe(s["view"], s["feat"], s["action"], s["reward"], s["term"], s["trunc"], s["next_view"],
-                        s["next_feat"], s["final_view"], s["final_feat"], global_map=s["glob"],
-                        next_global_map=s["glob"], final_global_map=s["final_glob"])
+        learner.observe(Transition(s["view"], s["feat"], s["action"], s["reward"], s["term"], s["trunc"],
+                                   s["next_view"], s["next_feat"], s["final_view"], s["final_feat"], global_map=s["glob"],
+                                   next_global_map=s["glob"], final_global_map=s["final_glob"]))
 
 
 class RefValueNorm:

@@ -13,6 +13,7 @@ from pursuit_marl.learners.precision import cpu_has_native_bfloat16
 from pursuit_marl.learners.a2c import A2CConfig, A2CLearner
 from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
 from pursuit_marl.learners.drqn import DRQNConfig, DRQNLearner
+from pursuit_marl.learners.transition import Transition
 from pursuit_marl.training.config import TrainConfig
 
 VIEW, FEAT, A, N, E = (4, 5, 5), 9, 6, 3, 4
@@ -27,8 +28,8 @@ def fill(learner, steps: int, seed: int = 0) -> None:
         if isinstance(learner, A2CLearner):
             learner.act(view, feat, 1.0)
         trunc = torch.full((E,), (t + 1) % 7 == 0)
-        learner.observe(view, feat, torch.randint(0, A, (E, N), generator=g), torch.randn(E, N, generator=g),
-                        torch.zeros(E, dtype=torch.bool), trunc, nv, nf, nv, nf)
+        learner.observe(Transition(view, feat, torch.randint(0, A, (E, N), generator=g),
+                                   torch.randn(E, N, generator=g), torch.zeros(E, dtype=torch.bool), trunc, nv, nf, nv, nf))
         view, feat = nv, nf
 
 

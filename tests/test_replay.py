@@ -19,6 +19,7 @@ import torch
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.learners.dqn import DQNConfig, DQNLearner
 from pursuit_marl.learners.replay import ReplayMemory, pack_bits, unpack_bits
+from pursuit_marl.learners.transition import Transition
 
 VIEW = (4, 7, 7)
 F = 5  # features: [memory, stream, episode, step, is_final]
@@ -94,8 +95,8 @@ class StreamSim:
             kw = dict(global_map=self._global(self.ep, self.step, [0] * S),
                       next_global_map=self._global(new_ep, new_step, [0] * S),
                       final_global_map=self._global(self.ep, fin_step, [int(d) for d in done]))
-        self.mem.add(self.cur[0], self.cur[1], action, reward, torch.tensor(term), torch.tensor(trunc),
-                     nxt[0], nxt[1], final[0], final[1], **kw)
+        self.mem.add(Transition(self.cur[0], self.cur[1], action, reward, torch.tensor(term), torch.tensor(trunc),
+                                nxt[0], nxt[1], final[0], final[1], **kw))
         for s in range(S):
             self.flags[(s, self.ep[s], self.step[s])] = (term[s], trunc[s])
             if done[s]:
@@ -206,10 +207,10 @@ def test_break_streams_does_not_pair_across_an_external_reset():
     a = torch.zeros(M, S, dtype=torch.int64)
     r = torch.zeros(M, S)
     obs = [make_obs(M, S, [ep] * S, [st] * S, [0] * S) for ep, st in [(0, 0), (0, 1), (0, 2), (5, 0), (5, 1)]]
-    mem.add(*obs[0], a, r, no, no, *obs[1])
-    mem.add(*obs[1], a, r, no, no, *obs[2])
+    mem.add(Transition(*obs[0], a, r, no, no, *obs[1]))
+    mem.add(Transition(*obs[1], a, r, no, no, *obs[2]))
     mem.break_streams()  # the worlds are reset: obs[3] does not follow obs[2]
-    mem.add(*obs[3], a, r, no, no, *obs[4])
+    mem.add(Transition(*obs[3], a, r, no, no, *obs[4]))
     assert mem.num_valid == 3 * S
     batch = mem.sample(200)
     pairs = {(int(f[2]), int(f[3]), int(nf[2]), int(nf[3])) for f, nf in zip(batch.features[0], batch.next_features[0])}
@@ -222,7 +223,8 @@ def test_errors_for_missing_final_obs_and_empty_memory():
         mem.sample(4)
     v, f = make_obs(1, 2, [0, 0], [0, 0], [0, 0])
     with pytest.raises(ValueError, match="final"):
-        mem.add(v, f, torch.zeros(1, 2), torch.zeros(1, 2), torch.tensor([True, False]), torch.zeros(2, dtype=torch.bool), v, f)
+        mem.add(Transition(v, f, torch.zeros(1, 2), torch.zeros(1, 2), torch.tensor([True, False]),
+                           torch.zeros(2, dtype=torch.bool), v, f))
     with pytest.raises(ConfigError, match="capacity"):
         ReplayMemory(1, 8, 16, view_shape=VIEW, feature_size=F)
 
@@ -287,7 +289,7 @@ def test_learner_observe_routes_agents_and_final_obs(mode):
         nxt = obs(nep, nstep, [0] * E)
         actions = torch.tensor([[(step[e] + n) % A for n in range(N)] for e in range(E)])
         rewards = torch.tensor([[e + n / 10 for n in range(N)] for e in range(E)])
-        learner.observe(cur[0], cur[1], actions, rewards, term, trunc, nxt[0], nxt[1], final[0], final[1])
+        learner.observe(Transition(cur[0], cur[1], actions, rewards, term, trunc, nxt[0], nxt[1], final[0], final[1]))
         for e in range(E):
             ends[(e, ep[e], step[e])] = (bool(term[e]), bool(trunc[e]))
         ep, step, cur = nep, nstep, nxt

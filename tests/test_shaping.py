@@ -72,7 +72,7 @@ def test_the_learner_sees_shaped_rewards_while_the_world_keeps_its_own():
     world = config.world()
     team = build_teams(config, world, torch.device("cpu"))[0]
     seen = []
-    team.learner.observe = lambda view, feat, actions, rewards, *rest, **kw: seen.append(rewards.clone())
+    team.learner.observe = lambda step: seen.append(step.rewards.clone())
     env = PursuitEnv(world, num_envs=2, seed=4)
     env.reset()
     # in world 0 predator 0 sees the prey (2 cells away), in world 1 nobody does

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from pursuit_marl.errors import ConfigError
 from pursuit_marl.learners.replay import ReplayBatch
+from pursuit_marl.learners.transition import Transition
 from pursuit_marl.learners.value_decomposition import QMixer, ValueDecompositionConfig, ValueDecompositionLearner
 from pursuit_marl.training.run import train
 
@@ -181,8 +182,8 @@ def test_joint_replay_never_pairs_transitions_of_different_steps_or_worlds():
         nxt, nxt_g = obs(nep, nstep, [0] * W), glob(nep, nstep)
         actions = torch.tensor([[(step[w] + n) % A for n in range(N)] for w in range(W)])
         rewards = torch.tensor([[w + n / 10 for n in range(N)] for w in range(W)])
-        learner.observe(cur[0], cur[1], actions, rewards, term, trunc, nxt[0], nxt[1], final[0], final[1],
-                        global_map=cur_g, next_global_map=nxt_g, final_global_map=final_g)
+        learner.observe(Transition(cur[0], cur[1], actions, rewards, term, trunc, nxt[0], nxt[1], final[0], final[1],
+                                   global_map=cur_g, next_global_map=nxt_g, final_global_map=final_g))
         for w in range(W):
             ends[(w, ep[w], step[w])] = (bool(term[w]), bool(trunc[w]))
         ep, step, cur, cur_g = nep, nstep, nxt, nxt_g
@@ -229,9 +230,10 @@ def feed(learner, steps, g):
     for t in range(steps):
         nxt, nxt_g = (view(), torch.randn(E, N, FEAT, generator=g)), glob()
         trunc = torch.full((E,), t % 5 == 4)
-        learner.observe(cur[0], cur[1], torch.randint(0, A, (E, N), generator=g), torch.randn(E, N, generator=g),
-                        torch.zeros(E, dtype=torch.bool), trunc, nxt[0], nxt[1], nxt[0], nxt[1],
-                        global_map=cur_g, next_global_map=nxt_g, final_global_map=nxt_g)
+        learner.observe(Transition(cur[0], cur[1], torch.randint(0, A, (E, N), generator=g),
+                                   torch.randn(E, N, generator=g), torch.zeros(E, dtype=torch.bool), trunc,
+                                   nxt[0], nxt[1], nxt[0], nxt[1],
+                                   global_map=cur_g, next_global_map=nxt_g, final_global_map=nxt_g))
         cur, cur_g = nxt, nxt_g
 
 

@@ -9,6 +9,7 @@ from .networks import ConvTorso, DuelingHead, MLPTorso, QHead, QNetwork, build_t
 from .ppo import PPOConfig, PPOLearner
 from .replay import ReplayBatch, ReplayMemory, pack_bits, unpack_bits
 from .schedules import ExponentialEpsilon, PiecewiseLinearEpsilon, make_epsilon_schedule, schedule_from_dict
+from .transition import Transition
 from .value_decomposition import QMixer, ValueDecompositionConfig, ValueDecompositionLearner
 
 __all__ = [
@@ -16,6 +17,6 @@ __all__ = [
     "ValueDecompositionConfig", "ValueDecompositionLearner", "QMixer", "PPOConfig", "PPOLearner",
     "EnsembleLinear", "EnsembleConv2d",
     "QNetwork", "MLPTorso", "ConvTorso", "DuelingHead", "QHead", "build_torso",
-    "ReplayMemory", "ReplayBatch", "pack_bits", "unpack_bits",
+    "ReplayMemory", "ReplayBatch", "pack_bits", "unpack_bits", "Transition",
     "PiecewiseLinearEpsilon", "ExponentialEpsilon", "make_epsilon_schedule", "schedule_from_dict",
 ]

@@ -57,6 +57,7 @@ from .config import LearnerConfig, validate_learner_fields
 from .ensemble import EnsembleLinear
 from .networks import build_torso
 from .precision import forward_precision
+from .transition import Transition
 
 __all__ = ["A2CConfig", "A2CLearner", "ActorCriticNetwork", "advantages_and_returns", "gae_advantages", "nstep_returns"]
 
@@ -258,44 +259,39 @@ class A2CLearner(EnsembleLearner):
         return torch.where(greedy, probs.argmax(dim=-1), sampled)
 
     # ------------------------------------------------------------------ rollout
-    def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
-                terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
-                final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-                global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
-                final_global_map: torch.Tensor | None = None) -> None:
-        """Append one env step (arguments as ``DQNLearner.observe``) to the rollout.
+    def observe(self, step: Transition) -> None:
+        """Append one env step (a :class:`~pursuit_marl.learners.transition.Transition` in the env's layout) to
+        the rollout.
 
         The step's bootstrap observation is ``final_*`` (the env's ``info.final_obs``, equal to
         ``next_*`` where no episode ended); None means no episode ended and ``next_*`` is used.
         """
         if self.rollout_len >= self.config.n_steps:
             raise RuntimeError(f"the rollout already holds n_steps={self.config.n_steps} steps: call update() first")
-        e = self.layout.check_obs(view, features)
-        self.layout.check_obs(next_view, next_features)
-        if e != self.num_envs * self.num_runs:
-            raise ValueError(f"the learner was built for num_envs={self.num_envs} x {self.num_runs} run(s), "
-                             f"got observations of {e} worlds")
-        done = terminated.bool() | truncated.bool()
+        e = self._check_worlds(step.view, step.features)
+        self.layout.check_obs(step.next_view, step.next_features)
+        done = step.terminated.bool() | step.truncated.bool()
+        final_view, final_features, final_global_map = step.final_view, step.final_features, step.final_global_map
         if final_view is None or final_features is None:
             if bool(done.any()):
                 raise ValueError("an episode ended at this step: pass final_view and final_features (the env's info.final_obs)")
-            final_view, final_features, final_global_map = next_view, next_features, next_global_map
+            final_view, final_features, final_global_map = step.next_view, step.next_features, step.next_global_map
         if self.global_shape is not None and final_global_map is None:
-            final_global_map = next_global_map
+            final_global_map = step.next_global_map
         lay, t = self.layout, self.rollout_len
-        self._view[t] = lay.to_nets(view)
-        self._feat[t] = lay.to_nets(features)
+        self._view[t] = lay.to_nets(step.view)
+        self._feat[t] = lay.to_nets(step.features)
         self._final_view[t] = lay.to_nets(final_view)
         self._final_feat[t] = lay.to_nets(final_features)
-        self._action[t] = lay.to_nets(actions).long()
-        self._reward[t] = lay.to_nets(self.learned_rewards(rewards)).float()
-        self._term[t] = lay.run_rows(terminated.bool())
-        self._trunc[t] = lay.run_rows(truncated.bool()) & ~self._term[t]
+        self._action[t] = lay.to_nets(step.actions).long()
+        self._reward[t] = lay.to_nets(self.learned_rewards(step.rewards)).float()
+        self._term[t] = lay.run_rows(step.terminated.bool())
+        self._trunc[t] = lay.run_rows(step.truncated.bool()) & ~self._term[t]
         if self.global_shape is not None:
-            for name, g in (("global_map", global_map), ("final_global_map", final_global_map)):
+            for name, g in (("global_map", step.global_map), ("final_global_map", final_global_map)):
                 if g is None or tuple(g.shape) != (e, *self.global_shape):
                     raise ValueError(f"{name} must be (E={e}, {self.global_shape}), got {None if g is None else tuple(g.shape)}")
-            self._global[t] = global_map.to(self.device)
+            self._global[t] = step.global_map.to(self.device)
             self._final_global[t] = final_global_map.to(self.device)
         self.rollout_len += 1
 

@@ -22,6 +22,7 @@ the target networks and their periodic sync, and the replay memory in the checkp
 from __future__ import annotations
 
 import copy
+import dataclasses
 from typing import Any, Callable, ClassVar, Sequence
 
 import torch
@@ -33,6 +34,7 @@ from .config import LearnerConfig
 from .ensemble import clip_grad_norm_per_member_
 from .optim import MemberAdam
 from .seeding import DrawStream, make_generator, stream_keys
+from .transition import Transition
 
 __all__ = ["EnsembleLearner", "ReplayQLearner", "AgentLayout", "ADAM_STATE"]
 
@@ -102,6 +104,17 @@ class AgentLayout:
             return g
         return self.run_rows(g)
 
+    def to_memory(self, step: Transition) -> Transition:
+        """A step in the env's layout (:class:`Transition`, (S * E, N, ...)) in the memories' (M, streams, ...):
+        per-agent fields per member, the flags and global maps per run."""
+        opt = (lambda x: None if x is None else self.to_nets(x))
+        return Transition(
+            self.to_nets(step.view), self.to_nets(step.features), self.to_nets(step.actions), self.to_nets(step.rewards),
+            self.run_rows(step.terminated.bool()), self.run_rows(step.truncated.bool()),
+            self.to_nets(step.next_view), self.to_nets(step.next_features), opt(step.final_view),
+            opt(step.final_features), self.global_to_memory(step.global_map), self.global_to_memory(step.next_global_map),
+            self.global_to_memory(step.final_global_map))
+
     def check_obs(self, view: torch.Tensor, feat: torch.Tensor) -> int:
         """The number of worlds (S * E) of env observations, after checking their shapes."""
         e = view.shape[0]
@@ -135,11 +148,28 @@ class EnsembleLearner:
     ``members_per_run`` (1 centralised, N distributed), ``n_nets`` (S * members_per_run),
     ``rows`` (network rows per member and world step: E distributed, E * N centralised),
     ``layout``, ``num_updates``.
+
+    The contract, everything the training side (``training/``: teams, rollout, run, evaluation, prey) calls on a
+    learner, is declared here, each either abstract or with a default that fits a learner without the thing:
+
+    - class attributes: ``config_cls``, ``on_policy`` (updates on its own rollouts: the rollout loop asks
+      :meth:`ready`), ``max_actions``, ``loss_key`` (the key of :meth:`update`'s per-member loss);
+    - building: :meth:`needs_global_map`, :meth:`play_config` (classmethods);
+    - playing: :meth:`act`, :meth:`observe` (one :class:`~pursuit_marl.learners.transition.Transition`),
+      :meth:`break_streams` (worlds reset outside the step loop), :meth:`reset_hidden` (a frozen learner's
+      acting state where worlds reset);
+    - learning: :meth:`ready`, :meth:`update`;
+    - checkpoints: :meth:`state_dict`, :meth:`load_state_dict`, :meth:`load_online_tensors` (trained prey),
+      and the incremental replay of :meth:`replay_positions`, :meth:`replay_changes`,
+      :meth:`load_replay_changes`, :meth:`replay_slots`;
+    - attributes: ``config``, ``num_runs``, ``members_per_run``, ``num_updates``.
     """
 
     config_cls: ClassVar[type[LearnerConfig]] = LearnerConfig
     on_policy: ClassVar[bool] = False
     max_actions: ClassVar[int | None] = None  # the largest action count the learner's storage can hold
+    #: the key of :meth:`update`'s output that holds each member's loss (n_nets,): the loss a run logs
+    loss_key: ClassVar[str] = "loss"
 
     def __init__(self, config: LearnerConfig, *, num_agents: int, num_envs: int, view_shape: Sequence[int],
                  feature_size: int, num_actions: int, global_shape: Sequence[int] | None = None,
@@ -192,6 +222,54 @@ class EnsembleLearner:
         by default exactly when its networks take it as input (``config.global_state``). A mixer or a
         centralised critic needs it (in :meth:`observe`, to learn) while the agents act on their own views."""
         return bool(config.global_state)
+
+    @classmethod
+    def play_config(cls, config: LearnerConfig, num_envs: int) -> LearnerConfig:
+        """``config`` for a learner that only plays (evaluation, rendering: it never learns) ``num_envs`` worlds
+        per run: with the smallest replay memory that holds them; by default ``config`` itself (no memory)."""
+        return config
+
+    # ------------------------------------------------------------------ the contract: playing and learning
+    def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
+            global_map: torch.Tensor | None = None) -> torch.Tensor:  # pragma: no cover
+        """Actions (S * E, N) int64 for the env's observations, view (S * E, N, C, h, w) and features
+        (S * E, N, F), and ``global_map`` (S * E, Cg, H, W) where the networks take it (``config.global_state``).
+        ``epsilon`` (a float or a tensor broadcastable to (S * E, N)): the exploration; 0 plays greedily.
+        Each call is one draw of every run's acting stream, whatever epsilon is."""
+        raise NotImplementedError
+
+    def observe(self, step: Transition) -> None:  # pragma: no cover
+        """Take one env step of every world and agent (a :class:`~pursuit_marl.learners.transition.Transition`
+        in the env's layout), to learn from it: stored in replay, or appended to the rollout. The global maps
+        are given exactly when :meth:`needs_global_map` says so."""
+        raise NotImplementedError
+
+    def ready(self) -> bool:
+        """Whether the next :meth:`update` has what it needs from playing: an on-policy learner's full rollout.
+        By default True (a replay learner updates when the run's schedule says, ``training/rollout.py``)."""
+        return True
+
+    def update(self) -> dict[str, torch.Tensor]:  # pragma: no cover
+        """One update of every member; detached tensors, among them ``out[loss_key]``, each member's loss
+        (n_nets,)."""
+        raise NotImplementedError
+
+    def break_streams(self) -> None:
+        """The worlds were reset outside the step loop (a new game of the rollout loop): the next :meth:`observe`
+        starts new episodes. By default nothing to do (a learner that keeps no streams)."""
+
+    def reset_hidden(self, done: torch.Tensor | None = None) -> None:
+        """Zero the acting state of the worlds where ``done`` (S * E,) is True (None: of every world), as a
+        frozen team does where its worlds reset. By default nothing to do: only a recurrent learner (DRQN) acts
+        from a state of its own."""
+
+    def _check_worlds(self, view: torch.Tensor, features: torch.Tensor) -> int:
+        """The number of worlds (S * E) of env observations, checked against the S * E the learner was built for."""
+        e = self.layout.check_obs(view, features)
+        if e != self.num_envs * self.num_runs:
+            raise ValueError(f"the learner was built for num_envs={self.num_envs} x {self.num_runs} run(s), "
+                             f"got observations of {e} worlds")
+        return e
 
     # ------------------------------------------------------------------ building
     def build_ensemble(self, make: Callable[[int, torch.Generator], nn.Module], members_per_run: int | None = None,
@@ -365,6 +443,17 @@ class EnsembleLearner:
     def load_replay_changes(self, learner_state: dict[str, torch.Tensor], run: int = 0) -> None:
         """Apply :meth:`replay_changes` (oldest first) to run ``run``'s memory."""
 
+    def replay_slots(self) -> int:
+        """Slots of one run's replay streams together (what a full copy of its memory holds per memory); 0
+        without a memory."""
+        return 0
+
+    def load_online_tensors(self, online: dict[str, torch.Tensor], run: int = 0) -> None:
+        """Load a trained network's ``online.*`` tensors (trained prey's, ``training/prey.py``) into run ``run``'s
+        acting network (and its target, as a copy): to play, not to go on learning. A ValueError for a learner
+        without an online network (by default)."""
+        raise ValueError(f"{type(self).__name__} has no online network to load trained weights into")
+
     # the subclasses' checkpoint round trip
     def state_dict(self, run: int = 0, include_replay: bool = False) -> dict[str, torch.Tensor]:  # pragma: no cover
         raise NotImplementedError
@@ -376,12 +465,32 @@ class EnsembleLearner:
 class ReplayQLearner(EnsembleLearner):
     """A replay-based Q learner (DQN family, DRQN): ``online`` and ``target`` ensembles, ``memory``.
 
-    Subclasses build ``online`` (then call :meth:`_init_target_and_optimizer`) and ``memory``.
+    Subclasses build ``online`` (then call :meth:`_init_target_and_optimizer`) and ``memory``; ``memory_layout``
+    (default: ``layout``) says how :meth:`observe` lays a step out for the memory. Their config is a
+    :class:`~pursuit_marl.learners.dqn.QLearningConfig` (the Q settings, declared once).
     """
 
     online: nn.Module
     target: nn.Module
     memory: Any
+    loss_key = "td_loss"
+
+    def __init__(self, config: LearnerConfig, **kwargs: Any) -> None:
+        super().__init__(config, **kwargs)
+        self.memory_layout = self.layout
+
+    @classmethod
+    def play_config(cls, config: LearnerConfig, num_envs: int) -> LearnerConfig:
+        """``config`` with the smallest replay memory: ``config.min_stream_slots`` slots per world."""
+        return dataclasses.replace(config, replay_capacity=num_envs * config.min_stream_slots)
+
+    def observe(self, step: Transition) -> None:
+        """Store one env step of every world and agent in replay (``step`` in the env's layout: see
+        :class:`~pursuit_marl.learners.transition.Transition`; ``final_*`` needed wherever an episode ended).
+        ``step.view``/``step.features`` are read only on the first call (and after :meth:`break_streams`);
+        later they equal the previous call's next observation, which is already stored."""
+        self._check_worlds(step.next_view, step.next_features)
+        self.memory.add(self.memory_layout.to_memory(step._replace(rewards=self.learned_rewards(step.rewards))))
 
     def _init_target_and_optimizer(self) -> None:
         self.target = copy.deepcopy(self.online)
@@ -409,8 +518,12 @@ class ReplayQLearner(EnsembleLearner):
         return self.memory.positions(run)
 
     def replay_slots(self) -> int:
-        """Slots of one run's replay streams together (what a full copy of its memory holds per memory)."""
         return self.memory.num_streams * self.memory.slots_per_stream
+
+    def load_online_tensors(self, online: dict[str, torch.Tensor], run: int = 0) -> None:
+        self.load_network_tensors("online", self.online, online, run)
+        self.load_network_tensors("target", self.target, {"target" + k[len("online"):]: v for k, v in online.items()},
+                                  run)
 
     def replay_changes(self, run: int = 0, since: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         return self.memory.changes(run, since)

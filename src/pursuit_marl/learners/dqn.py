@@ -47,7 +47,7 @@ from .networks import DUELING_AGGS, QNetwork
 from .precision import forward_precision
 from .replay import ReplayBatch, ReplayMemory
 
-__all__ = ["DQNConfig", "DQNLearner", "td_targets", "DQN_PRESETS", "MODES", "LOSSES"]
+__all__ = ["QLearningConfig", "DQNConfig", "DQNLearner", "td_targets", "DQN_PRESETS", "MODES", "LOSSES"]
 
 LOSSES = ("mse", "huber")
 
@@ -76,13 +76,10 @@ def validate_q_learning_fields(cfg: Any, cls: str, dense: Sequence[str]):
 
 
 @dataclass(frozen=True)
-class DQNConfig(LearnerConfig):
-    """Hyper-parameters of the DQN family, with the paper's defaults (Table 2): the fields of
-    :class:`~pursuit_marl.learners.config.LearnerConfig` (network, optimizer, precision) and these.
-
-    Frozen and validated at construction; ``DQNConfig.preset(name, **overrides)``
-    for the named algorithms, ``to_dict``/``from_dict`` for JSON.
-    """
+class QLearningConfig(LearnerConfig):
+    """The settings every replay Q learner has (the DQN family, VDN and QMIX, DRQN), each declared once, with
+    the DQN family's defaults (a subclass may redeclare a default): the fields of
+    :class:`~pursuit_marl.learners.config.LearnerConfig` and these."""
 
     double: bool = False
     """Double DQN target: the online network picks argmax_a Q(s', a), the target network scores it."""
@@ -99,6 +96,25 @@ class DQNConfig(LearnerConfig):
     replay_capacity: int = 2**20
     """Slots per agent's replay memory (centralised: the shared memory has N x replay_capacity); at least 3 per
     world played (num_envs), and per agent too when centralised."""
+
+    @property
+    def min_stream_slots(self) -> int:
+        """The fewest replay slots one stream (a world, or a (world, agent) pair centralised) needs: 3, a
+        transition's two observations and the next one's."""
+        return 3
+
+    def _validate(self) -> None:
+        validate_q_learning_fields(self, type(self).__name__, dense=("conv_dense", "feature_dense", "global_dense"))
+
+
+@dataclass(frozen=True)
+class DQNConfig(QLearningConfig):
+    """Hyper-parameters of the DQN family, with the paper's defaults (Table 2): the fields of
+    :class:`QLearningConfig` (network, optimizer, precision, the Q settings).
+
+    Frozen and validated at construction; ``DQNConfig.preset(name, **overrides)``
+    for the named algorithms, ``to_dict``/``from_dict`` for JSON.
+    """
 
     def _validate(self) -> None:
         need = validate_q_learning_fields(self, "DQNConfig", dense=("conv_dense", "feature_dense", "global_dense"))
@@ -179,7 +195,6 @@ class DQNLearner(ReplayQLearner):
             dueling=config.dueling, dueling_agg=config.dueling_agg, global_shape=self.input_global_shape,
             global_dense=config.global_dense, generator=g))
         self._init_target_and_optimizer()
-        self.memory_layout = self.layout  # how observe() lays env tensors out for the memory
         self.memory = self._build_memory()
 
     def _build_memory(self) -> ReplayMemory:
@@ -214,38 +229,6 @@ class DQNLearner(ReplayQLearner):
         """
         e = self.layout.check_obs(view, features)
         return self.epsilon_greedy(lambda: self.q_values(view, features, global_map).argmax(dim=-1), e, epsilon)
-
-    # ------------------------------------------------------------------ replay
-    def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
-                terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
-                final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-                global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
-                final_global_map: torch.Tensor | None = None) -> None:
-        """Store one env step of every world and agent in replay.
-
-        Args (env layout): view (E, N, C, h, w) and features (E, N, F) the actions were taken in;
-        actions (E, N); rewards (E, N); terminated (E,), truncated (E,); next_view / next_features:
-        ``res.obs`` (after auto-reset); final_view / final_features: ``res.info.final_obs``
-        (needed whenever an episode ended). With ``global_state=True``: ``env.global_map()`` before the
-        step, after it, and the final map before auto-reset (``record_final_map``; passing the map
-        after the step instead makes a truncated transition bootstrap from the new episode's first
-        global map, with its own final view and features).
-        ``view``/``features`` are read only on the first call (and after :meth:`break_streams`);
-        later they equal the previous call's next observation, which is already stored.
-        """
-        e = self.layout.check_obs(next_view, next_features)
-        if e != self.num_envs * self.num_runs:
-            raise ValueError(f"the learner was built for num_envs={self.num_envs} x {self.num_runs} run(s), "
-                             f"got observations of {e} worlds")
-        lay = self.memory_layout
-        opt = (lambda x: None if x is None else lay.to_nets(x))
-        self.memory.add(
-            lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(self.learned_rewards(rewards)),
-            lay.run_rows(terminated.bool()), lay.run_rows(truncated.bool()),
-            lay.to_nets(next_view), lay.to_nets(next_features), opt(final_view), opt(final_features),
-            global_map=lay.global_to_memory(global_map), next_global_map=lay.global_to_memory(next_global_map),
-            final_global_map=lay.global_to_memory(final_global_map),
-        )
 
     # ------------------------------------------------------------------ learning
     def loss(self, batch: ReplayBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

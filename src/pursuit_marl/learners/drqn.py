@@ -53,11 +53,11 @@ from torch import nn
 from ..checks import is_int
 from ..errors import ConfigError
 from .base import ReplayQLearner
-from .config import LearnerConfig
-from .dqn import LOSSES, MODES, td_errors_loss, td_targets, validate_q_learning_fields
+from .dqn import LOSSES, MODES, QLearningConfig, td_errors_loss, td_targets, validate_q_learning_fields
 from .networks import DuelingHead, QHead, build_torso
 from .precision import forward_precision
 from .sequence_replay import SequenceBatch, SequenceReplay
+from .transition import Transition
 
 __all__ = [
     "EnsembleGRUCell", "copy_gru_member_to_torch", "copy_gru_member_from_torch", "RecurrentQNetwork",
@@ -235,43 +235,39 @@ class RecurrentQNetwork(nn.Module):
 
 # ---------------------------------------------------------------------- config
 @dataclass(frozen=True)
-class DRQNConfig(LearnerConfig):
-    """Hyper-parameters of DRQN: the fields of :class:`~pursuit_marl.learners.config.LearnerConfig` and
-    these; frozen and validated at construction (``to_dict``/``from_dict`` for JSON)."""
+class DRQNConfig(QLearningConfig):
+    """Hyper-parameters of DRQN: the fields of :class:`~pursuit_marl.learners.dqn.QLearningConfig` (network,
+    optimizer, the Q settings: ``batch_size`` counts windows, ``replay_capacity`` slots of the sequence memory)
+    with plain DRQN's defaults, and these; frozen and validated at construction (``to_dict``/``from_dict``)."""
 
-    double: bool = False
-    """Double-DQN target (online network picks the next action, target network scores it)."""
     dueling: bool = False
     """Duelling head on the GRU state (True) or a plain linear Q head (False, plain DRQN)."""
-    dueling_agg: str = "mean"
-    """Duelling aggregation: 'mean' (paper eq. 10) or 'max' (eq. 8)."""
+    batch_size: int = 32
+    """Windows per agent per update (centralised: N x batch_size per update), 1..2**20."""
     rnn_hidden: int = 128
     """GRU state size H, 1..65536."""
     seq_len: int = 16
     """Trained slots per window (transitions starting there get a loss), >= 1."""
     burn_in: int = 8
     """Slots before them that only warm the GRU state (no loss, no gradient), >= 0."""
-    batch_size: int = 32
-    """Windows per agent per update (centralised: N x batch_size per update), 1..2**20."""
-    target_update: int = 1000
-    """Updates between hard copies of the online network into the target network, >= 1."""
-    loss: str = "mse"
-    """TD loss: 'mse' or 'huber' (delta 1)."""
-    replay_capacity: int = 2**20
-    """Slots per agent's sequence memory (centralised: N x replay_capacity), >= streams * (burn_in + seq_len + 2)."""
 
     def _validate(self) -> None:
         need = validate_q_learning_fields(
             self, "DRQNConfig", dense=("conv_dense", "feature_dense", "global_dense", "rnn_hidden"))
         need(is_int(self.seq_len) and self.seq_len >= 1, "seq_len", "allowed is an integer >= 1")
         need(is_int(self.burn_in) and self.burn_in >= 0, "burn_in", "allowed is an integer >= 0")
-        need(is_int(self.replay_capacity) and self.replay_capacity >= self.window + 1, "replay_capacity",
+        need(is_int(self.replay_capacity) and self.replay_capacity >= self.min_stream_slots, "replay_capacity",
              f"allowed is an integer >= burn_in + seq_len + 2 = {self.window + 1} (per stream)")
 
     @property
     def window(self) -> int:
         """Slots per sampled window: burn_in + seq_len transitions' starts plus the last next observation."""
         return self.burn_in + self.seq_len + 1
+
+    @property
+    def min_stream_slots(self) -> int:
+        """The fewest slots one stream of the sequence memory needs: a window and one more."""
+        return self.window + 1
 
     @property
     def algorithm(self) -> str:
@@ -300,10 +296,10 @@ class DRQNLearner(ReplayQLearner):
         scale = self.num_agents if self.centralised else 1  # data-fair: per-agent batch and capacity
         self.batch_per_member = config.batch_size * scale
         capacity = config.replay_capacity * scale
-        if capacity // streams < config.window + 1:
+        if capacity // streams < config.min_stream_slots:
             raise ConfigError(
                 f"DRQNConfig.replay_capacity={config.replay_capacity} is invalid for {streams} streams and windows of "
-                f"{config.window} slots: allowed is >= {streams * (config.window + 1) // scale}."
+                f"{config.window} slots: allowed is >= {streams * config.min_stream_slots // scale}."
             )
         self.online = self.build_ensemble(lambda n, g: RecurrentQNetwork(
             n, self.view_shape, self.feature_size, self.num_actions, torso=config.torso, hidden=config.hidden,
@@ -326,13 +322,6 @@ class DRQNLearner(ReplayQLearner):
         q, self.hidden = self.online.step(self.layout.to_nets(view), self.layout.to_nets(features), self.hidden,
                                           self.layout.global_to_nets(global_map, e))
         return self.layout.from_nets(q, self.num_envs)
-
-    def _check_worlds(self, view: torch.Tensor, features: torch.Tensor) -> int:
-        e = self.layout.check_obs(view, features)
-        if e != self.num_envs * self.num_runs:
-            raise ValueError(f"the learner was built for num_envs={self.num_envs} x {self.num_runs} run(s), "
-                             f"got observations of {e} worlds")
-        return e
 
     @torch.no_grad()
     def act(self, view: torch.Tensor, features: torch.Tensor, epsilon: float | torch.Tensor,
@@ -361,23 +350,10 @@ class DRQNLearner(ReplayQLearner):
         return x_S.repeat_interleave(self.members_per_run, dim=0) if self.members_per_run > 1 else x_S
 
     # ------------------------------------------------------------------ replay
-    def observe(self, view: torch.Tensor, features: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
-                terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
-                final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-                global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
-                final_global_map: torch.Tensor | None = None) -> None:
-        """Store one env step (arguments as ``DQNLearner.observe``); zero the state of worlds whose episode ended."""
-        self._check_worlds(next_view, next_features)
-        lay = self.layout
-        opt = (lambda x: None if x is None else lay.to_nets(x))
-        self.memory.add(
-            lay.to_nets(view), lay.to_nets(features), lay.to_nets(actions), lay.to_nets(self.learned_rewards(rewards)),
-            lay.run_rows(terminated.bool()), lay.run_rows(truncated.bool()),
-            lay.to_nets(next_view), lay.to_nets(next_features), opt(final_view), opt(final_features),
-            global_map=lay.global_to_memory(global_map), next_global_map=lay.global_to_memory(next_global_map),
-            final_global_map=lay.global_to_memory(final_global_map),
-        )
-        self.reset_hidden(terminated.bool() | truncated.bool())
+    def observe(self, step: Transition) -> None:
+        """Store one env step (as :meth:`ReplayQLearner.observe`); zero the state of worlds whose episode ended."""
+        super().observe(step)
+        self.reset_hidden(step.terminated.bool() | step.truncated.bool())
 
     def break_streams(self) -> None:
         """The worlds were reset outside the step loop: end the stored episodes and zero every acting state."""

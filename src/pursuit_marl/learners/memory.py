@@ -29,6 +29,7 @@ from ..checks import is_int
 from ..errors import ConfigError
 from .bits import pack_bits
 from .seeding import DrawStream, stream_keys
+from .transition import Transition
 
 __all__ = ["StreamMemory"]
 
@@ -164,18 +165,20 @@ class StreamMemory:
             g = g.unsqueeze(0)  # one group: (S, Cg, H, W) is accepted as it is
         return g
 
-    def _checked_step(self, action, reward, terminated, truncated, next_view, next_features,
-                      final_view, final_features, next_global_map, final_global_map):
-        """Check one step's arguments (see ``ReplayMemory.add``); returns terminated, truncated and done
-        as (G, S) bool on the memory's device, and the final observation (next_* where none is given)."""
+    def _checked_step(self, step: Transition) -> tuple[Transition, torch.Tensor]:
+        """Check one step (see ``ReplayMemory.add``); returns it with terminated and truncated as (G, S) bool on
+        the memory's device, the global maps per group, the final observation filled in (next_* where none is
+        given), and done (G, S). The current observation is checked only when it is to be read."""
         M, S = self.num_memories, self.num_streams
+        action, reward, next_view, next_features = step.actions, step.rewards, step.next_view, step.next_features
         self._check_obs("next", next_view, next_features)
         if tuple(action.shape) != (M, S) or tuple(reward.shape) != (M, S):
             raise ValueError(f"action and reward must be (M={M}, S={S}), got {tuple(action.shape)}, {tuple(reward.shape)}")
-        terminated, truncated = self._flags("terminated", terminated), self._flags("truncated", truncated)
-        next_global_map, final_global_map = self._global(next_global_map), self._global(final_global_map)
+        terminated, truncated = self._flags("terminated", step.terminated), self._flags("truncated", step.truncated)
+        next_global_map, final_global_map = self._global(step.next_global_map), self._global(step.final_global_map)
         self._check_global("next_global_map", next_global_map)
         done = terminated | truncated
+        final_view, final_features = step.final_view, step.final_features
         if final_view is None or final_features is None:
             if final_view is not None or final_features is not None:
                 raise ValueError("give both final_view and final_features, or neither")
@@ -189,7 +192,14 @@ class StreamMemory:
                     raise ValueError("an episode ended at this step: pass final_global_map")
                 final_global_map = next_global_map
             self._check_global("final_global_map", final_global_map)
-        return terminated, truncated, done, final_view, final_features, next_global_map, final_global_map
+        global_map = step.global_map
+        if self._need_current:
+            global_map = self._global(global_map)
+            self._check_obs("current", step.view, step.features)
+            self._check_global("global_map", global_map)
+        return step._replace(terminated=terminated, truncated=truncated, final_view=final_view,
+                             final_features=final_features, global_map=global_map, next_global_map=next_global_map,
+                             final_global_map=final_global_map), done
 
     # ------------------------------------------------------------------ state, per group
     def _group_views(self, group: int) -> dict[str, torch.Tensor]:

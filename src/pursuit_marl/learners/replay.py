@@ -42,6 +42,7 @@ import torch
 from ..checks import is_int
 from .bits import pack_bits, unpack_bits
 from .memory import StreamMemory
+from .transition import Transition
 
 __all__ = ["ReplayBatch", "ReplayMemory", "pack_bits", "unpack_bits"]
 
@@ -143,18 +144,14 @@ class ReplayMemory(StreamMemory):
         self.valid[flags] = False
 
     @torch.no_grad()
-    def add(self, view: torch.Tensor, features: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
-            terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
-            final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-            global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
-            final_global_map: torch.Tensor | None = None) -> None:
-        """Record one step of every stream.
+    def add(self, step: Transition) -> None:
+        """Record one step of every stream: ``step`` (a :class:`~pursuit_marl.learners.transition.Transition`) in
+        the memory's layout, M memories, G groups, S streams:
 
-        Args (M memories, G groups, S streams):
             view (M, S, C, h, w), features (M, S, F): the observation the actions were taken in.
                 Only read when the streams have no current observation yet (first call, or after
                 :meth:`break_streams`); otherwise it is the ``next_*`` of the previous call, already stored.
-            action (M, S) integer in 0..255; reward (M, S) float.
+            actions (M, S) integer in 0..255; rewards (M, S) float.
             terminated (G, S), truncated (G, S) bool (or (S,) with one group): how the step ended
                 each stream's episode.
             next_view, next_features: the observation after the step (after auto-reset: the
@@ -166,27 +163,21 @@ class ReplayMemory(StreamMemory):
                 one group): the same for the global state, required exactly when the memory was
                 built with ``global_shape``.
         """
-        G, S, T = self.num_groups, self.num_streams, self.slots_per_stream
-        terminated, truncated, done, final_view, final_features, next_global_map, final_global_map = \
-            self._checked_step(action, reward, terminated, truncated, next_view, next_features, final_view,
-                               final_features, next_global_map, final_global_map)
-
+        S, T = self.num_streams, self.slots_per_stream
+        step, done = self._checked_step(step)
         p = self.head  # (G, S)
         if self._need_current:
-            global_map = self._global(global_map)
-            self._check_obs("current", view, features)
-            self._check_global("global_map", global_map)
-            self._write_obs(self._base + p, view, features, global_map)
+            self._write_obs(self._base + p, step.view, step.features, step.global_map)
             self._need_current = False
 
         slots_p = self._base + p
-        flags = self._write_step(slots_p, action, reward, terminated, truncated)
+        flags = self._write_step(slots_p, step.actions, step.rewards, step.terminated, step.truncated)
         # Slot p+1 gets the final observation (== next where no episode ended), then the next
         # observation goes to p+2 where an episode ended and overwrites p+1 where none did.
         q1 = (p + 1) % T
         q2 = (p + 1 + done.to(torch.int64)) % T
-        self._write_obs(self._base + q1, final_view, final_features, final_global_map)
-        self._write_obs(self._base + q2, next_view, next_features, next_global_map)
+        self._write_obs(self._base + q1, step.final_view, step.final_features, step.final_global_map)
+        self._write_obs(self._base + q2, step.next_view, step.next_features, step.next_global_map)
         self.valid[flags] = True  # these slots were invalidated when their observation was written
         self._valid_count += S
         self.head = q2

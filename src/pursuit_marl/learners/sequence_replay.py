@@ -47,6 +47,7 @@ from ..checks import is_int
 from ..errors import ConfigError
 from .bits import unpack_bits
 from .memory import StreamMemory
+from .transition import Transition
 
 __all__ = ["SequenceBatch", "SequenceReplay"]
 
@@ -144,35 +145,26 @@ class SequenceReplay(StreamMemory):
         self.start[flags] = start.reshape(-1)
 
     @torch.no_grad()
-    def add(self, view: torch.Tensor, features: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
-            terminated: torch.Tensor, truncated: torch.Tensor, next_view: torch.Tensor, next_features: torch.Tensor,
-            final_view: torch.Tensor | None = None, final_features: torch.Tensor | None = None, *,
-            global_map: torch.Tensor | None = None, next_global_map: torch.Tensor | None = None,
-            final_global_map: torch.Tensor | None = None) -> None:
-        """Record one step of every stream; arguments exactly as :meth:`ReplayMemory.add`.
+    def add(self, step: Transition) -> None:
+        """Record one step of every stream; ``step`` in the memory's layout exactly as :meth:`ReplayMemory.add`.
 
         view (M, S, C, h, w) / features (M, S, F) are read only when the streams have no current
-        observation (first call, or after :meth:`break_streams`); action, reward (M, S);
+        observation (first call, or after :meth:`break_streams`); actions, rewards (M, S);
         terminated, truncated (G, S); next_* after auto-reset; final_* the finished episode's last
         observation (required where an episode ended); global states (G, S, Cg, H, W).
         """
-        terminated, truncated, done, final_view, final_features, next_global_map, final_global_map = \
-            self._checked_step(action, reward, terminated, truncated, next_view, next_features, final_view,
-                               final_features, next_global_map, final_global_map)
+        step, done = self._checked_step(step)
         p = self.head  # (G, S)
         if self._need_current:
-            global_map = self._global(global_map)
-            self._check_obs("current", view, features)
-            self._check_global("global_map", global_map)
-            self._write_obs(p, view, features, global_map, torch.ones_like(done))
+            self._write_obs(p, step.view, step.features, step.global_map, torch.ones_like(done))
             self._need_current = False
         slots_p = self._base + p % self.slots_per_stream
-        flags = self._write_step(slots_p, action, reward, terminated, truncated)
+        flags = self._write_step(slots_p, step.actions, step.rewards, step.terminated, step.truncated)
         # p+1: the final observation (== next where no episode ended); p+2: the new episode's first
         # observation where one ended (elsewhere the next observation overwrites p+1, start False).
         q1, q2 = p + 1, p + 1 + done.to(torch.int64)
-        self._write_obs(q1, final_view, final_features, final_global_map, torch.zeros_like(done))
-        self._write_obs(q2, next_view, next_features, next_global_map, done)
+        self._write_obs(q1, step.final_view, step.final_features, step.final_global_map, torch.zeros_like(done))
+        self._write_obs(q2, step.next_view, step.next_features, step.next_global_map, done)
         self.valid[flags] = True
         self.head = q2
 

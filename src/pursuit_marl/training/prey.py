@@ -125,12 +125,9 @@ def load_prey_into(prey, path: str | Path, run: int = 0) -> str:
     Only the network is loaded (online, and target as a copy): frozen prey act greedily and learn no more."""
     tensors, source = prey_tensors(path)
     online = {k[len("prey."):]: v for k, v in tensors.items() if k.startswith("prey.online.")}
-    learner = prey.learner
     try:
-        learner.load_network_tensors("online", learner.online, online, run)
-        learner.load_network_tensors("target", learner.target,
-                                     {"target" + k[len("online"):]: v for k, v in online.items()}, run)
-    except (ValueError, KeyError, AttributeError) as err:
+        prey.learner.load_online_tensors(online, run)
+    except (ValueError, KeyError) as err:
         raise CheckpointError(f"--prey-checkpoint {path} ({source}) does not fit this world's prey: {err}") from None
     return source
 

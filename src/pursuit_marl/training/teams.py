@@ -9,7 +9,6 @@ run's members (:mod:`pursuit_marl.learners.base`).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 from typing import Any, Sequence
@@ -21,6 +20,7 @@ from ..env.policies import make_policy, scripted_actions
 from ..learners.config import LearnerConfig
 from ..learners.registry import ALGORITHMS
 from ..learners.schedules import make_epsilon_schedule
+from ..learners.transition import Transition
 from ..renamed import renamed_attribute, warn_renamed
 from .config import TrainConfig
 from .prey import load_prey_into
@@ -167,9 +167,8 @@ class LearningTeam(Team):
         return self.learner.act(view, feat, eps, **kwargs)
 
     def observe(self, obs, actions, res, global_map, next_global_map):
-        if self.frozen:
-            if hasattr(self.learner, "reset_hidden"):  # recurrent: a world that reset starts from a zero state
-                self.learner.reset_hidden(res.terminated | res.truncated)
+        if self.frozen:  # a recurrent learner's worlds that reset start from a zero state
+            self.learner.reset_hidden(res.terminated | res.truncated)
             return
         view, feat = team_obs(obs, self.side)
         nview, nfeat = team_obs(res.obs, self.side)
@@ -179,19 +178,17 @@ class LearningTeam(Team):
             # the learner's signal only (training/shaping.py): what is logged and judged is the world's reward
             rewards = shaped_rewards(self._world, rewards, feat, ffeat, res.terminated, self.learner.config.gamma,
                                      self.config.shaping, self.config.search_shaping)
-        kwargs = {}
+        step = Transition(view, feat, actions, rewards, res.terminated, res.truncated, nview, nfeat, fview, ffeat)
         if self.needs_global_map:
             # next_global_map follows an auto-reset; a finished world bootstraps from its map before the reset
-            kwargs = dict(global_map=global_map, next_global_map=next_global_map,
-                          final_global_map=res.info.final_global_map)
-        self.learner.observe(view, feat, actions, rewards, res.terminated, res.truncated, nview, nfeat, fview, ffeat,
-                             **kwargs)
+            step = step._replace(global_map=global_map, next_global_map=next_global_map,
+                                 final_global_map=res.info.final_global_map)
+        self.learner.observe(step)
         self.steps += 1
 
     def update(self) -> None:
         """One update of the learner; its per-member loss is kept for this episode's metrics."""
-        out = self.learner.update()
-        self._losses.append((out["td_loss"] if "td_loss" in out else out["loss"]).detach())
+        self._losses.append(self.learner.update()[self.learner.loss_key].detach())
 
     def take_losses(self) -> list[float | None]:
         """Each run's mean loss over the updates since the last call (None for a run without any), then
@@ -233,10 +230,9 @@ def make_learner(algo: str, learner_cfg: LearnerConfig, world: PursuitConfig, si
     """
     n = world.num_predators if side == "predator" else world.num_prey
     window = world.predator_window if side == "predator" else world.prey_window
-    if for_play and hasattr(learner_cfg, "replay_capacity"):
-        per_stream = learner_cfg.window + 1 if hasattr(learner_cfg, "window") else 3
-        learner_cfg = dataclasses.replace(learner_cfg, replay_capacity=num_envs * per_stream)
     learner_cls = ALGORITHMS[algo].learner_cls
+    if for_play:
+        learner_cfg = learner_cls.play_config(learner_cfg, num_envs)
     return learner_cls(
         learner_cfg, num_agents=n, num_envs=num_envs, view_shape=(4, window, window),
         feature_size=world.feature_size(side),
