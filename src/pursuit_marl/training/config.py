@@ -202,7 +202,7 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig (algo {self.algo}): a learner setting has the wrong type: {err}") from None
         world = self.world()
         agents = world.num_predators if self.team == "predator" else world.num_prey
-        if getattr(learner, "mode", "distributed") == "centralised" and agents > 1 and not world.obs_agent_index:
+        if learner.mode == "centralised" and agents > 1 and not world.obs_agent_index:
             raise ConfigError(f"TrainConfig (algo {self.algo}): one network shared by the {agents} agents "
                               f"(mode centralised) needs the agent index in its input to tell them apart; leave "
                               f"obs_agent_index on (drop --set obs_agent_index=false) or use --mode distributed")

@@ -200,7 +200,7 @@ class _RunGroup:
         world = self.world = base.world()
         device = torch.device(base.device)
         check_device(base.device)
-        precision = getattr(base.learner_config(), "precision", "float32")
+        precision = base.learner_config().precision  # every learner config has one (LearnerConfig)
         self.machine = describe_machine(device) | precision_record(device, precision)
         S, E = len(runs), base.num_envs
         self.env = PursuitEnv(world, num_envs=S * E, device=device, seed=0)
