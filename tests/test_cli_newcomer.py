@@ -18,6 +18,7 @@ from pursuit_marl.cli.play import run_demo
 from pursuit_marl.env import PursuitConfig
 from pursuit_marl.env.render import render_frame, save_animation
 from pursuit_marl.learners.registry import DQN_FAMILY
+from pursuit_marl.renamed import renamed_message
 from pursuit_marl.training.play import play_episode
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.metrics import metric_columns
@@ -80,16 +81,17 @@ def test_evaluate_prints_a_short_table_and_writes_the_json(tiny_run, capsys):
     assert main(["evaluate", "--run", str(tiny_run), "--games", "6"]) == 0
     out = capsys.readouterr().out
     lines = out.strip().splitlines()
-    assert len(lines) <= 10 and "{" not in out
-    rows = {line.split()[0]: line for line in lines if line.split()[0] in ("learned", "greedy", "random")
+    assert len(lines) <= 16 and "{" not in out
+    rows = {line.split()[0]: line for line in lines if line.split()[0] in ("learned", "greedy", "capture", "random")
             and "(" in line.split()[2]}
-    assert set(rows) == {"learned", "greedy", "random"}
+    assert set(rows) == {"learned", "greedy", "capture", "random"}
     saved = json.loads((tiny_run / "evaluation.json").read_text())
     for name, line in rows.items():
         e = saved[name]
         assert f"{e['team_return_mean']:.1f} ({e['team_return_ci95'][0]:.1f}..{e['team_return_ci95'][1]:.1f})" in line
         assert f"{e['captures_per_game']:.2f} ({e['captures_ci95'][0]:.2f}" in line
         assert f"  {e['median_team_return']:.1f}  " in line and f"{e['idle_when_blind']:.0%}" in line
+        assert f"{e['capture_rate']:.0%} ({e['capture_rate_ci95'][0]:.0%}" in line  # judged by captures too
     assert "learned - greedy" in out and "paired" in out
     # the question users ask: does the final checkpoint beat greedy, paired game by game on the same seeds
     compared = saved["comparisons"]["learned_vs_greedy"]
@@ -98,7 +100,7 @@ def test_evaluate_prints_a_short_table_and_writes_the_json(tiny_run, capsys):
     assert compared["a"]["mean"] == pytest.approx(saved["learned"]["team_return_mean"])
     assert compared["beats"] == (compared["difference_ci95"][0] > 0 and compared["a"]["median"] > compared["b"]["median"])
     verdict = "learned beats greedy" if compared["beats"] else "learned does not beat greedy"
-    assert any(line.startswith(verdict + ": the paired CI") for line in lines)
+    assert any(line.startswith(verdict + " on the team return: the paired CI") for line in lines)
     assert main(["evaluate", "--run", str(tiny_run), "--games", "6", "--json", str(tiny_run / "e2.json")]) == 0
     assert json.loads((tiny_run / "e2.json").read_text())["learned"] == saved["learned"]
     assert f"wrote {tiny_run / 'e2.json'}" in capsys.readouterr().out
@@ -110,8 +112,8 @@ def test_evaluate_keeps_its_old_option_names_with_a_warning(tiny_run, capsys, tm
     """--episodes (now --games) and --out (now --json PATH) still work, each with a one-line warning."""
     assert main(["evaluate", "--run", str(tiny_run), "--episodes", "4", "--out", str(tmp_path / "old.json")]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["pursuit-marl evaluate: warning: --episodes is deprecated; use --games",
-                   "pursuit-marl evaluate: warning: --out is deprecated; use --json PATH"]
+    assert err == ["pursuit-marl evaluate: warning: " + renamed_message("--episodes", "--games"),
+                   "pursuit-marl evaluate: warning: " + renamed_message("--out", "--json PATH")]
     assert json.loads((tmp_path / "old.json").read_text())["games"] == 4
     assert "--episodes" not in help_of(["evaluate"], capsys)
 

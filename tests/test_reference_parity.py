@@ -163,7 +163,10 @@ def run_parity(cfg: PursuitConfig, seed: int, episodes: int, num_envs: int = E,
         for e in range(E):
             ref = refs[e]
             where = f"world {e}, episode {int(env.episode_index[e])}, step {ref.step_count} ({modes[e]})"
+            room = [ref.most_strikers(ref.prey_pos[j]) if ref.prey_alive[j] else 0 for j in range(cfg.num_prey)]
             out = ref.step(acts[e][0], acts[e][1], prio[e], [tuple(p) for p in respawn[e]])
+            assert res.info.prey_hits[e].tolist() == out.hits, f"{where}: each prey's hits"
+            assert res.info.strike_room[e].tolist() == room, f"{where}: room to strike each prey"
             assert res.predator_rewards[e].tolist() == np.float32(out.predator_rewards).tolist(), (
                 f"{where}: predator rewards env {res.predator_rewards[e].tolist()} vs reference "
                 f"{out.predator_rewards} (actions {acts[e][0]})"

@@ -13,6 +13,7 @@ import os
 import textwrap
 
 from ..experiments.specs.figures import BUDGETS, FIGURE_NAMES
+from ..training.capture_team import SCRIPTED_PREDATORS
 from ..training.hybrids import HYBRIDS
 from ..training.settings import add_train_options, parse_seeds
 from .demo import DEMO_CONFIG, describe_demo
@@ -62,9 +63,9 @@ def _add_render(sub) -> None:
                                    "networks fit (--preset, --set).")
     add_world_args(p, with_run=True)
     p.add_argument("--run", help="a training run directory: render its trained team")
-    p.add_argument("--predators", default=None, choices=["greedy", "random"],
-                   help="scripted predators (default: greedy; with --run: the run's trained predators, which this "
-                        "replaces)")
+    p.add_argument("--predators", default=None, choices=list(SCRIPTED_PREDATORS),
+                   help="scripted predators (default: greedy; capture: the scripted capture team; with --run: the "
+                        "run's trained predators, which this replaces)")
     p.add_argument("--prey", default=None, choices=["flee", "random"],
                    help="scripted prey (default: flee; with --run: the run's own prey, which this replaces)")
     p.add_argument("--seed", type=int, default=0, help="seed of the episode's world")
@@ -120,8 +121,8 @@ def _add_evaluate(sub) -> None:
                                    "fit (e.g. --set num_obstacles=20).")
     p.add_argument("--run", default=None, help="a training run directory whose predators play (or, for a prey run, "
                                                "whose prey are chased by greedy predators)")
-    p.add_argument("--predators", choices=["greedy", "random"], default=None,
-                   help="without --run: scripted predators to evaluate, beside the other scripted team")
+    p.add_argument("--predators", choices=list(SCRIPTED_PREDATORS), default=None,
+                   help="without --run: scripted predators to evaluate, beside the other scripted teams")
     p.add_argument("--games", type=int, default=100, help="games played (parallel worlds), >= 2")
     p.add_argument("--episodes", dest="games", type=int, action=DeprecatedOption, new="--games", help=argparse.SUPPRESS)
     p.add_argument("--seed", type=int, default=12345, help="world e plays seed + e (the same for every team)")

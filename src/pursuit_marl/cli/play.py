@@ -14,7 +14,7 @@ def cmd_render(args) -> int:
     from ..devices import check_device
     from ..env.render import check_render_options
     from ..training.play import play_episode
-    from ..training.teams import scripted_team
+    from ..training.capture_team import scripted
     from .options import run_world_from_args, world_from_args
 
     check_render_options(args.out, args.fps, args.cell)  # before the episode is played
@@ -29,8 +29,8 @@ def cmd_render(args) -> int:
               + ("" if run.own_world else "; in a world it did not train in"))
     else:
         world = world_from_args(args)
-        predators = scripted_team(args.predators or "greedy", "predator", world)
-        prey = scripted_team(args.prey or "flee", "prey", world)
+        predators = scripted(args.predators or "greedy", "predator", world)
+        prey = scripted(args.prey or "flee", "prey", world)
     summary = play_episode(world, predators, prey, seed=args.seed, render=True, show_views=args.views, cell=args.cell,
                            device=args.device)
     path = summary.save(args.out, fps=args.fps)

@@ -65,7 +65,7 @@ def cmd_evaluate(args) -> int:
               "team": side, "own_world": run is None or run.own_world,
               "eval_epsilon": None if run is None else run.side(side).play_epsilon,
               ("predators" if side == "prey" else "prey"): opponent_name,
-              **{name: summarise(games.played) for name, games in played.items()},
+              **{name: summarise(games.played, world) for name, games in played.items()},
               "comparisons": {f"{c.a.name}_vs_{c.b.name}": c.to_dict() for c in comparisons}}
     # the run's own evaluation.json holds its own world, prey and evaluation policy only; anything else is written
     # where --json says
@@ -126,6 +126,8 @@ def _load_evaluated(args):
 def _lineup(args, run, prey_run, world):
     """(the side judged, its teams by name (the judged one first), the opponent they all meet, its name)."""
     from ..training.hybrids import hybrid_team
+    from ..training.capture_team import SCRIPTED_PREDATORS
+    from ..training.capture_team import scripted as scripted_team
     from ..training.teams import ScriptedTeam
 
     greedy = ScriptedTeam("greedy", "predator", world)
@@ -140,7 +142,10 @@ def _lineup(args, run, prey_run, world):
         opponent, name = ScriptedTeam(args.prey or "flee", "prey", world), f"scripted {args.prey or 'flee'}"
     else:
         opponent, name = run.prey, run.describe("prey")
-    scripted = {"greedy": greedy, "random": ScriptedTeam("random", "predator", world)}
+    scripted = {"greedy": greedy, "capture": scripted_team("capture", "predator", world),
+                "random": ScriptedTeam("random", "predator", world)}
+    if args.predators in SCRIPTED_PREDATORS and args.predators not in scripted:
+        scripted = {args.predators: scripted_team(args.predators, "predator", world), **scripted}
     if run is None:
         return "predator", {args.predators: scripted.pop(args.predators), **scripted}, opponent, name
     teams = {"learned": run.predators}
@@ -150,13 +155,14 @@ def _lineup(args, run, prey_run, world):
 
 
 def _compared(side: str, names: list[str]) -> list[tuple[str, str]]:
-    """The pairs compared: the judged team (and a hybrid) against greedy; a prey run's prey against fleeing
-    prey; scripted predators against the other scripted team."""
+    """The pairs compared: the judged team (and a hybrid) against greedy, and the learned team against the capture
+    team; a prey run's prey against fleeing prey; scripted predators against greedy (greedy against random)."""
     if side == "prey":
         return [("learned", "flee")]
     if names[0] != "learned":
-        return [(names[0], names[1])]
-    return [(name, "greedy") for name in names if name not in ("greedy", "random")]
+        return [(names[0], "greedy" if names[0] != "greedy" else "random")]
+    return [(name, "greedy") for name in names if name not in ("greedy", "random", "capture")] + [
+        ("learned", "capture")]
 
 
 def _json_path(args) -> Path | None:
@@ -164,6 +170,13 @@ def _json_path(args) -> Path | None:
     if args.out is not None:
         return Path(args.out)
     return Path(args.json) if args.json not in (None, "-") else None
+
+
+def _first_capture(e: dict) -> str:
+    """The steps to the first capture: median / mean, '>N' where most games had none (censored at N)."""
+    at = e["first_capture_censored_at"]
+    median = f">{at}" if e["first_capture_median"] >= at else f"{e['first_capture_median']:.0f}"
+    return f"{median} / {e['first_capture_mean']:.0f}"
 
 
 def evaluation_table(result: dict, names: list[str], comparisons) -> str:
@@ -181,12 +194,14 @@ def evaluation_table(result: dict, names: list[str], comparisons) -> str:
     ci = lambda m, lohi, f: f"{m:{f}} ({lohi[0]:{f}}..{lohi[1]:{f}})"
     who = "prey (chased by greedy predators)" if prey_run else "predator team"
     ret = "predators' return / game" if prey_run else "team return / game"
-    rows = [(who, ret, "median", "hits / game", "captures / game")
+    rows = [(who, ret, "median", "hits / game", "captures / game", "capture rate", "first capture", "held")
             + (("prey return / game",) if prey_run else ("idle when blind",)) + ("P",)]
     for name in names:
         e = result[name]
         row = (name, ci(e["team_return_mean"], e["team_return_ci95"], ".1f"), f"{e['median_team_return']:.1f}",
-               ci(e["hits_per_game"], e["hits_ci95"], ".1f"), ci(e["captures_per_game"], e["captures_ci95"], ".2f"))
+               ci(e["hits_per_game"], e["hits_ci95"], ".1f"), ci(e["captures_per_game"], e["captures_ci95"], ".2f"),
+               ci(e["capture_rate"], e["capture_rate_ci95"], ".0%"), _first_capture(e),
+               f"{e['held_where_uncapturable']:.0%} / {e['held_below_threshold']:.0%}")
         last = ci(e["prey_return_mean"], e["prey_return_ci95"], ".1f") if prey_run else f"{e['idle_when_blind']:.0%}"
         row += (last,)
         rows.append(row + (f"{e['cooperative_capability_P']:.3f}",))
@@ -194,6 +209,11 @@ def evaluation_table(result: dict, names: list[str], comparisons) -> str:
     lines = [head] + ["  ".join(c.ljust(wd) if i == 0 else c.rjust(wd) for i, (c, wd) in enumerate(zip(r, widths)))
                       for r in rows]
     lines += [line for c in comparisons for line in c.lines()]
-    lines.append("(means with 95% CIs; median: the median game; idle when blind: steps in which a predator that sees "
-                 "no prey stays or attacks an empty cell; P: cooperative capability, smaller = more equal shares)")
+    rule = "the walls-count rule (beyond the paper)" if w.get("capture_counts_walls") else "the paper's rule"
+    lines.append(f"(means with 95% CIs; median: the median game; captures under {rule}; capture rate: games with at "
+                 "least one (Wilson CI); first capture: median / mean step, a game without one counted at its last "
+                 "step (censored); held: the share of the hit reward earned where no capture was possible (fewer "
+                 "free cells beside the prey than a capture takes) / with fewer strikes than a capture takes; idle "
+                 "when blind: steps in which a predator that sees no prey stays or attacks an empty cell; P: "
+                 "cooperative capability, smaller = more equal shares)")
     return "\n".join(lines)

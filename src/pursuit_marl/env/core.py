@@ -55,6 +55,8 @@ class StepInfo(NamedTuple):
     final_obs: Observations  # observation at the end of the step, before any auto-reset
     draws: ReplayDraws
     captured: torch.Tensor  # (E, M) bool: prey captured this step
+    prey_hits: torch.Tensor  # (E, M) int64: the predators whose attack hit each prey this step (its k)
+    strike_room: torch.Tensor  # (E, M) int64: the most predators that could strike each prey where it stood
     final_global_map: torch.Tensor | None = None  # (E, 3, H, W) global_map() before any auto-reset, if record_final_map
     final_state = renamed_attribute("StepInfo", "final_state", "final_global_map")
 
@@ -166,7 +168,7 @@ class PursuitEnv:
         final_obs = Observations(*map(as_out, final_obs)) if some_reset else obs
         info = StepInfo(as_out(out.hits_by_k), as_out(out.captured.sum(1)), final_obs,
                         ReplayDraws(as_out(step_draws.priority), as_out(out.respawn_pos)), as_out(out.captured),
-                        None if final_map is None else as_out(final_map))
+                        as_out(out.prey_hits), as_out(out.strike_room), None if final_map is None else as_out(final_map))
         return StepResult(obs, as_out(out.predator_rewards), as_out(out.prey_rewards), as_out(out.terminated),
                           as_out(out.truncated), info)
 

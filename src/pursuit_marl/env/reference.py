@@ -26,6 +26,8 @@ One step, in the rule book's order:
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple, Optional, Sequence
@@ -81,6 +83,17 @@ def attack_cells(top_left: Cell, size: int, direction: int) -> list[Cell]:
         7: [(r - 1, c - 1)],  # NW
     }
     return table[direction]
+
+
+@functools.lru_cache(maxsize=None)
+def _most_apart(size: int, top_lefts: tuple[Cell, ...]) -> int:
+    """The largest number of the bodies at ``top_lefts`` that overlap nowhere (every set tried, largest first)."""
+    bodies = [set(body_cells(t, size)) for t in top_lefts]
+    for n in range(len(bodies), 0, -1):
+        if any(all(not (a & b) for a, b in itertools.combinations(chosen, 2))
+               for chosen in itertools.combinations(bodies, n)):
+            return n
+    return 0
 
 
 def prey_steps_wanted(step: int, speed: float) -> int:
@@ -313,21 +326,14 @@ class ReferenceWorld(TeamMemory):
     def most_strikers(self, cell: Cell) -> int:
         """The most predator bodies that fit at once, inside the grid, off obstacles and without overlapping,
         with ``cell`` on their attack ring (found by trying every set of such bodies: slow, and plain)."""
-        import itertools
-
         s = self.size
-        bodies = []
+        fitting = []  # the top-left cells, relative to ``cell``, of the bodies that fit and can strike it
         for r in range(cell[0] - s, cell[0] + 2):
             for c in range(cell[1] - s, cell[1] + 2):
-                cells = body_cells((r, c), s)
                 ring = {x for d in range(8) for x in attack_cells((r, c), s, d)}
-                if cell in ring and all(self.inside(x) and x not in self.obstacles for x in cells):
-                    bodies.append(set(cells))
-        for n in range(len(bodies), 0, -1):
-            if any(all(not (a & b) for a, b in itertools.combinations(chosen, 2))
-                   for chosen in itertools.combinations(bodies, n)):
-                return n
-        return 0
+                if cell in ring and all(self.inside(x) and x not in self.obstacles for x in body_cells((r, c), s)):
+                    fitting.append((r - cell[0], c - cell[1]))
+        return _most_apart(s, tuple(fitting))
 
     def _predator_reward(self, action: int, hit: list[int], k: list[int], captured: list[bool]) -> float:
         cfg = self.cfg

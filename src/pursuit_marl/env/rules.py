@@ -63,6 +63,8 @@ class Outcome(NamedTuple):
     hits_by_k: object  # (E, 8) int64: prey hit by exactly k predators, k = 1..8
     captured: object  # (E, M) bool
     respawn_pos: object  # (E, M, 2) int64 (row, col) of the respawned prey, -1 elsewhere
+    prey_hits: object  # (E, M) int64: k, the predators whose attack hit each prey
+    strike_room: object  # (E, M) int64: the most predators that could strike each prey where it stood (strike_room)
 
 
 class Rules:
@@ -103,13 +105,13 @@ class Rules:
         self.observer = None if kernels.views != "compiled" else compiled_observer(
             cfg, E, self.tables, (self.predator_views, self.prey_views),
             {team: index[0] for team, index in self.agent_index.items()}, self.one_hot, self.position_feature)
-        if cfg.capture_counts_walls:  # the walls-count capture rule: the anchors that can strike a prey, and how
-            # many bodies fit on each set of free ones (geometry.capture_capacity_table)
-            anchors = geometry.striking_anchors(cfg.predator_size)
-            base = grid.size if cfg.predator_size > 1 else 0  # a 2x2 anchor's walls follow the 1x1 ones
-            self.striking_anchor = xp.asarray(np.array([base + grid.offset(dr, dc) for dr, dc in anchors]))
-            self.anchor_bit = xp.asarray(1 << np.arange(len(anchors), dtype=np.int64))
-            self.capture_capacity = xp.asarray(geometry.capture_capacity_table(cfg.predator_size).numpy())
+        # the room to strike each prey (the walls-count capture rule, and the step's information): the anchors of
+        # the bodies that can strike a prey, and how many fit on each set of free ones (geometry)
+        anchors = geometry.striking_anchors(cfg.predator_size)
+        base = grid.size if cfg.predator_size > 1 else 0  # a 2x2 anchor's walls follow the 1x1 ones
+        self.striking_anchor = xp.asarray(np.array([base + grid.offset(dr, dc) for dr, dc in anchors]))
+        self.anchor_bit = xp.asarray(1 << np.arange(len(anchors), dtype=np.int64))
+        self.capture_capacity = xp.asarray(geometry.capture_capacity_table(cfg.predator_size).numpy())
         self.k_range = xp.asarray(np.arange(1, MAX_HITS_K + 1))
         self.no_respawn = xp.full((E, M, 2), -1, xp.int64)  # respawn_pos of a step without respawns
         t = np.arange(cfg.max_steps + 1, dtype=np.float64)  # sub-steps of a step by its counter (host)
@@ -175,7 +177,8 @@ def step_rules(rules: Rules, state: WorldState, actions, step_draws: StepDraws,
                       None if all_in else alive)  # (E, N, M)
     k = hit.sum(1)  # (E, M)
     # 2. Rewards, from the attack counts
-    need = capture_need(rules, state) if cfg.capture_counts_walls else cfg.capture_threshold
+    room = strike_room(rules, state)
+    need = xp.clip(room, 1, cfg.capture_threshold) if cfg.capture_counts_walls else cfg.capture_threshold
     captured = k >= need if all_in else alive & (k >= need)
     predator_rewards = _predator_rewards(rules, predator_actions, hit, k, captured)
     prey_rewards = -xp.astype(k, xp.float32) + xp.astype(captured, xp.float32) * cfg.prey_capture_penalty
@@ -207,18 +210,19 @@ def step_rules(rules: Rules, state: WorldState, actions, step_draws: StepDraws,
                            predator_last_reward=predator_rewards, prey_last_reward=prey_rewards)
     if cfg.obs_team_sightings or cfg.obs_team_coverage:  # the team's memory takes what it sees after the moves
         after = sight(rules, after, elapsed=1)
-    return after, Outcome(predator_rewards, prey_rewards, terminated, truncated, hits_by_k, captured, respawn_pos)
+    return after, Outcome(predator_rewards, prey_rewards, terminated, truncated, hits_by_k, captured, respawn_pos, k,
+                          room)
 
 
-def capture_need(rules: Rules, state: WorldState):
-    """(E, M) int64: the strikes that capture each prey where it stands under the walls-count rule
-    (``capture_counts_walls``): min(capture_threshold, the most predators that can strike it there), at least 1."""
+def strike_room(rules: Rules, state: WorldState):
+    """(E, M) int64: the most predators that can strike each prey where it stands (its neighbour cells inside the
+    grid and clear of obstacles; for 2x2 bodies the most that fit beside it without overlapping); 0 for a prey out
+    of the game. The walls-count capture rule (``capture_counts_walls``) captures on min(threshold, this) strikes."""
     xp, N = rules.xp, rules.N
     anchors = state.cell[:, N:, None] + rules.striking_anchor  # (E, M, A) flat anchors of the striking bodies
     walled = xp.take_along(state.walls, anchors.reshape(anchors.shape[0], -1), 1).reshape(anchors.shape)
     free_set = (xp.astype(~walled, xp.int64) * rules.anchor_bit).sum(-1)
-    most = xp.take(rules.capture_capacity, free_set)
-    return xp.clip(most, 1, rules.config.capture_threshold)
+    return xp.where(state.prey_alive, xp.take(rules.capture_capacity, free_set), 0)
 
 
 def _predator_rewards(rules: Rules, actions, hit, k, captured):

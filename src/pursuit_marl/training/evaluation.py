@@ -35,6 +35,7 @@ import torch
 
 from ..env import PursuitConfig, PursuitEnv
 from ..env.config import NUM_MOVE_ACTIONS
+from .captures import CaptureWatch, capture_summary
 from .hybrids import blind_predators
 from .metrics import Difference, contribution_shares, cooperative_capability, mean_ci95, paired_difference
 from .rollout import GameTotals, play_games
@@ -55,10 +56,11 @@ class _WatchedPredators(WrappedTeam):
     predator sees no prey, and among them those in which it does not move (stays, or attacks an empty cell)
     and those in which it attacks: how the team searches when it sees nothing."""
 
-    def __init__(self, team: Team, device):
+    def __init__(self, team: Team, world: PursuitConfig, num_envs: int, device):
         super().__init__(team)
         self.blind, self.idle, self.attacks = (torch.zeros((), dtype=torch.int64, device=device) for _ in range(3))
         self.playing: torch.Tensor | None = None  # worlds still in their first game
+        self.captures = CaptureWatch(world, num_envs, device)  # and how the team captures (training/captures.py)
 
     def act(self, env, obs, epsilon, global_map):
         actions = self.inner.act(env, obs, epsilon, global_map)
@@ -72,6 +74,7 @@ class _WatchedPredators(WrappedTeam):
 
     def observe(self, obs, actions, res, global_map, next_global_map) -> None:
         super().observe(obs, actions, res, global_map, next_global_map)
+        self.captures.add(res.info, self.playing)
         ended = res.terminated | res.truncated
         self.playing = ~ended if self.playing is None else self.playing & ~ended
 
@@ -80,14 +83,15 @@ def play_fixed_games(config: PursuitConfig, predators: Team, prey: Team, games: 
                      device: str = "cpu") -> dict[str, torch.Tensor]:
     """Play one game in each of ``games`` worlds (world e seeded ``seed + e``): per-world totals of each world's
     first game, and the predators' blind steps in them (``blind_steps``; ``idle_steps``: those where a predator
-    did not move; ``attack_steps``: those where it attacked an empty cell). The teams play as they are (frozen
-    learned teams their evaluation policy)."""
+    did not move; ``attack_steps``: those where it attacked an empty cell), and how they captured (``capture_*``,
+    training/captures.py). The teams play as they are (frozen learned teams their evaluation policy)."""
     env = PursuitEnv(config, num_envs=games, device=device, seed=seed)
-    watched = _WatchedPredators(predators, env.device)
+    watched = _WatchedPredators(predators, config, games, env.device)
     totals = play_games(env, watched, prey, [seed + e for e in range(games)], epsilon=0.0, stop_when_done=True)
     return {"returns": totals.returns, "prey_returns": totals.prey_returns, "captures": totals.captures,
-            "hits": totals.hits.sum(1), "steps": totals.steps, "blind_steps": watched.blind.cpu(),
-            "idle_steps": watched.idle.cpu(), "attack_steps": watched.attacks.cpu()}
+            "hits": totals.hits.sum(1), "hits_by_k": totals.hits, "steps": totals.steps,
+            "blind_steps": watched.blind.cpu(), "idle_steps": watched.idle.cpu(), "attack_steps": watched.attacks.cpu(),
+            **watched.captures.totals()}
 
 
 def blind_shares(games: dict[str, torch.Tensor]) -> tuple[float, float]:
@@ -101,9 +105,10 @@ def lower_median(values: Sequence[float]) -> float:
     return float(statistics.median_low(values)) if len(values) else float("nan")
 
 
-def summarise(games: dict[str, torch.Tensor]) -> dict:
+def summarise(games: dict[str, torch.Tensor], world: PursuitConfig | None = None) -> dict:
     """Team return, hits, captures and the prey's return per game (means with 95% CIs), the median game, the
-    predators' idle share when blind, P, each predator's share."""
+    predators' idle share when blind, P, each predator's share; with ``world``, the capture figures of
+    training/captures.py (capture rate, steps to the first capture, hits by k, where the return comes from)."""
     returns = games["returns"]
     team = returns.sum(1).tolist()
     mean, lo, hi = mean_ci95(team)
@@ -131,6 +136,8 @@ def summarise(games: dict[str, torch.Tensor]) -> dict:
         out["hits_per_game"], out["hits_ci95"] = count("hits")
     if "blind_steps" in games:
         out["idle_when_blind"], out["attacks_when_blind"] = blind_shares(games)
+    if world is not None and "capture_first" in games:
+        out.update(capture_summary(games, world))
     return out
 
 
@@ -168,6 +175,11 @@ class TeamGames:
     def captures_per_game(self) -> float:
         return sum(self.captures) / len(self.captures)
 
+    def capture_figures(self, world: PursuitConfig) -> dict:
+        """How the team captured (training/captures.py): rate, first capture, hits by k, where its return comes
+        from; {} for games played without a capture watch."""
+        return capture_summary(self.played, world) if "capture_first" in self.played else {}
+
     def to_dict(self) -> dict:
         return {"name": self.name, "mean": self.mean, "median": self.median, "captures_per_game":
                 self.captures_per_game, "idle_when_blind": self.idle_when_blind,
@@ -181,8 +193,9 @@ class TeamComparison:
 
     a: TeamGames
     b: TeamGames
-    difference: Difference  # a - b, per game
+    difference: Difference  # a - b, per game, of the return
     seed: int  # the games are seeds seed .. seed + games - 1
+    capture_difference: Difference | None = None  # a - b, per game, of the captures (predator teams)
 
     @property
     def games(self) -> int:
@@ -194,13 +207,25 @@ class TeamComparison:
 
     @property
     def beats(self) -> bool:
-        """Whether a beats b: the paired 95% CI of a - b lies above 0 and a's median game is above b's."""
+        """Whether a beats b on the return: the paired 95% CI of a - b lies above 0 and a's median game is above
+        b's."""
         return self.difference.above_zero and self.a.median > self.b.median
 
+    @property
+    def beats_on_captures(self) -> bool:
+        """Whether a beats b on captures per game: the paired 95% CI of a - b lies above 0 (the median game of a
+        rare event is 0 on both sides; the capture rate says how often a game has one)."""
+        return self.capture_difference is not None and self.capture_difference.above_zero
+
     def to_dict(self) -> dict:
-        return {"quantity": self.quantity, "games": self.games, "seed": self.seed, "a": self.a.to_dict(),
-                "b": self.b.to_dict(), "difference": self.difference.mean,
-                "difference_ci95": list(self.difference.ci95), "beats": self.beats}
+        out = {"quantity": self.quantity, "games": self.games, "seed": self.seed, "a": self.a.to_dict(),
+               "b": self.b.to_dict(), "difference": self.difference.mean,
+               "difference_ci95": list(self.difference.ci95), "beats": self.beats}
+        if self.capture_difference is not None:
+            out.update(capture_difference=self.capture_difference.mean,
+                       capture_difference_ci95=list(self.capture_difference.ci95),
+                       beats_on_captures=self.beats_on_captures)
+        return out
 
     def lines(self) -> list[str]:
         """The comparison in two lines: the paired difference with its CI, and the verdict with its two reasons."""
@@ -209,10 +234,16 @@ class TeamComparison:
         word = "better" if d.above_zero else "worse" if d.below_zero else "no clear difference"
         ci = "is" if d.above_zero else "is not"
         median = "is" if a.median > b.median else "is not"
-        return [f"{a.name} - {b.name}: {d.mean:+.1f} {self.quantity} per game (95% CI {lo:+.1f}..{hi:+.1f}, paired "
-                f"on the same seeds): {word}",
-                f"{a.name} {'beats' if self.beats else 'does not beat'} {b.name}: the paired CI {ci} above 0 and its "
-                f"median game ({a.median:.1f}) {median} above {b.name}'s ({b.median:.1f})"]
+        lines = [f"{a.name} - {b.name}: {d.mean:+.1f} {self.quantity} per game (95% CI {lo:+.1f}..{hi:+.1f}, paired "
+                 f"on the same seeds): {word}",
+                 f"{a.name} {'beats' if self.beats else 'does not beat'} {b.name} on the {self.quantity}: the paired "
+                 f"CI {ci} above 0 and its median game ({a.median:.1f}) {median} above {b.name}'s ({b.median:.1f})"]
+        c = self.capture_difference
+        if c is not None:
+            lines.append(f"{a.name} {'beats' if self.beats_on_captures else 'does not beat'} {b.name} on captures: "
+                         f"{a.captures_per_game:.2f} against {b.captures_per_game:.2f} per game, difference "
+                         f"{c.mean:+.2f} (95% CI {c.ci95[0]:+.2f}..{c.ci95[1]:+.2f}, paired)")
+        return lines
 
 
 def compare_games(a: TeamGames, b: TeamGames, seed: int) -> TeamComparison:
@@ -220,7 +251,8 @@ def compare_games(a: TeamGames, b: TeamGames, seed: int) -> TeamComparison:
     if a.side != b.side or len(a.returns) != len(b.returns):
         raise ValueError(f"compare teams of one side on the same games: {a.name} played {len(a.returns)} games "
                          f"as {a.side}, {b.name} {len(b.returns)} as {b.side}")
-    return TeamComparison(a, b, paired_difference(a.returns, b.returns), seed)
+    captures = paired_difference(a.captures, b.captures) if a.side == "predator" else None
+    return TeamComparison(a, b, paired_difference(a.returns, b.returns), seed, captures)
 
 
 def play_team(world: PursuitConfig, name: str, team: Team, opponent: Team, games: int, seed: int,

@@ -120,6 +120,7 @@ class ScriptedTeam(Team):
 
 def scripted_team(name: str, side: str, world: PursuitConfig | None = None) -> ScriptedTeam:
     """A scripted team ('random'/'greedy' predators, 'random'/'flee' prey); an unknown name is a clear error now.
+    (training/capture_team.scripted also knows the capture team.)
 
     It acts on the world it plays in (``env.config``); ``world`` (default: the default world) only checks the name.
     """

@@ -29,6 +29,7 @@ from .checkpoint import check_tensors_match, load_latest_checkpoint
 from .config import TrainConfig
 from .prey import load_prey_into
 from .rundir import load_run_config
+from .capture_team import scripted as scripted_side
 from .teams import LearningTeam, ScriptedTeam, Team, build_prey_team, build_teams
 
 #: World fields that shape a side's networks (its inputs and its number of agents).
@@ -122,7 +123,7 @@ def load_run(run_dir: str | Path, games: int = 1, device: str = "cpu", world: Wo
     # a run that played trained prey keeps them: its checkpoint holds their weights as it played them
     playing = config.replace(num_envs=games, device=device)
     teams = build_teams(playing, world, torch.device(device), num_envs=games, for_play=True)
-    teams = [ScriptedTeam(scripted[t.side], t.side, world) if t.side in (scripted or {}) else t for t in teams]
+    teams = [scripted_side(scripted[t.side], t.side, world) if t.side in (scripted or {}) else t for t in teams]
     learned = [t for t in teams if isinstance(t, LearningTeam)]
     check_world_fits(config, world, tuple(t.side for t in learned))
     expected = {k: v for team in learned for k, v in team.state_tensors().items()}
