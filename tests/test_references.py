@@ -4,6 +4,7 @@ games, read as fractions of greedy's return across worlds; and the seeds fixed i
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -85,7 +86,8 @@ def test_every_figure_table_and_plot_carries_the_references(tmp_path):
     section = text.split("(`fig9`)")[1].split("\n## ")[0]
     row = next(line for line in section.splitlines() if line.startswith("| 40 random obstacles | ") and "%" in line)
     assert "| 408 [" in row and "| 0.3 [0.3, 0.3] |" in row  # greedy's mean over the seeds read, and random's
-    assert "**Every learned team ends far below the scripted greedy predators**" in text.split("## Summary")[0]
+    # the greedy line counts the teams whose interval of final / greedy lies below 100%: here both variants
+    assert re.search(r"\*\*(\d+) of \1 learned teams end below the scripted greedy predators\*\*", text.split("## Summary")[0])
 
 
 def test_every_test_reads_the_seeds_fixed_in_advance(tmp_path):
