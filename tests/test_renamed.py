@@ -2,14 +2,23 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
+
+from pursuit_marl.renamed import renamed_message
+
+
+def warned(old: str, new: str) -> str:
+    """The warning of an old name, as a pattern (its one wording: test_every_old_name_is_said_in_one_wording)."""
+    return re.escape(renamed_message(old, new))
 
 
 def test_the_step_draws_old_name_warns_and_is_the_new_class():
     import pursuit_marl.env as env
     from pursuit_marl.env import core
 
-    with pytest.warns(DeprecationWarning, match=r"pursuit_marl\.env\.Draws is deprecated: it is now pursuit_marl\.env\.ReplayDraws"):
+    with pytest.warns(DeprecationWarning, match=warned("pursuit_marl.env.Draws", "pursuit_marl.env.ReplayDraws")):
         assert env.Draws is env.ReplayDraws
     with pytest.warns(DeprecationWarning, match="ReplayDraws"):
         from pursuit_marl.env.core import Draws
@@ -36,7 +45,7 @@ def test_the_schedule_kinds_old_name_is_read_from_config_files_and_the_command_l
     # the option's earlier name sets the field and says it is deprecated; it is not in --help
     args = build_parser().parse_args(["train", "--out", str(tmp_path / "r"), "--epsilon", "exponential"])
     assert config_from_args(args).eps_schedule == "exponential"
-    assert "--epsilon is deprecated: it is now --eps-schedule" in capsys.readouterr().err
+    assert renamed_message("--epsilon", "--eps-schedule") in capsys.readouterr().err
     args = build_parser().parse_args(["train", "--out", str(tmp_path / "r")])
     assert config_from_args(args).eps_schedule == "piecewise" and not capsys.readouterr().err
     with pytest.raises(SystemExit):  # its values are checked as the new option's are
@@ -77,7 +86,7 @@ def test_the_global_maps_old_names_warn_and_give_the_map():
 
     env = PursuitEnv(PursuitConfig.preset("paper-15x15-4v1", max_steps=3), num_envs=2, seed=5)
     env.reset()
-    with pytest.warns(DeprecationWarning, match=r"PursuitEnv\.state\(\) is deprecated: it is now PursuitEnv\.global_map\(\)"):
+    with pytest.warns(DeprecationWarning, match=warned("PursuitEnv.state()", "PursuitEnv.global_map()")):
         assert torch.equal(env.state(), env.global_map())
     with pytest.warns(DeprecationWarning, match="record_final_map"):
         env.record_final_state = True
@@ -86,7 +95,7 @@ def test_the_global_maps_old_names_warn_and_give_the_map():
         assert env.record_final_state is True
     res = env.step(torch.zeros(2, env.N, dtype=torch.int64), torch.zeros(2, env.M, dtype=torch.int64))
     assert res.info.final_global_map is not None
-    with pytest.warns(DeprecationWarning, match=r"StepInfo\.final_state is deprecated: it is now StepInfo\.final_global_map"):
+    with pytest.warns(DeprecationWarning, match=warned("StepInfo.final_state", "StepInfo.final_global_map")):
         assert res.info.final_state is res.info.final_global_map
 
 
@@ -97,7 +106,7 @@ def test_a_teams_old_needs_state_reads_and_sets_needs_global_map():
         def __init__(self, inner: Team):
             self.side, self.needs_state = inner.side, inner.needs_state
 
-    with pytest.warns(DeprecationWarning, match=r"Team\.needs_state is deprecated: it is now Team\.needs_global_map"):
+    with pytest.warns(DeprecationWarning, match=warned("Team.needs_state", "Team.needs_global_map")):
         wrapper = Wrapper(scripted_team("greedy", "predator"))
     assert wrapper.needs_global_map is False
     with pytest.warns(DeprecationWarning, match="needs_global_map"):
@@ -108,7 +117,7 @@ def test_a_teams_old_needs_state_reads_and_sets_needs_global_map():
 def test_a_team_class_that_says_its_need_under_the_old_name_still_gets_the_map():
     from pursuit_marl.training.teams import Team
 
-    with pytest.warns(DeprecationWarning, match=r"Watcher\.needs_state is deprecated: it is now Watcher\.needs_global_map"):
+    with pytest.warns(DeprecationWarning, match=warned("Watcher.needs_state", "Watcher.needs_global_map")):
         class Watcher(Team):  # a wrapper of an earlier version: the rollout loop reads needs_global_map
             side = "predator"
 
@@ -123,11 +132,81 @@ def test_play_s_old_module_warns_and_serves_the_new_one():
     import pursuit_marl.play as old
     from pursuit_marl.training import play
 
-    with pytest.warns(DeprecationWarning, match=r"pursuit_marl\.play\.play_episode is deprecated: it is now "
-                                                r"pursuit_marl\.training\.play\.play_episode"):
+    with pytest.warns(DeprecationWarning, match=warned("pursuit_marl.play.play_episode",
+                                                             "pursuit_marl.training.play.play_episode")):
         from pursuit_marl.play import play_episode
     assert play_episode is play.play_episode
     with pytest.warns(DeprecationWarning, match="training.play.EpisodeSummary"):
         assert old.EpisodeSummary is play.EpisodeSummary
     with pytest.raises(AttributeError, match="has no attribute 'play_episod'"):
         old.play_episod  # noqa: B018
+
+
+def test_every_old_name_is_said_in_one_wording_with_the_release_it_goes_in():
+    import ast
+    from pathlib import Path
+
+    import pursuit_marl
+    from pursuit_marl.renamed import REMOVED_IN
+
+    assert renamed_message("old", "new") == f"old is deprecated and will be removed in pursuit-marl {REMOVED_IN}: use new"
+    pyproject = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
+    assert f'\nversion = "{pursuit_marl.__version__}"\n' in pyproject
+    release = lambda v: tuple(int(x) for x in v.split(".")[:2])  # noqa: E731
+    assert release(pursuit_marl.__version__) < release(REMOVED_IN), \
+        f"pursuit-marl {REMOVED_IN} removes the old names that renamed.py serves: remove them, or move REMOVED_IN on"
+    # the one mechanism: nothing else in the package warns of a deprecation or words one
+    root = Path(pursuit_marl.__file__).parent
+    for path in sorted(root.rglob("*.py")):
+        if path.name == "renamed.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                assert "is deprecated" not in node.value, f"{path}: word it with renamed.warn_renamed"
+            if isinstance(node, ast.Name):
+                assert node.id != "DeprecationWarning", f"{path}: warn with renamed.warn_renamed"
+
+
+def test_save_gif_warns_and_still_saves(tmp_path):
+    import numpy as np
+
+    from pursuit_marl.env import render
+
+    with pytest.warns(DeprecationWarning, match=warned("pursuit_marl.env.render.save_gif",
+                                                       "pursuit_marl.env.render.save_animation")):
+        from pursuit_marl.env.render import save_gif
+    assert save_gif is render.save_animation
+    frames = [np.zeros((4, 4, 3), dtype=np.uint8), np.full((4, 4, 3), 255, dtype=np.uint8)]
+    assert save_gif(frames, tmp_path / "a.gif").is_file()
+
+
+def test_algos_warns_and_is_the_algorithm_names():
+    from pursuit_marl.learners.registry import ALGORITHM_NAMES
+    from pursuit_marl.training import config
+
+    with pytest.warns(DeprecationWarning, match=warned("pursuit_marl.training.config.ALGOS",
+                                                       "pursuit_marl.learners.registry.ALGORITHM_NAMES")):
+        assert config.ALGOS is ALGORITHM_NAMES
+    with pytest.raises(AttributeError, match="has no attribute 'ALGO'"):
+        config.ALGO  # noqa: B018
+
+
+def test_the_draws_old_name_is_declared_once_and_served_at_both_paths():
+    import pursuit_marl.env as env
+    from pursuit_marl.env import core
+
+    assert core.RENAMED == {"Draws": ("ReplayDraws", core.ReplayDraws)}
+    with pytest.warns(DeprecationWarning, match=warned("pursuit_marl.env.core.Draws", "pursuit_marl.env.core.ReplayDraws")):
+        assert core.Draws is env.ReplayDraws
+
+
+def test_t_ci95_warns_and_is_the_student_t_interval():
+    from pursuit_marl.experiments.judging import inference
+    from pursuit_marl.training.metrics import mean_ci95
+
+    with pytest.warns(DeprecationWarning, match=warned("pursuit_marl.experiments.judging.inference.t_ci95",
+                                                       "pursuit_marl.training.metrics.mean_ci95")):
+        from pursuit_marl.experiments.judging.inference import t_ci95
+    assert t_ci95 is mean_ci95 and t_ci95([1.0, 2.0, 3.0])[0] == 2.0
+    with pytest.raises(AttributeError, match="has no attribute 't_ci9'"):
+        inference.t_ci9  # noqa: B018

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pursuit_marl.experiments.judging.inference import detectable_effect, range_ci95, t_ci95, t_quantile
+from pursuit_marl.experiments.judging.inference import detectable_effect, range_ci95, t_quantile
 from pursuit_marl.experiments.judging.outcomes import multiplicity
 from pursuit_marl.experiments.judging.run_statistics import RunData, statistic, training_view, training_views
 from pursuit_marl.experiments.judging.verdicts import (EVALUATION, HOLDS, NO_EVIDENCE, TRAINING, evaluate_figure,
@@ -20,6 +20,7 @@ from pursuit_marl.experiments.judging.verdicts import (EVALUATION, HOLDS, NO_EVI
 from pursuit_marl.experiments.reporting.figure_verdicts import differ_reason
 from pursuit_marl.experiments.specs.claims import Test as ClaimTest
 from pursuit_marl.experiments.specs.figures import FIGURES
+from pursuit_marl.training.metrics import mean_ci95
 
 N = 8  # predators
 
@@ -115,10 +116,10 @@ def test_range_respecting_intervals_stay_in_range_and_agree_with_t_where_the_spr
         m, lo, hi = range_ci95(shares, upper=1.0)
         assert 0 <= lo <= m <= hi <= 1
     tight = 100 + rng.normal(0, 0.5, 5)
-    assert range_ci95(tight) == pytest.approx(t_ci95(tight), rel=1e-4)
+    assert range_ci95(tight) == pytest.approx(mean_ci95(tight), rel=1e-4)
     mixed = [-1.0, 2.0, 0.5, -0.3, 1.1]
-    assert range_ci95(mixed) == t_ci95(mixed)  # both signs: the t-interval
-    assert t_ci95([36.5, 0.1, 0.2, 150.0, 0.3])[1] < 0 < range_ci95([36.5, 0.1, 0.2, 150.0, 0.3])[1]
+    assert range_ci95(mixed) == mean_ci95(mixed)  # both signs: the t-interval
+    assert mean_ci95([36.5, 0.1, 0.2, 150.0, 0.3])[1] < 0 < range_ci95([36.5, 0.1, 0.2, 150.0, 0.3])[1]
 
 
 def test_the_smallest_detectable_effect_is_the_t_quantiles_sum_over_root_n():

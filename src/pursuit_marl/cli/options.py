@@ -1,10 +1,10 @@
 """What several commands' options share: the world (--preset, --set), the help page's defaults, integer
-ranges, an option's deprecated old name. The parser (parser.py) and the commands import them."""
+ranges (an option's deprecated old name: renamed.RenamedOption). The parser (parser.py) and the commands import
+them."""
 
 from __future__ import annotations
 
 import argparse
-import sys
 
 from ..training.settings import parse_overrides
 
@@ -34,18 +34,6 @@ def int_in(lo: int, hi: int):
             raise argparse.ArgumentTypeError(f"must be from {lo} to {hi}, got {value}")
         return value
     return parse
-
-
-class DeprecatedOption(argparse.Action):
-    """An old name of an option: it still works, with a one-line warning naming the new one."""
-
-    def __init__(self, option_strings, dest, new: str, **kwargs):
-        self.new = new
-        super().__init__(option_strings, dest, **kwargs)
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        print(f"{parser.prog}: warning: {option_string} is deprecated; use {self.new}", file=sys.stderr)
-        setattr(namespace, self.dest, values)
 
 
 def add_world_args(p: argparse.ArgumentParser, with_run: bool = False) -> None:

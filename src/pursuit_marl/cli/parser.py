@@ -14,10 +14,11 @@ import textwrap
 
 from ..experiments.specs.figures import BUDGETS, FIGURE_NAMES
 from ..training.capture_team import SCRIPTED_PREDATORS
+from ..renamed import RenamedOption
 from ..training.hybrids import HYBRIDS
 from ..training.settings import add_train_options, parse_seeds
 from .demo import DEMO_CONFIG, describe_demo
-from .options import DeprecatedOption, HelpFormatter, add_world_args, int_in
+from .options import HelpFormatter, add_world_args, int_in
 
 DESCRIPTION = (
     "Cooperative multi-robot pursuit with multi-agent deep reinforcement learning: watch scripted or trained "
@@ -124,7 +125,7 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--predators", choices=list(SCRIPTED_PREDATORS), default=None,
                    help="without --run: scripted predators to evaluate, beside the other scripted teams")
     p.add_argument("--games", type=int, default=100, help="games played (parallel worlds), >= 2")
-    p.add_argument("--episodes", dest="games", type=int, action=DeprecatedOption, new="--games", help=argparse.SUPPRESS)
+    p.add_argument("--episodes", dest="games", type=int, action=RenamedOption, new="--games")
     p.add_argument("--seed", type=int, default=12345, help="world e plays seed + e (the same for every team)")
     p.add_argument("--prey", choices=["flee", "random"], default=None,
                    help="scripted prey to play against (default: the run's own prey; without --run: flee)")
@@ -144,7 +145,7 @@ def _add_evaluate(sub) -> None:
                    help="write the whole result as JSON to PATH instead of RUN/evaluation.json (which is written only "
                         "where the run plays its own world and prey); --json alone (or --json -) prints it instead "
                         "of the table")
-    p.add_argument("--out", action=DeprecatedOption, new="--json PATH", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--out", action=RenamedOption, new="--json PATH", default=None)
 
 
 def _add_reproduce(sub) -> None:

@@ -46,7 +46,9 @@ class ReplayDraws(NamedTuple):
     respawn_pos: torch.Tensor  # (E, M, 2) int64, -1 where the prey was not respawned
 
 
-__getattr__ = module_getattr(__name__, {"Draws": ("ReplayDraws", ReplayDraws)})
+#: This module's old names (old -> (new, object)), served with a warning here and by pursuit_marl.env
+RENAMED = {"Draws": ("ReplayDraws", ReplayDraws)}
+__getattr__ = module_getattr(__name__, RENAMED)
 
 
 class StepInfo(NamedTuple):

@@ -16,6 +16,7 @@ import torch
 from PIL import Image, ImageDraw
 
 from ..errors import ConfigError
+from ..renamed import module_getattr
 from . import geometry
 
 _BACKGROUND = (250, 250, 245)
@@ -253,5 +254,4 @@ def save_animation(frames: Sequence[np.ndarray], path: str | Path, fps: int = 8,
     return path
 
 
-#: The older name, for callers that save GIFs.
-save_gif = save_animation
+__getattr__ = module_getattr(__name__, {"save_gif": ("save_animation", save_animation)})  # the older name

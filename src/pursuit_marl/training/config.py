@@ -30,8 +30,8 @@ from ..errors import ConfigError
 from ..learners.config import LearnerConfig, field_docs
 from .recipes import RECIPES, recipe_settings
 from ..learners.registry import ALGORITHM_NAMES, ALGORITHMS, config_fields, learner_config
+from ..renamed import module_getattr
 
-ALGOS = ALGORITHM_NAMES
 
 #: The learner hyper-parameters a run may set (``TrainConfig.learner``'s keys; one ``train`` option each): every
 #: field of every algorithm's config class that some algorithm lets users set.
@@ -160,7 +160,7 @@ class TrainConfig:
             need(getattr(self, name) is None or (isinstance(getattr(self, name), str) and getattr(self, name)), name,
                  "give a prey artifact or a run directory that trained prey")
         need(self.team in ("predator", "prey"), "team", "choose 'predator' or 'prey'")
-        need(self.algo in ALGOS, "algo", f"choose one of {', '.join(ALGOS)}")
+        need(self.algo in ALGORITHM_NAMES, "algo", f"choose one of {', '.join(ALGORITHM_NAMES)}")
         for name in ("episodes", "num_envs", "checkpoint_every", "eval_games"):
             need(is_int(getattr(self, name)) and getattr(self, name) >= 1, name, "it must be an integer >= 1")
         for name in ("updates_per_episode", "learn_every", "learning_starts", "prey_train_episodes", "seed",
@@ -350,3 +350,6 @@ def field_help() -> dict[str, str]:
         for name, doc in field_docs(spec.config_cls).items():
             docs.setdefault(name, doc)
     return docs
+
+
+__getattr__ = module_getattr(__name__, {"ALGOS": ("pursuit_marl.learners.registry.ALGORITHM_NAMES", ALGORITHM_NAMES)})

@@ -17,12 +17,12 @@ from dataclasses import MISSING, fields
 
 from ..env import PursuitConfig
 from ..errors import ConfigError
-from ..learners.registry import ALGORITHMS, field_defaults
+from ..learners.registry import ALGORITHM_NAMES, ALGORITHMS, field_defaults
 from ..renamed import RenamedOption
-from .config import ALGOS, LEARNER_FIELDS, OLD_NAMES, TrainConfig, field_help, learner_field_types
+from .config import LEARNER_FIELDS, OLD_NAMES, TrainConfig, field_help, learner_field_types
 
 NOT_GIVEN = object()  # argparse default of an option left out (so only what was typed overrides)
-_CHOICES = {"algo": ALGOS, "prey": ("flee", "random", "learned"), "team": ("predator", "prey"),
+_CHOICES = {"algo": ALGORITHM_NAMES, "prey": ("flee", "random", "learned"), "team": ("predator", "prey"),
             "eps_schedule": ("piecewise", "exponential")}
 
 
@@ -70,7 +70,7 @@ def _default_text(name: str) -> str:
         by_value.setdefault(_show(value), []).append(algo)
     if len(by_value) == 1:
         (value, algos), = by_value.items()
-        only = "" if len(algos) == len(ALGOS) else f"; used by {', '.join(algos)}"
+        only = "" if len(algos) == len(ALGORITHM_NAMES) else f"; used by {', '.join(algos)}"
         return f"(default: {value}{only})"
     parts = sorted(by_value.items(), key=lambda kv: -len(kv[1]))
     text = "(default: " + "; ".join(f"{v} for {', '.join(a)}" for v, a in parts) + ")"

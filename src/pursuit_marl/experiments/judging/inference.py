@@ -19,16 +19,12 @@ from typing import Sequence
 
 import numpy as np
 
+from ...renamed import module_getattr
 from ...training.metrics import mean_ci95
 
 BOOTSTRAP_SEED = 20240531
 BOOTSTRAP_RESAMPLES = 10_000
 HOLM_ALPHA = 0.05
-
-
-def t_ci95(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and the 95% Student-t interval of the mean (the one every table prints first)."""
-    return mean_ci95(values)
 
 
 def range_ci95(values: Sequence[float], upper: float | None = None) -> tuple[float, float, float]:
@@ -161,3 +157,7 @@ def holm(p_values: Sequence[float], tests: int | None = None, alpha: float = HOL
             break
         rejected[i] = True
     return rejected
+
+
+# the Student-t interval is training.metrics.mean_ci95 (the one every table prints first)
+__getattr__ = module_getattr(__name__, {"t_ci95": ("pursuit_marl.training.metrics.mean_ci95", mean_ci95)})

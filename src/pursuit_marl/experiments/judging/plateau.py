@@ -31,9 +31,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ...training.metrics import t975
+from ...training.metrics import mean_ci95, t975
 from .run_statistics import RunData
-from .inference import bootstrap_ci95, t_ci95
+from .inference import bootstrap_ci95
 
 PLATEAU_TOLERANCE = 0.05
 PLATEAU_SHARE = 0.8
@@ -138,7 +138,7 @@ def plateau_of(runs: Sequence[RunData]) -> Plateau:
     """The plateau test of one variant's runs (their team return against the shared prey)."""
     fits = tuple(seed_slope(r.quantity(""), r.eval_games_trained) for r in runs if r.num_evaluations)
     slopes = [f.slope for f in fits if math.isfinite(f.slope)]
-    return Plateau(fits, t_ci95(slopes), bootstrap_ci95(slopes))
+    return Plateau(fits, mean_ci95(slopes), bootstrap_ci95(slopes))
 
 
 def reaches_gradually(y: np.ndarray, margin: float) -> bool:

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..specs.claims import MARGIN_REL, NEEDS_PLATEAU, STRONG_MARGIN_REL, STRONG_WORDS, Claim, Question, Test
 from .run_statistics import RunData, stage_slice, statistic
-from .inference import bootstrap_ci95, p_beyond, range_ci95, t_ci95
+from ...training.metrics import mean_ci95
+from .inference import bootstrap_ci95, p_beyond, range_ci95
 from .plateau import PLATEAU_SHARE, Plateau, enough, gradual_seeds, plateau_of
 from ..specs.figures import FigureSpec
 
@@ -134,12 +135,12 @@ def judge(kind: str, d, margin: float, strong: bool = False) -> Judgement:
     x = np.asarray(_finite(d), dtype=np.float64)
     nan3 = (math.nan,) * 3
     if len(x) < 2:
-        t = t_ci95(x) if len(x) else nan3
+        t = mean_ci95(x) if len(x) else nan3
         return Judgement(INCONCLUSIVE, f"only {len(x)} seed(s) with a defined value", t, t, None)
     flipped = kind == "less"
     kind_ = "greater" if flipped else kind
     x_ = -x if flipped else x
-    t, boot = t_ci95(x_), bootstrap_ci95(x_)
+    t, boot = mean_ci95(x_), bootstrap_ci95(x_)
     by_t = ci_decision(kind_, t, margin, strong, flipped)
     by_boot = ci_decision(kind_, boot, margin, strong, flipped, name="the bootstrap interval")
     t_out, boot_out = (t, boot) if not flipped else (_neg(t), _neg(boot))  # reported as A - B
@@ -167,7 +168,7 @@ def t_verdict(kind: str, d, margin: float, strong: bool = False) -> str:
     if len(x) < 2:
         return INCONCLUSIVE
     flipped = kind == "less"
-    return ci_decision("greater" if flipped else kind, t_ci95(-x if flipped else x), margin, strong).verdict
+    return ci_decision("greater" if flipped else kind, mean_ci95(-x if flipped else x), margin, strong).verdict
 
 
 @dataclass(frozen=True)
