@@ -44,15 +44,11 @@ from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
 from pursuit_marl.experiments.specs.budgets import BUDGETS  # noqa: E402
 from pursuit_marl.experiments.specs.figures import schedule_of  # noqa: E402
 from pursuit_marl.training.config import TrainConfig  # noqa: E402
-from pursuit_marl.training.evaluation import TeamComparison, compare_games, play_team  # noqa: E402
 from pursuit_marl.training.hybrids import WalkWhenBlind  # noqa: E402
 from pursuit_marl.training.prey import COMMITTED_PREY, committed_prey  # noqa: E402
 from pursuit_marl.training.run import train_group  # noqa: E402
 from pursuit_marl.training.settings import train_settings  # noqa: E402
-from pursuit_marl.training.teams import ScriptedTeam  # noqa: E402
-from pursuit_marl.training.trained import load_prey_run, load_run  # noqa: E402
-
-GAMES_SEED = 5 * 10**8  # the judged games: apart from training's, the evaluations' and the prey check's
+from pursuit_marl.training.judge import GAMES_SEED, judge_run  # noqa: E402
 
 # Episodes the quick schedule of each world plays per CPU-minute on this project's 2-core machine with both
 # cores busy (measured 2026-12-21: 32 on 15x15 in 64 worlds, 25 on 20x20 in 16; 23 and 15 with a third job
@@ -76,38 +72,9 @@ def run_configs(world: str, seeds: list[int], cpu_minutes: float, episodes: int,
 
 
 def judge(run_dir: Path, opponents: list[str], prey_dir: Path | None, games: int) -> dict[str, dict]:
-    """The run's final checkpoint, its WalkWhenBlind hybrid and the greedy team on the same ``games`` games
-    against each opponent."""
-    run = load_run(run_dir, games)
-    world, seed = run.world, run.config.seed
-    summary = json.loads((run_dir / "summary.json").read_text())
-    teams = {"learned": run.predators, "walk_when_blind": WalkWhenBlind(run.predators, world),
-             "greedy": ScriptedTeam("greedy", "predator", world)}
-    out = {}
-    for opponent in opponents:
-        if opponent == "trained":
-            prey = load_prey_run(prey_dir / f"seed{seed}", games, world=world).prey
-        else:
-            prey = ScriptedTeam(opponent, "prey", world)
-        played = {name: play_team(world, name, team, prey, games, GAMES_SEED) for name, team in teams.items()}
-        learned = compare_games(played["learned"], played["greedy"], GAMES_SEED)
-        walk = compare_games(played["walk_when_blind"], played["greedy"], GAMES_SEED)
-        out[opponent] = {"seed": seed, "cpu_minutes": summary["cpu_time"] / 60, "episodes": summary["episodes"],
-                         **row(learned, walk)}
-    return out
-
-
-def row(learned: TeamComparison, walk: TeamComparison) -> dict:
-    """One seed's figures against one opponent: the learned team against greedy, and its hybrid against greedy."""
-    ours, greedy = learned.a, learned.b
-    return {"learned": ours.mean, "greedy": greedy.mean, "difference": learned.difference.mean,
-            "difference_ci95": list(learned.difference.ci95), "learned_median": ours.median,
-            "greedy_median": greedy.median, "walk_when_blind": walk.a.mean, "walk_difference": walk.difference.mean,
-            "walk_difference_ci95": list(walk.difference.ci95), "walk_median": walk.a.median,
-            "learned_captures": ours.captures_per_game, "greedy_captures": greedy.captures_per_game,
-            "learned_idle_when_blind": ours.idle_when_blind, "learned_attacks_when_blind": ours.attacks_when_blind,
-            "greedy_idle_when_blind": greedy.idle_when_blind, "greedy_attacks_when_blind": greedy.attacks_when_blind,
-            "beats_greedy": learned.beats}
+    """The run's final checkpoint, its WalkWhenBlind hybrid and the scripted teams on the same ``games`` games
+    against each opponent (training/judge.py)."""
+    return judge_run(run_dir, games, GAMES_SEED, tuple(opponents), prey_dir, extra={"walk_when_blind": WalkWhenBlind})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -188,8 +155,9 @@ def print_table(args, opponent: str, rows: list[dict]) -> None:
               f"{r['greedy_median']:<8.1f}  {r['learned_captures']:.2f} / {r['greedy_captures']:.2f}  "
               f"{r['learned_idle_when_blind']:.0%} ({r['learned_attacks_when_blind']:.0%}) / "
               f"{r['greedy_idle_when_blind']:.0%} ({r['greedy_attacks_when_blind']:.0%})  "
-              f"{r['walk_when_blind']:.1f}, {r['walk_difference']:+.1f} [{r['walk_difference_ci95'][0]:+.1f}, "
-              f"{r['walk_difference_ci95'][1]:+.1f}], {r['walk_median']:.1f}")
+              f"{r['walk_when_blind']:.1f}, {r['walk_when_blind_difference']:+.1f} "
+              f"[{r['walk_when_blind_difference_ci95'][0]:+.1f}, {r['walk_when_blind_difference_ci95'][1]:+.1f}], "
+              f"{r['walk_when_blind_median']:.1f}")
     wins = sum(r["beats_greedy"] for r in rows)
     print(f"{args.world} (against {PREY_NAMES[opponent]}): {wins} of {len(rows)} seeds beat greedy at the final "
           f"checkpoint")

@@ -2,15 +2,17 @@
 
 Trains ``--method`` on ``--world`` for the seeds of ``--seeds`` (split into ``--workers`` run groups, one forked
 process each, so that both cores work), keeps each run's final checkpoint only, then judges every final
-checkpoint as a user would: its predators play as the run records (``evaluate --run``'s default) on ``--games``
-fixed games beside the scripted greedy and random predators, against scripted fleeing prey, the world's shared
-trained prey of the run's seed (results/quick/prey/<world>/seed<k>, the prey the recipe trained against) and a
-trained prey it never met (seed k + 5: held out). Writes ``<out>/judged.json`` and prints one table per opponent:
-per seed the CPU-minutes and episodes, learned and greedy mean and median, the paired difference with its 95% CI,
-captures, and how often a predator that sees no prey stays idle; then "K of S seeds beat greedy at the final
-checkpoint" (the paired CI above 0 and the learned median game above greedy's).
+checkpoint as a user would, with the library's judge (training/judge.py, ``pursuit-marl judge``): its predators
+play as the run records on ``--games`` fixed games beside the scripted greedy, capture and random predators,
+against scripted fleeing prey, the world's shared trained prey of the run's seed (results/quick/prey/<world>/
+seed<k>, the prey the recipe trained against) and a trained prey it never met (seed k + 5: held out). Writes
+``<out>/judged.json`` and prints one table per opponent: per seed the CPU-minutes and episodes, learned and greedy
+mean and median, the paired difference with its 95% CI, captures per game of the learned, greedy and capture
+teams, capture rates, the share of the return held where no capture was possible, and how often a predator that
+sees no prey stays idle; then how many seeds beat greedy and the capture team, on the return and on captures.
 
-Methods: ``recipe`` (``train --recipe team-hunt``: training/recipes.py), and for the report's comparison at equal
+Methods: ``recipe`` (``train --recipe team-hunt``: training/recipes.py), ``capture`` (``--recipe team-capture``),
+and for the report's comparison at equal
 CPU, ``paper`` (the paper's distributed duelling DQN) and ``shared`` (the same with one network shared by all
 predators), each on the world's quick schedule (benchmarks/final_vs_greedy.py) and stopped at ``--cpu-minutes``.
 
@@ -36,28 +38,22 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
 from _smoke import parse_args as smoke_args  # noqa: E402
-from final_vs_greedy import EPISODES_PER_CPU_MINUTE, GAMES_SEED, run_configs  # noqa: E402
+from final_vs_greedy import EPISODES_PER_CPU_MINUTE, run_configs  # noqa: E402
 from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
 from pursuit_marl.training.checkpoint import CHECKPOINTS_DIR  # noqa: E402
 from pursuit_marl.training.config import TrainConfig  # noqa: E402
-from pursuit_marl.training.evaluation import compare_games, play_team  # noqa: E402
-from pursuit_marl.training.prey import committed_prey  # noqa: E402
 from pursuit_marl.training.run import train_group  # noqa: E402
-from pursuit_marl.training.teams import ScriptedTeam  # noqa: E402
-from pursuit_marl.training.trained import load_prey_run, load_run  # noqa: E402
+from pursuit_marl.training.judge import GAMES_SEED, HELD_OUT, OPPONENTS, judge_run, judged_lines  # noqa: E402
 
-METHODS = ("recipe", "paper", "shared")
-HELD_OUT = 5  # the held-out trained prey of run seed k: the world's prey seed k + 5
-OPPONENTS = ("flee", "trained", "held_out")
-NAMES = {"flee": "fleeing prey", "trained": "the world's trained prey (the run's seed: trained against)",
-         "held_out": f"a trained prey it never met (seed + {HELD_OUT})"}
+METHODS = ("recipe", "capture", "paper", "shared")  # recipe: team-hunt; capture: team-capture
 SMOKE = ["--world", "paper-15x15-4v1", "--seeds", "0", "--games", "4", "--set", "episodes=1", "--set", "num_envs=2",
          "--set", "updates_per_episode=1", "--set", "eval_points=0"]
 
 
 def configs(method: str, world: str, seeds: list[int], cpu_minutes: float | None, overrides: dict) -> list[TrainConfig]:
-    if method == "recipe":
-        base = {"recipe": "team-hunt", "preset": world, "progress": False, **overrides}
+    if method in ("recipe", "capture"):
+        base = {"recipe": "team-hunt" if method == "recipe" else "team-capture", "preset": world, "progress": False,
+                **overrides}
         if cpu_minutes:
             base["cpu_minutes"] = cpu_minutes
         return [TrainConfig.from_dict({**base, "seed": s}) for s in seeds]
@@ -97,66 +93,16 @@ def keep_final_checkpoint(run: Path) -> None:
     (run / ".lock").unlink(missing_ok=True)
 
 
-def judge(run_dir: Path, prey_root: Path, games: int) -> dict[str, dict]:
-    """The run's final checkpoint, the greedy and the random team on the same games against each opponent."""
-    run = load_run(run_dir, games)
-    world, seed = run.world, run.config.seed
-    summary = json.loads((run_dir / "summary.json").read_text())
-    teams = {"learned": run.predators, "greedy": ScriptedTeam("greedy", "predator", world),
-             "random": ScriptedTeam("random", "predator", world)}
-    out = {}
-    for opponent in OPPONENTS:
-        if opponent == "flee":
-            prey = ScriptedTeam("flee", "prey", world)
-        else:
-            k = seed + (HELD_OUT if opponent == "held_out" else 0)
-            if not (prey_root / f"seed{k}").is_dir():
-                continue  # no such trained prey committed for this world
-            prey = load_prey_run(prey_root / f"seed{k}", games, world=world).prey
-        played = {name: play_team(world, name, team, prey, games, GAMES_SEED) for name, team in teams.items()}
-        learned = compare_games(played["learned"], played["greedy"], GAMES_SEED)
-        out[opponent] = {"seed": seed, "cpu_minutes": summary["cpu_time"] / 60, "episodes": summary["episodes"],
-                         "learned": learned.a.mean, "greedy": learned.b.mean, "random": played["random"].mean,
-                         "learned_median": learned.a.median, "greedy_median": learned.b.median,
-                         "random_median": played["random"].median, "difference": learned.difference.mean,
-                         "difference_ci95": list(learned.difference.ci95),
-                         "learned_captures": learned.a.captures_per_game,
-                         "greedy_captures": learned.b.captures_per_game,
-                         "learned_idle_when_blind": learned.a.idle_when_blind,
-                         "greedy_idle_when_blind": learned.b.idle_when_blind, "beats_greedy": learned.beats}
-    return out
-
-
-def table(world: str, method: str, judged: list[dict], games: int) -> list[str]:
-    lines = []
-    for opponent in OPPONENTS:
-        rows = [j[opponent] for j in judged if opponent in j]
-        if not rows:
-            continue
-        lines += [f"{world}, {method}, final checkpoint against {NAMES[opponent]}, {games} games (seeds {GAMES_SEED}..)",
-                  "seed  cpu-min  episodes  learned (median)   greedy (median)  difference [95% CI]         "
-                  "captures       idle when blind"]
-        for r in rows:
-            lo, hi = r["difference_ci95"]
-            lines.append(f"{r['seed']:>4}  {r['cpu_minutes']:7.2f}  {r['episodes']:8d}  {r['learned']:7.1f} "
-                         f"({r['learned_median']:6.1f})  {r['greedy']:6.1f} ({r['greedy_median']:5.1f})  "
-                         f"{r['difference']:+8.1f} [{lo:+.1f}, {hi:+.1f}]  {r['learned_captures']:.2f} / "
-                         f"{r['greedy_captures']:.2f}  {r['learned_idle_when_blind']:.0%} / "
-                         f"{r['greedy_idle_when_blind']:.0%}")
-        wins = sum(r["beats_greedy"] for r in rows)
-        lines += [f"{world} ({method}, against {NAMES[opponent]}): {wins} of {len(rows)} seeds beat greedy at the "
-                  f"final checkpoint", ""]
-    return lines
-
-
 def markdown(world: str, method: str, judged: list[dict], games: int) -> list[str]:
     """The table of docs/benchmarks.md: one row per seed and opponent (fleeing prey, the trained prey of the run's
     seed), then a line per opponent with the seeds that beat greedy (the held-out trained prey's in that line
     only)."""
     short = {"flee": "fleeing", "trained": "trained (seed k)", "held_out": f"held-out trained (seed k + {HELD_OUT})"}
     lines = [f"| seed | CPU-min | episodes | prey | learned: mean (median game) | greedy: mean (median game) | "
-             f"learned - greedy [95% CI] | captures per game, learned / greedy | idle when blind, learned / greedy |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             f"learned - greedy [95% CI] | captures per game, learned / greedy / capture team | capture rate, "
+             f"learned / capture team | held where no capture was possible | idle when blind, learned / greedy |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    na = "n/a"  # judged files older than the capture figures
     for j in judged:
         for opponent in ("flee", "trained"):
             r = j.get(opponent)
@@ -165,8 +111,11 @@ def markdown(world: str, method: str, judged: list[dict], games: int) -> list[st
                              f"{r['learned']:.1f} ({r['learned_median']:.0f}) | {r['greedy']:.1f} "
                              f"({r['greedy_median']:.0f}) | {r['difference']:+.1f} [{r['difference_ci95'][0]:+.1f}, "
                              f"{r['difference_ci95'][1]:+.1f}] | {r['learned_captures']:.2f} / "
-                             f"{r['greedy_captures']:.2f} | {r['learned_idle_when_blind']:.0%} / "
-                             f"{r['greedy_idle_when_blind']:.0%} |")
+                             f"{r['greedy_captures']:.2f} / {_fmt(r.get('capture_captures'), '.2f', na)} | "
+                             f"{_fmt(r.get('learned_capture_rate'), '.0%', na)} / "
+                             f"{_fmt(r.get('capture_capture_rate'), '.0%', na)} | "
+                             f"{_fmt(r.get('learned_held_where_uncapturable'), '.1%', na)} | "
+                             f"{r['learned_idle_when_blind']:.0%} / {r['greedy_idle_when_blind']:.0%} |")
     lines.append("")
     for opponent in OPPONENTS:
         rows = [j[opponent] for j in judged if opponent in j]
@@ -174,9 +123,16 @@ def markdown(world: str, method: str, judged: list[dict], games: int) -> list[st
             extra = "" if opponent != "held_out" else " (" + "; ".join(
                 f"seed {r['seed']}: {r['learned']:.0f} ({r['learned_median']:.0f}) against greedy's "
                 f"{r['greedy']:.0f} ({r['greedy_median']:.0f})" for r in rows) + ")"
+            captures = "" if "beats_capture_on_captures" not in rows[0] else (
+                f"; on captures per game {sum(r['beats_greedy_on_captures'] for r in rows)} beat greedy and "
+                f"{sum(r['beats_capture_on_captures'] for r in rows)} the scripted capture team")
             lines.append(f"- against {short[opponent]} prey: **{sum(r['beats_greedy'] for r in rows)} of {len(rows)} "
-                         f"seeds beat greedy** at the final checkpoint ({games} games){extra}")
+                         f"seeds beat greedy** on the return at the final checkpoint ({games} games){captures}{extra}")
     return lines
+
+
+def _fmt(value, spec: str, missing: str) -> str:
+    return missing if value is None else format(value, spec)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -207,14 +163,14 @@ def main(argv: list[str] | None = None) -> int:
                 return 0
             if not args.judge_only:
                 train(configs(args.method, args.world, seeds, args.cpu_minutes, overrides), out, args.workers)
-            judged = [judge(out / f"seed{s}", committed_prey() / args.world, args.games) for s in seeds]
+            judged = [judge_run(out / f"seed{s}", args.games, GAMES_SEED) for s in seeds]
             result = {"world": args.world, "method": args.method, "games": args.games, "games_seed": GAMES_SEED,
                       "judged": judged}
             (out / "judged.json").write_text(json.dumps(result, indent=1) + "\n")
     except (ConfigError, CheckpointError, ValueError, OSError) as err:
         print(f"recipe_runs: error: {err}", file=sys.stderr)
         return 2
-    print("\n".join(table(args.world, args.method, judged, args.games)))
+    print("\n".join(judged_lines(args.world, args.method, judged, args.games)))
     return 0
 
 

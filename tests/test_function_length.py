@@ -11,9 +11,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 60
-TEMPORARY_EXCEPTIONS = {
-    "src/pursuit_marl/env/reference.py",  # the lead is splitting it
-}
+TEMPORARY_EXCEPTIONS: set[str] = set()  # none: a file listed here is skipped until its functions are split
 
 
 def long_functions(root: Path = ROOT, max_lines: int = MAX_LINES) -> list[tuple[str, int, str, int]]:

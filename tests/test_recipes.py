@@ -37,7 +37,7 @@ def test_options_given_beside_the_recipe_win_and_world_fields_merge():
 
 
 def test_an_unknown_recipe_is_a_one_line_error(capsys, tmp_path):
-    with pytest.raises(ConfigError, match="unknown recipe 'fast'; choose one of: team-hunt"):
+    with pytest.raises(ConfigError, match="unknown recipe 'fast'; choose one of: team-capture, team-hunt"):
         recipe_settings("fast", "paper-15x15-4v1")
     assert main(["train", "--recipe", "fast", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -16,12 +16,12 @@ from ..errors import CheckpointError, ConfigError
 from .experiments import cmd_plot, cmd_reproduce, cmd_report
 from .parser import build_parser
 from .play import cmd_demo, cmd_render
-from .train import cmd_evaluate, cmd_train
+from .train import cmd_evaluate, cmd_judge, cmd_train
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: The function that runs each command of :func:`build_parser` (it returns the exit code).
-COMMANDS = {"render": cmd_render, "demo": cmd_demo, "train": cmd_train, "evaluate": cmd_evaluate,
+COMMANDS = {"render": cmd_render, "demo": cmd_demo, "train": cmd_train, "evaluate": cmd_evaluate, "judge": cmd_judge,
             "reproduce": cmd_reproduce, "plot": cmd_plot, "report": cmd_report}
 
 

@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"pursuit-marl {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", title="commands")
     parser.commands = sub.choices
-    for add in (_add_render, _add_demo, _add_train, _add_evaluate, _add_reproduce, _add_plot, _add_report):
+    for add in (_add_render, _add_demo, _add_train, _add_evaluate, _add_judge, _add_reproduce, _add_plot, _add_report):
         add(sub)
     return parser
 
@@ -104,6 +104,27 @@ def _add_train(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="override a world (PursuitConfig) field, e.g. --set num_obstacles=40 (repeatable)")
     add_train_options(p)  # one option per TrainConfig field: --seed, --algo, --episodes, --lr, ...
+
+
+def _add_judge(sub) -> None:
+    p = sub.add_parser("judge", formatter_class=HelpFormatter,
+                       help="judge runs' final checkpoints as the committed recipe runs are: against fleeing, trained "
+                            "and held-out prey, beside greedy, capture and random, on the return and on captures",
+                       description="Judge each run's final checkpoint as a user would (training/judge.py): it plays as "
+                                   "it ships on --games fixed games beside the scripted greedy, capture and random "
+                                   "teams, against fleeing prey, its world's committed trained prey of its seed and a "
+                                   "held-out one (seed + 5), and is compared game by game with greedy and the capture "
+                                   "team on the world's return and on captures per game.")
+    p.add_argument("runs", nargs="+", metavar="RUN", help="training run directories (one per seed)")
+    p.add_argument("--games", type=int, default=1000, help="games per opponent (parallel worlds), >= 2")
+    p.add_argument("--seed", type=int, default=None, help="world e plays seed + e (default: 500000000, the judged "
+                                                        "games of results/recipe)")
+    p.add_argument("--opponents", default="flee,trained,held_out",
+                   help="comma-separated, of flee, trained, held_out (default: all three)")
+    p.add_argument("--walls-count", action="store_true",
+                   help="judge under the walls-count capture rule (beyond the paper: walls and obstacles count toward "
+                        "a capture) instead of the run's own")
+    p.add_argument("--json", default=None, metavar="PATH", help="also write the judged rows as JSON to PATH")
 
 
 def _add_evaluate(sub) -> None:

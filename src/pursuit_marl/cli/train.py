@@ -217,3 +217,23 @@ def evaluation_table(result: dict, names: list[str], comparisons) -> str:
                  "when blind: steps in which a predator that sees no prey stays or attacks an empty cell; P: "
                  "cooperative capability, smaller = more equal shares)")
     return "\n".join(lines)
+
+
+def cmd_judge(args) -> int:
+    """Judge each run's final checkpoint (training/judge.py) and print the table; --json writes the rows."""
+    from ..training.judge import GAMES_SEED, OPPONENTS, judge_run, judged_lines
+    from ..training.rundir import load_run_config
+
+    opponents = tuple(o for o in args.opponents.split(",") if o)
+    if args.games < 2 or not opponents or any(o not in OPPONENTS for o in opponents):
+        raise ConfigError(f"judge: --games must be >= 2 and --opponents a comma-separated list of "
+                          f"{', '.join(OPPONENTS)} (got --games {args.games}, --opponents {args.opponents!r})")
+    seed = GAMES_SEED if args.seed is None else args.seed
+    judged = [judge_run(run, args.games, seed, opponents, walls_count=args.walls_count) for run in args.runs]
+    world = load_run_config(Path(args.runs[0])).preset
+    print("\n".join(judged_lines(world, "judged", judged, args.games)))
+    if args.json:
+        Path(args.json).write_text(json.dumps({"games": args.games, "games_seed": seed, "runs": args.runs,
+                                               "judged": judged}, indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return 0

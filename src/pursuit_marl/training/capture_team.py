@@ -63,6 +63,9 @@ class CaptureTeam(Team):
                                     for a in self.anchors], dtype=torch.int64)
         self.capacity = geometry.capture_capacity_table(s)
         self.groups = max(1, min(world.num_prey, world.num_predators // world.capture_threshold))
+        rows, cols = torch.meshgrid(torch.arange(world.height), torch.arange(world.width), indexing="ij")
+        self.cells = torch.stack([rows.reshape(-1), cols.reshape(-1)], -1)  # (HW, 2) every cell of the grid
+        self.sectors = self._sectors()  # (N, HW) each predator's part of the grid to search
         self.memory: dict[str, torch.Tensor] | None = None
 
     def describe(self):
@@ -233,9 +236,9 @@ class CaptureTeam(Team):
         predator, so that the team spreads out), ties by a random draw."""
         E, N = env.predator_pos.shape[:2]
         staleness = (env.step_count[:, None, None] - self.memory["seen_at"]).clamp(max=SEARCH_HORIZON)  # (E, H, W)
-        cells = self._grid_cells()  # (HW, 2)
+        cells = self.cells
         d = (env.predator_pos[:, :, None] - cells).abs().amax(-1).double()  # (E, N, HW)
-        weight = torch.where(self._sectors()[None], 1.0, 0.25)  # (1, N, HW) a predator looks in its sector first
+        weight = torch.where(self.sectors[None], 1.0, 0.25)  # (1, N, HW) a predator looks in its sector first
         tie = (cells[:, 0] * 7 + cells[:, 1] * 13) % 29  # (HW,) scrambled by the draw below
         score = staleness.reshape(E, 1, -1).double() * weight - d + noise[..., :1].double() * tie / 1000
         return cells[score.argmax(-1)]
@@ -246,14 +249,9 @@ class CaptureTeam(Team):
         N = cfg.num_predators
         rows_of = max(r for r in range(1, int(N ** 0.5) + 1) if N % r == 0)
         cols_of = N // rows_of
-        cells = self._grid_cells()
+        cells = self.cells
         block = (cells[:, 0] * rows_of // cfg.height) * cols_of + cells[:, 1] * cols_of // cfg.width  # (HW,)
         return block[None] == torch.arange(N)[:, None]
-
-    def _grid_cells(self):
-        cfg = self.world
-        rows, cols = torch.meshgrid(torch.arange(cfg.height), torch.arange(cfg.width), indexing="ij")
-        return torch.stack([rows.reshape(-1), cols.reshape(-1)], -1)
 
     def _step_toward(self, env, me, goal, noise):
         """The move (0-8) that brings each predator nearest its goal (8-neighbour distance, then the straight line,

@@ -64,6 +64,12 @@ class TrainConfig:
     flee_share: float = 0.0
     """With trained prey (prey_checkpoint): the share of each run's worlds whose prey flee (scripted) instead, a
     mixture of opponents to train against, in [0, 1) (evaluations play each opponent on its own)."""
+    teacher: str | None = None
+    """Beyond the paper (the team-capture recipe): a scripted predator team ('capture': training/capture_team.py)
+    that plays teacher_share of each run's worlds while the predators learn; its moves go to the learner's replay
+    like the learner's own (learning from demonstrations). Evaluations play the learned team alone."""
+    teacher_share: float = 0.5
+    """With a teacher: the share of each run's worlds it plays, in (0, 1), spread evenly over the worlds."""
     prey_train_episodes: int = 100
     """With prey 'learned': episodes the prey learn before they are frozen, >= 0."""
     team: str = "predator"
@@ -187,13 +193,7 @@ class TrainConfig:
             need(isinstance(getattr(self, name), bool), name, "allowed is true or false")
         need(isinstance(self.device, str) and (self.device == "cpu" or self.device.startswith("cuda")), "device",
              "use 'cpu' or 'cuda[:i]'")
-        need(is_number(self.flee_share) and 0 <= self.flee_share < 1, "flee_share", "allowed is 0 <= flee_share < 1")
-        need(not (self.flee_share and not self.prey_checkpoint), "flee_share",
-             "it mixes fleeing prey into trained prey: give --prey learned --prey-checkpoint PATH")
-        need(not (self.prey_checkpoint and self.prey != "learned"), "prey_checkpoint",
-             "a prey checkpoint is only used with --prey learned")
-        need(not (self.team == "prey" and self.prey == "learned"), "team",
-             "--team prey trains the prey already; leave --prey at its default")
+        self._validate_company(need)
         try:
             learner = self.learner_config()
         except ConfigError as err:
@@ -206,6 +206,21 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig (algo {self.algo}): one network shared by the {agents} agents "
                               f"(mode centralised) needs the agent index in its input to tell them apart; leave "
                               f"obs_agent_index on (drop --set obs_agent_index=false) or use --mode distributed")
+
+    def _validate_company(self, need) -> None:
+        """The checks of whom the team plays with and against: the opponents' mixture, the teacher."""
+        need(is_number(self.flee_share) and 0 <= self.flee_share < 1, "flee_share", "allowed is 0 <= flee_share < 1")
+        need(not (self.flee_share and not self.prey_checkpoint), "flee_share",
+             "it mixes fleeing prey into trained prey: give --prey learned --prey-checkpoint PATH")
+        need(self.teacher in (None, "capture", "capture-global", "greedy"), "teacher",
+             "choose 'capture' (the scripted capture team), 'capture-global' or 'greedy', or none")
+        need(is_number(self.teacher_share) and 0 < self.teacher_share < 1, "teacher_share",
+             "allowed is 0 < teacher_share < 1")
+        need(not (self.teacher and self.team != "predator"), "teacher", "a teacher plays predators: --team predator")
+        need(not (self.prey_checkpoint and self.prey != "learned"), "prey_checkpoint",
+             "a prey checkpoint is only used with --prey learned")
+        need(not (self.team == "prey" and self.prey == "learned"), "team",
+             "--team prey trains the prey already; leave --prey at its default")
 
     # ------------------------------------------------------------------ derived
     def world(self) -> PursuitConfig:

@@ -53,20 +53,32 @@ class Recipe:
                 "prey_checkpoint": str(portable(committed_prey() / preset / "seed{seed}")), "env": dict(self.world)}
 
 
+_TEAM_HUNT_SCHEDULES = {
+    "paper-15x15-4v1": dict(episodes=320, num_envs=64, updates_per_episode=32, batch_size=512, lr=5e-4,
+                            target_update=400, replay_capacity=2**17),
+    "paper-20x20-8v2": dict(episodes=400, num_envs=16, updates_per_episode=64, batch_size=256, lr=1e-3,
+                            target_update=200, replay_capacity=2**17),
+}
+_TEAM_HUNT = dict(algo="dueling_dqn", mode="centralised", shaping=3.0, search_shaping=3.0, prey="learned",
+                  flee_share=0.5, eps_scale=True, eval_points=10, checkpoint_every=50)
+
 RECIPES: dict[str, Recipe] = {
     "team-hunt": Recipe(
         name="team-hunt",
         summary="one shared network that knows what its team has seen, shaped toward the prey and the search, "
                 "trained against trained and fleeing prey",
-        settings=dict(algo="dueling_dqn", mode="centralised", shaping=3.0, search_shaping=3.0, prey="learned",
-                      flee_share=0.5, eps_scale=True, eval_points=10, checkpoint_every=50),
+        settings=_TEAM_HUNT,
         world=dict(obs_team_sightings=True, obs_team_coverage=True),
-        schedules={
-            "paper-15x15-4v1": dict(episodes=320, num_envs=64, updates_per_episode=32, batch_size=512, lr=5e-4,
-                                    target_update=400, replay_capacity=2**17),
-            "paper-20x20-8v2": dict(episodes=400, num_envs=16, updates_per_episode=64, batch_size=256, lr=1e-3,
-                                    target_update=200, replay_capacity=2**17),
-        },
+        schedules=_TEAM_HUNT_SCHEDULES,
+    ),
+    "team-capture": Recipe(
+        name="team-capture",
+        summary="team-hunt's shared network and team memory, learning from a reward that pays captures only (the "
+                "paper's sparse reward without its move penalty), with the scripted capture team's moves in half of "
+                "its worlds (demonstrations in its replay)",
+        settings={**_TEAM_HUNT, "teacher": "capture", "teacher_share": 0.5, "cpu_minutes": 10.0},
+        world=dict(obs_team_sightings=True, obs_team_coverage=True, reward_mode="sparse", move_penalty=0.0),
+        schedules=_TEAM_HUNT_SCHEDULES,
     ),
 }
 

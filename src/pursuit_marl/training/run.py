@@ -49,6 +49,7 @@ from .metrics import MetricsLog, metric_columns
 from .prey import load_prey_into
 from .rollout import GameTotals, play_games, updates_after_game
 from .rundir import EVAL_FILE, METRICS_FILE, SUMMARY_FILE, check_resumable, holds_run, is_finished, run_directory
+from .capture_team import scripted
 from .teams import LearningTeam, build_teams, epsilon_schedule, teams_by_side
 
 
@@ -206,6 +207,8 @@ class _RunGroup:
         self.env = PursuitEnv(world, num_envs=S * E, device=device, seed=0)
         self.teams = build_teams(base, world, device, seeds=[c.seed for c in self.configs])
         self.predators, self.prey = teams_by_side(self.teams)
+        if base.teacher:  # a scripted team plays some worlds, its moves stored as the learners' (config.teacher)
+            self.predators.teacher = scripted(base.teacher, "predator", world)
         if base.prey_checkpoint:  # trained prey, frozen (the runs' own checkpoints, if any, follow)
             for r, c in enumerate(self.configs):
                 load_prey_into(self.prey, c.prey_path(), r)

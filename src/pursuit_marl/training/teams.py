@@ -118,6 +118,13 @@ class ScriptedTeam(Team):
         return {"side": self.side, "scripted": self.name}
 
 
+def teaching_worlds(share: float, worlds: int, runs: int) -> torch.Tensor:
+    """(runs * worlds,) bool: the worlds a teacher plays, ``share`` of each run's spread evenly (world e when
+    floor((e + 1) * share) > floor(e * share)): apart from the first worlds, where flee_share puts fleeing prey."""
+    e = torch.arange(worlds, dtype=torch.float64)
+    return (torch.floor((e + 1) * share) > torch.floor(e * share)).repeat(runs)
+
+
 def scripted_team(name: str, side: str, world: PursuitConfig | None = None) -> ScriptedTeam:
     """A scripted team ('random'/'greedy' predators, 'random'/'flee' prey); an unknown name is a clear error now.
     (training/capture_team.scripted also knows the capture team.)
@@ -146,6 +153,8 @@ class LearningTeam(Team):
         self.acts_on_map = bool(learner.config.global_state)  # the agents' networks take the global map as input
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
+        self.teacher: Team | None = None  # a scripted team playing some worlds while it learns (config.teacher,
+        # set by the training loop: training/run.py)
         self._losses: list[torch.Tensor] = []  # (n_nets,) per update since the last take_losses
 
     @property
@@ -165,7 +174,12 @@ class LearningTeam(Team):
         view, feat = team_obs(obs, self.side)
         eps = self.play_epsilon if self.frozen else epsilon
         kwargs = {"global_map": global_map} if self.acts_on_map else {}
-        return self.learner.act(view, feat, eps, **kwargs)
+        actions = self.learner.act(view, feat, eps, **kwargs)
+        if self.teacher is not None and not self.frozen:  # the teacher's worlds: its moves, stored as the team's
+            taught = teaching_worlds(self.config.teacher_share, env.num_envs // self.learner.num_runs,
+                                     self.learner.num_runs).to(actions.device)
+            actions = torch.where(taught[:, None], self.teacher.act(env, obs, epsilon, global_map), actions)
+        return actions
 
     def observe(self, obs, actions, res, global_map, next_global_map):
         if self.frozen:  # a recurrent learner's worlds that reset start from a zero state

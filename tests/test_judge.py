@@ -1,0 +1,99 @@
+"""The library's judge of a run (training/judge.py, `pursuit-marl judge`), the teacher option and the team-capture
+recipe."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from helpers import TINY_WORLD, smallest_run_config
+from pursuit_marl.cli import main
+from pursuit_marl.env import PursuitConfig, PursuitEnv
+from pursuit_marl.errors import ConfigError
+from pursuit_marl.training.capture_team import scripted
+from pursuit_marl.training.config import TrainConfig
+from pursuit_marl.training.judge import judge_run
+from pursuit_marl.training.run import train
+from pursuit_marl.training.teams import LearningTeam, make_learner, teaching_worlds
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    return train(smallest_run_config(), tmp_path_factory.mktemp("judge") / "run")
+
+
+def test_judge_run_compares_the_final_checkpoint_with_greedy_and_the_capture_team(small_run):
+    judged = judge_run(small_run, games=6, seed=77, opponents=("flee",))
+    assert set(judged) == {"flee"}
+    row = judged["flee"]
+    for team in ("learned", "greedy", "capture", "random"):
+        assert {team, f"{team}_median", f"{team}_captures", f"{team}_capture_rate",
+                f"{team}_held_where_uncapturable"} <= set(row)
+    # the verdicts follow from their intervals: on the return (and the median game), and on captures
+    assert row["beats_greedy"] == (row["difference_ci95"][0] > 0 and row["learned_median"] > row["greedy_median"])
+    assert row["beats_capture_on_captures"] == (row["capture_captures_difference_ci95"][0] > 0)
+    assert row["greedy_captures_difference"] == pytest.approx(row["learned_captures"] - row["greedy_captures"])
+    assert row["games"] == 6 and row["games_seed"] == 77 and row["capture_rule"] == "the paper's"
+    walls = judge_run(small_run, games=6, seed=77, opponents=("flee",), walls_count=True)["flee"]
+    assert walls["capture_rule"] == "walls count"
+
+
+def test_judge_command_prints_the_table_and_writes_json(small_run, tmp_path, capsys):
+    out = tmp_path / "judged.json"
+    assert main(["judge", str(small_run), "--games", "4", "--opponents", "flee", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "beat greedy on the return" in text and "beat the capture team on the return" in text
+    saved = json.loads(out.read_text())
+    assert saved["games"] == 4 and saved["judged"][0]["flee"]["seed"] == 0
+
+
+def test_judge_command_refuses_an_unknown_opponent(small_run, capsys):
+    assert main(["judge", str(small_run), "--opponents", "flee,wolves"]) == 2
+    assert "--opponents" in capsys.readouterr().err
+
+
+def test_teaching_worlds_spread_the_share_evenly_over_each_run():
+    taught = teaching_worlds(0.5, 8, 2)
+    assert taught.tolist() == [False, True] * 8
+    assert int(teaching_worlds(0.25, 8, 1).sum()) == 2
+
+
+def test_a_teacher_plays_its_worlds_while_the_team_learns():
+    cfg = smallest_run_config(teacher="capture", teacher_share=0.5, num_envs=4)
+    world = cfg.world()
+    env = PursuitEnv(world, num_envs=4, seed=5)
+    obs = env.reset()
+    learner = make_learner(cfg.algo, cfg.learner_config(), world, "predator", torch.device("cpu"), (0,), 4)
+    team = LearningTeam("predator", learner, cfg)
+    team.teacher = scripted("capture", "predator", world)
+    actions = team.act(env, obs, 1.0, None)
+    alone = scripted("capture", "predator", world).act(env, obs, 1.0, None)
+    taught = teaching_worlds(0.5, 4, 1)
+    assert torch.equal(actions[taught], alone[taught])
+    team.frozen = True  # playing as it ships: the learned team alone
+    frozen = team.act(env, obs, 0.0, None)
+    assert torch.equal(frozen, learner.act(obs.predator_view, obs.predator_features, 0.0))
+
+
+def test_a_run_with_a_teacher_trains(tmp_path):
+    run = train(smallest_run_config(teacher="capture"), tmp_path / "taught")
+    assert json.loads((run / "config.json").read_text())["teacher"] == "capture"
+
+
+def test_teacher_settings_are_checked():
+    with pytest.raises(ConfigError, match="teacher"):
+        smallest_run_config(teacher="wolves")
+    with pytest.raises(ConfigError, match="teacher_share"):
+        smallest_run_config(teacher="capture", teacher_share=1.0)
+
+
+def test_the_team_capture_recipe_learns_from_captures_beside_the_capture_team():
+    cfg = TrainConfig.from_dict({"recipe": "team-capture", "preset": "paper-15x15-4v1"})
+    world = cfg.world()
+    assert cfg.teacher == "capture" and world.reward_mode == "sparse" and world.move_penalty == 0
+    assert world.capture_counts_walls is False  # judged under the paper's capture rule
+    assert cfg.learner_config().mode == "centralised" and world.obs_team_sightings and cfg.prey_checkpoint
+    assert PursuitConfig.preset("paper-15x15-4v1").reward_mode == "graded"  # the paper's worlds stay as they are
+    assert TINY_WORLD["num_predators"] == 2
