@@ -48,7 +48,10 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
             assert 0.0 <= row["learned_idle_when_blind"] <= 1.0 and row["greedy_idle_when_blind"] < 0.3
             assert row["learned_attacks_when_blind"] <= row["learned_idle_when_blind"]
             assert row["greedy_attacks_when_blind"] == 0.0  # greedy attacks only a prey next to it
-            assert row["walk_difference"] == pytest.approx(row["walk_when_blind"] - row["greedy"])
+            assert row["walk_when_blind_difference"] == pytest.approx(row["walk_when_blind"] - row["greedy"])
+            # judged by captures too, beside the scripted capture team (training/judge.py)
+            assert row["greedy_captures_difference"] == pytest.approx(row["learned_captures"] - row["greedy_captures"])
+            assert "capture_captures" in row and "beats_capture_on_captures" in row
     assert fvg.main(argv[:10] + ["--prey-dir", str(tmp_path / "none")]) == 2
     assert "no trained prey" in capsys.readouterr().err
     assert fvg.main(argv[:10] + ["--prey", "flee,wolves"]) == 2
