@@ -99,3 +99,34 @@ def test_the_reports_recipe_section_counts_seeds_and_shares_of_greedy_from_the_j
     assert len(paper_rows) == 2 and all("0 of 3" in line for line in paper_rows) and "| 10% |" in paper_rows[1]
     (finding,) = recipe_findings(results)
     assert "2 of 3 seeds against scripted fleeing prey (the paper's method: 0 of 3)" in finding
+
+
+def _capture_row(seed: int, learned: float, capture: float, held: float) -> dict:
+    row = {"seed": seed}
+    for team, captures in (("learned", learned), ("greedy", 0.0), ("capture", capture)):
+        row.update({f"{team}_captures": captures, f"{team}_capture_rate": min(1.0, captures),
+                    f"{team}_held_where_uncapturable": held if team == "learned" else 0.0})
+    row["beats_capture_on_captures"] = learned > capture
+    return row
+
+
+def test_the_report_says_how_the_recipes_return_is_earned(tmp_path):
+    """With the recipe runs judged by captures (judged-captures.json), the section has a table of captures per game
+    and the share held where no capture was possible, and the first screen a finding that says the team holds."""
+    from pursuit_marl.experiments.reporting.recipe_results import capture_findings, recipe_markdown
+
+    results = tmp_path / "quick"
+    results.mkdir()
+    world = tmp_path / "recipe" / "paper-15x15-4v1"
+    _write_judged(world / "judged.json", [(300.0, 100.0, True)] * 3)
+    assert capture_findings(results) == ()  # judged on the return only: nothing said of captures
+    rows = [(0.1, 3.0, 0.99), (0.05, 3.0, 0.98), (0.02, 3.0, 1.0)]
+    judged = [{"flee": _capture_row(s, *r)} for s, r in enumerate(rows)]
+    (world / "judged-captures.json").write_text(json.dumps({"games": 300, "games_seed": 5, "judged": judged}))
+    text = "\n".join(recipe_markdown(results))
+    assert "How its return is earned, under the paper's capture rule" in text
+    line = next(x for x in text.splitlines() if x.startswith("| scripted fleeing prey | the recipe"))
+    assert "| 0.05 (0.02-0.1) |" in line and "| 99% |" in line and "| 0 of 3 |" in line
+    (finding,) = capture_findings(results)
+    assert "holds the prey and does not capture" in finding and "captures 0.05 prey per game" in finding
+    assert "the scripted capture team 3" in finding

@@ -210,3 +210,33 @@ def test_t_ci95_warns_and_is_the_student_t_interval():
     assert t_ci95 is mean_ci95 and t_ci95([1.0, 2.0, 3.0])[0] == 2.0
     with pytest.raises(AttributeError, match="has no attribute 't_ci9'"):
         inference.t_ci9  # noqa: B018
+
+
+def test_a_learners_old_ten_argument_observe_warns_and_stores_the_same_step():
+    """learner.observe(view, features, actions, ...) as it was called before the Transition: it still stores the
+    step, with the one wording of a deprecation."""
+    import torch
+
+    from pursuit_marl.env import PursuitConfig, PursuitEnv
+    from pursuit_marl.learners import Transition
+    from pursuit_marl.training.teams import make_learner
+    from helpers import smallest_run_config
+
+    cfg = smallest_run_config()
+    world = cfg.world()
+    env = PursuitEnv(world, num_envs=2, seed=0)
+    obs = env.reset()
+    built = [make_learner(cfg.algo, cfg.learner_config(), world, "predator", torch.device("cpu"), (0,), 2)
+             for _ in range(2)]
+    actions = built[0].act(obs.predator_view, obs.predator_features, 1.0)
+    res = env.step(actions, torch.zeros(2, world.num_prey, dtype=torch.int64))
+    args = (obs.predator_view, obs.predator_features, actions, res.predator_rewards, res.terminated, res.truncated,
+            res.obs.predator_view, res.obs.predator_features, res.info.final_obs.predator_view,
+            res.info.final_obs.predator_features)
+    built[0].observe(Transition(*args))
+    with pytest.warns(DeprecationWarning, match=r"observe\(view, features, actions, \.\.\.\) is deprecated and will "
+                                                r"be removed in pursuit-marl"):
+        built[1].observe(*args)
+    assert torch.equal(built[0].replay_positions(0), built[1].replay_positions(0))
+    a, b = (learner.replay_changes(0) for learner in built)
+    assert a and a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 from typing import Any, Callable, ClassVar, Sequence
 
 import torch
@@ -30,6 +31,7 @@ from torch import nn
 
 from ..checks import is_int
 from ..errors import ConfigError
+from ..renamed import warn_renamed
 from .config import LearnerConfig
 from .ensemble import clip_grad_norm_per_member_
 from .optim import MemberAdam
@@ -129,6 +131,24 @@ class AgentLayout:
 
 
 # ---------------------------------------------------------------------- the base class
+def _taking_old_arguments(observe: Callable) -> Callable:
+    """``observe(step)``, also called the old way, ``observe(view, features, actions, rewards, terminated, truncated,
+    next_view, next_features, final_view, final_features, global_map=..., ...)``: a Transition of those, with a
+    warning (the fields are in that order)."""
+
+    @functools.wraps(observe)
+    def taking(self, *args, **kwargs):
+        if len(args) == 1 and not kwargs and isinstance(args[0], Transition):
+            return observe(self, args[0])
+        if not args and set(kwargs) == {"step"}:
+            return observe(self, kwargs["step"])
+        warn_renamed(f"{type(self).__name__}.observe(view, features, actions, ...)",
+                     f"{type(self).__name__}.observe(Transition(view, features, actions, ...))")
+        return observe(self, Transition(*args, **kwargs))
+
+    return taking
+
+
 class EnsembleLearner:
     """What every learner shares (see the module docstring).
 
@@ -164,6 +184,13 @@ class EnsembleLearner:
       :meth:`load_replay_changes`, :meth:`replay_slots`;
     - attributes: ``config``, ``num_runs``, ``members_per_run``, ``num_updates``.
     """
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        # a learner's observe takes one Transition; users' code written for the old ten-argument form keeps working
+        super().__init_subclass__(**kwargs)
+        if "observe" in cls.__dict__:
+            cls.observe = _taking_old_arguments(cls.__dict__["observe"])
+
 
     config_cls: ClassVar[type[LearnerConfig]] = LearnerConfig
     on_policy: ClassVar[bool] = False

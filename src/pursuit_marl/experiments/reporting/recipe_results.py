@@ -103,8 +103,77 @@ def recipe_markdown(results: Path) -> list[str]:
              "the recipe's CPU time (the tables give each one's). Data: "
              f"`{root.as_posix()}/<world>/judged.json` (benchmarks/recipe_runs.py).", ""]
     for world in worlds:
-        lines += _world_table(root, world)
+        lines += _world_table(root, world) + _capture_table(root, world)
     return lines
+
+
+# ---------------------------------------------------------------------------- how the recipe's return is earned
+CAPTURE_FILES = (("judged-captures.json", "the paper's capture rule"),
+                 ("judged-captures-walls.json", "the walls-count capture rule (beyond the paper)"))
+CAPTURE_TEAMS = (("learned", "the recipe (team-hunt)"), ("greedy", "scripted greedy predators"),
+                 ("capture", "the scripted capture team"))
+
+
+def _captures_judged(root: Path, world: str, name: str) -> dict | None:
+    path = root / world / name
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _capture_cells(rows: list[dict], team: str) -> str:
+    """A team's captures per game (median over seeds, and their range), capture rate and held share."""
+    captures = [r[f"{team}_captures"] for r in rows]
+    rate = [r[f"{team}_capture_rate"] for r in rows]
+    held = [r[f"{team}_held_where_uncapturable"] for r in rows]
+    return (f"{fmt(statistics.median(captures))} ({fmt(min(captures))}-{fmt(max(captures))}) | "
+            f"{fmt(100 * statistics.median(rate))}% | {fmt(100 * statistics.median(held))}%")
+
+
+def _capture_table(root: Path, world: str) -> list[str]:
+    """How the recipe's return is earned, beside greedy and the scripted capture team: per capture rule and
+    opponent, captures per game, the capture rate and the share of the hit reward earned where no capture was
+    possible (training/captures.py)."""
+    lines = []
+    for name, rule in CAPTURE_FILES:
+        judged = _captures_judged(root, world, name)
+        if judged is None:
+            continue
+        lines += [f"How its return is earned, under {rule}: {judged['games']} fixed games per seed (seeds from "
+                  f"{judged['games_seed']}), `{(root / world / name).as_posix()}` (`pursuit-marl judge`):", "",
+                  "| opponent | team | captures per game, median over seeds (range) | capture rate (median) | hit "
+                  "reward earned where no capture was possible (median) | seeds that beat the capture team on "
+                  "captures |", "|---|---|---|---|---|---|"]
+        for opponent, label in OPPONENTS:
+            rows = [j[opponent] for j in judged["judged"] if opponent in j]
+            for team, team_label in CAPTURE_TEAMS if rows else ():
+                beats = (f"{sum(r['beats_capture_on_captures'] for r in rows)} of {len(rows)}" if team == "learned"
+                         else "-")
+                lines.append(f"| {label} | {team_label} | {_capture_cells(rows, team)} | {beats} |")
+        lines.append("")
+    return lines
+
+
+def capture_findings(results: Path) -> tuple[str, ...]:
+    """One finding line per world whose recipe runs were judged by captures: the team the graded reward trains
+    holds the prey where no capture can happen, and does not capture; the scripted capture team does."""
+    root = recipe_root(results)
+    lines = []
+    for world in _recipe_worlds(root):
+        judged = _captures_judged(root, world, CAPTURE_FILES[0][0])
+        if judged is None:
+            continue
+        parts = []
+        for opponent, label in OPPONENTS:
+            rows = [j[opponent] for j in judged["judged"] if opponent in j]
+            if rows:
+                med = lambda key: statistics.median(r[key] for r in rows)  # noqa: E731
+                parts.append(f"against {label} it captures {fmt(med('learned_captures'))} prey per game (median over "
+                             f"{len(rows)} seeds; greedy {fmt(med('greedy_captures'))}, the scripted capture team "
+                             f"{fmt(med('capture_captures'))}), and earns {fmt(100 * med('learned_held_where_uncapturable'))}% "
+                             f"of its hit reward on prey standing where no capture is possible")
+        lines.append(f"**Beyond the paper, {world}: under the paper's graded reward the best team found holds the prey "
+                     f"and does not capture.** The recipe's final checkpoints: {'; '.join(parts)} (a held prey pays "
+                     f"9 a step, a capture 16 once; section \"Beyond the paper\").")
+    return tuple(lines)
 
 
 def recipe_findings(results: Path) -> tuple[str, ...]:
@@ -127,4 +196,4 @@ def recipe_findings(results: Path) -> tuple[str, ...]:
         lines.append(f"**Beyond the paper, {world}: the project's recipe beats the scripted greedy team** at its final "
                      f"checkpoint (paired CI above 0 and median game above greedy's) in {', '.join(parts)}, "
                      f"after {fmt(cpu)} CPU-minutes per seed (section \"Beyond the paper\").")
-    return tuple(lines)
+    return tuple(lines) + capture_findings(results)
