@@ -26,7 +26,7 @@ from _smoke import parse_args  # noqa: E402
 from pursuit_marl.experiments.specs.figures import BUDGETS, run_config, spec_for  # noqa: E402
 from pursuit_marl.training import run as run_module  # noqa: E402
 from pursuit_marl.training.checkpoint import CHECKPOINTS_DIR, REPLAY_DIR  # noqa: E402
-from pursuit_marl.training.settings import apply_settings  # noqa: E402
+from pursuit_marl.training.config_options import apply_settings  # noqa: E402
 
 SMOKE = ["--episodes", "2", "--every", "1", "--runs", "fig4/graded", "--set", "max_steps=10", "--set", "num_envs=2",
          "--set", "updates_per_episode=1"]

@@ -47,7 +47,7 @@ from pursuit_marl.training.config import TrainConfig  # noqa: E402
 from pursuit_marl.training.hybrids import WalkWhenBlind  # noqa: E402
 from pursuit_marl.training.prey import COMMITTED_PREY, committed_prey  # noqa: E402
 from pursuit_marl.training.run import train_group  # noqa: E402
-from pursuit_marl.training.settings import train_settings  # noqa: E402
+from pursuit_marl.training.config_options import train_settings  # noqa: E402
 from pursuit_marl.training.judge import GAMES_SEED, judge_run  # noqa: E402
 
 # Episodes the quick schedule of each world plays per CPU-minute on this project's 2-core machine with both

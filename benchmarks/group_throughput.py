@@ -50,7 +50,7 @@ SMOKE = ["--episodes", "1", "--rounds", "1", "--seeds", "2", "--min-time", "0.05
 
 def quick_config(episodes: int, seed: int, settings: list[str] = ()):
     from pursuit_marl.experiments.specs.figures import BUDGETS, FIGURES, run_config
-    from pursuit_marl.training.settings import apply_settings
+    from pursuit_marl.training.config_options import apply_settings
 
     fig = FIGURES["fig4"]
     config = run_config(fig, fig.variant("graded"), BUDGETS["quick"], seed)

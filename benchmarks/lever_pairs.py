@@ -29,7 +29,7 @@ from pursuit_marl.training.evaluation import compare_games, play_team  # noqa: E
 from pursuit_marl.training.metrics import paired_difference  # noqa: E402
 from pursuit_marl.training.prey import committed_prey  # noqa: E402
 from pursuit_marl.training.teams import ScriptedTeam  # noqa: E402
-from pursuit_marl.training.trained import load_prey_run, load_run  # noqa: E402
+from pursuit_marl.training.loaded_run import load_prey_run, load_run  # noqa: E402
 
 SMOKE = ["--games", "4", "--seeds", "0"]
 

@@ -25,7 +25,7 @@ from pursuit_marl.training.evaluation import compare_teams
 from pursuit_marl.training.metrics import TIMING_COLUMNS
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import scripted_team
-from pursuit_marl.training.trained import load_run
+from pursuit_marl.training.loaded_run import load_run
 
 # ---------------------------------------------------------------------- tiny training runs
 #: two predators against one prey on 7x7: a team learns to capture here in seconds

@@ -129,7 +129,7 @@ def test_render_on_a_bad_device_is_one_line(device, says, tmp_path, capsys, no_c
 
 
 def test_render_of_a_run_passes_the_device_to_its_teams(tmp_path, capsys, monkeypatch):
-    from pursuit_marl.training import trained as policies
+    from pursuit_marl.training import loaded_run as policies
     from pursuit_marl.training.config import TrainConfig
     from pursuit_marl.training.run import train
 

@@ -18,7 +18,7 @@ from pursuit_marl.cli.play import run_demo
 from pursuit_marl.env import PursuitConfig
 from pursuit_marl.env.render import render_frame, save_animation
 from pursuit_marl.learners.registry import DQN_FAMILY
-from pursuit_marl.renamed import renamed_message
+from pursuit_marl.deprecations import renamed_message
 from pursuit_marl.training.play import play_episode
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.metrics import metric_columns

@@ -61,7 +61,7 @@ def test_the_readme_commands_parse_and_the_tour_keeps_off_the_shipped_report():
 def test_the_tours_quick_train_command_is_the_demos_run():
     """The README states the time of its quick run from the demo's measured one: they must be one run."""
     from pursuit_marl.cli.demo import DEMO_CONFIG
-    from pursuit_marl.training.settings import config_from_args
+    from pursuit_marl.training.config_options import config_from_args
 
     parser = build_parser()
     # the tour's first train command is the recipe's; the quick run is the first without one

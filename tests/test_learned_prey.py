@@ -8,7 +8,7 @@ import torch
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
 from pursuit_marl.training.evaluation import compare_teams
-from pursuit_marl.training.trained import load_run
+from pursuit_marl.training.loaded_run import load_run
 from pursuit_marl.training.run import train
 from pursuit_marl.training.teams import scripted_team
 

@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from pursuit_marl.renamed import renamed_message
+from pursuit_marl.deprecations import renamed_message
 
 
 def warned(old: str, new: str) -> str:
@@ -30,7 +30,7 @@ def test_the_step_draws_old_name_warns_and_is_the_new_class():
 def test_the_schedule_kinds_old_name_is_read_from_config_files_and_the_command_line(tmp_path, capsys):
     from pursuit_marl.cli import build_parser
     from pursuit_marl.errors import ConfigError
-    from pursuit_marl.training.settings import config_from_args, train_settings
+    from pursuit_marl.training.config_options import config_from_args, train_settings
     from pursuit_marl.training.config import TrainConfig
 
     # config.json of earlier versions says "epsilon": the same field, under its name now
@@ -142,23 +142,38 @@ def test_play_s_old_module_warns_and_serves_the_new_one():
         old.play_episod  # noqa: B018
 
 
+@pytest.mark.parametrize("old,new,name", [
+    ("pursuit_marl.renamed", "pursuit_marl.deprecations", "warn_renamed"),
+    ("pursuit_marl.training.settings", "pursuit_marl.training.config_options", "config_from_args"),
+    ("pursuit_marl.training.trained", "pursuit_marl.training.loaded_run", "load_run"),
+])
+def test_a_renamed_modules_old_path_warns_and_serves_the_new_one(old, new, name):
+    import importlib
+
+    before, after = importlib.import_module(old), importlib.import_module(new)
+    with pytest.warns(DeprecationWarning, match=warned(f"{old}.{name}", f"{new}.{name}")):
+        assert getattr(before, name) is getattr(after, name)
+    with pytest.raises(AttributeError, match="has no attribute 'nothing_here'"):
+        before.nothing_here  # noqa: B018
+
+
 def test_every_old_name_is_said_in_one_wording_with_the_release_it_goes_in():
     import ast
     from pathlib import Path
 
     import pursuit_marl
-    from pursuit_marl.renamed import REMOVED_IN
+    from pursuit_marl.deprecations import REMOVED_IN
 
     assert renamed_message("old", "new") == f"old is deprecated and will be removed in pursuit-marl {REMOVED_IN}: use new"
     pyproject = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
     assert f'\nversion = "{pursuit_marl.__version__}"\n' in pyproject
     release = lambda v: tuple(int(x) for x in v.split(".")[:2])  # noqa: E731
     assert release(pursuit_marl.__version__) < release(REMOVED_IN), \
-        f"pursuit-marl {REMOVED_IN} removes the old names that renamed.py serves: remove them, or move REMOVED_IN on"
+        f"pursuit-marl {REMOVED_IN} removes the old names that deprecations.py serves: remove them, or move REMOVED_IN on"
     # the one mechanism: nothing else in the package warns of a deprecation or words one
     root = Path(pursuit_marl.__file__).parent
     for path in sorted(root.rglob("*.py")):
-        if path.name == "renamed.py":
+        if path.name == "deprecations.py":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Constant) and isinstance(node.value, str):

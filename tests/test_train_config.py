@@ -64,7 +64,7 @@ def test_train_help_shows_every_option_with_its_real_default_once():
     train = build_parser()._subparsers._group_actions[0].choices["train"]
     text = train.format_help()
     assert "object at" not in text and "<the algorithm" not in text
-    for action in train._actions:  # every option shown (an earlier name of one is hidden: test_renamed.py)
+    for action in train._actions:  # every option shown (an earlier name of one is hidden: test_deprecations.py)
         if action.option_strings and action.dest not in ("help", "config", "out", "seeds", "resume", "set") \
                 and action.help != argparse.SUPPRESS:
             assert action.help.count("(default:") == 1, action.dest
@@ -92,13 +92,13 @@ def test_a_shared_network_without_the_agent_index_is_refused_in_one_line(algo, e
 
 def test_settings_given_as_strings_read_as_the_train_options_read_them():
     """FIELD=VALUE strings (a benchmark's --set) give the values `train`'s own flags would, world fields in env."""
-    from pursuit_marl.training.settings import train_settings
+    from pursuit_marl.training.config_options import train_settings
 
     parsed = train_settings(["eps_points=0:1.0,100:0.2,200:0.05", "hidden=64,64", "eps_scale=true", "lr=3e-3",
                              "num-envs=8", "max_steps=20"])
     flags = build_parser().parse_args(["train", "--out", "r", "--eps-points", "0:1.0,100:0.2,200:0.05", "--hidden", "64,64",
                                        "--eps-scale", "--lr", "3e-3", "--num-envs", "8", "--set", "max_steps=20"])
-    from pursuit_marl.training.settings import config_from_args
+    from pursuit_marl.training.config_options import config_from_args
 
     assert TrainConfig.from_dict(parsed) == config_from_args(flags)
     assert parsed["env"] == {"max_steps": 20} and parsed["hidden"] == (64, 64)
@@ -108,7 +108,7 @@ def test_settings_given_as_strings_read_as_the_train_options_read_them():
                                          ("hidden=64,,64", "--hidden"), ("double=maybe", "double"),
                                          ("algo=foo", "--algo")])
 def test_a_bad_setting_string_is_one_line_naming_it(pair, words):
-    from pursuit_marl.training.settings import train_settings
+    from pursuit_marl.training.config_options import train_settings
 
     with pytest.raises(ConfigError, match=re.escape(words)):
         train_settings([pair])

@@ -12,7 +12,7 @@ import torch
 
 from pursuit_marl import CheckpointError, ConfigError
 from pursuit_marl.cli import main
-from pursuit_marl.training.trained import load_run
+from pursuit_marl.training.loaded_run import load_run
 from pursuit_marl.training.run import train
 
 from helpers import TINY_WORLD, assert_beats_random_predators, metrics_of_two_runs, rows, tiny_dqn_config, untimed_rows

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..training.settings import parse_overrides
+from ..training.config_options import parse_overrides
 
 DEFAULT_PRESET = "paper-20x20-8v2"
 

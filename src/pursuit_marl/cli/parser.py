@@ -3,7 +3,7 @@
 Each command is one ``_add_<command>`` function below; the function that runs it is ``COMMANDS[name]`` in
 cli/__init__.py (train.py: train, evaluate; experiments.py: reproduce, plot, report; play.py: render, demo).
 ``train``'s hyper-parameters are not listed here: one option per TrainConfig field is generated from the
-fields themselves (training/settings.py, ``add_train_options``), so a new field is a new option by itself.
+fields themselves (training/config_options.py, ``add_train_options``), so a new field is a new option by itself.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ import textwrap
 
 from ..experiments.specs.figures import BUDGETS, FIGURE_NAMES
 from ..training.capture_team import SCRIPTED_PREDATORS
-from ..renamed import RenamedOption
+from ..deprecations import RenamedOption
 from ..training.hybrids import HYBRIDS
-from ..training.settings import add_train_options, parse_seeds
+from ..training.config_options import add_train_options, parse_seeds
 from .demo import DEMO_CONFIG, describe_demo
 from .options import HelpFormatter, add_world_args, int_in
 

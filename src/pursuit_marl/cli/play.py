@@ -20,7 +20,7 @@ def cmd_render(args) -> int:
     check_render_options(args.out, args.fps, args.cell)  # before the episode is played
     check_device(args.device)
     if args.run:
-        from ..training.trained import load_run
+        from ..training.loaded_run import load_run
 
         scripted = {side: name for side, name in (("predator", args.predators), ("prey", args.prey)) if name}
         run = load_run(args.run, games=1, device=args.device, world=run_world_from_args(args), scripted=scripted)
@@ -74,7 +74,7 @@ def run_demo(out: str | Path, seed: int = 0, episodes: int | None = None, train:
     _train_demo_team(config, run_dir)
     evaluation = _evaluate_demo_team(run_dir, out / "evaluation.json")
     plot = plot_demo(run_dir, evaluation, out / "demo.png")
-    from ..training.trained import load_run
+    from ..training.loaded_run import load_run
 
     run = load_run(run_dir)
     episode = play_episode(run.world, run.predators, run.prey, seed=seed, render=True, show_views=True)

@@ -1,5 +1,5 @@
 """`pursuit-marl train` and `pursuit-marl evaluate`: what each does with its parsed options (parser.py holds the
-options; train's are generated from TrainConfig's fields, training/settings.py)."""
+options; train's are generated from TrainConfig's fields, training/config_options.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..training.settings import NOT_GIVEN, config_from_args
+from ..training.config_options import NOT_GIVEN, config_from_args
 
 
 def cmd_train(args) -> int:
@@ -107,7 +107,7 @@ def _refuse_bad_evaluate_args(args) -> None:
 
 def _load_evaluated(args):
     """(the run of --run or None, the trained prey of --prey-run or None, the world the games are played in)."""
-    from ..training.trained import load_prey_run, load_run
+    from ..training.loaded_run import load_prey_run, load_run
     from .options import run_world_from_args, world_from_args
 
     world = run_world_from_args(args)  # of the run, or else of the trained prey

@@ -1,6 +1,6 @@
 """The pursuit world: config, batched core, scripted policies, PettingZoo adapter, rendering."""
 
-from ..renamed import module_getattr
+from ..deprecations import module_getattr
 from .config import NUM_PREDATOR_ACTIONS, NUM_PREY_ACTIONS, PRESETS, PursuitConfig
 from .core import RENAMED as _CORE_RENAMED, Observations, PursuitEnv, ReplayDraws, StepInfo, StepResult
 

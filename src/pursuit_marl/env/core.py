@@ -25,7 +25,7 @@ import torch
 from ..checks import is_int
 from ..devices import check_device
 from ..errors import ConfigError
-from ..renamed import module_getattr, renamed_attribute, warn_renamed
+from ..deprecations import module_getattr, renamed_attribute, warn_renamed
 from ..rng import check_seed, hash_uniform
 from . import draws
 from .actions import checked_actions

@@ -16,7 +16,7 @@ import torch
 from PIL import Image, ImageDraw
 
 from ..errors import ConfigError
-from ..renamed import module_getattr
+from ..deprecations import module_getattr
 from . import geometry
 
 _BACKGROUND = (250, 250, 245)

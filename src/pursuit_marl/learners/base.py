@@ -31,7 +31,7 @@ from torch import nn
 
 from ..checks import is_int
 from ..errors import ConfigError
-from ..renamed import warn_renamed
+from ..deprecations import warn_renamed
 from .config import LearnerConfig
 from .ensemble import clip_grad_norm_per_member_
 from .optim import MemberAdam

@@ -30,7 +30,7 @@ from ..errors import ConfigError
 from ..learners.config import LearnerConfig, field_docs
 from .recipes import RECIPES, recipe_settings
 from ..learners.registry import ALGORITHM_NAMES, ALGORITHMS, config_fields, learner_config
-from ..renamed import module_getattr
+from ..deprecations import module_getattr
 
 
 #: The learner hyper-parameters a run may set (``TrainConfig.learner``'s keys; one ``train`` option each): every

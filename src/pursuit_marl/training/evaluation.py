@@ -281,7 +281,7 @@ def check_prey(path: str | Path, world: PursuitConfig | None = None, games: int 
     ``path``, on the same ``games`` fixed games; per pairing the team return, hits and captures per game with
     95% CIs; and whether the trained prey are worth hunting (greedy predators score no more per game against
     them than against random prey)."""
-    from .trained import load_prey_run
+    from .loaded_run import load_prey_run
 
     trained = load_prey_run(path, games, device, world)
     world = trained.world
@@ -333,7 +333,7 @@ def scripted_references(prey_path: str | Path, world: PursuitConfig, games: int,
     """What competent and what aimless hunting score on a run's evaluation games: the scripted greedy and
     random predators against the trained prey of ``prey_path`` on the games an :class:`Evaluator` plays
     (seeds :func:`evaluation_seeds`, in a world of its own), one :func:`evaluation_row` each."""
-    from .trained import load_prey_run
+    from .loaded_run import load_prey_run
 
     prey = load_prey_run(prey_path, games, device, world).side("prey")
     env = PursuitEnv(world, num_envs=games, device=device, seed=0)

@@ -20,7 +20,7 @@ from .capture_team import scripted
 from .evaluation import TeamComparison, TeamGames, compare_games, play_team
 from .prey import committed_prey
 from .teams import Team
-from .trained import load_prey_run, load_run
+from .loaded_run import load_prey_run, load_run
 
 GAMES_SEED = 5 * 10**8
 HELD_OUT = 5  # the held-out trained prey of run seed k: the world's committed prey seed k + 5

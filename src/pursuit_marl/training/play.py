@@ -2,7 +2,7 @@
 
 A team is a :class:`~pursuit_marl.training.teams.Team`: scripted ones come from
 :func:`pursuit_marl.training.teams.scripted_team`, learned ones from
-:func:`pursuit_marl.training.trained.load_run` (its ``predators`` and ``prey``).
+:func:`pursuit_marl.training.loaded_run.load_run` (its ``predators`` and ``prey``).
 """
 
 from __future__ import annotations

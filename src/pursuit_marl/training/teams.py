@@ -21,7 +21,7 @@ from ..learners.config import LearnerConfig
 from ..learners.registry import ALGORITHMS
 from ..learners.schedules import make_epsilon_schedule
 from ..learners.transition import Transition
-from ..renamed import renamed_attribute, warn_renamed
+from ..deprecations import renamed_attribute, warn_renamed
 from .config import TrainConfig
 from .prey import load_prey_into
 from .rundir import load_run_config

@@ -19,7 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ...renamed import module_getattr
+from ...deprecations import module_getattr
 from ...training.metrics import mean_ci95
 
 BOOTSTRAP_SEED = 20240531
