@@ -128,5 +128,5 @@ def test_the_report_says_how_the_recipes_return_is_earned(tmp_path):
     line = next(x for x in text.splitlines() if x.startswith("| scripted fleeing prey | the recipe"))
     assert "| 0.05 (0.02-0.1) |" in line and "| 99% |" in line and "| 0 of 3 |" in line
     (finding,) = capture_findings(results)
-    assert "holds the prey and does not capture" in finding and "captures 0.05 prey per game" in finding
+    assert "holds the prey rather than capture it" in finding and "captures 0.05 prey per game" in finding
     assert "the scripted capture team 3" in finding

@@ -212,8 +212,9 @@ def evaluation_table(result: dict, names: list[str], comparisons) -> str:
     rule = "the walls-count rule (beyond the paper)" if w.get("capture_counts_walls") else "the paper's rule"
     lines.append(f"(means with 95% CIs; median: the median game; captures under {rule}; capture rate: games with at "
                  "least one (Wilson CI); first capture: median / mean step, a game without one counted at its last "
-                 "step (censored); held: the share of the hit reward earned where no capture was possible (fewer "
-                 "free cells beside the prey than a capture takes) / with fewer strikes than a capture takes; idle "
+                 "step (censored); held: the share of the hit reward earned on prey where fewer predators than the "
+                 "capture threshold can strike (no capture there under the paper's rule) / with fewer strikes than "
+                 "the threshold; idle "
                  "when blind: steps in which a predator that sees no prey stays or attacks an empty cell; P: "
                  "cooperative capability, smaller = more equal shares)")
     return "\n".join(lines)

@@ -140,8 +140,8 @@ def _capture_table(root: Path, world: str) -> list[str]:
         lines += [f"How its return is earned, under {rule}: {judged['games']} fixed games per seed (seeds from "
                   f"{judged['games_seed']}), `{(root / world / name).as_posix()}` (`pursuit-marl judge`):", "",
                   "| opponent | team | captures per game, median over seeds (range) | capture rate (median) | hit "
-                  "reward earned where no capture was possible (median) | seeds that beat the capture team on "
-                  "captures |", "|---|---|---|---|---|---|"]
+                  "reward earned where fewer than the threshold can strike, no capture under the paper's rule "
+                  "(median) | seeds that beat the capture team on captures |", "|---|---|---|---|---|---|"]
         for opponent, label in OPPONENTS:
             rows = [j[opponent] for j in judged["judged"] if opponent in j]
             for team, team_label in CAPTURE_TEAMS if rows else ():
@@ -170,9 +170,14 @@ def capture_findings(results: Path) -> tuple[str, ...]:
                              f"{len(rows)} seeds; greedy {fmt(med('greedy_captures'))}, the scripted capture team "
                              f"{fmt(med('capture_captures'))}), and earns {fmt(100 * med('learned_held_where_uncapturable'))}% "
                              f"of its hit reward on prey standing where no capture is possible")
+        walls = _captures_judged(root, world, CAPTURE_FILES[1][0])
+        flee = [j["flee"] for j in walls["judged"] if "flee" in j] if walls else []
+        counted = (f"; judged under the walls-count rule (beyond the paper) the same checkpoints capture "
+                   f"{fmt(statistics.median(r['learned_captures'] for r in flee))} fleeing prey per game: their hold "
+                   f"is a capture there" if flee else "")
         lines.append(f"**Beyond the paper, {world}: under the paper's graded reward the best team found holds the prey "
-                     f"and does not capture.** The recipe's final checkpoints: {'; '.join(parts)} (a held prey pays "
-                     f"9 a step, a capture 16 once; section \"Beyond the paper\").")
+                     f"rather than capture it.** The recipe's final checkpoints: {'; '.join(parts)} (a held prey pays "
+                     f"9 a step, a capture 16 once){counted} (section \"Beyond the paper\").")
     return tuple(lines)
 
 
