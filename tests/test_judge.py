@@ -97,3 +97,14 @@ def test_the_team_capture_recipe_learns_from_captures_beside_the_capture_team():
     assert cfg.learner_config().mode == "centralised" and world.obs_team_sightings and cfg.prey_checkpoint
     assert PursuitConfig.preset("paper-15x15-4v1").reward_mode == "graded"  # the paper's worlds stay as they are
     assert TINY_WORLD["num_predators"] == 2
+
+
+def test_runs_judged_together_share_the_scripted_teams_games(small_run, tmp_path):
+    """The scripted teams' games against fleeing prey are the same for every run: played once, read again, and
+    the rows are those judged alone."""
+    other = train(smallest_run_config(seed=1), tmp_path / "other")
+    kept: dict = {}
+    together = [judge_run(r, games=4, seed=9, opponents=("flee",), scripted_games=kept) for r in (small_run, other)]
+    assert len(kept) == 3  # greedy, capture, random against fleeing prey: once each
+    alone = judge_run(other, games=4, seed=9, opponents=("flee",))
+    assert together[1] == alone

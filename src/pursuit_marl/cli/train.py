@@ -230,7 +230,9 @@ def cmd_judge(args) -> int:
         raise ConfigError(f"judge: --games must be >= 2 and --opponents a comma-separated list of "
                           f"{', '.join(OPPONENTS)} (got --games {args.games}, --opponents {args.opponents!r})")
     seed = GAMES_SEED if args.seed is None else args.seed
-    judged = [judge_run(run, args.games, seed, opponents, walls_count=args.walls_count) for run in args.runs]
+    kept: dict = {}  # the scripted teams' games, played once where every run meets them (fleeing prey)
+    judged = [judge_run(run, args.games, seed, opponents, walls_count=args.walls_count, scripted_games=kept)
+              for run in args.runs]
     world = load_run_config(Path(args.runs[0])).preset
     print("\n".join(judged_lines(world, "judged", judged, args.games)))
     if args.json:

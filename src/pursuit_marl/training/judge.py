@@ -42,11 +42,13 @@ def opponent(name: str, world: PursuitConfig, prey_dir: Path, seed: int, games: 
 def judge_run(run_dir: str | Path, games: int = 1000, seed: int = GAMES_SEED,
               opponents: tuple[str, ...] = OPPONENTS, prey_dir: Path | None = None,
               extra: dict[str, Callable[[Team, PursuitConfig], Team]] | None = None,
-              walls_count: bool = False) -> dict[str, dict]:
+              walls_count: bool = False, scripted_games: dict | None = None) -> dict[str, dict]:
     """The run's final checkpoint judged against each opponent (see the module docstring): opponent -> row.
     ``prey_dir``: the trained prey (default: the world's committed ones); ``extra``: more teams made from the
     learned one (name -> make(learned, world), e.g. a hybrid), judged and compared like it; ``walls_count``: in the
-    run's world under the walls-count capture rule (capture_counts_walls) instead of its own."""
+    run's world under the walls-count capture rule (capture_counts_walls) instead of its own. ``scripted_games``:
+    a dict shared by the runs judged together, where the scripted teams' games are kept and read again wherever
+    they are the same games (the same world, opponent, prey and seeds: fleeing prey, for every run)."""
     run_dir = Path(run_dir)
     run = load_run(run_dir, games, world={"capture_counts_walls": True} if walls_count else None)
     world = run.world
@@ -55,11 +57,21 @@ def judge_run(run_dir: str | Path, games: int = 1000, seed: int = GAMES_SEED,
     made = {name: make(run.predators, world) for name, make in (extra or {}).items()}
     teams = {"learned": run.predators, **made, **{name: scripted(name, "predator", world) for name in REFERENCES}}
     out = {}
+    kept = {} if scripted_games is None else scripted_games
     for name in opponents:
         prey = opponent(name, world, prey_dir, run.config.seed, games)
         if prey is None:
             continue
-        played = {team: play_team(world, team, t, prey, games, seed) for team, t in teams.items()}
+        which = None if name == "flee" else (prey_dir.resolve(), run.config.seed, name)  # whose games these are
+        played = {}
+        for team, t in teams.items():
+            key = (world, name, which, games, seed, team)
+            if team in REFERENCES and key in kept:
+                played[team] = kept[key]
+                continue
+            played[team] = play_team(world, team, t, prey, games, seed)
+            if team in REFERENCES:
+                kept[key] = played[team]
         out[name] = {"seed": run.config.seed, "cpu_minutes": summary.get("cpu_time", float("nan")) / 60,
                      "episodes": summary.get("episodes"), "games": games, "games_seed": seed,
                      "capture_rule": "walls count" if world.capture_counts_walls else "the paper's",

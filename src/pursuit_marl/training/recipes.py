@@ -78,7 +78,12 @@ RECIPES: dict[str, Recipe] = {
                 "its worlds (demonstrations in its replay)",
         settings={**_TEAM_HUNT, "teacher": "capture", "teacher_share": 0.5, "cpu_minutes": 10.0},
         world=dict(obs_team_sightings=True, obs_team_coverage=True, reward_mode="sparse", move_penalty=0.0),
-        schedules=_TEAM_HUNT_SCHEDULES,
+        # 15x15: the teacher's moves cost about as much CPU per step whatever the worlds, so twice team-hunt's
+        # worlds per step and fewer episodes (docs/benchmarks.md, "A first recipe that learns to capture"); 20x20:
+        # team-hunt's schedule, not yet measured with a teacher
+        schedules={**_TEAM_HUNT_SCHEDULES,
+                   "paper-15x15-4v1": {**_TEAM_HUNT_SCHEDULES["paper-15x15-4v1"], "episodes": 60, "num_envs": 128,
+                                       "updates_per_episode": 64}},
     ),
 }
 
