@@ -130,3 +130,20 @@ def test_the_report_says_how_the_recipes_return_is_earned(tmp_path):
     (finding,) = capture_findings(results)
     assert "holds the prey rather than capture it" in finding and "captures 0.05 prey per game" in finding
     assert "the scripted capture team 3" in finding
+
+
+def test_the_reports_section_shows_the_capture_recipes_judged_runs(tmp_path):
+    from pursuit_marl.experiments.reporting.recipe_results import recipe_markdown
+
+    results = tmp_path / "quick"
+    results.mkdir()
+    _write_judged(tmp_path / "recipe" / "paper-15x15-4v1" / "judged.json", [(300.0, 100.0, True)] * 3)
+    assert "team-capture" not in "\n".join(recipe_markdown(results))  # none committed: no such part
+    world = tmp_path / "recipe-capture" / "paper-15x15-4v1"
+    world.mkdir(parents=True)
+    judged = [{"flee": _capture_row(s, 0.5, 3.0, 0.0)} for s in range(5)]
+    (world / "judged.json").write_text(json.dumps({"games": 300, "games_seed": 5, "judged": judged}))
+    text = "\n".join(recipe_markdown(results))
+    assert "## The capture recipe (`train --recipe team-capture`)" in text
+    line = next(x for x in text.splitlines() if x.startswith("| scripted fleeing prey | the capture recipe"))
+    assert "| 0.5 (0.5-0.5) |" in line and "| 0 of 5 |" in line

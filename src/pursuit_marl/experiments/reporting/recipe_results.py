@@ -104,8 +104,23 @@ def recipe_markdown(results: Path) -> list[str]:
              f"`{root.as_posix()}/<world>/judged.json` (benchmarks/recipe_runs.py).", ""]
     for world in worlds:
         lines += _world_table(root, world) + _capture_table(root, world)
-    return lines
+    return lines + _capture_recipe_markdown(Path(results).parent / "recipe-capture")
 
+
+def _capture_recipe_markdown(root: Path) -> list[str]:
+    """The capture recipe's judged runs (results/recipe-capture/<world>/judged.json), where committed."""
+    worlds = _recipe_worlds(root)
+    if not worlds:
+        return []
+    lines = ["## The capture recipe (`train --recipe team-capture`)", "",
+             "Beyond the paper: team-hunt's network, features and opponents, a reward that pays captures only "
+             "(the paper's sparse reward without its move penalty), and the scripted capture team playing half of "
+             "its worlds while it learns, its moves stored in the replay (training/recipes.py). Its final "
+             "checkpoints judged the same way, beside greedy and the capture team:", ""]
+    for world in worlds:
+        lines += [f"### {world}", ""] + _capture_table(root, world, (("judged.json", CAPTURE_FILES[0][1]),),
+                                                       "the capture recipe (team-capture)")
+    return lines
 
 # ---------------------------------------------------------------------------- how the recipe's return is earned
 CAPTURE_FILES = (("judged-captures.json", "the paper's capture rule"),
@@ -128,12 +143,13 @@ def _capture_cells(rows: list[dict], team: str) -> str:
             f"{fmt(100 * statistics.median(rate))}% | {fmt(100 * statistics.median(held))}%")
 
 
-def _capture_table(root: Path, world: str) -> list[str]:
-    """How the recipe's return is earned, beside greedy and the scripted capture team: per capture rule and
-    opponent, captures per game, the capture rate and the share of the hit reward earned where no capture was
-    possible (training/captures.py)."""
+def _capture_table(root: Path, world: str, files=CAPTURE_FILES, learned: str = CAPTURE_TEAMS[0][1]) -> list[str]:
+    """How a recipe's return is earned, beside greedy and the scripted capture team: per capture rule (``files``)
+    and opponent, captures per game, the capture rate and the share of the hit reward earned where no capture was
+    possible (training/captures.py); ``learned``: the recipe's name in the table."""
     lines = []
-    for name, rule in CAPTURE_FILES:
+    teams = ((CAPTURE_TEAMS[0][0], learned),) + CAPTURE_TEAMS[1:]
+    for name, rule in files:
         judged = _captures_judged(root, world, name)
         if judged is None:
             continue
@@ -144,7 +160,7 @@ def _capture_table(root: Path, world: str) -> list[str]:
                   "(median) | seeds that beat the capture team on captures |", "|---|---|---|---|---|---|"]
         for opponent, label in OPPONENTS:
             rows = [j[opponent] for j in judged["judged"] if opponent in j]
-            for team, team_label in CAPTURE_TEAMS if rows else ():
+            for team, team_label in teams if rows else ():
                 beats = (f"{sum(r['beats_capture_on_captures'] for r in rows)} of {len(rows)}" if team == "learned"
                          else "-")
                 lines.append(f"| {label} | {team_label} | {_capture_cells(rows, team)} | {beats} |")
