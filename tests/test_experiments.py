@@ -314,7 +314,10 @@ def test_smoke_all_figures(smoke_fig5, tmp_path):
         n_tests = sum(len(c.tests) for c in spec.claims)
         n_robust = sum(len(rs) for _, rs in evaluate_robustness(spec, load_figure(out, name)))
         section = text.split(f"(`{name}`)")[1].split("\n## ")[0]
-        assert sum(section.count(f"**{w}**") for w in VERDICT_WORDS) == n_tests + n_robust
+        # every claim's test is judged on the ε=0 evaluations, and again on the training return where that decides
+        # something (a test with no evidence on it has no verdict word); robustness once
+        verdicts = sum(section.count(f"**{w}**") for w in VERDICT_WORDS)
+        assert n_tests + n_robust <= verdicts <= 2 * n_tests + n_robust, (name, verdicts, n_tests, n_robust)
     for name in ("contribution_shares.png", "cooperative_capability.png", "cooperation.csv"):
         assert (out / "fig6" / name).exists()
     assert "![fig6: Cooperative capability by stage]" in text
