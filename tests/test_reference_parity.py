@@ -133,7 +133,9 @@ MODES = ("uniform", "attacky", "hunter", "hunter")
 
 # ---------------------------------------------------------------------- the parity run
 def run_parity(cfg: PursuitConfig, seed: int, episodes: int, num_envs: int = E,
-               kernels: KernelChoice | None = None) -> dict[str, int]:
+               kernels: KernelChoice | None = None, check_room: bool = False) -> dict[str, int]:
+    """``check_room``: also check each step's room to strike every prey against the reference's plain search
+    (slow in Python: the default kernels' runs of every world check it; the rule that reads it is checked always)."""
     rng = np.random.default_rng(seed)
     E = num_envs
     env = PursuitEnv(cfg, num_envs=E, device="cpu", seed=seed, kernels=kernels)
@@ -163,10 +165,11 @@ def run_parity(cfg: PursuitConfig, seed: int, episodes: int, num_envs: int = E,
         for e in range(E):
             ref = refs[e]
             where = f"world {e}, episode {int(env.episode_index[e])}, step {ref.step_count} ({modes[e]})"
-            room = [ref.most_strikers(ref.prey_pos[j]) if ref.prey_alive[j] else 0 for j in range(cfg.num_prey)]
+            room = ([ref.most_strikers(ref.prey_pos[j]) if ref.prey_alive[j] else 0 for j in range(cfg.num_prey)]
+                    if check_room else None)
             out = ref.step(acts[e][0], acts[e][1], prio[e], [tuple(p) for p in respawn[e]])
             assert res.info.prey_hits[e].tolist() == out.hits, f"{where}: each prey's hits"
-            assert res.info.strike_room[e].tolist() == room, f"{where}: room to strike each prey"
+            assert room is None or res.info.strike_room[e].tolist() == room, f"{where}: room to strike each prey"
             assert res.predator_rewards[e].tolist() == np.float32(out.predator_rewards).tolist(), (
                 f"{where}: predator rewards env {res.predator_rewards[e].tolist()} vs reference "
                 f"{out.predator_rewards} (actions {acts[e][0]})"
@@ -210,7 +213,7 @@ def default_parity_counts(name: str) -> dict[str, int]:
     move rule reads every world's counts, which a test on this worker may have made already (under
     pytest-xdist the worlds' tests may run on other workers, and then it plays them itself)."""
     return run_parity(PursuitConfig(**PARITY_WORLDS[name]), seed=1000 + sorted(PARITY_WORLDS).index(name) * 17,
-                      episodes=EPISODES_PER_CONFIG)
+                      episodes=EPISODES_PER_CONFIG, check_room=True)
 
 
 @pytest.mark.parametrize("name", sorted(PARITY_WORLDS))
