@@ -41,7 +41,7 @@ VARIANTS = ("capture", "capture-global")
 SCRIPTED_PREDATORS = ("greedy", "random", *VARIANTS)
 _STREAM = 3  # the team's draws (env.uniform streams 1 and 2 are the scripted predators' and prey's)
 _FAR = 10 ** 6
-STAY, FIRST_ATTACK = 0, 9
+FIRST_ATTACK = 9  # the first attack action (after stay and the 8 moves)
 SEARCH_HORIZON = 60  # steps after which a cell the team has not seen counts as unseen
 
 
@@ -130,10 +130,8 @@ class CaptureTeam(Team):
         strike = has & (on >= 0) & (strikers >= need) & ~trap
         search = self._search_goal(env, noise[..., 9:])
         goal = torch.where(has[..., None], goal, search)
-        move = self._step_toward(env, me, goal, noise[..., :9])
-        hold = has & (on >= 0) & ~strike & (goal == me).all(-1)
-        actions = torch.where(hold, torch.full_like(move, STAY), move)
-        return torch.where(strike, FIRST_ATTACK + self.strike[on.clamp(min=0)], actions)
+        move = self._step_toward(env, me, goal, noise[..., :9])  # a predator on its goal stays: it holds its cell
+        return torch.where(strike, FIRST_ATTACK + self.strike[on.clamp(min=0)], move)
 
     def _targets(self, me, known, prey_cell):
         """Each predator's prey (its group's while known, else the nearest known) and whether it has one."""
