@@ -127,33 +127,59 @@ def update_shapes(n_nets: int, batch: int) -> list[tuple[int, int, int, int]]:
     return [(n_nets, batch, i, o) for i, o in zip(DIMS, DIMS[1:])]
 
 
+def product_dtype(precision: str, device: str = "cpu") -> torch.dtype:
+    """The dtype an update of ``precision`` really multiplies in on ``device``: bfloat16 under autocast, but
+    float32 where the learners emulate bfloat16 (a CPU without bfloat16 units: learners/precision.py), so that
+    the update's fraction of the peak compares it with the products it runs."""
+    from pursuit_marl.learners.precision import bfloat16_arithmetic
+
+    if precision == "float32" or bfloat16_arithmetic(torch.device(device)) == "emulated":
+        return torch.float32
+    return torch.bfloat16
+
+
 def matmul_peak(dtype: torch.dtype, shapes: list[tuple[int, int, int, int]], threads: list[int],
                 device: str = "cpu", seconds: float = 0.6) -> tuple[float, str]:
-    """The best FLOP/s of a matrix product in ``dtype`` over square products (1024^2, 2048^2), the given
+    """The best FLOP/s of a matrix product in ``dtype`` over square products (512^2 up to 2048^2), the given
     batched shapes (members, rows, in, out) and thread counts; and which shape/threads gave it. A rate
-    measured this way bounds every update that uses these products, so a fraction of it stays <= 1."""
+    measured this way bounds every update that uses these products, so a fraction of it stays <= 1.
+    The squares grow only while one product takes under ``seconds``: where a precision has no fast kernels
+    (bfloat16 on a CPU without AVX-512 BF16 runs at about 1 GFLOP/s) one 2048^2 product takes 20 s."""
     before = torch.get_num_threads()
-    candidates = [(1, 1024, 1024, 1024), (1, 2048, 2048, 2048)] + list(shapes)
+    sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
     best, which = 0.0, ""
+
+    def timed(m: int, r: int, i: int, o: int, t: int) -> float:
+        """The seconds of one (warm-up) product; the best rate of three timings goes into ``best``."""
+        nonlocal best, which
+        g = torch.Generator().manual_seed(0)
+        a = torch.randn(m, r, i, generator=g).to(device=device, dtype=dtype)
+        b = torch.randn(m, i, o, generator=g).to(device=device, dtype=dtype)
+        t0 = time.perf_counter()
+        torch.bmm(a, b)
+        sync()
+        once = time.perf_counter() - t0
+        for _ in range(3 if once < seconds / 3 else 0):
+            n, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < seconds / 3:
+                torch.bmm(a, b)
+                n += 1
+            sync()
+            rate = n * 2 * m * r * i * o / (time.perf_counter() - t0)
+            if rate > best:
+                best, which = rate, f"{m}x{r}x{i}x{o}, {t} thread(s)"
+        if 2 * m * r * i * o / once > best:  # a product too slow to time more than once counts by its one run
+            best, which = 2 * m * r * i * o / once, f"{m}x{r}x{i}x{o}, {t} thread(s)"
+        return once
+
     try:
         for t in threads:
             torch.set_num_threads(t)
-            for m, r, i, o in candidates:
-                g = torch.Generator().manual_seed(0)
-                a = torch.randn(m, r, i, generator=g).to(device=device, dtype=dtype)
-                b = torch.randn(m, i, o, generator=g).to(device=device, dtype=dtype)
-                sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
-                torch.bmm(a, b)
-                sync()
-                for _ in range(3):
-                    n, t0 = 0, time.perf_counter()
-                    while time.perf_counter() - t0 < seconds / 3:
-                        torch.bmm(a, b)
-                        n += 1
-                    sync()
-                    rate = n * 2 * m * r * i * o / (time.perf_counter() - t0)
-                    if rate > best:
-                        best, which = rate, f"{m}x{r}x{i}x{o}, {t} thread(s)"
+            for n in (512, 1024, 2048):
+                if timed(1, n, n, n, t) > seconds / 3:
+                    break
+            for shape in shapes:
+                timed(*shape, t)
     finally:
         torch.set_num_threads(before)
     return best, which

@@ -11,8 +11,8 @@ updates of 256 per episode), ``--episodes`` episodes each, 5 seeds.
 
 Each measurement spawns fresh processes and times the whole job (start-up, training, writing).
 Also: ``identical`` (a group of 3 seeds at the smoke scale in float32 gives every seed exactly the
-metrics and final weights of the seed alone), and the grouped update's share of the bfloat16
-matrix-multiply peak at the group's shapes (the peak is the best over square products, the
+metrics and final weights of the seed alone), and the grouped update's share of the
+matrix-multiply peak of the products a bfloat16 update runs (float32 where bfloat16 is emulated) at the group's shapes (the peak is the best over square products, the
 update's own shapes and the thread counts used).
 
     python benchmarks/group_throughput.py [--episodes 3] [--rounds 2] [--workers 2]
@@ -40,7 +40,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _learner_bench import bench_group_update, matmul_peak, update_shapes  # noqa: E402
+from _learner_bench import bench_group_update, matmul_peak, product_dtype, update_shapes  # noqa: E402
 from _smoke import parse_args  # noqa: E402
 
 SMOKE = ["--episodes", "1", "--rounds", "1", "--seeds", "2", "--min-time", "0.05", "--set", "max_steps=10",
@@ -136,14 +136,15 @@ def main(argv: list[str] | None = None) -> None:
     cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
     torch.set_num_threads(args.workers)
     upd = bench_group_update((len(seeds),), precision="bfloat16", rounds=2, min_time=args.min_time)[len(seeds)]
-    peak, which = matmul_peak(torch.bfloat16, update_shapes(8 * len(seeds), 256), sorted({1, args.workers}),
+    peak, which = matmul_peak(product_dtype("bfloat16"), update_shapes(8 * len(seeds), 256), sorted({1, args.workers}),
                               seconds=0.6 * args.min_time)
     fraction = upd["gflops"] * 1e9 / peak
+    dtype_name = str(product_dtype("bfloat16")).removeprefix("torch.")
     print(f"{len(seeds)} seeds x {args.episodes} episodes of fig4 graded (quick budget) on {args.workers} workers:")
     for k in wall:
         print(f"  {k:8s} {wall[k]:7.1f} s wall, {cpu[k]:7.1f} s CPU")
     print(f"group speedup {wall['separate'] / wall['group']:.2f}x, the runner's plan {wall['separate'] / wall['planned']:.2f}x; "
-          f"identical: {identical}; grouped update {upd['gflops']:.1f} GFLOP/s = {fraction:.0%} of the bfloat16 peak "
+          f"identical: {identical}; grouped update {upd['gflops']:.1f} GFLOP/s = {fraction:.0%} of the {dtype_name} peak "
           f"{peak / 1e9:.1f} GFLOP/s ({which})")
     print(json.dumps({"group_speedup": wall["separate"] / wall["group"], "planned_speedup": wall["separate"] / wall["planned"],
                       "identical": identical, "update_fraction_of_bf16_peak": fraction,

@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _learner_bench import bench_group_update, matmul_peak, update_shapes  # noqa: E402
+from _learner_bench import bench_group_update, matmul_peak, product_dtype, update_shapes  # noqa: E402
 from _smoke import parse_args  # noqa: E402
 
 SMOKE = ["--seeds", "1,2", "--batch", "32", "--precision", "float32", "--rounds", "1", "--min-time", "0.05"]
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> None:
     device = torch.cuda.get_device_name() if args.device.startswith("cuda") else f"CPU, {torch.get_num_threads()} thread(s)"
     out = {"device": device, "batch": args.batch, "results": {}}
     for p in precisions:
-        dtype = torch.float32 if p == "float32" else torch.bfloat16
+        dtype = product_dtype(p, args.device)
         shapes = [s for S in sizes for s in update_shapes(8 * S, args.batch)]
         peak, which = matmul_peak(dtype, shapes, [torch.get_num_threads()], device=args.device,
                                   seconds=0.6 * args.min_time)

@@ -43,7 +43,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _learner_bench import (_learner, bench_act, bench_group_update, bench_update, matmul_floor,  # noqa: E402
-                            matmul_peak, update_flops, update_shapes)
+                            matmul_peak, product_dtype, update_flops, update_shapes)
 from _smoke import parse_args  # noqa: E402
 
 SMOKE = ["--rounds", "1", "--precision", "float32", "--time-scale", "0.05"]
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> None:
     precisions = ["float32", "bfloat16"] if args.precision == "both" else [args.precision]
     threads = sorted({1, torch.get_num_threads()})
     shapes = update_shapes(8, 512) + [s for S in (1, 3, 5) for s in update_shapes(8 * S, 256)]
-    peaks = {p: matmul_peak(torch.float32 if p == "float32" else torch.bfloat16, shapes, threads, seconds=0.6 * scale)
+    peaks = {p: matmul_peak(product_dtype(p), shapes, threads, seconds=0.6 * scale)
              for p in ("float32", "bfloat16")}
     peak = {p: v[0] for p, v in peaks.items()}
     learner = _learner(8, 16, 512)

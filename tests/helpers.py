@@ -155,6 +155,16 @@ ALGORITHM_CASES = {
     "team-prey": dict(REPLAY, team="prey", prey="flee"),
 }
 
+#: one case per kind of learner (replay, recurrent replay, value decomposition, actor-critic, PPO, learning prey):
+#: the edit loop (``-m "not slow"``) checks these; `make test` checks every case
+FAST_ALGORITHM_CASES = ("dueling_dqn", "drqn", "qmix", "a2c", "ippo", "learned-prey")
+
+
+def algorithm_params() -> list:
+    """ALGORITHM_CASES as pytest parameters, those outside FAST_ALGORITHM_CASES marked slow."""
+    return [pytest.param(name, marks=[] if name in FAST_ALGORITHM_CASES else [pytest.mark.slow])
+            for name in ALGORITHM_CASES]
+
 
 def final_tensors(run: Path) -> dict[str, torch.Tensor]:
     return load_checkpoint(latest_checkpoint(run))[0]
@@ -235,12 +245,27 @@ VARIANTS = {
 }
 
 
-def variant_params(names=None):
+def default_variant(num_envs: int) -> str:
+    """The name of the kernel variant that ``num_envs`` worlds of the parity world 12x9-8v2 get by default on the CPU."""
+    from pursuit_marl.env import PursuitConfig
+    from pursuit_marl.env.kernels import choose_kernels
+
+    chosen = choose_kernels(PursuitConfig(**PARITY_WORLDS["12x9-8v2"]), num_envs, "cpu")
+    return next(name for name, k in VARIANTS.items() if k == chosen)
+
+
+def variant_params(names=None, slow_but=None):
     """The variants as pytest parameters; the compiled ones are skipped where numba is not installed
-    (it is the optional [fast] extra, which `make test` installs)."""
+    (it is the optional [fast] extra, which `make test` installs). With ``slow_but``, every variant but that
+    one is marked slow: the edit loop checks the one a world gets by default, `make test` all of them."""
     needs_numba = pytest.mark.skipif(not compiled_available(), reason="needs numba (pip install 'pursuit-marl[fast]')")
-    return [pytest.param(name, marks=needs_numba) if "compiled" in (VARIANTS[name].moves, VARIANTS[name].views)
-            else name for name in (VARIANTS if names is None else names)]
+    params = []
+    for name in (VARIANTS if names is None else names):
+        marks = [needs_numba] if "compiled" in (VARIANTS[name].moves, VARIANTS[name].views) else []
+        if slow_but is not None and name != slow_but:
+            marks.append(pytest.mark.slow)
+        params.append(pytest.param(name, marks=marks))
+    return params
 
 
 # ---------------------------------------------------------------------- actor-critic rollouts

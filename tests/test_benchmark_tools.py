@@ -17,6 +17,7 @@ def _load(name: str):
     return module
 
 
+@pytest.mark.slow  # trains and judges: seconds
 def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, capsys):
     """Its verdict reads the final checkpoint only, against each opponent asked for (the trained prey of the
     world among them): paired with greedy on the same games, median above greedy's."""
@@ -58,6 +59,7 @@ def test_final_vs_greedy_judges_the_final_checkpoint_on_paired_games(tmp_path, c
     assert "wolves" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # trains and judges: seconds
 def test_schedule_ab_compares_arms_by_their_final_checkpoints_paired_by_seed(tmp_path, capsys):
     """Every arm's runs are trained with its own settings and judged at the end; the comparison pairs seeds."""
     from helpers import TINY_WORLD
@@ -110,3 +112,39 @@ def test_schedule_ab_arms_trained_at_once_give_the_table_of_arms_trained_in_turn
     assert headers[1] < next(i for i, line in enumerate(lines) if line.startswith("arm "))
     with pytest.raises(SystemExit, match="--workers must be >= 1"):
         ab.main(argv[:-1] + ["0"])
+
+
+def test_the_matmul_peak_grows_its_squares_only_while_one_product_is_quick(monkeypatch):
+    """Where a precision has no fast kernels one 2048^2 product takes many seconds (bfloat16 without bfloat16
+    units): the peak stops at the first square product slower than its timing window, and still times the
+    update's own shapes."""
+    import time
+
+    import torch
+
+    bench = _load("_learner_bench")
+    rows, real_bmm = [], torch.bmm
+
+    def slow_bmm(a, b):
+        rows.append(a.shape[1])
+        time.sleep(0.02)
+        return real_bmm(a, b)
+
+    monkeypatch.setattr(torch, "bmm", slow_bmm)
+    peak, which = bench.matmul_peak(torch.float32, [(2, 8, 16, 4)], [1], seconds=0.03)
+    assert 512 in rows and 1024 not in rows and 2048 not in rows, sorted(set(rows))
+    assert 8 in rows and peak > 0 and which
+
+
+def test_the_peak_of_a_bfloat16_update_is_of_the_products_it_runs(monkeypatch):
+    """An emulated bfloat16 update multiplies in float32 (learners/precision.py): its peak is float32's."""
+    import torch
+
+    from pursuit_marl.learners import precision
+
+    bench = _load("_learner_bench")
+    monkeypatch.setattr(precision, "_cpu_bfloat16_units", lambda: False)
+    assert bench.product_dtype("bfloat16") == torch.float32
+    monkeypatch.setattr(precision, "_cpu_bfloat16_units", lambda: True)
+    assert bench.product_dtype("bfloat16") == torch.bfloat16
+    assert bench.product_dtype("float32") == torch.float32

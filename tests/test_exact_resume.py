@@ -24,7 +24,7 @@ from pursuit_marl.training.checkpoint import CHECKPOINTS_DIR, REPLAY_DIR, latest
 from pursuit_marl.training.metrics import MetricsLog, metric_columns
 from pursuit_marl.training.run import train, train_group
 
-from helpers import ALGORITHM_CASES, assert_same_run, group_config, untimed_rows
+from helpers import ALGORITHM_CASES, algorithm_params, assert_same_run, group_config, untimed_rows
 
 
 class _Killed(BaseException):
@@ -61,7 +61,7 @@ def _stopped_and_resumed(config, out, monkeypatch, kills=KILLS, seeds=None) -> N
     train_group(configs, outs, resume=True)
 
 
-@pytest.mark.parametrize("name", list(ALGORITHM_CASES))
+@pytest.mark.parametrize("name", algorithm_params())
 def test_a_run_stopped_three_times_equals_the_run_never_stopped(tmp_path, monkeypatch, name):
     config = group_config(**ALGORITHM_CASES[name], episodes=8, checkpoint_every=2, eval_points=0)
     whole = train(config, tmp_path / "whole")

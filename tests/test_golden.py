@@ -25,7 +25,7 @@ from make_golden import GOLDEN_DIR, OBS_FIELDS, STATE_FIELDS, make_config, pack_
 from pursuit_marl.env import PursuitEnv  # noqa: E402
 from pursuit_marl.env.policies import scripted_actions  # noqa: E402
 
-from helpers import VARIANTS, variant_params  # noqa: E402  (every kernel variant, by name)
+from helpers import VARIANTS, default_variant, variant_params  # noqa: E402  (every kernel variant, by name)
 
 CASES = sorted(make_golden.CASES)
 
@@ -140,9 +140,10 @@ VARIANT_CASES = ["e3-forced-grid-2x2", "e3-grid-kernel-crowded", "e128-obstacles
                  "e128-30x30-2x2-sparse-norespawn", "e160-15x15-4v1-norespawn-fast"]
 
 
-@pytest.mark.parametrize("variant", variant_params())
+@pytest.mark.parametrize("variant", variant_params(slow_but=default_variant(128)))
 def test_every_kernel_variant_reproduces_the_recordings(variant):
-    """Each kernel variant, forced, replays recordings of few and many worlds bit for bit."""
+    """Each kernel variant, forced, replays recordings of few and many worlds bit for bit (the edit loop: the
+    default variant of many worlds; the others are checked against the reference world there too)."""
     kernels = VARIANTS[variant]
     played = 0
     for name in VARIANT_CASES:

@@ -15,7 +15,8 @@ did not see them, so it cannot pass vacuously.
 Every kernel variant (``kernels.KernelChoice``: NumPy or torch arrays, pairwise,
 scatter or compiled moves, views by team, joint or compiled, with and without
 ``sync_free``) is forced in turn, with few worlds
-(E = 6) and with many (E = 128, short episodes so that every world auto-resets),
+(E = 6) and with many (E = 128, short episodes so that every world auto-resets; the edit loop,
+``-m "not slow"``, runs only the variant 128 worlds get by default with many),
 across the worlds of ``PARITY_WORLDS`` in tests/helpers.py (2x2 bodies, obstacles,
 sparse and graded, respawn on and off); the test checks that the variant asked for is the one
 that ran.
@@ -28,14 +29,13 @@ import pytest
 import torch
 
 import dataclasses
-import functools
 
 from pursuit_marl.env import PursuitConfig, PursuitEnv
 from pursuit_marl.env.config import DIRECTIONS
-from pursuit_marl.env.kernels import KernelChoice, choose_kernels, compiled_available
+from pursuit_marl.env.kernels import KernelChoice, compiled_available
 from pursuit_marl.env.reference import ReferenceWorld, attack_cells
 
-from helpers import PARITY_WORLDS, VARIANTS, variant_params
+from helpers import PARITY_WORLDS, VARIANTS, default_variant, variant_params
 
 E = 6
 
@@ -207,19 +207,11 @@ def run_parity(cfg: PursuitConfig, seed: int, episodes: int, num_envs: int = E,
     return counts
 
 
-@functools.cache
-def default_parity_counts(name: str) -> dict[str, int]:
-    """What the parity run of world ``name`` with the default kernels saw. Cached: the check of the subtle
-    move rule reads every world's counts, which a test on this worker may have made already (under
-    pytest-xdist the worlds' tests may run on other workers, and then it plays them itself)."""
-    return run_parity(PursuitConfig(**PARITY_WORLDS[name]), seed=1000 + sorted(PARITY_WORLDS).index(name) * 17,
-                      episodes=EPISODES_PER_CONFIG, check_room=True)
-
-
 @pytest.mark.parametrize("name", sorted(PARITY_WORLDS))
 def test_batched_env_matches_reference(name):
     cfg = PursuitConfig(**PARITY_WORLDS[name])
-    counts = default_parity_counts(name)
+    counts = run_parity(cfg, seed=1000 + sorted(PARITY_WORLDS).index(name) * 17, episodes=EPISODES_PER_CONFIG,
+                        check_room=True)
     print(name, counts)
     # Not vacuous: the run must have exercised captures, blocked moves and multi-predator hits.
     assert counts["episodes"] >= EPISODES_PER_CONFIG
@@ -233,6 +225,10 @@ def test_batched_env_matches_reference(name):
     assert (counts["wall_captures"] > 0) == cfg.capture_counts_walls, counts
     assert counts["truncated"] > 0, counts
     assert counts["priority_losses"] > 0, counts
+    # Some claims lost only to higher-priority claims that failed themselves (the "every claim counts" clause of
+    # the move rule), so parity covers that clause too: 2x2 bodies, which claim several cells, make it happen.
+    if cfg.predator_size == 2:
+        assert counts["losses_to_failed_claims"] > 0, counts
 
 
 def variant_configs(variant: str, many: bool = False):
@@ -256,8 +252,7 @@ def assert_exercised(counts: dict[str, int], cfgs: list[PursuitConfig]) -> None:
 
 
 #: the variant that E worlds get by default (compiled moves and observations where numba is installed)
-DEFAULT_FEW = next(name for name, k in VARIANTS.items()
-                   if k == choose_kernels(PursuitConfig(**PARITY_WORLDS["12x9-8v2"]), E, "cpu"))
+DEFAULT_FEW = default_variant(E)
 
 
 @pytest.mark.parametrize("variant", variant_params([v for v in VARIANTS if v != DEFAULT_FEW]))
@@ -287,7 +282,11 @@ def test_one_world_runs_its_own_default_and_matches_reference():
     assert total["steps"] > 0 and total["captures"] > 0, total
 
 
-@pytest.mark.parametrize("variant", variant_params())
+#: the variant that 128 worlds get by default (the edit loop checks it with many worlds, `make test` every variant)
+DEFAULT_MANY = default_variant(128)
+
+
+@pytest.mark.parametrize("variant", variant_params(slow_but=DEFAULT_MANY))
 def test_each_kernel_variant_matches_reference_with_many_worlds(variant):
     """E = 128 worlds of 8-step episodes: each world plays one episode and auto-resets."""
     total: dict[str, int] = {}
@@ -298,14 +297,6 @@ def test_each_kernel_variant_matches_reference_with_many_worlds(variant):
                             kernels=VARIANTS[variant])
         total = {k: total.get(k, 0) + v for k, v in counts.items()}
     assert_exercised(total, cfgs)
-
-
-def test_parity_runs_exercised_the_subtle_move_rule():
-    """Across the configs, some claims lost only to higher-priority claims that failed themselves
-    (the "every claim counts" clause of the move rule), so parity covers that clause too."""
-    seen = {name: default_parity_counts(name) for name in PARITY_WORLDS}
-    assert sum(c["losses_to_failed_claims"] for c in seen.values()) > 0, seen
-    assert sum(c["episodes"] for c in seen.values()) >= 200
 
 
 def test_reset_with_new_seed_matches_reference():

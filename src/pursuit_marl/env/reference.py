@@ -496,7 +496,8 @@ class ReferenceWorld(TeamMemory):
                     view[2, a, b] = 1  # predators' channel 2: prey; prey's: other prey
         return view
 
-    def _features(self, team: str, index: int) -> np.ndarray:
+    def _features(self, team: str, index: int, coverage: list[float]) -> np.ndarray:
+        """``coverage``: the team's coverage map (the same for every predator, so computed once per observation)."""
         cfg = self.cfg
         if team == "predator":
             count, actions = self.N, NUM_PREDATOR_ACTIONS
@@ -521,7 +522,7 @@ class ReferenceWorld(TeamMemory):
         if team == "predator" and cfg.obs_team_sightings:
             parts += self._sighting_features(index)
         if team == "predator" and cfg.obs_team_coverage:
-            parts += self._coverage_features()
+            parts += coverage
         out = np.array(parts, dtype=np.float32)
         assert out.shape == (cfg.feature_size(team),)
         return out
@@ -534,15 +535,16 @@ class ReferenceWorld(TeamMemory):
         prey_view = np.zeros((self.M, NUM_CHANNELS, prey_window, prey_window), dtype=np.uint8)
         prey_features = np.zeros((self.M, cfg.feature_size("prey")), dtype=np.float32)
         owner = self.occupancy()
+        coverage = self._coverage_features() if cfg.obs_team_coverage else []
         for i in range(self.N):
             predator_view[i] = self._view(self.predator_pos[i], self.size, cfg.predator_view_radius, ("predator", i),
                                           owner)
-            predator_features[i] = self._features("predator", i)
+            predator_features[i] = self._features("predator", i, coverage)
         for j in range(self.M):
             if not self.prey_alive[j]:
                 continue  # left the game: all-zero view and features
             prey_view[j] = self._view(self.prey_pos[j], 1, cfg.prey_view_radius, ("prey", j), owner)
-            prey_features[j] = self._features("prey", j)
+            prey_features[j] = self._features("prey", j, coverage)
         return ReferenceObs(predator_view, predator_features, prey_view, prey_features)
 
     def global_map(self) -> np.ndarray:

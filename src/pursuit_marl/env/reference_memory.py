@@ -27,11 +27,15 @@ class TeamMemory:
 
     def _sight(self, elapsed: int) -> None:
         """Fold this state's sightings into the team's memory: a prey some predator sees is remembered where it
-        is, 0 steps ago; the others' sightings grow ``elapsed`` steps older; a prey out of the game is forgotten."""
-        for r in range(self.H):
-            for c in range(self.W):
-                if any(self.sees(i, (r, c)) for i in range(self.N)):
-                    self.cell_seen_at[(r, c)] = self.step_count
+        is, 0 steps ago; the others' sightings grow ``elapsed`` steps older; a prey out of the game is forgotten.
+        Each memory is kept only where a feature reads it: neither is part of the state the rules play on."""
+        if self.cfg.obs_team_coverage:
+            for r in range(self.H):
+                for c in range(self.W):
+                    if any(self.sees(i, (r, c)) for i in range(self.N)):
+                        self.cell_seen_at[(r, c)] = self.step_count
+        if not self.cfg.obs_team_sightings:
+            return
         for j in range(self.M):
             if not self.prey_alive[j]:
                 self.sightings[j] = None
