@@ -101,6 +101,30 @@ def test_the_reports_recipe_section_counts_seeds_and_shares_of_greedy_from_the_j
     assert "2 of 3 seeds against scripted fleeing prey (the paper's method: 0 of 3)" in finding
 
 
+def test_the_recipe_section_gives_the_cpu_minutes_per_machine_where_seeds_ran_on_different_machines(tmp_path):
+    """A CPU-minute buys different work on different machines: a baseline whose seeds ran on two says each one's
+    CPU-minutes, seeds and episodes, not one median over both."""
+    from pursuit_marl.experiments.reporting.recipe_results import recipe_markdown
+
+    results = tmp_path / "quick"
+    results.mkdir()
+    world = tmp_path / "recipe" / "paper-15x15-4v1"
+    _write_judged(world / "judged.json", [(300.0, 100.0, True)] * 3)
+    baseline = world / "baselines" / "paper" / "judged.json"
+    _write_judged(baseline, [(10.0, 100.0, False)] * 3)
+    fast, slow = ({"cpu": "AMD EPYC", "cores": 2, "bfloat16": arithmetic} for arithmetic in ("autocast", "emulated"))
+    judged = json.loads(baseline.read_text())
+    for row, machine, cpu, episodes in zip(judged["judged"], (fast, fast, slow), (10.8, 11.0, 40.0), (620, 620, 511)):
+        for opponent in row.values():
+            opponent.update(machine=machine, cpu_minutes=cpu, episodes=episodes)
+    baseline.write_text(json.dumps(judged))
+    line = next(x for x in recipe_markdown(results) if x.startswith("| the paper's method"))
+    assert ("10.9 (seeds 0, 1: AMD EPYC, 2 cores, bfloat16 autocast; 620 episodes); "
+            "40 (seed 2: AMD EPYC, 2 cores, bfloat16 emulated; 511 episodes)") in line, line
+    recipe = next(x for x in recipe_markdown(results) if x.startswith("| the project's recipe"))
+    assert recipe.split(" | ")[1] == "7.5"  # one machine (here: not recorded): the median alone
+
+
 def _capture_row(seed: int, learned: float, capture: float, held: float) -> dict:
     row = {"seed": seed}
     for team, captures in (("learned", learned), ("greedy", 0.0), ("capture", capture)):

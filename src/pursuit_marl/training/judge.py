@@ -73,7 +73,8 @@ def judge_run(run_dir: str | Path, games: int = 1000, seed: int = GAMES_SEED,
             if team in REFERENCES:
                 kept[key] = played[team]
         out[name] = {"seed": run.config.seed, "cpu_minutes": summary.get("cpu_time", float("nan")) / 60,
-                     "episodes": summary.get("episodes"), "games": games, "games_seed": seed,
+                     "episodes": summary.get("episodes"), "machine": summary.get("machine"),
+                     "games": games, "games_seed": seed,
                      "capture_rule": "walls count" if world.capture_counts_walls else "the paper's",
                      **judged_row(played, world, seed, judged=("learned", *made))}
     return out

@@ -47,9 +47,34 @@ def _row(label: str, rows: list[dict], key: str) -> str:
     greedy = [r["greedy"] for r in rows]
     share = math.fsum(means) / math.fsum(greedy) if math.fsum(greedy) else float("nan")
     beats = f"{sum(r['beats_greedy'] for r in rows)} of {len(rows)}" if key == "learned" else "-"
-    cpu = fmt(statistics.median(r["cpu_minutes"] for r in rows)) if key == "learned" else "-"
+    cpu = _cpu_cell(rows) if key == "learned" else "-"
     return (f"| {label} | {cpu} | {ci(range_ci95(means))} | {fmt(statistics.median(medians))} | {fmt(100 * share)}% "
             f"| {beats} |")
+
+
+def _machine_label(machine: dict | None) -> str:
+    """The machine a run recorded (summary.json's ``machine``), as much of it as sets a CPU-minute's worth."""
+    if not machine:
+        return "machine not recorded"
+    arithmetic = f", bfloat16 {machine['bfloat16']}" if machine.get("bfloat16") else ""
+    return f"{machine.get('cpu', 'CPU not recorded')}, {machine.get('cores', '?')} cores{arithmetic}"
+
+
+def _cpu_cell(rows: list[dict]) -> str:
+    """The median CPU-minutes per seed; where the seeds ran on machines of different speed, per machine, with
+    the seeds and the episodes each played (a CPU-minute buys different work on each: docs/benchmarks.md)."""
+    by_machine: dict[str, list[dict]] = {}
+    for r in rows:
+        by_machine.setdefault(_machine_label(r.get("machine")), []).append(r)
+    if len(by_machine) == 1:
+        return fmt(statistics.median(r["cpu_minutes"] for r in rows))
+    parts = []
+    for label, group in by_machine.items():
+        episodes = sorted(r["episodes"] for r in group)
+        played = f"{episodes[0]}" if episodes[0] == episodes[-1] else f"{episodes[0]}-{episodes[-1]}"
+        seeds = f"seed{'s' if len(group) > 1 else ''} {', '.join(str(r['seed']) for r in group)}"
+        parts.append(f"{fmt(statistics.median(r['cpu_minutes'] for r in group))} ({seeds}: {label}; {played} episodes)")
+    return "; ".join(parts)
 
 
 def _world_table(root: Path, world: str) -> list[str]:
