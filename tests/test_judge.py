@@ -36,6 +36,8 @@ def test_judge_run_compares_the_final_checkpoint_with_greedy_and_the_capture_tea
     assert row["beats_capture_on_captures"] == (row["capture_captures_difference_ci95"][0] > 0)
     assert row["greedy_captures_difference"] == pytest.approx(row["learned_captures"] - row["greedy_captures"])
     assert row["games"] == 6 and row["games_seed"] == 77 and row["capture_rule"] == "the paper's"
+    # the machine the run trained on, as its summary recorded it: what its CPU-minutes are worth
+    assert row["machine"] == json.loads((small_run / "summary.json").read_text())["machine"] and row["machine"]["cpu"]
     walls = judge_run(small_run, games=6, seed=77, opponents=("flee",), walls_count=True)["flee"]
     assert walls["capture_rule"] == "walls count"
 
