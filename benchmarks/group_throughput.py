@@ -12,8 +12,8 @@ updates of 256 per episode), ``--episodes`` episodes each, 5 seeds.
 Each measurement spawns fresh processes and times the whole job (start-up, training, writing).
 Also: ``identical`` (a group of 3 seeds at the smoke scale in float32 gives every seed exactly the
 metrics and final weights of the seed alone), and the grouped update's share of the
-matrix-multiply peak of the products a bfloat16 update runs (float32 where bfloat16 is emulated) at the group's shapes (the peak is the best over square products, the
-update's own shapes and the thread counts used).
+matrix-multiply peak of the products a bfloat16 update runs (float32 where bfloat16 is emulated) at the
+group's shapes (the peak is the best over square products, the update's own shapes and the thread counts used).
 
     python benchmarks/group_throughput.py [--episodes 3] [--rounds 2] [--workers 2]
 
@@ -136,10 +136,11 @@ def main(argv: list[str] | None = None) -> None:
     cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
     torch.set_num_threads(args.workers)
     upd = bench_group_update((len(seeds),), precision="bfloat16", rounds=2, min_time=args.min_time)[len(seeds)]
-    peak, which = matmul_peak(product_dtype("bfloat16"), update_shapes(8 * len(seeds), 256), sorted({1, args.workers}),
+    dtype = product_dtype("bfloat16")
+    peak, which = matmul_peak(dtype, update_shapes(8 * len(seeds), 256), sorted({1, args.workers}),
                               seconds=0.6 * args.min_time)
     fraction = upd["gflops"] * 1e9 / peak
-    dtype_name = str(product_dtype("bfloat16")).removeprefix("torch.")
+    dtype_name = str(dtype).removeprefix("torch.")
     print(f"{len(seeds)} seeds x {args.episodes} episodes of fig4 graded (quick budget) on {args.workers} workers:")
     for k in wall:
         print(f"  {k:8s} {wall[k]:7.1f} s wall, {cpu[k]:7.1f} s CPU")
