@@ -10,12 +10,16 @@ import torch
 
 from helpers import TINY_WORLD, smallest_run_config
 from pursuit_marl.cli import main
-from pursuit_marl.env import PursuitConfig, PursuitEnv
+from pursuit_marl.env import NUM_PREDATOR_ACTIONS, PursuitConfig, PursuitEnv
+from pursuit_marl.env.config import NUM_MOVE_ACTIONS
 from pursuit_marl.errors import ConfigError
+from pursuit_marl.learners.dqn import large_margin_loss
+from pursuit_marl.learners.transition import Transition
 from pursuit_marl.training.capture_team import scripted
 from pursuit_marl.training.config import TrainConfig
 from pursuit_marl.training.judge import judge_run
 from pursuit_marl.training.run import train
+from pursuit_marl.training.shaping import strike_costs
 from pursuit_marl.training.teams import LearningTeam, make_learner, teaching_worlds
 
 
@@ -69,7 +73,7 @@ def test_a_teacher_plays_its_worlds_while_the_team_learns():
     obs = env.reset()
     learner = make_learner(cfg.algo, cfg.learner_config(), world, "predator", torch.device("cpu"), (0,), 4)
     team = LearningTeam("predator", learner, cfg)
-    team.teacher = scripted("capture", "predator", world)
+    team.take_teacher(scripted("capture", "predator", world))
     actions = team.act(env, obs, 1.0, None)
     alone = scripted("capture", "predator", world).act(env, obs, 1.0, None)
     taught = teaching_worlds(0.5, 4, 1)
@@ -79,9 +83,59 @@ def test_a_teacher_plays_its_worlds_while_the_team_learns():
     assert torch.equal(frozen, learner.act(obs.predator_view, obs.predator_features, 0.0))
 
 
+def test_the_large_margin_loss_is_zero_once_the_teachers_move_leads_by_the_margin():
+    q = torch.tensor([[[1.0, 0.0, 0.5], [0.0, 2.0, 1.5], [3.0, 0.0, 0.0]]])  # (1 network, 3 transitions, 3 actions)
+    action = torch.tensor([[0, 1, 1]])
+    # leads by 0.5 < margin 0.8: 0.5 + 0.8 - 1.0; leads by 0.5: 1.5 + 0.8 - 2.0; trails: 3.0 + 0.8 - 0.0
+    demonstrated = torch.tensor([[True, True, False]])
+    assert large_margin_loss(q, action, demonstrated, 0.8).tolist() == pytest.approx([(0.3 + 0.3) / 2])
+    assert large_margin_loss(q, action, demonstrated, 0.4).tolist() == pytest.approx([0.0])
+    assert large_margin_loss(q, action, torch.zeros_like(demonstrated), 0.8).tolist() == [0.0]  # none: no loss
+
+
+@pytest.mark.parametrize("mode", ["centralised", "distributed"])
+def test_the_margin_loss_makes_the_teachers_move_the_greedy_one_in_its_worlds(mode):
+    cfg = smallest_run_config(teacher="capture", num_envs=4, mode=mode, demo_margin=1.0, demo_weight=10.0, lr=1e-2,
+                              batch_size=64, hidden=(32,))
+    world = cfg.world()
+
+    def greedy_after_learning(demo: bool) -> torch.Tensor:
+        learner = make_learner(cfg.algo, cfg.learner_config(), world, "predator", torch.device("cpu"), (0,), 4)
+        if demo:
+            learner.mark_demonstrations(teaching_worlds(0.5, 4, 1))
+        env = PursuitEnv(world, num_envs=4, seed=3)
+        obs, g = env.reset(), torch.Generator().manual_seed(0)
+        for _ in range(30):  # the teacher's worlds (1 and 3) always play action 3, the others at random
+            actions = torch.randint(0, NUM_PREDATOR_ACTIONS, (4, world.num_predators), generator=g)
+            actions[1::2] = 3
+            res = env.step(actions, torch.zeros(4, world.num_prey, dtype=torch.long))
+            learner.observe(Transition(obs.predator_view, obs.predator_features, actions, res.predator_rewards,
+                                       res.terminated, res.truncated, res.obs.predator_view, res.obs.predator_features,
+                                       res.info.final_obs.predator_view, res.info.final_obs.predator_features))
+            obs = res.obs
+        for _ in range(60):
+            learner.update()
+        return learner.act(obs.predator_view, obs.predator_features, 0.0)
+
+    taught = greedy_after_learning(True)
+    assert (taught[1::2] == 3).all()  # the teacher's move leads in the teacher's worlds
+    untaught = greedy_after_learning(False)
+    assert not (untaught[1::2] == 3).all()  # without the margin loss, TD learning alone does not get there
+
+
+def test_the_margin_loss_needs_a_teacher_and_a_learner_of_the_dqn_family():
+    with pytest.raises(ConfigError, match="demo_margin.*teacher"):
+        smallest_run_config(demo_margin=0.8)
+    with pytest.raises(ConfigError, match="demo_margin"):
+        smallest_run_config(algo="vdn", teacher="capture", demo_margin=0.8)
+    with pytest.raises(ConfigError, match="demo_weight"):
+        smallest_run_config(teacher="capture", demo_margin=0.8, demo_weight=0)
+
+
 def test_a_run_with_a_teacher_trains(tmp_path):
-    run = train(smallest_run_config(teacher="capture"), tmp_path / "taught")
-    assert json.loads((run / "config.json").read_text())["teacher"] == "capture"
+    run = train(smallest_run_config(teacher="capture", demo_margin=0.8), tmp_path / "taught")
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["teacher"] == "capture" and saved["demo_margin"] == 0.8
 
 
 def test_teacher_settings_are_checked():
@@ -110,3 +164,27 @@ def test_runs_judged_together_share_the_scripted_teams_games(small_run, tmp_path
     assert len(kept) == 3  # greedy, capture, random against fleeing prey: once each
     alone = judge_run(other, games=4, seed=9, opponents=("flee",))
     assert together[1] == alone
+
+
+def test_a_strike_that_earns_nothing_costs_the_striker_in_its_learning_signal_only():
+    rewards = torch.tensor([[4.0, 0.0, 0.0, -0.1]])
+    actions = torch.tensor([[NUM_MOVE_ACTIONS, NUM_MOVE_ACTIONS + 3, 1, NUM_PREDATOR_ACTIONS - 1]])
+    # the capturing strike is paid, the empty strike and the strike under a move penalty cost, a move does not
+    assert strike_costs(rewards, actions, 0.5)[0].tolist() == pytest.approx([4.0, -0.5, 0.0, -0.6])
+    # the team learns from it: every predator strikes on the first step of a game, where none captures
+    cfg = smallest_run_config(strike_cost=0.5, num_envs=2)
+    world = cfg.world()
+    env = PursuitEnv(world, num_envs=2, seed=5)
+    obs = env.reset()
+    team = LearningTeam("predator", make_learner(cfg.algo, cfg.learner_config(), world, "predator",
+                                                 torch.device("cpu"), (0,), 2), cfg)
+    learned = []
+    team.learner.observe = lambda step: learned.append(step.rewards)
+    strikes = torch.full((2, world.num_predators), NUM_MOVE_ACTIONS, dtype=torch.long)
+    res = env.step(strikes, torch.zeros(2, world.num_prey, dtype=torch.long))
+    team.observe(obs, strikes, res, None, None)
+    assert torch.equal(learned[0], res.predator_rewards - 0.5 * (res.predator_rewards <= 0))
+    with pytest.raises(ConfigError, match="strike_cost"):
+        smallest_run_config(strike_cost=-1.0)
+    with pytest.raises(ConfigError, match="strike_cost"):
+        smallest_run_config(strike_cost=0.5, team="prey")

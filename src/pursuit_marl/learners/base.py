@@ -178,7 +178,7 @@ class EnsembleLearner:
     - playing: :meth:`act`, :meth:`observe` (one :class:`~pursuit_marl.learners.transition.Transition`),
       :meth:`break_streams` (worlds reset outside the step loop), :meth:`reset_hidden` (a frozen learner's
       acting state where worlds reset);
-    - learning: :meth:`ready`, :meth:`update`;
+    - learning: :meth:`ready`, :meth:`update`, :meth:`mark_demonstrations` (which worlds a teacher plays);
     - checkpoints: :meth:`state_dict`, :meth:`load_state_dict`, :meth:`load_online_tensors` (trained prey),
       and the incremental replay of :meth:`replay_positions`, :meth:`replay_changes`,
       :meth:`load_replay_changes`, :meth:`replay_slots`;
@@ -284,6 +284,11 @@ class EnsembleLearner:
     def break_streams(self) -> None:
         """The worlds were reset outside the step loop (a new game of the rollout loop): the next :meth:`observe`
         starts new episodes. By default nothing to do (a learner that keeps no streams)."""
+
+    def mark_demonstrations(self, worlds: torch.Tensor) -> None:
+        """Which worlds (S * E,) bool a scripted teacher plays (config.teacher), their transitions the teacher's
+        moves. By default nothing to do: only a learner that learns from demonstrations (DQN's demo_margin)
+        treats them apart."""
 
     def reset_hidden(self, done: torch.Tensor | None = None) -> None:
         """Zero the acting state of the worlds where ``done`` (S * E,) is True (None: of every world), as a

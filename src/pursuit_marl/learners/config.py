@@ -113,6 +113,11 @@ class LearnerConfig(JsonConfig):
     def _validate(self) -> None:
         validate_learner_fields(self, type(self).__name__, dense=("conv_dense", "feature_dense", "global_dense"))
 
+    @property
+    def learns_from_demonstrations(self) -> bool:
+        """Whether the learner needs a teacher's moves (DQNConfig's demo_margin); by default it does not."""
+        return False
+
 
 
 def field_docs(cls: type) -> dict[str, str]:

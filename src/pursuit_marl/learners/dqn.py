@@ -27,6 +27,14 @@ and the loss is mean_b L(Q_online(s_t, a_t) - y) with L squared error ("mse", th
 paper's) or Huber (delta 1). Only ``terminated`` stops bootstrapping: a truncated
 step bootstraps from its final observation.
 
+Beyond the paper, learning from a teacher's demonstrations (DQfD, Hester et al. 2018): where
+:meth:`DQNLearner.mark_demonstrations` says which worlds a scripted teacher plays, ``demo_margin``
+> 0 adds ``demo_weight`` times the large-margin loss on the batch's demonstrated transitions,
+
+    mean over demonstrations of  max_a [Q(s, a) + demo_margin * (a != a_E)] - Q(s, a_E),
+
+which makes the teacher's move a_E the greedy one by at least the margin; the TD loss is unchanged.
+
 Shapes: E worlds, N agents, A actions; the learner takes env tensors (E, N, ...) (S * E worlds
 for a run group of S runs, see :mod:`~pursuit_marl.learners.base`).
 """
@@ -39,7 +47,7 @@ from typing import Any, Sequence
 import torch
 import torch.nn.functional as F
 
-from ..checks import is_int
+from ..checks import is_int, is_number
 from ..errors import ConfigError
 from .base import ReplayQLearner
 from .config import MODES, LearnerConfig, validate_learner_fields
@@ -47,7 +55,7 @@ from .networks import DUELING_AGGS, QNetwork
 from .precision import forward_precision
 from .replay import ReplayBatch, ReplayMemory
 
-__all__ = ["QLearningConfig", "DQNConfig", "DQNLearner", "td_targets", "DQN_PRESETS", "MODES", "LOSSES"]
+__all__ = ["QLearningConfig", "DQNConfig", "DQNLearner", "td_targets", "large_margin_loss", "DQN_PRESETS", "MODES", "LOSSES"]
 
 LOSSES = ("mse", "huber")
 
@@ -116,10 +124,24 @@ class DQNConfig(QLearningConfig):
     for the named algorithms, ``to_dict``/``from_dict`` for JSON.
     """
 
+    demo_margin: float = 0.0
+    """Beyond the paper: with a teacher (--teacher), the margin of DQfD's large-margin loss on its moves
+    (learners/dqn.py), which makes the teacher's move the greedy one in its states, >= 0; 0: no such loss."""
+    demo_weight: float = 1.0
+    """The weight of that loss beside the TD loss, > 0."""
+
     def _validate(self) -> None:
         need = validate_q_learning_fields(self, "DQNConfig", dense=("conv_dense", "feature_dense", "global_dense"))
         need(is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
              "allowed is an integer >= 3 (and >= 3 slots per stream)")
+        need(is_number(self.demo_margin) and 0 <= self.demo_margin <= 1e6, "demo_margin",
+             "allowed is a number in [0, 1e6] (0: no margin loss)")
+        need(is_number(self.demo_weight) and 0 < self.demo_weight <= 1e6, "demo_weight",
+             "allowed is a number in (0, 1e6]")
+
+    @property
+    def learns_from_demonstrations(self) -> bool:
+        return self.demo_margin > 0
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> "DQNConfig":
@@ -154,6 +176,18 @@ def td_errors_loss(q: torch.Tensor, y: torch.Tensor, loss: str) -> torch.Tensor:
     if loss == "mse":
         return F.mse_loss(q, y, reduction="none")
     return F.huber_loss(q, y, reduction="none", delta=1.0)
+
+
+def large_margin_loss(q: torch.Tensor, action: torch.Tensor, demonstrated: torch.Tensor,
+                      margin: float) -> torch.Tensor:
+    """DQfD's supervised loss per network (n_nets,) from Q values (n_nets, B, A), the actions taken (n_nets, B)
+    and which of them a teacher took (n_nets, B) bool: the mean over the demonstrated transitions of
+    max_a [Q(s, a) + margin * (a != a_E)] - Q(s, a_E) (0 for a network whose batch holds none)."""
+    taken = action.unsqueeze(-1)
+    margins = torch.full_like(q, margin).scatter(-1, taken, 0.0)
+    gap = (q + margins).amax(dim=-1) - q.gather(-1, taken).squeeze(-1)  # >= 0; 0 once a_E leads by the margin
+    weight = demonstrated.to(q.dtype)
+    return (gap * weight).sum(dim=1) / weight.sum(dim=1).clamp(min=1.0)
 
 
 def next_state_values(next_q_target: torch.Tensor, next_q_online: torch.Tensor | None = None) -> torch.Tensor:
@@ -196,6 +230,14 @@ class DQNLearner(ReplayQLearner):
             global_dense=config.global_dense, generator=g))
         self._init_target_and_optimizer()
         self.memory = self._build_memory()
+        self._demo_streams: torch.Tensor | None = None  # (n_nets, streams) bool: a teacher plays the stream
+
+    def mark_demonstrations(self, worlds: torch.Tensor) -> None:
+        """Say which worlds (S * E,) bool a scripted teacher plays: the transitions their replay streams hold are
+        demonstrations, on which ``demo_margin`` adds the large-margin loss. Fixed for the run (the teacher's
+        worlds do not change), so nothing of it goes into a checkpoint."""
+        rows = worlds.to(self.device, torch.bool)[:, None].expand(worlds.shape[0], self.num_agents)
+        self._demo_streams = self.memory_layout.to_nets(rows)
 
     def _build_memory(self) -> ReplayMemory:
         """One memory per member, a stream per row (world, or (world, agent) pair centralised)."""
@@ -232,7 +274,8 @@ class DQNLearner(ReplayQLearner):
 
     # ------------------------------------------------------------------ learning
     def loss(self, batch: ReplayBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Per-network TD losses (n_nets,), Q(s_t, a_t) (n_nets, B) and targets y (n_nets, B) for a batch."""
+        """Per-network losses (n_nets,) (the TD loss, plus the margin loss on demonstrations), Q(s_t, a_t)
+        (n_nets, B) and targets y (n_nets, B) for a batch."""
         cfg = self.config
         with forward_precision(cfg.precision, self.device):
             q = self.online(batch.view, batch.features, batch.global_map)
@@ -243,12 +286,17 @@ class DQNLearner(ReplayQLearner):
         with torch.no_grad():
             y = td_targets(batch.reward, batch.terminated, q_next_t.float(), cfg.gamma,
                            None if q_next_o is None else q_next_o.float())
-        return td_errors_loss(q_sa, y, cfg.loss).mean(dim=1), q_sa, y
+        per = td_errors_loss(q_sa, y, cfg.loss).mean(dim=1)
+        if cfg.demo_margin > 0 and self._demo_streams is not None and batch.index is not None:
+            demonstrated = self._demo_streams.gather(1, batch.index // self.memory.slots_per_stream)
+            per = per + cfg.demo_weight * large_margin_loss(q.float(), batch.action, demonstrated, cfg.demo_margin)
+        return per, q_sa, y
 
     def update(self, batch: ReplayBatch | None = None) -> dict[str, torch.Tensor]:
         """One gradient step of every network on its own batch (sampled from replay if not given).
 
-        Returns detached tensors of shape (n_nets,): ``td_loss``, ``q_mean`` (mean Q(s_t, a_t)),
+        Returns detached tensors of shape (n_nets,): ``td_loss`` (with the margin loss on demonstrations when
+        ``demo_margin`` > 0), ``q_mean`` (mean Q(s_t, a_t)),
         ``target_mean`` (mean y) and, with ``grad_clip``, ``grad_norm`` (before clipping).
         Every ``target_update`` updates the target networks are synced.
         """

@@ -93,6 +93,8 @@ class ValueDecompositionConfig(DQNConfig):
         need(is_int(self.replay_capacity) and self.replay_capacity >= 3, "replay_capacity",
              "allowed is an integer >= 3 (and >= 3 slots per stream)")
         need(self.mixer in MIXERS, "mixer", f"allowed is one of {MIXERS}")
+        need(self.demo_margin == 0, "demo_margin", "VDN and QMIX have no margin loss on demonstrations (the DQN "
+             "family has: --algo dueling_dqn); leave it at 0")
         need(self.team_reward is True, "team_reward", "VDN and QMIX learn one team value Q_tot from the team's "
              "summed reward, so allowed is only True (for each agent on its own reward, use --algo dqn or dueling_dqn)")
         for name in ("mixing_embed", "hypernet_embed"):

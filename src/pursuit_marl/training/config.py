@@ -107,6 +107,11 @@ class TrainConfig:
     search_shaping: float = 0.0
     """Beyond the paper (training only): potential-based shaping for the search, this much times how stale the
     team's coverage map is (training/shaping.py; needs the world's obs_team_coverage), >= 0; 0: none."""
+    strike_cost: float = 0.0
+    """Beyond the paper (training only): subtracted from a predator's learning signal for each strike that earns
+    it nothing from the world (with the sparse reward: a strike that captures nothing; a striker stands still,
+    and the prey runs), >= 0; 0: none. Unlike the shaping it changes what is best to do; logged and judged
+    returns are the world's own."""
     cpu_minutes: float | None = None
     """Stop after the episode in which the run's CPU time passes this many minutes (> 0), or none."""
     # ---- evaluation
@@ -182,10 +187,7 @@ class TrainConfig:
         need(is_number(self.eps_start) and 0 <= self.eps_start <= 1, "eps_start", "allowed is 0..1")
         need(is_number(self.eps_decay) and 0 < self.eps_decay <= 1, "eps_decay", "allowed is 0 < decay <= 1")
         need(is_number(self.eps_min) and 0 <= self.eps_min <= 1, "eps_min", "allowed is 0..1")
-        for name, option in (("shaping", "obs_team_sightings"), ("search_shaping", "obs_team_coverage")):
-            need(is_number(getattr(self, name)) and getattr(self, name) >= 0, name, "it must be a number >= 0")
-            need(not (getattr(self, name) and not (self.team == "predator" and getattr(self.world(), option))), name,
-                 f"it reads what the predator team has seen: it needs --set {option}=true (and --team predator)")
+        self._validate_signals(need)
         need(is_number(self.eval_epsilon) and 0 <= self.eval_epsilon <= 1, "eval_epsilon", "allowed is 0..1")
         need(self.cpu_minutes is None or (is_number(self.cpu_minutes) and self.cpu_minutes > 0), "cpu_minutes",
              "it must be > 0 or none")
@@ -200,12 +202,26 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig (algo {self.algo}): {err}") from None
         except TypeError as err:  # a value of the wrong type that a check compared
             raise ConfigError(f"TrainConfig (algo {self.algo}): a learner setting has the wrong type: {err}") from None
+        if learner.learns_from_demonstrations and not self.teacher:
+            raise ConfigError(f"TrainConfig.demo_margin={learner.demo_margin!r} is invalid: the margin loss learns "
+                              "from a teacher's moves; give --teacher capture, or leave demo_margin at 0")
         world = self.world()
         agents = world.num_predators if self.team == "predator" else world.num_prey
         if learner.mode == "centralised" and agents > 1 and not world.obs_agent_index:
             raise ConfigError(f"TrainConfig (algo {self.algo}): one network shared by the {agents} agents "
                               f"(mode centralised) needs the agent index in its input to tell them apart; leave "
                               f"obs_agent_index on (drop --set obs_agent_index=false) or use --mode distributed")
+
+    def _validate_signals(self, need) -> None:
+        """The checks of what the learner learns from beside the world's reward: the shaping, the strike cost."""
+        for name, option in (("shaping", "obs_team_sightings"), ("search_shaping", "obs_team_coverage")):
+            need(is_number(getattr(self, name)) and getattr(self, name) >= 0, name, "it must be a number >= 0")
+            need(not (getattr(self, name) and not (self.team == "predator" and getattr(self.world(), option))), name,
+                 f"it reads what the predator team has seen: it needs --set {option}=true (and --team predator)")
+        need(is_number(self.strike_cost) and 0 <= self.strike_cost <= 1e6, "strike_cost",
+             "it must be a number in [0, 1e6]")
+        need(not (self.strike_cost and self.team != "predator"), "strike_cost", "it costs predators' strikes: "
+             "--team predator")
 
     def _validate_company(self, need) -> None:
         """The checks of whom the team plays with and against: the opponents' mixture, the teacher."""

@@ -208,7 +208,7 @@ class _RunGroup:
         self.teams = build_teams(base, world, device, seeds=[c.seed for c in self.configs])
         self.predators, self.prey = teams_by_side(self.teams)
         if base.teacher:  # a scripted team plays some worlds, its moves stored as the learners' (config.teacher)
-            self.predators.teacher = scripted(base.teacher, "predator", world)
+            self.predators.take_teacher(scripted(base.teacher, "predator", world))
         if base.prey_checkpoint:  # trained prey, frozen (the runs' own checkpoints, if any, follow)
             for r, c in enumerate(self.configs):
                 load_prey_into(self.prey, c.prey_path(), r)

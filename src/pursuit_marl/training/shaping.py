@@ -13,7 +13,11 @@ two potentials make the pursuit and the search worth something before the first 
   team's picture of the grid is): a step that shows the team cells it has not seen for a while is worth
   something, one that lets its picture go stale costs a little.
 
-Each enters as r' = r + gamma * Phi(s') - Phi(s) (Phi 0 in a terminal state): shaping of this
+A third signal is not a potential (``strike_cost``, see :func:`strike_costs`): a cost on each strike that earns
+the striker nothing from the world, which changes what is best to do (a strike that captures nothing lets the
+prey run while the striker stands still).
+
+Each potential enters as r' = r + gamma * Phi(s') - Phi(s) (Phi 0 in a terminal state): shaping of this
 potential-based form leaves the optimal policies of the world's own reward unchanged (Ng, Harada and
 Russell, 1999). Only the learner sees r': every return that is logged or judged is the world's own.
 """
@@ -25,7 +29,7 @@ import math
 import torch
 
 from ..env import PursuitConfig
-from ..env.config import COVERAGE_BLOCKS, COVERAGE_HORIZON, SIGHTING_FEATURES
+from ..env.config import COVERAGE_BLOCKS, COVERAGE_HORIZON, NUM_MOVE_ACTIONS, SIGHTING_FEATURES
 
 
 def potential(world: PursuitConfig, features: torch.Tensor, toward_prey: float, search: float) -> torch.Tensor:
@@ -51,3 +55,10 @@ def shaped_rewards(world: PursuitConfig, rewards: torch.Tensor, features: torch.
     (before any auto-reset; Phi 0 where the world terminated)."""
     after = potential(world, final_features, toward_prey, search) * (~terminated)[:, None]
     return rewards + gamma * after - potential(world, features, toward_prey, search)
+
+
+def strike_costs(rewards: torch.Tensor, actions: torch.Tensor, cost: float) -> torch.Tensor:
+    """(E, N) the predators' ``rewards`` less ``cost`` where a predator struck (an attack action) and the world
+    paid it nothing for the step (with the sparse reward: its strike captured nothing)."""
+    struck = actions.to(rewards.device) >= NUM_MOVE_ACTIONS
+    return rewards - cost * (struck & (rewards <= 0)).to(rewards.dtype)

@@ -25,7 +25,7 @@ from ..deprecations import renamed_attribute, warn_renamed
 from .config import TrainConfig
 from .prey import load_prey_into
 from .rundir import load_run_config
-from .shaping import shaped_rewards
+from .shaping import shaped_rewards, strike_costs
 
 _EPS_REFERENCE_EPISODES = 500  # eps_scale: schedules are written for a 500-episode run and stretched to the run
 PREY_SEED_OFFSET = 7919  # learned prey of run seed s use seed s + 7919 (apart from the predators' streams)
@@ -154,7 +154,7 @@ class LearningTeam(Team):
         self.on_policy = bool(learner.on_policy)
         self.steps = 0  # env steps stored, per world
         self.teacher: Team | None = None  # a scripted team playing some worlds while it learns (config.teacher,
-        # set by the training loop: training/run.py)
+        # set by the training loop through take_teacher: training/run.py)
         self._losses: list[torch.Tensor] = []  # (n_nets,) per update since the last take_losses
 
     @property
@@ -170,14 +170,23 @@ class LearningTeam(Team):
     def start_episode(self) -> None:
         self.learner.break_streams()
 
+    def take_teacher(self, teacher: Team) -> None:
+        """Let ``teacher`` play the config's teacher_share of the worlds while this team learns; a learner that
+        learns from demonstrations (DQN's demo_margin) is told which worlds are the teacher's."""
+        self.teacher = teacher
+        self.learner.mark_demonstrations(self._taught_worlds())
+
+    def _taught_worlds(self) -> torch.Tensor:
+        runs = self.learner.num_runs
+        return teaching_worlds(self.config.teacher_share, self.learner.num_envs, runs)
+
     def act(self, env, obs, epsilon, global_map):
         view, feat = team_obs(obs, self.side)
         eps = self.play_epsilon if self.frozen else epsilon
         kwargs = {"global_map": global_map} if self.acts_on_map else {}
         actions = self.learner.act(view, feat, eps, **kwargs)
         if self.teacher is not None and not self.frozen:  # the teacher's worlds: its moves, stored as the team's
-            taught = teaching_worlds(self.config.teacher_share, env.num_envs // self.learner.num_runs,
-                                     self.learner.num_runs).to(actions.device)
+            taught = self._taught_worlds().to(actions.device)
             actions = torch.where(taught[:, None], self.teacher.act(env, obs, epsilon, global_map), actions)
         return actions
 
@@ -189,6 +198,8 @@ class LearningTeam(Team):
         nview, nfeat = team_obs(res.obs, self.side)
         fview, ffeat = team_obs(res.info.final_obs, self.side)
         rewards = res.predator_rewards if self.side == "predator" else res.prey_rewards
+        if self.config.strike_cost and self.side == "predator":  # read on the world's reward, before the shaping
+            rewards = strike_costs(rewards, actions, self.config.strike_cost)
         if (self.config.shaping or self.config.search_shaping) and self.side == "predator":
             # the learner's signal only (training/shaping.py): what is logged and judged is the world's reward
             rewards = shaped_rewards(self._world, rewards, feat, ffeat, res.terminated, self.learner.config.gamma,
