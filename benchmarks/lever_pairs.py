@@ -5,7 +5,8 @@ For each ``--pair NAME:LEVER_DIR:BASE_DIR`` (folders holding ``seed<k>`` run dir
 recipe_runs.py write them) and each seed of ``--seeds``, both final checkpoints play ``--games`` fixed games
 (seeds 500000000..: final_vs_greedy's judged games) against scripted fleeing prey and against the world's shared
 trained prey of that seed; per seed the lever's mean and median game, the base's, and the paired difference
-(lever - base) with its 95% CI, then the difference pooled over the seeds' games. The LAST line is JSON.
+(lever - base) with its 95% CI, then the difference pooled over the seeds' games; the same for the captures per
+game (what a capture recipe is judged on). The LAST line is JSON.
 
     OMP_NUM_THREADS=1 python benchmarks/lever_pairs.py --seeds 0,1 \\
         --pair "sightings:runs/ab1/sight:runs/ab1/shared" --pair "shaping:runs/ab2/shape3:runs/ab1/sight"
@@ -49,8 +50,11 @@ def judge_pair(lever: Path, base: Path, seed: int, games: int) -> dict[str, dict
         c = compare_games(played_a, played_b, GAMES_SEED)
         out[opponent] = {"seed": seed, "lever": c.a.mean, "lever_median": c.a.median, "base": c.b.mean,
                          "base_median": c.b.median, "difference": c.difference.mean,
-                         "difference_ci95": list(c.difference.ci95), "lever_returns": list(c.a.returns),
-                         "base_returns": list(c.b.returns)}
+                         "difference_ci95": list(c.difference.ci95), "lever_captures": c.a.captures_per_game,
+                         "base_captures": c.b.captures_per_game, "captures_difference": c.capture_difference.mean,
+                         "captures_difference_ci95": list(c.capture_difference.ci95),
+                         "lever_returns": list(c.a.returns), "base_returns": list(c.b.returns),
+                         "lever_capture_games": list(c.a.captures), "base_capture_games": list(c.b.captures)}
     return out
 
 
@@ -84,8 +88,17 @@ def main(argv: list[str] | None = None) -> int:
                                  f"{r['difference_ci95'][1]:+.1f}]" for r in rows)
             print(f"{name} against {opponent}: pooled {pooled.mean:+.1f} [{pooled.ci95[0]:+.1f}, {pooled.ci95[1]:+.1f}]"
                   f"; {per_seed}")
-            kept = [{k: v for k, v in r.items() if not k.endswith("_returns")} for r in rows]
-            summary[name][opponent] = {"pooled": pooled.mean, "pooled_ci95": list(pooled.ci95), "seeds": kept}
+            caught = paired_difference([x for r in rows for x in r["lever_capture_games"]],
+                                       [x for r in rows for x in r["base_capture_games"]])
+            per_seed = "; ".join(f"seed {r['seed']}: {r['lever_captures']:.2f} vs {r['base_captures']:.2f}, "
+                                 f"{r['captures_difference']:+.2f} [{r['captures_difference_ci95'][0]:+.2f}, "
+                                 f"{r['captures_difference_ci95'][1]:+.2f}]" for r in rows)
+            print(f"{name} against {opponent}, captures per game: pooled {caught.mean:+.2f} [{caught.ci95[0]:+.2f}, "
+                  f"{caught.ci95[1]:+.2f}]; {per_seed}")
+            kept = [{k: v for k, v in r.items() if not k.endswith(("_returns", "_games"))} for r in rows]
+            summary[name][opponent] = {"pooled": pooled.mean, "pooled_ci95": list(pooled.ci95),
+                                       "pooled_captures": caught.mean, "pooled_captures_ci95": list(caught.ci95),
+                                       "seeds": kept}
     print(json.dumps(summary))
     return 0
 
