@@ -75,8 +75,10 @@ RECIPES: dict[str, Recipe] = {
         name="team-capture",
         summary="team-hunt's shared network and team memory, learning from a reward that pays captures only (the "
                 "paper's sparse reward without its move penalty), with the scripted capture team's moves in half of "
-                "its worlds (demonstrations in its replay)",
-        settings={**_TEAM_HUNT, "teacher": "capture", "teacher_share": 0.5, "cpu_minutes": 10.0},
+                "its worlds (demonstrations in its replay, learned with DQfD's large-margin loss)",
+        # demo_margin: DQfD's 0.8; with it seed 0 captures 1.37 fleeing prey a game against 0.60 without
+        # (docs/benchmarks.md, "A first recipe that learns to capture")
+        settings={**_TEAM_HUNT, "teacher": "capture", "teacher_share": 0.5, "demo_margin": 0.8, "cpu_minutes": 10.0},
         world=dict(obs_team_sightings=True, obs_team_coverage=True, reward_mode="sparse", move_penalty=0.0),
         # 15x15: the teacher's moves cost about as much CPU per step whatever the worlds, so twice team-hunt's
         # worlds per step and fewer episodes (docs/benchmarks.md, "A first recipe that learns to capture"); 20x20:

@@ -140,7 +140,8 @@ def _capture_recipe_markdown(root: Path) -> list[str]:
     lines = ["## The capture recipe (`train --recipe team-capture`)", "",
              "Beyond the paper: team-hunt's network, features and opponents, a reward that pays captures only "
              "(the paper's sparse reward without its move penalty), and the scripted capture team playing half of "
-             "its worlds while it learns, its moves stored in the replay (training/recipes.py). Its final "
+             "its worlds while it learns, its moves stored in the replay and learned with DQfD's large-margin loss "
+             "(training/recipes.py). Its final "
              "checkpoints judged the same way, beside greedy and the capture team:", ""]
     for world in worlds:
         lines += [f"### {world}", ""] + _capture_table(root, world, (("judged.json", CAPTURE_FILES[0][1]),),
