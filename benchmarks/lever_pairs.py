@@ -81,26 +81,31 @@ def main(argv: list[str] | None = None) -> int:
         summary[name] = {}
         for opponent in ("flee", "trained"):
             rows = [s[opponent] for s in seeds]
-            pooled = paired_difference([x for r in rows for x in r["lever_returns"]],
-                                       [x for r in rows for x in r["base_returns"]])
+            pooled, caught = _pooled(rows, "returns"), _pooled(rows, "capture_games")
             per_seed = "; ".join(f"seed {r['seed']}: {r['lever']:.1f} ({r['lever_median']:.0f}) vs {r['base']:.1f} "
-                                 f"({r['base_median']:.0f}), {r['difference']:+.1f} [{r['difference_ci95'][0]:+.1f}, "
-                                 f"{r['difference_ci95'][1]:+.1f}]" for r in rows)
-            print(f"{name} against {opponent}: pooled {pooled.mean:+.1f} [{pooled.ci95[0]:+.1f}, {pooled.ci95[1]:+.1f}]"
-                  f"; {per_seed}")
-            caught = paired_difference([x for r in rows for x in r["lever_capture_games"]],
-                                       [x for r in rows for x in r["base_capture_games"]])
+                                 f"({r['base_median']:.0f}), {_interval(r['difference'], r['difference_ci95'], '.1f')}"
+                                 for r in rows)
+            print(f"{name} against {opponent}: pooled {_interval(pooled.mean, pooled.ci95, '.1f')}; {per_seed}")
             per_seed = "; ".join(f"seed {r['seed']}: {r['lever_captures']:.2f} vs {r['base_captures']:.2f}, "
-                                 f"{r['captures_difference']:+.2f} [{r['captures_difference_ci95'][0]:+.2f}, "
-                                 f"{r['captures_difference_ci95'][1]:+.2f}]" for r in rows)
-            print(f"{name} against {opponent}, captures per game: pooled {caught.mean:+.2f} [{caught.ci95[0]:+.2f}, "
-                  f"{caught.ci95[1]:+.2f}]; {per_seed}")
+                                 f"{_interval(r['captures_difference'], r['captures_difference_ci95'], '.2f')}"
+                                 for r in rows)
+            print(f"{name} against {opponent}, captures per game: pooled {_interval(caught.mean, caught.ci95, '.2f')}; "
+                  f"{per_seed}")
             kept = [{k: v for k, v in r.items() if not k.endswith(("_returns", "_games"))} for r in rows]
             summary[name][opponent] = {"pooled": pooled.mean, "pooled_ci95": list(pooled.ci95),
                                        "pooled_captures": caught.mean, "pooled_captures_ci95": list(caught.ci95),
                                        "seeds": kept}
     print(json.dumps(summary))
     return 0
+
+
+def _pooled(rows: list[dict], games: str):
+    """The lever's and the base's per-game ``games`` ('returns' or 'capture_games') of every seed, paired."""
+    return paired_difference([x for r in rows for x in r[f"lever_{games}"]], [x for r in rows for x in r[f"base_{games}"]])
+
+
+def _interval(mean: float, ci95, spec: str) -> str:
+    return f"{mean:+{spec}} [{ci95[0]:+{spec}}, {ci95[1]:+{spec}}]"
 
 
 def smoke() -> int:

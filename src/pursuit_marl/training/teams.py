@@ -177,8 +177,7 @@ class LearningTeam(Team):
         self.learner.mark_demonstrations(self._taught_worlds())
 
     def _taught_worlds(self) -> torch.Tensor:
-        runs = self.learner.num_runs
-        return teaching_worlds(self.config.teacher_share, self.learner.num_envs, runs)
+        return teaching_worlds(self.config.teacher_share, self.learner.num_envs, self.learner.num_runs)
 
     def act(self, env, obs, epsilon, global_map):
         view, feat = team_obs(obs, self.side)
