@@ -80,12 +80,14 @@ RECIPES: dict[str, Recipe] = {
         # (docs/benchmarks.md, "A first recipe that learns to capture")
         settings={**_TEAM_HUNT, "teacher": "capture", "teacher_share": 0.5, "demo_margin": 0.8, "cpu_minutes": 10.0},
         world=dict(obs_team_sightings=True, obs_team_coverage=True, reward_mode="sparse", move_penalty=0.0),
-        # 15x15: the teacher's moves cost about as much CPU per step whatever the worlds, so twice team-hunt's
-        # worlds per step and fewer episodes (docs/benchmarks.md, "A first recipe that learns to capture"); 20x20:
-        # team-hunt's schedule, not yet measured with a teacher
+        # the teacher's moves cost about as much CPU per step whatever the worlds, so more worlds per step than
+        # team-hunt and fewer episodes (docs/benchmarks.md, "A first recipe that learns to capture"). 20x20: an
+        # episode of 64 worlds took 13.6 CPU-s against 9.3 for team-hunt's 16, so 110 episodes fit its 30 minutes
         schedules={**_TEAM_HUNT_SCHEDULES,
                    "paper-15x15-4v1": {**_TEAM_HUNT_SCHEDULES["paper-15x15-4v1"], "episodes": 60, "num_envs": 128,
-                                       "updates_per_episode": 64}},
+                                       "updates_per_episode": 64},
+                   "paper-20x20-8v2": {**_TEAM_HUNT_SCHEDULES["paper-20x20-8v2"], "episodes": 110, "num_envs": 64,
+                                       "updates_per_episode": 64, "cpu_minutes": 30.0}},
     ),
 }
 
