@@ -163,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
                 return 0
             if not args.judge_only:
                 train(configs(args.method, args.world, seeds, args.cpu_minutes, overrides), out, args.workers)
-            judged = [judge_run(out / f"seed{s}", args.games, GAMES_SEED) for s in seeds]
+            kept: dict = {}  # the scripted teams' games against fleeing prey: the same for every seed
+            judged = [judge_run(out / f"seed{s}", args.games, GAMES_SEED, scripted_games=kept) for s in seeds]
             result = {"world": args.world, "method": args.method, "games": args.games, "games_seed": GAMES_SEED,
                       "judged": judged}
             (out / "judged.json").write_text(json.dumps(result, indent=1) + "\n")
