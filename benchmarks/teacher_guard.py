@@ -24,7 +24,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))  # benchmarks/ is not a package: its helpers by path
 from _smoke import parse_args as smoke_args  # noqa: E402
-from pursuit_marl.errors import ConfigError  # noqa: E402
+from pursuit_marl.errors import CheckpointError, ConfigError  # noqa: E402
 from pursuit_marl.training.capture_team import scripted  # noqa: E402
 from pursuit_marl.training.judge import GAMES_SEED, OPPONENTS, judge_run  # noqa: E402
 from pursuit_marl.training.teams import WrappedTeam, team_obs  # noqa: E402
@@ -64,16 +64,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--taus", default="0.05,0.2,0.5,1", help="the thresholds, comma-separated (default 0.05,0.2,0.5,1)")
     args = smoke_args(p, SMOKE, argv)
     try:
-        taus = [float(t) for t in args.taus.split(",")]
-    except ValueError:
-        raise SystemExit(f"error: --taus {args.taus!r}: give numbers separated by commas, e.g. 0.2,0.5")
-    if not Path(args.run, "config.json").is_file():
-        raise SystemExit(f"error: --run {args.run}: no run there (no config.json); give a trained run directory")
-    extra = {f"tau={t:g}": (lambda t: lambda learned, world: GuardedCapture(learned, world, t))(t) for t in taus}
-    try:
+        try:
+            taus = [float(t) for t in args.taus.split(",")]
+        except ValueError:
+            raise ConfigError(f"--taus {args.taus!r}: give numbers separated by commas, e.g. 0.2,0.5") from None
+        if not Path(args.run, "config.json").is_file():
+            raise ConfigError(f"--run {args.run}: no run there (no config.json); give a trained run directory")
+        extra = {f"tau={t:g}": (lambda t: lambda learned, world: GuardedCapture(learned, world, t))(t) for t in taus}
         row = judge_run(args.run, args.games, GAMES_SEED, opponents=(args.opponent,), extra=extra)[args.opponent]
-    except ConfigError as e:
-        raise SystemExit(f"error: {e}")
+    except (ConfigError, CheckpointError, ValueError, OSError) as err:
+        print(f"teacher_guard: error: {err}", file=sys.stderr)
+        return 2
     print(f"{args.run}, {args.games} games against {args.opponent}: captures per game")
     print(f"  learned {row['learned_captures']:.2f}, capture team {row['capture_captures']:.2f}, "
           f"greedy {row['greedy_captures']:.2f}")
